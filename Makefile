@@ -1,0 +1,49 @@
+# cvatool: the README's two commands are `make demo` and `make test`.
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+export TTY_COMPATIBLE ?= 0
+
+.PHONY: install venv demo test test-all lint bench sample-data reproduce reproduce-tables reproduce-learning clean
+
+venv install: $(STAMP)
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[dev,bench,dask]'
+	touch $(STAMP)
+
+demo: $(STAMP)
+	$(BIN)/cvatool inspect sample_data/explore_random.mcap
+	$(BIN)/cvatool identify sample_data/explore_random.mcap
+
+test: $(STAMP)
+	$(BIN)/cvatool --help > /dev/null
+	$(BIN)/python -m pytest -q -m "not slow"
+
+test-all: $(STAMP)
+	$(BIN)/python -m pytest -q
+
+lint: $(STAMP)
+	$(BIN)/ruff check cvatool tests bench
+	$(BIN)/mypy
+
+bench: $(STAMP)
+	$(BIN)/python -m bench
+
+sample-data: $(STAMP)
+	$(BIN)/python -m cvatool.sim.sample_data sample_data
+
+reproduce: reproduce-tables reproduce-learning
+
+reproduce-tables: $(STAMP)
+	$(BIN)/cvatool reproduce tables
+
+reproduce-learning: $(STAMP)
+	$(BIN)/cvatool reproduce learning
+
+clean:
+	rm -rf $(VENV) build dist *.egg-info .pytest_cache .mypy_cache .ruff_cache .hypothesis
+	find . -name __pycache__ -type d -prune -exec rm -rf {} +

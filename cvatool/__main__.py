@@ -1,0 +1,5 @@
+"""``python -m cvatool``."""
+
+from cvatool.cli import main
+
+main()

@@ -1,0 +1,83 @@
+"""The typer application, its global options and the error boundary.
+
+Only ``cvatool.cli`` imports typer and rich.  A command parses its arguments,
+calls the library, renders the result, and lets :func:`reported_errors` map a
+:class:`~cvatool.errors.CvatoolError` to one stderr line and exit code 1.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
+
+import typer
+from rich.console import Console
+
+from ..errors import CvatoolError
+
+app = typer.Typer(
+    name="cvatool",
+    help=(
+        "Identify the agents in robot logs with Canonical Variate Analysis (CVA + AIC), "
+        "classify them in the space (n/p, l), and learn behaviours on the identified state."
+    ),
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+
+_state = {"debug": False}
+
+
+def stdout_console() -> Console:
+    """A console for results (stdout)."""
+    return Console(highlight=False)
+
+
+def stderr_console() -> Console:
+    """A console for progress, warnings and errors (stderr)."""
+    return Console(stderr=True, highlight=False)
+
+
+def debug_enabled() -> bool:
+    """Whether ``--debug`` (or ``CVATOOL_DEBUG=1``) asks for tracebacks."""
+    return _state["debug"] or os.environ.get("CVATOOL_DEBUG") == "1"
+
+
+def error_line(message: str) -> None:
+    """Print ``cvatool: error: <message>`` as one line on stderr."""
+    text = " ".join(str(message).split())
+    sys.stderr.write(f"cvatool: error: {text}\n")
+    sys.stderr.flush()
+
+
+def warning_line(message: str) -> None:
+    """Print ``cvatool: warning: <message>`` as one line on stderr."""
+    text = " ".join(str(message).split())
+    sys.stderr.write(f"cvatool: warning: {text}\n")
+    sys.stderr.flush()
+
+
+@contextmanager
+def reported_errors() -> Iterator[None]:
+    """Turn a ``CvatoolError`` into one stderr line and exit 1 (traceback with ``--debug``)."""
+    try:
+        yield
+    except CvatoolError as err:
+        if debug_enabled():
+            raise
+        error_line(str(err))
+        raise typer.Exit(1) from None
+    except KeyboardInterrupt:
+        error_line("interrupted")
+        raise typer.Exit(130) from None
+
+
+@app.callback()
+def _main(
+    debug: bool = typer.Option(False, "--debug", help="Show tracebacks instead of one-line errors."),
+) -> None:
+    """Identify, classify and learn from robot logs (Uchibe, Asada & Hosoda, CVA + AIC)."""
+    _state["debug"] = debug

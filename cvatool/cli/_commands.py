@@ -1,0 +1,9 @@
+"""Import every command module so that each registers itself on the app."""
+
+from __future__ import annotations
+
+# Each module below adds its commands to cvatool.cli._app.app when imported.
+from . import (  # noqa: F401
+    convert_cmd,
+    inspect_cmd,
+)

@@ -1,0 +1,1 @@
+"""`cvatool convert` (not yet written)."""

@@ -1,0 +1,1 @@
+"""`cvatool inspect` (not yet written)."""
