@@ -24,7 +24,9 @@ def _slow_square(item: str) -> int:
 def test_outcomes_follow_argument_order_and_failures_are_isolated(jobs: int) -> None:
     items = ["0", "1", "2", "3", "4"]
     ticks: list[tuple[int, int]] = []
-    outcomes = list(run_ordered(_slow_square, items, jobs=jobs, on_done=lambda d, t: ticks.append((d, t))))
+    outcomes = list(
+        run_ordered(_slow_square, items, jobs=jobs, on_done=lambda d, t: ticks.append((d, t)))
+    )
     assert [o.item for o in outcomes] == items
     assert [o.value for o in outcomes] == [0, 1, None, 9, 16]
     assert [o.ok for o in outcomes] == [True, True, False, True, True]
@@ -36,4 +38,9 @@ def test_expand_paths_sorts_glob_matches_and_keeps_unmatched(tmp_path: Path) -> 
     for name in ["b.mcap", "a.mcap", "c.parquet"]:
         (tmp_path / name).write_bytes(b"")
     got = expand_paths([str(tmp_path / "*.mcap"), "-", str(tmp_path / "none*.mcap")])
-    assert got == [str(tmp_path / "a.mcap"), str(tmp_path / "b.mcap"), "-", str(tmp_path / "none*.mcap")]
+    assert got == [
+        str(tmp_path / "a.mcap"),
+        str(tmp_path / "b.mcap"),
+        "-",
+        str(tmp_path / "none*.mcap"),
+    ]
