@@ -1,0 +1,446 @@
+"""Classify identified agents in the space (n/p, l) by the nearest prototype.
+
+The paper (section "Classify Agents in an Environment", Figure 1) places every
+identified agent at the point (n/p, l) of its model: the state dimension per
+output feature and the lag.  Stationary agents (goal, line) sit low and left,
+the passive ball higher, and an active opponent high and right.  This module
+turns that picture into a rule.
+
+Rule
+----
+Each agent is given the class (``stationary`` | ``passive`` | ``active``,
+CONTRACT section 4) of its nearest *prototype*, a labelled point of the plane.
+
+* Metric: the scaled Euclidean distance
+  ``d = sqrt(((x - x0) / sx)**2 + ((y - y0) / sy)**2)`` with ``x = n/p``,
+  ``y = l`` and ``scale = (sx, sy)``, by default ``(1, 1)`` (plain Euclidean:
+  one unit of n/p weighs as much as one step of lag).  The class regions are
+  the Voronoi cells of the prototypes under this metric.
+* Ties: distances within ``TIE_TOLERANCE`` (relative, plus ``1e-12``
+  absolute) of the smallest count as equal.  Among tied prototypes the
+  *simpler* class wins (``stationary`` before ``passive`` before ``active``:
+  no more complexity is claimed than the evidence shows), and within one class
+  the prototype listed first.  The rule is deterministic and depends only on
+  the prototype list, never on dictionary or hash order.
+
+Predictability
+--------------
+For a model with output feature variances ``var_i`` (the model file's
+``output_variance``, over the windows used) and one-step prediction error
+covariance ``R`` (``noise_covariance``), the per-feature predictability is
+``10 log10(var_i / R_ii)`` dB, how far the one-step prediction error lies
+below the feature's own variance; ``predictability`` is its mean over the p
+features (0 dB: no better than predicting the mean; 20 dB: the error's
+variance is 1 % of the feature's).  ``prediction_error.<column>`` is the
+one-step RMS prediction error ``sqrt(R_ii)`` in the units of y (pixels).
+
+Within ``active``, ``mover`` is ``"predictable"`` (the paper's forward-left
+and forward-right opponents) when ``predictability >= mover_threshold_db``
+(default :data:`MOVER_THRESHOLD_DB`), else ``"unpredictable"`` (random walk);
+it is ``None`` for the other classes and when the predictability is unknown.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from .contract import CONTRACT_VERSION
+from .errors import CvatoolError, ModelError
+
+__all__ = [
+    "CLASSES",
+    "DEFAULT_PROTOTYPES",
+    "MOVER_THRESHOLD_DB",
+    "TIE_TOLERANCE",
+    "Prototype",
+    "PrototypeError",
+    "classify_model",
+    "classify_models",
+    "classify_point",
+    "classify_points",
+    "load_prototypes",
+    "predictability_db",
+    "validate_model_dict",
+]
+
+CLASSES: tuple[str, ...] = ("stationary", "passive", "active")
+"""The classes of CONTRACT section 4, from the simplest to the most complex (the tie order)."""
+
+TIE_TOLERANCE = 1e-9
+"""Relative tolerance under which two distances to prototypes count as equal."""
+
+MOVER_THRESHOLD_DB = 30.0
+"""Default ``predictability`` (dB) at or above which an active agent is a predictable mover."""
+
+REQUIRED_MODEL_KEYS: tuple[str, ...] = (
+    "contract",
+    "agent",
+    "outputs",
+    "p",
+    "l",
+    "n",
+    "noise_covariance",
+)
+"""The CONTRACT 3 keys that classification reads (the others are not needed here)."""
+
+
+class PrototypeError(CvatoolError, ValueError):
+    """A prototype file cannot be read or holds an invalid prototype."""
+
+    def __init__(self, path: str | Path, problem: str) -> None:
+        self.path = str(path)
+        self.problem = problem
+        super().__init__(f"{path}: {problem}")
+
+
+@dataclass(frozen=True)
+class Prototype:
+    """One labelled point of the classification plane.
+
+    Attributes
+    ----------
+    name : str
+        What the point stands for (``"ball"``), shown in plots and rows.
+    agent_class : str
+        One of :data:`CLASSES`.
+    n_over_p : float
+        x coordinate, the state dimension per output feature.
+    l : float
+        y coordinate, the lag.
+    """
+
+    name: str
+    agent_class: str
+    n_over_p: float
+    l: float
+
+    def __post_init__(self) -> None:
+        if self.agent_class not in CLASSES:
+            raise ValueError(
+                f"prototype {self.name!r}: class {self.agent_class!r} is not one of "
+                + ", ".join(CLASSES)
+            )
+        if not (math.isfinite(self.n_over_p) and math.isfinite(self.l)):
+            raise ValueError(f"prototype {self.name!r}: coordinates must be finite numbers")
+
+
+DEFAULT_PROTOTYPES: tuple[Prototype, ...] = (
+    Prototype("goal and line", "stationary", 0.5, 1.0),
+    Prototype("stationary opponent", "stationary", 0.75, 1.0),
+    Prototype("ball", "passive", 2.0, 2.0),
+    Prototype("moving opponent", "active", 1.5, 3.0),
+)
+"""The paper's points (Figure 1, Tables 1-3), as given in issue 5."""
+
+
+def _check_scale(scale: tuple[float, float]) -> tuple[float, float]:
+    sx, sy = float(scale[0]), float(scale[1])
+    if not (sx > 0 and sy > 0 and math.isfinite(sx) and math.isfinite(sy)):
+        raise ValueError(f"scale must be two positive finite numbers, got {scale!r}")
+    return sx, sy
+
+
+def classify_points(
+    points: npt.ArrayLike,
+    prototypes: Sequence[Prototype] = DEFAULT_PROTOTYPES,
+    *,
+    scale: tuple[float, float] = (1.0, 1.0),
+) -> tuple[npt.NDArray[np.intp], npt.NDArray[np.float64]]:
+    """Nearest prototype of each point, with the documented tie rule.
+
+    Parameters
+    ----------
+    points : array_like, shape (N, 2)
+        Rows ``(n/p, l)``.
+    prototypes : sequence of Prototype
+        At least one.
+    scale : (float, float)
+        Divisors ``(sx, sy)`` of the two coordinates in the distance.
+
+    Returns
+    -------
+    index : ndarray of intp, shape (N,)
+        Index into ``prototypes`` of each point's prototype.
+    distance : ndarray of float64, shape (N,)
+        The scaled distance to it.
+    """
+    if len(prototypes) == 0:
+        raise ValueError("at least one prototype is needed")
+    sx, sy = _check_scale(scale)
+    xy = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    if not np.all(np.isfinite(xy)):
+        raise ValueError("points must be finite")
+    proto = np.array([[p.n_over_p, p.l] for p in prototypes], dtype=np.float64)
+    dx = (xy[:, None, 0] - proto[None, :, 0]) / sx
+    dy = (xy[:, None, 1] - proto[None, :, 1]) / sy
+    dist = np.hypot(dx, dy)  # (N, P)
+    dmin = dist.min(axis=1, keepdims=True)
+    tied = dist <= dmin + TIE_TOLERANCE * dmin + 1e-12
+    # Tie order: class rank first, then list position.
+    order = sorted(
+        range(len(prototypes)),
+        key=lambda i: (CLASSES.index(prototypes[i].agent_class), i),
+    )
+    order_arr = np.array(order, dtype=np.intp)
+    first = np.argmax(tied[:, order_arr], axis=1)  # first tied prototype in tie order
+    index = order_arr[first]
+    return index, dist[np.arange(len(xy)), index]
+
+
+def classify_point(
+    n_over_p: float,
+    l: float,
+    prototypes: Sequence[Prototype] = DEFAULT_PROTOTYPES,
+    *,
+    scale: tuple[float, float] = (1.0, 1.0),
+) -> tuple[Prototype, float]:
+    """The nearest prototype of one point ``(n/p, l)`` and its distance.
+
+    Examples
+    --------
+    >>> proto, d = classify_point(2.0, 2.0)
+    >>> proto.agent_class, d
+    ('passive', 0.0)
+    """
+    index, dist = classify_points([[n_over_p, l]], prototypes, scale=scale)
+    return prototypes[int(index[0])], float(dist[0])
+
+
+def validate_model_dict(d: Any, source: str | Path = "<memory>") -> None:
+    """Check that ``d`` is a CONTRACT 3 model with what classification needs.
+
+    Raises
+    ------
+    ModelError
+        Not a JSON object, wrong ``contract`` version, a missing key, or
+        inconsistent sizes; the message names the first problem.
+    """
+    if not isinstance(d, Mapping):
+        raise ModelError(source, "not a model: the JSON document is not an object")
+    if "contract" not in d:
+        raise ModelError(source, "missing key 'contract'")
+    if str(d["contract"]) != CONTRACT_VERSION:
+        raise ModelError(
+            source, f"contract version {d['contract']!r}, expected {CONTRACT_VERSION!r}"
+        )
+    missing = [k for k in REQUIRED_MODEL_KEYS if k not in d]
+    if missing:
+        raise ModelError(source, "missing key" + ("s " if len(missing) > 1 else " ")
+                         + ", ".join(repr(k) for k in missing))
+    for key in ("p", "l", "n"):
+        v = d[key]
+        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+            raise ModelError(source, f"{key!r} must be a positive integer, got {v!r}")
+    p = d["p"]
+    outputs = d["outputs"]
+    if not isinstance(outputs, list) or len(outputs) != p:
+        raise ModelError(source, f"'outputs' must list p = {p} column names")
+    try:
+        r = np.asarray(d["noise_covariance"], dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ModelError(source, "'noise_covariance' is not a numeric matrix") from None
+    if r.shape != (p, p):
+        raise ModelError(source, f"'noise_covariance' has shape {r.shape}, expected ({p}, {p})")
+    if "output_variance" in d and d["output_variance"] is not None:
+        try:
+            var = np.asarray(d["output_variance"], dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ModelError(source, "'output_variance' is not a list of numbers") from None
+        if var.shape != (p,):
+            raise ModelError(source, f"'output_variance' has {var.size} values, expected {p}")
+
+
+def predictability_db(
+    output_variance: npt.ArrayLike, noise_covariance: npt.ArrayLike
+) -> npt.NDArray[np.float64]:
+    """Per-feature predictability ``10 log10(var_i / R_ii)`` in dB.
+
+    A feature with zero prediction error gets ``+inf``; one with a
+    non-positive variance gets ``nan``.
+
+    Examples
+    --------
+    >>> predictability_db([100.0, 4.0], [[1.0, 0.0], [0.0, 4.0]]).tolist()
+    [20.0, 0.0]
+    """
+    var = np.asarray(output_variance, dtype=np.float64)
+    r_diag = np.diag(np.asarray(noise_covariance, dtype=np.float64))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(var > 0, var / r_diag, np.nan)
+        return np.asarray(10.0 * np.log10(ratio), dtype=np.float64)
+
+
+def _log_det(r: npt.NDArray[np.float64]) -> float:
+    sign, logdet = np.linalg.slogdet(r)
+    return float(logdet) if sign > 0 else float("-inf") if sign == 0 else float("nan")
+
+
+def classify_model(
+    model: Mapping[str, Any],
+    prototypes: Sequence[Prototype] = DEFAULT_PROTOTYPES,
+    *,
+    scale: tuple[float, float] = (1.0, 1.0),
+    mover_threshold_db: float = MOVER_THRESHOLD_DB,
+    source: str | Path = "<memory>",
+) -> dict[str, Any]:
+    """One classification row (CONTRACT 4 plus extras) for one model.
+
+    Parameters
+    ----------
+    model : mapping
+        A model as in CONTRACT 3 (the JSON object, or ``Model.to_dict()``).
+    prototypes, scale
+        As in :func:`classify_points`.
+    mover_threshold_db : float
+        Predictability (dB) at or above which an ``active`` agent is a
+        ``"predictable"`` mover.
+    source : str or Path
+        Where the model came from, for error messages.
+
+    Returns
+    -------
+    dict
+        ``agent, l, n, p, n_over_p, class`` (CONTRACT 4), then ``prototype``
+        (name of the nearest prototype), ``distance``, ``mover``,
+        ``log_det_R``, ``predictability`` (dB, ``None`` without
+        ``output_variance``) and ``prediction_error.<column>`` (RMS, units of
+        y) for each output column.
+
+    Raises
+    ------
+    ModelError
+        If the model is not a valid CONTRACT 3 model.
+    """
+    validate_model_dict(model, source)
+    n, p, lag = int(model["n"]), int(model["p"]), int(model["l"])
+    n_over_p = n / p
+    proto, dist = classify_point(n_over_p, lag, prototypes, scale=scale)
+    r = np.asarray(model["noise_covariance"], dtype=np.float64)
+    log_det_r = model.get("log_det_R")
+    log_det = float(log_det_r) if log_det_r is not None else _log_det(r)
+    predictability: float | None = None
+    var = model.get("output_variance")
+    if var is not None:
+        per_feature = predictability_db(var, r)
+        if np.all(np.isfinite(per_feature) | np.isposinf(per_feature)):
+            predictability = float(np.mean(per_feature))
+    mover: str | None = None
+    if proto.agent_class == "active" and predictability is not None:
+        mover = "predictable" if predictability >= mover_threshold_db else "unpredictable"
+    row: dict[str, Any] = {
+        "agent": str(model["agent"]),
+        "l": lag,
+        "n": n,
+        "p": p,
+        "n_over_p": n_over_p,
+        "class": proto.agent_class,
+        "prototype": proto.name,
+        "distance": dist,
+        "mover": mover,
+        "log_det_R": log_det,
+        "predictability": predictability,
+    }
+    rms = np.sqrt(np.clip(np.diag(r), 0.0, None))
+    for column, e in zip(model["outputs"], rms, strict=True):
+        row[f"prediction_error.{column}"] = float(e)
+    return row
+
+
+def classify_models(
+    models: Iterable[Mapping[str, Any]],
+    prototypes: Sequence[Prototype] = DEFAULT_PROTOTYPES,
+    *,
+    scale: tuple[float, float] = (1.0, 1.0),
+    mover_threshold_db: float = MOVER_THRESHOLD_DB,
+) -> list[dict[str, Any]]:
+    """Classification rows of several models, in order (see :func:`classify_model`)."""
+    return [
+        classify_model(m, prototypes, scale=scale, mover_threshold_db=mover_threshold_db)
+        for m in models
+    ]
+
+
+# --- prototype files -------------------------------------------------------------------------
+
+def _prototype_from_record(rec: Mapping[str, Any], where: str, path: Path) -> Prototype:
+    missing = [k for k in ("class", "n_over_p", "l") if k not in rec or rec[k] in (None, "")]
+    if missing:
+        raise PrototypeError(path, f"{where}: missing " + ", ".join(missing))
+    try:
+        x, y = float(rec["n_over_p"]), float(rec["l"])
+    except (TypeError, ValueError):
+        raise PrototypeError(path, f"{where}: n_over_p and l must be numbers") from None
+    name = str(rec.get("name") or rec["class"])
+    try:
+        return Prototype(name, str(rec["class"]).strip(), x, y)
+    except ValueError as err:
+        raise PrototypeError(path, f"{where}: {err}") from None
+
+
+def load_prototypes(path: str | Path) -> tuple[Prototype, ...]:
+    """Read prototypes from a CSV or JSON file (chosen by extension).
+
+    CSV (``.csv``): a header row with the columns ``class``, ``n_over_p``,
+    ``l`` and optionally ``name``; one prototype per row::
+
+        name,class,n_over_p,l
+        goal,stationary,0.33,1
+        ball,passive,2,2
+
+    JSON (``.json``): a list of objects with the same keys, or an object
+    ``{"prototypes": [...]}``.  ``class`` must be one of :data:`CLASSES`
+    (CONTRACT 4); ``name`` defaults to the class.  Order matters only for
+    ties within one class.
+
+    Raises
+    ------
+    PrototypeError
+        Missing or unreadable file, unknown extension, no prototypes, a
+        missing field, a non-numeric coordinate or an unknown class.
+    """
+    p = Path(path)
+    suffix = p.suffix.lower()
+    if suffix not in (".csv", ".json"):
+        raise PrototypeError(p, "prototype file must be .csv or .json")
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise PrototypeError(p, "no such file") from None
+    except (OSError, UnicodeDecodeError) as err:
+        raise PrototypeError(p, f"cannot read: {err}") from None
+    records: list[Any]
+    if suffix == ".json":
+        try:
+            doc = json.loads(text)
+        except json.JSONDecodeError as err:
+            raise PrototypeError(p, f"not JSON: {err.msg} at line {err.lineno}") from None
+        if isinstance(doc, Mapping) and "prototypes" in doc:
+            doc = doc["prototypes"]
+        if not isinstance(doc, list):
+            raise PrototypeError(p, "expected a list of prototypes")
+        records = doc
+    else:
+        reader = csv.DictReader(text.splitlines())
+        fields = [f.strip() for f in (reader.fieldnames or [])]
+        missing = [k for k in ("class", "n_over_p", "l") if k not in fields]
+        if missing:
+            raise PrototypeError(p, "CSV header lacks " + ", ".join(missing))
+        records = [{(k or "").strip(): v for k, v in row.items()} for row in reader]
+    protos = []
+    for i, rec in enumerate(records, start=1):
+        where = f"prototype {i}"
+        if not isinstance(rec, Mapping):
+            raise PrototypeError(p, f"{where}: not an object")
+        protos.append(_prototype_from_record(rec, where, p))
+    if not protos:
+        raise PrototypeError(p, "no prototypes")
+    return tuple(protos)
