@@ -48,7 +48,7 @@ import math
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 import numpy.typing as npt
@@ -67,6 +67,7 @@ __all__ = [
     "classify_models",
     "classify_point",
     "classify_points",
+    "load_model_dict",
     "load_prototypes",
     "predictability_db",
     "validate_model_dict",
@@ -91,6 +92,18 @@ REQUIRED_MODEL_KEYS: tuple[str, ...] = (
     "noise_covariance",
 )
 """The CONTRACT 3 keys that classification reads (the others are not needed here)."""
+
+
+class SupportsToDict(Protocol):
+    """Anything with ``to_dict()`` giving the CONTRACT 3 JSON object (``model.Model``)."""
+
+    def to_dict(self) -> Mapping[str, Any]:
+        """The model as its JSON object."""
+        ...
+
+
+ModelLike = Mapping[str, Any] | SupportsToDict
+"""A model as a JSON object or as an object with ``to_dict()``."""
 
 
 class PrototypeError(CvatoolError, ValueError):
@@ -285,26 +298,27 @@ def _log_det(r: npt.NDArray[np.float64]) -> float:
 
 
 def classify_model(
-    model: Mapping[str, Any],
+    model: ModelLike,
     prototypes: Sequence[Prototype] = DEFAULT_PROTOTYPES,
     *,
     scale: tuple[float, float] = (1.0, 1.0),
     mover_threshold_db: float = MOVER_THRESHOLD_DB,
-    source: str | Path = "<memory>",
+    source: str | Path | None = None,
 ) -> dict[str, Any]:
     """One classification row (CONTRACT 4 plus extras) for one model.
 
     Parameters
     ----------
-    model : mapping
-        A model as in CONTRACT 3 (the JSON object, or ``Model.to_dict()``).
+    model : mapping or object with ``to_dict()``
+        A model as in CONTRACT 3: the JSON object, or a ``model.Model``.
     prototypes, scale
         As in :func:`classify_points`.
     mover_threshold_db : float
         Predictability (dB) at or above which an ``active`` agent is a
         ``"predictable"`` mover.
-    source : str or Path
-        Where the model came from, for error messages.
+    source : str or Path, optional
+        Where the model came from (a model file or log), for error messages;
+        when given, the row also has a ``source`` field.
 
     Returns
     -------
@@ -313,14 +327,16 @@ def classify_model(
         (name of the nearest prototype), ``distance``, ``mover``,
         ``log_det_R``, ``predictability`` (dB, ``None`` without
         ``output_variance``) and ``prediction_error.<column>`` (RMS, units of
-        y) for each output column.
+        y) for each output column; ``source`` last when given.
 
     Raises
     ------
     ModelError
         If the model is not a valid CONTRACT 3 model.
     """
-    validate_model_dict(model, source)
+    model = model.to_dict() if hasattr(model, "to_dict") else model
+    validate_model_dict(model, "<memory>" if source is None else source)
+    assert isinstance(model, Mapping)  # checked by validate_model_dict
     n, p, lag = int(model["n"]), int(model["p"]), int(model["l"])
     n_over_p = n / p
     proto, dist = classify_point(n_over_p, lag, prototypes, scale=scale)
@@ -331,7 +347,7 @@ def classify_model(
     var = model.get("output_variance")
     if var is not None:
         per_feature = predictability_db(var, r)
-        if np.all(np.isfinite(per_feature) | np.isposinf(per_feature)):
+        if np.all(np.isfinite(per_feature)):  # a zero error or variance leaves it unknown
             predictability = float(np.mean(per_feature))
     mover: str | None = None
     if proto.agent_class == "active" and predictability is not None:
@@ -352,11 +368,13 @@ def classify_model(
     rms = np.sqrt(np.clip(np.diag(r), 0.0, None))
     for column, e in zip(model["outputs"], rms, strict=True):
         row[f"prediction_error.{column}"] = float(e)
+    if source is not None:
+        row["source"] = str(source)
     return row
 
 
 def classify_models(
-    models: Iterable[Mapping[str, Any]],
+    models: Iterable[ModelLike],
     prototypes: Sequence[Prototype] = DEFAULT_PROTOTYPES,
     *,
     scale: tuple[float, float] = (1.0, 1.0),
@@ -367,6 +385,32 @@ def classify_models(
         classify_model(m, prototypes, scale=scale, mover_threshold_db=mover_threshold_db)
         for m in models
     ]
+
+
+def load_model_dict(path: str | Path) -> dict[str, Any]:
+    """Read a model JSON file (CONTRACT 3) and check what classification needs.
+
+    Raises
+    ------
+    ModelError
+        Missing or unreadable file, not JSON, or an invalid model
+        (:func:`validate_model_dict`).
+    """
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ModelError(p, "no such file") from None
+    except IsADirectoryError:
+        raise ModelError(p, "is a directory, not a model file") from None
+    except (OSError, UnicodeDecodeError) as err:
+        raise ModelError(p, f"cannot read: {err}") from None
+    try:
+        doc = json.loads(text)
+    except json.JSONDecodeError as err:
+        raise ModelError(p, f"not JSON: {err.msg} at line {err.lineno}") from None
+    validate_model_dict(doc, p)
+    return dict(doc)
 
 
 # --- prototype files -------------------------------------------------------------------------

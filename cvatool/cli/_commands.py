@@ -4,6 +4,7 @@ from __future__ import annotations
 
 # Each module below adds its commands to cvatool.cli._app.app when imported.
 from . import (  # noqa: F401
+    classify_cmd,
     convert_cmd,
     inspect_cmd,
 )

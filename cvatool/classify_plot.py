@@ -1,0 +1,188 @@
+"""The classification space as in the paper's Figure 1: x = n/p, y = l.
+
+Each agent is a labelled point, each prototype a marked point, and the class
+regions (the Voronoi cells of the prototypes under the metric of
+:mod:`cvatool.classify`) are shaded by classifying a grid with the same rule,
+so the picture cannot disagree with the table.  matplotlib is imported only
+when a plot is drawn (``import cvatool`` does not import it), with the
+headless Agg backend.  The format follows the file's extension: ``.png``,
+``.svg`` or ``.pdf``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .classify import CLASSES, DEFAULT_PROTOTYPES, Prototype, classify_points
+
+__all__ = ["CLASS_COLOURS", "PLOT_FORMATS", "PlotData", "PlottedPoint", "plot_classification"]
+
+PLOT_FORMATS: tuple[str, ...] = (".png", ".svg", ".pdf")
+"""File extensions a plot can be written as."""
+
+CLASS_COLOURS: dict[str, str] = {
+    "stationary": "#4c72b0",
+    "passive": "#dd8452",
+    "active": "#c44e52",
+}
+"""Colour of each class (region shading, agent points)."""
+
+GRID_SIZE = 200
+"""Grid cells per axis used to shade the class regions."""
+
+
+@dataclass(frozen=True)
+class PlottedPoint:
+    """One point drawn on the figure (an agent or a prototype)."""
+
+    label: str
+    n_over_p: float
+    l: float
+    agent_class: str
+
+
+@dataclass(frozen=True)
+class PlotData:
+    """What a figure shows, for tests and callers (points, not pixels).
+
+    Attributes
+    ----------
+    agents, prototypes : tuple of PlottedPoint
+        The labelled agent points and the marked prototypes, in drawing order.
+    xlim, ylim : (float, float)
+        Axis ranges.
+    regions : ndarray of str, shape (GRID_SIZE, GRID_SIZE)
+        Class of each shaded grid cell (row = l, column = n/p, from the
+        bottom left).
+    path : Path
+        The file written.
+    """
+
+    agents: tuple[PlottedPoint, ...]
+    prototypes: tuple[PlottedPoint, ...]
+    xlim: tuple[float, float]
+    ylim: tuple[float, float]
+    regions: np.ndarray[Any, np.dtype[np.str_]]
+    path: Path
+
+
+def _limits(values: Sequence[float], low: float, high: float, pad: float) -> tuple[float, float]:
+    lo = min([low, *[v - pad for v in values]])
+    hi = max([high, *[v + pad for v in values]])
+    return float(lo), float(hi)
+
+
+def plot_classification(
+    rows: Sequence[Mapping[str, Any]],
+    path: str | Path,
+    prototypes: Sequence[Prototype] = DEFAULT_PROTOTYPES,
+    *,
+    scale: tuple[float, float] = (1.0, 1.0),
+    title: str = "Classification space (n/p, l)",
+) -> PlotData:
+    """Draw the classification space with the agents of ``rows`` and write it to ``path``.
+
+    Parameters
+    ----------
+    rows : sequence of mapping
+        Classification rows (:func:`cvatool.classify.classify_model`); each
+        needs ``agent``, ``n_over_p``, ``l`` and ``class``.  Rows may carry
+        ``label`` to override the point's text (default: ``agent``).
+    path : str or Path
+        Output file, ``.png``, ``.svg`` or ``.pdf``; written atomically.
+    prototypes, scale
+        The rule used for the rows (the regions are shaded with it).
+    title : str
+        Figure title.
+
+    Returns
+    -------
+    PlotData
+        The points, limits and shaded regions actually drawn.
+
+    Raises
+    ------
+    ValueError
+        If the extension is not one of :data:`PLOT_FORMATS`.
+    """
+    out = Path(path)
+    if out.suffix.lower() not in PLOT_FORMATS:
+        raise ValueError(
+            f"{out}: plot format must be one of {', '.join(PLOT_FORMATS)} (by extension)"
+        )
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    from matplotlib.colors import ListedColormap
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Patch
+
+    from . import io as cio
+
+    agents = tuple(
+        PlottedPoint(
+            str(r.get("label", r["agent"])), float(r["n_over_p"]), float(r["l"]), str(r["class"])
+        )
+        for r in rows
+    )
+    protos = tuple(PlottedPoint(p.name, p.n_over_p, p.l, p.agent_class) for p in prototypes)
+    xs = [a.n_over_p for a in agents] + [p.n_over_p for p in protos]
+    ys = [a.l for a in agents] + [p.l for p in protos]
+    xlim = _limits(xs, 0.0, 2.5, 0.3)
+    xlim = (max(0.0, xlim[0]), xlim[1])
+    ylim = _limits(ys, 0.5, 3.5, 0.5)
+    ylim = (max(0.0, ylim[0]), ylim[1])
+
+    gx = np.linspace(xlim[0], xlim[1], GRID_SIZE)
+    gy = np.linspace(ylim[0], ylim[1], GRID_SIZE)
+    mx, my = np.meshgrid(gx, gy)
+    index, _ = classify_points(np.column_stack([mx.ravel(), my.ravel()]), prototypes, scale=scale)
+    cls_of_proto = np.array([p.agent_class for p in prototypes])
+    regions = cls_of_proto[index].reshape(GRID_SIZE, GRID_SIZE)
+    codes = np.vectorize(CLASSES.index)(regions)
+
+    fig = Figure(figsize=(7.0, 5.0))
+    ax = fig.add_subplot()
+    cmap = ListedColormap([CLASS_COLOURS[c] for c in CLASSES])
+    ax.imshow(
+        codes,
+        origin="lower",
+        extent=(xlim[0], xlim[1], ylim[0], ylim[1]),
+        aspect="auto",
+        cmap=cmap,
+        vmin=-0.5,
+        vmax=len(CLASSES) - 0.5,
+        alpha=0.18,
+        interpolation="nearest",
+    )
+    for p in protos:
+        ax.scatter([p.n_over_p], [p.l], marker="x", s=70, color=CLASS_COLOURS[p.agent_class])
+        ax.annotate(
+            p.label, (p.n_over_p, p.l), textcoords="offset points", xytext=(6, -12),
+            fontsize=8, color="0.35", gid="prototype-label",
+        )
+    for a in agents:
+        ax.scatter(
+            [a.n_over_p], [a.l], marker="o", s=45, color=CLASS_COLOURS.get(a.agent_class, "k"),
+            edgecolors="k", zorder=3,
+        )
+        ax.annotate(
+            a.label, (a.n_over_p, a.l), textcoords="offset points", xytext=(6, 5),
+            fontsize=9, gid="agent-label",
+        )
+    ax.set_xlim(*xlim)
+    ax.set_ylim(*ylim)
+    ax.set_xlabel("n/p (state dimension per output feature)")
+    ax.set_ylabel("l (lag)")
+    ax.set_title(title)
+    handles = [Patch(color=CLASS_COLOURS[c], alpha=0.5, label=c) for c in CLASSES]
+    ax.legend(handles=handles, loc="upper left", fontsize=8, title="class (shaded)")
+    fig.tight_layout()
+    with cio.atomic_output(out) as tmp:
+        fig.savefig(tmp, format=out.suffix.lower().lstrip("."))
+    return PlotData(agents, protos, xlim, ylim, regions, out)

@@ -1,0 +1,150 @@
+"""`cvatool classify`: place identified agents in the space (n/p, l) and name their class."""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+import typer
+from rich.table import Table
+
+from ._app import app, reported_errors, stdout_console
+
+TABLE_FORMATS = (".csv", ".parquet", ".pq", ".jsonl")
+DEFAULT_PLOT_NAME = "classification.png"
+
+
+def _json_safe(value: Any) -> Any:
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def _show_table(rows: list[dict[str, Any]]) -> None:
+    table = Table(title="Classification in (n/p, l)")
+    for name, justify in (
+        ("agent", "left"), ("l", "right"), ("n", "right"), ("p", "right"), ("n/p", "right"),
+        ("class", "left"), ("mover", "left"), ("log|R|", "right"),
+        ("predictability dB", "right"), ("RMS error per feature", "right"),
+    ):
+        table.add_column(name, justify=justify)  # type: ignore[arg-type]
+    for r in rows:
+        errors = [v for k, v in r.items() if k.startswith("prediction_error.")]
+        pred = r["predictability"]
+        table.add_row(
+            r["agent"], str(r["l"]), str(r["n"]), str(r["p"]), f"{r['n_over_p']:.3g}",
+            r["class"], r["mover"] or "", f"{r['log_det_R']:.3g}",
+            "" if pred is None else f"{pred:.1f}",
+            " ".join(f"{e:.3g}" for e in errors),
+        )
+    stdout_console().print(table)
+
+
+def _labelled(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Rows with a plot ``label``: the agent, plus its source's name when agents repeat."""
+    names = [r["agent"] for r in rows]
+    out = []
+    for r in rows:
+        label = r["agent"]
+        if names.count(label) > 1 and "source" in r:
+            label = f"{label} ({Path(r['source']).stem})"
+        out.append({**r, "label": label})
+    return out
+
+
+def _rows_from_inputs(
+    inputs: list[Path], classify_kw: dict[str, Any]
+) -> list[dict[str, Any]]:
+    from .. import classify as cl
+
+    rows: list[dict[str, Any]] = []
+    for path in inputs:
+        if path.suffix.lower() == ".json":
+            rows.append(cl.classify_model(cl.load_model_dict(path), source=path, **classify_kw))
+        else:
+            from .. import identify
+
+            for model in identify.identify_log(path).models:
+                rows.append(cl.classify_model(model, source=path, **classify_kw))
+    return rows
+
+
+@app.command("classify")
+def classify_command(
+    inputs: list[Path] = typer.Argument(
+        ...,
+        metavar="MODEL.json|LOG",
+        help="Model files (.json, from `cvatool identify`), or a log to identify first.",
+        show_default=False,
+    ),
+    prototypes: Path | None = typer.Option(
+        None, "--prototypes", metavar="FILE",
+        help="Labelled points replacing the paper's: CSV (name,class,n_over_p,l) or JSON list.",
+    ),
+    mover_threshold: float = typer.Option(
+        30.0, "--mover-threshold", metavar="DB",
+        help="Predictability (dB) at or above which an active agent is a predictable mover.",
+    ),
+    json_lines: bool = typer.Option(False, "--json", help="Write JSON lines (one per agent)."),
+    output: Path | None = typer.Option(
+        None, "-o", "--output", metavar="FILE",
+        help="Write the rows to FILE: .csv, .parquet or .jsonl (by extension).",
+    ),
+    plot: bool = typer.Option(
+        False, "--plot",
+        help=f"Draw the classification space to {DEFAULT_PLOT_NAME} beside -o "
+        "(or in the current folder).",
+    ),
+    plot_file: Path | None = typer.Option(
+        None, "--plot-file", metavar="FILE",
+        help="Draw the classification space to FILE (.png, .svg or .pdf); implies --plot.",
+    ),
+) -> None:
+    """Classify agents as stationary, passive or active by their model's (n/p, l).
+
+    Each agent gets the class of the nearest prototype (Euclidean distance in
+    the plane x = n/p, y = l); the default prototypes are the paper's points
+    (goal and line (0.5, 1), stationary opponent (0.75, 1), ball (2, 2),
+    moving opponent (1.5, 3)).  A tie goes to the simpler class.  Within
+    active, `mover` says whether its one-step prediction is good
+    (predictability = mean over features of 10 log10(variance / error
+    variance) at or above --mover-threshold).
+    """
+    from .. import classify as cl
+    from ..classify_plot import PLOT_FORMATS
+
+    if output is not None and output.suffix.lower() not in TABLE_FORMATS:
+        raise typer.BadParameter(
+            f"{output}: output must be .csv, .parquet or .jsonl", param_hint="'-o'"
+        )
+    if plot_file is not None and plot_file.suffix.lower() not in PLOT_FORMATS:
+        raise typer.BadParameter(
+            f"{plot_file}: plot must be .png, .svg or .pdf", param_hint="'--plot-file'"
+        )
+    plot_path: Path | None = plot_file
+    if plot and plot_path is None:
+        plot_path = (output.parent if output is not None else Path()) / DEFAULT_PLOT_NAME
+
+    with reported_errors():
+        protos = cl.load_prototypes(prototypes) if prototypes else cl.DEFAULT_PROTOTYPES
+        kw = {"prototypes": protos, "mover_threshold_db": mover_threshold}
+        rows = _rows_from_inputs(inputs, kw)
+        if output is not None:
+            import pandas as pd
+
+            from .. import io as cio
+
+            cio.write_table(pd.DataFrame(rows), output)
+        if plot_path is not None:
+            from ..classify_plot import plot_classification
+
+            plot_classification(_labelled(rows), plot_path, protos)
+
+    if json_lines:
+        for r in rows:
+            sys.stdout.write(json.dumps({k: _json_safe(v) for k, v in r.items()}) + "\n")
+    else:
+        _show_table(rows)
