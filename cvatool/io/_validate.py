@@ -1,0 +1,158 @@
+"""Checks that make a table a contract log (``CONTRACT.md`` section 1).
+
+Name checks run on the column names alone (before any data is read); dtype and
+timestamp checks run chunk by chunk, so that a streamed log is checked as it
+is read.  Every failure is a :class:`~cvatool.errors.LogError` with a short,
+exact message.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from collections.abc import Sequence
+
+import numpy as np
+import pandas as pd
+
+from ..contract import INPUT_RE, OUTPUT_RE, SPECIAL_COLUMNS
+from ..errors import LogError
+
+INTEGER_COLUMNS = ("timestamp", "episode")
+
+
+def is_data_column(name: str) -> bool:
+    """Whether ``name`` is an input (``u.*``) or output (``y.<agent>.*``) column."""
+    return bool(INPUT_RE.match(name) or OUTPUT_RE.match(name))
+
+
+def check_names(path: str, names: Sequence[str]) -> None:
+    """Check a log's column names: contract names, no duplicates, some data columns.
+
+    Parameters
+    ----------
+    path : str
+        The log, for messages.
+    names : sequence of str
+        The column names in file order.
+
+    Raises
+    ------
+    LogError
+        A duplicate name, a name that is not a contract column, or no
+        ``u.*`` / ``y.*.*`` column at all.
+    """
+    for name, count in Counter(names).items():
+        if count > 1:
+            raise LogError(path, f"duplicate column {name!r}")
+    for name in names:
+        if name not in SPECIAL_COLUMNS and not is_data_column(name):
+            raise LogError(
+                path,
+                f"bad column name {name!r} (expected u.<name>, y.<agent>.<name>, "
+                "timestamp, episode, reward or done)",
+            )
+    if not any(is_data_column(n) for n in names):
+        raise LogError(path, "no u.<name> or y.<agent>.<name> columns")
+
+
+def _integer(path: str, name: str, s: pd.Series) -> np.ndarray:
+    if s.hasnans:
+        raise LogError(path, f"column {name!r} has missing values")
+    if pd.api.types.is_datetime64_any_dtype(s.dtype):
+        return np.asarray(s.astype("datetime64[ns]").to_numpy().view(np.int64))
+    if pd.api.types.is_integer_dtype(s.dtype) and not pd.api.types.is_bool_dtype(s.dtype):
+        return s.to_numpy(dtype=np.int64)
+    raise LogError(path, f"column {name!r} is not integer ({s.dtype})")
+
+
+def _number(path: str, name: str, s: pd.Series) -> np.ndarray:
+    if pd.api.types.is_numeric_dtype(s.dtype) and not pd.api.types.is_complex_dtype(s.dtype):
+        return s.to_numpy(dtype=np.float64, na_value=np.nan)
+    raise LogError(path, f"column {name!r} is not numeric ({s.dtype})")
+
+
+def _flag(path: str, name: str, s: pd.Series) -> np.ndarray:
+    if s.hasnans:
+        raise LogError(path, f"column {name!r} has missing values")
+    if pd.api.types.is_bool_dtype(s.dtype):
+        return s.to_numpy(dtype=bool)
+    raise LogError(path, f"column {name!r} is not bool ({s.dtype})")
+
+
+def conform(path: str, table: pd.DataFrame) -> pd.DataFrame:
+    """Return ``table`` with the contract's dtypes and an ``episode`` column.
+
+    ``timestamp`` and ``episode`` become int64, ``u.*``, ``y.*.*`` and
+    ``reward`` float64 (missing values NaN), ``done`` bool.  A missing
+    ``episode`` is added (all 0) after ``timestamp``, or first.  The index is
+    reset to 0..n-1.
+
+    Raises
+    ------
+    LogError
+        A column of the wrong kind, or missing values in ``timestamp``,
+        ``episode`` or ``done``.
+    """
+    columns: dict[str, np.ndarray] = {}
+    if "episode" not in table.columns:
+        if "timestamp" not in table.columns:
+            columns["episode"] = np.zeros(len(table), dtype=np.int64)
+    for name in table.columns:
+        s = table[name]
+        if name in INTEGER_COLUMNS:
+            columns[name] = _integer(path, name, s)
+        elif name == "done":
+            columns[name] = _flag(path, name, s)
+        else:
+            columns[name] = _number(path, name, s)
+        if name == "timestamp" and "episode" not in table.columns:
+            columns["episode"] = np.zeros(len(table), dtype=np.int64)
+    return pd.DataFrame(columns, copy=False)
+
+
+class RowChecker:
+    """Check, chunk by chunk, that timestamps increase strictly within each episode.
+
+    Parameters
+    ----------
+    path : str
+        The log, for messages.
+    """
+
+    def __init__(self, path: str) -> None:
+        self.path = path
+        self.rows = 0
+        self._last: dict[int, int] = {}
+
+    def check(self, chunk: pd.DataFrame) -> None:
+        """Check the next chunk (already conformed); raise LogError on a violation."""
+        if "timestamp" in chunk.columns and len(chunk):
+            episode = chunk["episode"].to_numpy()
+            stamp = chunk["timestamp"].to_numpy()
+            order = np.argsort(episode, kind="stable")
+            ep, ts = episode[order], stamp[order]
+            same = ep[1:] == ep[:-1]
+            bad = np.flatnonzero(same & (ts[1:] <= ts[:-1]))
+            if bad.size:
+                row = int(order[1:][bad].min())
+                self._fail(int(episode[row]), row)
+            starts = np.flatnonzero(np.r_[True, ~same])
+            ends = np.r_[starts[1:] - 1, len(ep) - 1]
+            for s, e in zip(starts.tolist(), ends.tolist(), strict=True):
+                key = int(ep[s])
+                last = self._last.get(key)
+                if last is not None and int(ts[s]) <= last:
+                    self._fail(key, int(order[s]))
+                self._last[key] = int(ts[e])
+        self.rows += len(chunk)
+
+    def _fail(self, episode: int, row: int) -> None:
+        raise LogError(
+            self.path,
+            f"timestamps not strictly increasing in episode {episode} (row {self.rows + row})",
+        )
+
+    def finish(self) -> None:
+        """Raise LogError if no row was seen at all (an empty log)."""
+        if self.rows == 0:
+            raise LogError(self.path, "empty log (no rows)")

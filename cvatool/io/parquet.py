@@ -1,0 +1,138 @@
+"""The Parquet form of a log (``CONTRACT.md`` section 1): read, stream, write."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Sequence
+from typing import IO
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from ..contract import CONTRACT_VERSION, INPUT_RE, OUTPUT_RE, Log
+from ..errors import LogError
+from ._select import resolve_globs
+from ._validate import RowChecker, check_names, conform
+
+HIDDEN_METADATA = ("pandas", "ARROW:schema")
+"""File metadata keys that belong to the libraries, not to the log."""
+
+
+def unit_of(name: str) -> str | None:
+    """The unit recorded in a column's field metadata: y pixels, u unitless, timestamp ns."""
+    if OUTPUT_RE.match(name):
+        return "pixels"
+    if INPUT_RE.match(name):
+        return "unitless"
+    if name == "timestamp":
+        return "ns"
+    return None
+
+
+def arrow_type(name: str) -> pa.DataType:
+    """The Parquet column type of a contract column."""
+    if name in ("timestamp", "episode"):
+        return pa.int64()
+    if name == "done":
+        return pa.bool_()
+    return pa.float64()
+
+
+def _open(path: str, stream: IO[bytes]) -> pq.ParquetFile:
+    try:
+        return pq.ParquetFile(stream)
+    except (pa.ArrowException, OSError, ValueError) as err:
+        raise LogError(path, "truncated or corrupt Parquet file (no valid footer)") from err
+
+
+def _metadata(pf: pq.ParquetFile) -> dict[str, str]:
+    raw = pf.schema_arrow.metadata or {}
+    out: dict[str, str] = {}
+    for k, v in raw.items():
+        key = k.decode("utf-8", "replace")
+        if key not in HIDDEN_METADATA:
+            out[key] = v.decode("utf-8", "replace")
+    return out
+
+
+def read_columns(path: str, stream: IO[bytes]) -> tuple[list[str], dict[str, str]]:
+    """Return the column names and the file metadata, reading only the footer."""
+    pf = _open(path, stream)
+    names = list(pf.schema_arrow.names)
+    check_names(path, names)
+    return names, _metadata(pf)
+
+
+def _to_frame(path: str, table: pa.Table | pa.RecordBatch) -> pd.DataFrame:
+    try:
+        frame = table.to_pandas()
+    except (pa.ArrowException, ValueError) as err:
+        raise LogError(path, f"cannot convert Parquet data: {err}") from err
+    return conform(path, frame)
+
+
+def iter_chunks(
+    path: str, stream: IO[bytes], globs: Sequence[str] | None, chunk_rows: int
+) -> Iterator[pd.DataFrame]:
+    """Yield the log as conformed DataFrames of up to ``chunk_rows`` rows, selected columns only.
+
+    Raises
+    ------
+    LogError
+        A corrupt file, bad columns, timestamps not increasing, or no rows.
+    """
+    pf = _open(path, stream)
+    names = list(pf.schema_arrow.names)
+    check_names(path, names)
+    keep = resolve_globs(path, names, globs)
+    checker = RowChecker(path)
+    batches = pf.iter_batches(batch_size=chunk_rows, columns=keep, use_threads=False)
+    while True:
+        try:
+            batch = next(batches)
+        except StopIteration:
+            break
+        except (pa.ArrowException, OSError, ValueError) as err:
+            raise LogError(path, "corrupt Parquet data") from err
+        chunk = _to_frame(path, batch)
+        checker.check(chunk)
+        yield chunk
+    checker.finish()
+
+
+def read(path: str, stream: IO[bytes], globs: Sequence[str] | None) -> Log:
+    """Read a whole Parquet log (selected columns only) into a validated :class:`Log`."""
+    pf = _open(path, stream)
+    names = list(pf.schema_arrow.names)
+    check_names(path, names)
+    keep = resolve_globs(path, names, globs)
+    try:
+        table = pf.read(columns=keep, use_threads=False)
+    except (pa.ArrowException, OSError, ValueError) as err:
+        raise LogError(path, "corrupt Parquet data") from err
+    frame = _to_frame(path, table)
+    checker = RowChecker(path)
+    checker.check(frame)
+    checker.finish()
+    return Log(table=frame, metadata=_metadata(pf), source=path)
+
+
+def to_arrow(log: Log) -> pa.Table:
+    """The contract's Arrow table for ``log``: typed columns, units, file metadata."""
+    table = log.table
+    fields, arrays = [], []
+    for name in table.columns:
+        typ = arrow_type(name)
+        unit = unit_of(name)
+        meta = {"unit": unit} if unit else None
+        fields.append(pa.field(name, typ, nullable=False, metadata=meta))
+        dtype = np.int64 if typ == pa.int64() else bool if typ == pa.bool_() else np.float64
+        arrays.append(pa.array(table[name].to_numpy(dtype=dtype), type=typ))
+    metadata = {"cvatool.contract": CONTRACT_VERSION, **log.metadata}
+    return pa.Table.from_arrays(arrays, schema=pa.schema(fields, metadata=metadata))
+
+
+def write(log: Log, where: str | IO[bytes]) -> None:
+    """Write ``log`` (already conformed) as zstd Parquet to a path or binary stream."""
+    pq.write_table(to_arrow(log), where, compression="zstd")
