@@ -160,10 +160,10 @@ def plot_classification(
         alpha=0.18,
         interpolation="nearest",
     )
-    for p in protos:
+    for i, p in enumerate(protos):
         ax.scatter([p.n_over_p], [p.l], marker="x", s=70, color=CLASS_COLOURS[p.agent_class])
-        ax.annotate(
-            p.label, (p.n_over_p, p.l), textcoords="offset points", xytext=(6, -12),
+        ax.annotate(  # alternate rows so that close prototypes' labels do not overlap
+            p.label, (p.n_over_p, p.l), textcoords="offset points", xytext=(6, -12 - 10 * (i % 2)),
             fontsize=8, color="0.35", gid="prototype-label",
         )
     for a in agents:
@@ -183,6 +183,7 @@ def plot_classification(
     handles = [Patch(color=CLASS_COLOURS[c], alpha=0.5, label=c) for c in CLASSES]
     ax.legend(handles=handles, loc="upper left", fontsize=8, title="class (shaded)")
     fig.tight_layout()
-    with cio.atomic_output(out) as tmp:
+    # SVG keeps its text as text (searchable, editable) rather than glyph paths.
+    with matplotlib.rc_context({"svg.fonttype": "none"}), cio.atomic_output(out) as tmp:
         fig.savefig(tmp, format=out.suffix.lower().lstrip("."))
     return PlotData(agents, protos, xlim, ylim, regions, out)

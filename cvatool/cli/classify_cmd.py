@@ -6,11 +6,12 @@ import json
 import math
 import sys
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import typer
 from rich.table import Table
 
+from ..classify import MOVER_THRESHOLD_DB
 from ._app import app, reported_errors, stdout_console
 
 TABLE_FORMATS = (".csv", ".parquet", ".pq", ".jsonl")
@@ -74,34 +75,35 @@ def _rows_from_inputs(
 
 @app.command("classify")
 def classify_command(
-    inputs: list[Path] = typer.Argument(
-        ...,
+    inputs: Annotated[list[Path], typer.Argument(
         metavar="MODEL.json|LOG",
         help="Model files (.json, from `cvatool identify`), or a log to identify first.",
         show_default=False,
-    ),
-    prototypes: Path | None = typer.Option(
-        None, "--prototypes", metavar="FILE",
+    )],
+    prototypes: Annotated[Path | None, typer.Option(
+        "--prototypes", metavar="FILE",
         help="Labelled points replacing the paper's: CSV (name,class,n_over_p,l) or JSON list.",
-    ),
-    mover_threshold: float = typer.Option(
-        30.0, "--mover-threshold", metavar="DB",
+    )] = None,
+    mover_threshold: Annotated[float, typer.Option(
+        "--mover-threshold", metavar="DB",
         help="Predictability (dB) at or above which an active agent is a predictable mover.",
-    ),
-    json_lines: bool = typer.Option(False, "--json", help="Write JSON lines (one per agent)."),
-    output: Path | None = typer.Option(
-        None, "-o", "--output", metavar="FILE",
+    )] = MOVER_THRESHOLD_DB,
+    json_lines: Annotated[bool, typer.Option(
+        "--json", help="Write JSON lines (one per agent) instead of the table.",
+    )] = False,
+    output: Annotated[Path | None, typer.Option(
+        "-o", "--output", metavar="FILE",
         help="Write the rows to FILE: .csv, .parquet or .jsonl (by extension).",
-    ),
-    plot: bool = typer.Option(
-        False, "--plot",
+    )] = None,
+    plot: Annotated[bool, typer.Option(
+        "--plot",
         help=f"Draw the classification space to {DEFAULT_PLOT_NAME} beside -o "
         "(or in the current folder).",
-    ),
-    plot_file: Path | None = typer.Option(
-        None, "--plot-file", metavar="FILE",
+    )] = False,
+    plot_file: Annotated[Path | None, typer.Option(
+        "--plot-file", metavar="FILE",
         help="Draw the classification space to FILE (.png, .svg or .pdf); implies --plot.",
-    ),
+    )] = None,
 ) -> None:
     """Classify agents as stationary, passive or active by their model's (n/p, l).
 

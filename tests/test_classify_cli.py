@@ -1,0 +1,165 @@
+"""`cvatool classify` on hand-made model files: outputs, schema, plot, and bad inputs.
+
+Bad model files must give one line ``cvatool: error: <file>: <problem>`` on
+stderr, exit code 1 and no output file.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import jsonschema
+import pandas as pd
+import pytest
+from typer.testing import CliRunner
+
+from cvatool.cli import app
+
+from .test_classify import make_model
+
+SCHEMA = json.loads(
+    (Path(__file__).resolve().parents[1] / "schemas" / "classification.schema.json").read_text()
+)
+
+
+@pytest.fixture(autouse=True)
+def _plain_terminal(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("TTY_COMPATIBLE", "0")
+    monkeypatch.setenv("COLUMNS", "200")
+
+
+def write_models(folder: Path) -> list[Path]:
+    """ball (n 4, p 2, l 2), goal (n 2, p 6, l 1) and opponent (n 6, p 4, l 3) model files."""
+    specs: list[dict[str, Any]] = [
+        {"agent": "ball", "n": 4, "p": 2, "l": 2, "r_diag": [4.0, 1.0], "variance": [400.0, 100.0]},
+        {"agent": "goal", "n": 2, "p": 6, "l": 1, "r_diag": [0.25] * 6, "variance": [25.0] * 6},
+        {"agent": "agent", "n": 6, "p": 4, "l": 3, "r_diag": [1.0] * 4, "variance": [1e4] * 4},
+    ]
+    paths = []
+    for spec in specs:
+        path = folder / f"{spec['agent']}.json"
+        path.write_text(json.dumps(make_model(**spec)))
+        paths.append(path)
+    return paths
+
+
+def run(*args: str) -> Any:
+    return CliRunner().invoke(app, list(args))
+
+
+def test_json_lines_follow_the_contract_and_the_schema(tmp_path: Path) -> None:
+    paths = write_models(tmp_path)
+    result = run("classify", *map(str, paths), "--json")
+    assert result.exit_code == 0, result.stderr
+    rows = [json.loads(line) for line in result.stdout.splitlines()]
+    for row in rows:
+        jsonschema.validate(row, SCHEMA)
+    summary = [(r["agent"], r["l"], r["n"], r["p"], r["class"], r["mover"]) for r in rows]
+    assert summary == [
+        ("ball", 2, 4, 2, "passive", None),
+        ("goal", 1, 2, 6, "stationary", None),
+        ("agent", 3, 6, 4, "active", "predictable"),  # 10 log10(1e4 / 1) = 40 dB >= 30
+    ]
+    # ball: 10 log10(400 / 4) = 20 and 10 log10(100 / 1) = 20 -> 20 dB
+    assert rows[0]["predictability"] == pytest.approx(20.0)
+    assert rows[0]["prediction_error.y.ball.f0"] == pytest.approx(2.0)
+    assert rows[1]["n_over_p"] == pytest.approx(1 / 3)
+    assert rows[0]["source"] == str(paths[0])
+
+
+def test_terminal_table(tmp_path: Path) -> None:
+    result = run("classify", *map(str, write_models(tmp_path)))
+    assert result.exit_code == 0, result.stderr
+    for word in ("ball", "passive", "goal", "stationary", "agent", "active", "predictable"):
+        assert word in result.stdout
+
+
+@pytest.mark.parametrize("suffix", [".csv", ".parquet", ".jsonl"])
+def test_output_file_by_extension(tmp_path: Path, suffix: str) -> None:
+    out = tmp_path / f"rows{suffix}"
+    result = run("classify", *map(str, write_models(tmp_path)), "-o", str(out))
+    assert result.exit_code == 0, result.stderr
+    if suffix == ".csv":
+        df = pd.read_csv(out)
+    elif suffix == ".parquet":
+        df = pd.read_parquet(out)
+    else:
+        df = pd.read_json(out, lines=True)
+    assert df["agent"].tolist() == ["ball", "goal", "agent"]
+    assert df["class"].tolist() == ["passive", "stationary", "active"]
+    assert df["l"].tolist() == [2, 1, 3]
+
+
+def test_custom_prototypes_file(tmp_path: Path) -> None:
+    protos = tmp_path / "protos.csv"
+    # Everything with l <= 2 is 'stationary' unless n/p is large.
+    protos.write_text("name,class,n_over_p,l\nlow,stationary,1,1.5\nhigh,active,1,4\n")
+    result = run("classify", *map(str, write_models(tmp_path)), "--prototypes", str(protos),
+                 "--json")
+    assert result.exit_code == 0, result.stderr
+    rows = [json.loads(line) for line in result.stdout.splitlines()]
+    # ball (2, 2): low sqrt(1 + 0.25) = 1.118, high sqrt(1 + 4) = 2.236 -> stationary
+    # agent (1.5, 3): low sqrt(0.25 + 2.25) = 1.58, high sqrt(0.25 + 1) = 1.118 -> active
+    assert [r["class"] for r in rows] == ["stationary", "stationary", "active"]
+    assert [r["prototype"] for r in rows] == ["low", "low", "high"]
+
+
+def test_plot_file_holds_the_points(tmp_path: Path) -> None:
+    plot = tmp_path / "space.svg"
+    result = run("classify", *map(str, write_models(tmp_path)), "--plot-file", str(plot))
+    assert result.exit_code == 0, result.stderr
+    svg = plot.read_text()
+    for label in ("ball", "goal", "agent", "moving opponent", "stationary opponent"):
+        assert f">{label}<" in svg or label in svg
+
+
+def test_plot_flag_writes_beside_the_output(tmp_path: Path) -> None:
+    out = tmp_path / "sub" / "rows.csv"
+    out.parent.mkdir()
+    result = run("classify", *map(str, write_models(tmp_path)), "-o", str(out), "--plot")
+    assert result.exit_code == 0, result.stderr
+    assert (out.parent / "classification.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def _bad(folder: Path, kind: str) -> tuple[Path, str]:
+    path = folder / "bad.json"
+    model = make_model()
+    if kind == "contract":
+        model["contract"] = "7"
+        path.write_text(json.dumps(model))
+        return path, "contract version '7', expected '1'"
+    if kind == "missing":
+        del model["n"]
+        path.write_text(json.dumps(model))
+        return path, "missing key 'n'"
+    if kind == "not-json":
+        path.write_text("{\"contract\": ")
+        return path, "not JSON: Expecting value at line 1"
+    path = folder / "absent.json"
+    return path, "no such file"
+
+
+@pytest.mark.parametrize("kind", ["contract", "missing", "not-json", "absent"])
+def test_bad_model_files_give_one_line_and_no_output(tmp_path: Path, kind: str) -> None:
+    good = write_models(tmp_path)
+    bad, problem = _bad(tmp_path, kind)
+    out = tmp_path / "rows.csv"
+    plot = tmp_path / "plot.png"
+    result = run("classify", str(good[0]), str(bad), "-o", str(out), "--plot-file", str(plot))
+    assert result.exit_code == 1
+    assert result.stderr == f"cvatool: error: {bad}: {problem}\n"
+    assert result.stdout == ""
+    assert not out.exists()
+    assert not plot.exists()
+
+
+def test_bad_extensions_are_usage_errors(tmp_path: Path) -> None:
+    good = write_models(tmp_path)
+    result = run("classify", str(good[0]), "--plot-file", str(tmp_path / "p.gif"))
+    assert result.exit_code == 2
+    assert "plot must be .png, .svg or .pdf" in result.stderr
+    result = run("classify", str(good[0]), "-o", str(tmp_path / "rows.xlsx"))
+    assert result.exit_code == 2
+    assert not (tmp_path / "rows.xlsx").exists()
