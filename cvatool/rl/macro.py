@@ -1,0 +1,218 @@
+"""Action persistence: macro actions held until the quantized state changes.
+
+The paper ("Action and State spaces", after Asada et al. 1995) keeps one action
+primitive until the current state changes, and only then updates Q.  A hold of
+``k`` ticks is one semi-MDP transition (Bradtke & Duff 1995; Sutton, Precup &
+Singh 1999) with
+
+    r^(k) = sum_{i=0}^{k-1} gamma^i r_i,     discount gamma^k.
+
+A hold also ends when it reaches ``max_hold`` ticks (a decision point in the
+same state, so that a state that never changes cannot keep one action
+forever), or when the episode ends: *terminated* (the task ended: no
+bootstrap) or *truncated* (time limit: bootstrap from the last state).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+DEFAULT_MAX_HOLD = 50
+"""Default cap on a hold, in ticks (``--max-hold``)."""
+
+
+@dataclass(frozen=True)
+class MacroTransitions:
+    """A batch of semi-MDP transitions ``(s, a, r^(k), gamma^k, s', terminated)``.
+
+    Attributes
+    ----------
+    state, action : numpy.ndarray of int64, (N,)
+        State id where the hold started and the held action.
+    reward : numpy.ndarray, (N,)
+        Discounted reward over the hold, ``r^(k)``.
+    discount : numpy.ndarray, (N,)
+        ``gamma**k``.
+    next_state : numpy.ndarray of int64, (N,)
+        State id where the hold ended (meaningless where ``terminated``).
+    terminated : numpy.ndarray of bool, (N,)
+        The task ended at the end of the hold: no bootstrap.
+    ticks : numpy.ndarray of int64, (N,)
+        Hold length ``k``.
+    dropped_tails : int
+        Holds at the end of an episode without a successor state (the log
+        ends, or the episode was cut without ``done``): not usable, left out.
+    """
+
+    state: NDArray[np.int64]
+    action: NDArray[np.int64]
+    reward: NDArray[np.float64]
+    discount: NDArray[np.float64]
+    next_state: NDArray[np.int64]
+    terminated: NDArray[np.bool_]
+    ticks: NDArray[np.int64]
+    dropped_tails: int = 0
+
+    def __len__(self) -> int:
+        return int(self.state.size)
+
+    def take(self, idx: ArrayLike) -> MacroTransitions:
+        """The transitions at ``idx`` (a permutation or a subset)."""
+        i = np.asarray(idx)
+        return MacroTransitions(
+            self.state[i], self.action[i], self.reward[i], self.discount[i],
+            self.next_state[i], self.terminated[i], self.ticks[i], self.dropped_tails,
+        )
+
+
+def macro_transitions(
+    states: ArrayLike,
+    actions: ArrayLike,
+    rewards: ArrayLike,
+    episode: ArrayLike,
+    done: ArrayLike,
+    *,
+    gamma: float,
+    max_hold: int = DEFAULT_MAX_HOLD,
+    truncated: ArrayLike | None = None,
+) -> MacroTransitions:
+    """Cut a logged trajectory into macro transitions (vectorised, no loop per row).
+
+    A hold starts at row ``t`` when the episode starts, the previous row was
+    ``done``, the action changes, or the state changes; a hold longer than
+    ``max_hold`` rows is cut into pieces of ``max_hold`` (each a decision point).
+    A hold cut by a logged action change ends in its own state (an interrupted
+    option, Sutton, Precup & Singh 1999, sec. 5).
+
+    Parameters
+    ----------
+    states : array_like of int, (T,)
+        State id seen when the row's action was chosen.
+    actions : array_like of int, (T,)
+        Action id of each row.
+    rewards : array_like of float, (T,)
+        Reward received after the row's action.
+    episode : array_like of int, (T,)
+        Episode id of each row (rows of one episode contiguous, in time order).
+    done : array_like of bool, (T,)
+        The episode ended after this row (taken as *terminated* unless
+        ``truncated`` says otherwise).
+    gamma : float
+        Discount per row.
+    max_hold : int
+        Cap on a hold, in rows.
+    truncated : array_like of bool, (T,), optional
+        Rows where ``done`` is a time limit: the last observation is not in
+        the log, so such a final hold cannot bootstrap and is dropped.
+
+    Returns
+    -------
+    MacroTransitions
+    """
+    s = np.asarray(states, dtype=np.int64)
+    a = np.asarray(actions, dtype=np.int64)
+    r = np.asarray(rewards, dtype=float)
+    ep = np.asarray(episode, dtype=np.int64)
+    dn = np.asarray(done, dtype=bool)
+    tr = np.zeros_like(dn) if truncated is None else np.asarray(truncated, dtype=bool)
+    n = s.size
+    if not (a.size == r.size == ep.size == dn.size == tr.size == n):
+        raise ValueError("states, actions, rewards, episode and done must have the same length")
+    if max_hold < 1:
+        raise ValueError(f"max_hold must be >= 1, got {max_hold}")
+    empty_i = np.zeros(0, dtype=np.int64)
+    if n == 0:
+        return MacroTransitions(empty_i, empty_i, np.zeros(0), np.zeros(0), empty_i,
+                                np.zeros(0, dtype=bool), empty_i)
+    starts = np.ones(n, dtype=bool)
+    starts[1:] = (ep[1:] != ep[:-1]) | dn[:-1] | (a[1:] != a[:-1]) | (s[1:] != s[:-1])
+    run_start = np.flatnonzero(starts)
+    run_id = np.cumsum(starts) - 1
+    pos = np.arange(n) - run_start[run_id]
+    chunk_start = pos % max_hold == 0
+    chunk_id = np.cumsum(chunk_start) - 1
+    first = np.flatnonzero(chunk_start)
+    last = np.append(first[1:] - 1, n - 1)
+    offset = np.arange(n) - first[chunk_id]
+    # r^(k) = sum_i gamma^i r_i over each hold (semi-MDP reward, Bradtke & Duff 1995)
+    reward_k = np.bincount(chunk_id, weights=r * gamma**offset, minlength=first.size)
+    ticks = last - first + 1
+    term = dn[last] & ~tr[last]
+    nxt = last + 1
+    has_next = (nxt < n) & ~dn[last]
+    has_next[has_next] &= ep[nxt[has_next]] == ep[last[has_next]]
+    keep = term | has_next
+    next_state = np.where(has_next, s[np.minimum(nxt, n - 1)], s[first])
+    return MacroTransitions(
+        state=s[first][keep],
+        action=a[first][keep],
+        reward=reward_k[keep],
+        discount=(gamma ** ticks.astype(float))[keep],
+        next_state=next_state[keep],
+        terminated=term[keep],
+        ticks=ticks[keep],
+        dropped_tails=int((~keep).sum()),
+    )
+
+
+class MacroBatch:
+    """Per-environment bookkeeping of the current hold, for batched online learning.
+
+    Parameters
+    ----------
+    num_envs : int
+        Batch size ``B``.
+    gamma : float
+        Discount per tick.
+    max_hold : int
+        Cap on a hold, in ticks.
+    """
+
+    def __init__(self, num_envs: int, gamma: float, max_hold: int = DEFAULT_MAX_HOLD) -> None:
+        if max_hold < 1:
+            raise ValueError(f"max_hold must be >= 1, got {max_hold}")
+        self.gamma = gamma
+        self.max_hold = max_hold
+        self.state = np.zeros(num_envs, dtype=np.int64)
+        self.action = np.zeros(num_envs, dtype=np.int64)
+        self.reward = np.zeros(num_envs)
+        self.discount = np.ones(num_envs)
+        self.ticks = np.zeros(num_envs, dtype=np.int64)
+
+    def begin(self, mask: ArrayLike, states: ArrayLike, actions: ArrayLike) -> None:
+        """Start a new hold of ``actions`` in ``states`` for the environments in ``mask``."""
+        m = np.asarray(mask, dtype=bool)
+        self.state[m] = np.asarray(states)[m] if np.ndim(states) else states
+        self.action[m] = np.asarray(actions)[m] if np.ndim(actions) else actions
+        self.reward[m] = 0.0
+        self.discount[m] = 1.0
+        self.ticks[m] = 0
+
+    def accumulate(self, rewards: ArrayLike) -> None:
+        """Add one tick's rewards: ``r^(k) += gamma^k r``, then ``gamma^k *= gamma``."""
+        self.reward += self.discount * np.asarray(rewards, dtype=float)
+        self.discount *= self.gamma
+        self.ticks += 1
+
+    def decisions(self, next_states: ArrayLike, ended: ArrayLike) -> NDArray[np.bool_]:
+        """Environments whose hold ends now: episode ended, state changed, or cap reached."""
+        s2 = np.asarray(next_states, dtype=np.int64)
+        return np.asarray(ended, dtype=bool) | (s2 != self.state) | (self.ticks >= self.max_hold)
+
+    def transitions(
+        self, mask: ArrayLike, next_states: ArrayLike, terminated: ArrayLike
+    ) -> MacroTransitions:
+        """The finished holds of the environments in ``mask`` as macro transitions."""
+        m = np.asarray(mask, dtype=bool)
+        return MacroTransitions(
+            state=self.state[m].copy(),
+            action=self.action[m].copy(),
+            reward=self.reward[m].copy(),
+            discount=self.discount[m].copy(),
+            next_state=np.asarray(next_states, dtype=np.int64)[m],
+            terminated=np.asarray(terminated, dtype=bool)[m],
+            ticks=self.ticks[m].copy(),
+        )

@@ -1,0 +1,159 @@
+"""Offline tabular Q from stored transitions: vectorised sweeps to a fixed point.
+
+Given macro transitions ``(s, a, r^(k), gamma^k, s', terminated)`` from logs,
+each sweep applies, to every seen state-action at once, the average over its
+transitions of the semi-MDP target (Eq. 9 with ``alpha = 1/visits``, which
+makes Q the sample mean of the targets; Bradtke & Duff 1995):
+
+    Q(s, a) <- mean_{transitions of (s, a)} [r^(k) + gamma^k (1 - terminated) V(s')],
+    V(s) = max over the actions *seen* in s of Q(s, a).
+
+The max never lets an action never tried in a state win with a free zero.  A
+next state in which no action was ever taken has ``V = 0`` (the fallback;
+counted in :attr:`Coverage.dead_ends`).  Sweeps stop when the largest change
+is below ``tol``.  Each sweep is two ``numpy`` reductions over the distinct
+``(s, a, s')`` groups (``np.bincount`` and ``np.maximum.reduceat``).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..errors import NotFittedError
+from .macro import MacroTransitions
+from .qlearning import QTable
+from .quantize import StateIndex
+
+
+@dataclass(frozen=True)
+class Coverage:
+    """What the data covers.
+
+    Attributes
+    ----------
+    states : int
+        States in which at least one action was taken.
+    state_actions : int
+        Distinct (state, action) pairs seen.
+    transitions : int
+        Macro transitions used.
+    dead_ends : int
+        Next states in which no action was ever taken (their ``V`` is 0).
+    dropped_tails : int
+        Final holds without a successor (left out).
+    """
+
+    states: int
+    state_actions: int
+    transitions: int
+    dead_ends: int
+    dropped_tails: int
+
+
+class OfflineQ:
+    """Offline Q by synchronous sweeps over macro transitions.
+
+    Parameters
+    ----------
+    n_actions : int
+        Number of actions.
+    tol : float
+        Stop when the largest change of Q in a sweep is below this.
+    max_sweeps : int
+        Give up after this many sweeps (``converged_`` is then False).
+
+    Attributes
+    ----------
+    q_ : numpy.ndarray, (n_states, n_actions)
+        Action values; 0 where the action was never seen (see ``visits_``).
+    visits_ : numpy.ndarray of int64, (n_states, n_actions)
+        Transitions per state-action.
+    sweeps_ : int
+    delta_ : float
+        Largest change in the last sweep.
+    converged_ : bool
+    coverage_ : Coverage
+    sweep_seconds_ : float
+        Mean wall time of one sweep.
+    """
+
+    def __init__(self, n_actions: int = 7, *, tol: float = 1e-6, max_sweeps: int = 100_000) -> None:
+        self.n_actions = n_actions
+        self.tol = tol
+        self.max_sweeps = max_sweeps
+
+    def fit(self, tr: MacroTransitions, n_states: int | None = None) -> OfflineQ:
+        """Sweep to the fixed point on ``tr``; ``n_states`` defaults to the largest id + 1."""
+        a_n = self.n_actions
+        s, a, s2 = tr.state, tr.action, tr.next_state
+        if np.any(a < 0) or np.any(a >= a_n):
+            raise ValueError(f"actions must be in 0..{a_n - 1}")
+        ns = int(n_states if n_states is not None else
+                 max(int(s.max(initial=-1)), int(s2.max(initial=-1))) + 1)
+        sa_u, sa_idx, counts = np.unique(s * a_n + a, return_inverse=True, return_counts=True)
+        sa_idx = sa_idx.ravel()
+        n_sa = sa_u.size
+        sa_state = sa_u // a_n
+        # groups of state-actions per state, for the max over *seen* actions
+        st_first = np.flatnonzero(np.r_[True, sa_state[1:] != sa_state[:-1]]) if n_sa else \
+            np.zeros(0, dtype=np.int64)
+        acting = sa_state[st_first]
+        # mean reward per state-action, and bootstrap weights grouped by (sa, s')
+        r_bar = np.bincount(sa_idx, weights=tr.reward, minlength=n_sa) / np.maximum(counts, 1)
+        w = np.where(tr.terminated, 0.0, tr.discount) / counts[sa_idx]
+        keep = w != 0
+        grp, g_idx = np.unique(sa_idx[keep].astype(np.int64) * max(ns, 1) + s2[keep],
+                               return_inverse=True)
+        g_sa = grp // max(ns, 1)
+        g_next = grp % max(ns, 1)
+        g_w = np.bincount(g_idx.ravel(), weights=w[keep], minlength=grp.size)
+        v = np.zeros(max(ns, 1))
+        q = r_bar.copy()
+        delta = np.inf
+        sweeps = 0
+        t0 = time.perf_counter()
+        while sweeps < self.max_sweeps:
+            v[acting] = np.maximum.reduceat(q, st_first) if n_sa else 0.0
+            # Eq. (9) with 1/visits averaging, semi-MDP target r^(k) + gamma^k V(s')
+            q_new = r_bar + np.bincount(g_sa, weights=g_w * v[g_next], minlength=n_sa)
+            delta = float(np.max(np.abs(q_new - q))) if n_sa else 0.0
+            q = q_new
+            sweeps += 1
+            if delta < self.tol:
+                break
+        elapsed = time.perf_counter() - t0
+        self.q_ = np.zeros((ns, a_n))
+        self.visits_ = np.zeros((ns, a_n), dtype=np.int64)
+        self.q_[sa_state, sa_u % a_n] = q
+        self.visits_[sa_state, sa_u % a_n] = counts
+        self.sweeps_ = sweeps
+        self.delta_ = delta
+        self.converged_ = bool(delta < self.tol)
+        self.sweep_seconds_ = elapsed / max(sweeps, 1)
+        reached = np.unique(s2[~tr.terminated])
+        has_action = np.zeros(max(ns, 1), dtype=bool)
+        has_action[acting] = True
+        self.coverage_ = Coverage(
+            states=int(acting.size),
+            state_actions=int(n_sa),
+            transitions=len(tr),
+            dead_ends=int((~has_action[reached]).sum()),
+            dropped_tails=tr.dropped_tails,
+        )
+        return self
+
+    def to_table(self, index: StateIndex) -> QTable:
+        """The result as a :class:`QTable` over ``index`` (ids must match those of the fit)."""
+        if not hasattr(self, "q_"):
+            raise NotFittedError("OfflineQ is not fitted: call fit() first")
+        n = len(index)
+        q: NDArray[np.float64] = np.zeros((n, self.n_actions))
+        v: NDArray[np.int64] = np.zeros((n, self.n_actions), dtype=np.int64)
+        k = min(n, self.q_.shape[0])
+        q[:k] = self.q_[:k]
+        v[:k] = self.visits_[:k]
+        return QTable(index, self.n_actions, q, v)

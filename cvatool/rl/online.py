@@ -1,0 +1,221 @@
+"""Online Q-learning in batched environments (the simulator's ``VecSoccerEnv``).
+
+Every environment of the batch runs the paper's loop (Fig. 2) with action
+persistence: the chosen primitive is held until the quantized state changes,
+the hold reaches ``max_hold`` ticks, or the episode ends; the finished hold is
+one semi-MDP update (Eq. 9 with target ``r^(k) + gamma^k (1 - terminated)
+max Q(s', .)``; Bradtke & Duff 1995).  The environment interface is the one
+of ``cvatool.sim.VecSoccerEnv``: ``reset() -> (obs, info)``, ``step(actions)
+-> (obs, reward, terminated, truncated, info)``, same-step autoreset with
+``info["final_obs"]``, and ``feature_names``.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..errors import NotFittedError
+from .macro import DEFAULT_MAX_HOLD, MacroBatch
+from .qlearning import QLearner, QTable
+from .states import StateEncoder, StateStream
+
+SIM_ACTIONS = np.array([(1, 0), (1, 1), (1, -1), (0, 0), (-1, 0), (-1, 1), (-1, -1)], dtype=float)
+"""The simulator's action table (v, phi) by action id (DESIGN.md; ``cvatool.sim.ACTIONS``)."""
+
+
+class VecEnv(Protocol):
+    """The batched environment interface the learner needs."""
+
+    num_envs: int
+    feature_names: Sequence[str]
+
+    def reset(self) -> tuple[NDArray[np.float64], dict[str, Any]]:
+        """Start every environment; observations (B, F)."""
+        ...
+
+    def step(
+        self, actions: NDArray[np.int64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_],
+               dict[str, Any]]:
+        """Apply one action per environment; autoreset ended ones."""
+        ...
+
+
+def action_inputs_for(encoder: StateEncoder, table: ArrayLike | None = None) -> NDArray[np.float64]:
+    """The input vector of each action id, in the encoder's input order, (n_actions, m).
+
+    The default table is the simulator's (v, phi) table for inputs ``u.v, u.phi``.
+    """
+    m = len(encoder.input_columns)
+    if m == 0:
+        return np.zeros((len(SIM_ACTIONS), 0))
+    acts = SIM_ACTIONS if table is None else np.asarray(table, dtype=float)
+    names = list(encoder.input_columns)
+    if table is None and names != ["u.v", "u.phi"]:
+        raise ValueError(f"no action table for inputs {names}; expected u.v, u.phi")
+    if acts.shape[1] != m:
+        raise ValueError(f"action table has {acts.shape[1]} inputs, the models {m}")
+    return acts
+
+
+@dataclass(frozen=True)
+class OnlineStats:
+    """Summary of an online run.
+
+    Attributes
+    ----------
+    episodes, env_steps, updates : int
+        Finished episodes, environment ticks (summed over the batch), macro updates.
+    seconds : float
+        Wall time of the run.
+    successes : int
+        Episodes with a positive reward (a goal, or a pass that hit the partner).
+    last_success_rate : float
+        Success rate over the last 10 % of the episodes (still exploring).
+    """
+
+    episodes: int
+    env_steps: int
+    updates: int
+    seconds: float
+    successes: int
+    last_success_rate: float
+
+    @property
+    def steps_per_second(self) -> float:
+        """Environment ticks per second."""
+        return self.env_steps / self.seconds if self.seconds > 0 else float("nan")
+
+
+class OnlineQLearning:
+    """Learn Q online in a batched environment.
+
+    Parameters
+    ----------
+    encoder : StateEncoder
+        The state (``cva``, ``current`` or ``discrete``).
+    episodes : int
+        Episodes to finish (summed over the batch).
+    gamma, alpha, alpha_power, alpha_floor, epsilon_start, epsilon_end, epsilon_decay : see QLearner
+    max_hold : int
+        Cap on a hold, in ticks (a decision point at the cap).
+    n_actions : int
+        Number of actions.
+    action_inputs : array_like, (n_actions, m), optional
+        Input vector of each action (the simulator's (v, phi) table by default).
+    seed : int or None
+        Seed of the exploration generator.
+
+    Attributes
+    ----------
+    learner_ : QLearner
+    table_ : QTable
+    stats_ : OnlineStats
+    """
+
+    def __init__(
+        self,
+        encoder: StateEncoder,
+        *,
+        episodes: int = 10_000,
+        gamma: float = 0.95,
+        alpha: float | None = None,
+        alpha_power: float = 0.8,
+        alpha_floor: float = 0.01,
+        epsilon_start: float = 1.0,
+        epsilon_end: float = 0.05,
+        epsilon_decay: float = 0.8,
+        max_hold: int = DEFAULT_MAX_HOLD,
+        n_actions: int = 7,
+        action_inputs: ArrayLike | None = None,
+        seed: int | None = None,
+    ) -> None:
+        self.encoder = encoder
+        self.episodes = episodes
+        self.gamma = gamma
+        self.alpha = alpha
+        self.alpha_power = alpha_power
+        self.alpha_floor = alpha_floor
+        self.epsilon_start = epsilon_start
+        self.epsilon_end = epsilon_end
+        self.epsilon_decay = epsilon_decay
+        self.max_hold = max_hold
+        self.n_actions = n_actions
+        self.action_inputs = action_inputs
+        self.seed = seed
+
+    def fit(
+        self, env: VecEnv, progress: Callable[[int, int], None] | None = None
+    ) -> OnlineQLearning:
+        """Run until ``episodes`` episodes have ended; ``progress(done, total)`` after each tick."""
+        rng = np.random.default_rng(self.seed)
+        learner = QLearner(
+            self.n_actions, gamma=self.gamma, alpha=self.alpha, alpha_power=self.alpha_power,
+            alpha_floor=self.alpha_floor,
+            epsilon_start=self.epsilon_start, epsilon_end=self.epsilon_end,
+            epsilon_decay=self.epsilon_decay,
+        ).start(len(self.encoder.state_columns))
+        table = learner.table_
+        inputs = action_inputs_for(self.encoder, self.action_inputs)
+        obs, _ = env.reset()
+        b = obs.shape[0]
+        stream = StateStream(self.encoder, list(env.feature_names), b)
+        s = table.state_ids(stream.reset(obs))
+        macro = MacroBatch(b, self.gamma, self.max_hold)
+        a = learner.act(s, rng, learner.epsilon(0.0))
+        macro.begin(np.ones(b, dtype=bool), s, a)
+        done, steps, successes = 0, 0, 0
+        ep_success = np.zeros(b, dtype=bool)
+        history: list[bool] = []
+        t0 = time.perf_counter()
+        while done < self.episodes:
+            obs, reward, term, trunc, info = env.step(a)
+            r = np.asarray(reward, dtype=float)
+            term = np.asarray(term, dtype=bool)
+            ended = term | np.asarray(trunc, dtype=bool)
+            codes, final_codes = stream.step(inputs[a], obs, ended, info.get("final_obs"))
+            s_now = table.state_ids(codes)
+            s_end = s_now.copy()
+            if ended.any():
+                s_end[ended] = table.state_ids(final_codes[ended])
+            macro.accumulate(r)
+            dec = macro.decisions(s_end, ended)
+            if dec.any():
+                tr = macro.transitions(dec, s_end, term)
+                learner.update(tr.state, tr.action, tr.reward, tr.discount, tr.next_state,
+                               tr.terminated)
+                eps = learner.epsilon(done / max(self.episodes, 1))
+                a = a.copy()
+                a[dec] = learner.act(s_now[dec], rng, eps)
+                macro.begin(dec, s_now, a)
+            ep_success |= r > 0
+            steps += b
+            if ended.any():
+                n_end = int(ended.sum())
+                done += n_end
+                successes += int(ep_success[ended].sum())
+                history.extend(ep_success[ended].tolist())
+                ep_success[ended] = False
+            if progress is not None:
+                progress(min(done, self.episodes), self.episodes)
+        tail = history[-max(1, len(history) // 10):]
+        self.learner_ = learner
+        self.table_ = table
+        self.stats_ = OnlineStats(
+            episodes=done, env_steps=steps, updates=learner.updates_,
+            seconds=time.perf_counter() - t0, successes=successes,
+            last_success_rate=float(np.mean(tail)) if tail else float("nan"),
+        )
+        return self
+
+    def check_fitted(self) -> QTable:
+        """The learned table; ``NotFittedError`` before :meth:`fit`."""
+        if not hasattr(self, "table_"):
+            raise NotFittedError("OnlineQLearning is not fitted: call fit() first")
+        return self.table_

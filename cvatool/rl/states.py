@@ -1,0 +1,354 @@
+"""State encoders: from observations and past inputs to quantized state codes.
+
+Three kinds (``--state``):
+
+``cva``
+    For each agent of the task, mu(t) from its identified model applied to the
+    running past window (paper Eq. 5), each element cut at the paper's bins
+    (mu has unit covariance).  An agent whose window is incomplete (episode
+    start, or a NaN feature in the window) gets :data:`~.quantize.LOST`.
+``current``
+    The same agents' current features, standardized with means and standard
+    deviations estimated from data, cut at the same bins (Table 4's
+    "current position" row).
+``discrete``
+    The ``y.*`` columns already hold integer state labels.
+
+Every encoder works on the same windows, built either from a whole log
+(:meth:`StateEncoder.encode_log`) or online from batched environments
+(:class:`StateStream`), so both give identical codes for identical data.
+Windows: ``Y[:, j] = y(t - j)`` for ``j = 0..H`` and ``U[:, j] = u(t - 1 - j)``
+for ``j = 0..H-1``; ``n_hist`` counts the frames of the episode up to ``t``.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .estimators import AgentEstimator
+from .quantize import CODE_DTYPE, LOST, PAPER_BINS, Standardizer, quantize
+
+
+class StateEncoder(ABC):
+    """Maps windows of past inputs and observations to integer code rows."""
+
+    kind: str = ""
+    history: int = 0
+    obs_columns: tuple[str, ...] = ()
+    input_columns: tuple[str, ...] = ()
+
+    @property
+    @abstractmethod
+    def state_columns(self) -> list[str]:
+        """Names of the code columns (the Q-table's state columns)."""
+
+    @abstractmethod
+    def encode(
+        self, u_hist: NDArray[np.float64], y_hist: NDArray[np.float64], n_hist: NDArray[np.int64]
+    ) -> NDArray[np.int32]:
+        """Codes (B, d) from ``u_hist`` (B, H, m), ``y_hist`` (B, H+1, F) and ``n_hist`` (B,)."""
+
+    @abstractmethod
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able configuration (Q-table metadata) that :func:`encoder_from_dict` reads."""
+
+    def column_index(self, names: Sequence[str]) -> NDArray[np.int64]:
+        """Positions of :attr:`obs_columns` in ``names``; ``KeyError`` lists the missing ones."""
+        pos = {c: i for i, c in enumerate(names)}
+        missing = [c for c in self.obs_columns if c not in pos]
+        if missing:
+            raise KeyError(f"missing columns {missing}")
+        return np.array([pos[c] for c in self.obs_columns], dtype=np.int64)
+
+    def encode_log(
+        self, u: ArrayLike, y: ArrayLike, episode: ArrayLike
+    ) -> NDArray[np.int32]:
+        """Codes (T, d) of every row of a log (rows of one episode contiguous, in time order).
+
+        Parameters
+        ----------
+        u : array_like, (T, m)
+            Inputs in :attr:`input_columns` order (may be (T, 0) when unused).
+        y : array_like, (T, F)
+            Observations in :attr:`obs_columns` order.
+        episode : array_like of int, (T,)
+        """
+        uu = np.asarray(u, dtype=float).reshape(len(np.asarray(episode)), -1)
+        yy = np.asarray(y, dtype=float)
+        ep = np.asarray(episode)
+        t = yy.shape[0]
+        h = self.history
+        starts = np.ones(t, dtype=bool)
+        starts[1:] = ep[1:] != ep[:-1]
+        first = np.flatnonzero(starts)
+        n_hist = np.arange(t) - first[np.cumsum(starts) - 1] + 1
+        y_hist = np.full((t, h + 1, yy.shape[1]), np.nan)
+        u_hist = np.full((t, h, uu.shape[1]), np.nan)
+        for j in range(h + 1):
+            y_hist[j:, j] = yy[: t - j]
+        for j in range(h):
+            u_hist[j + 1 :, j] = uu[: t - j - 1]
+        return self.encode(u_hist, y_hist, n_hist)
+
+
+class CVAEncoder(StateEncoder):
+    """The CVA state: quantized mu of each agent's identified model.
+
+    Parameters
+    ----------
+    estimators : sequence of AgentEstimator
+        One per agent, in state order.
+    bins : sequence of float
+        Cell edges for each (unit-variance) element of mu.
+    use_current_frame : bool
+        False (the paper's mu(t)): the window is u(t-1..t-l), y(t-1..t-l), so
+        the newest frame y(t) is not used.  True: mu(t+1) from the window
+        u(t..t-l+1), y(t..t-l+1) with the not-yet-chosen u(t) at its mean:
+        the state of the newest frame before the action (NOTES.md 13: mu(t)
+        lags by one frame).
+    """
+
+    kind = "cva"
+
+    def __init__(
+        self,
+        estimators: Sequence[AgentEstimator],
+        bins: Sequence[float] = PAPER_BINS,
+        use_current_frame: bool = False,
+    ) -> None:
+        self.estimators = list(estimators)
+        self.bins = tuple(float(b) for b in bins)
+        self.use_current_frame = use_current_frame
+        if not self.estimators:
+            raise ValueError("the cva state needs at least one model")
+        self.input_columns = self.estimators[0].inputs
+        cols: dict[str, None] = {}
+        for e in self.estimators:
+            cols.update(dict.fromkeys(e.outputs))
+        self.obs_columns = tuple(cols)
+        self.history = max(e.l for e in self.estimators)
+        self._out_idx = [
+            np.array([self.obs_columns.index(c) for c in e.outputs]) for e in self.estimators
+        ]
+
+    @property
+    def state_columns(self) -> list[str]:
+        """``s.<agent>.<i>`` for each element of each agent's mu."""
+        return [f"s.{e.agent}.{i}" for e in self.estimators for i in range(e.n)]
+
+    def mu(
+        self, u_hist: NDArray[np.float64], y_hist: NDArray[np.float64], n_hist: NDArray[np.int64]
+    ) -> NDArray[np.float64]:
+        """The concatenated mu of every agent, (B, sum n); NaN where the window is incomplete."""
+        b = y_hist.shape[0]
+        parts = []
+        for e, idx in zip(self.estimators, self._out_idx, strict=True):
+            if self.use_current_frame:
+                # mu(t+1) with u(t) at its mean: blocks u(t), u(t-1..t-l+1), y(t..t-l+1)
+                u_now = np.broadcast_to(e.past_mean[: e.m], (b, e.m))
+                u_part = np.concatenate([u_now, u_hist[:, : e.l - 1].reshape(b, -1)], axis=1)
+                y_win = y_hist[:, : e.l][:, :, idx]
+                need = e.l
+            else:
+                # mu(t): blocks u(t-1..t-l), y(t-1..t-l) (paper step 1, Eq. 5)
+                u_part = u_hist[:, : e.l].reshape(b, -1)
+                y_win = y_hist[:, 1 : e.l + 1][:, :, idx]
+                need = e.l + 1
+            past = np.concatenate([u_part, y_win.reshape(b, -1)], axis=1)
+            ok = (n_hist >= need) & np.isfinite(past).all(axis=1)
+            mu = np.full((b, e.n), np.nan)
+            if ok.any():
+                mu[ok] = (past[ok] - e.past_mean) @ e.matrix.T  # Eq. 5
+            parts.append(mu)
+        return np.concatenate(parts, axis=1)
+
+    def encode(
+        self, u_hist: NDArray[np.float64], y_hist: NDArray[np.float64], n_hist: NDArray[np.int64]
+    ) -> NDArray[np.int32]:
+        """Quantized mu; a whole agent is ``LOST`` when its window is incomplete."""
+        return quantize(self.mu(u_hist, y_hist, n_hist), self.bins)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Kind, bins, the timing option and every estimator (enough to rebuild the state)."""
+        return {
+            "kind": self.kind,
+            "bins": list(self.bins),
+            "use_current_frame": self.use_current_frame,
+            "agents": [e.agent for e in self.estimators],
+            "estimators": [e.to_dict() for e in self.estimators],
+        }
+
+
+class CurrentEncoder(StateEncoder):
+    """The current position: the agents' current features, standardized and quantized.
+
+    Parameters
+    ----------
+    columns : sequence of str
+        Observation columns, e.g. ``y.ball.xc``.
+    standardizer : Standardizer
+        Fitted means and standard deviations of those columns.
+    bins : sequence of float
+        Cell edges on the standardized values.
+    """
+
+    kind = "current"
+
+    def __init__(
+        self,
+        columns: Sequence[str],
+        standardizer: Standardizer,
+        bins: Sequence[float] = PAPER_BINS,
+    ) -> None:
+        self.obs_columns = tuple(columns)
+        self.standardizer = standardizer
+        self.bins = tuple(float(b) for b in bins)
+
+    @property
+    def state_columns(self) -> list[str]:
+        """``s.<agent>.<feature>`` for each observation column ``y.<agent>.<feature>``."""
+        return ["s." + c.split(".", 1)[1] for c in self.obs_columns]
+
+    def encode(
+        self, u_hist: NDArray[np.float64], y_hist: NDArray[np.float64], n_hist: NDArray[np.int64]
+    ) -> NDArray[np.int32]:
+        """Quantized standardized y(t) (NaN features are ``LOST``)."""
+        return quantize(self.standardizer.transform(y_hist[:, 0]), self.bins)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Kind, bins, columns and the standardization."""
+        return {
+            "kind": self.kind,
+            "bins": list(self.bins),
+            "columns": list(self.obs_columns),
+            "mean": self.standardizer.mean_.tolist(),
+            "std": self.standardizer.std_.tolist(),
+        }
+
+
+class DiscreteEncoder(StateEncoder):
+    """Integer state labels already in the ``y.*`` columns (NaN is ``LOST``)."""
+
+    kind = "discrete"
+
+    def __init__(self, columns: Sequence[str]) -> None:
+        self.obs_columns = tuple(columns)
+
+    @property
+    def state_columns(self) -> list[str]:
+        """``s.<agent>.<feature>`` for each column ``y.<agent>.<feature>``."""
+        return ["s." + c.split(".", 1)[1] for c in self.obs_columns]
+
+    def encode(
+        self, u_hist: NDArray[np.float64], y_hist: NDArray[np.float64], n_hist: NDArray[np.int64]
+    ) -> NDArray[np.int32]:
+        """The labels of y(t) as integers; ``ValueError`` on a non-integer label."""
+        y = y_hist[:, 0]
+        finite = np.isfinite(y)
+        if np.any(y[finite] != np.round(y[finite])):
+            raise ValueError("discrete state columns must hold integer labels")
+        return np.where(finite, np.nan_to_num(y), LOST).astype(CODE_DTYPE)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Kind and columns."""
+        return {"kind": self.kind, "columns": list(self.obs_columns)}
+
+
+def encoder_from_dict(d: Mapping[str, Any]) -> StateEncoder:
+    """Rebuild an encoder from :meth:`StateEncoder.to_dict` (e.g. a Q-table's metadata)."""
+    kind = d.get("kind")
+    if kind == "cva":
+        ests = [
+            AgentEstimator.from_dict(e, str(e.get("source", "<qtable>")), str(e.get("sha256", "")))
+            for e in d["estimators"]
+        ]
+        return CVAEncoder(ests, d["bins"], bool(d.get("use_current_frame", False)))
+    if kind == "current":
+        st = Standardizer()
+        st.mean_ = np.asarray(d["mean"], dtype=float)
+        st.std_ = np.asarray(d["std"], dtype=float)
+        return CurrentEncoder(d["columns"], st, d["bins"])
+    if kind == "discrete":
+        return DiscreteEncoder(d["columns"])
+    raise ValueError(f"unknown state kind {kind!r}")
+
+
+class StateStream:
+    """Running windows for a batch of environments (online use of an encoder).
+
+    Parameters
+    ----------
+    encoder : StateEncoder
+    feature_names : sequence of str
+        Names of the environment's observation columns.
+    num_envs : int
+    """
+
+    def __init__(self, encoder: StateEncoder, feature_names: Sequence[str], num_envs: int) -> None:
+        self.encoder = encoder
+        self.idx = encoder.column_index(feature_names)
+        h, f, m = encoder.history, len(encoder.obs_columns), len(encoder.input_columns)
+        self.y = np.full((num_envs, h + 1, f), np.nan)
+        self.u = np.full((num_envs, h, m), np.nan)
+        self.n = np.zeros(num_envs, dtype=np.int64)
+
+    def reset(self, obs: ArrayLike) -> NDArray[np.int32]:
+        """Start every environment at ``obs`` (B, F); return the codes (B, d)."""
+        self.y[:] = np.nan
+        self.u[:] = np.nan
+        self.y[:, 0] = np.asarray(obs, dtype=float)[:, self.idx]
+        self.n[:] = 1
+        return self.encoder.encode(self.u, self.y, self.n)
+
+    def step(
+        self,
+        u: ArrayLike,
+        obs: ArrayLike,
+        ended: ArrayLike,
+        final_obs: ArrayLike | None = None,
+    ) -> tuple[NDArray[np.int32], NDArray[np.int32]]:
+        """Advance one tick.
+
+        Parameters
+        ----------
+        u : array_like, (B, m)
+            The inputs just applied (in the encoder's input order).
+        obs : array_like, (B, F)
+            The new observations (a new episode's first one where ``ended``).
+        ended : array_like of bool, (B,)
+            Environments whose episode ended in this tick (and were reset).
+        final_obs : array_like, (B, F), optional
+            The ended episodes' last observations.
+
+        Returns
+        -------
+        codes : numpy.ndarray, (B, d)
+            The state now (of the new episode where ``ended``).
+        final_codes : numpy.ndarray, (B, d)
+            The state at the end of the hold: the last state of the ended
+            episode where ``ended`` (used to bootstrap a truncated episode).
+        """
+        ob = np.asarray(obs, dtype=float)[:, self.idx]
+        e = np.asarray(ended, dtype=bool)
+        last = ob if final_obs is None else np.asarray(final_obs, dtype=float)[:, self.idx]
+        if self.y.shape[1] > 1:
+            self.y[:, 1:] = self.y[:, :-1]
+        if self.u.shape[1] > 0:
+            self.u[:, 1:] = self.u[:, :-1]
+            self.u[:, 0] = np.asarray(u, dtype=float)
+        self.y[:, 0] = np.where(e[:, None], last, ob)
+        self.n += 1
+        final_codes = self.encoder.encode(self.u, self.y, self.n)
+        codes = final_codes.copy()
+        if e.any():
+            self.y[e] = np.nan
+            self.u[e] = np.nan
+            self.y[e, 0] = ob[e]
+            self.n[e] = 1
+            codes[e] = self.encoder.encode(self.u[e], self.y[e], self.n[e])
+        return codes, final_codes
