@@ -1,0 +1,317 @@
+"""The soccer world's physics, batched over B environments in numpy.
+
+Robots (index 0 = learner, 1 = opponent when there is one)
+-----------------------------------------------------------
+4-wheel steering with the front and rear wheels steered opposite ways by
+``delta = sign(v) * phi * steer``.  The forward speed is ``s = v * robot.speed``
+and the yaw rate ``omega = 2 s tan(delta) / L = 2 |s| tan(phi * steer) / L``:
+``phi = +1`` turns left (counter-clockwise) whether driving forward or back, the
+turning radius of every turning action is ``L / (2 tan(steer))`` (0.567 m by
+default) and the turn rate is linear in ``u = (v, phi)`` over the 7 actions.
+A step integrates the arc exactly (constant ``s`` and ``omega`` for ``dt``).
+
+After the move, a robot is pushed back inside the walls (its body's bounding
+box must stay in the field; robots cannot enter the goal).  Robots collide as
+discs of ``robot.collision_radius``: a move that would make them overlap is
+cancelled for both (they stay where they were) and flagged; so robots never
+overlap.
+
+Ball
+----
+Rolling friction decelerates it at ``ball.friction`` until rest (exact
+constant-deceleration integration within a step).  On a wall it is reflected
+with ``ball.wall_restitution``; there is no wall in the goal's mouth
+(``|y| < goal_width / 2``) and a goal is the ball's centre crossing the goal line
+``x = length / 2`` there.  Kicks: where the ball overlaps a robot's rectangular
+body, it is pushed out along the contact normal and, if it approaches the body
+(relative to the robot's translational velocity over the step; the body's
+rotation is neglected), its normal relative velocity is reversed and scaled by
+``ball.kick_restitution`` (the robot's mass is taken as infinite).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .settings import InvalidActionError, Settings
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+BoolArray = NDArray[np.bool_]
+
+ACTIONS: IntArray = np.array(
+    [(1, 0), (1, 1), (1, -1), (0, 0), (-1, 0), (-1, 1), (-1, -1)], dtype=np.int64
+)
+"""The 7 actions as ``(v, phi)`` rows; the row index is the action id."""
+ACTIONS.setflags(write=False)
+STOP = 3
+"""Id of the action ``(0, 0)``."""
+
+
+def action_id(v: int, phi: int) -> int:
+    """Return the id of the command ``(v, phi)``.
+
+    Raises
+    ------
+    InvalidActionError
+        For ``(0, +-1)`` (the robot cannot steer standing still) or values
+        outside {-1, 0, 1}.
+    """
+    if v not in (-1, 0, 1) or phi not in (-1, 0, 1):
+        raise InvalidActionError(f"command (v, phi) = ({v}, {phi}): v and phi must be -1, 0 or 1")
+    if v == 0 and phi != 0:
+        raise InvalidActionError(
+            f"command (v, phi) = ({v}, {phi}) does not exist: the robot cannot steer "
+            "while stopped; the 7 actions are (1,0) (1,1) (1,-1) (0,0) (-1,0) (-1,1) (-1,-1)"
+        )
+    hits = np.nonzero((ACTIONS[:, 0] == v) & (ACTIONS[:, 1] == phi))[0]
+    return int(hits[0])
+
+
+def check_actions(actions: object, n: int) -> IntArray:
+    """Validate a batch of action ids.
+
+    Parameters
+    ----------
+    actions : array_like of int, shape (n,)
+    n : int
+        The batch size.
+
+    Raises
+    ------
+    InvalidActionError
+        On a wrong shape, a non-integer or an id outside 0..6.
+    """
+    a = np.asarray(actions)
+    if a.shape != (n,):
+        raise InvalidActionError(f"expected {n} action ids, got an array of shape {a.shape}")
+    if a.dtype.kind not in "iu":
+        if a.dtype.kind == "f" and np.all(np.isfinite(a)) and np.all(a == np.round(a)):
+            a = a.astype(np.int64)
+        else:
+            raise InvalidActionError(f"action ids must be integers 0..6, got dtype {a.dtype}")
+    if n and (a.min() < 0 or a.max() > 6):
+        bad = a[(a < 0) | (a > 6)][0]
+        raise InvalidActionError(f"action id {bad} is not one of the 7 actions 0..6")
+    return a.astype(np.int64, copy=False)
+
+
+def arc_table(s: Settings) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Displacement of one step of each action in the robot's own frame.
+
+    Returns
+    -------
+    forward, left, dtheta : ndarray, shape (7,)
+        Metres ahead, metres to the left and heading change (rad) after ``dt``.
+    """
+    speed = ACTIONS[:, 0] * s.robot.speed
+    omega = 2 * np.abs(speed) * np.tan(ACTIONS[:, 1] * math.radians(s.robot.steer_deg))
+    omega /= s.robot.wheelbase
+    dth = omega * s.dt
+    turning = np.abs(omega) > 1e-12
+    w = np.where(turning, omega, 1.0)
+    forward = np.where(turning, speed / w * np.sin(dth), speed * s.dt)
+    left = np.where(turning, speed / w * (1 - np.cos(dth)), 0.0)
+    return forward, left, dth
+
+
+class World:
+    """The state of B worlds: robots' poses and velocities, the ball's state.
+
+    Parameters
+    ----------
+    n : int
+        Number of environments B.
+    n_robots : int
+        1 (learner only) or 2 (learner and opponent).
+    settings : Settings
+
+    Attributes
+    ----------
+    rx, ry, th, rc, rs : ndarray, shape (B, R)
+        Robot positions (m), headings (rad) and their cosine and sine.
+    rvx, rvy : ndarray, shape (B, R)
+        Robot velocities over the last step (m/s).
+    bx, by, bvx, bvy : ndarray, shape (B,)
+        Ball position (m) and velocity (m/s).
+    """
+
+    def __init__(self, n: int, n_robots: int, settings: Settings) -> None:
+        self.n = n
+        self.n_robots = n_robots
+        self.settings = settings
+        shape = (n, n_robots)
+        self.rx = np.zeros(shape)
+        self.ry = np.zeros(shape)
+        self.th = np.zeros(shape)
+        self.rc = np.ones(shape)
+        self.rs = np.zeros(shape)
+        self.rvx = np.zeros(shape)
+        self.rvy = np.zeros(shape)
+        self.bx = np.zeros(n)
+        self.by = np.zeros(n)
+        self.bvx = np.zeros(n)
+        self.bvy = np.zeros(n)
+        self._fwd, self._left, self._dth = arc_table(settings)
+        f, r, b = settings.field, settings.robot, settings.ball
+        self._xw, self._yw = f.length / 2, f.width / 2
+        self._hl, self._hw = r.length / 2, r.width / 2
+        self._mouth = f.goal_width / 2
+        self._r = b.radius
+        self._col2 = (2 * r.collision_radius) ** 2
+
+    def set_robot(self, idx: IntArray, robot: int, x: FloatArray, y: FloatArray,
+                  th: FloatArray) -> None:
+        """Place robot ``robot`` of the environments ``idx`` at rest at the given poses."""
+        self.rx[idx, robot] = x
+        self.ry[idx, robot] = y
+        self.th[idx, robot] = th
+        self.rc[idx, robot] = np.cos(th)
+        self.rs[idx, robot] = np.sin(th)
+        self.rvx[idx, robot] = 0.0
+        self.rvy[idx, robot] = 0.0
+
+    def set_ball(self, idx: IntArray, x: FloatArray, y: FloatArray, vx: FloatArray,
+                 vy: FloatArray) -> None:
+        """Set the ball's position and velocity in the environments ``idx``."""
+        self.bx[idx] = x
+        self.by[idx] = y
+        self.bvx[idx] = vx
+        self.bvy[idx] = vy
+
+    def move_robots(self, actions: IntArray) -> BoolArray:
+        """Drive every robot one step with its action.
+
+        Parameters
+        ----------
+        actions : ndarray of int, shape (B, R)
+
+        Returns
+        -------
+        ndarray of bool, shape (B,)
+            Whether the robots collided (and so stayed where they were).
+        """
+        fwd = self._fwd[actions]
+        left = self._left[actions]
+        c, s = self.rc, self.rs
+        nth = self.th + self._dth[actions]
+        nc = np.cos(nth)
+        ns = np.sin(nth)
+        anc, ans = np.abs(nc), np.abs(ns)
+        ex = self._xw - (self._hl * anc + self._hw * ans)
+        ey = self._yw - (self._hl * ans + self._hw * anc)
+        nx = np.clip(self.rx + c * fwd - s * left, -ex, ex)
+        ny = np.clip(self.ry + s * fwd + c * left, -ey, ey)
+        if self.n_robots == 2:
+            d2 = (nx[:, 0] - nx[:, 1]) ** 2 + (ny[:, 0] - ny[:, 1]) ** 2
+            collided = d2 < self._col2
+            if collided.any():
+                keep = collided[:, None]
+                nx = np.where(keep, self.rx, nx)
+                ny = np.where(keep, self.ry, ny)
+                nth = np.where(keep, self.th, nth)
+                nc = np.where(keep, c, nc)
+                ns = np.where(keep, s, ns)
+        else:
+            collided = np.zeros(self.n, dtype=bool)
+        inv_dt = 1.0 / self.settings.dt
+        self.rvx = (nx - self.rx) * inv_dt
+        self.rvy = (ny - self.ry) * inv_dt
+        self.rx, self.ry, self.rc, self.rs = nx, ny, nc, ns
+        self.th = np.remainder(nth + math.pi, 2 * math.pi) - math.pi
+        return collided
+
+    def roll_ball(self) -> None:
+        """Move the ball one step under rolling friction (no walls, no robots)."""
+        dt, a = self.settings.dt, self.settings.ball.friction
+        sp = np.hypot(self.bvx, self.bvy)
+        sp1 = np.maximum(sp - a * dt, 0.0)
+        if a > 0:
+            dist = np.where(sp1 > 0, 0.5 * (sp + sp1) * dt, sp * sp / (2 * a))
+        else:
+            dist = sp * dt
+        moving = sp > 0
+        inv = 1.0 / np.where(moving, sp, 1.0)
+        step = dist * inv
+        self.bx = self.bx + self.bvx * step
+        self.by = self.by + self.bvy * step
+        keep = np.where(moving, sp1 * inv, 0.0)
+        self.bvx = self.bvx * keep
+        self.bvy = self.bvy * keep
+
+    def kick(self) -> NDArray[np.bool_]:
+        """Resolve ball-robot contacts: push the ball out, reflect its velocity.
+
+        Returns
+        -------
+        ndarray of bool, shape (B, R)
+            Which robot touched the ball this step.
+        """
+        r = self._r
+        dx = self.bx[:, None] - self.rx
+        dy = self.by[:, None] - self.ry
+        c, s = self.rc, self.rs
+        lx = c * dx + s * dy
+        ly = c * dy - s * dx
+        ex = lx - np.clip(lx, -self._hl, self._hl)
+        ey = ly - np.clip(ly, -self._hw, self._hw)
+        d2 = ex * ex + ey * ey
+        contact: NDArray[np.bool_] = d2 < r * r
+        if not contact.any():
+            return contact
+        dist = np.sqrt(d2)
+        inside = dist < 1e-12
+        inv = 1.0 / np.where(inside, 1.0, dist)
+        nlx, nly, depth = ex * inv, ey * inv, r - dist
+        if inside.any():
+            pen_x = self._hl - np.abs(lx)
+            pen_y = self._hw - np.abs(ly)
+            along_x = pen_x <= pen_y
+            sx = np.where(lx >= 0, 1.0, -1.0)
+            sy = np.where(ly >= 0, 1.0, -1.0)
+            nlx = np.where(inside, np.where(along_x, sx, 0.0), nlx)
+            nly = np.where(inside, np.where(along_x, 0.0, sy), nly)
+            depth = np.where(inside, r + np.where(along_x, pen_x, pen_y), depth)
+        nx = c * nlx - s * nly
+        ny = s * nlx + c * nly
+        vn = (self.bvx[:, None] - self.rvx) * nx + (self.bvy[:, None] - self.rvy) * ny
+        e = self.settings.ball.kick_restitution
+        imp = np.where(contact & (vn < 0), -(1 + e) * vn, 0.0)
+        push = np.where(contact, depth, 0.0)
+        self.bvx = self.bvx + (imp * nx).sum(axis=1)
+        self.bvy = self.bvy + (imp * ny).sum(axis=1)
+        self.bx = self.bx + (push * nx).sum(axis=1)
+        self.by = self.by + (push * ny).sum(axis=1)
+        return contact
+
+    def walls(self) -> BoolArray:
+        """Reflect the ball on the walls; return where it crossed the goal line.
+
+        Returns
+        -------
+        ndarray of bool, shape (B,)
+            The ball's centre is past ``x = length / 2`` inside the mouth: a goal.
+        """
+        e = self.settings.ball.wall_restitution
+        xm, ym = self._xw - self._r, self._yw - self._r
+        bx, by, bvx, bvy = self.bx, self.by, self.bvx, self.bvy
+        mouth = np.abs(by) < self._mouth
+        hi = (bx > xm) & ~mouth
+        lo = bx < -xm
+        if hi.any() or lo.any():
+            bx = np.where(hi, 2 * xm - bx, np.where(lo, -2 * xm - bx, bx))
+            bvx = np.where(hi, -e * np.abs(bvx), np.where(lo, e * np.abs(bvx), bvx))
+        hi = by > ym
+        lo = by < -ym
+        if hi.any() or lo.any():
+            by = np.where(hi, 2 * ym - by, np.where(lo, -2 * ym - by, by))
+            bvy = np.where(hi, -e * np.abs(bvy), np.where(lo, e * np.abs(bvy), bvy))
+        # a reflection can overshoot the opposite bound only at absurd speeds: clamp
+        self.bx = np.clip(bx, -xm, np.where(np.abs(by) < self._mouth, np.inf, xm))
+        self.by = np.clip(by, -ym, ym)
+        self.bvx, self.bvy = bvx, bvy
+        goal: BoolArray = (self.bx > self._xw) & (np.abs(self.by) < self._mouth)
+        return goal
