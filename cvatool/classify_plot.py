@@ -56,6 +56,9 @@ class PlotData:
         The labelled agent points and the marked prototypes, in drawing order.
     xlim, ylim : (float, float)
         Axis ranges.
+    labels : tuple of str
+        The texts drawn beside the agents: one per distinct position, the
+        labels of the agents there one a line (``"ball x 4"`` for repeats).
     regions : ndarray of str, shape (GRID_SIZE, GRID_SIZE)
         Class of each shaded grid cell (row = l, column = n/p, from the
         bottom left).
@@ -67,8 +70,21 @@ class PlotData:
     prototypes: tuple[PlottedPoint, ...]
     xlim: tuple[float, float]
     ylim: tuple[float, float]
+    labels: tuple[str, ...]
     regions: np.ndarray[Any, np.dtype[np.str_]]
     path: Path
+
+
+def _merged_labels(agents: Sequence[PlottedPoint]) -> dict[tuple[float, float], str]:
+    """One text per distinct position: its labels in order, ``" x k"`` for repeats, one a line."""
+    groups: dict[tuple[float, float], dict[str, int]] = {}
+    for a in agents:
+        counts = groups.setdefault((a.n_over_p, a.l), {})
+        counts[a.label] = counts.get(a.label, 0) + 1
+    return {
+        pos: "\n".join(label if k == 1 else f"{label} x {k}" for label, k in counts.items())
+        for pos, counts in groups.items()
+    }
 
 
 def _limits(values: Sequence[float], low: float, high: float, pad: float) -> tuple[float, float]:
@@ -171,9 +187,11 @@ def plot_classification(
             [a.n_over_p], [a.l], marker="o", s=45, color=CLASS_COLOURS.get(a.agent_class, "k"),
             edgecolors="k", zorder=3,
         )
+    texts = _merged_labels(agents)
+    for (x, y), text in texts.items():
         ax.annotate(
-            a.label, (a.n_over_p, a.l), textcoords="offset points", xytext=(6, 5),
-            fontsize=9, gid="agent-label",
+            text, (x, y), textcoords="offset points", xytext=(6, 5), fontsize=9,
+            gid="agent-label", verticalalignment="bottom",
         )
     ax.set_xlim(*xlim)
     ax.set_ylim(*ylim)
@@ -186,4 +204,4 @@ def plot_classification(
     # SVG keeps its text as text (searchable, editable) rather than glyph paths.
     with matplotlib.rc_context({"svg.fonttype": "none"}), cio.atomic_output(out) as tmp:
         fig.savefig(tmp, format=out.suffix.lower().lstrip("."))
-    return PlotData(agents, protos, xlim, ylim, regions, out)
+    return PlotData(agents, protos, xlim, ylim, tuple(texts.values()), regions, out)

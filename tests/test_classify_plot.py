@@ -76,3 +76,15 @@ def test_importing_cvatool_does_not_import_matplotlib() -> None:
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+def test_agents_at_one_position_share_one_label(tmp_path: Path) -> None:
+    rows = [
+        {"agent": "ball", "n_over_p": 2.0, "l": 2, "class": "passive"},
+        {"agent": "line", "n_over_p": 0.75, "l": 1, "class": "stationary"},
+        {"agent": "ball", "n_over_p": 2.0, "l": 2, "class": "passive"},
+        {"agent": "agent", "n_over_p": 0.75, "l": 1, "class": "stationary"},
+    ]
+    data = plot_classification(rows, tmp_path / "space.svg")
+    assert len(data.agents) == 4
+    assert data.labels == ("ball x 2", "line\nagent")

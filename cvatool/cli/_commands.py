@@ -7,4 +7,5 @@ from . import (  # noqa: F401
     classify_cmd,
     convert_cmd,
     inspect_cmd,
+    reproduce_cmd,
 )

@@ -12,7 +12,7 @@ import typer
 from rich.table import Table
 
 from ..classify import MOVER_THRESHOLD_DB
-from ._app import app, reported_errors, stdout_console
+from ._app import app, reported_errors, stdout_console, warning_line
 
 TABLE_FORMATS = (".csv", ".parquet", ".pq", ".jsonl")
 DEFAULT_PLOT_NAME = "classification.png"
@@ -58,19 +58,30 @@ def _labelled(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
 def _rows_from_inputs(
     inputs: list[Path], classify_kw: dict[str, Any]
-) -> list[dict[str, Any]]:
+) -> tuple[list[dict[str, Any]], list[str]]:
+    """Classification rows of model files and logs, and the agents that failed to identify."""
     from .. import classify as cl
 
     rows: list[dict[str, Any]] = []
+    failed: list[str] = []
     for path in inputs:
         if path.suffix.lower() == ".json":
             rows.append(cl.classify_model(cl.load_model_dict(path), source=path, **classify_kw))
-        else:
-            from .. import identify
+            continue
+        from .. import io as cio
+        from ..errors import IdentificationError
+        from ..identify import identify_log
+        from ..model import Model
 
-            for model in identify.identify_log(path).models:
-                rows.append(cl.classify_model(model, source=path, **classify_kw))
-    return rows
+        log = cio.read_log(path)
+        for agent, result in identify_log(log).items():
+            if isinstance(result, IdentificationError):
+                failed.append(f"{path}: {result}")
+                continue
+            model = Model.from_identification(result, agent, log.inputs, log.outputs(agent),
+                                              source=str(path))
+            rows.append(cl.classify_model(model, source=path, **classify_kw))
+    return rows, failed
 
 
 @app.command("classify")
@@ -133,7 +144,9 @@ def classify_command(
     with reported_errors():
         protos = cl.load_prototypes(prototypes) if prototypes else cl.DEFAULT_PROTOTYPES
         kw = {"prototypes": protos, "mover_threshold_db": mover_threshold}
-        rows = _rows_from_inputs(inputs, kw)
+        rows, failed = _rows_from_inputs(inputs, kw)
+        for problem in failed:
+            warning_line(problem)
         if output is not None:
             import pandas as pd
 
@@ -150,3 +163,5 @@ def classify_command(
             sys.stdout.write(json.dumps({k: _json_safe(v) for k, v in r.items()}) + "\n")
     else:
         _show_table(rows)
+    if failed:
+        raise typer.Exit(1)

@@ -1,0 +1,100 @@
+"""`cvatool reproduce ...`: rerun the paper's results (sub-app; `tables` here).
+
+Other reproduction commands (for example `learning`) add themselves to
+:data:`reproduce_app` with ``@reproduce_app.command("name")``.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+from rich.table import Table
+
+from ._app import app, reported_errors, stdout_console
+
+reproduce_app = typer.Typer(
+    help="Reproduce the paper's results on simulated data.", no_args_is_help=True
+)
+app.add_typer(reproduce_app, name="reproduce")
+
+
+def _print_table(title: str, rows: Sequence[Mapping[str, Any]],
+                 columns: Sequence[tuple[str, str]]) -> None:
+    from ..reproduce_tables import format_cell
+
+    table = Table(title=title)
+    for _, header in columns:
+        table.add_column(header.replace("\\|", "|"))
+    for r in rows:
+        table.add_row(*(format_cell(r.get(k)) for k, _ in columns))
+    stdout_console().print(table)
+
+
+@reproduce_app.command("tables")
+def tables_command(
+    steps: Annotated[int, typer.Option(min=100, help="Steps of each simulated explore log.")]
+    = 10_000,
+    seed: Annotated[int, typer.Option(help="Seed of the first log (strategy i uses seed + i).")]
+    = 0,
+    plot_file: Annotated[Path, typer.Option(
+        "--plot-file", metavar="FILE",
+        help="Where to draw the classification space (.png, .svg or .pdf).",
+    )] = Path("reproduce_tables.png"),
+    markdown: Annotated[Path | None, typer.Option(
+        "--markdown", metavar="FILE", help="Also write the tables and checks as Markdown.",
+    )] = None,
+    json_out: Annotated[bool, typer.Option(
+        "--json", help="Print one JSON document instead of tables.",
+    )] = False,
+    strict: Annotated[bool, typer.Option(
+        "--strict", help="Exit 1 when an expectation of issue 5 is not met.",
+    )] = False,
+) -> None:
+    """Simulate, identify and classify; show our Tables 1-3 beside the paper's.
+
+    One explore log per opponent strategy (stationary, random, forward-left,
+    forward-right); ball, goal, line and opponent identified with the default
+    options of `cvatool identify`; each expectation of issue 5 shown as met
+    or not, with the numbers that decide it.
+    """
+    from .. import reproduce_tables as rt
+    from ..classify_plot import PLOT_FORMATS
+
+    if plot_file.suffix.lower() not in PLOT_FORMATS:
+        raise typer.BadParameter(f"{plot_file}: plot must be .png, .svg or .pdf",
+                                 param_hint="'--plot-file'")
+    with reported_errors():
+        rep = rt.reproduce_tables(steps=steps, seed=seed, plot_path=plot_file)
+        if markdown is not None:
+            from .. import io as cio
+
+            with cio.atomic_output(markdown) as tmp:
+                tmp.write_text(rt.to_markdown(rep), encoding="utf-8")
+    if json_out:
+        doc = {"settings": rep.settings,
+               "table1": rt.table1_beside_paper(rep), "table2": rt.table2_beside_paper(rep),
+               "table3": rt.table3_beside_paper(rep), "classification": rep.classification,
+               "expectations": [vars(e) for e in rep.expectations], "failures": rep.failures,
+               "plot": str(plot_file)}
+        typer.echo(json.dumps(doc, default=str))
+    else:
+        cols12 = rt.TABLE12_COLUMNS
+        _print_table("Table 1: stationary agents (ours at our l; paper at l = 1)",
+                     rt.table1_beside_paper(rep),
+                     (("agent", "agent"), ("l", "l (ours)"), ("n", "n"), *cols12))
+        _print_table("Table 2: ball", rt.table2_beside_paper(rep),
+                     (("l", "l"), ("n", "n"), *cols12))
+        _print_table("Table 3: opponent", rt.table3_beside_paper(rep), rt.TABLE3_COLUMNS)
+        console = stdout_console()
+        for e in rep.expectations:
+            mark = "[green]met[/green]" if e.met else "[red]NOT met[/red]"
+            console.print(f"{mark}: {e.name}. {e.detail}")
+        for f in rep.failures:
+            console.print(f"[yellow]not identified[/yellow]: {f}")
+        console.print(f"plot: {plot_file}")
+    if strict and not all(e.met for e in rep.expectations):
+        raise typer.Exit(1)
