@@ -1,0 +1,179 @@
+"""Streaming accumulation of :class:`WindowStats` (private; see :mod:`cvatool.cva`)."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.linalg.blas import dsyrk
+
+from ._windows import WindowStats
+
+Array = NDArray[np.float64]
+
+
+def _runs(clean: NDArray[np.bool_], episode: NDArray[np.int64]) -> tuple[
+        NDArray[np.int64], NDArray[np.int64]]:
+    """Clean rows before each row and clean rows from it on, in its clean run.
+
+    A run is a maximal stretch of consecutive clean rows of one episode.
+    Returns ``(before, remaining)``; meaningful for clean rows only.
+    """
+    r = clean.shape[0]
+    idx = np.arange(r, dtype=np.int64)
+    change = np.ones(r, dtype=bool)
+    if r > 1:
+        change[1:] = ~clean[:-1] | (episode[1:] != episode[:-1])
+    start = np.maximum.accumulate(np.where(change, idx, 0))
+    end_flag = np.ones(r, dtype=bool)
+    if r > 1:
+        end_flag[:-1] = ~clean[1:] | (episode[1:] != episode[:-1])
+    end = np.minimum.accumulate(np.where(end_flag, idx, r)[::-1])[::-1]
+    return idx - start, end - idx + 1
+
+
+class Accumulator:
+    """Streaming accumulation of :class:`WindowStats` (one pass, chunk by chunk).
+
+    Rows arrive in time order via :meth:`update`; the last ``W - 1`` rows are
+    carried to the next chunk so that windows straddling a chunk edge are
+    counted once.  Only windows whose anchor row (global index, counting from
+    ``row_offset`` for the first row given) lies in ``[anchor_start,
+    anchor_stop)`` are counted, so that row ranges accumulated separately
+    (each given the ``l_max`` rows before and ``k_max - 1`` rows after its
+    anchors, see :func:`rows_needed`) merge exactly into one pass.
+
+    Parameters
+    ----------
+    l_max, k_max : int
+        Largest horizons ``L >= 1``, ``K >= 1``.
+    m, q : int
+        Input and output dimensions.
+    shift : array_like, shape (m+q,), optional
+        Value subtracted from each channel; by default the finite column means
+        of the first chunk (keeps ``E[zz^T] - mean mean^T`` from losing digits).
+    row_offset : int
+        Global index of the first row given.
+    anchor_start, anchor_stop : int, optional
+        Global anchor range counted (default: all).
+    block_rows : int
+        Rows per BLAS product (bounds the temporary window matrix).
+    """
+
+    def __init__(self, l_max: int, k_max: int, m: int, q: int, *, shift: ArrayLike | None = None,
+                 row_offset: int = 0, anchor_start: int | None = None,
+                 anchor_stop: int | None = None, block_rows: int = 16384) -> None:
+        if l_max < 1 or k_max < 1:
+            raise ValueError("l_max and k_max must be at least 1")
+        self.l_max, self.k_max, self.m, self.q = l_max, k_max, m, q
+        self.width = l_max + k_max
+        self.anchor_start = -(2**62) if anchor_start is None else anchor_start
+        self.anchor_stop = 2**62 if anchor_stop is None else anchor_stop
+        self.block_rows = max(block_rows, self.width)
+        self._stats: WindowStats | None = None
+        self._shift = None if shift is None else np.asarray(shift, dtype=np.float64)
+        d = m + q
+        # Carry: l_max padding rows (not real, so never clean) before the first row.
+        self._x = np.zeros((l_max, d))
+        self._clean = np.zeros(l_max, dtype=bool)
+        self._real = np.zeros(l_max, dtype=bool)
+        self._ep = np.full(l_max, np.iinfo(np.int64).min, dtype=np.int64)
+        self._start = row_offset - l_max  # global index of carry row 0
+
+    def update(self, episode: ArrayLike, u: ArrayLike, y: ArrayLike) -> None:
+        """Add a chunk of consecutive rows (see :data:`Chunk`)."""
+        ep = np.asarray(episode, dtype=np.int64).reshape(-1)
+        uu = np.asarray(u, dtype=np.float64).reshape(ep.shape[0], self.m)
+        yy = np.asarray(y, dtype=np.float64).reshape(ep.shape[0], self.q)
+        x = np.concatenate([uu, yy], axis=1)
+        finite = np.isfinite(x)
+        if self._shift is None:
+            with np.errstate(invalid="ignore", divide="ignore"):
+                cnt = finite.sum(axis=0)
+                tot = np.where(finite, x, 0.0).sum(axis=0)
+                self._shift = np.where(cnt > 0, tot / np.maximum(cnt, 1), 0.0)
+        xs = np.where(finite, x - self._shift, 0.0)
+        self._push(xs, finite.all(axis=1), np.ones(ep.shape[0], bool), ep)
+
+    def finish(self) -> WindowStats:
+        """Flush the carried rows (``k_max - 1`` padding rows after the last); return the stats."""
+        pad = self.k_max - 1
+        if pad:
+            self._push(np.zeros((pad, self.m + self.q)), np.zeros(pad, bool), np.zeros(pad, bool),
+                       np.full(pad, np.iinfo(np.int64).min, dtype=np.int64))
+        if self._stats is None:
+            self._stats = WindowStats.empty(self.l_max, self.k_max, self.m, self.q,
+                                            np.zeros(self.m + self.q) if self._shift is None
+                                            else self._shift)
+        return self._stats
+
+    def _push(self, xs: Array, clean: NDArray[np.bool_], real: NDArray[np.bool_],
+              ep: NDArray[np.int64]) -> None:
+        if self._stats is None:
+            shift = self._shift if self._shift is not None else np.zeros(self.m + self.q)
+            self._stats = WindowStats.empty(self.l_max, self.k_max, self.m, self.q, shift)
+        step = self.block_rows
+        for lo in range(0, xs.shape[0], step):
+            self._push_block(xs[lo:lo + step], clean[lo:lo + step], real[lo:lo + step],
+                             ep[lo:lo + step])
+
+    def _push_block(self, xs: Array, clean: NDArray[np.bool_], real: NDArray[np.bool_],
+                    ep: NDArray[np.int64]) -> None:
+        assert self._stats is not None
+        x = np.ascontiguousarray(np.concatenate([self._x, xs]))
+        cl = np.concatenate([self._clean, clean])
+        rl = np.concatenate([self._real, real])
+        e = np.concatenate([self._ep, ep])
+        L, K, W, d = self.l_max, self.k_max, self.width, self.m + self.q
+        n_win = x.shape[0] - W + 1
+        if n_win > 0:
+            anchors = np.arange(L, L + n_win)
+            glob = self._start + anchors
+            inside = (glob >= self.anchor_start) & (glob < self.anchor_stop)
+            self._count_classes(cl, rl, e, anchors, inside)
+            before, remaining = _runs(cl, e)
+            b = np.minimum(before[anchors], L)
+            f = np.minimum(remaining[anchors], K)
+            ok = inside & cl[anchors] & (b >= 1)
+            cls = np.where(ok, b * (K + 1) + f, -1)
+            # z(t) for the window starting at row s is x[s : s+W].ravel(): a strided view.
+            z = np.lib.stride_tricks.as_strided(
+                x, shape=(n_win, W * d), strides=(x.strides[0], x.strides[1]), writeable=False)
+            for c in np.unique(cls[cls >= 0]):
+                rows = np.flatnonzero(cls == c)
+                zc = z[rows]  # copy of this class's windows (C order)
+                bi, fi = divmod(int(c), K + 1)
+                st = self._stats
+                st.counts[bi, fi] += rows.shape[0]
+                st.sums[bi, fi] += zc.sum(axis=0)
+                # Upper triangle of zc^T zc by a rank-k update (BLAS syrk).
+                st.cross[bi, fi] += _gram(zc)
+        keep = min(W - 1, x.shape[0])
+        self._start += x.shape[0] - keep
+        self._x, self._clean = x[x.shape[0] - keep:].copy(), cl[cl.shape[0] - keep:].copy()
+        self._real, self._ep = rl[rl.shape[0] - keep:].copy(), e[e.shape[0] - keep:].copy()
+
+    def _count_classes(self, cl: NDArray[np.bool_], rl: NDArray[np.bool_],
+                       e: NDArray[np.int64], anchors: NDArray[np.int64],
+                       inside: NDArray[np.bool_]) -> None:
+        assert self._stats is not None
+        L, K = self.l_max, self.k_max
+        before, remaining = _runs(rl, e)
+        b = np.minimum(before[anchors], L)
+        f = np.minimum(remaining[anchors], K)
+        ok = inside & rl[anchors]
+        np.add.at(self._stats.episode_counts, (b[ok], f[ok]), 1)
+
+
+def _gram(zc: Array) -> Array:
+    """``zc^T zc`` for a C-ordered (rows, D) block via BLAS ``dsyrk``, symmetrised."""
+    upper = dsyrk(1.0, zc.T, lower=0)  # zc.T is Fortran-ordered: no copy
+    return np.triu(upper) + np.triu(upper, 1).T
+
+
+def rows_needed(anchor_start: int, anchor_stop: int, l_max: int, k_max: int,
+                n_rows: int) -> tuple[int, int]:
+    """Row range ``[lo, hi)`` an accumulation of anchors ``[anchor_start, anchor_stop)`` reads.
+
+    Windows at ``t`` use rows ``t - l_max .. t + k_max - 1``.
+    """
+    return max(anchor_start - l_max, 0), min(anchor_stop + k_max - 1, n_rows)

@@ -1,0 +1,91 @@
+"""Small dense linear algebra helpers for the CVA engine (private).
+
+Everything here works on the small covariance matrices of the search, never on
+data-sized arrays.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+Array = NDArray[np.float64]
+
+RCOND = 1e-11
+"""Eigenvalues below ``RCOND * max eigenvalue`` make a covariance singular."""
+
+
+class SingularCovarianceError(ValueError):
+    """A covariance matrix that must be regular is (numerically) singular.
+
+    Attributes
+    ----------
+    rank : int
+        Numerical rank found (eigenvalues above ``RCOND`` times the largest).
+    size : int
+        Order of the matrix.
+    """
+
+    def __init__(self, what: str, rank: int, size: int) -> None:
+        self.what = what
+        self.rank = rank
+        self.size = size
+        super().__init__(f"{what} is singular (numerical rank {rank} of {size})")
+
+
+def inv_sqrt_sym(s: Array, what: str = "covariance") -> Array:
+    """Symmetric inverse square root ``S^{-1/2}`` of a symmetric positive definite matrix.
+
+    Computed from the eigendecomposition ``S = V diag(w) V^T`` as
+    ``V diag(w^{-1/2}) V^T`` (the symmetric root the paper's Eq. 4 uses).
+
+    Parameters
+    ----------
+    s : ndarray, shape (d, d)
+        Symmetric matrix (only its symmetric part is used).
+    what : str
+        Name of the matrix, for the error message.
+
+    Returns
+    -------
+    ndarray, shape (d, d)
+        The symmetric matrix ``S^{-1/2}``.
+
+    Raises
+    ------
+    SingularCovarianceError
+        If an eigenvalue is at most ``RCOND`` times the largest one.
+    """
+    sym = 0.5 * (s + s.T)
+    w, v = np.linalg.eigh(sym)
+    check_regular(w, what)
+    return (v / np.sqrt(w)) @ v.T
+
+
+def check_regular(eigenvalues: Array, what: str) -> None:
+    """Raise :class:`SingularCovarianceError` unless all eigenvalues are clearly positive."""
+    size = eigenvalues.shape[0]
+    if size == 0:
+        return
+    top = float(eigenvalues.max())
+    tol = RCOND * max(top, 0.0)
+    rank = int(np.count_nonzero(eigenvalues > tol))
+    if top <= 0.0 or rank < size:
+        raise SingularCovarianceError(what, rank if top > 0.0 else 0, size)
+
+
+def solve_sym(s: Array, b: Array, what: str = "covariance") -> Array:
+    """Solve ``S X = B`` for symmetric positive definite ``S`` (checked regular)."""
+    sym = 0.5 * (s + s.T)
+    w, v = np.linalg.eigh(sym)
+    check_regular(w, what)
+    return v @ ((v.T @ b) / w[:, None])
+
+
+def condition(s: Array, a: Array, c: Array, b: Array, what: str) -> Array:
+    """Schur complement ``S - A C^{-1} B``: a covariance conditioned on another variable.
+
+    Used for the covariances conditional on the future inputs (Larimore 1990;
+    Katayama 2005, Sec. 10.6): ``S_xy|u = S_xy - S_xu S_uu^{-1} S_uy``.
+    """
+    return s - a @ solve_sym(c, b, what)

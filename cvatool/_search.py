@@ -1,0 +1,218 @@
+"""The l/n search procedures of :func:`cvatool.order.search` (private).
+
+Paper, "Agent Classification Procedure", step 2, with NOTES 4, 11, 12.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import cva
+from ._linalg import SingularCovarianceError
+from .errors import IdentificationError
+from .order import (
+    Identification,
+    OrderFit,
+    SearchOptions,
+    SearchRow,
+    n_params,
+    n_range,
+    order_fit,
+)
+
+Table = list[tuple[SearchRow, OrderFit]]
+
+
+def _need(l: int, k: int, m: int, q: int) -> int:
+    """Fewest windows for l: more than the parameters of the largest order and the
+    dimension of [p; f; future inputs] (so the covariances can be regular)."""
+    return max(n_params(n_range(l, k, m, q), q, m), l * (m + q) + k * (q + m)) + 1
+
+
+class _Engine:
+    """Memoised tables ``(l, window set) -> rows`` for one agent."""
+
+    def __init__(self, stats: cva.WindowStats, opts: SearchOptions, agent: str,
+                 names_u: list[str], names_y: list[str]) -> None:
+        self.stats, self.opts, self.agent = stats, opts, agent
+        self.names_u, self.names_y = names_u, names_y
+        self.m, self.q = stats.m, stats.q
+        self.layout = cva.Layout(stats.l_max, stats.m, stats.q)
+        self.fits: dict[tuple[int, int], cva.CanonicalFit] = {}
+        self.tables: dict[tuple[int, int], Table] = {}
+        self.recorded: list[tuple[int, int]] = []
+
+    def fail(self, problem: str) -> IdentificationError:
+        return IdentificationError(self.agent, problem)
+
+    def wset(self, lw: int) -> cva.WindowSet:
+        return self.stats.window_set(lw, self.opts.k_of(lw))
+
+    def canonical(self, l: int, lw: int) -> cva.CanonicalFit:
+        key = (l, lw)
+        if key not in self.fits:
+            try:
+                self.fits[key] = cva.canonical_fit(
+                    self.wset(lw), self.layout, l, self.opts.k_of(l),
+                    project=self.opts.future_inputs == "project" and self.m > 0)
+            except SingularCovarianceError as err:
+                raise self.fail(f"{err} on the windows valid at l={lw}") from err
+        return self.fits[key]
+
+    def table(self, l: int, lw: int) -> Table:
+        """Rows of every allowed n for model l on the windows valid at lw."""
+        key = (l, lw)
+        if key not in self.tables:
+            cf = self.canonical(l, lw)
+            k = self.opts.k_of(l)
+            top = n_range(l, k, self.m, self.q)
+            ns = [self.opts.n] if self.opts.n is not None else list(range(1, top + 1))
+            rows: Table = []
+            for n in ns:
+                if n > top:
+                    continue
+                try:
+                    fit = order_fit(cf, n, self.m, self.q)
+                except SingularCovarianceError as err:
+                    raise self.fail(f"{err} on the windows valid at l={lw}") from err
+                rows.append((SearchRow(l, k, n, fit.log_det_R, fit.aic, cf.windows.count,
+                                       cf.windows.label), fit))
+            self.tables[key] = rows
+        if key not in self.recorded:
+            self.recorded.append(key)
+        return self.tables[key]
+
+    def top(self, l: int) -> int:
+        return n_range(l, self.opts.k_of(l), self.m, self.q)
+
+
+def _best(t: Table) -> int:
+    """AIC-best n of a table (the smallest n on ties)."""
+    return t[int(np.argmin([r.aic for r, _ in t]))][0].n
+
+
+def _min_aic(t: Table) -> float:
+    return min(r.aic for r, _ in t)
+
+
+def _check_data(e: _Engine, lags: list[int]) -> list[int]:
+    """Degenerate-data checks on the windows valid at l = min(lags); the usable lags."""
+    st, opts, m, q = e.stats, e.opts, e.m, e.q
+    l0 = lags[0]
+    if st.n_windows(l0, opts.k_of(l0)) == 0:
+        raise e.fail("agent never observed in a complete window "
+                     f"(no {l0 + opts.k_of(l0)} consecutive finite rows in one episode)")
+    ws = e.wset(l0)
+    var = np.diag(ws.cov)
+    for names, idx, kind in ((e.names_y, e.layout.y_now(), "feature"),
+                             (e.names_u, e.layout.u_now(), "input")):
+        for name, i in zip(names, idx, strict=True):
+            if var[i] <= (1e-10 * abs(ws.mean[i])) ** 2:
+                raise e.fail(f"{kind} {name} is constant over the usable windows")
+        _check_collinear(e, names, idx, ws, "inputs" if kind == "input" else "features")
+    usable: list[int] = []
+    for l in lags:
+        k = opts.k_of(l)
+        count, need = st.n_windows(l, k), _need(l, k, m, q)
+        if count < need:
+            if not usable:
+                raise e.fail(f"only {count} usable windows, need at least {need} for l={l}")
+            break
+        usable.append(l)
+    return usable
+
+
+def _check_collinear(e: _Engine, names: list[str], idx: list[int], ws: cva.WindowSet,
+                     kind: str) -> None:
+    if len(idx) < 2:
+        return
+    c = ws.cov[np.ix_(idx, idx)]
+    sd = np.sqrt(np.diag(c))
+    corr = c / np.outer(sd, sd)
+    for i in range(len(idx)):
+        for j in range(i + 1, len(idx)):
+            if abs(corr[i, j]) > 1.0 - 1e-10:
+                raise e.fail(f"{kind} {names[i]} and {names[j]} are collinear "
+                             "over the usable windows")
+    w = np.linalg.eigvalsh(corr)
+    if w[0] < 1e-10 * w[-1]:
+        raise e.fail(f"{kind} {', '.join(names)} are linearly dependent over the usable windows")
+
+
+def _paper(e: _Engine, lags: list[int]) -> tuple[int, int, list[str]]:
+    """Step 2 of the paper's procedure; returns (l, n, notes)."""
+    opts = e.opts
+    paired = opts.windows == "paired"
+    last = lags[-1]
+    for pos, l in enumerate(lags):
+        lw = min(l + 1, last) if paired else l
+        t = e.table(l, lw)
+        hits = [r.n for r, _ in t if r.log_det_R < opts.threshold]
+        if hits:  # step 2(a), smallest such n (NOTES 4)
+            return l, hits[0], [f"log|R| < {opts.threshold:g} at l={l}"]
+        nb = _best(t)
+        if opts.l_rule == "smallest-sufficient":  # NOTES 12
+            if nb >= e.top(l) and l != last:
+                continue
+            l2 = next(x for x in lags if e.top(x) >= nb)
+            t2 = e.table(l2, min(l2 + 1, last) if paired else l2)
+            return l2, _best(t2), [f"AIC-best n={nb} at l={l} is inside its range; "
+                                   f"smallest l holding it is {l2}"]
+        if l == last:
+            return l, nb, [f"reached l_max={last}"]
+        nxt = e.table(lags[pos + 1], lw if paired else lags[pos + 1])
+        if opts.l_rule == "min-aic":  # literal step 2(b)
+            if _min_aic(nxt) < _min_aic(t):
+                continue
+            return l, nb, [f"minimum AIC stopped falling after l={l}"]
+        if _best(nxt) == nb:  # n-stable
+            return l, nb, [f"AIC-best n={nb} unchanged from l={l} to l={lags[pos + 1]}"]
+    raise AssertionError("unreachable")
+
+
+def _aic(e: _Engine, lags: list[int]) -> tuple[int, int, list[str]]:
+    """Argmin AIC over the (l, n) grid."""
+    last = lags[-1]
+    best: tuple[float, int, int] | None = None
+    for l in lags:
+        for r, _ in e.table(l, last if e.opts.windows == "paired" else l):
+            if best is None or r.aic < best[0]:
+                best = (r.aic, l, r.n)
+    assert best is not None
+    return best[1], best[2], ["argmin AIC over the (l, n) grid"]
+
+
+def run_search(stats: cva.WindowStats, opts: SearchOptions, agent: str,
+               names_u: list[str], names_y: list[str]) -> Identification:
+    """See :func:`cvatool.order.search`."""
+    e = _Engine(stats, opts, agent, names_u, names_y)
+    lags = _check_data(e, opts.lags())
+    notes: list[str] = []
+    if len(lags) < len(opts.lags()):
+        notes.append(f"l limited to {lags[-1]} by the number of usable windows")
+    if opts.n is not None and opts.n > e.top(lags[-1]):
+        raise e.fail(f"n={opts.n} exceeds min(l(m+q), kq) = {e.top(lags[-1])} for l={lags[-1]}")
+    if opts.n is not None:
+        lags = [x for x in lags if e.top(x) >= opts.n]
+    l_sel, n_sel, why = _aic(e, lags) if opts.procedure == "aic" else _paper(e, lags)
+    notes += why
+    final = e.table(l_sel, l_sel)  # refit on all windows valid at the chosen l
+    row, fit = next((r, f) for r, f in final if r.n == n_sel)
+    cf = e.canonical(l_sel, l_sel)
+    rows: list[SearchRow] = []
+    for key in e.recorded:
+        for r, _ in e.tables[key]:
+            rows.append(SearchRow(r.l, r.k, r.n, r.log_det_R, r.aic, r.n_windows, r.windows,
+                                  key == (l_sel, l_sel) and r.n == n_sel))
+    ws = cf.windows
+    ui, yi = e.layout.u_now(), e.layout.y_now()
+    k_sel = opts.k_of(l_sel)
+    skipped = stats.n_episode_windows(l_sel, k_sel) - stats.n_windows(l_sel, k_sel)
+    return Identification(
+        l=l_sel, k=k_sel, n=n_sel, m=e.m, q=e.q, A=fit.A, B=fit.B, C=fit.C, D=fit.D,
+        noise_covariance=fit.R, log_det_R=row.log_det_R, aic=row.aic, n_windows=ws.count,
+        windows=ws.label, canonical_correlations=cf.correlations.copy(),
+        estimator=cf.state_matrix[:n_sel].copy(), past_mean=cf.past_mean.copy(),
+        input_mean=ws.mean[ui].copy(), output_mean=ws.mean[yi].copy(),
+        output_variance=np.diag(ws.cov)[yi].copy(), skipped_windows=int(skipped),
+        search=tuple(rows), options=opts, notes=tuple(notes))

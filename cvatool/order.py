@@ -1,0 +1,272 @@
+"""Theta by least squares (Eq. 2), AIC (Eqs. 6-7) and the paper's l/n search.
+
+Every number here comes from the small moment matrices of
+:class:`cvatool.cva.WindowStats`; no data-sized array is touched.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from . import cva
+from ._linalg import SingularCovarianceError, solve_sym
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class SearchOptions:
+    """Options of the l/n search (issue 4; NOTES 4, 9, 11, 12).
+
+    Attributes
+    ----------
+    procedure : {"paper", "aic"}
+        ``paper``: the paper's step 2 for l = 1, 2, ...; ``aic``: argmin AIC
+        over the whole (l, n) grid.
+    l_rule : {"smallest-sufficient", "min-aic", "n-stable"}
+        Step 2(b) of the paper procedure.  ``smallest-sufficient`` (NOTES 12):
+        go on while the AIC-best n sits at the top of its range, then take the
+        smallest l whose range holds that n, with its AIC-best n.  ``min-aic``
+        (literal): go on while the minimum AIC over n falls, then keep the
+        previous l.  ``n-stable`` (ours): stop at the first l whose AIC-best n
+        equals that of l + 1.
+    threshold : float
+        Step 2(a): stop at the first l where some n has log|R| below it, taking
+        the smallest such n (NOTES 4).  In the units of y.
+    windows : {"paired", "per-l"}
+        ``paired`` (NOTES 11): search step l sees l and l + 1 on the windows
+        valid at l + 1 (the aic grid: all l on those valid at l_max); the chosen
+        model is refitted on all windows valid at its l.  ``per-l``: each l on
+        its own windows.
+    future_inputs : {"project", "keep"}
+        Condition p and f on the future inputs before the SVD (NOTES 9,
+        default) or keep the paper's text literally.
+    l_max : int
+        Largest l searched.
+    l, n, k : int or None
+        Fix l and/or n; k (default: k = l, NOTES 3).
+    """
+
+    procedure: Literal["paper", "aic"] = "paper"
+    l_rule: Literal["smallest-sufficient", "min-aic", "n-stable"] = "smallest-sufficient"
+    threshold: float = 0.0
+    windows: Literal["paired", "per-l"] = "paired"
+    future_inputs: Literal["project", "keep"] = "project"
+    l_max: int = 6
+    l: int | None = None
+    n: int | None = None
+    k: int | None = None
+
+    def __post_init__(self) -> None:
+        """Check the option values (``ValueError`` on a bad one)."""
+        allowed = {"procedure": ("paper", "aic"),
+                   "l_rule": ("smallest-sufficient", "min-aic", "n-stable"),
+                   "windows": ("paired", "per-l"), "future_inputs": ("project", "keep")}
+        for key, values in allowed.items():
+            if getattr(self, key) not in values:
+                raise ValueError(f"{key} must be one of {', '.join(values)}, "
+                                 f"not {getattr(self, key)!r}")
+        for key in ("l_max", "l", "n", "k"):
+            v = getattr(self, key)
+            if v is not None and (not isinstance(v, int) or v < 1):
+                raise ValueError(f"{key} must be a positive integer, not {v!r}")
+
+    def lags(self) -> list[int]:
+        """The l values searched."""
+        return [self.l] if self.l is not None else list(range(1, self.l_max + 1))
+
+    def k_of(self, l: int) -> int:
+        """The future horizon used with past horizon l."""
+        return self.k if self.k is not None else l
+
+    def horizons(self) -> tuple[int, int]:
+        """``(l_max, k_max)`` the accumulation needs."""
+        top = max(self.lags())
+        return top, self.k_of(top)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-safe form."""
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class SearchRow:
+    """One row of the search table (paper Tables 1-2)."""
+
+    l: int
+    k: int
+    n: int
+    log_det_R: float
+    aic: float
+    n_windows: int
+    windows: str
+    selected: bool = False
+
+
+@dataclass(frozen=True)
+class OrderFit:
+    """Theta (Eq. 3), R and AIC (Eq. 6) of order n on one canonical fit."""
+
+    n: int
+    A: Array
+    B: Array
+    C: Array
+    D: Array
+    R: Array
+    log_det_R: float
+    aic: float
+
+
+@dataclass(frozen=True)
+class Identification:
+    """The selected model with its diagnostics and the search table.
+
+    ``estimator`` maps a past ``p(t)`` to ``mu(t) = estimator @ (p(t) - past_mean)``
+    (Eq. 5); ``y_hat(t) = output_mean + C mu(t) + D (u(t) - input_mean)``.
+    """
+
+    l: int
+    k: int
+    n: int
+    m: int
+    q: int
+    A: Array
+    B: Array
+    C: Array
+    D: Array
+    noise_covariance: Array
+    log_det_R: float
+    aic: float
+    n_windows: int
+    windows: str
+    canonical_correlations: Array
+    estimator: Array
+    past_mean: Array
+    input_mean: Array
+    output_mean: Array
+    output_variance: Array
+    skipped_windows: int
+    search: tuple[SearchRow, ...]
+    options: SearchOptions
+    notes: tuple[str, ...] = field(default=())
+
+
+def n_params(n: int, q: int, m: int) -> int:
+    """lambda(n) = n(2q + m) + qm + q(q+1)/2 (Eq. 7 with p = q, NOTES 1)."""
+    return n * (2 * q + m) + q * m + q * (q + 1) // 2
+
+
+def n_range(l: int, k: int, m: int, q: int) -> int:
+    """Largest order, min(l(m+q), kq) (text after Eq. 7)."""
+    return min(l * (m + q), k * q)
+
+
+def order_fit(cf: cva.CanonicalFit, n: int, m: int, q: int) -> OrderFit:
+    """Least squares for Theta on Eq. 2 and the AIC of Eq. 6 for order ``n``.
+
+    ``[mu(t+1); y(t)] = Theta [mu(t); u(t)] + e`` with intercept (means removed);
+    ``R = sum eps eps^T / N'`` over the y-part residuals ``eps`` is the residual
+    covariance ``Syy - Syr Srr^{-1} Sry``.
+
+    Raises
+    ------
+    cvatool._linalg.SingularCovarianceError
+        If the regressors or R are singular.
+    """
+    npast = cf.state_matrix.shape[1]
+    mat = cf.state_matrix[:n]
+    t = np.zeros((2 * n + q + m, 2 * npast + q + m))
+    t[:n, :npast] = mat
+    t[n:n + q, npast:npast + q] = np.eye(q)
+    t[n + q:2 * n + q, npast + q:2 * npast + q] = mat
+    t[2 * n + q:, 2 * npast + q:] = np.eye(m)
+    h = t @ cf.theta_moments @ t.T
+    tgt, reg = slice(0, n + q), slice(n + q, 2 * n + q + m)
+    theta = solve_sym(h[reg, reg], h[reg, tgt], f"the regressors [mu(t); u(t)] at n={n}").T
+    ys = slice(n, n + q)
+    r = h[ys, ys] - theta[n:] @ h[reg, ys]
+    r = 0.5 * (r + r.T)
+    sign, logdet = np.linalg.slogdet(r)
+    if sign <= 0:
+        raise SingularCovarianceError(f"the residual covariance R at n={n}", 0, q)
+    count = cf.windows.count
+    aic = count * logdet + 2 * n_params(n, q, m)  # Eq. 6
+    return OrderFit(n, theta[:n, :n], theta[:n, n:], theta[n:, :n], theta[n:, n:], r,
+                    float(logdet), float(aic))
+
+
+def identify(u: ArrayLike, y: ArrayLike, episode: ArrayLike | None = None,
+             options: SearchOptions | None = None, *, agent: str = "agent",
+             inputs: Sequence[str] | None = None,
+             outputs: Sequence[str] | None = None) -> Identification:
+    """Identify one agent from in-memory arrays (one accumulation, then :func:`search`).
+
+    Parameters
+    ----------
+    u : array_like, shape (T, m)
+        Inputs.
+    y : array_like, shape (T, q)
+        Outputs; NaN = not observed.
+    episode : array_like of int, shape (T,), optional
+        Episode of each row (default: one episode).
+    options : SearchOptions, optional
+    agent, inputs, outputs
+        Names for error messages.
+    """
+    opts = options or SearchOptions()
+    ua = np.asarray(u, dtype=np.float64)
+    ua = ua.reshape(ua.shape[0], -1)
+    ya = np.asarray(y, dtype=np.float64)
+    ya = ya.reshape(ya.shape[0], -1)
+    ep = np.zeros(ya.shape[0], np.int64) if episode is None else np.asarray(episode)
+    big_l, big_k = opts.horizons()
+    stats = cva.accumulate([(ep, ua, ya)], big_l, big_k)
+    return search(stats, opts, agent=agent, inputs=inputs, outputs=outputs)
+
+
+def search(stats: cva.WindowStats, options: SearchOptions | None = None, *,
+           agent: str = "agent", inputs: Sequence[str] | None = None,
+           outputs: Sequence[str] | None = None) -> Identification:
+    """Run the l/n search on accumulated window statistics.
+
+    Parameters
+    ----------
+    stats : WindowStats
+        From :func:`cvatool.cva.accumulate` with ``l_max, k_max`` at least
+        ``options.horizons()``.
+    options : SearchOptions, optional
+    agent, inputs, outputs
+        Names used in error messages (defaults ``u.0``, ``y.0``, ...).
+
+    Returns
+    -------
+    Identification
+
+    Raises
+    ------
+    cvatool.errors.IdentificationError
+        Degenerate data: a constant feature, collinear inputs, too few
+        windows, an agent never observed, a singular covariance.
+    """
+    from ._search import run_search
+
+    opts = options or SearchOptions()
+    big_l, big_k = opts.horizons()
+    if stats.l_max < big_l or stats.k_max < big_k:
+        raise ValueError(f"stats cover l <= {stats.l_max}, k <= {stats.k_max}; "
+                         f"the search needs l <= {big_l}, k <= {big_k}")
+    names_u = list(inputs) if inputs is not None else [f"u.{i}" for i in range(stats.m)]
+    names_y = list(outputs) if outputs is not None else [f"y.{i}" for i in range(stats.q)]
+    return run_search(stats, opts, agent, names_u, names_y)
+
+
+def identify_log(*args: Any, **kwargs: Any) -> Any:
+    """See :func:`cvatool.identify.identify_log` (re-exported here)."""
+    from .identify import identify_log as impl
+
+    return impl(*args, **kwargs)

@@ -1,0 +1,109 @@
+"""Model JSON (CONTRACT 3), schema, and states/predictions against the plain reference."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import jsonschema
+import numpy as np
+import pandas as pd
+import pytest
+import reference_cva as ref
+
+from cvatool import model, order
+from cvatool.contract import Log
+from cvatool.errors import IdentificationError, ModelError
+from cvatool.identify import identify_log
+
+SCHEMA = json.loads((Path(__file__).parents[1] / "schemas" / "model.schema.json").read_text())
+INPUTS = ["u.v", "u.phi"]
+OUTPUTS = ["y.ball.xc", "y.ball.yc"]
+
+
+@pytest.fixture(scope="module")
+def fitted():
+    rng = np.random.default_rng(21)
+    sim = ref.simulate(rng, 2, 2, 2, 1200, noise=0.5, offset=50.0)
+    u, y = sim["u"], sim["y"].copy()
+    y[300:302, 1] = np.nan
+    ep = np.repeat([0, 1], 600)
+    ident = order.identify(u, y, ep, order.SearchOptions(procedure="aic", l_max=3))
+    mod = model.Model.from_identification(ident, "ball", INPUTS, OUTPUTS, "mem.parquet")
+    return u, y, ep, ident, mod
+
+
+def test_json_round_trip_and_schema(fitted, tmp_path):
+    *_, mod = fitted
+    doc = mod.to_dict()
+    text = json.dumps(doc, allow_nan=False)  # plain JSON types only
+    jsonschema.validate(json.loads(text), SCHEMA)
+    assert doc["p"] == 2 and doc["m"] == 2 and doc["n_over_p"] == mod.n / 2
+    assert sum(r["selected"] for r in doc["search"]) == 1
+    path = tmp_path / "ball.json"
+    path.write_text(text)
+    back = model.load_model(path)
+    for name in ("A", "B", "C", "D", "noise_covariance", "estimator", "past_mean",
+                 "input_mean", "output_mean", "output_variance", "canonical_correlations"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(mod, name))
+    assert back.to_dict() == doc
+
+
+def test_nan_becomes_null(fitted):
+    *_, mod = fitted
+    doc = model.Model(**{**mod.__dict__, "aic": float("nan")}).to_dict()
+    assert doc["aic"] is None
+    jsonschema.validate(doc, SCHEMA)
+
+
+@pytest.mark.parametrize(("change", "problem"), [
+    ({"contract": "2"}, "contract version '2' is not supported (expected '1')"),
+    ({"theta": None}, "missing key 'theta'"),
+])
+def test_from_dict_errors(fitted, change, problem):
+    *_, mod = fitted
+    doc = mod.to_dict()
+    doc.update(change)
+    if change.get("theta", 0) is None:
+        del doc["theta"]
+    with pytest.raises(ModelError) as info:
+        model.Model.from_dict(doc, "m.json")
+    assert info.value.problem == problem
+    assert str(info.value) == f"m.json: {problem}"
+
+
+def test_states_and_predictions_match_reference(fitted):
+    u, y, ep, ident, mod = fitted
+    ts = ref.valid_windows(ep, u, y, mod.l, mod.k)
+    plain = ref.fit(u, y, ts, mod.l, mod.k, ns=[mod.n])
+    mu = model.estimate_states(mod, u, y, ep)
+    got = mu[ts]
+    want = plain.mu[mod.n]
+    signs = np.sign(np.sum(got * want, axis=0))  # canonical directions are defined up to sign
+    np.testing.assert_allclose(got * signs, want, rtol=1e-7, atol=1e-8)
+    resid = y[ts] - model.predict(mod, u, y, ep)[ts]
+    np.testing.assert_allclose(resid, plain.eps[mod.n], rtol=1e-7, atol=1e-8)
+    np.testing.assert_allclose(resid.T @ resid / len(ts), mod.noise_covariance, rtol=1e-8)
+    assert np.isnan(mu[:mod.l]).all() and np.isnan(mu[600:600 + mod.l]).all()
+    assert np.isnan(mu[301:302 + mod.l]).all() and np.isfinite(mu[302 + mod.l]).all()
+
+
+def test_identify_log_one_pass_over_agents():
+    rng = np.random.default_rng(5)
+    sim = ref.simulate(rng, 2, 2, 2, 800, noise=0.5)
+    sim2 = ref.simulate(rng, 1, 2, 1, 800, noise=0.5)
+    frame = pd.DataFrame({"episode": np.repeat([0, 1], 400), "u.v": sim["u"][:, 0],
+                          "u.phi": sim["u"][:, 1], "y.ball.xc": sim["y"][:, 0],
+                          "y.ball.yc": sim["y"][:, 1], "y.goal.xl": 3.0,
+                          "y.line.xl": sim2["y"][:, 0]})
+    out = identify_log(Log(frame), options=order.SearchOptions(procedure="aic", l_max=2),
+                       chunk_rows=97)
+    assert list(out) == ["ball", "goal", "line"]
+    assert isinstance(out["goal"], IdentificationError)
+    assert "y.goal.xl is constant" in str(out["goal"])
+    single = order.identify(frame[["u.v", "u.phi"]], frame[OUTPUTS], frame["episode"],
+                            order.SearchOptions(procedure="aic", l_max=2))
+    ball = out["ball"]
+    assert isinstance(ball, order.Identification)
+    assert (ball.l, ball.n) == (single.l, single.n)
+    assert ball.log_det_R == pytest.approx(single.log_det_R, rel=1e-10)

@@ -1,0 +1,166 @@
+"""The one-pass engine against the plain reference, known systems, invariances, errors."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import reference_cva as ref
+
+from cvatool import cva, order
+from cvatool.errors import IdentificationError
+
+
+def _gappy_log(seed: int, steps: int = 1500, noise: float = 2.0, q: int = 2):
+    """Three episodes with NaN gaps in y and u, large output means."""
+    rng = np.random.default_rng(seed)
+    sim = ref.simulate(rng, 2, 2, q, steps, noise=noise, offset=100.0)
+    u, y = sim["u"], sim["y"].copy()
+    episode = np.repeat([3, 4, 9], [steps // 3, steps // 3, steps - 2 * (steps // 3)])
+    y[100:103, 0] = np.nan
+    y[700, 1] = np.inf
+    u = u.copy()
+    u[1200:1202, 1] = np.nan
+    return u, y, episode
+
+
+def _engine_rows(ident: order.Identification) -> dict[tuple[int, int, str], order.SearchRow]:
+    return {(r.l, r.n, r.windows): r for r in ident.search}
+
+
+@pytest.mark.parametrize(
+    ("procedure", "l_rule", "windows", "future_inputs"),
+    [
+        ("paper", "smallest-sufficient", "paired", "project"),
+        ("paper", "min-aic", "per-l", "project"),
+        ("paper", "n-stable", "paired", "keep"),
+        ("aic", "smallest-sufficient", "paired", "project"),
+        ("aic", "smallest-sufficient", "per-l", "keep"),
+    ],
+)
+def test_search_table_matches_plain_reference(procedure, l_rule, windows, future_inputs):
+    u, y, ep = _gappy_log(1)
+    opts = order.SearchOptions(procedure=procedure, l_rule=l_rule, windows=windows,
+                               future_inputs=future_inputs, l_max=4)
+    got = order.identify(u, y, ep, opts)
+    rows, (l_sel, n_sel) = ref.search(u, y, ep, procedure=procedure, l_rule=l_rule,
+                                      windows=windows, project=future_inputs == "project",
+                                      l_max=4)
+    mine = _engine_rows(got)
+    assert {(l, n, f"valid@l={lw}") for l, n, lw, *_ in rows} == set(mine)
+    for l, n, lw, logdet, aic, count in rows:
+        r = mine[(l, n, f"valid@l={lw}")]
+        assert r.n_windows == count
+        assert r.log_det_R == pytest.approx(logdet, rel=1e-8, abs=1e-9)
+        assert r.aic == pytest.approx(aic, rel=1e-8, abs=1e-7)
+    assert (got.l, got.n) == (l_sel, n_sel)
+    assert sum(r.selected for r in got.search) == 1
+    sel = next(r for r in got.search if r.selected)
+    assert (sel.l, sel.n, sel.windows) == (l_sel, n_sel, f"valid@l={l_sel}")
+    wins = ref.valid_windows(ep, u, y, l_sel, l_sel)
+    plain = ref.fit(u, y, wins, l_sel, l_sel, project=future_inputs == "project")
+    np.testing.assert_allclose(got.canonical_correlations, plain.correlations, rtol=1e-8,
+                               atol=1e-10)
+
+
+def test_threshold_stop_takes_smallest_n_below():
+    u, y, ep = _gappy_log(2, noise=0.05)
+    got = order.identify(u, y, ep, order.SearchOptions(l_max=3))
+    rows, sel = ref.search(u, y, ep, l_max=3)
+    assert (got.l, got.n) == sel
+    below = [r.n for r in got.search if r.l == got.l and r.log_det_R < 0]
+    assert got.n == min(below)
+
+
+@pytest.mark.parametrize(("n", "m", "q"), [(1, 1, 1), (2, 1, 1), (3, 2, 2), (4, 1, 3), (5, 2, 3)])
+def test_known_order_and_poles_recovered(n, m, q):
+    rng = np.random.default_rng(10 + n)
+    sim = ref.simulate(rng, n, m, q, 6000, noise=0.05)
+    got = order.identify(sim["u"], sim["y"], None, order.SearchOptions(procedure="aic", l_max=4))
+    assert got.n == n
+    eig = np.sort_complex(np.linalg.eigvals(got.A))
+    np.testing.assert_allclose(eig, sim["eig"], atol=0.03)
+
+
+def test_rescaling_a_feature_shifts_log_det_by_two_log_s():
+    u, y, ep = _gappy_log(3)
+    opts = order.SearchOptions(procedure="aic", windows="per-l", l_max=3)
+    a = order.identify(u, y, ep, opts)
+    y2 = y.copy()
+    s = 7.5
+    y2[:, 1] *= s
+    b = order.identify(u, y2, ep, opts)
+    ra, rb = _engine_rows(a), _engine_rows(b)
+    assert set(ra) == set(rb)
+    for key in ra:
+        assert rb[key].log_det_R - ra[key].log_det_R == pytest.approx(2 * np.log(s), abs=1e-8)
+    np.testing.assert_allclose(a.canonical_correlations, b.canonical_correlations, atol=1e-10)
+    for l in (1, 2, 3):
+        best_a = min((r for r in a.search if r.l == l), key=lambda r: r.aic).n
+        best_b = min((r for r in b.search if r.l == l), key=lambda r: r.aic).n
+        assert best_a == best_b
+
+
+def test_splitting_an_episode_equals_dropping_the_crossing_windows():
+    u, y, ep = _gappy_log(4)
+    split = ep.copy()
+    split[300:500] = 99  # episode 3 becomes two
+    big_l, big_k = 3, 3
+    whole = cva.accumulate([(ep, u, y)], big_l, big_k)
+    parts = cva.accumulate([(split, u, y)], big_l, big_k)
+    layout = cva.Layout(big_l, 2, 2)
+    for l in (1, 2, 3):
+        # a window at t uses rows t-l .. t+l-1: it crosses the split when it holds 299 and 300
+        ts = [t for t in ref.valid_windows(ep, u, y, l, l) if not 300 - l < t < 300 + l]
+        assert ts == ref.valid_windows(split, u, y, l, l)
+        plain = ref.fit(u, y, ts, l, l)
+        fit = cva.canonical_fit(parts.window_set(l, l), layout, l, l)
+        np.testing.assert_allclose(fit.correlations, plain.correlations, rtol=1e-8, atol=1e-10)
+        assert parts.n_windows(l, l) == whole.n_windows(l, l) - (2 * l - 1)
+        assert parts.n_windows(l, l) == len(ts)
+
+
+def test_fixed_l_and_n():
+    u, y, ep = _gappy_log(5)
+    got = order.identify(u, y, ep, order.SearchOptions(l=2, n=3))
+    assert (got.l, got.k, got.n) == (2, 2, 3)
+    assert {r.l for r in got.search} == {2}
+    got = order.identify(u, y, ep, order.SearchOptions(l=2, k=3))
+    assert got.k == 3
+
+
+def test_degenerate_constant_feature():
+    u, y, ep = _gappy_log(6)
+    y[:, 1] = 42.0
+    with pytest.raises(IdentificationError, match=r"feature y\.ball\.yc is constant"):
+        order.identify(u, y, ep, agent="ball", outputs=["y.ball.xc", "y.ball.yc"])
+
+
+def test_degenerate_collinear_inputs():
+    u, y, ep = _gappy_log(7)
+    u[:, 1] = 2.0 * u[:, 0] + 1.0
+    with pytest.raises(IdentificationError, match=r"inputs u\.v and u\.phi are collinear"):
+        order.identify(u, y, ep, inputs=["u.v", "u.phi"])
+
+
+def test_degenerate_too_few_windows():
+    rng = np.random.default_rng(8)
+    sim = ref.simulate(rng, 2, 2, 2, 16, noise=1.0)
+    u, y, ep = sim["u"], sim["y"], np.zeros(16, np.int64)
+    with pytest.raises(IdentificationError, match=r"only \d+ usable windows, need at least \d+ "
+                                                  r"for l=1"):
+        order.identify(u, y, ep)
+
+
+def test_degenerate_never_observed():
+    u, y, ep = _gappy_log(9)
+    y[::2, 0] = np.nan
+    with pytest.raises(IdentificationError, match="never observed in a complete window"):
+        order.identify(u, y, ep, agent="goal")
+
+
+def test_l_limited_by_window_count_is_noted():
+    u, y, ep = _gappy_log(11)
+    y[np.arange(0, 1500, 7), 0] = np.nan  # clean runs of 6 rows: l + k <= 6
+    got = order.identify(u, y, ep, order.SearchOptions(procedure="aic", l_max=4))
+    assert got.l <= 3
+    assert any("limited" in note for note in got.notes)
