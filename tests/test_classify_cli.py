@@ -13,11 +13,10 @@ from typing import Any
 import jsonschema
 import pandas as pd
 import pytest
+from test_classify import make_model
 from typer.testing import CliRunner
 
 from cvatool.cli import app
-
-from .test_classify import make_model
 
 SCHEMA = json.loads(
     (Path(__file__).resolve().parents[1] / "schemas" / "classification.schema.json").read_text()

@@ -6,10 +6,9 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from test_classify import make_model
 
 from cvatool import reproduce_tables as rt
-
-from .test_classify import make_model
 
 
 def fake_models(strategy: str, *, ball_l: int = 2, random_db: float = 10.0) -> dict[str, Any]:
