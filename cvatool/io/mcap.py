@@ -22,10 +22,10 @@ from typing import IO, Any
 
 import numpy as np
 import pandas as pd
-from mcap.writer import CompressionType, Writer
 
 from ..contract import CONTRACT_VERSION, NAME_RE, Log, agent_columns, agent_names, input_columns
 from ..errors import LogError
+from ._mcap_writer import BlockWriter
 
 META_NAME = "cvatool"
 """Name of the Metadata record holding :attr:`Log.metadata`."""
@@ -36,7 +36,8 @@ SALVAGED_KEY = "cvatool.salvaged_messages"
 STEP_NS = 100_000_000
 """Synthesized log_time step (ns) for a log without timestamps."""
 JSON_SCHEMA = "https://json-schema.org/draft/2020-12/schema"
-_BLOCK = 65536
+CHUNK_ROWS = 4096
+"""Rows per MCAP chunk (a cut loses at most the chunk it falls in)."""
 
 
 def topic_prefix(topic: str) -> str | None:
@@ -85,14 +86,29 @@ def _channels(table: pd.DataFrame) -> list[tuple[str, str, list[tuple[str, str]]
 
 
 def _text(path: str, name: str, values: np.ndarray) -> np.ndarray:
-    """JSON text of a column's values: shortest round-trip floats, NaN as null."""
+    """JSON text of a column's values as an object array of str: shortest round-trip
+    floats (``repr``), NaN as ``null``, bools as ``true``/``false``."""
+    out = np.empty(len(values), dtype=object)
     if values.dtype == bool:
-        return np.where(values, "true", "false")
+        out[:] = np.where(values, "true", "false").tolist()
+        return out
     if values.dtype.kind in "iu":
-        return values.astype(str)
+        out[:] = list(map(str, values.tolist()))
+        return out
     if np.isinf(values).any():
         raise LogError(path, f"column {name!r} has infinite values (JSON has no infinity)")
-    return np.where(np.isnan(values), "null", values.astype(str))
+    out[:] = list(map(float.__repr__, values.tolist()))
+    out[np.isnan(values)] = "null"
+    return out
+
+
+def _messages(parts: list[str], texts: list[np.ndarray]) -> list[bytes]:
+    """Join ``parts[0] + texts[0] + parts[1] + ... + parts[-1]`` row by row, as UTF-8."""
+    acc = parts[0] + texts[0]
+    for part, text in zip(parts[1:-1], texts[1:], strict=True):
+        acc = acc + part + text
+    acc = acc + parts[-1]
+    return "\n".join(acc.tolist()).encode().split(b"\n")
 
 
 def write(log: Log, stream: IO[bytes], path: str = "<stream>") -> None:
@@ -116,8 +132,7 @@ def write(log: Log, stream: IO[bytes], path: str = "<stream>") -> None:
         if n and times.min() < 0:
             raise LogError(path, "negative timestamps cannot be MCAP log times")
     episode = table["episode"].to_numpy(dtype=np.int64)
-    writer = Writer(stream, compression=CompressionType.ZSTD)
-    writer.start(profile="", library="cvatool")
+    writer = BlockWriter(stream, library="cvatool")
     writer.add_metadata(META_NAME, {"cvatool.contract": CONTRACT_VERSION, **log.metadata})
     writer.add_metadata(
         LAYOUT_NAME,
@@ -129,22 +144,16 @@ def write(log: Log, stream: IO[bytes], path: str = "<stream>") -> None:
     plan = []
     for topic, schema_name, fields in _channels(table):
         schema = channel_schema(topic, [f for f, _ in fields])
-        sid = writer.register_schema(schema_name, "jsonschema", json.dumps(schema).encode())
-        cid = writer.register_channel(topic, "json", sid)
-        template = "{" + ",".join(['"episode":%s'] + [f'"{f}":%s' for f, _ in fields]) + "}"
-        plan.append((cid, template, [c for _, c in fields]))
-    for start in range(0, n, _BLOCK):
-        stop = min(start + _BLOCK, n)
-        ep_text = episode[start:stop].astype(str)
+        cid = writer.add_channel(topic, schema_name, json.dumps(schema).encode())
+        parts = ['{"episode":'] + [f',"{f}":' for f, _ in fields] + ["}"]
+        names = [c for _, c in fields]
+        plan.append((cid, parts, names, [table[c].to_numpy() for c in names]))
+    for start in range(0, n, CHUNK_ROWS):
+        stop = min(start + CHUNK_ROWS, n)
+        ep_text = _text(path, "episode", episode[start:stop])
         datas = []
-        for cid, template, cols in plan:
-            texts = [_text(path, c, table[c].to_numpy()[start:stop]) for c in cols]
-            joined = "\n".join([template % row for row in zip(ep_text, *texts, strict=True)])
-            datas.append((cid, joined.encode().split(b"\n")))
-        for i, t in enumerate(times[start:stop].tolist()):
-            row = start + i
-            for cid, data in datas:
-                writer.add_message(
-                    cid, log_time=t, data=data[i], publish_time=t, sequence=row & 0xFFFFFFFF
-                )
+        for _, parts, names, arrays in plan:
+            texts = [_text(path, c, a[start:stop]) for c, a in zip(names, arrays, strict=True)]
+            datas.append(_messages(parts, [ep_text, *texts]))
+        writer.add_block([p[0] for p in plan], times[start:stop], start, datas)
     writer.finish()
