@@ -1,1 +1,74 @@
-"""`cvatool inspect` (not yet written)."""
+"""``cvatool inspect LOG``: steps, episodes, timing and per-column figures of a log."""
+
+from __future__ import annotations
+
+import json
+
+import typer
+from rich.table import Table
+
+from .. import io
+from ._app import app, reported_errors, stdout_console, warning_line
+
+LOG_HELP = "Log file, Parquet or MCAP (found by content), or - for stdin."
+AGENT_HELP = "Only this agent's outputs: the columns y.AGENT.*."
+INPUTS_HELP = "Input columns to keep: comma-separated globs (default u.*)."
+OUTPUTS_HELP = "Output columns to keep: comma-separated globs (default y.*)."
+SALVAGE_HELP = "Read a truncated MCAP up to the cut (a warning says how much was recovered)."
+
+
+def _num(x: float | None) -> str:
+    return "-" if x is None else f"{x:.6g}"
+
+
+def render(summary: io.LogSummary) -> None:
+    """Print a summary as rich tables on stdout."""
+    console = stdout_console()
+    head = Table(title=f"{summary.source} ({summary.format})", show_header=False)
+    head.add_column("what")
+    head.add_column("value", justify="right")
+    head.add_row("steps", str(summary.steps))
+    head.add_row("episodes", str(summary.episodes))
+    if summary.duration_s is not None:
+        head.add_row("duration", f"{summary.duration_s:.6g} s")
+        head.add_row("rate", f"{_num(summary.rate_hz)} Hz")
+        head.add_row("timestamps", f"{summary.first_timestamp} .. {summary.last_timestamp} ns")
+    else:
+        head.add_row("timestamps", "none")
+    console.print(head)
+    cols = Table(title="columns")
+    for name, justify in [
+        ("column", "left"),
+        ("agent", "left"),
+        ("observed", "right"),
+        ("min", "right"),
+        ("max", "right"),
+    ]:
+        cols.add_column(name, justify=justify)  # type: ignore[arg-type]
+    for c in summary.columns:
+        agent = c.agent or ("(input)" if c.kind == "input" else "")
+        seen = f"{c.percent_observed:.1f}%" if c.kind != "done" else f"{c.observed} true"
+        cols.add_row(c.name, agent, seen, _num(c.minimum), _num(c.maximum))
+    console.print(cols)
+
+
+@app.command()
+def inspect(
+    log: str = typer.Argument(..., help=LOG_HELP, metavar="LOG"),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON document instead."),
+    agent: str | None = typer.Option(None, "--agent", help=AGENT_HELP),
+    inputs: str | None = typer.Option(None, "--inputs", help=INPUTS_HELP),
+    outputs: str | None = typer.Option(None, "--outputs", help=OUTPUTS_HELP),
+    salvage: bool = typer.Option(False, "--salvage", help=SALVAGE_HELP),
+) -> None:
+    """Show a log's steps, episodes, duration and rate, and each column's agent, % observed,
+    min and max.  The log is streamed, so any size fits in memory."""
+    with reported_errors():
+        globs = io.column_globs(inputs=inputs, agent=agent, outputs=outputs)
+        summary = io.summarize(log, globs, salvage=salvage)
+    if summary.salvaged is not None:
+        warning_line(f"{log}: salvaged {summary.salvaged} messages before the cut")
+    if as_json:
+        typer.echo(json.dumps(summary.to_dict()))
+    else:
+        render(summary)

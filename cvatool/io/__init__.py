@@ -26,11 +26,14 @@ from . import _mcap_reader, mcap, parquet
 from ._atomic import atomic_output, write_json_atomic, write_table
 from ._detect import STDIN, format_for_output, open_log
 from ._select import Selection, column_globs, select, split_globs
+from ._summary import ColumnSummary, LogSummary, summarize
 from ._validate import RowChecker, check_names, conform
 from .mcap import SALVAGED_KEY
 
 __all__ = [
     "SALVAGED_KEY",
+    "ColumnSummary",
+    "LogSummary",
     "Selection",
     "atomic_output",
     "column_globs",
@@ -39,8 +42,10 @@ __all__ = [
     "read_log",
     "select",
     "split_globs",
+    "summarize",
     "write_json_atomic",
     "write_log",
+    "write_log_format",
     "write_table",
 ]
 
@@ -147,12 +152,24 @@ def read_columns(path: str | Path) -> tuple[list[str], dict[str, str]]:
         return _mcap_reader.read_columns(source, stream)
 
 
+def write_log_format(path: str | Path) -> str:
+    """Return ``"parquet"`` or ``"mcap"``: the format :func:`write_log` gives ``path``.
+
+    Raises
+    ------
+    LogError
+        An extension other than ``.mcap``, ``.parquet`` or ``.pq`` (``-`` is Parquet).
+    """
+    return format_for_output(path)
+
+
 def write_log(log: Log, path: str | Path) -> None:
     """Write a log by extension (``.mcap``, ``.parquet``/``.pq``; ``-`` = Parquet on stdout).
 
     The table is validated (contract names and dtypes, increasing timestamps,
     at least one row) before anything is written; the file appears only when
-    complete.
+    complete.  The salvage note (:data:`SALVAGED_KEY`) that ``read_log`` adds
+    is not written.
 
     Raises
     ------
@@ -170,7 +187,8 @@ def write_log(log: Log, path: str | Path) -> None:
     for k, v in log.metadata.items():
         if not isinstance(k, str) or not isinstance(v, str):
             raise LogError(target, f"metadata {k!r} is not a str -> str entry")
-    clean = Log(table=table, metadata=dict(log.metadata), source=log.source)
+    meta = {k: v for k, v in log.metadata.items() if k != SALVAGED_KEY}
+    clean = Log(table=table, metadata=meta, source=log.source)
     if target == STDIN:
         buf = _stdio.BytesIO()
         parquet.write(clean, buf)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -16,6 +17,7 @@ from ..contract import (
 from ..errors import LogError
 
 DEFAULT_GLOBS = ("u.*", "y.*")
+AGENT_GLOB_RE = re.compile(r"^y\.([A-Za-z0-9_]+)\.\*$")
 
 
 def split_globs(text: str | None) -> list[str]:
@@ -67,6 +69,10 @@ def resolve_globs(path: str, columns: Sequence[str], globs: Sequence[str] | None
     data = [c for c in columns if c not in SPECIAL_COLUMNS]
     for g in globs:
         if g not in DEFAULT_GLOBS and not select_columns(data, [g]):
+            agent = AGENT_GLOB_RE.match(g)
+            if agent:
+                known = ", ".join(agent_names(data)) or "none"
+                raise LogError(path, f"no agent {agent.group(1)!r} (agents: {known})")
             raise LogError(path, f"no column matches {g!r}")
     chosen = set(select_columns(data, list(globs)))
     return [c for c in columns if c in SPECIAL_COLUMNS or c in chosen]

@@ -1,0 +1,225 @@
+"""A streamed summary of a log, for ``cvatool inspect``: one pass, bounded memory."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from ..contract import INPUT_RE, OUTPUT_RE
+from ._detect import open_log
+
+
+@dataclass
+class ColumnSummary:
+    """Per-column figures, accumulated chunk by chunk.
+
+    Attributes
+    ----------
+    name : str
+        The column.
+    kind : str
+        ``input``, ``output``, ``reward`` or ``done``.
+    agent : str or None
+        The agent of an output column.
+    count : int
+        Rows seen.
+    observed : int
+        Rows with a value (not NaN); for ``done``, the rows where it is true.
+    minimum, maximum : float or None
+        Over the observed values (None when there is none).
+    """
+
+    name: str
+    kind: str
+    agent: str | None
+    count: int = 0
+    observed: int = 0
+    minimum: float | None = None
+    maximum: float | None = None
+
+    def add(self, values: np.ndarray) -> None:
+        """Fold one chunk of this column in."""
+        self.count += len(values)
+        if values.dtype == bool:
+            self.observed += int(values.sum())
+            return
+        seen = values[~np.isnan(values)]
+        self.observed += len(seen)
+        if len(seen):
+            lo, hi = float(seen.min()), float(seen.max())
+            self.minimum = lo if self.minimum is None else min(self.minimum, lo)
+            self.maximum = hi if self.maximum is None else max(self.maximum, hi)
+
+    @property
+    def percent_observed(self) -> float:
+        """Share of rows with a value, in percent (0 for no rows)."""
+        return 100.0 * self.observed / self.count if self.count else 0.0
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form."""
+        return {
+            "name": self.name,
+            "kind": self.kind,
+            "agent": self.agent,
+            "count": self.count,
+            "observed": self.observed,
+            "percent_observed": round(self.percent_observed, 3),
+            "min": self.minimum,
+            "max": self.maximum,
+        }
+
+
+def _kind(name: str) -> tuple[str, str | None]:
+    m = OUTPUT_RE.match(name)
+    if m:
+        return "output", m.group(1)
+    if INPUT_RE.match(name):
+        return "input", None
+    return name, None
+
+
+@dataclass
+class LogSummary:
+    """What ``cvatool inspect`` shows about a log.
+
+    Attributes
+    ----------
+    source, format : str
+        The log and its format (``parquet`` or ``mcap``).
+    steps, episodes : int
+        Rows, and distinct episode numbers.
+    first_timestamp, last_timestamp : int or None
+        ns, of the first and last rows (None without timestamps).
+    duration_ns : int or None
+        Sum over episodes of (last - first timestamp).
+    columns : list of ColumnSummary
+        The selected columns (not timestamp/episode).
+    metadata : dict of str to str
+        The file metadata.
+    salvaged : int or None
+        Messages recovered from a cut MCAP (``salvage=True``), else None.
+    """
+
+    source: str
+    format: str
+    steps: int = 0
+    episodes: int = 0
+    first_timestamp: int | None = None
+    last_timestamp: int | None = None
+    duration_ns: int | None = None
+    columns: list[ColumnSummary] = field(default_factory=list)
+    metadata: dict[str, str] = field(default_factory=dict)
+    salvaged: int | None = None
+
+    @property
+    def duration_s(self) -> float | None:
+        """Logged time in seconds (None without timestamps)."""
+        return None if self.duration_ns is None else self.duration_ns / 1e9
+
+    @property
+    def rate_hz(self) -> float | None:
+        """Steps per second: (steps - episodes) intervals over the logged time."""
+        if not self.duration_ns:
+            return None
+        return (self.steps - self.episodes) / (self.duration_ns / 1e9)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form (one document for ``inspect --json``)."""
+        return {
+            "source": self.source,
+            "format": self.format,
+            "steps": self.steps,
+            "episodes": self.episodes,
+            "first_timestamp": self.first_timestamp,
+            "last_timestamp": self.last_timestamp,
+            "duration_s": self.duration_s,
+            "rate_hz": self.rate_hz,
+            "columns": [c.to_dict() for c in self.columns],
+            "metadata": dict(self.metadata),
+            "salvaged_messages": self.salvaged,
+        }
+
+
+def summarize(
+    path: str | Path,
+    columns: Sequence[str] | None = None,
+    *,
+    salvage: bool = False,
+    chunk_rows: int = 65536,
+) -> LogSummary:
+    """Summarize a log in one streamed pass (memory bounded by ``chunk_rows``).
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The log, or ``-`` for stdin.
+    columns : sequence of str, optional
+        Column globs, as for :func:`cvatool.io.read_log`.
+    salvage : bool, default False
+        Read a cut MCAP up to the cut.
+    chunk_rows : int, default 65536
+        Rows per chunk.
+
+    Returns
+    -------
+    LogSummary
+
+    Raises
+    ------
+    LogError
+        As for :func:`cvatool.io.read_log`.
+    """
+    from . import _mcap_reader, parquet  # local: avoids an import cycle with __init__
+
+    source = str(path)
+    fmt, stream = open_log(path)
+    out = LogSummary(source=source, format=fmt)
+    spans: dict[int, list[int]] = {}
+    episodes: set[int] = set()
+    with stream:
+        reader = None
+        if fmt == "parquet":
+            _, out.metadata = parquet.read_columns(source, stream)
+            stream.seek(0)
+            chunks = parquet.iter_chunks(source, stream, columns, chunk_rows)
+        else:
+            reader = _mcap_reader.McapLogReader(source, stream, columns, salvage)
+            chunks = reader.chunks(chunk_rows)
+        for chunk in chunks:
+            _fold(out, chunk, spans, episodes)
+        if reader is not None:
+            out.metadata = dict(reader.metadata)
+            out.salvaged = reader.salvaged
+    out.episodes = len(episodes)
+    if spans:
+        out.duration_ns = sum(last - first for first, last in spans.values())
+    return out
+
+
+def _fold(out: LogSummary, chunk: pd.DataFrame, spans: dict[int, list[int]], eps: set[int]) -> None:
+    if not out.columns:
+        out.columns = [
+            ColumnSummary(c, *_kind(c)) for c in chunk.columns if c not in ("timestamp", "episode")
+        ]
+    out.steps += len(chunk)
+    episode = chunk["episode"].to_numpy()
+    eps.update(np.unique(episode).tolist())
+    if "timestamp" in chunk.columns and len(chunk):
+        ts = chunk["timestamp"].to_numpy()
+        if out.first_timestamp is None:
+            out.first_timestamp = int(ts[0])
+        out.last_timestamp = int(ts[-1])
+        order = np.argsort(episode, kind="stable")
+        ep, t = episode[order], ts[order]
+        starts = np.flatnonzero(np.r_[True, ep[1:] != ep[:-1]])
+        lows, highs = np.minimum.reduceat(t, starts), np.maximum.reduceat(t, starts)
+        for e, lo, hi in zip(ep[starts].tolist(), lows.tolist(), highs.tolist(), strict=True):
+            span = spans.setdefault(e, [lo, hi])
+            span[0], span[1] = min(span[0], lo), max(span[1], hi)
+    for col in out.columns:
+        col.add(chunk[col.name].to_numpy())
