@@ -3,13 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-
-from cvatool.rl.macro import macro_transitions
-from cvatool.rl.offline import OfflineQ
-from cvatool.rl.online import OnlineQLearning
-from cvatool.rl.qlearning import QTable
-from cvatool.rl.states import DiscreteEncoder
-from tests.test_rl_mdp import (
+from test_rl_mdp import (
     FEATURES,
     TabularVecEnv,
     hold_value_iteration,
@@ -17,6 +11,12 @@ from tests.test_rl_mdp import (
     rollout_log,
     value_iteration,
 )
+
+from cvatool.rl.macro import macro_transitions
+from cvatool.rl.offline import OfflineQ
+from cvatool.rl.online import OnlineQLearning
+from cvatool.rl.qlearning import QTable
+from cvatool.rl.states import DiscreteEncoder
 
 GAMMA = 0.9
 

@@ -6,6 +6,8 @@ from __future__ import annotations
 from . import (  # noqa: F401
     classify_cmd,
     convert_cmd,
+    evaluate_cmd,
     inspect_cmd,
+    learn_cmd,
     reproduce_cmd,
 )

@@ -32,8 +32,10 @@ SIM_ACTIONS = np.array([(1, 0), (1, 1), (1, -1), (0, 0), (-1, 0), (-1, 1), (-1, 
 class VecEnv(Protocol):
     """The batched environment interface the learner needs."""
 
-    num_envs: int
-    feature_names: Sequence[str]
+    @property
+    def feature_names(self) -> Sequence[str]:
+        """Contract column names of the observation vector."""
+        ...
 
     def reset(self) -> tuple[NDArray[np.float64], dict[str, Any]]:
         """Start every environment; observations (B, F)."""

@@ -125,9 +125,10 @@ class StateIndex:
         keys = self._keys(codes)
         if keys.size == 0:
             return np.zeros(0, dtype=np.int64)
-        uniq, inverse = np.unique(keys, return_inverse=True)
+        uniq, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
         ids = np.empty(uniq.size, dtype=np.int64)
-        for i, key in enumerate(uniq.tolist()):
+        for i in np.argsort(first, kind="stable").tolist():  # new ids in first-seen order
+            key = uniq[i].tobytes()
             found = self._ids.get(key)
             if found is None and add:
                 found = len(self._ids)

@@ -1,0 +1,57 @@
+"""`cvatool evaluate`: the greedy policy of a Q-table in the simulator."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from ._app import app, reported_errors, stdout_console
+
+
+@app.command("evaluate")
+def evaluate_command(
+    policy: Annotated[Path, typer.Option(
+        metavar="FILE", help="Q-table from `cvatool learn`, or 'scripted' / 'random'.")],
+    task: Annotated[str | None, typer.Option(
+        help="shoot or pass (default: the Q-table's task).")] = None,
+    episodes: Annotated[int, typer.Option(min=1, help="Episodes to run.")] = 1000,
+    seed: Annotated[int | None, typer.Option(help="Seed of the simulator.")] = 0,
+    num_envs: Annotated[int, typer.Option(min=1, help="Environments in the batch.")] = 100,
+    fallback: Annotated[str | None, typer.Option(
+        help="Unseen state: nearest, random or scripted (default: the table's).")] = None,
+    max_hold: Annotated[int | None, typer.Option(
+        min=1, help="Cap on a held action (default: the table's).")] = None,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the result as JSON.")] = False,
+) -> None:
+    """Success rate (95 % Wilson interval) and mean steps of a greedy policy.
+
+    The policy holds each action until its quantized state changes (or the cap),
+    as in learning.  In a state the table never saw, it uses the fallback
+    (reported as fallback decisions).
+    """
+    from ..rl.evaluate import FALLBACKS
+
+    if fallback is not None and fallback not in FALLBACKS:
+        raise typer.BadParameter(f"{fallback!r} is not one of {', '.join(FALLBACKS)}",
+                                 param_hint="'--fallback'")
+    with reported_errors():
+        from ..rl.reproduce import evaluate_named_policy
+
+        result, used_task = evaluate_named_policy(
+            str(policy), task=task, episodes=episodes, seed=seed, num_envs=num_envs,
+            fallback=fallback, max_hold=max_hold)
+    doc = {"policy": str(policy), "task": used_task, "seed": seed, **asdict(result)}
+    if json_out:
+        typer.echo(json.dumps(doc))
+        return
+    out = stdout_console()
+    out.print(f"{policy} on {used_task}, {result.episodes} episodes (seed {seed}):")
+    out.print(f"success rate {100 * result.success_rate:.1f} % "
+              f"(95 % CI {100 * result.ci_low:.1f}-{100 * result.ci_high:.1f} %), "
+              f"mean steps {result.mean_steps:.1f}, mean return {result.mean_return:.3f}")
+    if result.decisions:
+        out.print(f"fallback in {result.fallback_decisions} of {result.decisions} decisions")

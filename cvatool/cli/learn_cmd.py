@@ -1,0 +1,194 @@
+"""`cvatool learn`: Q-learning on the quantized CVA state, online in the simulator or offline."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from ._app import app, reported_errors, stderr_console, stdout_console
+
+
+def _bins(text: str | None) -> tuple[float, ...]:
+    from ..rl.quantize import PAPER_BINS
+
+    if text is None:
+        return PAPER_BINS
+    try:
+        edges = tuple(float(x) for x in text.split(","))
+    except ValueError:
+        raise typer.BadParameter(f"{text!r} is not a comma-separated list of numbers",
+                                 param_hint="'--bins'") from None
+    if any(b <= a for a, b in zip(edges, edges[1:], strict=False)):
+        raise typer.BadParameter(f"{text!r} is not increasing", param_hint="'--bins'")
+    return edges
+
+
+@app.command("learn")
+def learn_command(
+    logs: Annotated[list[Path] | None, typer.Argument(
+        metavar="[LOG]...", help="Logs to learn from (with --offline).")] = None,
+    output: Annotated[Path, typer.Option("-o", "--output", help="Q-table file (.parquet).")]
+    = Path("q.parquet"),
+    offline: Annotated[bool, typer.Option(
+        "--offline", help="Learn from the LOG files' stored transitions instead of the sim.")]
+    = False,
+    task: Annotated[str, typer.Option(help="shoot (ball, goal, line) or pass (ball, agent).")]
+    = "shoot",
+    models: Annotated[Path | None, typer.Option(
+        metavar="DIR", help="Folder of model files <agent>.json from `cvatool identify -o`.")]
+    = None,
+    state: Annotated[str, typer.Option(help="cva, current or discrete (offline only).")] = "cva",
+    agents: Annotated[str | None, typer.Option(
+        help="Comma-separated subset of the task's agents (e.g. ball).")] = None,
+    episodes: Annotated[int, typer.Option(min=1, help="Online: episodes to learn.")] = 20_000,
+    seed: Annotated[int | None, typer.Option(help="Seed of the sim and of exploration.")] = 0,
+    num_envs: Annotated[int, typer.Option(min=1, help="Online: environments in the batch.")]
+    = 128,
+    gamma: Annotated[float, typer.Option(min=0.0, max=1.0, help="Discount per tick.")] = 0.99,
+    max_hold: Annotated[int, typer.Option(min=1, help="Cap on a held action (ticks).")] = 50,
+    tol: Annotated[float, typer.Option(help="Offline: stop when the largest change < tol.")]
+    = 1e-6,
+    bins: Annotated[str | None, typer.Option(
+        help="Comma-separated cell edges (default the paper's -2,-1,1,2).")] = None,
+    current_frame: Annotated[bool, typer.Option(
+        "--current-frame/--past-frames",
+        help="cva: mu(t+1) with u(t) at its mean (uses the newest frame) or the paper's mu(t).")]
+    = False,
+    alpha: Annotated[float | None, typer.Option(
+        help="Constant learning rate (default: visits^-alpha-power, floored).")] = None,
+    alpha_power: Annotated[float, typer.Option(help="Exponent of the decaying rate.")] = 0.8,
+    alpha_floor: Annotated[float, typer.Option(help="Floor of the decaying rate.")] = 0.01,
+    epsilon_end: Annotated[float, typer.Option(help="Final exploration probability.")] = 0.05,
+    fallback: Annotated[str, typer.Option(
+        help="Greedy action in an unseen state: nearest, random or scripted.")] = "nearest",
+    json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")]
+    = False,
+) -> None:
+    """Learn a behaviour with 1-step Q-learning on held actions (paper Eq. 9, Fig. 2).
+
+    Online (default): `cvatool learn --task shoot --models DIR --episodes N --seed S -o q.parquet`.
+    Offline: `cvatool learn --offline LOG... --models DIR -o q.parquet` (needs `reward`).
+    """
+    from ..rl import learn as rl_learn
+    from ..rl.estimators import TASK_AGENTS
+    from ..rl.evaluate import FALLBACKS
+    from ..rl.qtable import write_qtable
+
+    edges = _bins(bins)
+    if state not in rl_learn.STATE_KINDS:
+        raise typer.BadParameter(f"{state!r} is not one of {', '.join(rl_learn.STATE_KINDS)}",
+                                 param_hint="'--state'")
+    if task not in TASK_AGENTS:
+        raise typer.BadParameter(f"{task!r} is not one of {', '.join(TASK_AGENTS)}",
+                                 param_hint="'--task'")
+    if fallback not in FALLBACKS:
+        raise typer.BadParameter(f"{fallback!r} is not one of {', '.join(FALLBACKS)}",
+                                 param_hint="'--fallback'")
+    if offline and not logs:
+        raise typer.BadParameter("--offline needs at least one LOG", param_hint="LOG")
+    if logs and not offline:
+        raise typer.BadParameter("LOG files are only read with --offline", param_hint="LOG")
+    if not offline and state == "discrete":
+        raise typer.BadParameter("the discrete state is offline only", param_hint="'--state'")
+    if state != "discrete" and models is None and not (offline and state == "current"):
+        raise typer.BadParameter(f"--state {state} needs --models DIR", param_hint="'--models'")
+    subset = [a.strip() for a in agents.split(",")] if agents else None
+    err = stderr_console()
+    with reported_errors():
+        if subset is not None:
+            try:
+                from ..rl.estimators import task_agents
+
+                task_agents(task, subset)
+            except ValueError as e:
+                raise typer.BadParameter(str(e), param_hint="'--agents'") from None
+        if offline:
+            result, off = rl_learn.learn_offline(
+                [str(p) for p in logs or []], state, models, task=task, agents=subset,
+                bins=edges, use_current_frame=current_frame, gamma=gamma, max_hold=max_hold,
+                tol=tol, fallback=fallback)
+            if not off.converged_:
+                err.print(f"cvatool: warning: not converged after {off.sweeps_} sweeps "
+                          f"(largest change {off.delta_:.3g})")
+        else:
+            from rich.progress import Progress
+
+            encoder, ests = rl_learn.make_encoder(state, task, models, agents=subset,
+                                                  bins=edges, use_current_frame=current_frame)
+            with Progress(console=err, disable=not err.is_terminal, transient=True) as bar:
+                job = bar.add_task("learning", total=episodes)
+                result = rl_learn.learn_online(
+                    task, encoder, ests, episodes=episodes, seed=seed, num_envs=num_envs,
+                    gamma=gamma, max_hold=max_hold, alpha=alpha, alpha_power=alpha_power,
+                    alpha_floor=alpha_floor, epsilon_end=epsilon_end, fallback=fallback,
+                    progress=lambda done, total: bar.update(job, completed=done))
+        meta = write_qtable(output, result.table, result.encoder, result.info)
+    summary = {k: meta.get(k) for k in ("mode", "task", "state_kind", "agents", "gamma",
+                                         "max_hold", "episodes", "coverage", "sweeps",
+                                         "converged", "fallback")}
+    summary["output"] = str(output)
+    if json_out:
+        typer.echo(json.dumps(summary))
+        return
+    cov = meta.get("coverage", {})
+    out = stdout_console()
+    out.print(f"{meta['mode']} Q-learning, state {meta['state_kind']} "
+              f"({', '.join(meta['agents'])}), gamma {gamma}, max hold {max_hold}")
+    out.print(f"coverage: {cov.get('states', 0)} states, {cov.get('state_actions', 0)} "
+              f"state-actions, {cov.get('transitions', 0)} transitions"
+              + (f", {cov['dead_ends']} dead-end states (V = 0)" if "dead_ends" in cov else ""))
+    if meta["mode"] == "offline":
+        out.print(f"sweeps: {meta['sweeps']} (converged: {meta['converged']}); the max runs "
+                  f"over seen actions only; unseen state at run time: {fallback}")
+    out.print(f"written: {output}")
+
+
+def _register_reproduce() -> None:
+    from .reproduce_cmd import reproduce_app
+
+    @reproduce_app.command("learning")
+    def learning_command(
+        episodes: Annotated[int, typer.Option(min=1, help="Learning episodes per run.")]
+        = 20_000,
+        eval_episodes: Annotated[int, typer.Option(min=1, help="Evaluation episodes.")] = 1000,
+        seed: Annotated[int, typer.Option(help="Seed of identification and learning.")] = 0,
+        tasks: Annotated[str, typer.Option(help="Comma-separated tasks.")] = "shoot,pass",
+        work_dir: Annotated[Path | None, typer.Option(
+            metavar="DIR", help="Keep the models and Q-tables here.")] = None,
+        json_out: Annotated[bool, typer.Option("--json", help="Print JSON rows.")] = False,
+    ) -> None:
+        """Table 4: shooting and passing with the current position and the CVA state.
+
+        Identifies ball, goal, line (shoot) and ball, partner (pass) from explore logs,
+        learns online, evaluates the greedy policies (evaluation seed = seed + 1000), and
+        shows them beside the simulator's random and scripted baselines and the paper.
+        """
+        from rich.table import Table
+
+        from ..rl.reproduce import reproduce_learning
+
+        err = stderr_console()
+        with reported_errors():
+            rep = reproduce_learning(
+                tasks=[t.strip() for t in tasks.split(",")], episodes=episodes,
+                eval_episodes=eval_episodes, seed=seed, work_dir=work_dir,
+                progress=lambda msg: err.print(msg) if err.is_terminal else None)
+        if json_out:
+            typer.echo(json.dumps({"settings": rep.settings, "rows": rep.rows}, default=str))
+            return
+        table = Table(title=f"Table 4: success rates ({eval_episodes} evaluation episodes, "
+                            f"{episodes} learning episodes, seed {seed})")
+        for col in ("task", "policy", "paper %", "ours %", "95 % CI", "mean steps", "states"):
+            table.add_column(col)
+        for r in rep.rows:
+            paper = "" if r["paper"] is None else f"{100 * r['paper']:.1f}"
+            table.add_row(r["task"], r["policy"], paper, f"{100 * r['success_rate']:.1f}",
+                          f"{100 * r['ci_low']:.1f}-{100 * r['ci_high']:.1f}",
+                          f"{r['mean_steps']:.0f}", str(r.get("states", "")))
+        stdout_console().print(table)
+
+
+_register_reproduce()

@@ -1,0 +1,201 @@
+"""Reproduction of the paper's Table 4 (success rates of shooting and passing).
+
+:func:`reproduce_learning` simulates explore logs, identifies the task's
+agents with :func:`cvatool.identify.identify_log` (or takes a models folder),
+learns online with the ``current`` and the ``cva`` state, evaluates each
+greedy policy, and puts the simulator's random and scripted baselines and the
+paper's numbers beside ours.  :func:`evaluate_named_policy` is what
+``cvatool evaluate`` runs.
+"""
+
+from __future__ import annotations
+
+import json
+import tempfile
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import ModelError
+from .estimators import TASK_AGENTS
+from .evaluate import Evaluation, FunctionPolicy, GreedyQPolicy, Policy, evaluate_policy
+from .learn import learn_online, make_encoder
+from .qtable import read_qtable, write_qtable
+from .quantize import PAPER_BINS
+
+PAPER_TABLE4 = {("shoot", "current"): 0.102, ("shoot", "cva"): 0.785,
+                ("pass", "current"): 0.098, ("pass", "cva"): 0.532}
+"""Table 4 of the paper: success rates with the current position and the CVA state."""
+
+EXPLORE_OPPONENT = {"shoot": "none", "pass": "chaser"}
+"""Opponent of the explore log whose identification gives each task's models."""
+
+
+def _baseline(name: str, seed: int | None) -> Policy:
+    from .. import sim
+
+    if name == "scripted":
+        return FunctionPolicy(sim.scripted_policy)
+    rng = np.random.default_rng(seed)
+    return FunctionPolicy(lambda obs: sim.random_policy(obs, rng))
+
+
+def evaluate_named_policy(
+    policy: str,
+    *,
+    task: str | None = None,
+    episodes: int = 1000,
+    seed: int | None = 0,
+    num_envs: int = 100,
+    fallback: str | None = None,
+    max_hold: int | None = None,
+) -> tuple[Evaluation, str]:
+    """Evaluate a Q-table file, or the baseline ``scripted`` / ``random``, in the simulator.
+
+    Returns the evaluation and the task used (default: the table's own task).
+    """
+    from .. import sim
+
+    if policy in ("scripted", "random"):
+        if task is None:
+            raise ModelError(policy, "a baseline policy needs --task")
+        pol: Policy = _baseline(policy, seed)
+    else:
+        qf = read_qtable(policy)
+        table_task = qf.metadata.get("task")
+        task = task or table_task
+        if task is None:
+            raise ModelError(policy, "the Q-table has no task: give --task")
+        names = sim.feature_names(task == "pass")
+        missing = [c for c in qf.encoder.obs_columns if c not in names]
+        if missing:
+            raise ModelError(policy, f"the {task!r} task does not observe {missing}")
+        pol = GreedyQPolicy(qf.table, qf.encoder,
+                            max_hold=max_hold or int(qf.metadata.get("max_hold", 50)),
+                            fallback=fallback or str(qf.metadata.get("fallback", "nearest")),
+                            seed=seed, scripted=sim.scripted_policy)
+    env = sim.VecSoccerEnv(min(num_envs, episodes), task=task, seed=seed)
+    return evaluate_policy(env, pol, episodes), task
+
+
+def identify_models(task: str, folder: Path, *, steps: int = 10_000, episodes: int = 4,
+                    seed: int = 0) -> Path:
+    """Simulate an explore log and write the task's agents' models to ``folder``."""
+    from .. import sim
+    from ..errors import IdentificationError
+    from ..identify import identify_log
+    from ..model import Model
+
+    log = sim.run(task="explore", opponent=EXPLORE_OPPONENT[task], episodes=episodes,
+                  steps=steps, seed=seed)
+    folder.mkdir(parents=True, exist_ok=True)
+    results = identify_log(log, agents=list(TASK_AGENTS[task]))
+    for agent, result in results.items():
+        if isinstance(result, IdentificationError):
+            raise result
+        model = Model.from_identification(result, agent, log.inputs, log.outputs(agent),
+                                          source=f"sim explore seed {seed}")
+        (folder / f"{agent}.json").write_text(json.dumps(model.to_dict()), encoding="utf-8")
+    return folder
+
+
+@dataclass(frozen=True)
+class Setup:
+    """One learning configuration of the reproduction."""
+
+    state: str
+    agents: tuple[str, ...] | None = None
+    bins: tuple[float, ...] = PAPER_BINS
+    use_current_frame: bool = False
+
+
+DEFAULT_SETUPS: dict[str, tuple[Setup, ...]] = {
+    "shoot": (Setup("current"), Setup("cva")),
+    "pass": (Setup("current"), Setup("cva")),
+}
+
+
+@dataclass
+class LearningReport:
+    """The reproduction's rows and settings."""
+
+    rows: list[dict[str, Any]] = field(default_factory=list)
+    settings: dict[str, Any] = field(default_factory=dict)
+
+
+def reproduce_learning(
+    *,
+    tasks: Sequence[str] = ("shoot", "pass"),
+    episodes: int = 20_000,
+    eval_episodes: int = 1000,
+    seed: int = 0,
+    num_envs: int = 128,
+    gamma: float = 0.99,
+    max_hold: int = 50,
+    models: dict[str, Path] | None = None,
+    setups: dict[str, tuple[Setup, ...]] | None = None,
+    explore_steps: int = 10_000,
+    work_dir: Path | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> LearningReport:
+    """Train and evaluate every task x state, with the baselines and the paper's numbers.
+
+    Parameters
+    ----------
+    tasks : sequence of str
+    episodes : int
+        Online learning episodes per configuration.
+    eval_episodes : int
+        Evaluation episodes per policy (seed ``seed + 1000``, unseen in learning).
+    seed : int
+        Seed of identification (explore log), learning and evaluation.
+    models : dict of task to Path, optional
+        Model folders to use instead of identifying from a fresh explore log.
+    setups : dict of task to Setups, optional
+        What to learn (default: ``current`` and ``cva`` over the task's agents).
+    work_dir : Path, optional
+        Where models and Q-tables go (a temporary folder by default).
+    progress : callable, optional
+        Called with a line of text before each step.
+    """
+    say = progress or (lambda _msg: None)
+    root = Path(work_dir) if work_dir is not None else Path(tempfile.mkdtemp(prefix="cvarl-"))
+    root.mkdir(parents=True, exist_ok=True)
+    report = LearningReport(settings={
+        "episodes": episodes, "eval_episodes": eval_episodes, "seed": seed,
+        "eval_seed": seed + 1000, "num_envs": num_envs, "gamma": gamma, "max_hold": max_hold,
+        "explore_steps": explore_steps, "work_dir": str(root)})
+    for task in tasks:
+        folder = (models or {}).get(task)
+        if folder is None:
+            say(f"{task}: identifying {', '.join(TASK_AGENTS[task])} from an explore log")
+            folder = identify_models(task, root / f"models-{task}", steps=explore_steps,
+                                     seed=seed)
+        for name in ("random", "scripted"):
+            say(f"{task}: evaluating the {name} baseline")
+            ev, _ = evaluate_named_policy(name, task=task, episodes=eval_episodes,
+                                          seed=seed + 1000)
+            report.rows.append(_row(task, name, None, ev))
+        for setup in (setups or DEFAULT_SETUPS)[task]:
+            say(f"{task}: learning with state {setup.state} ({episodes} episodes)")
+            enc, ests = make_encoder(setup.state, task, folder, agents=setup.agents,
+                                     bins=setup.bins, use_current_frame=setup.use_current_frame)
+            res = learn_online(task, enc, ests, episodes=episodes, seed=seed,
+                               num_envs=num_envs, gamma=gamma, max_hold=max_hold)
+            path = root / f"q-{task}-{setup.state}.parquet"
+            write_qtable(path, res.table, res.encoder, res.info)
+            ev, _ = evaluate_named_policy(str(path), task=task, episodes=eval_episodes,
+                                          seed=seed + 1000)
+            row = _row(task, setup.state, PAPER_TABLE4.get((task, setup.state)), ev)
+            row.update(states=res.table.n_states, agents=",".join(res.info["agents"]),
+                       learn_seconds=round(res.info["seconds"], 1), qtable=str(path))
+            report.rows.append(row)
+    return report
+
+
+def _row(task: str, policy: str, paper: float | None, ev: Evaluation) -> dict[str, Any]:
+    d = asdict(ev)
+    return {"task": task, "policy": policy, "paper": paper, **d}
