@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import glob
 import os
+import signal
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor
 from dataclasses import dataclass
@@ -79,6 +80,11 @@ def expand_paths(args: Sequence[str]) -> list[str]:
     return out
 
 
+def _ignore_sigint() -> None:
+    """Worker initializer: Ctrl-C is the parent's to handle (workers finish their item)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def _guarded(func: Callable[[str], T], item: str) -> Outcome[T]:
     """Run ``func(item)`` and turn a ``CvatoolError`` into an error outcome."""
     try:
@@ -141,7 +147,9 @@ def run_ordered(
             tick()
             yield outcome
         return
-    pool = ProcessPoolExecutor(max_workers=min(jobs, total))
+    # On Ctrl-C the parent cancels what has not started and waits for the items
+    # in progress, whose outputs are written atomically: nothing partial is left.
+    pool = ProcessPoolExecutor(max_workers=min(jobs, total), initializer=_ignore_sigint)
     try:
         futures: list[Future[Outcome[T]]] = []
         for item in items:
@@ -151,7 +159,7 @@ def run_ordered(
         for fut in futures:
             yield fut.result()
     except BaseException:
-        pool.shutdown(wait=False, cancel_futures=True)
+        pool.shutdown(wait=True, cancel_futures=True)
         raise
     else:
         pool.shutdown(wait=True)

@@ -7,7 +7,9 @@ from . import (  # noqa: F401
     classify_cmd,
     convert_cmd,
     evaluate_cmd,
+    identify_cmd,
     inspect_cmd,
     learn_cmd,
     reproduce_cmd,
+    sim_cmd,
 )

@@ -1,0 +1,165 @@
+"""``cvatool identify LOG...``: CVA with the paper's l/n search, per agent, per log."""
+
+from __future__ import annotations
+
+import functools
+import json
+import math
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+from rich.table import Table
+
+from ..batch import Outcome, expand_paths, run_ordered
+from ..pipeline import LogResult, identify_path
+from ._app import app, error_line, reported_errors, stdout_console
+from ._options import (
+    DEFAULT_JOBS,
+    AgentOpt,
+    ExecutorOpt,
+    FutureInputsOpt,
+    InputsOpt,
+    JobsOpt,
+    JsonOpt,
+    KOpt,
+    LMaxOpt,
+    LogsArg,
+    LOpt,
+    LRuleOpt,
+    NOpt,
+    OutputsOpt,
+    ProcedureOpt,
+    SchedulerOpt,
+    ThresholdOpt,
+    WindowsOpt,
+    column_globs,
+    search_options,
+)
+from ._progress import progress_callback
+
+
+def _fmt(x: Any) -> str:
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return "-"
+    return f"{x:.4g}"
+
+
+def render_model(doc: dict[str, Any], log: str) -> None:
+    """Print one agent's search table (the paper's Tables 1-2) and its selection."""
+    console = stdout_console()
+    table = Table(
+        title=f"{log}: {doc['agent']}  (m={doc['m']}, p={doc['p']})", title_justify="left"
+    )
+    for name in ("l", "k", "n", "log|R|", "AIC", "windows", ""):
+        table.add_column(name, justify="right" if name not in ("windows", "") else "left")
+    last_l = None
+    for row in doc["search"]:
+        table.add_row(
+            str(row["l"]) if row["l"] != last_l else "",
+            str(row["k"]) if row["l"] != last_l else "",
+            str(row["n"]),
+            _fmt(row["log_det_R"]),
+            _fmt(row["aic"]),
+            f"{row.get('n_windows', '')} {row.get('windows', '')}".strip(),
+            "*" if row["selected"] else "",
+        )
+        last_l = row["l"]
+    console.print(table)
+    console.print(
+        f"selected l={doc['l']} n={doc['n']} n/p={doc['n_over_p']:.3g} "
+        f"log|R|={_fmt(doc.get('log_det_R'))} on {doc['n_samples']} windows "
+        f"({doc.get('skipped_windows', 0)} skipped for NaN)"
+    )
+    for note in doc.get("notes", []) or []:
+        console.print(f"  {note}", style="dim")
+
+
+def _emit(outcome: Outcome[LogResult], as_json: bool) -> bool:
+    """Print one log's results; return whether everything in it succeeded."""
+    if outcome.error is not None or outcome.value is None:
+        error_line(outcome.error or f"{outcome.item}: failed")
+        if as_json:
+            typer.echo(json.dumps({"log": outcome.item, "agent": None, "error": outcome.error}))
+        return False
+    ok = True
+    for res in outcome.value.agents:
+        if res.error is not None:
+            ok = False
+            error_line(res.error)
+            if as_json:
+                typer.echo(
+                    json.dumps({"log": outcome.item, "agent": res.agent, "error": res.error})
+                )
+            continue
+        assert res.model is not None
+        if as_json:
+            line = {"log": outcome.item, **res.model}
+            if res.path is not None:
+                line["model_file"] = res.path
+            typer.echo(json.dumps(line))
+        else:
+            render_model(res.model, outcome.item)
+    return ok
+
+
+@app.command()
+def identify(
+    logs: LogsArg,
+    agent: AgentOpt = None,
+    inputs: InputsOpt = None,
+    outputs: OutputsOpt = None,
+    l_max: LMaxOpt = 6,
+    k: KOpt = None,
+    l: LOpt = None,
+    n: NOpt = None,
+    procedure: ProcedureOpt = "paper",
+    l_rule: LRuleOpt = "smallest-sufficient",
+    threshold: ThresholdOpt = 0.0,
+    windows: WindowsOpt = "paired",
+    future_inputs: FutureInputsOpt = "project",
+    out_dir: Annotated[
+        Path | None,
+        typer.Option(
+            "-o",
+            "--out-dir",
+            metavar="DIR",
+            help="Write DIR/<agent>.json per agent (DIR/<log>/<agent>.json for several logs).",
+        ),
+    ] = None,
+    as_json: JsonOpt = False,
+    jobs: JobsOpt = DEFAULT_JOBS,
+    executor: ExecutorOpt = "process",
+    scheduler: SchedulerOpt = None,
+) -> None:
+    """Identify each agent of each log with CVA and AIC (paper Eqs. 1-7).
+
+    For every agent (the y.AGENT.* columns) the past horizon l and the state
+    order n are searched as in the paper's procedure; the selected model
+    Theta = (A, B, C, D), its noise covariance, the state estimator and the
+    whole search table go to DIR/<agent>.json with -o, or to stdout as JSON
+    lines with --json.  One bad log or agent never stops the others; the exit
+    code is 1 when any failed.
+    """
+    with reported_errors():
+        options = search_options(
+            l_max=l_max, k=k, l=l, n=n, procedure=procedure, l_rule=l_rule,
+            threshold=threshold, windows=windows, future_inputs=future_inputs,
+        )  # fmt: skip
+        paths = expand_paths(logs)
+        job = functools.partial(
+            identify_path,
+            columns=column_globs(inputs, agent, outputs),
+            agents=agent or None,
+            options=options,
+            out_dir=out_dir,
+            nested=len(paths) > 1,
+        )
+        all_ok = True
+        with progress_callback(len(paths)) as tick:
+            for outcome in run_ordered(
+                job, paths, jobs=jobs, executor=executor, scheduler=scheduler, on_done=tick
+            ):
+                all_ok &= _emit(outcome, as_json)
+    if not all_ok:
+        raise typer.Exit(1)
