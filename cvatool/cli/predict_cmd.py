@@ -1,0 +1,67 @@
+"""``cvatool predict MODEL LOG``: one-step predictions and errors of a model over a log."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.table import Table
+
+from .. import io
+from ..errors import LogError
+from ..model import load_model
+from ..prediction import prediction_table, summarize_errors
+from ._app import app, reported_errors, stdout_console
+
+
+@app.command()
+def predict(
+    model_file: Annotated[
+        Path, typer.Argument(metavar="MODEL", help="A model file from `cvatool identify -o`.")
+    ],
+    log: Annotated[str, typer.Argument(metavar="LOG", help="Log to predict (or - for stdin).")],
+    output: Annotated[
+        Path | None,
+        typer.Option(
+            "-o",
+            "--output",
+            metavar="FILE",
+            help="Write y, pred and err columns per step (.parquet, .csv or .jsonl).",
+        ),
+    ] = None,
+    plot: Annotated[
+        Path | None,
+        typer.Option(
+            "--plot", metavar="FILE", help="Draw predictions and errors (.png/.svg/.pdf)."
+        ),
+    ] = None,
+) -> None:
+    """Predict each step of LOG one step ahead with MODEL and report the errors.
+
+    Prints the RMS one-step error of each feature (pixels, for the sim), its
+    own standard deviation and the number of predicted steps.
+    """
+    from ..prediction_plot import PLOT_SUFFIXES
+
+    with reported_errors():
+        if plot is not None and plot.suffix.lower() not in PLOT_SUFFIXES:
+            raise LogError(plot, "unknown plot extension (use .png, .svg or .pdf)")
+        model = load_model(model_file)
+        data = io.read_log(log, columns=[*model.inputs, *model.outputs])
+        table = prediction_table(model, data)
+        if output is not None:
+            io.write_table(table, output)
+        if plot is not None:
+            from ..prediction_plot import plot_predictions
+
+            plot_predictions(table, list(model.outputs), plot)
+        errors = summarize_errors(model, table)
+    view = Table(title=f"{model.agent}: one-step prediction (l={model.l}, n={model.n}) on {log}")
+    for name in ("feature", "predicted steps", "RMS error", "std of feature", "error var / var"):
+        view.add_column(name, justify="left" if name == "feature" else "right")
+    for e in errors:
+        view.add_row(
+            e.feature, str(e.predicted), f"{e.rms:.4g}", f"{e.variance**0.5:.4g}", f"{e.ratio:.3g}"
+        )
+    stdout_console().print(view)

@@ -1,0 +1,44 @@
+"""Plot one-step predictions and their errors over time (the paper's Figs. 5, 6, 12)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .io import atomic_output
+
+PLOT_SUFFIXES = (".png", ".svg", ".pdf")
+
+
+def plot_predictions(table: pd.DataFrame, outputs: list[str], path: str | Path) -> None:
+    """Draw each output with its prediction (top) and the error (bottom) to ``path``.
+
+    The format follows the extension (PNG, SVG or PDF); the file is written
+    atomically.  matplotlib is imported here only, with the Agg backend.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    suffix = Path(path).suffix.lower()
+    t = np.arange(len(table))
+    fig, axes = plt.subplots(len(outputs), 2, figsize=(11, 2.2 * len(outputs)), squeeze=False)
+    for row, col in enumerate(outputs):
+        tail = col[2:]
+        ax, ax_err = axes[row]
+        ax.plot(t, table[col], lw=0.8, label="observed")
+        ax.plot(t, table[f"pred.{tail}"], lw=0.8, label="one-step prediction")
+        ax.set_ylabel(col)
+        ax_err.plot(t, table[f"err.{tail}"], lw=0.8, color="C3")
+        ax_err.set_ylabel("error")
+        if row == 0:
+            ax.legend(loc="upper right", fontsize="small")
+    for ax in axes[-1]:
+        ax.set_xlabel("step")
+    fig.tight_layout()
+    with atomic_output(path) as tmp:
+        fig.savefig(tmp, format=suffix.lstrip("."))
+    plt.close(fig)
