@@ -1,0 +1,123 @@
+"""`cvatool learn` and `cvatool evaluate`: clear one-line errors, and offline learning end to end."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from test_rl_mdp import random_mdp, rollout_log, value_iteration
+from typer.testing import CliRunner
+
+from cvatool.cli import app
+from cvatool.rl.qtable import read_qtable
+
+ENV = {"TTY_COMPATIBLE": "0", "NO_COLOR": "1"}
+
+
+def _run(args: list[str]):  # type: ignore[no-untyped-def]
+    return CliRunner().invoke(app, args, env=ENV)
+
+
+def _write_model(folder: Path, agent: str, outputs: list[str], file_agent: str | None = None) -> None:
+    rng = np.random.default_rng(0)
+    l_, m, p, n = 1, 2, len(outputs), 2
+    doc = {"contract": "1", "agent": agent, "inputs": ["u.v", "u.phi"], "outputs": outputs,
+           "l": l_, "k": 1, "n": n, "m": m, "p": p,
+           "estimator": {"matrix": rng.normal(size=(n, l_ * (m + p))).tolist(),
+                         "past_mean": np.zeros(l_ * (m + p)).tolist(),
+                         "layout": "u(t-1..t-l),y(t-1..t-l)"},
+           "output_mean": [0.0] * p, "output_variance": [1.0] * p}
+    (folder / f"{file_agent or agent}.json").write_text(json.dumps(doc))
+
+
+def _ball_log(path: Path, with_reward: bool = True) -> None:
+    rng = np.random.default_rng(1)
+    t = 400
+    acts = np.array([(1, 0), (1, 1), (1, -1), (0, 0), (-1, 0), (-1, 1), (-1, -1)], dtype=float)
+    a = rng.integers(0, 7, size=t)
+    df = pd.DataFrame({"episode": np.repeat([0, 1], t // 2).astype(np.int64),
+                       "u.v": acts[a, 0], "u.phi": acts[a, 1],
+                       "y.ball.xc": rng.normal(size=t), "y.ball.yc": rng.normal(size=t)})
+    if with_reward:
+        df["reward"] = (rng.random(t) < 0.05).astype(float)
+        df["done"] = np.zeros(t, dtype=bool)
+        df.loc[[t // 2 - 1, t - 1], "done"] = True
+    df.to_parquet(path)
+
+
+def test_offline_log_without_reward_is_a_one_line_error(tmp_path: Path) -> None:
+    log = tmp_path / "explore.parquet"
+    _ball_log(log, with_reward=False)
+    _write_model(tmp_path, "ball", ["y.ball.xc", "y.ball.yc"])
+    res = _run(["learn", "--offline", str(log), "--models", str(tmp_path), "--task", "pass",
+                "--agents", "ball", "-o", str(tmp_path / "q.parquet")])
+    assert res.exit_code == 1
+    assert res.stderr == (f"cvatool: error: {log}: no 'reward' column: offline learning needs "
+                          f"rewards\n")
+    assert not (tmp_path / "q.parquet").exists()
+
+
+def test_models_of_another_agent_set_are_a_one_line_error(tmp_path: Path) -> None:
+    _write_model(tmp_path, "ball", ["y.ball.xc", "y.ball.yc"])
+    _write_model(tmp_path, "agent", ["y.agent.m1x", "y.agent.m1y"])
+    res = _run(["learn", "--task", "shoot", "--models", str(tmp_path), "--episodes", "1",
+                "-o", str(tmp_path / "q.parquet")])
+    assert res.exit_code == 1
+    assert res.stderr.startswith(f"cvatool: error: {tmp_path}: no model for goal, line: task "
+                                 f"'shoot' needs models of ball, goal, line")
+    assert res.stderr.count("\n") == 1
+
+
+def test_a_model_file_of_another_agent_is_a_one_line_error(tmp_path: Path) -> None:
+    for agent in ("ball", "goal"):
+        _write_model(tmp_path, agent, [f"y.{agent}.a", f"y.{agent}.b"])
+    _write_model(tmp_path, "goal", ["y.goal.a", "y.goal.b"], file_agent="line")
+    res = _run(["learn", "--task", "shoot", "--models", str(tmp_path), "--episodes", "1",
+                "-o", str(tmp_path / "q.parquet")])
+    assert res.exit_code == 1
+    assert res.stderr == (f"cvatool: error: {tmp_path / 'line.json'}: is the model of agent "
+                          f"'goal', expected 'line'\n")
+
+
+def test_evaluate_a_file_that_is_not_a_qtable(tmp_path: Path) -> None:
+    bad = tmp_path / "q.parquet"
+    bad.write_text("not parquet")
+    res = _run(["evaluate", "--policy", str(bad), "--task", "shoot", "--episodes", "1"])
+    assert res.exit_code == 1
+    assert res.stderr.startswith(f"cvatool: error: {bad}: cannot read Q-table")
+    assert res.stderr.count("\n") == 1
+
+
+def test_offline_cli_on_a_discrete_log_reaches_value_iteration(tmp_path: Path) -> None:
+    rng = np.random.default_rng(21)
+    p, r, terminal = random_mdp(5, 3, rng, deterministic=True)
+    gamma = 0.9
+    q_star = value_iteration(p, r, terminal, gamma)
+    log = rollout_log(p, r, terminal, 300, rng)
+    df = pd.DataFrame({"episode": log["episode"].astype(np.int64),
+                       "u.a": log["a"].astype(float), "y.grid.s": log["s"].astype(float),
+                       "reward": log["reward"], "done": log["done"] & ~log["trunc"]})
+    # a time-limit end is not `done` (the contract has no truncated flag): its tail is dropped
+    path = tmp_path / "grid.parquet"
+    df.to_parquet(path)
+    out = tmp_path / "q.parquet"
+    res = _run(["learn", "--offline", str(path), "--state", "discrete", "--gamma", str(gamma),
+                "--tol", "1e-12", "-o", str(out), "--json"])
+    assert res.exit_code == 0, res.stderr
+    summary = json.loads(res.stdout)
+    assert summary["converged"] is True
+    qf = read_qtable(out)
+    labels = qf.table.index.rows()[:, 0]
+    for sid, label in enumerate(labels.tolist()):
+        seen = qf.table.visits[sid, :3] > 0
+        assert not qf.table.visits[sid, 3:].any()
+        np.testing.assert_allclose(qf.table.q[sid, :3][seen], q_star[label, seen], atol=1e-9)
+
+
+@pytest.mark.parametrize("args", [["--state", "bogus"], ["--task", "dance"]])
+def test_usage_errors_exit_2(tmp_path: Path, args: list[str]) -> None:
+    res = _run(["learn", *args, "--models", str(tmp_path), "-o", str(tmp_path / "q.parquet")])
+    assert res.exit_code == 2
