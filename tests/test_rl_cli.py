@@ -1,4 +1,4 @@
-"""`cvatool learn` and `cvatool evaluate`: clear one-line errors, and offline learning end to end."""
+"""`cvatool learn` and `cvatool evaluate`: one-line errors, and offline learning end to end."""
 
 from __future__ import annotations
 
@@ -21,7 +21,9 @@ def _run(args: list[str]):  # type: ignore[no-untyped-def]
     return CliRunner().invoke(app, args, env=ENV)
 
 
-def _write_model(folder: Path, agent: str, outputs: list[str], file_agent: str | None = None) -> None:
+def _write_model(
+    folder: Path, agent: str, outputs: list[str], file_agent: str | None = None
+) -> None:
     rng = np.random.default_rng(0)
     l_, m, p, n = 1, 2, len(outputs), 2
     doc = {"contract": "1", "agent": agent, "inputs": ["u.v", "u.phi"], "outputs": outputs,
