@@ -19,6 +19,7 @@ from __future__ import annotations
 from .agents import STRATEGIES, HeldRandomPolicy, load_policy, random_policy, scripted_policy
 from .camera import feature_names
 from .env import SoccerEnv
+from .run import run
 from .settings import InvalidActionError, Settings
 from .tasks import TASKS
 from .vec import VecSoccerEnv
@@ -37,5 +38,6 @@ __all__ = [
     "feature_names",
     "load_policy",
     "random_policy",
+    "run",
     "scripted_policy",
 ]

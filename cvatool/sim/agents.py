@@ -39,6 +39,7 @@ STRATEGIES = ("none", "stationary", "random", "forward-left", "forward-right", "
 FORWARD = action_id(1, 0)
 LEFT = action_id(1, 1)
 RIGHT = action_id(1, -1)
+BACK = action_id(-1, 0)
 
 
 def check_strategy(name: str) -> str:
@@ -62,7 +63,10 @@ def scripted_policy(obs: FloatArray, *, image_width: float = 256.0,
 
     Forward, turning towards the side of the image where the ball is; straight
     when it is within ``deadband_px`` of the centre column; when the ball is not
-    seen, forward turning left (a search circle).
+    seen, straight back (which brings a ball beside or behind into view).  On
+    the ``shoot`` task it scores about 23 % (a search circle, ``(1, 1)``, when
+    the ball is lost scores about 9 %; see ``python -m cvatool.sim.sample_data
+    --shoot-check``).
 
     Parameters
     ----------
@@ -79,7 +83,7 @@ def scripted_policy(obs: FloatArray, *, image_width: float = 256.0,
     """
     err = obs[:, 0] - image_width / 2
     act = np.where(err < -deadband_px, LEFT, np.where(err > deadband_px, RIGHT, FORWARD))
-    return np.where(np.isnan(err), LEFT, act).astype(np.int64)
+    return np.where(np.isnan(err), BACK, act).astype(np.int64)
 
 
 def random_policy(obs: FloatArray, rng: np.random.Generator) -> IntArray:

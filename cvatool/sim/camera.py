@@ -32,8 +32,10 @@ Visibility rules (a feature that breaks one is NaN)
   features jump, NOTES 10); ``xl`` is the mean x of the two left corners (world
   ``y = +goal_width/2``, on the left whenever the goal is in front of the camera),
   ``xr`` likewise.
-- Line ``xl, yl, xr, yr``: only when both ends are seen; ``l`` is the end with
-  the smaller image x.
+- Line ``xl, yl, xr, yr``: only when both ends are seen; ``l`` is the end at
+  world ``y = +line_length/2``, the left one seen from the field facing the
+  goal, like the goal's corners.  (Labelling the ends by image x instead would
+  swap them, a jump, whenever the line is seen end-on.)
 - Opponent ``m1x, m1y`` (front marker), ``m2x, m2y`` (rear marker): each marker
   on its own.  The markers are points 5 mm above the top of the body, at
   ``robot.marker_offset`` in front of and behind its centre.
@@ -303,15 +305,10 @@ def observe(
         out[ok, 6] = y[ok, 2]
         out[ok, 7] = y[ok, 4]
     ok = seen[:, 5] & seen[:, 6]
-    if ok.any():
-        swap = x[:, 5] > x[:, 6]
-        lo = np.where(swap, 6, 5)
-        hi = np.where(swap, 5, 6)
-        rows = np.nonzero(ok)[0]
-        out[rows, 8] = x[rows, lo[rows]]
-        out[rows, 9] = y[rows, lo[rows]]
-        out[rows, 10] = x[rows, hi[rows]]
-        out[rows, 11] = y[rows, hi[rows]]
+    out[ok, 8] = x[ok, 5]
+    out[ok, 9] = y[ok, 5]
+    out[ok, 10] = x[ok, 6]
+    out[ok, 11] = y[ok, 6]
     if with_agent:
         for j, col in ((7, 12), (8, 14)):
             ok = seen[:, j]

@@ -20,6 +20,7 @@ Examples
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import json
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
@@ -348,9 +349,7 @@ def _replace_path(obj: Any, path: list[str], raw: Any, key: str) -> Any:
     fields = {f.name: f for f in dataclasses.fields(obj)}
     name = path[0]
     if name not in fields:
-        raise SettingsError(
-            f"unknown setting {key!r}; valid keys: {', '.join(valid_keys())}"
-        )
+        raise SettingsError(_unknown(key))
     current = getattr(obj, name)
     if dataclasses.is_dataclass(current):
         if len(path) == 1:
@@ -358,9 +357,16 @@ def _replace_path(obj: Any, path: list[str], raw: Any, key: str) -> Any:
                                 f"e.g. {key}.{dataclasses.fields(current)[0].name}")
         return dataclasses.replace(obj, **{name: _replace_path(current, path[1:], raw, key)})
     if len(path) > 1:
-        raise SettingsError(f"unknown setting {key!r}; valid keys: {', '.join(valid_keys())}")
+        raise SettingsError(_unknown(key))
     typ = _SCALAR_TYPES.get(str(fields[name].type), type(current))
     return dataclasses.replace(obj, **{name: _coerce(raw, typ, key)})
+
+
+def _unknown(key: str) -> str:
+    keys = valid_keys()
+    close = difflib.get_close_matches(key, keys, n=1)
+    hint = f" (did you mean {close[0]}?)" if close else ""
+    return f"unknown setting {key!r}{hint}; valid keys: {', '.join(keys)}"
 
 
 def _coerce(raw: Any, typ: type, key: str) -> Any:

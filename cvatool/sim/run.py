@@ -1,0 +1,198 @@
+"""Generate logs in the contract (what ``cvatool sim`` writes).
+
+Each row ``t`` of an episode holds the observation ``y(t)`` seen before the
+command, the command ``u(t)`` chosen on it, the reward received after it and
+``done`` (the episode ended after it): so ``y(t)`` depends on ``u(t-1)`` and
+earlier, as the CVA past/future split expects.  Episodes are simulated side
+by side in batches of :data:`BATCH` environments; the content depends only on
+the arguments, never on the machine.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from numpy.typing import NDArray
+
+from ..contract import CONTRACT_VERSION, Log
+from ..errors import SettingsError
+from .agents import HeldRandomPolicy, PolicyFn, load_policy, random_policy, scripted_policy
+from .settings import UNITS, Settings
+from .tasks import DEFAULT_OPPONENT, check_task
+from .vec import VecSoccerEnv
+from .world import ACTIONS
+
+BATCH = 256
+"""Episodes simulated together (fixed, so that the content never depends on it)."""
+
+ProgressFn = Callable[[int, int], None]
+"""Called with (steps simulated so far, total steps), for a progress bar."""
+
+Policy = str | Path | Callable[[NDArray[np.float64]], NDArray[np.int64]] | None
+
+
+def _make_policy(policy: Policy, task: str, n: int, settings: Settings,
+                 rng: np.random.Generator) -> tuple[PolicyFn, Callable[[NDArray[np.bool_]], None]]:
+    """Return (policy function, reset(mask)) for the learner."""
+    def no_reset(mask: NDArray[np.bool_]) -> None:
+        return None
+
+    if policy is None:
+        policy = "explore" if task == "explore" else "random"
+    if callable(policy):
+        return policy, no_reset
+    name = str(policy)
+    if name == "explore":
+        e = settings.explore
+        held = HeldRandomPolicy(n, e.hold_min, e.hold_max, rng)
+        return held, held.reset
+    if name == "random":
+        return (lambda obs: random_policy(obs, rng)), no_reset
+    if name == "scripted":
+        w = float(settings.camera.width_px)
+        return (lambda obs: scripted_policy(obs, image_width=w)), no_reset
+    if not Path(name).exists():
+        raise SettingsError(f"--policy {name!r}: not 'explore', 'random', 'scripted' nor an "
+                            "existing Q-table file")
+    return load_policy(name), no_reset
+
+
+def policy_name(policy: Policy, task: str) -> str:
+    """The policy's name as recorded in the log's metadata."""
+    if policy is None:
+        return "explore" if task == "explore" else "random"
+    if callable(policy):
+        return getattr(policy, "__name__", "callable")
+    return str(policy)
+
+
+def run(task: str = "explore", opponent: str | None = None, episodes: int = 1,
+        steps: int | None = None, seed: int | None = 0, settings: Settings | None = None,
+        policy: Policy = None, progress: ProgressFn | None = None) -> Log:
+    """Simulate ``episodes`` episodes and return them as one log.
+
+    Parameters
+    ----------
+    task : {"explore", "shoot", "pass"}
+    opponent : str, optional
+        The opponent's strategy (default by task: explore random, shoot none,
+        pass chaser); ``none`` leaves out the ``agent`` columns.
+    episodes : int
+        Number of episodes (>= 1).
+    steps : int, optional
+        Maximum steps per episode (truncation); default the task's
+        (``explore.max_steps`` 2000, ``shoot.max_steps`` and
+        ``passing.max_steps`` 300).  ``explore`` episodes always run this long.
+    seed : int, optional
+        Seed of all randomness; the same seed and arguments give the same log.
+    settings : Settings, optional
+    policy : str, path or callable, optional
+        The learner: ``"explore"`` (random actions held ``explore.hold_min``..
+        ``hold_max`` steps; default for explore), ``"random"`` (a random action
+        each step; default otherwise), ``"scripted"`` (drive at the ball's
+        image position), a Q-table path (:func:`~cvatool.sim.load_policy`), or a
+        function ``obs (B, F) -> action ids (B,)``.
+    progress : callable, optional
+        ``progress(done, total)`` after each batch step.
+
+    Returns
+    -------
+    Log
+        Columns ``timestamp`` (ns, one dt per row, increasing over the whole
+        log), ``episode``, ``u.v``, ``u.phi``, the ``y.*`` features, ``reward``
+        and ``done``; metadata ``cvatool.contract``, ``cvatool.units`` (JSON),
+        ``cvatool.sim.settings`` (the full settings, JSON), ``cvatool.sim.task``,
+        ``cvatool.sim.opponent``, ``cvatool.sim.policy``, ``cvatool.sim.seed``.
+
+    Raises
+    ------
+    SettingsError
+        Bad task, opponent, policy, episode or step counts.
+
+    Examples
+    --------
+    >>> log = run("explore", "stationary", episodes=2, steps=50, seed=0)
+    >>> len(log.table), log.agents
+    (100, ['ball', 'goal', 'line', 'agent'])
+    """
+    s = settings if settings is not None else Settings()
+    check_task(task)
+    if episodes < 1:
+        raise SettingsError(f"--episodes must be >= 1, got {episodes}")
+    if steps is not None and steps < 1:
+        raise SettingsError(f"--steps must be >= 1, got {steps}")
+    opp = opponent if opponent is not None else DEFAULT_OPPONENT[task]
+    root = np.random.default_rng(seed)
+    batch_seeds = root.integers(0, 2**63 - 1, size=(episodes + BATCH - 1) // BATCH)
+    frames: list[pd.DataFrame] = []
+    total = episodes * (steps if steps is not None else _default_steps(task, s))
+    done_steps = 0
+    for b, bseed in enumerate(batch_seeds.tolist()):
+        n = min(BATCH, episodes - b * BATCH)
+        env = VecSoccerEnv(n, task=task, opponent=opp, settings=s, seed=int(bseed),
+                           max_steps=steps)
+        pol_rng = np.random.default_rng([int(bseed), 1])
+        pol, reset_pol = _make_policy(policy, task, n, s, pol_rng)
+        obs, _ = env.reset()
+        live = np.ones(n, dtype=bool)
+        ys, acts, rews, dones, alive = [], [], [], [], []
+        while live.any():
+            a = np.asarray(pol(obs), dtype=np.int64)
+            ys.append(obs)
+            acts.append(a)
+            alive.append(live.copy())
+            obs, r, te, tr, _ = env.step(a)
+            ended = te | tr
+            rews.append(r)
+            dones.append(ended)
+            reset_pol(ended)
+            live &= ~ended
+            if progress is not None:
+                done_steps += n
+                progress(min(done_steps, total), total)
+        frames.append(_frame(env.feature_names, ys, acts, rews, dones, alive, b * BATCH))
+    table = pd.concat(frames, ignore_index=True).sort_values(
+        ["episode", "_t"], kind="stable").drop(columns="_t").reset_index(drop=True)
+    table.insert(0, "timestamp", (np.arange(len(table), dtype=np.int64)
+                                  * int(round(s.dt * 1e9))))
+    metadata = {
+        "cvatool.contract": CONTRACT_VERSION,
+        "cvatool.units": json.dumps(UNITS, sort_keys=True),
+        "cvatool.sim.settings": s.to_json(),
+        "cvatool.sim.task": task,
+        "cvatool.sim.opponent": opp,
+        "cvatool.sim.policy": policy_name(policy, task),
+        "cvatool.sim.seed": "" if seed is None else str(seed),
+    }
+    return Log(table=table, metadata=metadata, source="<sim>")
+
+
+def _default_steps(task: str, s: Settings) -> int:
+    from .tasks import max_steps
+
+    return max_steps(task, s)
+
+
+def _frame(names: list[str], ys: list[NDArray[np.float64]], acts: list[NDArray[np.int64]],
+           rews: list[NDArray[np.float64]], dones: list[NDArray[np.bool_]],
+           alive: list[NDArray[np.bool_]], first_episode: int) -> pd.DataFrame:
+    """Rows of the first episode of each environment of one batch, time-major."""
+    keep = np.stack(alive)  # (T, n)
+    t_idx, e_idx = np.nonzero(keep)
+    y = np.stack(ys)[t_idx, e_idx]
+    a = np.stack(acts)[t_idx, e_idx]
+    cols: dict[str, object] = {
+        "episode": (e_idx + first_episode).astype(np.int64),
+        "_t": t_idx.astype(np.int64),
+        "u.v": ACTIONS[a, 0].astype(np.float64),
+        "u.phi": ACTIONS[a, 1].astype(np.float64),
+    }
+    for j, name in enumerate(names):
+        cols[name] = y[:, j]
+    cols["reward"] = np.stack(rews)[t_idx, e_idx].astype(np.float64)
+    cols["done"] = np.stack(dones)[t_idx, e_idx].astype(bool)
+    return pd.DataFrame(cols)
