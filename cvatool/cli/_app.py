@@ -77,7 +77,9 @@ def reported_errors() -> Iterator[None]:
 
 @app.callback()
 def _main(
-    debug: bool = typer.Option(False, "--debug", help="Show tracebacks instead of one-line errors."),
+    debug: bool = typer.Option(
+        False, "--debug", help="Show tracebacks instead of one-line errors."
+    ),
 ) -> None:
     """Identify, classify and learn from robot logs (Uchibe, Asada & Hosoda, CVA + AIC)."""
     _state["debug"] = debug
