@@ -134,9 +134,26 @@ Identifier = Callable[[Any], Mapping[str, Mapping[str, Any] | str]]
 
 
 def _search_rows(model: Mapping[str, Any], *, only_l: int | None = None) -> list[dict[str, Any]]:
+    """The model's search rows, one per (l, n), as in the paper's Tables 1-2.
+
+    The paired search (NOTES 11) evaluates an l on several window sets
+    (``windows``); per l this keeps one set: the one holding the selected row,
+    else the l's own windows (``valid@l=<l>``), else the first listed.
+    """
+    search = [r for r in model.get("search", []) if only_l is None or int(r["l"]) == only_l]
+    chosen: dict[int, Any] = {}
+    for r in search:
+        if r.get("selected"):
+            chosen[int(r["l"])] = r.get("windows")
+    for r in search:
+        lag = int(r["l"])
+        if lag not in chosen and r.get("windows") == f"valid@l={lag}":
+            chosen[lag] = r.get("windows")
+    for r in search:
+        chosen.setdefault(int(r["l"]), r.get("windows"))
     rows = []
-    for r in model.get("search", []):
-        if only_l is not None and int(r["l"]) != only_l:
+    for r in search:
+        if r.get("windows") != chosen[int(r["l"])]:
             continue
         row = {"agent": model["agent"], "l": int(r["l"]), "n": int(r["n"]),
                "log_det_R": float(r["log_det_R"]), "aic": float(r["aic"]),
@@ -144,13 +161,7 @@ def _search_rows(model: Mapping[str, Any], *, only_l: int | None = None) -> list
         if "n_windows" in r:
             row["n_windows"] = int(r["n_windows"])
         rows.append(row)
-    # One row per (l, n): the paired search may evaluate an l twice; keep the selected one.
-    unique: dict[tuple[int, int], dict[str, Any]] = {}
-    for row in rows:
-        key = (row["l"], row["n"])
-        if key not in unique or row["selected"]:
-            unique[key] = row
-    return sorted(unique.values(), key=lambda r: (r["l"], r["n"]))
+    return sorted(rows, key=lambda r: (r["l"], r["n"]))
 
 
 def _row(rows: Sequence[Mapping[str, Any]], strategy: str, agent: str) -> Mapping[str, Any] | None:
@@ -245,11 +256,12 @@ def check_expectations(classification: Sequence[Mapping[str, Any]]) -> list[Expe
 def reproduce_tables(
     *,
     steps: int = 10_000,
+    episodes: int = 5,
     seed: int = 0,
     strategies: Sequence[str] = STRATEGIES,
     plot_path: str | Path | None = None,
     mover_threshold_db: float = MOVER_THRESHOLD_DB,
-    simulate: Callable[[str, int, int], Any] | None = None,
+    simulate: Callable[[str, int, int, int], Any] | None = None,
     identify: Identifier | None = None,
 ) -> Reproduction:
     """Simulate, identify and classify; return our Tables 1-3 beside the paper's.
@@ -257,9 +269,14 @@ def reproduce_tables(
     Parameters
     ----------
     steps : int
-        Steps of each ``explore`` log (one episode).
+        Steps of each ``explore`` log, in all.
+    episodes : int
+        Episodes of each log (``steps // episodes`` steps each).  The
+        defaults (10 000 steps, 5 episodes, seed 0) are those of
+        ``sample_data/`` (``cvatool.sim.sample_data``), so the tables are
+        those of the sample logs.
     seed : int
-        Seed of the first log; strategy ``i`` uses ``seed + i``.
+        Seed of every log (as in ``sample_data/``).
     strategies : sequence of str
         Opponent strategies, a subset of :data:`STRATEGIES` (the fast smoke
         test uses fewer steps; Table 1-2 come from the first strategy's log).
@@ -268,7 +285,7 @@ def reproduce_tables(
     mover_threshold_db : float
         As in :func:`cvatool.classify.classify_model`.
     simulate, identify : callable, optional
-        Replace the simulator ``(strategy, steps, seed) -> Log`` or the
+        Replace the simulator ``(strategy, steps, seed, episodes) -> Log`` or the
         identification ``log -> {agent: model dict | failure reason}`` (tests).
 
     Returns
@@ -280,8 +297,8 @@ def reproduce_tables(
     classification: list[dict[str, Any]] = []
     models: dict[tuple[str, str], Mapping[str, Any]] = {}
     failures: list[str] = []
-    for i, strategy in enumerate(strategies):
-        log = simulate(strategy, steps, seed + i)
+    for strategy in strategies:
+        log = simulate(strategy, steps, seed, episodes)
         for agent, model in identify(log).items():
             if isinstance(model, str):
                 failures.append(f"{agent} ({strategy} log): {model}")
@@ -314,7 +331,8 @@ def reproduce_tables(
     return Reproduction(
         table1=table1, table2=table2, table3=table3, classification=classification,
         expectations=check_expectations(classification), failures=failures,
-        settings={"steps": steps, "seed": seed, "strategies": list(strategies),
+        settings={"steps": steps, "episodes": episodes, "seed": seed,
+                  "strategies": list(strategies),
                   "log_tables_from": first, "mover_threshold_db": mover_threshold_db},
         plot=plot,
     )
@@ -326,10 +344,12 @@ def _plot_label(row: Mapping[str, Any]) -> str:
     return str(row["agent"])
 
 
-def _simulate(strategy: str, steps: int, seed: int) -> Any:
+def _simulate(strategy: str, steps: int, seed: int, episodes: int) -> Any:
     from . import sim
 
-    return sim.run(task="explore", opponent=strategy, episodes=1, steps=steps, seed=seed)
+    per_episode = max(1, steps // episodes)
+    return sim.run(task="explore", opponent=strategy, episodes=episodes, steps=per_episode,
+                   seed=seed)
 
 
 def _identify(log: Any) -> dict[str, Mapping[str, Any] | str]:
@@ -366,6 +386,7 @@ def _beside(ours: Sequence[Mapping[str, Any]], paper: Sequence[Mapping[str, Any]
             "log_det_R": None if o is None else o["log_det_R"],
             "aic": None if o is None else o["aic"],
             "selected": _mark(o and o["selected"]),
+            "n_windows": None if o is None else o.get("n_windows"),
             "paper_log_det_R": None if p is None else p["log_det_R"],
             "paper_aic": None if p is None else p["aic"],
             "paper_selected": _mark(p and p["selected"]),
@@ -421,6 +442,7 @@ def markdown_table(rows: Sequence[Mapping[str, Any]], columns: Sequence[tuple[st
 
 
 TABLE12_COLUMNS = (("log_det_R", "log\\|R\\| (ours)"), ("aic", "AIC (ours)"), ("selected", "*"),
+                   ("n_windows", "windows (ours)"),
                    ("paper_log_det_R", "log\\|R\\| (paper)"), ("paper_aic", "AIC (paper)"),
                    ("paper_selected", "* (paper)"))
 TABLE3_COLUMNS = (("strategy", "strategy"), ("l", "l"), ("n", "n"), ("n_over_p", "n/p"),
@@ -432,8 +454,8 @@ def to_markdown(rep: Reproduction) -> str:
     """The whole reproduction as Markdown (for the README)."""
     s = rep.settings
     parts = [
-        f"Simulated `explore` logs, {s.get('steps')} steps each, seed {s.get('seed')} (+ i for "
-        f"the i-th strategy); Tables 1-2 from the `{s.get('log_tables_from')}` log.",
+        f"Simulated `explore` logs, {s.get('steps')} steps each in {s.get('episodes')} episodes, "
+        f"seed {s.get('seed')}; Tables 1-2 from the `{s.get('log_tables_from')}` log.",
         "", "**Table 1** (stationary agents; ours at our selected l, the paper's at l = 1)", "",
         markdown_table(table1_beside_paper(rep),
                        (("agent", "agent"), ("l", "l (ours)"), ("n", "n"), *TABLE12_COLUMNS)),

@@ -37,7 +37,7 @@ def fake_models(strategy: str, *, ball_l: int = 2, random_db: float = 10.0) -> d
 def run_fake(tmp_path: Path | None = None, **kw: Any) -> rt.Reproduction:
     return rt.reproduce_tables(
         steps=100,
-        simulate=lambda strategy, steps, seed: strategy,  # the "log" is the strategy name
+        simulate=lambda strategy, steps, seed, episodes: strategy,  # the "log" is the strategy name
         identify=lambda log: fake_models(log, **kw),
         plot_path=None if tmp_path is None else tmp_path / "space.svg",
     )
@@ -78,7 +78,7 @@ def test_all_expectations_met_on_paper_like_models(tmp_path: Path) -> None:
     assert rep.plot is not None and len(rep.plot.agents) == 16
     assert "opponent (random walk)" in [a.label for a in rep.plot.agents]
     md = rt.to_markdown(rep)
-    assert "| line | 1 | 1 | 1 | 90 |  | 3.78 | 1632 |  |" in md
+    assert "| line | 1 | 1 | 1 | 90 |  | - | 3.78 | 1632 |  |" in md
     assert "- met: ball at l >= 2." in md
 
 
@@ -102,10 +102,31 @@ def test_missing_agent_is_reported() -> None:
             models["agent"] = "never observed"
         return models
 
-    rep = rt.reproduce_tables(steps=100, simulate=lambda s, n, seed: s, identify=identify)
+    rep = rt.reproduce_tables(steps=100, simulate=lambda s, n, seed, e: s, identify=identify)
     assert rep.failures == ["agent (forward-left log): never observed"]
     movers = rep.expectations[3]
     assert not movers.met and "forward-left: not identified" in movers.detail
+
+
+def test_search_rows_keep_one_window_set_per_l() -> None:
+    def row(lag: int, n: int, windows: str, selected: bool = False) -> dict[str, Any]:
+        return {"l": lag, "k": lag, "n": n, "log_det_R": float(10 * lag + n), "aic": 0.0,
+                "n_windows": 500 - 10 * int(windows[-1]), "windows": windows,
+                "selected": selected}
+
+    model = {"agent": "ball", "search": [
+        row(1, 1, "valid@l=2"), row(1, 2, "valid@l=2"),
+        row(2, 1, "valid@l=3"), row(2, 2, "valid@l=3"),
+        row(2, 1, "valid@l=2"), row(2, 2, "valid@l=2", selected=True),
+        row(3, 1, "valid@l=3"), row(3, 1, "valid@l=4"),
+    ]}
+    rows = rt._search_rows(model)
+    # l = 1: only one set; l = 2: the selected row's set; l = 3: its own windows
+    assert [(r["l"], r["n"], r["n_windows"], r["selected"]) for r in rows] == [
+        (1, 1, 480, False), (1, 2, 480, False),
+        (2, 1, 480, False), (2, 2, 480, True),
+        (3, 1, 470, False),
+    ]
 
 
 @pytest.mark.slow

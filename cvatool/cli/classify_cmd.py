@@ -13,6 +13,22 @@ from rich.table import Table
 
 from ..classify import MOVER_THRESHOLD_DB
 from ._app import app, reported_errors, stdout_console, warning_line
+from ._options import (
+    AgentOpt,
+    FutureInputsOpt,
+    InputsOpt,
+    KOpt,
+    LMaxOpt,
+    LOpt,
+    LRuleOpt,
+    NOpt,
+    OutputsOpt,
+    ProcedureOpt,
+    ThresholdOpt,
+    WindowsOpt,
+    column_globs,
+    search_options,
+)
 
 TABLE_FORMATS = (".csv", ".parquet", ".pq", ".jsonl")
 DEFAULT_PLOT_NAME = "classification.png"
@@ -29,7 +45,7 @@ def _show_table(rows: list[dict[str, Any]]) -> None:
     for name, justify in (
         ("agent", "left"), ("l", "right"), ("n", "right"), ("p", "right"), ("n/p", "right"),
         ("class", "left"), ("mover", "left"), ("log|R|", "right"),
-        ("predictability dB", "right"), ("RMS error per feature", "right"),
+        ("pred. dB", "right"), ("RMS error (y units)", "right"),
     ):
         table.add_column(name, justify=justify)  # type: ignore[arg-type]
     for r in rows:
@@ -57,7 +73,7 @@ def _labelled(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
 
 def _rows_from_inputs(
-    inputs: list[Path], classify_kw: dict[str, Any]
+    inputs: list[Path], classify_kw: dict[str, Any], identify_kw: dict[str, Any]
 ) -> tuple[list[dict[str, Any]], list[str]]:
     """Classification rows of model files and logs, and the agents that failed to identify."""
     from .. import classify as cl
@@ -68,19 +84,13 @@ def _rows_from_inputs(
         if path.suffix.lower() == ".json":
             rows.append(cl.classify_model(cl.load_model_dict(path), source=path, **classify_kw))
             continue
-        from .. import io as cio
-        from ..errors import IdentificationError
-        from ..identify import identify_log
-        from ..model import Model
+        from ..pipeline import identify_path
 
-        log = cio.read_log(path)
-        for agent, result in identify_log(log).items():
-            if isinstance(result, IdentificationError):
-                failed.append(f"{path}: {result}")
+        for res in identify_path(str(path), **identify_kw).agents:
+            if res.error is not None or res.model is None:
+                failed.append(res.error or f"{path}: {res.agent}: not identified")
                 continue
-            model = Model.from_identification(result, agent, log.inputs, log.outputs(agent),
-                                              source=str(path))
-            rows.append(cl.classify_model(model, source=path, **classify_kw))
+            rows.append(cl.classify_model(res.model, source=path, **classify_kw))
     return rows, failed
 
 
@@ -115,6 +125,18 @@ def classify_command(
         "--plot-file", metavar="FILE",
         help="Draw the classification space to FILE (.png, .svg or .pdf); implies --plot.",
     )] = None,
+    agent: AgentOpt = None,
+    input_globs: InputsOpt = None,
+    outputs: OutputsOpt = None,
+    l_max: LMaxOpt = 6,
+    k: KOpt = None,
+    l: LOpt = None,
+    n: NOpt = None,
+    procedure: ProcedureOpt = "paper",
+    l_rule: LRuleOpt = "smallest-sufficient",
+    threshold: ThresholdOpt = 0.0,
+    windows: WindowsOpt = "paired",
+    future_inputs: FutureInputsOpt = "project",
 ) -> None:
     """Classify agents as stationary, passive or active by their model's (n/p, l).
 
@@ -124,7 +146,8 @@ def classify_command(
     moving opponent (1.5, 3)).  A tie goes to the simpler class.  Within
     active, `mover` says whether its one-step prediction is good
     (predictability = mean over features of 10 log10(variance / error
-    variance) at or above --mover-threshold).
+    variance) at or above --mover-threshold).  A LOG (anything not ending in
+    .json) is identified first, with the same options as `cvatool identify`.
     """
     from .. import classify as cl
     from ..classify_plot import PLOT_FORMATS
@@ -141,10 +164,16 @@ def classify_command(
     if plot and plot_path is None:
         plot_path = (output.parent if output is not None else Path()) / DEFAULT_PLOT_NAME
 
+    options = search_options(
+        l_max=l_max, k=k, l=l, n=n, procedure=procedure, l_rule=l_rule,
+        threshold=threshold, windows=windows, future_inputs=future_inputs,
+    )  # fmt: skip
+    identify_kw = {"columns": column_globs(input_globs, agent, outputs), "agents": agent,
+                   "options": options}
     with reported_errors():
         protos = cl.load_prototypes(prototypes) if prototypes else cl.DEFAULT_PROTOTYPES
         kw = {"prototypes": protos, "mover_threshold_db": mover_threshold}
-        rows, failed = _rows_from_inputs(inputs, kw)
+        rows, failed = _rows_from_inputs(inputs, kw, identify_kw)
         for problem in failed:
             warning_line(problem)
         if output is not None:

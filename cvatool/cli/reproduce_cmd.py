@@ -38,7 +38,7 @@ def _print_table(title: str, rows: Sequence[Mapping[str, Any]],
 def tables_command(
     steps: Annotated[int, typer.Option(min=100, help="Steps of each simulated explore log.")]
     = 10_000,
-    seed: Annotated[int, typer.Option(help="Seed of the first log (strategy i uses seed + i).")]
+    seed: Annotated[int, typer.Option(help="Seed of every log (sample_data uses 0).")]
     = 0,
     plot_file: Annotated[Path, typer.Option(
         "--plot-file", metavar="FILE",
