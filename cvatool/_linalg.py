@@ -89,3 +89,34 @@ def condition(s: Array, a: Array, c: Array, b: Array, what: str) -> Array:
     Katayama 2005, Sec. 10.6): ``S_xy|u = S_xy - S_xu S_uu^{-1} S_uy``.
     """
     return s - a @ solve_sym(c, b, what)
+
+
+def nested_residuals(joint: Array, n_reg: int, rtol: float = 1e-10) -> list[Array]:
+    """Residual covariances of the last variables after the first j regressors, j = 0, 1, ...
+
+    Right-looking Cholesky elimination of ``joint`` (the covariance of
+    ``[x_1; ...; x_n_reg; y]``): after eliminating ``x_1 .. x_j`` the trailing
+    y-block is ``Cov(y | x_1..x_j)``, the residual covariance of the least
+    squares of y on those regressors, obtained without the subtraction
+    ``Syy - Syx Sxx^{-1} Sxy`` (so without its cancellation).
+
+    Elimination stops at the first regressor whose variance given the
+    previous ones is at most ``rtol`` times its own variance (collinear).
+
+    Returns
+    -------
+    list of ndarray
+        ``out[j]`` for ``j = 0 .. j_ok``, where ``j_ok <= n_reg`` regressors
+        were eliminated.
+    """
+    s = 0.5 * (joint + joint.T)
+    own = np.diag(s).copy()
+    out = [s[n_reg:, n_reg:].copy()]
+    for j in range(n_reg):
+        piv = s[j, j]
+        if not piv > rtol * own[j]:
+            break
+        col = s[j:, j] / np.sqrt(piv)
+        s[j:, j:] -= np.outer(col, col)
+        out.append(s[n_reg:, n_reg:].copy())
+    return out

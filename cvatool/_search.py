@@ -12,15 +12,15 @@ from ._linalg import SingularCovarianceError
 from .errors import IdentificationError
 from .order import (
     Identification,
-    OrderFit,
     SearchOptions,
     SearchRow,
+    log_det_table,
     n_params,
     n_range,
     order_fit,
 )
 
-Table = list[tuple[SearchRow, OrderFit]]
+Table = list[SearchRow]
 
 
 def _need(l: int, k: int, m: int, q: int) -> int:
@@ -41,6 +41,7 @@ class _Engine:
         self.fits: dict[tuple[int, int], cva.CanonicalFit] = {}
         self.tables: dict[tuple[int, int], Table] = {}
         self.recorded: list[tuple[int, int]] = []
+        self.notes: list[str] = []
 
     def fail(self, problem: str) -> IdentificationError:
         return IdentificationError(self.agent, problem)
@@ -67,16 +68,19 @@ class _Engine:
             k = self.opts.k_of(l)
             top = n_range(l, k, self.m, self.q)
             ns = [self.opts.n] if self.opts.n is not None else list(range(1, top + 1))
-            rows: Table = []
-            for n in ns:
-                if n > top:
-                    continue
-                try:
-                    fit = order_fit(cf, n, self.m, self.q)
-                except SingularCovarianceError as err:
-                    raise self.fail(f"{err} on the windows valid at l={lw}") from err
-                rows.append((SearchRow(l, k, n, fit.log_det_R, fit.aic, cf.windows.count,
-                                       cf.windows.label), fit))
+            ns = [n for n in ns if n <= top]
+            try:
+                found, bad = log_det_table(cf, ns, self.m, self.q)
+            except SingularCovarianceError as err:
+                raise self.fail(f"{err} on the windows valid at l={lw}") from err
+            if bad is not None:
+                self.notes.append(f"n >= {bad} left out at l={l} on the windows valid at "
+                                  f"l={lw}: mu_{bad}(t) is collinear with u(t) and the "
+                                  "previous states")
+            if not found:
+                raise self.fail(f"no order is computable at l={l} on the windows valid at l={lw}")
+            rows = [SearchRow(l, k, n, logdet, aic, cf.windows.count, cf.windows.label)
+                    for n, logdet, aic in found]
             self.tables[key] = rows
         if key not in self.recorded:
             self.recorded.append(key)
@@ -88,11 +92,11 @@ class _Engine:
 
 def _best(t: Table) -> int:
     """AIC-best n of a table (the smallest n on ties)."""
-    return t[int(np.argmin([r.aic for r, _ in t]))][0].n
+    return t[int(np.argmin([r.aic for r in t]))].n
 
 
 def _min_aic(t: Table) -> float:
-    return min(r.aic for r, _ in t)
+    return min(r.aic for r in t)
 
 
 def _check_data(e: _Engine, lags: list[int]) -> list[int]:
@@ -147,7 +151,7 @@ def _paper(e: _Engine, lags: list[int]) -> tuple[int, int, list[str]]:
     for pos, l in enumerate(lags):
         lw = min(l + 1, last) if paired else l
         t = e.table(l, lw)
-        hits = [r.n for r, _ in t if r.log_det_R < opts.threshold]
+        hits = [r.n for r in t if r.log_det_R < opts.threshold]
         if hits:  # step 2(a), smallest such n (NOTES 4)
             return l, hits[0], [f"log|R| < {opts.threshold:g} at l={l}"]
         nb = _best(t)
@@ -175,7 +179,7 @@ def _aic(e: _Engine, lags: list[int]) -> tuple[int, int, list[str]]:
     last = lags[-1]
     best: tuple[float, int, int] | None = None
     for l in lags:
-        for r, _ in e.table(l, last if e.opts.windows == "paired" else l):
+        for r in e.table(l, last if e.opts.windows == "paired" else l):
             if best is None or r.aic < best[0]:
                 best = (r.aic, l, r.n)
     assert best is not None
@@ -196,12 +200,17 @@ def run_search(stats: cva.WindowStats, opts: SearchOptions, agent: str,
         lags = [x for x in lags if e.top(x) >= opts.n]
     l_sel, n_sel, why = _aic(e, lags) if opts.procedure == "aic" else _paper(e, lags)
     notes += why
+    notes += e.notes
     final = e.table(l_sel, l_sel)  # refit on all windows valid at the chosen l
-    row, fit = next((r, f) for r, f in final if r.n == n_sel)
+    row = next(r for r in final if r.n == n_sel)
     cf = e.canonical(l_sel, l_sel)
+    try:
+        fit = order_fit(cf, n_sel, e.m, e.q)
+    except SingularCovarianceError as err:
+        raise e.fail(f"{err} on the windows valid at l={l_sel}") from err
     rows: list[SearchRow] = []
     for key in e.recorded:
-        for r, _ in e.tables[key]:
+        for r in e.tables[key]:
             rows.append(SearchRow(r.l, r.k, r.n, r.log_det_R, r.aic, r.n_windows, r.windows,
                                   key == (l_sel, l_sel) and r.n == n_sel))
     ws = cf.windows

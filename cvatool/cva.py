@@ -96,8 +96,9 @@ class CanonicalFit:
         ``mu(t) = [I_n 0] U (p(t) - past_mean)`` (Eq. 5).
     past_mean : ndarray, shape (l(m+q),)
         Mean of ``p(t)`` over the windows.
-    theta_moments : ndarray, shape (D, D)
-        Covariance of ``[p(t+1); y(t); p(t); u(t)]``, the terms of Eq. 2.
+    state_moments : ndarray, shape (2r+q+m, 2r+q+m)
+        Covariance of ``[mu_r(t+1); y(t); mu_r(t); u(t)]``, the terms of Eq. 2
+        for all ``r`` canonical states (order n uses the first n of each mu).
     """
 
     l: int
@@ -106,7 +107,7 @@ class CanonicalFit:
     correlations: Array
     state_matrix: Array
     past_mean: Array
-    theta_moments: Array
+    state_moments: Array
 
 
 def canonical_fit(ws: WindowSet, layout: Layout, l: int, k: int, *,
@@ -128,17 +129,25 @@ def canonical_fit(ws: WindowSet, layout: Layout, l: int, k: int, *,
     s = ws.cov
     spp, sff, spf = s[np.ix_(ip, ip)], s[np.ix_(jf, jf)], s[np.ix_(ip, jf)]
     if project:
-        suu = s[np.ix_(ju, ju)]
-        spu, sfu = s[np.ix_(ip, ju)], s[np.ix_(jf, ju)]
-        what = "the covariance of the future inputs"
-        spp = condition(spp, spu, suu, spu.T, what)
-        sff = condition(sff, sfu, suu, sfu.T, what)
-        spf = condition(spf, spu, suu, sfu.T, what)
+        # S_ab|u = S_ab - S_au S_uu^{-1} S_ub for a, b in {p, f}: one solve for both.
+        pf = ip + jf
+        cond = condition(s[np.ix_(pf, pf)], s[np.ix_(pf, ju)], s[np.ix_(ju, ju)],
+                         s[np.ix_(ju, pf)], "the covariance of the future inputs")
+        npst = len(ip)
+        spp, sff, spf = cond[:npst, :npst], cond[npst:, npst:], cond[:npst, npst:]
     wp = inv_sqrt_sym(spp, f"the past covariance at l={l}")
     wf = inv_sqrt_sym(sff, f"the future covariance at k={k}")
     u_aux, s_aux, _ = np.linalg.svd(wp @ spf @ wf)
     r = min(len(ip), len(jf))
     state = (u_aux[:, :r].T @ wp)
     it = layout.past(l, shift=1) + layout.y_now() + ip + layout.u_now()
+    q, m, npast = len(layout.y_now()), len(layout.u_now()), len(ip)
+    # mu(t+1) = U p(t+1) and mu(t) = U p(t), both around the mean of p(t) (Eq. 5).
+    t = np.zeros((2 * r + q + m, 2 * npast + q + m))
+    t[:r, :npast] = state
+    t[r:r + q, npast:npast + q] = np.eye(q)
+    t[r + q:2 * r + q, npast + q:2 * npast + q] = state
+    t[2 * r + q:, 2 * npast + q:] = np.eye(m)
+    moments = t @ s[np.ix_(it, it)] @ t.T
     return CanonicalFit(l, k, ws, np.clip(s_aux[:r], 0.0, 1.0), state, ws.mean[ip],
-                        s[np.ix_(it, it)])
+                        0.5 * (moments + moments.T))

@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import cva
-from ._linalg import SingularCovarianceError, solve_sym
+from ._linalg import SingularCovarianceError, nested_residuals
 
 Array = NDArray[np.float64]
 
@@ -178,16 +178,15 @@ def order_fit(cf: cva.CanonicalFit, n: int, m: int, q: int) -> OrderFit:
     cvatool._linalg.SingularCovarianceError
         If the regressors or R are singular.
     """
-    npast = cf.state_matrix.shape[1]
-    mat = cf.state_matrix[:n]
-    t = np.zeros((2 * n + q + m, 2 * npast + q + m))
-    t[:n, :npast] = mat
-    t[n:n + q, npast:npast + q] = np.eye(q)
-    t[n + q:2 * n + q, npast + q:2 * npast + q] = mat
-    t[2 * n + q:, 2 * npast + q:] = np.eye(m)
-    h = t @ cf.theta_moments @ t.T
+    r = cf.state_matrix.shape[0]
+    # [mu_n(t+1); y(t); mu_n(t); u(t)] inside [mu_r(t+1); y(t); mu_r(t); u(t)].
+    idx = np.r_[0:n, r:r + q, r + q:r + q + n, 2 * r + q:2 * r + q + m]
+    h = cf.state_moments[np.ix_(idx, idx)]
     tgt, reg = slice(0, n + q), slice(n + q, 2 * n + q + m)
-    theta = solve_sym(h[reg, reg], h[reg, tgt], f"the regressors [mu(t); u(t)] at n={n}").T
+    try:
+        theta = np.linalg.solve(h[reg, reg], h[reg, tgt]).T
+    except np.linalg.LinAlgError as err:
+        raise SingularCovarianceError(f"the regressors [mu(t); u(t)] at n={n}", 0, n + m) from err
     ys = slice(n, n + q)
     r = h[ys, ys] - theta[n:] @ h[reg, ys]
     r = 0.5 * (r + r.T)
@@ -198,6 +197,47 @@ def order_fit(cf: cva.CanonicalFit, n: int, m: int, q: int) -> OrderFit:
     aic = count * logdet + 2 * n_params(n, q, m)  # Eq. 6
     return OrderFit(n, theta[:n, :n], theta[:n, n:], theta[n:, :n], theta[n:, n:], r,
                     float(logdet), float(aic))
+
+
+def log_det_table(cf: cva.CanonicalFit, ns: Sequence[int], m: int,
+                  q: int) -> tuple[list[tuple[int, float, float]], int | None]:
+    """``(n, log|R|, AIC)`` for the orders in ``ns``, from one elimination.
+
+    The y-rows of Eq. 2 regress ``y(t)`` on ``[u(t); mu_1(t); ...; mu_n(t)]``:
+    order n's regressors are the first ``m + n`` of the largest order's, so
+    every R comes from one Cholesky elimination of the covariance of ``[u(t);
+    mu_r(t); y(t)]`` (:func:`cvatool._linalg.nested_residuals`).  R is the same
+    as :func:`order_fit`'s; AIC is Eq. 6 with lambda of Eq. 7.
+
+    Returns
+    -------
+    rows : list of (n, log_det_R, aic)
+    first_collinear : int or None
+        The smallest order whose regressors are collinear (``mu_n(t)`` is a
+        combination of ``u(t)`` and the previous states); it and every larger
+        order are left out.
+
+    Raises
+    ------
+    cvatool._linalg.SingularCovarianceError
+        If ``u(t)`` itself is collinear, or an R is singular.
+    """
+    r = cf.state_matrix.shape[0]
+    idx = np.r_[2 * r + q:2 * r + q + m, r + q:2 * r + q, r:r + q]  # u(t), mu_r(t), y(t)
+    resid = nested_residuals(cf.state_moments[np.ix_(idx, idx)], m + r)
+    if len(resid) <= m:
+        raise SingularCovarianceError("the covariance of the inputs u(t)", len(resid) - 1, m)
+    out = []
+    first_bad = None
+    for n in ns:
+        if m + n >= len(resid):
+            first_bad = n if first_bad is None else min(first_bad, n)
+            continue
+        sign, logdet = np.linalg.slogdet(resid[m + n])
+        if sign <= 0:
+            raise SingularCovarianceError(f"the residual covariance R at n={n}", 0, q)
+        out.append((n, float(logdet), float(cf.windows.count * logdet + 2 * n_params(n, q, m))))
+    return out, first_bad
 
 
 def identify(u: ArrayLike, y: ArrayLike, episode: ArrayLike | None = None,
