@@ -162,3 +162,53 @@ def test_bad_extensions_are_usage_errors(tmp_path: Path) -> None:
     result = run("classify", str(good[0]), "-o", str(tmp_path / "rows.xlsx"))
     assert result.exit_code == 2
     assert not (tmp_path / "rows.xlsx").exists()
+
+
+# --- end to end on a short simulated log -----------------------------------------------------
+
+def test_classify_a_sim_log_end_to_end(tmp_path: Path) -> None:
+    from cvatool import io
+    from cvatool.classify import classify_point
+    from cvatool.sim import run as sim_run
+
+    log_path = tmp_path / "explore.parquet"
+    io.write_log(sim_run("explore", "forward-left", episodes=2, steps=2000, seed=3), log_path)
+    out = tmp_path / "rows.jsonl"
+    plot = tmp_path / "space.svg"
+    result = run("classify", str(log_path), "--json", "-o", str(out), "--plot-file", str(plot))
+    assert result.exit_code == 0, result.stderr
+    rows = [json.loads(line) for line in result.stdout.splitlines()]
+    assert [r["agent"] for r in rows] == ["ball", "goal", "line", "agent"]
+    for r in rows:
+        jsonschema.validate(r, SCHEMA)
+        assert r["n_over_p"] == pytest.approx(r["n"] / r["p"])
+        assert r["class"] == classify_point(r["n_over_p"], r["l"])[0].agent_class
+        assert r["source"] == str(log_path)
+    assert pd.read_json(out, lines=True)["agent"].tolist() == ["ball", "goal", "line", "agent"]
+    svg = plot.read_text()
+    assert all(f">{a}</text>" in svg for a in ("ball", "goal", "line", "agent"))
+
+    # Identifying first (same default options) and classifying the model files agrees.
+    models = tmp_path / "models"
+    ident = run("identify", str(log_path), "-o", str(models))
+    assert ident.exit_code == 0, ident.stderr
+    files = [str(models / f"{a}.json") for a in ("ball", "goal", "line", "agent")]
+    again = run("classify", *files, "--json")
+    assert again.exit_code == 0, again.stderr
+    rows2 = [json.loads(line) for line in again.stdout.splitlines()]
+    strip = [{k: v for k, v in r.items() if k != "source"} for r in rows]
+    assert strip == [{k: v for k, v in r.items() if k != "source"} for r in rows2]
+
+
+def test_classify_log_passes_identify_options(tmp_path: Path) -> None:
+    from cvatool import io
+    from cvatool.sim import run as sim_run
+
+    log_path = tmp_path / "explore.parquet"
+    io.write_log(sim_run("explore", "stationary", episodes=1, steps=3000, seed=1), log_path)
+    result = run("classify", str(log_path), "--agent", "ball", "--l", "3", "--n", "2", "--json")
+    assert result.exit_code == 0, result.stderr
+    rows = [json.loads(line) for line in result.stdout.splitlines()]
+    # l = 3, n = 2, p = 2: n/p = 1; nearest is ball (2, 2) at sqrt(1 + 1), moving opponent
+    # (1.5, 3) at 0.5 -> active
+    assert [(r["agent"], r["l"], r["n"], r["class"]) for r in rows] == [("ball", 3, 2, "active")]

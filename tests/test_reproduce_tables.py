@@ -129,6 +129,26 @@ def test_search_rows_keep_one_window_set_per_l() -> None:
     ]
 
 
+def test_smoke_on_short_sim_logs(tmp_path: Path) -> None:
+    """Real simulator and identification, two short logs: every part is produced."""
+    rep = rt.reproduce_tables(steps=2000, episodes=1, strategies=("stationary", "random"),
+                              plot_path=tmp_path / "space.png")
+    # Every agent of both logs is either classified or listed as not identified.
+    done = {(r["strategy"], r["agent"]) for r in rep.classification}
+    for strategy in ("stationary", "random"):
+        for agent in ("ball", "goal", "line", "agent"):
+            assert (strategy, agent) in done or f"{agent} ({strategy} log): " in " ".join(
+                rep.failures)
+    assert [r["strategy"] for r in rep.table3] == ["stationary", "random"][: len(rep.table3)]
+    assert rep.table2 and all(r["agent"] == "ball" for r in rep.table2)
+    assert len(rep.expectations) == 6
+    # forward-left/right were not run: the expectations that need them say so
+    movers = rep.expectations[3]
+    assert not movers.met and "forward-left: not identified" in movers.detail
+    assert (tmp_path / "space.png").exists()
+    assert "**Table 3** (opponent)" in rt.to_markdown(rep)
+
+
 @pytest.mark.slow
 def test_full_reproduction(tmp_path: Path) -> None:
     """The real run (10 000-step logs): it must complete and report every expectation."""
