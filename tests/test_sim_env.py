@@ -185,3 +185,38 @@ def test_explore_never_terminates_and_rolls_rarely():
         assert not te.any() and not tr.any() and not r.any()
     # expected 64 * 200 * 0.1 / 20 = 64 rolls
     assert 35 < rolls < 100
+
+
+@pytest.mark.parametrize(("task", "opponent"), [
+    ("explore", "random"), ("explore", "chaser"), ("pass", "chaser"), ("shoot", "none"),
+    ("explore", "forward-right"),
+])
+def test_single_env_follows_the_batched_code(task, opponent):
+    # SoccerEnv steps on Python floats; it must reproduce VecSoccerEnv(1) with the same seed
+    single = SoccerEnv(task=task, opponent=opponent, max_steps=300)
+    vec = VecSoccerEnv(1, task=task, opponent=opponent, seed=3, max_steps=300)
+    o1, _ = single.reset(seed=3)
+    o2, _ = vec.reset()
+    np.testing.assert_array_equal(o1, o2[0])
+    rng = np.random.default_rng(0)
+    for _ in range(300):
+        a = int(rng.integers(7))
+        o1, r1, te1, tr1, _ = single.step(a)
+        o2, r2, te2, tr2, info = vec.step([a])
+        np.testing.assert_allclose(o1, info["final_obs"][0], rtol=0, atol=1e-9)
+        assert (r1, te1, tr1) == (r2[0], te2[0], tr2[0])
+        if te1 or tr1:
+            break
+
+
+def test_single_env_world_edits_take_effect():
+    env = SoccerEnv(task="shoot")
+    env.reset(seed=0)
+    w = env.world
+    w.bx[0], w.by[0], w.bvx[0], w.bvy[0] = 1.8, 0.0, 0.8, 0.0
+    w.rx[0, 0], w.ry[0, 0] = -1.0, 0.0
+    for _ in range(5):
+        obs, r, te, tr, info = env.step(3)
+        if te:
+            break
+    assert te and r == 1.0 and info["goal"]

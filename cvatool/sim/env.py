@@ -1,15 +1,24 @@
-"""One soccer environment with Gymnasium's shape (a batch of one, no autoreset)."""
+"""One soccer environment with Gymnasium's shape (a batch of one, no autoreset).
+
+Resets use the batched code; steps use the scalar twin of :mod:`cvatool.sim._single`
+(the same physics and random draws on Python floats), because numpy's
+per-call cost dominates a batch of one.
+"""
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from . import tasks
+from ._single import ScalarWorld
+from .agents import FORWARD, LEFT, RIGHT
 from .settings import InvalidActionError, Settings
 from .vec import ActionSpace, _Batch
-from .world import action_id
+from .world import STOP, World, action_id
 
 FloatArray = NDArray[np.float64]
 
@@ -55,11 +64,21 @@ class SoccerEnv:
         self.max_steps = self._core.max_steps
         self._needs_reset = True
         self._idx = np.zeros(1, dtype=np.int64)
-        self._act = np.zeros(1, dtype=np.int64)
+        self._fast = ScalarWorld(self._core.world, self._core.geom)
+        self._dirty = False
+        self._t = 0
+        self._last_touch = -1
+        self._opp_left = 0
+        self._opp_action = STOP
+        opp = self.opponent
+        self._fixed = {"stationary": STOP, "forward-left": LEFT, "forward-right": RIGHT}.get(opp)
+        self._deadband = np.radians(self.settings.opponent.chaser_deadband_deg)
 
     @property
-    def world(self) -> Any:
-        """The world state (a batch of one)."""
+    def world(self) -> World:
+        """The world state (a batch of one; changes made to it are used by the next step)."""
+        self._fast.store()
+        self._dirty = True
         return self._core.world
 
     def reset(self, *, seed: int | None = None,
@@ -84,6 +103,12 @@ class SoccerEnv:
             if self._core.opponent is not None:
                 self._core.opponent.held.rng = self._core.rng
         self._core.reset_envs(self._idx)
+        self._fast.load()
+        self._dirty = False
+        self._t = 0
+        self._last_touch = -1
+        self._opp_left = 0
+        self._opp_action = STOP
         self._needs_reset = False
         return self._core.observe()[0], {}
 
@@ -121,9 +146,69 @@ class SoccerEnv:
             a = int(action)
         else:
             raise InvalidActionError(f"action {action!r} is not an id 0..6 nor a (v, phi) pair")
-        self._act[0] = a
-        reward, terminated, truncated, info = self._core.step(self._act)
-        obs = self._core.observe()[0]
-        term, trunc = bool(terminated[0]), bool(truncated[0])
-        self._needs_reset = term or trunc
-        return obs, float(reward[0]), term, trunc, {k: bool(v[0]) for k, v in info.items()}
+        return self._step(a)
+
+    def _opponent_action(self) -> int:
+        if self._fixed is not None:
+            return self._fixed
+        core, f = self._core, self._fast
+        assert core.opponent is not None
+        if self.opponent == "chaser":
+            bearing = math.atan2(f.by - f.ry[1], f.bx - f.rx[1]) - f.th[1]
+            bearing = (bearing + math.pi) % (2 * math.pi) - math.pi
+            db = self._deadband
+            return LEFT if bearing > db else RIGHT if bearing < -db else FORWARD
+        if core.opponent.needs_camera:
+            f.store()
+            return int(core.opponent.act(core.opponent_view())[0])
+        # "random": HeldRandomPolicy's draws, on Python ints
+        if self._opp_left <= 0:
+            o = self.settings.opponent
+            self._opp_action = int(core.rng.integers(0, 7, size=1)[0])
+            self._opp_left = int(core.rng.integers(o.random_hold_min, o.random_hold_max + 1,
+                                                   size=1)[0])
+        self._opp_left -= 1
+        return self._opp_action
+
+    def _step(self, a: int) -> tuple[FloatArray, float, bool, bool, dict[str, Any]]:
+        core, f, s = self._core, self._fast, self.settings
+        if self._dirty:
+            f.load()
+            self._dirty = False
+        acts = [a, self._opponent_action()] if core.has_opponent else [a]
+        collision = f.move_robots(acts)
+        rng = core.rng
+        if self.task == "explore" and s.explore.roll_interval > 0:
+            if rng.random(1)[0] < s.dt / s.explore.roll_interval:
+                ang = rng.uniform(-math.pi, math.pi, 1)
+                sp = (1.0 - rng.random(1)) * s.explore.roll_speed_max
+                f.bvx = float((sp * np.cos(ang))[0])
+                f.bvy = float((sp * np.sin(ang))[0])
+        f.roll_ball()
+        touched = f.kick()
+        goal = f.walls()
+        hit = False
+        if core.has_opponent:
+            hit = touched[1] and self._last_touch == 0
+            self._last_touch = 0 if touched[0] else 1 if touched[1] else self._last_touch
+        elif touched[0]:
+            self._last_touch = 0
+        reward, terminated = 0.0, False
+        if self.task == "shoot":
+            reward, terminated = float(goal), goal
+        elif self.task == "pass":
+            p = s.passing
+            reward = p.collision_reward if collision else p.hit_reward if hit else 0.0
+            terminated = collision or hit
+        if self.task != "shoot" and goal:
+            f.store()
+            tasks.place_ball(core.world, self._idx, rng)
+            f.load()
+        self._t += 1
+        core.t[0] = self._t
+        core.last_touch[0] = self._last_touch
+        truncated = self._t >= self.max_steps and not terminated
+        obs = f.observe(rng, core.has_opponent)
+        self._needs_reset = terminated or truncated
+        info = {"collision": collision, "goal": goal, "hit": hit, "touched": touched[0]}
+        return obs, reward, terminated, truncated, info
