@@ -7,8 +7,8 @@ identified with the default options of ``cvatool identify``.  The result
 holds, beside the paper's published numbers (:data:`PAPER_TABLE1`,
 :data:`PAPER_TABLE2`, :data:`PAPER_TABLE3`, copied from the paper's text):
 
-* Table 1: the search rows (l, n, log|R|, AIC) of the line and goal, at the
-  l selected for them, from the ``stationary`` log;
+* Table 1: the search rows (l, n, log|R|, AIC) of the line and goal at the
+  paper's l = 1 and at the l selected for them, from the ``stationary`` log;
 * Table 2: every search row of the ball from the ``stationary`` log;
 * Table 3: the selected (l, n) of the opponent for each strategy, with its
   predictability, so that the paper's remark (random walk far less
@@ -101,7 +101,8 @@ class Reproduction:
     Attributes
     ----------
     table1, table2 : list of dict
-        Search rows ``agent, l, n, log_det_R, aic, selected`` (ours).
+        Search rows ``agent, l, n, log_det_R, aic, selected, n_windows`` (ours):
+        Table 1 at l = 1 and at our selected l, Table 2 at every l searched.
     table3 : list of dict
         ``strategy, l, n, n_over_p, predictability, log_det_R, class, mover``.
     classification : list of dict
@@ -312,7 +313,8 @@ def reproduce_tables(
     for agent in ("line", "goal"):
         m = models.get((first, agent))
         if m is not None:
-            table1 += _search_rows(m, only_l=int(m["l"]))
+            # The paper's l (1), and our selected l when it differs.
+            table1 += [r for r in _search_rows(m) if r["l"] in (1, int(m["l"]))]
     ball = models.get((first, "ball"))
     table2 = _search_rows(ball) if ball is not None else []
     table3 = []
@@ -396,14 +398,10 @@ def _beside(ours: Sequence[Mapping[str, Any]], paper: Sequence[Mapping[str, Any]
 
 
 def table1_beside_paper(rep: Reproduction) -> list[dict[str, Any]]:
-    """Table 1 rows keyed by (agent, n): ours at our selected l (column ``l``), the paper's at 1."""
-    ours = {(r["agent"], r["n"]): r for r in rep.table1}
-    rows = _beside(rep.table1, rep.paper_table1, ("agent", "n"))
-    for r in rows:
-        o = ours.get((r["agent"], r["n"]))
-        r["l"] = None if o is None else o["l"]
+    """Table 1 rows keyed by (agent, l, n), ours beside the paper's (line first, then goal)."""
+    rows = _beside(rep.table1, rep.paper_table1, ("agent", "l", "n"))
     order = {"line": 0, "goal": 1}
-    return sorted(rows, key=lambda r: (order.get(r["agent"], 2), r["n"]))
+    return sorted(rows, key=lambda r: (order.get(r["agent"], 2), r["l"], r["n"]))
 
 
 def table2_beside_paper(rep: Reproduction) -> list[dict[str, Any]]:
@@ -456,9 +454,9 @@ def to_markdown(rep: Reproduction) -> str:
     parts = [
         f"Simulated `explore` logs, {s.get('steps')} steps each in {s.get('episodes')} episodes, "
         f"seed {s.get('seed')}; Tables 1-2 from the `{s.get('log_tables_from')}` log.",
-        "", "**Table 1** (stationary agents; ours at our selected l, the paper's at l = 1)", "",
+        "", "**Table 1** (stationary agents: l = 1, and our selected l when it differs)", "",
         markdown_table(table1_beside_paper(rep),
-                       (("agent", "agent"), ("l", "l (ours)"), ("n", "n"), *TABLE12_COLUMNS)),
+                       (("agent", "agent"), ("l", "l"), ("n", "n"), *TABLE12_COLUMNS)),
         "", "**Table 2** (ball)", "",
         markdown_table(table2_beside_paper(rep), (("l", "l"), ("n", "n"), *TABLE12_COLUMNS)),
         "", "**Table 3** (opponent)", "",

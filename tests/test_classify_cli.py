@@ -59,7 +59,7 @@ def test_json_lines_follow_the_contract_and_the_schema(tmp_path: Path) -> None:
     assert summary == [
         ("ball", 2, 4, 2, "passive", None),
         ("goal", 1, 2, 6, "stationary", None),
-        ("agent", 3, 6, 4, "active", "predictable"),  # 10 log10(1e4 / 1) = 40 dB >= 30
+        ("agent", 3, 6, 4, "active", "predictable"),  # 10 log10(1e4 / 1) = 40 dB >= 26
     ]
     # ball: 10 log10(400 / 4) = 20 and 10 log10(100 / 1) = 20 -> 20 dB
     assert rows[0]["predictability"] == pytest.approx(20.0)

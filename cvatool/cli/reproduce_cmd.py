@@ -83,9 +83,9 @@ def tables_command(
         typer.echo(json.dumps(doc, default=str))
     else:
         cols12 = rt.TABLE12_COLUMNS
-        _print_table("Table 1: stationary agents (ours at our l; paper at l = 1)",
+        _print_table("Table 1: stationary agents (l = 1, and our selected l when it differs)",
                      rt.table1_beside_paper(rep),
-                     (("agent", "agent"), ("l", "l (ours)"), ("n", "n"), *cols12))
+                     (("agent", "agent"), ("l", "l"), ("n", "n"), *cols12))
         _print_table("Table 2: ball", rt.table2_beside_paper(rep),
                      (("l", "l"), ("n", "n"), *cols12))
         _print_table("Table 3: opponent", rt.table3_beside_paper(rep), rt.TABLE3_COLUMNS)
