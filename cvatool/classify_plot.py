@@ -162,7 +162,7 @@ def plot_classification(
     regions = cls_of_proto[index].reshape(GRID_SIZE, GRID_SIZE)
     codes = np.vectorize(CLASSES.index)(regions)
 
-    fig = Figure(figsize=(7.0, 5.0))
+    fig = Figure(figsize=(8.0, 5.5))
     ax = fig.add_subplot()
     cmap = ListedColormap([CLASS_COLOURS[c] for c in CLASSES])
     ax.imshow(
@@ -189,9 +189,12 @@ def plot_classification(
         )
     texts = _merged_labels(agents)
     for (x, y), text in texts.items():
+        # Neighbours on one lag row alternate above and below so that their labels do not meet.
+        rank = sorted(px for px, py in texts if py == y).index(x)
+        above = rank % 2 == 0
         ax.annotate(
-            text, (x, y), textcoords="offset points", xytext=(6, 5), fontsize=9,
-            gid="agent-label", verticalalignment="bottom",
+            text, (x, y), textcoords="offset points", xytext=(4, 6 if above else -8),
+            fontsize=8, gid="agent-label", verticalalignment="bottom" if above else "top",
         )
     ax.set_xlim(*xlim)
     ax.set_ylim(*ylim)
