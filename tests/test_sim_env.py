@@ -114,7 +114,8 @@ def test_shoot_start_geometry():
     env.reset()
     w = env.world
     d = np.hypot(2.0 - w.rx[:, 0], w.ry[:, 0])
-    assert d.min() >= 1.0 - 0.3 and d.max() <= 2.0  # y is clipped inside the field
+    assert d.min() >= 1.0 and d.max() <= 2.0
+    assert np.abs(w.ry[:, 0]).max() <= 1.3 - 0.25
     facing = np.arctan2(-w.ry[:, 0], 2.0 - w.rx[:, 0])
     err = np.remainder(w.th[:, 0] - facing + math.pi, 2 * math.pi) - math.pi
     assert np.abs(err).max() <= math.radians(20) + 1e-9
@@ -220,3 +221,11 @@ def test_single_env_world_edits_take_effect():
         if te:
             break
     assert te and r == 1.0 and info["goal"]
+
+
+def test_shoot_pass_mark():
+    # issue 7: random < 10 %, the drive-at-the-ball script 20-70 % (room to learn and to beat it)
+    from cvatool.sim.sample_data import shoot_success
+
+    assert shoot_success("random", episodes=600, seed=0) < 0.10
+    assert 0.20 <= shoot_success("scripted", episodes=600, seed=0) <= 0.70

@@ -10,7 +10,8 @@
     ``explore.max_steps`` (``--steps``).
 ``shoot``
     The learner starts ``shoot.distance_min``..``distance_max`` from the goal's
-    centre, within ``shoot.bearing_max_deg`` of the goal's axis, heading at the
+    centre, within ``shoot.bearing_max_deg`` of the goal's axis (less where
+    needed to stay 0.25 m from the side walls), heading at the
     goal +- ``shoot.heading_spread_deg``.  The ball starts ``shoot.ball_start``
     in front of the goal line (lateral position uniform within
     +-``ball_start_spread``) and is rolled towards a point ``P`` beside the
@@ -130,9 +131,11 @@ def _reset_shoot(world: World, idx: IntArray, rng: np.random.Generator) -> None:
     gx = s.field.length / 2
     ylim = s.field.width / 2 - 0.25
     d = rng.uniform(sh.distance_min, sh.distance_max, k)
-    bearing = rng.uniform(-1, 1, k) * math.radians(sh.bearing_max_deg)
+    # within bearing_max_deg of the goal's axis, and 0.25 m from the side walls
+    spread = np.minimum(math.radians(sh.bearing_max_deg), np.arcsin(np.minimum(1.0, ylim / d)))
+    bearing = rng.uniform(-1, 1, k) * spread
     x = gx - d * np.cos(bearing)
-    y = np.clip(d * np.sin(bearing), -ylim, ylim)
+    y = d * np.sin(bearing)
     heading = np.arctan2(-y, gx - x) + rng.uniform(-1, 1, k) * math.radians(sh.heading_spread_deg)
     world.set_robot(idx, 0, x, y, heading)
     bx = np.full(k, gx - sh.ball_start)
