@@ -48,13 +48,13 @@ import math
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
-from .contract import CONTRACT_VERSION
 from .errors import CvatoolError, ModelError
+from .model import Model, load_model
 
 __all__ = [
     "CLASSES",
@@ -67,10 +67,9 @@ __all__ = [
     "classify_models",
     "classify_point",
     "classify_points",
-    "load_model_dict",
+    "load_model_file",
     "load_prototypes",
     "predictability_db",
-    "validate_model_dict",
 ]
 
 CLASSES: tuple[str, ...] = ("stationary", "passive", "active")
@@ -90,28 +89,8 @@ gives no number ("the prediction error is much smaller than that of random
 walk"); recalibrate with ``--mover-threshold`` for other data.
 """
 
-REQUIRED_MODEL_KEYS: tuple[str, ...] = (
-    "contract",
-    "agent",
-    "outputs",
-    "p",
-    "l",
-    "n",
-    "noise_covariance",
-)
-"""The CONTRACT 3 keys that classification reads (the others are not needed here)."""
-
-
-class SupportsToDict(Protocol):
-    """Anything with ``to_dict()`` giving the CONTRACT 3 JSON object (``model.Model``)."""
-
-    def to_dict(self) -> Mapping[str, Any]:
-        """The model as its JSON object."""
-        ...
-
-
-ModelLike = Mapping[str, Any] | SupportsToDict
-"""A model as a JSON object or as an object with ``to_dict()``."""
+ModelLike = Model | Mapping[str, Any]
+"""A :class:`cvatool.model.Model`, or its CONTRACT 3 JSON object."""
 
 
 class PrototypeError(CvatoolError, ValueError):
@@ -236,50 +215,6 @@ def classify_point(
     return prototypes[int(index[0])], float(dist[0])
 
 
-def validate_model_dict(d: Any, source: str | Path = "<memory>") -> None:
-    """Check that ``d`` is a CONTRACT 3 model with what classification needs.
-
-    Raises
-    ------
-    ModelError
-        Not a JSON object, wrong ``contract`` version, a missing key, or
-        inconsistent sizes; the message names the first problem.
-    """
-    if not isinstance(d, Mapping):
-        raise ModelError(source, "not a model: the JSON document is not an object")
-    if "contract" not in d:
-        raise ModelError(source, "missing key 'contract'")
-    if str(d["contract"]) != CONTRACT_VERSION:
-        raise ModelError(
-            source, f"contract version {d['contract']!r}, expected {CONTRACT_VERSION!r}"
-        )
-    missing = [k for k in REQUIRED_MODEL_KEYS if k not in d]
-    if missing:
-        raise ModelError(source, "missing key" + ("s " if len(missing) > 1 else " ")
-                         + ", ".join(repr(k) for k in missing))
-    for key in ("p", "l", "n"):
-        v = d[key]
-        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-            raise ModelError(source, f"{key!r} must be a positive integer, got {v!r}")
-    p = d["p"]
-    outputs = d["outputs"]
-    if not isinstance(outputs, list) or len(outputs) != p:
-        raise ModelError(source, f"'outputs' must list p = {p} column names")
-    try:
-        r = np.asarray(d["noise_covariance"], dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ModelError(source, "'noise_covariance' is not a numeric matrix") from None
-    if r.shape != (p, p):
-        raise ModelError(source, f"'noise_covariance' has shape {r.shape}, expected ({p}, {p})")
-    if "output_variance" in d and d["output_variance"] is not None:
-        try:
-            var = np.asarray(d["output_variance"], dtype=np.float64)
-        except (TypeError, ValueError):
-            raise ModelError(source, "'output_variance' is not a list of numbers") from None
-        if var.shape != (p,):
-            raise ModelError(source, f"'output_variance' has {var.size} values, expected {p}")
-
-
 def predictability_db(
     output_variance: npt.ArrayLike, noise_covariance: npt.ArrayLike
 ) -> npt.NDArray[np.float64]:
@@ -317,8 +252,9 @@ def classify_model(
 
     Parameters
     ----------
-    model : mapping or object with ``to_dict()``
-        A model as in CONTRACT 3: the JSON object, or a ``model.Model``.
+    model : Model or mapping
+        A :class:`cvatool.model.Model`, or its CONTRACT 3 JSON object (read
+        with :meth:`cvatool.model.Model.from_dict`, which checks it).
     prototypes, scale
         As in :func:`classify_points`.
     mover_threshold_db : float
@@ -340,28 +276,25 @@ def classify_model(
     Raises
     ------
     ModelError
-        If the model is not a valid CONTRACT 3 model.
+        If the JSON object is not a valid CONTRACT 3 model.
     """
-    model = model.to_dict() if hasattr(model, "to_dict") else model
-    validate_model_dict(model, "<memory>" if source is None else source)
-    assert isinstance(model, Mapping)  # checked by validate_model_dict
-    n, p, lag = int(model["n"]), int(model["p"]), int(model["l"])
+    if not isinstance(model, Model):
+        doc = dict(model) if isinstance(model, Mapping) else model  # from_dict rejects the rest
+        model = Model.from_dict(doc, "<memory>" if source is None else str(source))
+    n, p, lag = model.n, model.p, model.l
     n_over_p = n / p
     proto, dist = classify_point(n_over_p, lag, prototypes, scale=scale)
-    r = np.asarray(model["noise_covariance"], dtype=np.float64)
-    log_det_r = model.get("log_det_R")
-    log_det = float(log_det_r) if log_det_r is not None else _log_det(r)
+    r = np.asarray(model.noise_covariance, dtype=np.float64)
+    log_det = model.log_det_R if math.isfinite(model.log_det_R) else _log_det(r)
     predictability: float | None = None
-    var = model.get("output_variance")
-    if var is not None:
-        per_feature = predictability_db(var, r)
-        if np.all(np.isfinite(per_feature)):  # a zero error or variance leaves it unknown
-            predictability = float(np.mean(per_feature))
+    per_feature = predictability_db(model.output_variance, r)
+    if np.all(np.isfinite(per_feature)):  # no variance (NaN), zero error or variance: unknown
+        predictability = float(np.mean(per_feature))
     mover: str | None = None
     if proto.agent_class == "active" and predictability is not None:
         mover = "predictable" if predictability >= mover_threshold_db else "unpredictable"
     row: dict[str, Any] = {
-        "agent": str(model["agent"]),
+        "agent": model.agent,
         "l": lag,
         "n": n,
         "p": p,
@@ -374,7 +307,7 @@ def classify_model(
         "predictability": predictability,
     }
     rms = np.sqrt(np.clip(np.diag(r), 0.0, None))
-    for column, e in zip(model["outputs"], rms, strict=True):
+    for column, e in zip(model.outputs, rms, strict=True):
         row[f"prediction_error.{column}"] = float(e)
     if source is not None:
         row["source"] = str(source)
@@ -395,30 +328,20 @@ def classify_models(
     ]
 
 
-def load_model_dict(path: str | Path) -> dict[str, Any]:
-    """Read a model JSON file (CONTRACT 3) and check what classification needs.
+def load_model_file(path: str | Path) -> Model:
+    """Read a model JSON file (CONTRACT 3) with :func:`cvatool.model.load_model`.
 
     Raises
     ------
     ModelError
-        Missing or unreadable file, not JSON, or an invalid model
-        (:func:`validate_model_dict`).
+        Missing file, a folder, unreadable, not JSON, or not a valid model.
     """
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ModelError(p, "no such file") from None
-    except IsADirectoryError:
-        raise ModelError(p, "is a directory, not a model file") from None
-    except (OSError, UnicodeDecodeError) as err:
-        raise ModelError(p, f"cannot read: {err}") from None
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as err:
-        raise ModelError(p, f"not JSON: {err.msg} at line {err.lineno}") from None
-    validate_model_dict(doc, p)
-    return dict(doc)
+    if not p.exists():
+        raise ModelError(p, "no such file")
+    if p.is_dir():
+        raise ModelError(p, "is a folder, not a model file")
+    return load_model(p)
 
 
 # --- prototype files -------------------------------------------------------------------------

@@ -24,7 +24,6 @@ from cvatool.classify import (
     classify_points,
     load_prototypes,
     predictability_db,
-    validate_model_dict,
 )
 from cvatool.errors import ModelError
 
@@ -202,28 +201,29 @@ def test_mover_by_predictability_threshold() -> None:
 @pytest.mark.parametrize(
     ("change", "message"),
     [
-        ({"contract": "2"}, "contract version '2', expected '1'"),
-        ({"n": 0}, "'n' must be a positive integer, got 0"),
-        ({"outputs": ["y.ball.f0"]}, "'outputs' must list p = 2 column names"),
-        ({"noise_covariance": [[1.0]]}, "'noise_covariance' has shape (1, 1), expected (2, 2)"),
-        ({"output_variance": [1.0]}, "'output_variance' has 1 values, expected 2"),
+        ({"contract": "2"}, "contract version '2'"),
+        ({"n": None}, None),
+        ({"noise_covariance": [[1.0]]}, "'noise_covariance' has the wrong shape"),
     ],
 )
-def test_invalid_models_name_the_problem(change: dict[str, Any], message: str) -> None:
+def test_invalid_model_dicts_raise_model_error(change: dict[str, Any], message: str | None) -> None:
+    # Model dicts are checked by cvatool.model.Model.from_dict (one source of truth).
     model = make_model()
     model.update(change)
+    if change.get("n", 1) is None:
+        del model["n"]
+        message = "missing key 'n'"
     with pytest.raises(ModelError) as info:
-        validate_model_dict(model, "m.json")
-    assert str(info.value) == f"m.json: {message}"
+        classify_model(model, source="m.json")
+    assert str(info.value).startswith("m.json: ")
+    assert message in str(info.value)
 
 
-def test_missing_keys_are_listed() -> None:
-    model = make_model()
-    del model["n"], model["noise_covariance"]
-    with pytest.raises(ModelError, match=r"^m.json: missing keys 'n', 'noise_covariance'$"):
-        validate_model_dict(model, "m.json")
-    with pytest.raises(ModelError, match="not an object"):
-        validate_model_dict([1, 2], "m.json")
+def test_classify_accepts_a_model_object() -> None:
+    from cvatool.model import Model
+
+    d = make_model("ball", n=4, p=2, l=2, r_diag=[4.0, 1.0], variance=[400.0, 100.0])
+    assert classify_model(Model.from_dict(d)) == classify_model(d)
 
 
 # --- prototype files --------------------------------------------------------------------------

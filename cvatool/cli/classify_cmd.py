@@ -82,7 +82,7 @@ def _rows_from_inputs(
     failed: list[str] = []
     for path in inputs:
         if path.suffix.lower() == ".json":
-            rows.append(cl.classify_model(cl.load_model_dict(path), source=path, **classify_kw))
+            rows.append(cl.classify_model(cl.load_model_file(path), source=path, **classify_kw))
             continue
         from ..pipeline import identify_path
 
