@@ -41,7 +41,7 @@ def arrow_type(name: str) -> pa.DataType:
 
 def _open(path: str, stream: IO[bytes]) -> pq.ParquetFile:
     try:
-        return pq.ParquetFile(stream)
+        return pq.ParquetFile(stream, page_checksum_verification=True)
     except (pa.ArrowException, OSError, ValueError) as err:
         raise LogError(path, "truncated or corrupt Parquet file (no valid footer)") from err
 
@@ -134,5 +134,5 @@ def to_arrow(log: Log) -> pa.Table:
 
 
 def write(log: Log, where: str | IO[bytes]) -> None:
-    """Write ``log`` (already conformed) as zstd Parquet to a path or binary stream."""
-    pq.write_table(to_arrow(log), where, compression="zstd")
+    """Write ``log`` (conformed) as zstd Parquet with page checksums, to a path or stream."""
+    pq.write_table(to_arrow(log), where, compression="zstd", write_page_checksum=True)
