@@ -9,6 +9,7 @@ import pytest
 from test_classify import make_model
 
 from cvatool import reproduce_tables as rt
+from cvatool.cli.reproduce_cmd import to_markdown
 
 
 def fake_models(strategy: str, *, ball_l: int = 2, random_db: float = 10.0) -> dict[str, Any]:
@@ -77,7 +78,7 @@ def test_all_expectations_met_on_paper_like_models(tmp_path: Path) -> None:
     # The plot holds every agent of every log.
     assert rep.plot is not None and len(rep.plot.agents) == 16
     assert "opponent (random walk)" in [a.label for a in rep.plot.agents]
-    md = rt.to_markdown(rep)
+    md = to_markdown(rep)
     assert "| line | 1 | 1 | 1 | 90 |  | - | 3.78 | 1632 |  |" in md
     assert "- met: ball at l >= 2." in md
 
@@ -146,7 +147,7 @@ def test_smoke_on_short_sim_logs(tmp_path: Path) -> None:
     movers = rep.expectations[3]
     assert not movers.met and "forward-left: not identified" in movers.detail
     assert (tmp_path / "space.png").exists()
-    assert "**Table 3** (opponent)" in rt.to_markdown(rep)
+    assert "**Table 3** (opponent)" in to_markdown(rep)
 
 
 @pytest.mark.slow

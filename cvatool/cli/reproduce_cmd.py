@@ -14,6 +14,7 @@ from typing import Annotated, Any
 import typer
 from rich.table import Table
 
+from .. import reproduce_tables as rt
 from ._app import app, reported_errors, stdout_console
 
 reproduce_app = typer.Typer(
@@ -22,10 +23,57 @@ reproduce_app = typer.Typer(
 app.add_typer(reproduce_app, name="reproduce")
 
 
+# --- rendering (terminal and Markdown) ----------------------------------------------------
+
+def format_cell(v: Any) -> str:
+    """A table cell: ``-`` for missing, 3 significant digits, large numbers as integers."""
+    if v is None:
+        return "-"
+    if isinstance(v, float):
+        return f"{v:.3g}" if abs(v) < 100 else f"{v:.0f}"
+    return str(v)
+
+
+def markdown_table(rows: Sequence[Mapping[str, Any]], columns: Sequence[tuple[str, str]]) -> str:
+    """A GitHub Markdown table of ``rows`` with ``columns`` = ``(key, header)`` pairs."""
+    lines = ["| " + " | ".join(h for _, h in columns) + " |",
+             "|" + "|".join("---" for _ in columns) + "|"]
+    lines += ["| " + " | ".join(format_cell(r.get(k)) for k, _ in columns) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+TABLE12_COLUMNS = (("log_det_R", "log\\|R\\| (ours)"), ("aic", "AIC (ours)"), ("selected", "*"),
+                   ("n_windows", "windows (ours)"),
+                   ("paper_log_det_R", "log\\|R\\| (paper)"), ("paper_aic", "AIC (paper)"),
+                   ("paper_selected", "* (paper)"))
+TABLE3_COLUMNS = (("strategy", "strategy"), ("l", "l"), ("n", "n"), ("n_over_p", "n/p"),
+                  ("predictability", "predictability dB"), ("class", "class"), ("mover", "mover"),
+                  ("paper_l", "l (paper)"), ("paper_n", "n (paper)"))
+
+
+def to_markdown(rep: rt.Reproduction) -> str:
+    """The whole reproduction as Markdown (for the README)."""
+    s = rep.settings
+    parts = [
+        f"Simulated `explore` logs, {s.get('steps')} steps each in {s.get('episodes')} episodes, "
+        f"seed {s.get('seed')}; Tables 1-2 from the `{s.get('log_tables_from')}` log.",
+        "", "**Table 1** (stationary agents: l = 1, and our selected l when it differs)", "",
+        markdown_table(rt.table1_beside_paper(rep),
+                       (("agent", "agent"), ("l", "l"), ("n", "n"), *TABLE12_COLUMNS)),
+        "", "**Table 2** (ball)", "",
+        markdown_table(rt.table2_beside_paper(rep), (("l", "l"), ("n", "n"), *TABLE12_COLUMNS)),
+        "", "**Table 3** (opponent)", "",
+        markdown_table(rt.table3_beside_paper(rep), TABLE3_COLUMNS),
+        "", "**Expectations (issue 5)**", "",
+    ]
+    parts += [f"- {'met' if e.met else 'NOT met'}: {e.name}. {e.detail}" for e in rep.expectations]
+    if rep.failures:
+        parts += ["", "**Not identified**", ""] + [f"- {f}" for f in rep.failures]
+    return "\n".join(parts) + "\n"
+
+
 def _print_table(title: str, rows: Sequence[Mapping[str, Any]],
                  columns: Sequence[tuple[str, str]]) -> None:
-    from ..reproduce_tables import format_cell
-
     table = Table(title=title)
     for _, header in columns:
         table.add_column(header.replace("\\|", "|"))
@@ -61,7 +109,6 @@ def tables_command(
     options of `cvatool identify`; each expectation of issue 5 shown as met
     or not, with the numbers that decide it.
     """
-    from .. import reproduce_tables as rt
     from ..classify_plot import PLOT_FORMATS
 
     if plot_file.suffix.lower() not in PLOT_FORMATS:
@@ -73,7 +120,7 @@ def tables_command(
             from .. import io as cio
 
             with cio.atomic_output(markdown) as tmp:
-                tmp.write_text(rt.to_markdown(rep), encoding="utf-8")
+                tmp.write_text(to_markdown(rep), encoding="utf-8")
     if json_out:
         doc = {"settings": rep.settings,
                "table1": rt.table1_beside_paper(rep), "table2": rt.table2_beside_paper(rep),
@@ -82,13 +129,13 @@ def tables_command(
                "plot": str(plot_file)}
         typer.echo(json.dumps(doc, default=str))
     else:
-        cols12 = rt.TABLE12_COLUMNS
+        cols12 = TABLE12_COLUMNS
         _print_table("Table 1: stationary agents (l = 1, and our selected l when it differs)",
                      rt.table1_beside_paper(rep),
                      (("agent", "agent"), ("l", "l"), ("n", "n"), *cols12))
         _print_table("Table 2: ball", rt.table2_beside_paper(rep),
                      (("l", "l"), ("n", "n"), *cols12))
-        _print_table("Table 3: opponent", rt.table3_beside_paper(rep), rt.TABLE3_COLUMNS)
+        _print_table("Table 3: opponent", rt.table3_beside_paper(rep), TABLE3_COLUMNS)
         console = stdout_console()
         for e in rep.expectations:
             mark = "[green]met[/green]" if e.met else "[red]NOT met[/red]"
