@@ -131,3 +131,29 @@ def test_load_policy_rejects_other_files(tmp_path):
     (tmp_path / "bad.parquet").write_bytes(b"nope")
     with pytest.raises(ModelError):
         load_policy(tmp_path / "bad.parquet")
+
+
+class CountingPolicy:
+    """A stateful batched policy (cvatool.rl's protocol): reset once, then step."""
+
+    def __init__(self):
+        self.resets = 0
+        self.steps = 0
+
+    def reset(self, obs, feature_names):
+        self.resets += 1
+        assert feature_names[0] == "y.ball.xc"
+        return np.zeros(obs.shape[0], dtype=np.int64)
+
+    def step(self, obs, ended, final_obs):
+        self.steps += 1
+        assert final_obs.shape == obs.shape and ended.shape == (obs.shape[0],)
+        return np.full(obs.shape[0], 3, dtype=np.int64)
+
+
+def test_stateful_policy_protocol():
+    pol = CountingPolicy()
+    log = run("explore", "none", episodes=2, steps=10, seed=0, policy=pol)
+    assert pol.resets == 1 and pol.steps == 9
+    t = log.table
+    assert t["u.v"].tolist() == ([1.0] + [0.0] * 9) * 2

@@ -11,8 +11,9 @@ the arguments, never on the machine.
 from __future__ import annotations
 
 import json
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any, Protocol, cast
 
 import numpy as np
 import pandas as pd
@@ -32,33 +33,82 @@ BATCH = 256
 ProgressFn = Callable[[int, int], None]
 """Called with (steps simulated so far, total steps), for a progress bar."""
 
-Policy = str | Path | Callable[[NDArray[np.float64]], NDArray[np.int64]] | None
+Policy = str | Path | Callable[[NDArray[np.float64]], NDArray[np.int64]] | Any | None
+
+
+class BatchPolicy(Protocol):
+    """A stateful batched learner (``cvatool.rl``'s policy protocol)."""
+
+    def reset(self, obs: NDArray[np.float64], feature_names: Sequence[str]) -> NDArray[np.int64]:
+        """First actions, from the first observations (B, F)."""
+        ...
+
+    def step(self, obs: NDArray[np.float64], ended: NDArray[np.bool_],
+             final_obs: NDArray[np.float64] | None) -> NDArray[np.int64]:
+        """Next actions (``ended`` environments are in a new episode)."""
+        ...
+
+
+class _Stateless:
+    """A function ``obs -> actions`` (with an optional per-episode reset) as a BatchPolicy."""
+
+    def __init__(self, fn: PolicyFn, on_end: Callable[[NDArray[np.bool_]], None] | None = None
+                 ) -> None:
+        self.fn, self.on_end = fn, on_end
+
+    def reset(self, obs: NDArray[np.float64], feature_names: Sequence[str]) -> NDArray[np.int64]:
+        return np.asarray(self.fn(obs), dtype=np.int64)
+
+    def step(self, obs: NDArray[np.float64], ended: NDArray[np.bool_],
+             final_obs: NDArray[np.float64] | None) -> NDArray[np.int64]:
+        if self.on_end is not None:
+            self.on_end(ended)
+        return np.asarray(self.fn(obs), dtype=np.int64)
+
+
+def _qtable_policy(path: Path, seed: int) -> BatchPolicy | None:
+    """The greedy policy of a ``cvatool learn`` Q-table (any state kind), or None if not one."""
+    import pyarrow.parquet as pq
+
+    try:
+        meta = pq.read_schema(path).metadata or {}
+    except (OSError, ValueError):
+        return None
+    if b"cvatool.qtable" not in meta:
+        return None
+    from ..rl.evaluate import GreedyQPolicy
+    from ..rl.qtable import read_qtable
+
+    qf = read_qtable(path)
+    return GreedyQPolicy(qf.table, qf.encoder, max_hold=int(qf.metadata.get("max_hold", 50)),
+                         fallback=str(qf.metadata.get("fallback", "nearest")), seed=seed,
+                         scripted=scripted_policy)
 
 
 def _make_policy(policy: Policy, task: str, n: int, settings: Settings,
-                 rng: np.random.Generator) -> tuple[PolicyFn, Callable[[NDArray[np.bool_]], None]]:
-    """Return (policy function, reset(mask)) for the learner."""
-    def no_reset(mask: NDArray[np.bool_]) -> None:
-        return None
-
+                 rng: np.random.Generator, seed: int) -> BatchPolicy:
+    """The learner's policy over a batch of ``n`` environments."""
     if policy is None:
         policy = "explore" if task == "explore" else "random"
+    if hasattr(policy, "reset") and hasattr(policy, "step"):
+        return cast(BatchPolicy, policy)
     if callable(policy):
-        return policy, no_reset
+        return _Stateless(policy)
     name = str(policy)
     if name == "explore":
         e = settings.explore
         held = HeldRandomPolicy(n, e.hold_min, e.hold_max, rng)
-        return held, held.reset
+        return _Stateless(held, held.reset)
     if name == "random":
-        return (lambda obs: random_policy(obs, rng)), no_reset
+        return _Stateless(lambda obs: random_policy(obs, rng))
     if name == "scripted":
         w = float(settings.camera.width_px)
-        return (lambda obs: scripted_policy(obs, image_width=w)), no_reset
-    if not Path(name).exists():
+        return _Stateless(lambda obs: scripted_policy(obs, image_width=w))
+    if not Path(name).is_file():
         raise SettingsError(f"--policy {name!r}: not 'explore', 'random', 'scripted' nor an "
                             "existing Q-table file")
-    return load_policy(name), no_reset
+    greedy = _qtable_policy(Path(name), seed)
+    return greedy if greedy is not None else _Stateless(load_policy(name))
 
 
 def policy_name(policy: Policy, task: str) -> str:
@@ -90,12 +140,15 @@ def run(task: str = "explore", opponent: str | None = None, episodes: int = 1,
     seed : int, optional
         Seed of all randomness; the same seed and arguments give the same log.
     settings : Settings, optional
-    policy : str, path or callable, optional
+    policy : str, path, callable or BatchPolicy, optional
         The learner: ``"explore"`` (random actions held ``explore.hold_min``..
         ``hold_max`` steps; default for explore), ``"random"`` (a random action
         each step; default otherwise), ``"scripted"`` (drive at the ball's
-        image position), a Q-table path (:func:`~cvatool.sim.load_policy`), or a
-        function ``obs (B, F) -> action ids (B,)``.
+        image position), a Q-table path (a ``cvatool learn`` table of any
+        state kind, through ``cvatool.rl``'s greedy policy; else the minimal
+        form of :func:`~cvatool.sim.load_policy`), a function
+        ``obs (B, F) -> action ids (B,)``, or an object with
+        ``reset(obs, feature_names)`` and ``step(obs, ended, final_obs)``.
     progress : callable, optional
         ``progress(done, total)`` after each batch step.
 
@@ -136,21 +189,23 @@ def run(task: str = "explore", opponent: str | None = None, episodes: int = 1,
         env = VecSoccerEnv(n, task=task, opponent=opp, settings=s, seed=int(bseed),
                            max_steps=steps)
         pol_rng = np.random.default_rng([int(bseed), 1])
-        pol, reset_pol = _make_policy(policy, task, n, s, pol_rng)
+        pol = _make_policy(policy, task, n, s, pol_rng, int(bseed) % 2**32)
         obs, _ = env.reset()
+        a = np.asarray(pol.reset(obs, env.feature_names), dtype=np.int64)
         live = np.ones(n, dtype=bool)
         ys, acts, rews, dones, alive = [], [], [], [], []
-        while live.any():
-            a = np.asarray(pol(obs), dtype=np.int64)
+        while True:
             ys.append(obs)
             acts.append(a)
             alive.append(live.copy())
-            obs, r, te, tr, _ = env.step(a)
+            obs, r, te, tr, info = env.step(a)
             ended = te | tr
             rews.append(r)
             dones.append(ended)
-            reset_pol(ended)
             live &= ~ended
+            if not live.any():
+                break
+            a = np.asarray(pol.step(obs, ended, info["final_obs"]), dtype=np.int64)
             if progress is not None:
                 done_steps += n
                 progress(min(done_steps, total), total)
