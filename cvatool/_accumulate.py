@@ -6,9 +6,12 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg.blas import dsyrk
 
+from ._toeplitz import window_gram
 from ._windows import WindowStats
 
 Array = NDArray[np.float64]
+PIECE_ROWS = 32768
+"""Windows copied at a time for a per-class product (bounds that temporary to ~25 MB)."""
 
 
 def _runs(clean: NDArray[np.bool_], episode: NDArray[np.int64]) -> tuple[
@@ -61,7 +64,7 @@ class Accumulator:
 
     def __init__(self, l_max: int, k_max: int, m: int, q: int, *, shift: ArrayLike | None = None,
                  row_offset: int = 0, anchor_start: int | None = None,
-                 anchor_stop: int | None = None, block_rows: int = 16384) -> None:
+                 anchor_stop: int | None = None, block_rows: int = 262144) -> None:
         if l_max < 1 or k_max < 1:
             raise ValueError("l_max and k_max must be at least 1")
         self.l_max, self.k_max, self.m, self.q = l_max, k_max, m, q
@@ -80,10 +83,19 @@ class Accumulator:
         self._start = row_offset - l_max  # global index of carry row 0
 
     def update(self, episode: ArrayLike, u: ArrayLike, y: ArrayLike) -> None:
-        """Add a chunk of consecutive rows (see :data:`Chunk`)."""
+        """Add a chunk of consecutive rows (see :data:`Chunk`).
+
+        Large chunks are taken in slices of ``block_rows`` rows, so the
+        temporaries stay bounded whatever the chunk size.
+        """
         ep = np.asarray(episode, dtype=np.int64).reshape(-1)
         uu = np.asarray(u, dtype=np.float64).reshape(ep.shape[0], self.m)
         yy = np.asarray(y, dtype=np.float64).reshape(ep.shape[0], self.q)
+        step = self.block_rows
+        for lo in range(0, ep.shape[0], step):
+            self._update(ep[lo:lo + step], uu[lo:lo + step], yy[lo:lo + step])
+
+    def _update(self, ep: NDArray[np.int64], uu: Array, yy: Array) -> None:
         x = np.concatenate([uu, yy], axis=1)
         finite = np.isfinite(x)
         if self._shift is None:
@@ -123,7 +135,7 @@ class Accumulator:
         cl = np.concatenate([self._clean, clean])
         rl = np.concatenate([self._real, real])
         e = np.concatenate([self._ep, ep])
-        L, K, W, d = self.l_max, self.k_max, self.width, self.m + self.q
+        L, K, W = self.l_max, self.k_max, self.width
         n_win = x.shape[0] - W + 1
         if n_win > 0:
             anchors = np.arange(L, L + n_win)
@@ -135,22 +147,49 @@ class Accumulator:
             f = np.minimum(remaining[anchors], K)
             ok = inside & cl[anchors] & (b >= 1)
             cls = np.where(ok, b * (K + 1) + f, -1)
-            # z(t) for the window starting at row s is x[s : s+W].ravel(): a strided view.
-            z = np.lib.stride_tricks.as_strided(
-                x, shape=(n_win, W * d), strides=(x.strides[0], x.strides[1]), writeable=False)
-            for c in np.unique(cls[cls >= 0]):
-                rows = np.flatnonzero(cls == c)
-                zc = z[rows]  # copy of this class's windows (C order)
-                bi, fi = divmod(int(c), K + 1)
-                st = self._stats
-                st.counts[bi, fi] += rows.shape[0]
-                st.sums[bi, fi] += zc.sum(axis=0)
-                # Upper triangle of zc^T zc by a rank-k update (BLAS syrk).
-                st.cross[bi, fi] += _gram(zc)
+            self._add_classes(x, cls, n_win)
         keep = min(W - 1, x.shape[0])
         self._start += x.shape[0] - keep
         self._x, self._clean = x[x.shape[0] - keep:].copy(), cl[cl.shape[0] - keep:].copy()
         self._real, self._ep = rl[rl.shape[0] - keep:].copy(), e[e.shape[0] - keep:].copy()
+
+    def _add_classes(self, x: Array, cls: NDArray[np.int64], n_win: int) -> None:
+        """Add each class's count, sum and Gram matrix of the windows ``z``."""
+        assert self._stats is not None
+        st, K, W, d = self._stats, self.k_max, self.width, self.m + self.q
+        # z(t) for the window starting at row s is x[s : s+W].ravel(): a strided view.
+        z = np.lib.stride_tricks.as_strided(
+            x, shape=(n_win, W * d), strides=(x.strides[0], x.strides[1]), writeable=False)
+        dom = self.l_max * (K + 1) + K  # windows inside long clean runs
+        n_dom = int(np.count_nonzero(cls == dom))
+        toeplitz = n_win >= 2 * W and n_dom > n_win // 2
+        if toeplitz:
+            # Block-Toeplitz lag sums over all windows, minus those of the other classes.
+            padded = np.concatenate([x, np.zeros((W, d))])
+            dom_sum, dom_gram = window_gram(padded, n_win, W)
+            st.counts[self.l_max, K] += n_dom
+        for c in np.unique(cls):
+            if toeplitz and c == dom:
+                continue
+            if c < 0 and not toeplitz:
+                continue
+            rows = np.flatnonzero(cls == c)
+            part_sum, part_gram = np.zeros(W * d), np.zeros((W * d, W * d))
+            for lo in range(0, rows.shape[0], PIECE_ROWS):
+                zc = z[rows[lo:lo + PIECE_ROWS]]  # copy of these windows (C order)
+                part_sum += zc.sum(axis=0)
+                part_gram += _gram(zc)
+            if toeplitz:
+                dom_sum -= part_sum
+                dom_gram -= part_gram
+            if c >= 0:
+                bi, fi = divmod(int(c), K + 1)
+                st.counts[bi, fi] += rows.shape[0]
+                st.sums[bi, fi] += part_sum
+                st.cross[bi, fi] += part_gram
+        if toeplitz:
+            st.sums[self.l_max, K] += dom_sum
+            st.cross[self.l_max, K] += dom_gram
 
     def _count_classes(self, cl: NDArray[np.bool_], rl: NDArray[np.bool_],
                        e: NDArray[np.int64], anchors: NDArray[np.int64],

@@ -224,9 +224,9 @@ def estimate_states(model: Model, u: ArrayLike, y: ArrayLike,
     ndarray, shape (T, n)
         NaN where rows ``t-l .. t-1`` are not all finite or ``t-l .. t`` not in one episode.
     """
-    ua = np.asarray(u, dtype=np.float64).reshape(-1, model.m)
     ya = np.asarray(y, dtype=np.float64).reshape(-1, model.p)
-    rows = ua.shape[0]
+    rows = ya.shape[0]
+    ua = np.asarray(u, dtype=np.float64).reshape(rows, model.m)
     ep = np.zeros(rows, np.int64) if episode is None else np.asarray(episode).reshape(-1)
     big_p = np.concatenate([_lagged(ua, j) for j in range(1, model.l + 1)]
                            + [_lagged(ya, j) for j in range(1, model.l + 1)], axis=1)
@@ -248,8 +248,9 @@ def predict(model: Model, u: ArrayLike, y: ArrayLike,
     ndarray, shape (T, p)
         NaN where ``mu(t)`` or ``u(t)`` is not available.
     """
-    ua = np.asarray(u, dtype=np.float64).reshape(-1, model.m)
-    mu = estimate_states(model, ua, y, episode)
+    ya = np.asarray(y, dtype=np.float64).reshape(-1, model.p)
+    ua = np.asarray(u, dtype=np.float64).reshape(ya.shape[0], model.m)
+    mu = estimate_states(model, ua, ya, episode)
     return model.output_mean + mu @ model.C.T + (ua - model.input_mean) @ model.D.T
 
 

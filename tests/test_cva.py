@@ -31,9 +31,12 @@ def _plain_moments(ep, u, y, l, k):
     return len(ts), z.mean(axis=0), zc.T @ zc / len(ts)
 
 
+@pytest.mark.parametrize("gappy", [False, True])
 @pytest.mark.parametrize(("l", "k"), [(1, 1), (2, 3), (3, 4), (1, 4)])
-def test_window_set_moments_match_direct_computation(l, k):
+def test_window_set_moments_match_direct_computation(l, k, gappy):
     ep, u, y = _log()
+    if gappy:  # most windows invalid: per-class products instead of block-Toeplitz lag sums
+        y[::9, 0] = np.nan
     stats = cva.accumulate([(ep, u, y)], L, K)
     ws = stats.window_set(l, k)
     count, mean, cov = _plain_moments(ep, u, y, l, k)
@@ -107,3 +110,17 @@ def test_canonical_correlations_in_unit_interval_and_scale_free():
                           layout, 2, 2)
     assert np.all((a.correlations >= 0) & (a.correlations <= 1))
     np.testing.assert_allclose(a.correlations, b.correlations, atol=1e-10)
+
+
+@pytest.mark.parametrize("n", [24, 25, 37, 300])
+def test_block_toeplitz_gram_equals_window_product(n):
+    from cvatool._toeplitz import window_gram
+
+    rng = np.random.default_rng(n)
+    w, d = 7, 3
+    x = rng.normal(size=(n + 2 * w, d)) + 5.0
+    x[n + w - 1:] = 0.0  # rows past the last window are padding
+    z = np.array([x[s:s + w].ravel() for s in range(n)])
+    sums, gram = window_gram(x, n, w)
+    np.testing.assert_allclose(gram, z.T @ z, rtol=1e-12)
+    np.testing.assert_allclose(sums, z.sum(axis=0), rtol=1e-12)

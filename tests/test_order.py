@@ -164,3 +164,36 @@ def test_l_limited_by_window_count_is_noted():
     got = order.identify(u, y, ep, order.SearchOptions(procedure="aic", l_max=4))
     assert got.l <= 3
     assert any("limited" in note for note in got.notes)
+
+
+class _TableStub:
+    """The paper's Table 2 (ball, m = q = 2) as search tables, for the step-2(b) rules."""
+
+    AIC = {1: [1964, 675], 2: [1725, 209, 163, 138], 3: [1709, 174, 112, 64, 75, 87]}
+    LOGDET = {1: [5.82, 1.91], 2: [5.13, 0.518, 0.342, 0.232],
+              3: [5.12, 0.414, 0.187, 5.08e-3, 3.98e-3, 2.00e-3]}
+
+    def __init__(self, l_rule: str) -> None:
+        self.opts = order.SearchOptions(l_rule=l_rule, l_max=3)
+
+    def table(self, l: int, lw: int) -> list[order.SearchRow]:
+        return [order.SearchRow(l, l, n + 1, self.LOGDET[l][n], float(a), 330, f"valid@l={lw}")
+                for n, a in enumerate(self.AIC[l])]
+
+    def top(self, l: int) -> int:
+        return order.n_range(l, l, 2, 2)
+
+
+def test_step_2b_rules_on_table_2():
+    from cvatool._search import _paper
+
+    # NOTES 12: smallest-sufficient reproduces the paper's l = 2, n = 4 ...
+    assert _paper(_TableStub("smallest-sufficient"), [1, 2, 3])[:2] == (2, 4)
+    # ... where the literal rule (NOTES 5) goes on while the minimum AIC falls.
+    assert _paper(_TableStub("min-aic"), [1, 2, 3])[:2] == (3, 4)
+    assert _paper(_TableStub("n-stable"), [1, 2, 3])[:2] == (2, 4)
+    # Table 1, goal: the first n with log|R| < 0 is n* = 2 (NOTES 4).
+    goal = _TableStub("smallest-sufficient")
+    goal.LOGDET = {1: [3.37, -0.001, -2.30, -3.79, -4.17, -4.41]}
+    goal.AIC = {1: [1859, 121, -1052, -1802, -1978, -2070]}
+    assert _paper(goal, [1])[:2] == (1, 2)
