@@ -257,26 +257,33 @@ class McapLogReader:
         times, episodes = self._times, self._episodes
         cur_t = times[-1] if times else None
         cur_e = episodes[-1] if episodes else None
+        mask, row_messages, row = self._row_mask, self._row_messages, len(times) - 1
+        count = 0
         for (topic, log_time, _), doc in zip(pending, docs, strict=True):
             if type(doc) is not dict:
                 raise LogError(self.path, f"a message on {topic.topic} is not a JSON object")
             episode = doc.get("episode", 0)
             if type(episode) is not int:
                 raise LogError(self.path, f"a message on {topic.topic} has a non-integer episode")
-            if log_time != cur_t or episode != cur_e or self._row_mask & topic.bit:
+            bit = topic.bit
+            if log_time != cur_t or episode != cur_e or mask & bit:
                 if len(times) >= chunk_rows:
+                    self._messages += count
+                    count = 0
                     yield self._flush(checker)
                     times, episodes = self._times, self._episodes
                 cur_t, cur_e = log_time, episode
                 times.append(log_time)
                 episodes.append(episode)
-                self._row_mask = 0
-                self._row_messages = 0
-            self._row_mask |= topic.bit
-            self._row_messages += 1
-            self._messages += 1
-            topic.rows.append(len(times) - 1)
+                row = len(times) - 1
+                mask = row_messages = 0
+            mask |= bit
+            row_messages += 1
+            count += 1
+            topic.rows.append(row)
             topic.docs.append(doc)
+        self._row_mask, self._row_messages = mask, row_messages
+        self._messages += count
         pending.clear()
 
     def _drop_partial_row(self) -> None:
