@@ -176,14 +176,31 @@ def _fmt_lp(r: Mapping[str, Any]) -> str:
     return f"l={r['l']}, n/p={r['n_over_p']:.2f}"
 
 
-def check_expectations(classification: Sequence[Mapping[str, Any]]) -> list[Expectation]:
+def _why_not_l1(model: Mapping[str, Any] | None) -> str:
+    """Why the search left l = 1: its smallest log|R| against the threshold."""
+    rows = [r for r in (model or {}).get("search", []) if int(r["l"]) == 1]
+    if not rows:
+        return ""
+    best = min(rows, key=lambda r: float(r["log_det_R"]))
+    threshold = float((model or {}).get("options", {}).get("threshold", 0.0))
+    return (f" [at l=1 the smallest log|R| is {float(best['log_det_R']):.2f} (n={best['n']})"
+            f", not below the threshold {threshold:g}]")
+
+
+def check_expectations(
+    classification: Sequence[Mapping[str, Any]],
+    models: Mapping[tuple[str, str], Mapping[str, Any]] | None = None,
+) -> list[Expectation]:
     """Check issue 5's expectations on the classification rows of the four logs.
 
-    The rows need ``strategy``, ``agent``, ``l``, ``n_over_p``, ``class`` and
-    ``predictability``.  An agent missing from a log (not identified) makes
-    the expectation that needs it not met, saying so.
+    The rows need ``strategy``, ``agent``, ``l``, ``n_over_p``, ``class``,
+    ``prototype``, ``distance`` and ``predictability``.  An agent missing from
+    a log (not identified) makes the expectation that needs it not met, saying
+    so.  With ``models`` (``(strategy, agent) -> model dict``), an agent not at
+    l = 1 where expected gets the reason from its search table.
     """
     out: list[Expectation] = []
+    models = models or {}
 
     def agents_at(names: Sequence[str], test: Callable[[Mapping[str, Any]], bool],
                   what: str, strategies: Sequence[str] = STRATEGIES) -> Expectation:
@@ -196,7 +213,8 @@ def check_expectations(classification: Sequence[Mapping[str, Any]]) -> list[Expe
                     continue
                 seen.append(f"{a}/{s}: {_fmt_lp(r)}")
                 if not test(r):
-                    bad.append(f"{a} ({s} log): {_fmt_lp(r)}")
+                    why = _why_not_l1(models.get((s, a))) if "l = 1" in what else ""
+                    bad.append(f"{a} ({s} log): {_fmt_lp(r)}{why}")
         detail = "; ".join(bad) if bad else "; ".join(seen)
         return Expectation(what, not bad, detail)
 
@@ -246,7 +264,9 @@ def check_expectations(classification: Sequence[Mapping[str, Any]]) -> list[Expe
             continue
         n_checked += 1
         if r["class"] != want:
-            bad.append(f"{r['agent']} ({r['strategy']} log): {r['class']}, paper {want}")
+            near = (f" (nearest: {r['prototype']}, d={r['distance']:.2f})"
+                    if "prototype" in r else "")
+            bad.append(f"{r['agent']} ({r['strategy']} log): {r['class']}{near}, paper {want}")
     out.append(Expectation(
         "classes as in the paper (goal, line, stationary opponent: stationary; ball: passive; "
         "movers: active)", not bad,
@@ -332,7 +352,7 @@ def reproduce_tables(
                                    title="Classification space (n/p, l): simulated explore logs")
     return Reproduction(
         table1=table1, table2=table2, table3=table3, classification=classification,
-        expectations=check_expectations(classification), failures=failures,
+        expectations=check_expectations(classification, models), failures=failures,
         settings={"steps": steps, "episodes": episodes, "seed": seed,
                   "strategies": list(strategies),
                   "log_tables_from": first, "mover_threshold_db": mover_threshold_db},

@@ -96,6 +96,24 @@ def test_unmet_expectations_say_why() -> None:
     assert by_name["goal and line at l = 1"].met
 
 
+def test_reasons_for_l_and_class() -> None:
+    def row(strategy: str, agent: str, l: int, n_over_p: float, cls: str) -> dict[str, Any]:
+        return {"strategy": strategy, "agent": agent, "l": l, "n_over_p": n_over_p,
+                "class": cls, "prototype": "ball", "distance": 0.5, "predictability": None}
+
+    rows = [row("stationary", "line", 2, 1.25, "passive"), row("stationary", "goal", 1, 0.5,
+                                                                 "stationary")]
+    models = {("stationary", "line"): {"options": {"threshold": 0.0}, "search": [
+        {"l": 1, "n": 1, "log_det_R": 21.5}, {"l": 1, "n": 4, "log_det_R": 4.47},
+        {"l": 2, "n": 5, "log_det_R": 3.23}]}}
+    checks = rt.check_expectations(rows, models)
+    assert checks[0].detail.startswith(
+        "line (stationary log): l=2, n/p=1.25 [at l=1 the smallest log|R| is 4.47 (n=4), "
+        "not below the threshold 0];")
+    assert "line (stationary log): passive (nearest: ball, d=0.50), paper stationary" in (
+        checks[5].detail)
+
+
 def test_missing_agent_is_reported() -> None:
     def identify(log: Any) -> dict[str, Any]:
         models: dict[str, Any] = fake_models(log)
