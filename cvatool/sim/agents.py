@@ -6,7 +6,9 @@ Opponent strategies (``--opponent``): ``none``, ``stationary`` (always
 (``(1, 1)``), ``forward-right`` (``(1, -1)``), ``chaser`` (forward, turning
 towards the ball's true bearing when it is off by more than
 ``opponent.chaser_deadband_deg``), and ``policy:PATH`` (greedy in a Q-table
-file, on the features of its own camera: ball, goal and line).
+file, on the features of its own camera: ball, goal and line, occluded by the
+learner; a ``cvatool learn`` table of any state kind through
+:func:`load_greedy`, else the minimal form of :func:`load_policy`).
 
 Learner policies are functions over observation batches ``(B, F) -> (B,)``
 action ids: :func:`scripted_policy`, :func:`random_policy`,
@@ -18,8 +20,9 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -148,14 +151,21 @@ class Opponent:
         self.world = world
         self.deadband = math.radians(deadband_deg)
         self.policy: PolicyFn | None = None
+        self.greedy: BatchPolicy | None = None
         if strategy.startswith("policy:"):
-            self.policy = load_policy(strategy[len("policy:"):])
+            path = strategy[len("policy:"):]
+            self.greedy = load_greedy(path, seed=0)
+            if self.greedy is None:
+                self.policy = load_policy(path)
         self.held = HeldRandomPolicy(n, hold[0], hold[1], rng)
         self.n = n
+        self._started = False
+        self._ended = np.zeros(n, dtype=bool)
 
     def reset(self, idx: IntArray | BoolArray) -> None:
-        """Forget held actions in the environments ``idx``."""
+        """Forget held actions in the environments ``idx`` (a new episode starts there)."""
         self.held.reset(idx)
+        self._ended[idx] = True
 
     def act(self, own_obs: FloatArray | None) -> IntArray:
         """Return the opponent's action ids ``(B,)``.
@@ -181,13 +191,65 @@ class Opponent:
             bearing = np.remainder(bearing + math.pi, 2 * math.pi) - math.pi
             return np.where(bearing > self.deadband, LEFT,
                             np.where(bearing < -self.deadband, RIGHT, FORWARD)).astype(np.int64)
-        assert self.policy is not None and own_obs is not None
+        assert own_obs is not None
+        if self.greedy is not None:
+            from .camera import feature_names
+
+            if not self._started:
+                self._started = True
+                a = self.greedy.reset(own_obs, feature_names(False))
+            else:
+                a = self.greedy.step(own_obs, self._ended.copy(), None)
+            self._ended[:] = False
+            return np.asarray(a, dtype=np.int64)
+        assert self.policy is not None
         return self.policy(own_obs)
 
     @property
     def needs_camera(self) -> bool:
         """Whether :meth:`act` needs the opponent's own observations."""
-        return self.policy is not None
+        return self.policy is not None or self.greedy is not None
+
+
+class BatchPolicy(Protocol):
+    """A stateful batched policy (``cvatool.rl``'s protocol, e.g. its greedy Q policy)."""
+
+    def reset(self, obs: FloatArray, feature_names: Sequence[str]) -> IntArray:
+        """First actions, from the first observations (B, F)."""
+        ...
+
+    def step(self, obs: FloatArray, ended: BoolArray, final_obs: FloatArray | None) -> IntArray:
+        """Next actions (``ended`` environments are in a new episode)."""
+        ...
+
+
+def load_greedy(path: str | Path, seed: int | None = 0) -> BatchPolicy | None:
+    """The greedy policy of a ``cvatool learn`` Q-table (any state kind), or None if not one.
+
+    A file with the ``cvatool.qtable`` metadata is driven by
+    ``cvatool.rl.evaluate.GreedyQPolicy`` (held actions, the table's fallback,
+    the scripted policy as the ``scripted`` fallback); any other file gives None.
+
+    Raises
+    ------
+    ModelError
+        When the file is a Q-table that cannot be read.
+    """
+    import pyarrow.parquet as pq
+
+    try:
+        meta = pq.read_schema(Path(path)).metadata or {}
+    except (OSError, ValueError):
+        return None
+    if b"cvatool.qtable" not in meta:
+        return None
+    from ..rl.evaluate import GreedyQPolicy
+    from ..rl.qtable import read_qtable
+
+    qf = read_qtable(path)
+    return GreedyQPolicy(qf.table, qf.encoder, max_hold=int(qf.metadata.get("max_hold", 50)),
+                         fallback=str(qf.metadata.get("fallback", "nearest")), seed=seed,
+                         scripted=scripted_policy)
 
 
 POLICY_METADATA_KEY = "cvatool.policy"

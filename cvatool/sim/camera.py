@@ -24,8 +24,10 @@ Visibility rules (a feature that breaks one is NaN)
 - Occlusion: the other robot's body is a box (``robot.length`` x
   ``robot.width`` x ``robot.height``); a point is occluded when the straight
   segment from the optical centre to it passes through that box.  The ball is
-  tested at its centre (a partly hidden ball counts as seen); the ball itself
-  occludes nothing, and a robot does not occlude its own camera.
+  tested at its centre (a partly hidden ball counts as seen); the goal and the
+  line are tested at their corners and ends only (a robot in front of the
+  line's middle hides nothing); the ball itself occludes nothing, and a robot
+  does not occlude its own camera (nor the floor just in front of it).
 - Ball ``xc, yc``: the projection of the ball's centre.
 - Goal ``xl, xr, yul, yur, ybl, ybr``: only when all four corners are seen
   (mirroring the line's rule: a goal cut by the image border would make the

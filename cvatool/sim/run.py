@@ -13,7 +13,7 @@ from __future__ import annotations
 import json
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any, Protocol, cast
+from typing import Any, cast
 
 import numpy as np
 import pandas as pd
@@ -21,7 +21,15 @@ from numpy.typing import NDArray
 
 from ..contract import CONTRACT_VERSION, Log
 from ..errors import SettingsError
-from .agents import HeldRandomPolicy, PolicyFn, load_policy, random_policy, scripted_policy
+from .agents import (
+    BatchPolicy,
+    HeldRandomPolicy,
+    PolicyFn,
+    load_greedy,
+    load_policy,
+    random_policy,
+    scripted_policy,
+)
 from .settings import UNITS, Settings
 from .tasks import DEFAULT_OPPONENT, check_task
 from .vec import VecSoccerEnv
@@ -34,19 +42,6 @@ ProgressFn = Callable[[int, int], None]
 """Called with (steps simulated so far, total steps), for a progress bar."""
 
 Policy = str | Path | Callable[[NDArray[np.float64]], NDArray[np.int64]] | Any | None
-
-
-class BatchPolicy(Protocol):
-    """A stateful batched learner (``cvatool.rl``'s policy protocol)."""
-
-    def reset(self, obs: NDArray[np.float64], feature_names: Sequence[str]) -> NDArray[np.int64]:
-        """First actions, from the first observations (B, F)."""
-        ...
-
-    def step(self, obs: NDArray[np.float64], ended: NDArray[np.bool_],
-             final_obs: NDArray[np.float64] | None) -> NDArray[np.int64]:
-        """Next actions (``ended`` environments are in a new episode)."""
-        ...
 
 
 class _Stateless:
@@ -64,25 +59,6 @@ class _Stateless:
         if self.on_end is not None:
             self.on_end(ended)
         return np.asarray(self.fn(obs), dtype=np.int64)
-
-
-def _qtable_policy(path: Path, seed: int) -> BatchPolicy | None:
-    """The greedy policy of a ``cvatool learn`` Q-table (any state kind), or None if not one."""
-    import pyarrow.parquet as pq
-
-    try:
-        meta = pq.read_schema(path).metadata or {}
-    except (OSError, ValueError):
-        return None
-    if b"cvatool.qtable" not in meta:
-        return None
-    from ..rl.evaluate import GreedyQPolicy
-    from ..rl.qtable import read_qtable
-
-    qf = read_qtable(path)
-    return GreedyQPolicy(qf.table, qf.encoder, max_hold=int(qf.metadata.get("max_hold", 50)),
-                         fallback=str(qf.metadata.get("fallback", "nearest")), seed=seed,
-                         scripted=scripted_policy)
 
 
 def _make_policy(policy: Policy, task: str, n: int, settings: Settings,
@@ -107,7 +83,7 @@ def _make_policy(policy: Policy, task: str, n: int, settings: Settings,
     if not Path(name).is_file():
         raise SettingsError(f"--policy {name!r}: not 'explore', 'random', 'scripted' nor an "
                             "existing Q-table file")
-    greedy = _qtable_policy(Path(name), seed)
+    greedy = load_greedy(name, seed)
     return greedy if greedy is not None else _Stateless(load_policy(name))
 
 

@@ -250,11 +250,9 @@ class VecSoccerEnv:
         reward, terminated, truncated, info = self._core.step(a)
         obs = self._core.observe()
         ended = terminated | truncated
-        info["final_obs"] = obs
+        info["final_obs"] = obs.copy()
         if ended.any():
             idx = np.nonzero(ended)[0]
-            final = obs.copy()
             self._core.reset_envs(idx)
             obs[idx] = self._core.observe(idx)
-            info["final_obs"] = final
         return obs, reward, terminated, truncated, info
