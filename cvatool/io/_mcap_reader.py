@@ -14,6 +14,7 @@ import json
 import struct
 from collections.abc import Iterator, Sequence
 from io import BytesIO
+from itertools import chain
 from typing import IO, Any
 
 import numpy as np
@@ -315,8 +316,9 @@ class McapLogReader:
             if topic is None or not topic.docs:
                 continue
             rows = np.asarray(topic.rows, dtype=np.int64)
-            fields = set().union(*topic.docs) - {"episode"}
-            for field in sorted(fields):
+            fields = dict.fromkeys(chain.from_iterable(topic.docs))  # first-seen order
+            fields.pop("episode", None)
+            for field in fields:
                 col = topic.column(self.path, field)
                 self._known.setdefault(col, None)
                 values[col] = self._column(col, n, rows, [d.get(field) for d in topic.docs])

@@ -1,0 +1,191 @@
+"""Log layer checks at the library level: writers refuse what breaks the contract, readers
+check across chunks, and a contract MCAP written by another tool reads as the table."""
+
+from __future__ import annotations
+
+import io as stdio
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+from mcap.writer import Writer
+from typer.testing import CliRunner
+
+from cvatool import io
+from cvatool.cli import app
+from cvatool.contract import Log
+from cvatool.errors import LogError
+
+
+def _log(**columns: object) -> Log:
+    return Log(table=pd.DataFrame(columns))
+
+
+@pytest.mark.parametrize(
+    ("log", "suffix", "problem"),
+    [
+        (
+            _log(**{"u.episode": [1.0]}),
+            ".mcap",
+            "column 'u.episode' clashes with the MCAP 'episode' field",
+        ),
+        (
+            _log(**{"u.v": [np.inf]}),
+            ".mcap",
+            "column 'u.v' has infinite values (JSON has no infinity)",
+        ),
+        (
+            _log(timestamp=[-5], **{"u.v": [1.0]}),
+            ".mcap",
+            "negative timestamps cannot be MCAP log times",
+        ),
+        (
+            _log(**{"u v": [1.0]}),
+            ".parquet",
+            "bad column name 'u v' (expected u.<name>, "
+            "y.<agent>.<name>, timestamp, episode, reward or done)",
+        ),
+        (_log(**{"u.v": [1.0], "done": [1]}), ".parquet", "column 'done' is not bool (int64)"),
+        (_log(**{"u.v": pd.Series([], dtype=float)}), ".mcap", "empty log (no rows)"),
+        (
+            _log(timestamp=[3, 2], **{"u.v": [1.0, 2.0]}),
+            ".parquet",
+            "timestamps not strictly increasing in episode 0 (row 1)",
+        ),
+        (_log(**{"u.v": [1.0]}), ".csv", "unknown output extension '.csv' (use .parquet or .mcap)"),
+    ],
+)
+def test_write_log_refuses(tmp_path: Path, log: Log, suffix: str, problem: str) -> None:
+    out = tmp_path / f"x{suffix}"
+    with pytest.raises(LogError) as info:
+        io.write_log(log, out)
+    assert str(info.value) == f"{out}: {problem}"
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_metadata_must_be_strings(tmp_path: Path) -> None:
+    log = Log(table=pd.DataFrame({"u.v": [1.0]}), metadata={"k": 1})  # type: ignore[dict-item]
+    with pytest.raises(LogError, match="metadata 'k' is not a str -> str entry"):
+        io.write_log(log, tmp_path / "x.parquet")
+
+
+@pytest.mark.parametrize("suffix", [".parquet", ".mcap"])
+def test_timestamps_are_checked_across_chunks(tmp_path: Path, suffix: str) -> None:
+    # episode 0 comes back after episode 1 with an older timestamp: row 4, in the third chunk
+    table = pa.table(
+        {
+            "timestamp": [10, 20, 5, 6, 15, 30],
+            "episode": [0, 0, 1, 1, 0, 0],
+            "u.v": [0.0] * 6,
+        }
+    )
+    pq.write_table(table, tmp_path / "x.parquet")
+    path = tmp_path / "x.parquet"
+    if suffix == ".mcap":
+        # write_log would refuse it, so build the MCAP from an unchecked table
+        from cvatool.io import mcap
+
+        with open(tmp_path / "x.mcap", "wb") as f:
+            mcap.write(Log(table=table.to_pandas()), f)
+        path = tmp_path / "x.mcap"
+    chunks = io.iter_chunks(path, chunk_rows=2)
+    assert len(next(chunks)) == 2 and len(next(chunks)) == 2
+    with pytest.raises(
+        LogError, match=r"timestamps not strictly increasing in episode 0 \(row 4\)"
+    ):
+        next(chunks)
+    ok = table.set_column(0, "timestamp", pa.array([10, 20, 5, 6, 25, 30]))
+    pq.write_table(ok, tmp_path / "ok.parquet")
+    assert len(io.read_log(tmp_path / "ok.parquet").table) == 6
+
+
+def _foreign_mcap(messages: dict[str, list[tuple[int, dict[str, object]]]]) -> bytes:
+    """An MCAP written with the plain mcap Writer, following CONTRACT 2 but not cvatool's extras."""
+    buf = stdio.BytesIO()
+    w = Writer(buf)
+    w.start()
+    ids = {}
+    for topic in messages:
+        sid = w.register_schema(topic, "jsonschema", b'{"type": "object"}')
+        ids[topic] = w.register_channel(topic, "json", sid)
+    steps = sorted({t for msgs in messages.values() for t, _ in msgs})
+    for t in steps:
+        for topic, msgs in messages.items():
+            for tt, doc in msgs:
+                if tt == t:
+                    w.add_message(
+                        ids[topic], log_time=t, publish_time=t, data=json.dumps(doc).encode()
+                    )
+    w.finish()
+    return buf.getvalue()
+
+
+def test_a_contract_mcap_from_another_writer(tmp_path: Path) -> None:
+    path = tmp_path / "other.mcap"
+    path.write_bytes(
+        _foreign_mcap(
+            {
+                "/cmd": [(0, {"v": 1}), (5, {"v": -1}), (9, {"v": 0})],
+                "/obs/ball": [(0, {"xc": 3.5}), (5, {"xc": None}), (9, {})],
+                "/reward": [(0, {"reward": 1.0, "done": False}), (9, {"reward": 2, "done": True})],
+                "/tf": [(0, {"x": 1})],
+            }
+        )
+    )
+    log = io.read_log(path)
+    expected = pd.DataFrame(
+        {
+            "timestamp": np.array([0, 5, 9], dtype=np.int64),
+            "episode": np.zeros(3, dtype=np.int64),
+            "u.v": [1.0, -1.0, 0.0],
+            "y.ball.xc": [3.5, np.nan, np.nan],
+            "reward": [1.0, np.nan, 2.0],
+            "done": [False, False, True],
+        }
+    )
+    pd.testing.assert_frame_equal(log.table, expected)
+    assert log.metadata == {}
+
+
+@pytest.mark.parametrize(
+    ("doc", "problem"),
+    [
+        ({"v": "fast"}, "column 'u.v': a message value is not a number"),
+        ({"v": 1, "episode": 1.5}, "a message on /cmd has a non-integer episode"),
+        ({"bad-name": 1}, "bad field name 'bad-name' on /cmd"),
+    ],
+)
+def test_bad_messages(tmp_path: Path, doc: dict[str, object], problem: str) -> None:
+    path = tmp_path / "bad.mcap"
+    path.write_bytes(_foreign_mcap({"/cmd": [(0, {"v": 0}), (1, doc)]}))
+    with pytest.raises(LogError) as info:
+        io.read_log(path)
+    assert str(info.value) == f"{path}: {problem}"
+
+
+def test_salvage_after_a_corrupt_chunk(tmp_path: Path, make_log) -> None:
+    io.write_log(make_log(rows=10000), tmp_path / "x.mcap")
+    data = bytearray((tmp_path / "x.mcap").read_bytes())
+    middle = len(data) // 2
+    data[middle : middle + 20] = bytes(20)
+    (tmp_path / "bad.mcap").write_bytes(bytes(data))
+    with pytest.raises(LogError, match=r"MCAP file after \d+ messages \(--salvage reads them\)$"):
+        io.read_log(tmp_path / "bad.mcap")
+    log = io.read_log(tmp_path / "bad.mcap", salvage=True)
+    n = int(log.metadata[io.SALVAGED_KEY])
+    assert 0 < n < 30000 and n == 3 * len(log.table)
+    pd.testing.assert_frame_equal(log.table, make_log(rows=10000).table.iloc[: len(log.table)])
+    whole = io.read_log(tmp_path / "x.mcap", salvage=True)
+    assert io.SALVAGED_KEY not in whole.metadata
+
+
+def test_convert_to_stdout_writes_parquet(tmp_path: Path, make_log) -> None:
+    io.write_log(make_log(), tmp_path / "x.mcap")
+    result = CliRunner().invoke(app, ["convert", str(tmp_path / "x.mcap"), "-"])
+    assert result.exit_code == 0
+    back = pq.read_table(pa.BufferReader(result.stdout_bytes)).to_pandas()
+    pd.testing.assert_frame_equal(back, make_log().table)
