@@ -215,3 +215,15 @@ def test_classify_log_passes_identify_options(tmp_path: Path) -> None:
     # l = 3, n = 2, p = 2: n/p = 1; nearest is ball (2, 2) at sqrt(1 + 1), moving opponent
     # (1.5, 3) at 0.5 -> active
     assert [(r["agent"], r["l"], r["n"], r["class"]) for r in rows] == [("ball", 3, 2, "active")]
+
+
+def test_scale_option(tmp_path: Path) -> None:
+    path = tmp_path / "m.json"
+    # (1.9, 3): plain Euclidean -> moving opponent (0.4 against 1.005); l / 10 -> ball
+    path.write_text(json.dumps(make_model("agent", n=19, p=10, l=3)))
+    plain = run("classify", str(path), "--json")
+    scaled = run("classify", str(path), "--json", "--scale", "1,10")
+    assert json.loads(plain.stdout)["class"] == "active"
+    assert json.loads(scaled.stdout)["class"] == "passive"
+    bad = run("classify", str(path), "--scale", "1,0")
+    assert bad.exit_code == 2 and "both must be positive" in bad.stderr

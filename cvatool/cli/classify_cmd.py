@@ -60,6 +60,17 @@ def _show_table(rows: list[dict[str, Any]]) -> None:
     stdout_console().print(table)
 
 
+def _parse_scale(text: str) -> tuple[float, float]:
+    """``"SX,SY"`` as two positive finite numbers (usage error otherwise)."""
+    try:
+        sx, sy = (float(v) for v in text.split(","))
+    except ValueError:
+        raise typer.BadParameter(f"{text!r}: expected SX,SY", param_hint="'--scale'") from None
+    if not (0 < sx < math.inf and 0 < sy < math.inf):
+        raise typer.BadParameter(f"{text!r}: both must be positive", param_hint="'--scale'")
+    return sx, sy
+
+
 def _labelled(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Rows with a plot ``label``: the agent, plus its source's name when agents repeat."""
     names = [r["agent"] for r in rows]
@@ -105,6 +116,10 @@ def classify_command(
         "--prototypes", metavar="FILE",
         help="Labelled points replacing the paper's: CSV (name,class,n_over_p,l) or JSON list.",
     )] = None,
+    scale: Annotated[str, typer.Option(
+        "--scale", metavar="SX,SY",
+        help="Divide n/p by SX and l by SY in the distance to the prototypes.",
+    )] = "1,1",
     mover_threshold: Annotated[float, typer.Option(
         "--mover-threshold", metavar="DB",
         help="Predictability (dB) at or above which an active agent is a predictable mover.",
@@ -141,7 +156,8 @@ def classify_command(
     """Classify agents as stationary, passive or active by their model's (n/p, l).
 
     Each agent gets the class of the nearest prototype (Euclidean distance in
-    the plane x = n/p, y = l); the default prototypes are the paper's points
+    the plane x = n/p, y = l, each axis divided by --scale); the default
+    prototypes are the paper's points
     (goal and line (0.5, 1), stationary opponent (0.75, 1), ball (2, 2),
     moving opponent (1.5, 3)).  A tie goes to the simpler class.  Within
     active, `mover` says whether its one-step prediction is good
@@ -160,6 +176,7 @@ def classify_command(
         raise typer.BadParameter(
             f"{plot_file}: plot must be .png, .svg or .pdf", param_hint="'--plot-file'"
         )
+    scales = _parse_scale(scale)
     plot_path: Path | None = plot_file
     if plot and plot_path is None:
         plot_path = (output.parent if output is not None else Path()) / DEFAULT_PLOT_NAME
@@ -172,7 +189,7 @@ def classify_command(
                    "options": options}
     with reported_errors():
         protos = cl.load_prototypes(prototypes) if prototypes else cl.DEFAULT_PROTOTYPES
-        kw = {"prototypes": protos, "mover_threshold_db": mover_threshold}
+        kw = {"prototypes": protos, "mover_threshold_db": mover_threshold, "scale": scales}
         rows, failed = _rows_from_inputs(inputs, kw, identify_kw)
         for problem in failed:
             warning_line(problem)
@@ -185,7 +202,7 @@ def classify_command(
         if plot_path is not None:
             from ..classify_plot import plot_classification
 
-            plot_classification(_labelled(rows), plot_path, protos)
+            plot_classification(_labelled(rows), plot_path, protos, scale=scales)
 
     if json_lines:
         for r in rows:
