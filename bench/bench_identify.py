@@ -14,6 +14,9 @@ N = 10^6 steps, m = 2 inputs in {-1, 0, 1}, q = 6 outputs, l_max = 6.  Printed:
   on N; target: ours >= 20x faster.
 
 Never asserts time.  Run: ``.venv/bin/python -m bench.bench_identify [--quick]``.
+On a shared machine the BLAS threads of both sides wait for busy cores, so
+the figures move with the load (printed); ``OPENBLAS_NUM_THREADS=1`` gives
+steadier ratios.
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import io
+import os
 import time
 from collections.abc import Callable
 
@@ -86,11 +90,13 @@ def main(argv: list[str] | None = None) -> None:
     """Print the benchmark figures."""
     parser = argparse.ArgumentParser(prog="bench_identify", description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="N = 10^5, SIPPY on 2*10^4")
-    args = parser.parse_args(argv)
+    args, _ = parser.parse_known_args(argv)  # tolerate other benches' flags
     steps, steps_sippy, repeats = (100_000, 20_000, 3) if args.quick else (1_000_000, 100_000, 3)
     u, y = simulate(steps)
     default = order.SearchOptions()
     grid = order.SearchOptions(procedure="aic")
+    ep = np.zeros(steps, np.int64)
+    t_acc = best_of(lambda: cva.accumulate([(ep, u, y)], 6, 6), repeats)
     t_default = best_of(lambda: ours(u, y, default), repeats)
     t_grid = best_of(lambda: ours(u, y, grid), repeats)
     zz = floor(u, y)
@@ -98,6 +104,8 @@ def main(argv: list[str] | None = None) -> None:
     del zz
     a, g = ours(u, y, default), ours(u, y, grid)
     print(f"identify bench: N = {steps}, m = 2, q = 6, l_max = 6 (true order 4)")
+    print(f"  (load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores; best of {repeats})")
+    print(f"  ours, the one accumulation pass:      {t_acc:.3f} s")
     print(f"  ours, default search (paper, paired): {t_default:.3f} s  -> l={a.l}, n={a.n}")
     print(f"  ours, full AIC grid:                  {t_grid:.3f} s  -> l={g.l}, n={g.n}")
     print(f"  (a) numpy Z^T Z once (96 columns):    {t_floor:.3f} s")

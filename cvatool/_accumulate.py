@@ -59,7 +59,8 @@ class Accumulator:
     anchor_start, anchor_stop : int, optional
         Global anchor range counted (default: all).
     block_rows : int
-        Rows per BLAS product (bounds the temporary window matrix).
+        Rows taken at a time: few, large BLAS calls (threads on a busy machine
+        wait per call); per-class window copies are bounded by ``PIECE_ROWS``.
     """
 
     def __init__(self, l_max: int, k_max: int, m: int, q: int, *, shift: ArrayLike | None = None,

@@ -17,6 +17,22 @@ the clean rows from ``t`` on (same episode, capped at ``L`` and ``K``), it is
 valid iff ``b >= l`` and ``f >= k``.  :func:`accumulate` keeps the count, sum
 and cross-product matrix of ``z`` for each class ``(b, f)``; the statistics of
 any window set ``{b >= l, f >= k}`` are exact suffix sums over classes.
+
+Sums are taken around a per-channel ``shift`` (the first chunk's means) so
+that ``E[zz^T] - mean mean^T`` keeps its digits on data with large means.
+Windows inside long clean runs (class ``(L, K)``) are summed from block-Toeplitz
+lag sums (:mod:`cvatool._toeplitz`); the other classes by BLAS ``syrk`` on
+their copied windows.  The whole log's window (Hankel) matrix is never built.
+
+Example
+-------
+>>> import numpy as np
+>>> from cvatool import cva, order
+>>> rng = np.random.default_rng(0)
+>>> u = rng.normal(size=(500, 1)); y = np.convolve(u[:, 0], [0, 1, .5])[:500, None]
+>>> stats = cva.accumulate([(np.zeros(500, int), u, y + 0.1 * rng.normal(size=(500, 1)))], 2, 2)
+>>> order.search(stats, order.SearchOptions(procedure="aic", l_max=2)).n
+2
 """
 
 from __future__ import annotations

@@ -197,3 +197,31 @@ def test_step_2b_rules_on_table_2():
     goal.LOGDET = {1: [3.37, -0.001, -2.30, -3.79, -4.17, -4.41]}
     goal.AIC = {1: [1859, 121, -1052, -1802, -1978, -2070]}
     assert _paper(goal, [1])[:2] == (1, 2)
+
+
+def test_fixed_k_other_than_l_matches_reference():
+    u, y, ep = _gappy_log(12)
+    got = order.identify(u, y, ep, order.SearchOptions(procedure="aic", l=2, k=3,
+                                                       windows="per-l"))
+    ts = ref.valid_windows(ep, u, y, 2, 3)
+    plain = ref.fit(u, y, ts, 2, 3)
+    assert got.n_windows == len(ts)
+    for r in got.search:
+        assert r.log_det_R == pytest.approx(plain.log_det_R[r.n], rel=1e-8, abs=1e-9)
+    np.testing.assert_allclose(got.canonical_correlations, plain.correlations, rtol=1e-8,
+                               atol=1e-10)
+
+
+def test_degenerate_collinear_features():
+    u, y, ep = _gappy_log(13)
+    y[:, 1] = 3.0 * y[:, 0] - 7.0
+    with pytest.raises(IdentificationError, match=r"features y\.goal\.xl and y\.goal\.xr are "
+                                                  "collinear"):
+        order.identify(u, y, ep, agent="goal", outputs=["y.goal.xl", "y.goal.xr"])
+
+
+@pytest.mark.parametrize(("key", "value"), [("procedure", "best"), ("windows", "all"),
+                                            ("l_max", 0), ("n", -1)])
+def test_bad_options_are_refused(key, value):
+    with pytest.raises(ValueError, match=key):
+        order.SearchOptions(**{key: value})
