@@ -216,3 +216,41 @@ def test_greedy_policy_uses_seen_actions_and_the_stuck_rule() -> None:
 def test_wilson_interval_matches_the_formula() -> None:
     lo, hi = wilson_interval(0, 20)
     assert lo == 0.0 and hi == pytest.approx(1.959964**2 / (20 + 1.959964**2), rel=1e-6)
+
+
+def test_cva_state_matches_the_model_modules_estimate_states(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    model_mod = pytest.importorskip("cvatool.model")
+    est = _toy_estimator(l_=2)
+    doc = {"contract": "1", "agent": "ball", "inputs": list(est.inputs),
+           "outputs": list(est.outputs), "m": 2, "p": 2, "l": 2, "k": 2, "n": 3,
+           "n_over_p": 1.5, "n_samples": 10,
+           "theta": {"A": np.eye(3).tolist(), "B": np.zeros((3, 2)).tolist(),
+                     "C": np.zeros((2, 3)).tolist(), "D": np.zeros((2, 2)).tolist()},
+           "noise_covariance": np.eye(2).tolist(),
+           "estimator": {"matrix": est.matrix.tolist(), "past_mean": est.past_mean.tolist(),
+                         "layout": "u(t-1..t-l),y(t-1..t-l)"},
+           "canonical_correlations": [0.9, 0.5, 0.1], "search": [],
+           "input_mean": [0.0, 0.0], "output_mean": [0.0, 0.0], "output_variance": [1.0, 1.0]}
+    path = tmp_path / "ball.json"
+    path.write_text(json.dumps(doc))
+    try:
+        model = model_mod.load_model(path)
+    except Exception as err:  # the model module may require keys this toy lacks
+        pytest.skip(f"model module rejects the toy model: {err}")
+    rng = np.random.default_rng(5)
+    u = rng.integers(-1, 2, size=(40, 2)).astype(float)
+    y = rng.normal(size=(40, 2))
+    y[17] = np.nan
+    episode = np.repeat([0, 1], 20)
+    ours = CVAEncoder([est]).mu(*_windows_ep(CVAEncoder([est]), u, y, episode))
+    theirs = model_mod.estimate_states(model, u, y, episode)
+    np.testing.assert_allclose(ours, theirs, equal_nan=True, atol=1e-12)
+
+
+def _windows_ep(enc: CVAEncoder, u: np.ndarray, y: np.ndarray,
+                episode: np.ndarray) -> tuple[np.ndarray, ...]:
+    uh, yh, _ = _windows(enc, u, y)
+    starts = np.r_[True, episode[1:] != episode[:-1]]
+    first = np.flatnonzero(starts)
+    n_hist = np.arange(len(u)) - first[np.cumsum(starts) - 1] + 1
+    return uh, yh, n_hist

@@ -8,6 +8,7 @@ from typing import Annotated
 
 import typer
 
+from ..errors import CvatoolError
 from ._app import app, reported_errors, stderr_console, stdout_console
 
 
@@ -24,6 +25,19 @@ def _bins(text: str | None) -> tuple[float, ...]:
     if any(b <= a for a, b in zip(edges, edges[1:], strict=False)):
         raise typer.BadParameter(f"{text!r} is not increasing", param_hint="'--bins'")
     return edges
+
+
+def _dims(text: str | None) -> dict[str, int] | None:
+    if not text:
+        return None
+    out: dict[str, int] = {}
+    for part in text.split(","):
+        name, _, k = part.partition("=")
+        if not k.strip().isdigit() or int(k) < 1:
+            raise typer.BadParameter(f"{part!r} is not AGENT=K with K >= 1",
+                                     param_hint="'--dims'")
+        out[name.strip()] = int(k)
+    return out
 
 
 @app.command("learn")
@@ -57,6 +71,8 @@ def learn_command(
         "--current-frame/--past-frames",
         help="cva: mu(t+1) with u(t) at its mean (uses the newest frame) or the paper's mu(t).")]
     = False,
+    dims: Annotated[str | None, typer.Option(
+        help="cva: keep the first k elements of an agent's mu, e.g. ball=4,goal=1.")] = None,
     alpha: Annotated[float | None, typer.Option(
         help="Constant learning rate (default: visits^-alpha-power, floored).")] = None,
     alpha_power: Annotated[float, typer.Option(help="Exponent of the decaying rate.")] = 0.8,
@@ -96,6 +112,7 @@ def learn_command(
     if state != "discrete" and models is None and not (offline and state == "current"):
         raise typer.BadParameter(f"--state {state} needs --models DIR", param_hint="'--models'")
     subset = [a.strip() for a in agents.split(",")] if agents else None
+    keep = _dims(dims)
     err = stderr_console()
     with reported_errors():
         if subset is not None:
@@ -108,16 +125,22 @@ def learn_command(
         if offline:
             result, off = rl_learn.learn_offline(
                 [str(p) for p in logs or []], state, models, task=task, agents=subset,
-                bins=edges, use_current_frame=current_frame, gamma=gamma, max_hold=max_hold,
-                tol=tol, fallback=fallback)
+                bins=edges, use_current_frame=current_frame, dims=keep, gamma=gamma,
+                max_hold=max_hold, tol=tol, fallback=fallback)
             if not off.converged_:
                 err.print(f"cvatool: warning: not converged after {off.sweeps_} sweeps "
                           f"(largest change {off.delta_:.3g})")
         else:
             from rich.progress import Progress
 
-            encoder, ests = rl_learn.make_encoder(state, task, models, agents=subset,
-                                                  bins=edges, use_current_frame=current_frame)
+            try:
+                encoder, ests = rl_learn.make_encoder(
+                    state, task, models, agents=subset, bins=edges,
+                    use_current_frame=current_frame, dims=keep)
+            except CvatoolError:
+                raise
+            except ValueError as e:
+                raise typer.BadParameter(str(e), param_hint="'--dims'") from None
             with Progress(console=err, disable=not err.is_terminal, transient=True) as bar:
                 job = bar.add_task("learning", total=episodes)
                 result = rl_learn.learn_online(

@@ -16,7 +16,7 @@ from __future__ import annotations
 import hashlib
 import json
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -114,6 +114,12 @@ class AgentEstimator:
         out_std = np.sqrt(np.asarray(var, dtype=float)) if var is not None else None
         return cls(agent, inputs, outputs, l_, n, matrix, past_mean, out_mean, out_std,
                    sha256, source)
+
+    def truncated(self, k: int) -> AgentEstimator:
+        """The estimator of the first ``k`` canonical states only (the most correlated ones)."""
+        if not 1 <= k <= self.n:
+            raise ValueError(f"agent {self.agent!r} has {self.n} states; cannot keep {k}")
+        return replace(self, n=k, matrix=self.matrix[:k].copy())
 
     def to_dict(self) -> dict[str, Any]:
         """The keys :meth:`from_dict` reads (enough to rebuild the state estimator)."""

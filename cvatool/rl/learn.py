@@ -10,7 +10,7 @@ Both return a :class:`LearnResult` that :func:`cvatool.rl.qtable.write_qtable` s
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -49,18 +49,25 @@ def make_encoder(
     bins: Sequence[float] = PAPER_BINS,
     use_current_frame: bool = False,
     current_data: NDArray[np.float64] | None = None,
+    dims: Mapping[str, int] | None = None,
 ) -> tuple[StateEncoder, list[AgentEstimator]]:
     """Build the state encoder of ``task``.
 
     ``cva`` needs the models; ``current`` standardizes with ``current_data``
     (rows of the agents' output columns) when given, else with the models'
-    ``output_mean`` / ``output_variance`` (the identification data).
+    ``output_mean`` / ``output_variance`` (the identification data).  ``dims``
+    keeps only the first ``dims[agent]`` elements of an agent's mu (``cva``).
     """
     if kind not in ("cva", "current"):
         raise ValueError(f"state {kind!r} is built from log columns, not from models")
     if models is None:
         raise ModelError("--models", f"the {kind!r} state needs a models folder")
     ests = load_task_models(models, task, agents)
+    unknown = sorted(set(dims or {}) - {e.agent for e in ests})
+    if unknown:
+        raise ValueError(f"--dims names agents {unknown} that are not in the state")
+    ests = [e.truncated(min(dims[e.agent], e.n)) if dims and e.agent in dims else e
+            for e in ests]
     if kind == "cva":
         return CVAEncoder(ests, bins, use_current_frame), ests
     cols = [c for e in ests for c in e.outputs]
@@ -157,6 +164,7 @@ def learn_offline(
     agents: Sequence[str] | None = None,
     bins: Sequence[float] = PAPER_BINS,
     use_current_frame: bool = False,
+    dims: Mapping[str, int] | None = None,
     gamma: float = 0.95,
     max_hold: int = DEFAULT_MAX_HOLD,
     tol: float = 1e-6,
@@ -199,7 +207,7 @@ def learn_offline(
                          (CurrentEncoder(cols, Standardizer().fit(data), bins), []))
     else:
         encoder, ests = make_encoder(kind, task, models, agents=agents, bins=bins,
-                                     use_current_frame=use_current_frame)
+                                     use_current_frame=use_current_frame, dims=dims)
     index = StateIndex(len(encoder.state_columns))
     parts: list[MacroTransitions] = []
     for src, log in tables:
