@@ -104,7 +104,8 @@ class Reproduction:
         Search rows ``agent, l, n, log_det_R, aic, selected, n_windows`` (ours):
         Table 1 at l = 1 and at our selected l, Table 2 at every l searched.
     table3 : list of dict
-        ``strategy, l, n, n_over_p, predictability, log_det_R, class, mover``.
+        ``strategy, l, n, n_over_p, predictability, log_det_R, class, mover,
+        rms_m1x`` (one-step RMS error of marker 1's x, the paper's Figure 6).
     classification : list of dict
         Classification rows of every agent of every log, with ``strategy``.
     expectations : list of Expectation
@@ -252,6 +253,10 @@ def check_expectations(
         gap = min(pf) - pr
         detail = (f"random {pr:.1f} dB, forward-left {pf[0]:.1f} dB, forward-right {pf[1]:.1f} dB;"
                   f" gap {gap:.1f} dB")
+        key = "prediction_error.y.agent.m1x"
+        if key in rw and all(r is not None and key in r for r in fl):
+            detail += (f" (marker 1 x RMS error: random {rw[key]:.2f}, forward-left "
+                       f"{fl[0][key]:.2f}, forward-right {fl[1][key]:.2f})")  # type: ignore[index]
         met = gap >= FAR_LESS_PREDICTABLE_DB
         out.append(Expectation(name, met, detail))
     expected = {"goal": "stationary", "line": "stationary", "ball": "passive"}
@@ -341,8 +346,11 @@ def reproduce_tables(
     for strategy in strategies:
         r = _row(classification, strategy, "agent")
         if r is not None:
-            table3.append({k: r[k] for k in ("strategy", "l", "n", "n_over_p", "predictability",
-                                              "log_det_R", "class", "mover")})
+            keep = ("strategy", "l", "n", "n_over_p", "predictability", "log_det_R", "class",
+                    "mover")
+            # The paper's Figure 6 shows the prediction error of marker 1's x.
+            table3.append({**{k: r[k] for k in keep},
+                           "rms_m1x": r.get("prediction_error.y.agent.m1x")})
     plot = None
     if plot_path is not None and classification:
         from .classify_plot import plot_classification
@@ -430,13 +438,14 @@ def table2_beside_paper(rep: Reproduction) -> list[dict[str, Any]]:
 
 
 def table3_beside_paper(rep: Reproduction) -> list[dict[str, Any]]:
-    """Table 3 rows by strategy: our l, n, n/p, predictability, class, mover; the paper's l, n."""
+    """Table 3 by strategy: our l, n, n/p, predictability, m1x RMS error, class, mover;
+    the paper's l, n."""
     ours = {r["strategy"]: r for r in rep.table3}
     out = []
     for p in rep.paper_table3:
         o = ours.get(p["strategy"], {})
         out.append({"strategy": STRATEGY_LABELS[p["strategy"]], "l": o.get("l"), "n": o.get("n"),
                     "n_over_p": o.get("n_over_p"), "predictability": o.get("predictability"),
-                    "class": o.get("class"), "mover": o.get("mover"),
+                    "rms_m1x": o.get("rms_m1x"), "class": o.get("class"), "mover": o.get("mover"),
                     "paper_l": p["l"], "paper_n": p["n"]})
     return out

@@ -47,7 +47,8 @@ TABLE12_COLUMNS = (("log_det_R", "log\\|R\\| (ours)"), ("aic", "AIC (ours)"), ("
                    ("paper_log_det_R", "log\\|R\\| (paper)"), ("paper_aic", "AIC (paper)"),
                    ("paper_selected", "* (paper)"))
 TABLE3_COLUMNS = (("strategy", "strategy"), ("l", "l"), ("n", "n"), ("n_over_p", "n/p"),
-                  ("predictability", "predictability dB"), ("class", "class"), ("mover", "mover"),
+                  ("predictability", "predictability dB"), ("rms_m1x", "m1x RMS error"),
+                  ("class", "class"), ("mover", "mover"),
                   ("paper_l", "l (paper)"), ("paper_n", "n (paper)"))
 
 
