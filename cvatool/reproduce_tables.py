@@ -177,6 +177,13 @@ def _fmt_lp(r: Mapping[str, Any]) -> str:
     return f"l={r['l']}, n/p={r['n_over_p']:.2f}"
 
 
+def _detail(bad: Sequence[str], good: Sequence[str]) -> str:
+    """The failures first, then what passed."""
+    if not bad:
+        return "; ".join(good)
+    return "; ".join(bad) + (f" -- as expected: {'; '.join(good)}" if good else "")
+
+
 def _why_not_l1(model: Mapping[str, Any] | None) -> str:
     """Why the search left l = 1: its smallest log|R| against the threshold."""
     rows = [r for r in (model or {}).get("search", []) if int(r["l"]) == 1]
@@ -212,12 +219,12 @@ def check_expectations(
                 if r is None:
                     bad.append(f"{a} ({s} log): not identified")
                     continue
-                seen.append(f"{a}/{s}: {_fmt_lp(r)}")
-                if not test(r):
+                if test(r):
+                    seen.append(f"{a}/{s}: {_fmt_lp(r)}")
+                else:
                     why = _why_not_l1(models.get((s, a))) if "l = 1" in what else ""
                     bad.append(f"{a} ({s} log): {_fmt_lp(r)}{why}")
-        detail = "; ".join(bad) if bad else "; ".join(seen)
-        return Expectation(what, not bad, detail)
+        return Expectation(what, not bad, _detail(bad, seen))
 
     out.append(agents_at(["goal", "line"], lambda r: r["l"] == 1, "goal and line at l = 1"))
     out.append(agents_at(["agent"], lambda r: r["l"] == 1, "stationary opponent at l = 1",
@@ -232,13 +239,14 @@ def check_expectations(
             bad.append(f"{s}: not identified" if r is None
                        else "stationary opponent: not identified")
             continue
-        seen.append(f"{s}: {_fmt_lp(r)}")
-        if not (r["l"] >= 2 and r["n_over_p"] > still["n_over_p"]):
-            bad.append(f"{s}: {_fmt_lp(r)} (stationary: {_fmt_lp(still)})")
-    ref = "" if still is None else f" (stationary: {_fmt_lp(still)})"
+        if r["l"] >= 2 and r["n_over_p"] > still["n_over_p"]:
+            seen.append(f"{s}: {_fmt_lp(r)}")
+        else:
+            bad.append(f"{s}: {_fmt_lp(r)}")
+    ref = "" if still is None else f" (stationary opponent: {_fmt_lp(still)})"
     out.append(Expectation(
         "moving opponents at l >= 2 with n/p above the stationary one's", not bad,
-        "; ".join(bad) if bad else "; ".join(seen) + ref))
+        _detail(bad, seen) + ref))
     rw = _row(classification, "random", "agent")
     fl = [_row(classification, s, "agent") for s in ("forward-left", "forward-right")]
     name = (f"random walk far less predictable than forward-left/right "
