@@ -89,6 +89,7 @@ def test_sample_parquet_is_the_random_log():
 
 def test_sample_mcap_bytes_are_reproducible(tmp_path):
     io.write_log(sample_log("stationary"), tmp_path / "x.mcap")
+    # (if the log writer itself changed on purpose, `make sample-data` refreshes the files)
     assert (tmp_path / "x.mcap").read_bytes() == (SAMPLE / "explore_stationary.mcap").read_bytes()
 
 
