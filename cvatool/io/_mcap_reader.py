@@ -68,13 +68,14 @@ class _Topic:
         return col
 
 
-def _chunk_messages(chunk: Chunk) -> list[tuple[int, int, bytes] | Schema | Channel]:
-    """Split a chunk into (channel id, log time, data) messages, and Schema/Channel records."""
+def _chunk_messages(chunk: Chunk) -> tuple[list[tuple[int, int, bytes]], list[Schema | Channel]]:
+    """Split a chunk into (channel id, log time, data) messages and Schema/Channel records."""
     stream, length = get_chunk_data_stream(chunk, validate_crc=True)
     data = stream.read(length)
     pos, end = 0, len(data)
-    out: list[tuple[int, int, bytes] | Schema | Channel] = []
-    record, message, append = _RECORD.unpack_from, _MESSAGE.unpack_from, out.append
+    messages: list[tuple[int, int, bytes]] = []
+    others: list[Schema | Channel] = []
+    record, message, append = _RECORD.unpack_from, _MESSAGE.unpack_from, messages.append
     while pos < end:
         opcode, size = record(data, pos)
         body, pos = pos + 9, pos + 9 + size
@@ -84,10 +85,10 @@ def _chunk_messages(chunk: Chunk) -> list[tuple[int, int, bytes] | Schema | Chan
             cid, _, log_time, _ = message(data, body)
             append((cid, log_time, data[body + 22 : pos]))
         elif opcode == Opcode.SCHEMA:
-            append(Schema.read(ReadDataStream(BytesIO(data[body:pos]))))
+            others.append(Schema.read(ReadDataStream(BytesIO(data[body:pos]))))
         elif opcode == Opcode.CHANNEL:
-            append(Channel.read(ReadDataStream(BytesIO(data[body:pos]))))
-    return out
+            others.append(Channel.read(ReadDataStream(BytesIO(data[body:pos]))))
+    return messages, others
 
 
 class McapLogReader:
@@ -137,10 +138,11 @@ class McapLogReader:
 
     # -- records -------------------------------------------------------------------------
 
-    def _records(self) -> Iterator[list[Any]]:
-        """Lists of records (a chunk's, split into message tuples, or a single record).
+    def _records(self) -> Iterator[tuple[list[tuple[int, int, bytes]], list[Any]]]:
+        """(messages, other records) per chunk, or for one record outside chunks.
 
-        A library failure (a cut or corrupt file) becomes :class:`_Cut`.
+        Messages are (channel id, log time, data).  A library failure (a cut or
+        corrupt file) becomes :class:`_Cut`.
         """
         records = StreamReader(self.stream, emit_chunks=True, validate_crcs=True).records
         while True:
@@ -155,9 +157,9 @@ class McapLogReader:
             if isinstance(rec, Chunk):
                 yield parts
             elif isinstance(rec, Message):
-                yield [(rec.channel_id, rec.log_time, rec.data)]
+                yield [(rec.channel_id, rec.log_time, rec.data)], []
             else:
-                yield [rec]
+                yield [], [rec]
 
     def _channel(self, ch: Channel) -> None:
         prefix = topic_prefix(ch.topic)
@@ -214,18 +216,18 @@ class McapLogReader:
                 self._drop_partial_row()
                 self.salvaged = self._messages
                 break
-            for rec in batch:
-                if type(rec) is tuple:
-                    topic = topics.get(rec[0])
-                    if topic is not None:
-                        pending.append((topic, rec[1], rec[2]))
-                elif isinstance(rec, Schema):
+            messages, others = batch
+            for rec in others:  # a chunk's Channel records precede their messages
+                if isinstance(rec, Schema):
                     self._schemas[rec.id] = rec
                 elif isinstance(rec, Channel):
                     if rec.id not in topics:
                         self._channel(rec)
                 elif isinstance(rec, Metadata):
                     self._metadata(rec)
+            if messages:
+                get = topics.get
+                pending.extend([(t, m[1], m[2]) for m in messages if (t := get(m[0])) is not None])
             if len(pending) >= 8192:
                 yield from self._decode(pending, chunk_rows, checker)
         yield from self._decode(pending, chunk_rows, checker)
