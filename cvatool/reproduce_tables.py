@@ -135,14 +135,14 @@ Identifier = Callable[[Any], Mapping[str, Mapping[str, Any] | str]]
 """A function from a log to ``{agent: model dict, or the failure reason}``."""
 
 
-def _search_rows(model: Mapping[str, Any], *, only_l: int | None = None) -> list[dict[str, Any]]:
+def _search_rows(model: Mapping[str, Any]) -> list[dict[str, Any]]:
     """The model's search rows, one per (l, n), as in the paper's Tables 1-2.
 
     The paired search (NOTES 11) evaluates an l on several window sets
     (``windows``); per l this keeps one set: the one holding the selected row,
     else the l's own windows (``valid@l=<l>``), else the first listed.
     """
-    search = [r for r in model.get("search", []) if only_l is None or int(r["l"]) == only_l]
+    search = list(model.get("search", []))
     chosen: dict[int, Any] = {}
     for r in search:
         if r.get("selected"):
