@@ -189,3 +189,43 @@ def test_convert_to_stdout_writes_parquet(tmp_path: Path, make_log) -> None:
     assert result.exit_code == 0
     back = pq.read_table(pa.BufferReader(result.stdout_bytes)).to_pandas()
     pd.testing.assert_frame_equal(back, make_log().table)
+
+
+@pytest.mark.parametrize(
+    ("column", "expected"),
+    [
+        (pa.array([0, 1], pa.timestamp("ms")), [0, 1_000_000]),
+        (pa.array([0, 1], pa.timestamp("ns", tz="UTC")), [0, 1]),
+        (pa.array([5, 6], pa.uint32()), [5, 6]),
+        (
+            pa.array([2**63 + 5, 2**63 + 6], pa.uint64()),
+            "column 'timestamp' is out of the int64 range",
+        ),
+    ],
+)
+def test_timestamp_column_types(tmp_path: Path, column: pa.Array, expected: object) -> None:
+    path = tmp_path / "t.parquet"
+    pq.write_table(pa.table({"timestamp": column, "u.v": [1.0, 2.0]}), path)
+    if isinstance(expected, str):
+        with pytest.raises(LogError) as info:
+            io.read_log(path)
+        assert str(info.value) == f"{path}: {expected}"
+    else:
+        got = io.read_log(path).table["timestamp"]
+        assert got.dtype == np.int64 and got.tolist() == expected
+
+
+def test_stdin_can_be_opened_twice(make_log, monkeypatch: pytest.MonkeyPatch) -> None:
+    from cvatool.io import _detect, parquet
+
+    buf = stdio.BytesIO()
+    parquet.write(make_log(), buf)
+
+    class FakeStdin:
+        buffer = stdio.BytesIO(buf.getvalue())
+
+    monkeypatch.setattr(_detect, "_stdin", [])
+    monkeypatch.setattr("sys.stdin", FakeStdin())
+    cols, _ = io.read_columns("-")
+    assert cols == list(make_log().table.columns)
+    pd.testing.assert_frame_equal(io.read_log("-").table, make_log().table)

@@ -16,9 +16,18 @@ MCAP_MAGIC = b"\x89MCAP0\r\n"
 STDIN = "-"
 
 
+_stdin: list[bytes] = []
+
+
 def read_stdin() -> bytes:
-    """Return every byte of standard input (a log on stdin is buffered whole)."""
-    return sys.stdin.buffer.read()
+    """Return every byte of standard input, read once and kept for later calls.
+
+    A log on stdin is buffered whole, so that a command may open ``-`` more
+    than once (say :func:`~cvatool.io.read_columns`, then :func:`~cvatool.io.read_log`).
+    """
+    if not _stdin:
+        _stdin.append(sys.stdin.buffer.read())
+    return _stdin[0]
 
 
 def format_of(head: bytes) -> Format | None:

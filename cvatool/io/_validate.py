@@ -18,6 +18,7 @@ from ..contract import INPUT_RE, OUTPUT_RE, SPECIAL_COLUMNS
 from ..errors import LogError
 
 INTEGER_COLUMNS = ("timestamp", "episode")
+INT64_MAX = np.iinfo(np.int64).max
 
 
 def is_data_column(name: str) -> bool:
@@ -58,9 +59,11 @@ def check_names(path: str, names: Sequence[str]) -> None:
 def _integer(path: str, name: str, s: pd.Series) -> np.ndarray:
     if s.hasnans:
         raise LogError(path, f"column {name!r} has missing values")
-    if pd.api.types.is_datetime64_any_dtype(s.dtype):
-        return np.asarray(s.astype("datetime64[ns]").to_numpy().view(np.int64))
+    if pd.api.types.is_datetime64_any_dtype(s.dtype):  # ns since the epoch (UTC)
+        return np.asarray(pd.DatetimeIndex(s).as_unit("ns").asi8, dtype=np.int64)
     if pd.api.types.is_integer_dtype(s.dtype) and not pd.api.types.is_bool_dtype(s.dtype):
+        if pd.api.types.is_unsigned_integer_dtype(s.dtype) and len(s) and s.max() > INT64_MAX:
+            raise LogError(path, f"column {name!r} is out of the int64 range")
         return s.to_numpy(dtype=np.int64)
     raise LogError(path, f"column {name!r} is not integer ({s.dtype})")
 
@@ -99,12 +102,17 @@ def conform(path: str, table: pd.DataFrame) -> pd.DataFrame:
             columns["episode"] = np.zeros(len(table), dtype=np.int64)
     for name in table.columns:
         s = table[name]
-        if name in INTEGER_COLUMNS:
-            columns[name] = _integer(path, name, s)
-        elif name == "done":
-            columns[name] = _flag(path, name, s)
-        else:
-            columns[name] = _number(path, name, s)
+        try:
+            if name in INTEGER_COLUMNS:
+                columns[name] = _integer(path, name, s)
+            elif name == "done":
+                columns[name] = _flag(path, name, s)
+            else:
+                columns[name] = _number(path, name, s)
+        except (TypeError, ValueError, OverflowError) as err:
+            if isinstance(err, LogError):
+                raise
+            raise LogError(path, f"column {name!r} cannot be converted ({s.dtype})") from err
         if name == "timestamp" and "episode" not in table.columns:
             columns["episode"] = np.zeros(len(table), dtype=np.int64)
     return pd.DataFrame(columns, copy=False)
