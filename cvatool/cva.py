@@ -131,9 +131,12 @@ def canonical_fit(ws: WindowSet, layout: Layout, l: int, k: int, *,
     """Canonical variate analysis of ``p(t)`` and ``f(t)`` over one window set.
 
     Eq. 4: SVD of ``Spp^{-1/2} Spf Sff^{-1/2}`` with symmetric inverse square
-    roots; with ``project`` the three covariances are first conditioned on the
-    future inputs ``[u(t)..u(t+k-1)]`` (their least-squares effect removed:
-    Larimore 1990; Katayama 2005, Sec. 10.6; NOTES 9).  The state is still
+    roots, computed on the standardised channels (each divided by its standard
+    deviation over the windows; canonical correlations and variates do not
+    change, the accuracy does).  With ``project`` the three covariances are
+    first conditioned on the future inputs ``[u(t)..u(t+k-1)]`` (their
+    least-squares effect removed: Larimore 1990; Katayama 2005, Sec. 10.6;
+    NOTES 9).  The state is still
     computed from the raw mean-removed past: ``mu(t) = [I_n 0] U (p(t) - pbar)``.
 
     Raises
@@ -143,19 +146,27 @@ def canonical_fit(ws: WindowSet, layout: Layout, l: int, k: int, *,
     """
     ip, jf, ju = layout.past(l), layout.future(k), layout.future_inputs(k)
     s = ws.cov
-    spp, sff, spf = s[np.ix_(ip, ip)], s[np.ix_(jf, jf)], s[np.ix_(ip, jf)]
+    npast, nfut = len(ip), len(jf)
+    # Standardise every channel first (diagonal scaling): the canonical variates
+    # are invariant to it, and it keeps channels of very different scales from
+    # costing digits or looking singular.  U is mapped back to the raw p below.
+    sel = ip + jf + (ju if project else [])
+    sd = np.sqrt(np.diag(s)[sel])
+    sd = np.where(sd > 0.0, sd, 1.0)
+    z = s[np.ix_(sel, sel)] / np.outer(sd, sd)
+    npf = npast + nfut
     if project:
         # S_ab|u = S_ab - S_au S_uu^{-1} S_ub for a, b in {p, f}: one solve for both.
-        pf = ip + jf
-        cond = condition(s[np.ix_(pf, pf)], s[np.ix_(pf, ju)], s[np.ix_(ju, ju)],
-                         s[np.ix_(ju, pf)], "the covariance of the future inputs")
-        npst = len(ip)
-        spp, sff, spf = cond[:npst, :npst], cond[npst:, npst:], cond[:npst, npst:]
+        zpf = condition(z[:npf, :npf], z[:npf, npf:], z[npf:, npf:], z[npf:, :npf],
+                        "the covariance of the future inputs")
+    else:
+        zpf = z[:npf, :npf]
+    spp, sff, spf = zpf[:npast, :npast], zpf[npast:, npast:], zpf[:npast, npast:]
     wp = inv_sqrt_sym(spp, f"the past covariance at l={l}")
     wf = inv_sqrt_sym(sff, f"the future covariance at k={k}")
-    u_aux, s_aux, _ = np.linalg.svd(wp @ spf @ wf)
-    r = min(len(ip), len(jf))
-    state = (u_aux[:, :r].T @ wp)
+    u_aux, s_aux, _ = np.linalg.svd(wp @ spf @ wf)  # Eq. 4
+    r = min(npast, nfut)
+    state = (u_aux[:, :r].T @ wp) / sd[:npast]  # U = U_aux^T Spp^{-1/2}, on the raw p(t)
     it = layout.past(l, shift=1) + layout.y_now() + ip + layout.u_now()
     q, m, npast = len(layout.y_now()), len(layout.u_now()), len(ip)
     # mu(t+1) = U p(t+1) and mu(t) = U p(t), both around the mean of p(t) (Eq. 5).

@@ -228,14 +228,23 @@ def estimate_states(model: Model, u: ArrayLike, y: ArrayLike,
     rows = ya.shape[0]
     ua = np.asarray(u, dtype=np.float64).reshape(rows, model.m)
     ep = np.zeros(rows, np.int64) if episode is None else np.asarray(episode).reshape(-1)
-    big_p = np.concatenate([_lagged(ua, j) for j in range(1, model.l + 1)]
-                           + [_lagged(ya, j) for j in range(1, model.l + 1)], axis=1)
-    mu = (big_p - model.past_mean) @ model.estimator.T
-    same = np.ones(rows, dtype=bool)
-    same[:model.l] = False
-    for j in range(1, model.l + 1):
-        same[j:] &= ep[j:] == ep[:-j]
-    mu[~same | ~np.isfinite(big_p).all(axis=1)] = np.nan
+    m, p, l = model.m, model.p, model.l
+    # mu(t) = sum_j M_u,j u(t-j) + M_y,j y(t-j) - M past_mean, lag by lag (no (T, l(m+p)) array).
+    mu = np.full((rows, model.n), np.nan)
+    if rows > l:
+        acc = np.zeros((rows - l, model.n)) - model.estimator @ model.past_mean
+        for j in range(1, l + 1):
+            mu_u = model.estimator[:, (j - 1) * m:j * m]
+            mu_y = model.estimator[:, l * m + (j - 1) * p:l * m + j * p]
+            acc += ua[l - j:rows - j] @ mu_u.T + ya[l - j:rows - j] @ mu_y.T
+        mu[l:] = acc
+    finite = np.isfinite(ua).all(axis=1) & np.isfinite(ya).all(axis=1)
+    bad = np.concatenate([[0], np.cumsum(~finite)])
+    ok = np.zeros(rows, dtype=bool)
+    ok[l:] = bad[l:rows] - bad[:rows - l] == 0  # rows t-l .. t-1 finite
+    for j in range(1, l + 1):
+        ok[j:] &= ep[j:] == ep[:-j]  # rows t-l .. t in one episode
+    mu[~ok] = np.nan
     return mu
 
 
@@ -252,12 +261,6 @@ def predict(model: Model, u: ArrayLike, y: ArrayLike,
     ua = np.asarray(u, dtype=np.float64).reshape(ya.shape[0], model.m)
     mu = estimate_states(model, ua, ya, episode)
     return model.output_mean + mu @ model.C.T + (ua - model.input_mean) @ model.D.T
-
-
-def _lagged(a: Array, j: int) -> Array:
-    out = np.full_like(a, np.nan)
-    out[j:] = a[:-j]
-    return out
 
 
 def _json(v: Any) -> Any:

@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import reference_cva as ref
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from cvatool import cva
 
@@ -124,3 +126,19 @@ def test_block_toeplitz_gram_equals_window_product(n):
     sums, gram = window_gram(x, n, w)
     np.testing.assert_allclose(gram, z.T @ z, rtol=1e-12)
     np.testing.assert_allclose(sums, z.sum(axis=0), rtol=1e-12)
+
+
+@settings(max_examples=15, deadline=None)
+@given(scales=st.lists(st.floats(1e-3, 1e3), min_size=5, max_size=5),
+       project=st.booleans())
+def test_canonical_correlations_ignore_channel_scales(scales, project):
+    ep, u, y = _log(6)
+    ep, u, y = ep[:400], u[:400], y[:400]
+    layout = cva.Layout(2, 2, 3)
+    s = np.asarray(scales)
+    a = cva.canonical_fit(cva.accumulate([(ep, u, y)], 2, 2).window_set(2, 2), layout, 2, 2,
+                          project=project)
+    b = cva.canonical_fit(cva.accumulate([(ep, u * s[:2], y * s[2:])], 2, 2).window_set(2, 2),
+                          layout, 2, 2, project=project)
+    assert np.all((a.correlations >= 0) & (a.correlations <= 1))
+    np.testing.assert_allclose(a.correlations, b.correlations, atol=1e-8)
