@@ -313,25 +313,31 @@ class McapLogReader:
 
     def _flush(self, checker: RowChecker) -> pd.DataFrame:
         n = len(self._times)
-        values: dict[str, np.ndarray] = {}
+        fields: list[tuple[_Topic, list[tuple[str, str]]]] = []
         for topic in self._topics.values():
             if topic is None or not topic.docs:
                 continue
-            rows = np.asarray(topic.rows, dtype=np.int64)
-            fields = dict.fromkeys(chain.from_iterable(topic.docs))  # first-seen order
-            fields.pop("episode", None)
-            for field in fields:
-                col = topic.column(self.path, field)
+            keys = dict.fromkeys(chain.from_iterable(topic.docs))  # first-seen order
+            keys.pop("episode", None)
+            pairs = [(f, topic.column(self.path, f)) for f in keys]
+            for _, col in pairs:
                 self._known.setdefault(col, None)
-                values[col] = self._column(col, n, rows, [d.get(field) for d in topic.docs])
-            topic.rows, topic.docs = [], []
+            fields.append((topic, pairs))
         names = self.columns()
-        extra = [c for c in values if c not in names]
+        extra = [c for _, pairs in fields for _, c in pairs if c not in names]
         if extra:
             raise LogError(self.path, f"column {extra[0]!r} is not in the file's column list")
         if self._keep is None:
             check_names(self.path, names)
             self._keep = set(resolve_globs(self.path, names, self.globs))
+        values: dict[str, np.ndarray] = {}
+        for topic, pairs in fields:  # only the selected columns are built (and checked)
+            kept = [(f, c) for f, c in pairs if c in self._keep]
+            if kept:
+                rows = np.asarray(topic.rows, dtype=np.int64)
+                for field, col in kept:
+                    values[col] = self._column(col, n, rows, [d.get(field) for d in topic.docs])
+            topic.rows, topic.docs = [], []
         data: dict[str, np.ndarray] = {}
         for name in names:
             if name not in self._keep or (name == "timestamp" and self._synthesized):
