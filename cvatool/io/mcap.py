@@ -1,4 +1,4 @@
-"""The MCAP form of a log (``CONTRACT.md`` section 2): read, stream, salvage, write.
+"""The MCAP form of a log (``CONTRACT.md`` section 2): its layout, and writing it.
 
 Writing: one JSON message per channel and time step (``/cmd``, ``/obs/<agent>``,
 ``/reward``), each with an ``episode`` field and the step's ``log_time``
@@ -8,10 +8,10 @@ holds :attr:`Log.metadata` (with ``cvatool.contract``, as in Parquet),
 ``cvatool.mcap`` the column order and whether the timestamps were
 synthesized, so that reading gives back exactly the table.
 
-Reading iterates the raw records with the plain stream reader (the ``mcap``
-package has no JSON decoder) and decodes message data with :func:`json.loads`.
-A row is the run of consecutive messages sharing ``log_time`` and ``episode``
-in which no topic repeats.
+Reading (streamed, with salvage) is in :mod:`cvatool.io._mcap_reader`: a row
+is the run of consecutive messages sharing ``log_time`` and ``episode`` in
+which no topic repeats, so files from other writers that follow the contract
+read too.
 """
 
 from __future__ import annotations
