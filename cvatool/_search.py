@@ -160,7 +160,9 @@ def _paper(e: _Engine, lags: list[int]) -> tuple[int, int, list[str]]:
                 continue
             l2 = next(x for x in lags if e.top(x) >= nb)
             t2 = e.table(l2, min(l2 + 1, last) if paired else l2)
-            return l2, _best(t2), [f"AIC-best n={nb} at l={l} is inside its range; "
+            where = ("is inside its range" if nb < e.top(l)
+                     else f"is still at the top of its range at l_max={last}")
+            return l2, _best(t2), [f"AIC-best n={nb} at l={l} {where}; "
                                    f"smallest l holding it is {l2}"]
         if l == last:
             return l, nb, [f"reached l_max={last}"]
