@@ -171,7 +171,7 @@ def order_fit(cf: cva.CanonicalFit, n: int, m: int, q: int) -> OrderFit:
 
     ``[mu(t+1); y(t)] = Theta [mu(t); u(t)] + e`` with intercept (means removed);
     ``R = sum eps eps^T / N'`` over the y-part residuals ``eps`` is the residual
-    covariance ``Syy - Syr Srr^{-1} Sry``.
+    covariance ``Syy - Syr Srr^{-1} Sry``, computed by Cholesky elimination.
 
     Raises
     ------
@@ -187,9 +187,13 @@ def order_fit(cf: cva.CanonicalFit, n: int, m: int, q: int) -> OrderFit:
         theta = np.linalg.solve(h[reg, reg], h[reg, tgt]).T
     except np.linalg.LinAlgError as err:
         raise SingularCovarianceError(f"the regressors [mu(t); u(t)] at n={n}", 0, n + m) from err
-    ys = slice(n, n + q)
-    r = h[ys, ys] - theta[n:] @ h[reg, ys]
-    r = 0.5 * (r + r.T)
+    # R = Cov(y | mu_n, u) by elimination (no cancellation at high SNR).
+    joint = h[np.ix_(np.r_[n + q:2 * n + q + m, n:n + q], np.r_[n + q:2 * n + q + m, n:n + q])]
+    resid = nested_residuals(joint, n + m, rtol=0.0)
+    if len(resid) <= n + m:
+        raise SingularCovarianceError(f"the regressors [mu(t); u(t)] at n={n}", len(resid) - 1,
+                                      n + m)
+    r = resid[-1]
     sign, logdet = np.linalg.slogdet(r)
     if sign <= 0:
         raise SingularCovarianceError(f"the residual covariance R at n={n}", 0, q)

@@ -84,6 +84,8 @@ def test_states_and_predictions_match_reference(fitted):
     resid = y[ts] - model.predict(mod, u, y, ep)[ts]
     np.testing.assert_allclose(resid, plain.eps[mod.n], rtol=1e-7, atol=1e-8)
     np.testing.assert_allclose(resid.T @ resid / len(ts), mod.noise_covariance, rtol=1e-8)
+    assert np.linalg.slogdet(mod.noise_covariance)[1] == pytest.approx(mod.log_det_R, abs=1e-10)
+    assert mod.log_det_R == pytest.approx(plain.log_det_R[mod.n], abs=1e-9)
     assert np.isnan(mu[:mod.l]).all() and np.isnan(mu[600:600 + mod.l]).all()
     assert np.isnan(mu[301:302 + mod.l]).all() and np.isfinite(mu[302 + mod.l]).all()
 
