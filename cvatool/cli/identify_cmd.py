@@ -103,6 +103,23 @@ def _emit(outcome: Outcome[LogResult], as_json: bool) -> bool:
     return ok
 
 
+def _split_one(
+    path: str, parts: int, kw: dict[str, Any], executor: Any, scheduler: str | None, jobs: int
+) -> Outcome[LogResult]:
+    """Identify one log by row ranges; its failure becomes its outcome."""
+    from ..errors import CvatoolError
+    from ..split import identify_split
+
+    try:
+        value = identify_split(
+            path, parts, columns=kw["columns"], agents=kw["agents"], options=kw["options"],
+            executor=executor, scheduler=scheduler, jobs=jobs, out_dir=kw["out_dir"],
+        )  # fmt: skip
+    except CvatoolError as err:
+        return Outcome(path, error=str(err))
+    return Outcome(path, value=value)
+
+
 @app.command()
 def identify(
     logs: LogsArg,
@@ -131,6 +148,16 @@ def identify(
     jobs: JobsOpt = DEFAULT_JOBS,
     executor: ExecutorOpt = "process",
     scheduler: SchedulerOpt = None,
+    split: Annotated[
+        int | None,
+        typer.Option(
+            "--split",
+            min=1,
+            metavar="PARTS",
+            help="Cut each log into PARTS row ranges accumulated by the workers, then merged "
+            "(for a log too big for one machine; equal to one pass).",
+        ),
+    ] = None,
 ) -> None:
     """Identify each agent of each log with CVA and AIC (paper Eqs. 1-7).
 
@@ -156,6 +183,11 @@ def identify(
             nested=len(paths) > 1,
         )
         all_ok = True
+        if split is not None:
+            for path in paths:
+                outcome = _split_one(path, split, job.keywords, executor, scheduler, jobs)
+                all_ok &= _emit(outcome, as_json)
+            paths = []
         with progress_callback(len(paths)) as tick:
             for outcome in run_ordered(
                 job, paths, jobs=jobs, executor=executor, scheduler=scheduler, on_done=tick

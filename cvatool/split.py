@@ -1,0 +1,204 @@
+"""Identify one log too big for one machine: accumulate row ranges apart, merge, search.
+
+The one-pass statistics of :mod:`cvatool.cva` are sums over windows, each
+window counted at its anchor row.  A log of ``N`` rows is cut into anchor
+ranges ``[a_i, a_{i+1})``; part ``i`` reads the rows its windows touch
+(:func:`cvatool.cva.rows_needed`: ``l_max`` rows before its first anchor and
+``k_max - 1`` after its last), counts only its own anchors, and the parts'
+:class:`~cvatool.cva.WindowStats` merge exactly (episode boundaries and NaN
+gaps at a range edge included, since every window sees all of its rows).
+The search then runs once on the merged, small matrices.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from . import cva, io, order
+from .batch import Executor, run_ordered
+from .contract import agent_columns, agent_names, input_columns
+from .errors import CvatoolError, IdentificationError, LogError
+from .model import Model
+from .pipeline import AgentResult, LogResult
+
+__all__ = ["accumulate_range", "anchor_ranges", "identify_split"]
+
+Shifts = dict[str, np.ndarray]
+
+
+def anchor_ranges(n_rows: int, parts: int) -> list[tuple[int, int]]:
+    """Cut anchors ``0 .. n_rows-1`` into ``parts`` contiguous ranges of near-equal size."""
+    edges = np.linspace(0, n_rows, max(1, min(parts, n_rows)) + 1).round().astype(int)
+    return [(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:], strict=True) if b > a]
+
+
+def _columns(
+    names: Sequence[str], agents: Sequence[str] | None
+) -> tuple[list[str], dict[str, list[str]]]:
+    ins = input_columns(names)
+    chosen = list(agents) if agents else agent_names(names)
+    return ins, {a: agent_columns(names, a) for a in chosen}
+
+
+def accumulate_range(
+    log: str,
+    anchors: tuple[int, int],
+    *,
+    columns: Sequence[str] | None,
+    agents: Sequence[str] | None,
+    l_max: int,
+    k_max: int,
+    shifts: Shifts | None = None,
+    chunk_rows: int = 65536,
+) -> dict[str, cva.WindowStats]:
+    """Accumulate every agent's windows anchored in ``anchors`` (one worker's part).
+
+    Parameters
+    ----------
+    log : str
+        Path of the log (every worker reads it; ``-`` is not splittable).
+    anchors : (int, int)
+        The anchor rows ``[start, stop)`` this part counts.
+    columns, agents
+        Column globs read and agents identified.
+    l_max, k_max : int
+        The search's largest horizons.
+    shifts : dict, optional
+        Per-agent channel shifts shared by all parts (merging re-shifts
+        exactly otherwise, at the cost of rounding).
+    chunk_rows : int
+        Rows per streamed chunk.
+    """
+    start, stop = anchors
+    lo, hi = cva.rows_needed(start, stop, l_max, k_max, 2**62)
+    accs: dict[str, cva.Accumulator] = {}
+    ins: list[str] = []
+    outs: dict[str, list[str]] = {}
+    row = 0
+    for chunk in io.iter_chunks(log, columns=columns, chunk_rows=chunk_rows):
+        if not accs and not outs:
+            ins, outs = _columns(list(chunk.columns), agents)
+            for a, cols in outs.items():
+                accs[a] = cva.Accumulator(
+                    l_max, k_max, len(ins), len(cols), shift=None if shifts is None else shifts[a],
+                    row_offset=lo, anchor_start=start, anchor_stop=stop,
+                )  # fmt: skip
+        a0, a1 = max(lo - row, 0), min(hi - row, len(chunk))
+        row += len(chunk)
+        if a1 <= a0:
+            if row >= hi:
+                break
+            continue
+        part = chunk.iloc[a0:a1]
+        ep = part["episode"].to_numpy(np.int64)
+        u = part[ins].to_numpy(np.float64)
+        for a, acc in accs.items():
+            acc.update(ep, u, part[outs[a]].to_numpy(np.float64))
+        if row >= hi:
+            break
+    return {a: acc.finish() for a, acc in accs.items()}
+
+
+def _layout(
+    log: str, columns: Sequence[str] | None, agents: Sequence[str] | None
+) -> tuple[list[str], dict[str, list[str]], Shifts]:
+    """Inputs, each agent's outputs, and channel shifts shared by every part.
+
+    The shifts are the finite means of the first chunk, as a single pass uses.
+    """
+    chunk = next(iter(io.iter_chunks(log, columns=columns, chunk_rows=65536)), None)
+    if chunk is None:
+        raise LogError(log, "the log has no rows")
+    ins, outs = _columns(list(chunk.columns), agents)
+    shifts: Shifts = {}
+    for a, cols in outs.items():
+        x = chunk[ins + cols].to_numpy(np.float64)
+        finite = np.isfinite(x)
+        cnt = finite.sum(axis=0)
+        shifts[a] = np.where(cnt > 0, np.where(finite, x, 0).sum(axis=0) / np.maximum(cnt, 1), 0)
+    return ins, outs, shifts
+
+
+def _count_rows(log: str, columns: Sequence[str] | None) -> int:
+    return sum(len(c) for c in io.iter_chunks(log, columns=columns, chunk_rows=262144))
+
+
+def identify_split(
+    log: str,
+    parts: int,
+    *,
+    columns: Sequence[str] | None = None,
+    agents: Sequence[str] | None = None,
+    options: order.SearchOptions | None = None,
+    executor: Executor = "process",
+    scheduler: str | None = None,
+    jobs: int = 1,
+    out_dir: Any = None,
+) -> LogResult:
+    """Identify the agents of one log from ``parts`` row ranges reduced on workers.
+
+    Results equal :func:`cvatool.pipeline.identify_path` on the same log
+    (to rounding, ~1e-12 relative).
+
+    Raises
+    ------
+    LogError
+        The log cannot be read, or is standard input.
+    CvatoolError
+        A part failed (its message says which).
+    """
+    if log == "-":
+        raise LogError(log, "standard input cannot be split by row ranges; use a file")
+    opts = options or order.SearchOptions()
+    l_max, k_max = opts.horizons()
+    ins, outs, shifts = _layout(log, columns, agents)
+    ranges = anchor_ranges(_count_rows(log, columns), parts)
+    job = functools.partial(
+        _accumulate_part, log, columns=columns, agents=agents, l_max=l_max, k_max=k_max,
+        shifts=shifts,
+    )  # fmt: skip
+    keys = [f"{a}:{b}" for a, b in ranges]
+    merged: dict[str, cva.WindowStats] = {}
+    for outcome in run_ordered(job, keys, jobs=jobs, executor=executor, scheduler=scheduler):
+        if outcome.error is not None or outcome.value is None:
+            raise CvatoolError(outcome.error or f"{log}: rows {outcome.item} failed")
+        for a, st in outcome.value.items():
+            merged[a] = st if a not in merged else merged[a].merge(st)
+    return _search_merged(log, merged, ins, outs, opts, out_dir)
+
+
+def _accumulate_part(log: str, key: str, **kw: Any) -> dict[str, cva.WindowStats]:
+    start, stop = (int(v) for v in key.split(":"))
+    return accumulate_range(log, (start, stop), **kw)
+
+
+def _search_merged(
+    log: str,
+    merged: dict[str, cva.WindowStats],
+    ins: list[str],
+    outs: dict[str, list[str]],
+    opts: order.SearchOptions,
+    out_dir: Any,
+) -> LogResult:
+    from .pipeline import model_path
+
+    results: list[AgentResult] = []
+    for a, stats in merged.items():
+        try:
+            ident = order.search(stats, opts, agent=a, inputs=ins, outputs=outs[a])
+        except IdentificationError as err:
+            results.append(AgentResult(a, error=f"{log}: {err}"))
+            continue
+        doc = Model.from_identification(ident, a, ins, outs[a], source=log).to_dict()
+        path = None
+        if out_dir is not None:
+            target = model_path(out_dir, log, a, nested=False)
+            target.parent.mkdir(parents=True, exist_ok=True)
+            io.write_json_atomic(target, doc)
+            path = str(target)
+        results.append(AgentResult(a, model=doc, path=path))
+    return LogResult(log, results)
