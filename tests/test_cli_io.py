@@ -271,3 +271,17 @@ def test_every_command_has_help() -> None:
         for param in command.params:
             if isinstance(param, typer.core.TyperOption) and param.name != "help":
                 assert (param.help or "").strip(), f"{name} {param.opts} has no help"
+
+
+def test_outputs_get_the_umask_mode_not_a_private_one(tmp_path: Path) -> None:
+    import os
+
+    from cvatool.io import atomic_output
+
+    old = os.umask(0o022)
+    try:
+        with atomic_output(tmp_path / "out.txt") as tmp:
+            tmp.write_text("x")
+    finally:
+        os.umask(old)
+    assert (tmp_path / "out.txt").stat().st_mode & 0o777 == 0o644
