@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+import functools
 import json
 
 import typer
 from rich.table import Table
 
 from .. import io
-from ._app import app, reported_errors, stdout_console, warning_line
+from ..batch import expand_paths, run_ordered
+from ._app import app, error_line, reported_errors, stdout_console, warning_line
+from ._options import DEFAULT_JOBS, JobsOpt, LogsArg
+from ._progress import progress_callback
 
 LOG_HELP = "Log file, Parquet or MCAP (found by content), or - for stdin."
 AGENT_HELP = "Only this agent's outputs: the columns y.AGENT.*."
@@ -54,21 +58,39 @@ def render(summary: io.LogSummary) -> None:
 
 @app.command()
 def inspect(
-    log: str = typer.Argument(..., help=LOG_HELP, metavar="LOG"),
-    as_json: bool = typer.Option(False, "--json", help="Print one JSON document instead."),
+    logs: LogsArg,
+    as_json: bool = typer.Option(
+        False, "--json", help="Print one JSON document per log (a line each) instead."
+    ),
     agent: str | None = typer.Option(None, "--agent", help=AGENT_HELP),
     inputs: str | None = typer.Option(None, "--inputs", help=INPUTS_HELP),
     outputs: str | None = typer.Option(None, "--outputs", help=OUTPUTS_HELP),
     salvage: bool = typer.Option(False, "--salvage", help=SALVAGE_HELP),
+    jobs: JobsOpt = DEFAULT_JOBS,
 ) -> None:
     """Show a log's steps, episodes, duration and rate, and each column's agent, % observed,
     min and max.  The log is streamed, so any size fits in memory."""
     with reported_errors():
         globs = io.column_globs(inputs=inputs, agent=agent, outputs=outputs)
-        summary = io.summarize(log, globs, salvage=salvage)
-    if summary.salvaged is not None:
-        warning_line(f"{log}: salvaged {summary.salvaged} messages before the cut")
-    if as_json:
-        typer.echo(json.dumps(summary.to_dict()))
-    else:
-        render(summary)
+        paths = expand_paths(logs)
+        job = functools.partial(io.summarize, columns=globs, salvage=salvage)
+        failed = False
+        with progress_callback(len(paths)) as tick:
+            for outcome in run_ordered(job, paths, jobs=jobs, on_done=tick):
+                summary = outcome.value
+                if summary is None:
+                    failed = True
+                    error_line(outcome.error or f"{outcome.item}: failed")
+                    if as_json:
+                        typer.echo(json.dumps({"log": outcome.item, "error": outcome.error}))
+                    continue
+                if summary.salvaged is not None:
+                    warning_line(
+                        f"{outcome.item}: salvaged {summary.salvaged} messages before the cut"
+                    )
+                if as_json:
+                    typer.echo(json.dumps({"log": outcome.item, **summary.to_dict()}))
+                else:
+                    render(summary)
+    if failed:
+        raise typer.Exit(1)

@@ -1,0 +1,70 @@
+"""Batch use from the shell (issue 3): many logs, globs, JSON lines, pipelines."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from cvatool.cli import app
+
+
+@pytest.fixture(scope="module")
+def sim_logs(tmp_path_factory: pytest.TempPathFactory) -> list[Path]:
+    folder = tmp_path_factory.mktemp("runs")
+    runner = CliRunner()
+    paths = []
+    for seed, ext in [(0, "mcap"), (1, "parquet")]:
+        path = folder / f"run{seed}.{ext}"
+        res = runner.invoke(
+            app, ["sim", "--task", "explore", "--opponent", "stationary", "--episodes", "1",
+                  "--steps", "3000", "--seed", str(seed), "-o", str(path)],
+        )  # fmt: skip
+        assert res.exit_code == 0, res.stderr
+        paths.append(path)
+    return paths
+
+
+def test_inspect_many_logs_by_glob_one_json_line_each(sim_logs: list[Path]) -> None:
+    folder = sim_logs[0].parent
+    bad = folder / "zz_bad.parquet"
+    bad.write_bytes(b"not a log")
+    try:
+        res = CliRunner().invoke(app, ["inspect", str(folder / "*"), "--json", "--jobs", "2"])
+    finally:
+        bad.unlink()
+    assert res.exit_code == 1
+    lines = [json.loads(line) for line in res.stdout.splitlines()]
+    assert [d["log"] for d in lines] == [str(p) for p in sorted(sim_logs)] + [str(bad)]
+    assert lines[0]["steps"] == 3000 and "error" in lines[-1]
+    assert res.stderr.count("cvatool: error:") == 1
+
+
+def test_classify_several_logs_gives_one_line_per_log_and_agent(sim_logs: list[Path]) -> None:
+    res = CliRunner().invoke(app, ["classify", *map(str, sim_logs), "--json"])
+    rows = [json.loads(line) for line in res.stdout.splitlines()]
+    assert {r["agent"] for r in rows} <= {"ball", "goal", "line", "agent"}
+    assert all(r["class"] in ("stationary", "passive", "active") for r in rows)
+
+
+def test_sim_to_stdout_piped_into_identify_from_stdin(tmp_path: Path) -> None:
+    """`cvatool sim ... -o - | cvatool identify - --json` in a real shell pipeline."""
+    cmd = [sys.executable, "-m", "cvatool"]
+    sim = subprocess.Popen(
+        [*cmd, "sim", "--task", "explore", "--opponent", "stationary", "--episodes", "1",
+         "--steps", "3000", "--seed", "3", "-o", "-"],
+        stdout=subprocess.PIPE,
+    )  # fmt: skip
+    ident = subprocess.run(
+        [*cmd, "identify", "-", "--agent", "ball", "--json"],
+        stdin=sim.stdout, capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert sim.wait(timeout=300) == 0
+    assert ident.returncode == 0, ident.stderr
+    (line,) = ident.stdout.splitlines()
+    doc = json.loads(line)
+    assert doc["log"] == "-" and doc["agent"] == "ball" and doc["n"] >= 1
