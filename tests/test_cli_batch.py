@@ -68,3 +68,37 @@ def test_sim_to_stdout_piped_into_identify_from_stdin(tmp_path: Path) -> None:
     (line,) = ident.stdout.splitlines()
     doc = json.loads(line)
     assert doc["log"] == "-" and doc["agent"] == "ball" and doc["n"] >= 1
+
+
+def test_ctrl_c_exits_130_with_one_line_and_no_partial_files(tmp_path: Path) -> None:
+    import signal
+    import time
+
+    import numpy as np
+    import pandas as pd
+
+    from cvatool import io
+    from cvatool.contract import Log
+
+    rng = np.random.default_rng(0)
+    rows = 200_000
+    table = pd.DataFrame(
+        {"u.a": rng.normal(size=rows), **{f"y.obj.f{j}": rng.normal(size=rows) for j in range(4)}}
+    )
+    log = tmp_path / "big.parquet"
+    io.write_log(Log(table=table, metadata={}), log)
+    out = tmp_path / "models"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "cvatool", "identify", *[str(log)] * 30, "-o", str(out),
+         "--jobs", "2", "--procedure", "aic"],
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    time.sleep(2.0)
+    assert proc.poll() is None, "the batch finished before the interrupt: make it bigger"
+    proc.send_signal(signal.SIGINT)
+    assert proc.wait(timeout=120) == 130
+    assert proc.stderr is not None and proc.stderr.read() == "cvatool: error: interrupted\n"
+    leftovers = [p.name for p in tmp_path.rglob("*") if p.name.endswith(".tmp")]
+    assert leftovers == []
+    for model in out.rglob("*.json"):
+        json.loads(model.read_text())  # every file that exists is complete
