@@ -82,6 +82,9 @@ class Accumulator:
         self._real = np.zeros(l_max, dtype=bool)
         self._ep = np.full(l_max, np.iinfo(np.int64).min, dtype=np.int64)
         self._start = row_offset - l_max  # global index of carry row 0
+        self._pending: list[tuple[Array, NDArray[np.bool_], NDArray[np.bool_],
+                                  NDArray[np.int64]]] = []
+        self._n_pending = 0
 
     def update(self, episode: ArrayLike, u: ArrayLike, y: ArrayLike) -> None:
         """Add a chunk of consecutive rows (see :data:`Chunk`).
@@ -113,6 +116,7 @@ class Accumulator:
         if pad:
             self._push(np.zeros((pad, self.m + self.q)), np.zeros(pad, bool), np.zeros(pad, bool),
                        np.full(pad, np.iinfo(np.int64).min, dtype=np.int64))
+        self._flush()
         if self._stats is None:
             self._stats = WindowStats.empty(self.l_max, self.k_max, self.m, self.q,
                                             np.zeros(self.m + self.q) if self._shift is None
@@ -121,9 +125,21 @@ class Accumulator:
 
     def _push(self, xs: Array, clean: NDArray[np.bool_], real: NDArray[np.bool_],
               ep: NDArray[np.int64]) -> None:
+        # Small chunks wait until a block of ``block_rows`` rows is full.
+        self._pending.append((xs, clean, real, ep))
+        self._n_pending += xs.shape[0]
+        if self._n_pending >= self.block_rows:
+            self._flush()
+
+    def _flush(self) -> None:
+        if not self._pending:
+            return
         if self._stats is None:
             shift = self._shift if self._shift is not None else np.zeros(self.m + self.q)
             self._stats = WindowStats.empty(self.l_max, self.k_max, self.m, self.q, shift)
+        parts = self._pending
+        self._pending, self._n_pending = [], 0
+        xs, clean, real, ep = (np.concatenate([p[i] for p in parts]) for i in range(4))
         step = self.block_rows
         for lo in range(0, xs.shape[0], step):
             self._push_block(xs[lo:lo + step], clean[lo:lo + step], real[lo:lo + step],

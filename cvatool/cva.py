@@ -57,7 +57,8 @@ Chunk = tuple[ArrayLike, ArrayLike, ArrayLike]
 
 def accumulate(chunks: Iterable[Chunk], l_max: int, k_max: int, *,
                shift: ArrayLike | None = None, row_offset: int = 0,
-               anchor_start: int | None = None, anchor_stop: int | None = None) -> WindowStats:
+               anchor_start: int | None = None, anchor_stop: int | None = None,
+               block_rows: int = 262144) -> WindowStats:
     """Accumulate :class:`WindowStats` in one streaming pass over chunks of rows.
 
     Parameters
@@ -66,7 +67,7 @@ def accumulate(chunks: Iterable[Chunk], l_max: int, k_max: int, *,
         Consecutive rows in time order; NaN marks a missing value.
     l_max, k_max : int
         Largest past horizon ``l`` and future horizon ``k`` the search will use.
-    shift, row_offset, anchor_start, anchor_stop
+    shift, row_offset, anchor_start, anchor_stop, block_rows
         See :class:`Accumulator`.  To split a log of ``N`` rows by anchor
         ranges, give each part the rows :func:`rows_needed` returns, with
         ``row_offset`` its first row; the parts' stats merge exactly.
@@ -88,7 +89,8 @@ def accumulate(chunks: Iterable[Chunk], l_max: int, k_max: int, *,
             m = ua.shape[1] if ua.ndim == 2 else 1
             q = ya.shape[1] if ya.ndim == 2 else 1
             acc = Accumulator(l_max, k_max, m, q, shift=shift, row_offset=row_offset,
-                              anchor_start=anchor_start, anchor_stop=anchor_stop)
+                              anchor_start=anchor_start, anchor_stop=anchor_stop,
+                              block_rows=block_rows)
         acc.update(ep, ua, ya)
     if acc is None:
         raise ValueError("accumulate needs at least one chunk")

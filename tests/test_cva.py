@@ -52,12 +52,13 @@ def test_window_set_moments_match_direct_computation(l, k, gappy):
                                atol=1e-11 * np.abs(want).max())
 
 
-def test_chunking_does_not_change_the_result():
+@pytest.mark.parametrize("block_rows", [7, 50, 262144])
+def test_chunking_does_not_change_the_result(block_rows):
     ep, u, y = _log(1)
     one = cva.accumulate([(ep, u, y)], L, K)
     cuts = [0, 1, 2, 7, 299, 300, 301, 555, 556, 899, 900]
     pieces = [(ep[a:b], u[a:b], y[a:b]) for a, b in zip(cuts[:-1], cuts[1:], strict=True)]
-    many = cva.accumulate(pieces, L, K, shift=one.shift)
+    many = cva.accumulate(pieces, L, K, shift=one.shift, block_rows=block_rows)
     np.testing.assert_array_equal(one.counts, many.counts)
     np.testing.assert_allclose(many.cross, one.cross, rtol=1e-12, atol=1e-9)
 
