@@ -11,15 +11,19 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .contract import CONTRACT_VERSION
 from .errors import ModelError
+
+if TYPE_CHECKING:
+    from .order import Identification
 
 Array = NDArray[np.float64]
 LAYOUT = "u(t-1..t-l),y(t-1..t-l)"
@@ -106,9 +110,18 @@ class Model:
         return self.n / self.p
 
     @classmethod
-    def from_identification(cls, ident: Any, agent: str, inputs: Any, outputs: Any,
-                            source: str = "<memory>") -> Model:
-        """Build a model from a :class:`cvatool.order.Identification`."""
+    def from_identification(cls, ident: Identification, agent: str, inputs: Sequence[str],
+                            outputs: Sequence[str], source: str = "<memory>") -> Model:
+        """Build a model from a :class:`cvatool.order.Identification`.
+
+        Raises
+        ------
+        ValueError
+            If the numbers of names do not match the identification's m and q.
+        """
+        if len(inputs) != ident.m or len(outputs) != ident.q:
+            raise ValueError(f"{len(inputs)} inputs and {len(outputs)} outputs named for a model "
+                             f"with m={ident.m}, p={ident.q}")
         rows = tuple({"l": r.l, "k": r.k, "n": r.n, "log_det_R": r.log_det_R, "aic": r.aic,
                       "n_windows": r.n_windows, "windows": r.windows, "selected": r.selected}
                      for r in ident.search)

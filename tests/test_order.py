@@ -225,3 +225,22 @@ def test_degenerate_collinear_features():
 def test_bad_options_are_refused(key, value):
     with pytest.raises(ValueError, match=key):
         order.SearchOptions(**{key: value})
+
+
+@pytest.mark.parametrize("project", [True, False])
+def test_canonical_correlations_of_every_table_match_reference(project):
+    u, y, ep = _gappy_log(14)
+    stats = cva.accumulate([(ep, u, y)], 3, 3)
+    layout = cva.Layout(3, 2, 2)
+    for lw in (1, 2, 3):
+        ts = ref.valid_windows(ep, u, y, lw, lw)
+        for l in range(1, lw + 1):
+            got = cva.canonical_fit(stats.window_set(lw, lw), layout, l, l, project=project)
+            plain = ref.fit(u, y, ts, l, l, project=project)
+            assert got.windows.count == len(ts)
+            np.testing.assert_allclose(got.correlations, plain.correlations, rtol=1e-8,
+                                       atol=1e-10)
+            rows, _ = order.log_det_table(got, list(plain.log_det_R), 2, 2)
+            for n, logdet, aic in rows:
+                assert logdet == pytest.approx(plain.log_det_R[n], rel=1e-8, abs=1e-9)
+                assert aic == pytest.approx(plain.aic[n], rel=1e-8, abs=1e-7)
