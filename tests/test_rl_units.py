@@ -254,3 +254,19 @@ def _windows_ep(enc: CVAEncoder, u: np.ndarray, y: np.ndarray,
     first = np.flatnonzero(starts)
     n_hist = np.arange(len(u)) - first[np.cumsum(starts) - 1] + 1
     return uh, yh, n_hist
+
+
+def test_inputs_at_mean_makes_mu_independent_of_the_actions() -> None:
+    est = _toy_estimator(l_=2)
+    enc = CVAEncoder([est], inputs_at_mean=True, use_current_frame=True)
+    rng = np.random.default_rng(9)
+    y = rng.normal(size=(8, 2))
+    u1 = rng.integers(-1, 2, size=(8, 2)).astype(float)
+    u2 = rng.integers(-1, 2, size=(8, 2)).astype(float)
+    mu1 = enc.mu(*_windows(enc, u1, y))
+    mu2 = enc.mu(*_windows(enc, u2, y))
+    np.testing.assert_allclose(mu1, mu2, equal_nan=True)
+    # mu(t+1) with every input at its mean: only the y blocks [y(t); y(t-1)] act
+    t = 4
+    past = np.concatenate([est.past_mean[:4], y[t], y[t - 1]])
+    np.testing.assert_allclose(mu1[t], est.matrix @ (past - est.past_mean))

@@ -71,6 +71,10 @@ def learn_command(
         "--current-frame/--past-frames",
         help="cva: mu(t+1) with u(t) at its mean (uses the newest frame) or the paper's mu(t).")]
     = False,
+    inputs_at_mean: Annotated[bool, typer.Option(
+        "--inputs-at-mean/--inputs-in-state",
+        help="cva: set the window's inputs to their mean (mu from observations only), so the "
+             "action just taken cannot change the state by itself.")] = False,
     dims: Annotated[str | None, typer.Option(
         help="cva: keep the first k elements of an agent's mu, e.g. ball=4,goal=1.")] = None,
     alpha: Annotated[float | None, typer.Option(
@@ -125,7 +129,8 @@ def learn_command(
         if offline:
             result, off = rl_learn.learn_offline(
                 [str(p) for p in logs or []], state, models, task=task, agents=subset,
-                bins=edges, use_current_frame=current_frame, dims=keep, gamma=gamma,
+                bins=edges, use_current_frame=current_frame, inputs_at_mean=inputs_at_mean,
+                dims=keep, gamma=gamma,
                 max_hold=max_hold, tol=tol, fallback=fallback)
             if not off.converged_:
                 err.print(f"cvatool: warning: not converged after {off.sweeps_} sweeps "
@@ -136,7 +141,8 @@ def learn_command(
             try:
                 encoder, ests = rl_learn.make_encoder(
                     state, task, models, agents=subset, bins=edges,
-                    use_current_frame=current_frame, dims=keep)
+                    use_current_frame=current_frame, inputs_at_mean=inputs_at_mean,
+                    dims=keep)
             except CvatoolError:
                 raise
             except ValueError as e:

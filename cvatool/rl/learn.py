@@ -48,6 +48,7 @@ def make_encoder(
     agents: Sequence[str] | None = None,
     bins: Sequence[float] = PAPER_BINS,
     use_current_frame: bool = False,
+    inputs_at_mean: bool = False,
     current_data: NDArray[np.float64] | None = None,
     dims: Mapping[str, int] | None = None,
 ) -> tuple[StateEncoder, list[AgentEstimator]]:
@@ -69,7 +70,7 @@ def make_encoder(
     ests = [e.truncated(min(dims[e.agent], e.n)) if dims and e.agent in dims else e
             for e in ests]
     if kind == "cva":
-        return CVAEncoder(ests, bins, use_current_frame), ests
+        return CVAEncoder(ests, bins, use_current_frame, inputs_at_mean), ests
     cols = [c for e in ests for c in e.outputs]
     st = Standardizer()
     if current_data is not None:
@@ -164,6 +165,7 @@ def learn_offline(
     agents: Sequence[str] | None = None,
     bins: Sequence[float] = PAPER_BINS,
     use_current_frame: bool = False,
+    inputs_at_mean: bool = False,
     dims: Mapping[str, int] | None = None,
     gamma: float = 0.95,
     max_hold: int = DEFAULT_MAX_HOLD,
@@ -207,7 +209,8 @@ def learn_offline(
                          (CurrentEncoder(cols, Standardizer().fit(data), bins), []))
     else:
         encoder, ests = make_encoder(kind, task, models, agents=agents, bins=bins,
-                                     use_current_frame=use_current_frame, dims=dims)
+                                     use_current_frame=use_current_frame,
+                                     inputs_at_mean=inputs_at_mean, dims=dims)
     index = StateIndex(len(encoder.state_columns))
     parts: list[MacroTransitions] = []
     for src, log in tables:

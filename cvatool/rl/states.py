@@ -111,6 +111,12 @@ class CVAEncoder(StateEncoder):
         u(t..t-l+1), y(t..t-l+1) with the not-yet-chosen u(t) at its mean:
         the state of the newest frame before the action (NOTES.md 13: mu(t)
         lags by one frame).
+    inputs_at_mean : bool
+        True: every input slot of the window is set to its mean, so that mu
+        depends on the observations only.  With the inputs in the window, the
+        action just chosen enters mu at the next tick, the quantized state
+        changes because of the action itself, and every hold ends after one
+        tick (the action persistence of the paper never takes effect).
     """
 
     kind = "cva"
@@ -120,10 +126,12 @@ class CVAEncoder(StateEncoder):
         estimators: Sequence[AgentEstimator],
         bins: Sequence[float] = PAPER_BINS,
         use_current_frame: bool = False,
+        inputs_at_mean: bool = False,
     ) -> None:
         self.estimators = list(estimators)
         self.bins = tuple(float(b) for b in bins)
         self.use_current_frame = use_current_frame
+        self.inputs_at_mean = inputs_at_mean
         if not self.estimators:
             raise ValueError("the cva state needs at least one model")
         self.input_columns = self.estimators[0].inputs
@@ -159,6 +167,8 @@ class CVAEncoder(StateEncoder):
                 u_part = u_hist[:, : e.l].reshape(b, -1)
                 y_win = y_hist[:, 1 : e.l + 1][:, :, idx]
                 need = e.l + 1
+            if self.inputs_at_mean:
+                u_part = np.broadcast_to(e.past_mean[: e.l * e.m], (b, e.l * e.m))
             past = np.concatenate([u_part, y_win.reshape(b, -1)], axis=1)
             ok = (n_hist >= need) & np.isfinite(past).all(axis=1)
             mu = np.full((b, e.n), np.nan)
@@ -179,6 +189,7 @@ class CVAEncoder(StateEncoder):
             "kind": self.kind,
             "bins": list(self.bins),
             "use_current_frame": self.use_current_frame,
+            "inputs_at_mean": self.inputs_at_mean,
             "agents": [e.agent for e in self.estimators],
             "estimators": [e.to_dict() for e in self.estimators],
         }
@@ -267,7 +278,8 @@ def encoder_from_dict(d: Mapping[str, Any]) -> StateEncoder:
             AgentEstimator.from_dict(e, str(e.get("source", "<qtable>")), str(e.get("sha256", "")))
             for e in d["estimators"]
         ]
-        return CVAEncoder(ests, d["bins"], bool(d.get("use_current_frame", False)))
+        return CVAEncoder(ests, d["bins"], bool(d.get("use_current_frame", False)),
+                          bool(d.get("inputs_at_mean", False)))
     if kind == "current":
         st = Standardizer()
         st.mean_ = np.asarray(d["mean"], dtype=float)
