@@ -148,27 +148,30 @@ class Accumulator:
     def _push_block(self, xs: Array, clean: NDArray[np.bool_], real: NDArray[np.bool_],
                     ep: NDArray[np.int64]) -> None:
         assert self._stats is not None
-        x = np.ascontiguousarray(np.concatenate([self._x, xs]))
+        L, K, W = self.l_max, self.k_max, self.width
+        # Carry + block + W zero rows (padding for the lag sums, never a window's data).
+        x = np.concatenate([self._x, xs, np.zeros((W, self.m + self.q))])
         cl = np.concatenate([self._clean, clean])
         rl = np.concatenate([self._real, real])
         e = np.concatenate([self._ep, ep])
-        L, K, W = self.l_max, self.k_max, self.width
-        n_win = x.shape[0] - W + 1
+        rows = cl.shape[0]
+        n_win = rows - W + 1
         if n_win > 0:
             anchors = np.arange(L, L + n_win)
             glob = self._start + anchors
             inside = (glob >= self.anchor_start) & (glob < self.anchor_stop)
-            self._count_classes(cl, rl, e, anchors, inside)
             before, remaining = _runs(cl, e)
+            self._count_classes(rl, e, anchors, inside,
+                                (before, remaining) if np.array_equal(cl, rl) else None)
             b = np.minimum(before[anchors], L)
             f = np.minimum(remaining[anchors], K)
             ok = inside & cl[anchors] & (b >= 1)
             cls = np.where(ok, b * (K + 1) + f, -1)
             self._add_classes(x, cls, n_win)
-        keep = min(W - 1, x.shape[0])
-        self._start += x.shape[0] - keep
-        self._x, self._clean = x[x.shape[0] - keep:].copy(), cl[cl.shape[0] - keep:].copy()
-        self._real, self._ep = rl[rl.shape[0] - keep:].copy(), e[e.shape[0] - keep:].copy()
+        keep = min(W - 1, rows)
+        self._start += rows - keep
+        self._x, self._clean = x[rows - keep:rows].copy(), cl[rows - keep:].copy()
+        self._real, self._ep = rl[rows - keep:].copy(), e[rows - keep:].copy()
 
     def _add_classes(self, x: Array, cls: NDArray[np.int64], n_win: int) -> None:
         """Add each class's count, sum and Gram matrix of the windows ``z``."""
@@ -182,10 +185,10 @@ class Accumulator:
         toeplitz = n_win >= 2 * W and n_dom > n_win // 2
         if toeplitz:
             # Block-Toeplitz lag sums over all windows, minus those of the other classes.
-            padded = np.concatenate([x, np.zeros((W, d))])
-            dom_sum, dom_gram = window_gram(padded, n_win, W)
+            dom_sum, dom_gram = window_gram(x, n_win, W)
             st.counts[self.l_max, K] += n_dom
-        for c in np.unique(cls):
+        present = np.flatnonzero(np.bincount(cls + 1)) - 1
+        for c in present:
             if toeplitz and c == dom:
                 continue
             if c < 0 and not toeplitz:
@@ -208,12 +211,13 @@ class Accumulator:
             st.sums[self.l_max, K] += dom_sum
             st.cross[self.l_max, K] += dom_gram
 
-    def _count_classes(self, cl: NDArray[np.bool_], rl: NDArray[np.bool_],
-                       e: NDArray[np.int64], anchors: NDArray[np.int64],
-                       inside: NDArray[np.bool_]) -> None:
+    def _count_classes(self, rl: NDArray[np.bool_], e: NDArray[np.int64],
+                       anchors: NDArray[np.int64], inside: NDArray[np.bool_],
+                       runs: tuple[NDArray[np.int64], NDArray[np.int64]] | None) -> None:
+        """Count windows per class on episodes alone (``runs`` given when all rows are finite)."""
         assert self._stats is not None
         L, K = self.l_max, self.k_max
-        before, remaining = _runs(rl, e)
+        before, remaining = runs if runs is not None else _runs(rl, e)
         b = np.minimum(before[anchors], L)
         f = np.minimum(remaining[anchors], K)
         ok = inside & rl[anchors]
