@@ -7,18 +7,19 @@ up to edge terms:
     G[i, i+h] = sum_{s=i}^{n+i-1} x(s) x(s+h)^T = P_h(n0) - S_h(0, i) + S_h(n0, n+i)
 
 with ``S_h(a, b) = sum_{s=a}^{b-1} x(s) x(s+h)^T`` and ``P_h(n0) = S_h(0, n0)``
-for ``n0 = W * floor(n / W)``.  ``P_h(n0)`` for every lag comes from two BLAS
-products of the rows reshaped into blocks of W (``Y = x[:n0]`` as (n0/W, W d)
-and ``Y2`` the next blocks): pairs inside one block are blocks of ``Y^T Y``,
-pairs across two blocks blocks of ``Y^T Y2``.  That is about 4 times fewer
-flops than ``Z^T Z`` and needs no copy of the window matrix.
+for ``n0`` a multiple of 2W.  ``P_h(n0)`` for every lag comes from two BLAS
+rank-k updates (``syrk``) of the rows reshaped into blocks of 2W rows, once
+from row 0 and once from row W (views, no copies): a pair ``(s, s+h)`` lies
+inside one block of one of the two alignments, and is taken from exactly one.
+That is about 6 times fewer flops than ``Z^T Z`` (and no general ``gemm``,
+whose threading behaved erratically on a busy machine).
 """
 
 from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.linalg.blas import dgemm, dsyrk
+from scipy.linalg.blas import dsyrk
 
 Array = NDArray[np.float64]
 
@@ -56,18 +57,20 @@ def window_gram(x: Array, n: int, width: int) -> tuple[Array, Array]:
     """
     d = x.shape[1]
     w = width
-    blocks = n // w
-    n0 = blocks * w
-    y1 = x[:n0].reshape(blocks, w * d)
-    y2 = x[w:n0 + w].reshape(blocks, w * d)
-    g0 = dsyrk(1.0, y1.T, lower=0)  # Fortran view of y1: no copy
-    g0 = (np.triu(g0) + np.triu(g0, 1).T).reshape(w, d, w, d)
-    g1 = np.asarray(dgemm(1.0, y1.T, y2.T, trans_b=1)).reshape(w, d, w, d)  # Y1^T Y2
-    lag = np.empty((w, d, d))
-    for h in range(w):
-        a_in = np.arange(w - h)
-        a_out = np.arange(w - h, w)
-        lag[h] = g0[a_in, :, a_in + h, :].sum(axis=0) + g1[a_out, :, a_out + h - w, :].sum(axis=0)
+    span = 2 * w
+    blocks = (n - 1) // span
+    n0 = blocks * span
+    lag = np.zeros((w, d, d))
+    if blocks:
+        # Two alignments of blocks of 2W rows (views, no copies), each a rank-k update.
+        ga = _sym_blocks(x[:n0].reshape(blocks, span * d), span, d)
+        gb = _sym_blocks(x[w:n0 + w].reshape(blocks, span * d), span, d)
+        for h in range(w):
+            # A pair (s, s+h) with s mod 2W = rho lies in one A block if rho + h < 2W,
+            # otherwise in one B block (at position rho - W): each pair counted once.
+            ra = np.arange(span - h)
+            rb = np.arange(span - h, span) - w
+            lag[h] = ga[ra, :, ra + h, :].sum(axis=0) + gb[rb, :, rb + h, :].sum(axis=0)
     head = _lag_prefix(x, 0, w - 1, w)  # S_h(0, i), i < W
     tail = _lag_prefix(x, n0, n - n0 + w - 1, w)  # S_h(n0, n0 + c)
     gram = np.empty((w * d, w * d))
@@ -82,3 +85,9 @@ def window_gram(x: Array, n: int, width: int) -> tuple[Array, Array]:
     sums = np.concatenate([common + x[i:w - 1].sum(axis=0) + x[n:n + i].sum(axis=0)
                            for i in range(w)])
     return sums, gram
+
+
+def _sym_blocks(y: Array, blocks: int, d: int) -> Array:
+    """``y^T y`` by BLAS ``dsyrk`` (Fortran view of C-ordered ``y``), as (blocks, d, blocks, d)."""
+    g = dsyrk(1.0, y.T, lower=0)
+    return (np.triu(g) + np.triu(g, 1).T).reshape(blocks, d, blocks, d)
