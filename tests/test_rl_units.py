@@ -270,3 +270,14 @@ def test_inputs_at_mean_makes_mu_independent_of_the_actions() -> None:
     t = 4
     past = np.concatenate([est.past_mean[:4], y[t], y[t - 1]])
     np.testing.assert_allclose(mu1[t], est.matrix @ (past - est.past_mean))
+
+
+def test_min_hold_delays_the_decision_of_a_state_change() -> None:
+    mb = MacroBatch(1, gamma=0.9, max_hold=10, min_hold=3)
+    mb.begin(np.ones(1, dtype=bool), np.array([0]), np.array([1]))
+    out = []
+    for _ in range(4):
+        mb.accumulate(np.zeros(1))
+        out.append(bool(mb.decisions(np.array([7]), np.array([False]))[0]))
+    assert out == [False, False, True, True]
+    assert mb.decisions(np.array([7]), np.array([True]))[0]  # an episode end always decides

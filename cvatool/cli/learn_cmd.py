@@ -63,6 +63,9 @@ def learn_command(
     = 128,
     gamma: Annotated[float, typer.Option(min=0.0, max=1.0, help="Discount per tick.")] = 0.99,
     max_hold: Annotated[int, typer.Option(min=1, help="Cap on a held action (ticks).")] = 50,
+    min_hold: Annotated[int, typer.Option(
+        min=1, help="Online: ticks before a state change can end a hold (1 = the paper's).")]
+    = 1,
     tol: Annotated[float, typer.Option(help="Offline: stop when the largest change < tol.")]
     = 1e-6,
     bins: Annotated[str | None, typer.Option(
@@ -151,7 +154,8 @@ def learn_command(
                 job = bar.add_task("learning", total=episodes)
                 result = rl_learn.learn_online(
                     task, encoder, ests, episodes=episodes, seed=seed, num_envs=num_envs,
-                    gamma=gamma, max_hold=max_hold, alpha=alpha, alpha_power=alpha_power,
+                    gamma=gamma, max_hold=max_hold, min_hold=min_hold, alpha=alpha,
+                    alpha_power=alpha_power,
                     alpha_floor=alpha_floor, epsilon_end=epsilon_end, fallback=fallback,
                     progress=lambda done, total: bar.update(job, completed=done))
         meta = write_qtable(output, result.table, result.encoder, result.info)

@@ -82,6 +82,8 @@ class GreedyQPolicy:
         The state the table is indexed by.
     max_hold : int
         Cap on a hold (ticks).
+    min_hold : int
+        Ticks before a state change can end a hold (as in learning).
     fallback : {"nearest", "random", "scripted"}
         Action in a state without any seen action.
     seed : int or None
@@ -103,6 +105,7 @@ class GreedyQPolicy:
         encoder: StateEncoder,
         *,
         max_hold: int = DEFAULT_MAX_HOLD,
+        min_hold: int = 1,
         fallback: str = "nearest",
         seed: int | None = None,
         action_inputs: ArrayLike | None = None,
@@ -115,6 +118,7 @@ class GreedyQPolicy:
         self.table = table
         self.encoder = encoder
         self.max_hold = max_hold
+        self.min_hold = min_hold
         self.fallback = fallback
         self.rng = np.random.default_rng(seed)
         self.inputs = action_inputs_for(encoder, action_inputs)
@@ -167,6 +171,7 @@ class GreedyQPolicy:
         b = obs.shape[0]
         self.stream = StateStream(self.encoder, list(feature_names), b)
         self.codes = self.stream.reset(obs)
+        self.start = self.codes.copy()
         self.ticks = np.zeros(b, dtype=np.int64)
         self.rank = np.zeros(b, dtype=np.int64)
         self.action = self._choose(self.codes, self.rank, obs)
@@ -177,14 +182,15 @@ class GreedyQPolicy:
         """Hold, or decide where the state changed, the cap was reached or an episode ended."""
         codes, _ = self.stream.step(self.inputs[self.action], obs, ended, final_obs)
         self.ticks += 1
-        changed = (codes != self.codes).any(axis=1)
+        changed = (codes != self.start).any(axis=1)
         capped = self.ticks >= self.max_hold
-        dec = ended | changed | capped
+        dec = ended | (changed & (self.ticks >= self.min_hold)) | capped
         if dec.any():
             same = capped & ~changed & ~ended
             self.rank = np.where(dec, np.where(same, self.rank + 1, 0), self.rank)
             self.action[dec] = self._choose(codes[dec], self.rank[dec], obs[dec])
             self.ticks[dec] = 0
+            self.start[dec] = codes[dec]
         self.codes = codes
         return self.action.copy()
 

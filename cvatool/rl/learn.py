@@ -107,6 +107,7 @@ def learn_online(
     num_envs: int = 64,
     gamma: float = 0.95,
     max_hold: int = DEFAULT_MAX_HOLD,
+    min_hold: int = 1,
     alpha: float | None = None,
     alpha_power: float = 0.8,
     alpha_floor: float = 0.01,
@@ -123,11 +124,12 @@ def learn_online(
     learner = OnlineQLearning(
         encoder, episodes=episodes, gamma=gamma, alpha=alpha, alpha_power=alpha_power,
         alpha_floor=alpha_floor, epsilon_start=epsilon_start, epsilon_end=epsilon_end,
-        epsilon_decay=epsilon_decay, max_hold=max_hold, seed=seed,
+        epsilon_decay=epsilon_decay, max_hold=max_hold, min_hold=min_hold, seed=seed,
     ).fit(env, progress)
     st = learner.stats_
     info = _common_info(
         encoder, ests, mode="online", task=task, gamma=gamma, max_hold=max_hold,
+        min_hold=min_hold,
         alpha={"value": alpha, "power": alpha_power, "floor": alpha_floor},
         epsilon={"start": epsilon_start, "end": epsilon_end, "decay": epsilon_decay},
         seeds={"learn": seed}, episodes=st.episodes, num_envs=num_envs, fallback=fallback,

@@ -169,13 +169,19 @@ class MacroBatch:
         Discount per tick.
     max_hold : int
         Cap on a hold, in ticks.
+    min_hold : int
+        A state change ends a hold only after this many ticks (1: the paper's
+        rule).  Longer minimum holds make each decision matter more than the
+        noise of the values when the state flickers at a bin edge.
     """
 
-    def __init__(self, num_envs: int, gamma: float, max_hold: int = DEFAULT_MAX_HOLD) -> None:
-        if max_hold < 1:
-            raise ValueError(f"max_hold must be >= 1, got {max_hold}")
+    def __init__(self, num_envs: int, gamma: float, max_hold: int = DEFAULT_MAX_HOLD,
+                 min_hold: int = 1) -> None:
+        if not 1 <= min_hold <= max_hold:
+            raise ValueError(f"need 1 <= min_hold <= max_hold, got {min_hold}, {max_hold}")
         self.gamma = gamma
         self.max_hold = max_hold
+        self.min_hold = min_hold
         self.state = np.zeros(num_envs, dtype=np.int64)
         self.action = np.zeros(num_envs, dtype=np.int64)
         self.reward = np.zeros(num_envs)
@@ -200,7 +206,8 @@ class MacroBatch:
     def decisions(self, next_states: ArrayLike, ended: ArrayLike) -> NDArray[np.bool_]:
         """Environments whose hold ends now: episode ended, state changed, or cap reached."""
         s2 = np.asarray(next_states, dtype=np.int64)
-        return np.asarray(ended, dtype=bool) | (s2 != self.state) | (self.ticks >= self.max_hold)
+        changed = (s2 != self.state) & (self.ticks >= self.min_hold)
+        return np.asarray(ended, dtype=bool) | changed | (self.ticks >= self.max_hold)
 
     def transitions(
         self, mask: ArrayLike, next_states: ArrayLike, terminated: ArrayLike

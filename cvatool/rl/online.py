@@ -107,6 +107,8 @@ class OnlineQLearning:
     gamma, alpha, alpha_power, alpha_floor, epsilon_start, epsilon_end, epsilon_decay : see QLearner
     max_hold : int
         Cap on a hold, in ticks (a decision point at the cap).
+    min_hold : int
+        Ticks before a state change can end a hold (1: the paper's rule).
     n_actions : int
         Number of actions.
     action_inputs : array_like, (n_actions, m), optional
@@ -134,6 +136,7 @@ class OnlineQLearning:
         epsilon_end: float = 0.05,
         epsilon_decay: float = 0.8,
         max_hold: int = DEFAULT_MAX_HOLD,
+        min_hold: int = 1,
         n_actions: int = 7,
         action_inputs: ArrayLike | None = None,
         seed: int | None = None,
@@ -148,6 +151,7 @@ class OnlineQLearning:
         self.epsilon_end = epsilon_end
         self.epsilon_decay = epsilon_decay
         self.max_hold = max_hold
+        self.min_hold = min_hold
         self.n_actions = n_actions
         self.action_inputs = action_inputs
         self.seed = seed
@@ -169,7 +173,7 @@ class OnlineQLearning:
         b = obs.shape[0]
         stream = StateStream(self.encoder, list(env.feature_names), b)
         s = table.state_ids(stream.reset(obs))
-        macro = MacroBatch(b, self.gamma, self.max_hold)
+        macro = MacroBatch(b, self.gamma, self.max_hold, self.min_hold)
         a = learner.act(s, rng, learner.epsilon(0.0))
         macro.begin(np.ones(b, dtype=bool), s, a)
         done, steps, successes = 0, 0, 0

@@ -75,6 +75,7 @@ def evaluate_named_policy(
             raise ModelError(policy, f"the {task!r} task does not observe {missing}")
         pol = GreedyQPolicy(qf.table, qf.encoder,
                             max_hold=max_hold or int(qf.metadata.get("max_hold", 50)),
+                            min_hold=int(qf.metadata.get("min_hold", 1)),
                             fallback=fallback or str(qf.metadata.get("fallback", "nearest")),
                             seed=seed, scripted=sim.scripted_policy)
     env = sim.VecSoccerEnv(min(num_envs, episodes), task=task, seed=seed)
@@ -110,6 +111,10 @@ class Setup:
     agents: tuple[str, ...] | None = None
     bins: tuple[float, ...] = PAPER_BINS
     use_current_frame: bool = False
+    inputs_at_mean: bool = False
+    dims: tuple[tuple[str, int], ...] = ()
+    min_hold: int = 1
+    label: str = ""
 
 
 DEFAULT_SETUPS: dict[str, tuple[Setup, ...]] = {
@@ -182,14 +187,18 @@ def reproduce_learning(
         for setup in (setups or DEFAULT_SETUPS)[task]:
             say(f"{task}: learning with state {setup.state} ({episodes} episodes)")
             enc, ests = make_encoder(setup.state, task, folder, agents=setup.agents,
-                                     bins=setup.bins, use_current_frame=setup.use_current_frame)
+                                     bins=setup.bins, use_current_frame=setup.use_current_frame,
+                                     inputs_at_mean=setup.inputs_at_mean,
+                                     dims=dict(setup.dims) or None)
             res = learn_online(task, enc, ests, episodes=episodes, seed=seed,
-                               num_envs=num_envs, gamma=gamma, max_hold=max_hold)
-            path = root / f"q-{task}-{setup.state}.parquet"
+                               num_envs=num_envs, gamma=gamma, max_hold=max_hold,
+                               min_hold=setup.min_hold)
+            name = setup.label or setup.state
+            path = root / f"q-{task}-{name}.parquet"
             write_qtable(path, res.table, res.encoder, res.info)
             ev, _ = evaluate_named_policy(str(path), task=task, episodes=eval_episodes,
                                           seed=seed + 1000)
-            row = _row(task, setup.state, PAPER_TABLE4.get((task, setup.state)), ev)
+            row = _row(task, name, PAPER_TABLE4.get((task, setup.state)), ev)
             row.update(states=res.table.n_states, agents=",".join(res.info["agents"]),
                        learn_seconds=round(res.info["seconds"], 1), qtable=str(path))
             report.rows.append(row)
