@@ -6,6 +6,14 @@ data-sized arrays.
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
+import functools
+import importlib
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -120,3 +128,43 @@ def nested_residuals(joint: Array, n_reg: int, rtol: float = 1e-10) -> list[Arra
         s[j:, j:] -= np.outer(col, col)
         out.append(s[n_reg:, n_reg:].copy())
     return out
+
+
+@functools.cache
+def _thread_setters() -> tuple[Any, ...]:
+    """OpenBLAS ``openblas_set_num_threads_local`` of numpy's and scipy's bundled libraries.
+
+    The function (OpenBLAS >= 0.3.27) sets the thread count for the calling
+    thread only and returns the previous value.  Empty when not found.
+    """
+    found = []
+    for pkg in ("numpy", "scipy"):
+        try:
+            root = Path(importlib.import_module(pkg).__file__ or "").parent.parent / f"{pkg}.libs"
+        except ImportError:
+            continue
+        for lib in sorted(root.glob("libscipy_openblas*.so*")):
+            try:
+                fn = ctypes.CDLL(str(lib)).openblas_set_num_threads_local
+            except (OSError, AttributeError):
+                continue
+            fn.argtypes, fn.restype = [ctypes.c_int], ctypes.c_int
+            found.append(fn)
+    return tuple(found)
+
+
+@contextlib.contextmanager
+def single_blas_thread() -> Iterator[None]:
+    """Run BLAS/LAPACK single-threaded in this thread (the small-matrix phase of the search).
+
+    The search makes a few hundred LAPACK calls on matrices of tens of rows;
+    threads never help there, and on a busy machine each wake-up of a BLAS
+    worker costs milliseconds.  A no-op where the OpenBLAS call is not found.
+    """
+    setters = _thread_setters()
+    previous = [fn(1) for fn in setters]
+    try:
+        yield
+    finally:
+        for fn, old in zip(setters, previous, strict=True):
+            fn(old)

@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import cva
-from ._linalg import SingularCovarianceError, nested_residuals
+from ._linalg import SingularCovarianceError, nested_residuals, single_blas_thread
 
 Array = NDArray[np.float64]
 
@@ -306,7 +306,8 @@ def search(stats: cva.WindowStats, options: SearchOptions | None = None, *,
                          f"the search needs l <= {big_l}, k <= {big_k}")
     names_u = list(inputs) if inputs is not None else [f"u.{i}" for i in range(stats.m)]
     names_y = list(outputs) if outputs is not None else [f"y.{i}" for i in range(stats.q)]
-    return run_search(stats, opts, agent, names_u, names_y)
+    with single_blas_thread():  # small matrices only: BLAS threads cost, never help
+        return run_search(stats, opts, agent, names_u, names_y)
 
 
 def identify_log(*args: Any, **kwargs: Any) -> Any:
