@@ -14,9 +14,9 @@ N = 10^6 steps, m = 2 inputs in {-1, 0, 1}, q = 6 outputs, l_max = 6.  Printed:
   on N; target: ours >= 20x faster.
 
 Never asserts time.  Run: ``.venv/bin/python -m bench.bench_identify [--quick]``.
-On a shared machine the BLAS threads of both sides wait for busy cores, so
-the figures move with the load (printed); ``OPENBLAS_NUM_THREADS=1`` gives
-steadier ratios.
+The figures move with the machine's load (printed).  Ours runs BLAS in one
+thread (see ``cvatool/_accumulate.py``); the floor and SIPPY use numpy's
+default threads.
 """
 
 from __future__ import annotations

@@ -6,6 +6,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg.blas import dsyrk
 
+from ._linalg import single_blas_thread
 from ._toeplitz import window_gram
 from ._windows import WindowStats
 
@@ -141,9 +142,13 @@ class Accumulator:
         self._pending, self._n_pending = [], 0
         xs, clean, real, ep = (np.concatenate([p[i] for p in parts]) for i in range(4))
         step = self.block_rows
-        for lo in range(0, xs.shape[0], step):
-            self._push_block(xs[lo:lo + step], clean[lo:lo + step], real[lo:lo + step],
-                             ep[lo:lo + step])
+        # One BLAS thread: the syrk calls here are a sixth of Z^T Z's flops, and
+        # waking BLAS workers between calls stalled the pass 5x on a busy machine
+        # (bench/bench_identify.py).  Scale out by row ranges instead (merge).
+        with single_blas_thread():
+            for lo in range(0, xs.shape[0], step):
+                self._push_block(xs[lo:lo + step], clean[lo:lo + step], real[lo:lo + step],
+                                 ep[lo:lo + step])
 
     def _push_block(self, xs: Array, clean: NDArray[np.bool_], real: NDArray[np.bool_],
                     ep: NDArray[np.int64]) -> None:
