@@ -281,3 +281,26 @@ def test_min_hold_delays_the_decision_of_a_state_change() -> None:
         out.append(bool(mb.decisions(np.array([7]), np.array([False]))[0]))
     assert out == [False, False, True, True]
     assert mb.decisions(np.array([7]), np.array([True]))[0]  # an episode end always decides
+
+
+def test_lost_memory_recodes_the_last_seen_cells_online_as_in_the_log() -> None:
+    st = Standardizer()
+    st.mean_, st.std_ = np.array([0.0, 0.0]), np.array([1.0, 1.0])
+    enc = CurrentEncoder(["y.ball.xc", "y.ball.yc"], st, remember_lost=True)
+    nan = np.nan
+    y = np.array([[nan, nan], [-3.0, 0.0], [nan, nan], [nan, nan], [1.5, 2.5], [nan, nan],
+                  [nan, nan], [0.0, 0.0]])
+    episode = np.array([0, 0, 0, 0, 0, 0, 1, 1])
+    log_codes = enc.encode_log(np.zeros((8, 0)), y, episode)
+    assert log_codes.tolist() == [[LOST, LOST], [0, 2], [-2, -4], [-2, -4], [3, 4], [-5, -6],
+                                  [LOST, LOST], [2, 2]]
+    stream = StateStream(enc, ["y.ball.xc", "y.ball.yc"], 1)
+    online = [stream.reset(y[:1])[0]]
+    for t in range(1, 8):
+        if t == 6:  # episode 0 ended after row 5: obs = row 6, final_obs = row 5 again
+            codes, _ = stream.step(np.zeros((1, 0)), y[6:7], [True], y[5:6])
+        else:
+            codes, _ = stream.step(np.zeros((1, 0)), y[t:t + 1], [False])
+        online.append(codes[0])
+    assert np.array(online).tolist()[:6] == log_codes.tolist()[:6]
+    assert np.array(online).tolist()[6:] == log_codes.tolist()[6:]

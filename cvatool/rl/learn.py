@@ -49,6 +49,7 @@ def make_encoder(
     bins: Sequence[float] = PAPER_BINS,
     use_current_frame: bool = False,
     inputs_at_mean: bool = False,
+    remember_lost: bool = False,
     current_data: NDArray[np.float64] | None = None,
     dims: Mapping[str, int] | None = None,
 ) -> tuple[StateEncoder, list[AgentEstimator]]:
@@ -70,7 +71,7 @@ def make_encoder(
     ests = [e.truncated(min(dims[e.agent], e.n)) if dims and e.agent in dims else e
             for e in ests]
     if kind == "cva":
-        return CVAEncoder(ests, bins, use_current_frame, inputs_at_mean), ests
+        return CVAEncoder(ests, bins, use_current_frame, inputs_at_mean, remember_lost), ests
     cols = [c for e in ests for c in e.outputs]
     st = Standardizer()
     if current_data is not None:
@@ -81,7 +82,7 @@ def make_encoder(
                              "models lack output_mean/output_variance for --state current")
         st.mean_ = np.concatenate([np.asarray(e.output_mean) for e in ests])
         st.std_ = np.maximum(np.concatenate([np.asarray(e.output_std) for e in ests]), 1e-9)
-    return CurrentEncoder(cols, st, bins), ests
+    return CurrentEncoder(cols, st, bins, remember_lost), ests
 
 
 def _common_info(

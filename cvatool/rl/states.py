@@ -31,6 +31,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .estimators import AgentEstimator
+from .memory import LostMemory, remember_log
 from .quantize import CODE_DTYPE, LOST, PAPER_BINS, Standardizer, quantize
 
 
@@ -41,6 +42,14 @@ class StateEncoder(ABC):
     history: int = 0
     obs_columns: tuple[str, ...] = ()
     input_columns: tuple[str, ...] = ()
+    remember_lost: bool = False
+
+    @property
+    def groups(self) -> list[slice]:
+        """Code columns of each agent (consecutive ``s.<agent>.*`` columns)."""
+        agents = [c.split(".")[1] for c in self.state_columns]
+        cuts = [0] + [i for i in range(1, len(agents)) if agents[i] != agents[i - 1]]
+        return [slice(a, b) for a, b in zip(cuts, [*cuts[1:], len(agents)], strict=True)]
 
     @property
     @abstractmethod
@@ -93,7 +102,8 @@ class StateEncoder(ABC):
             y_hist[j:, j] = yy[: t - j]
         for j in range(h):
             u_hist[j + 1 :, j] = uu[: t - j - 1]
-        return self.encode(u_hist, y_hist, n_hist)
+        codes = self.encode(u_hist, y_hist, n_hist)
+        return remember_log(codes, self.groups, ep) if self.remember_lost else codes
 
 
 class CVAEncoder(StateEncoder):
@@ -117,6 +127,9 @@ class CVAEncoder(StateEncoder):
         action just chosen enters mu at the next tick, the quantized state
         changes because of the action itself, and every hold ends after one
         tick (the action persistence of the paper never takes effect).
+    remember_lost : bool
+        A lost agent keeps (recoded) the cells where it was last seen
+        (:mod:`cvatool.rl.memory`).
     """
 
     kind = "cva"
@@ -127,7 +140,9 @@ class CVAEncoder(StateEncoder):
         bins: Sequence[float] = PAPER_BINS,
         use_current_frame: bool = False,
         inputs_at_mean: bool = False,
+        remember_lost: bool = False,
     ) -> None:
+        self.remember_lost = remember_lost
         self.estimators = list(estimators)
         self.bins = tuple(float(b) for b in bins)
         self.use_current_frame = use_current_frame
@@ -190,6 +205,7 @@ class CVAEncoder(StateEncoder):
             "bins": list(self.bins),
             "use_current_frame": self.use_current_frame,
             "inputs_at_mean": self.inputs_at_mean,
+            "remember_lost": self.remember_lost,
             "agents": [e.agent for e in self.estimators],
             "estimators": [e.to_dict() for e in self.estimators],
         }
@@ -206,6 +222,8 @@ class CurrentEncoder(StateEncoder):
         Fitted means and standard deviations of those columns.
     bins : sequence of float
         Cell edges on the standardized values.
+    remember_lost : bool
+        A lost agent keeps (recoded) the cells where it was last seen.
     """
 
     kind = "current"
@@ -215,7 +233,9 @@ class CurrentEncoder(StateEncoder):
         columns: Sequence[str],
         standardizer: Standardizer,
         bins: Sequence[float] = PAPER_BINS,
+        remember_lost: bool = False,
     ) -> None:
+        self.remember_lost = remember_lost
         self.obs_columns = tuple(columns)
         self.standardizer = standardizer
         self.bins = tuple(float(b) for b in bins)
@@ -239,6 +259,7 @@ class CurrentEncoder(StateEncoder):
             "columns": list(self.obs_columns),
             "mean": self.standardizer.mean_.tolist(),
             "std": self.standardizer.std_.tolist(),
+            "remember_lost": self.remember_lost,
         }
 
 
@@ -279,12 +300,13 @@ def encoder_from_dict(d: Mapping[str, Any]) -> StateEncoder:
             for e in d["estimators"]
         ]
         return CVAEncoder(ests, d["bins"], bool(d.get("use_current_frame", False)),
-                          bool(d.get("inputs_at_mean", False)))
+                          bool(d.get("inputs_at_mean", False)),
+                          bool(d.get("remember_lost", False)))
     if kind == "current":
         st = Standardizer()
         st.mean_ = np.asarray(d["mean"], dtype=float)
         st.std_ = np.asarray(d["std"], dtype=float)
-        return CurrentEncoder(d["columns"], st, d["bins"])
+        return CurrentEncoder(d["columns"], st, d["bins"], bool(d.get("remember_lost", False)))
     if kind == "discrete":
         return DiscreteEncoder(d["columns"])
     raise ValueError(f"unknown state kind {kind!r}")
@@ -308,6 +330,8 @@ class StateStream:
         self.y = np.full((num_envs, h + 1, f), np.nan)
         self.u = np.full((num_envs, h, m), np.nan)
         self.n = np.zeros(num_envs, dtype=np.int64)
+        self.memory = (LostMemory(encoder.groups, num_envs, len(encoder.state_columns))
+                       if encoder.remember_lost else None)
 
     def reset(self, obs: ArrayLike) -> NDArray[np.int32]:
         """Start every environment at ``obs`` (B, F); return the codes (B, d)."""
@@ -315,7 +339,11 @@ class StateStream:
         self.u[:] = np.nan
         self.y[:, 0] = np.asarray(obs, dtype=float)[:, self.idx]
         self.n[:] = 1
-        return self.encoder.encode(self.u, self.y, self.n)
+        codes = self.encoder.encode(self.u, self.y, self.n)
+        if self.memory is not None:
+            self.memory.forget(np.ones(self.n.size, dtype=bool))
+            codes = self.memory.apply(codes)
+        return codes
 
     def step(
         self,
@@ -356,11 +384,17 @@ class StateStream:
         self.y[:, 0] = np.where(e[:, None], last, ob)
         self.n += 1
         final_codes = self.encoder.encode(self.u, self.y, self.n)
+        if self.memory is not None:
+            final_codes = self.memory.apply(final_codes)
         codes = final_codes.copy()
         if e.any():
             self.y[e] = np.nan
             self.u[e] = np.nan
             self.y[e, 0] = ob[e]
             self.n[e] = 1
-            codes[e] = self.encoder.encode(self.u[e], self.y[e], self.n[e])
+            new = self.encoder.encode(self.u[e], self.y[e], self.n[e])
+            if self.memory is not None:
+                self.memory.forget(e)
+                new = self.memory.apply(new, e)
+            codes[e] = new
         return codes, final_codes
