@@ -78,6 +78,10 @@ def learn_command(
         "--inputs-at-mean/--inputs-in-state",
         help="cva: set the window's inputs to their mean (mu from observations only), so the "
              "action just taken cannot change the state by itself.")] = False,
+    remember_lost: Annotated[bool, typer.Option(
+        "--remember-lost/--plain-lost",
+        help="A lost agent keeps the cells where it was last seen (else one 'lost' code).")]
+    = False,
     dims: Annotated[str | None, typer.Option(
         help="cva: keep the first k elements of an agent's mu, e.g. ball=4,goal=1.")] = None,
     alpha: Annotated[float | None, typer.Option(
@@ -133,7 +137,7 @@ def learn_command(
             result, off = rl_learn.learn_offline(
                 [str(p) for p in logs or []], state, models, task=task, agents=subset,
                 bins=edges, use_current_frame=current_frame, inputs_at_mean=inputs_at_mean,
-                dims=keep, gamma=gamma,
+                remember_lost=remember_lost, dims=keep, gamma=gamma,
                 max_hold=max_hold, tol=tol, fallback=fallback)
             if not off.converged_:
                 err.print(f"cvatool: warning: not converged after {off.sweeps_} sweeps "
@@ -145,7 +149,7 @@ def learn_command(
                 encoder, ests = rl_learn.make_encoder(
                     state, task, models, agents=subset, bins=edges,
                     use_current_frame=current_frame, inputs_at_mean=inputs_at_mean,
-                    dims=keep)
+                    remember_lost=remember_lost, dims=keep)
             except CvatoolError:
                 raise
             except ValueError as e:

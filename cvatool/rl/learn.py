@@ -169,6 +169,7 @@ def learn_offline(
     bins: Sequence[float] = PAPER_BINS,
     use_current_frame: bool = False,
     inputs_at_mean: bool = False,
+    remember_lost: bool = False,
     dims: Mapping[str, int] | None = None,
     gamma: float = 0.95,
     max_hold: int = DEFAULT_MAX_HOLD,
@@ -208,12 +209,15 @@ def learn_offline(
                                         for c in tables[0][1].outputs(a)]
         data = np.vstack([_columns(log, cols, src) for src, log in tables])
         encoder, ests = (make_encoder(kind, task, models, agents=agents, bins=bins,
-                                      current_data=data) if models is not None else
-                         (CurrentEncoder(cols, Standardizer().fit(data), bins), []))
+                                      remember_lost=remember_lost, current_data=data)
+                         if models is not None else
+                         (CurrentEncoder(cols, Standardizer().fit(data), bins, remember_lost),
+                          []))
     else:
         encoder, ests = make_encoder(kind, task, models, agents=agents, bins=bins,
                                      use_current_frame=use_current_frame,
-                                     inputs_at_mean=inputs_at_mean, dims=dims)
+                                     inputs_at_mean=inputs_at_mean,
+                                     remember_lost=remember_lost, dims=dims)
     index = StateIndex(len(encoder.state_columns))
     parts: list[MacroTransitions] = []
     for src, log in tables:

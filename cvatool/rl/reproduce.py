@@ -112,6 +112,7 @@ class Setup:
     bins: tuple[float, ...] = PAPER_BINS
     use_current_frame: bool = False
     inputs_at_mean: bool = False
+    remember_lost: bool = False
     dims: tuple[tuple[str, int], ...] = ()
     min_hold: int = 1
     label: str = ""
@@ -189,6 +190,7 @@ def reproduce_learning(
             enc, ests = make_encoder(setup.state, task, folder, agents=setup.agents,
                                      bins=setup.bins, use_current_frame=setup.use_current_frame,
                                      inputs_at_mean=setup.inputs_at_mean,
+                                     remember_lost=setup.remember_lost,
                                      dims=dict(setup.dims) or None)
             res = learn_online(task, enc, ests, episodes=episodes, seed=seed,
                                num_envs=num_envs, gamma=gamma, max_hold=max_hold,
