@@ -16,7 +16,7 @@ MCAP_MAGIC = b"\x89MCAP0\r\n"
 STDIN = "-"
 
 
-_stdin: list[bytes] = []
+_stdin: list[tuple[object, bytes]] = []
 
 
 def read_stdin() -> bytes:
@@ -25,9 +25,12 @@ def read_stdin() -> bytes:
     A log on stdin is buffered whole, so that a command may open ``-`` more
     than once (say :func:`~cvatool.io.read_columns`, then :func:`~cvatool.io.read_log`).
     """
-    if not _stdin:
-        _stdin.append(sys.stdin.buffer.read())
-    return _stdin[0]
+    # Keyed by the stdin object, so that a new stdin (a test runner's, an
+    # embedding program's) is read afresh rather than served stale bytes.
+    # The object itself is kept, so its identity cannot be reused by another.
+    if not _stdin or _stdin[0][0] is not sys.stdin:
+        _stdin[:] = [(sys.stdin, sys.stdin.buffer.read())]
+    return _stdin[0][1]
 
 
 def format_of(head: bytes) -> Format | None:
