@@ -119,3 +119,16 @@ def test_offline_max_ignores_actions_never_seen() -> None:
     q = _q_by_label(_offline(log, 3), 2, 3)
     assert q[1, 1] == -1.0
     assert q[0, 0] == GAMMA * -1.0  # not gamma * 0 from the unseen actions of state 1
+
+
+def test_online_refit_reaches_the_semi_mdp_optimum_of_its_experience() -> None:
+    rng = np.random.default_rng(14)
+    p, r, terminal = random_mdp(4, 2, rng, self_loops=True)
+    q_star = hold_value_iteration(p, r, terminal, GAMMA, max_hold=3)
+    env = TabularVecEnv(p, r, terminal, num_envs=64, seed=15, time_limit=40)
+    learner = OnlineQLearning(DiscreteEncoder(FEATURES), episodes=6000, gamma=GAMMA,
+                              n_actions=2, epsilon_end=0.5, max_hold=3, refit=True,
+                              seed=16).fit(env)
+    q = _q_by_label(learner.table_, 4, 2)
+    np.testing.assert_allclose(q[:3], q_star[:3], atol=0.05)
+    assert learner.refit_.converged_

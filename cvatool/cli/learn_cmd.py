@@ -89,6 +89,10 @@ def learn_command(
     alpha_power: Annotated[float, typer.Option(help="Exponent of the decaying rate.")] = 0.8,
     alpha_floor: Annotated[float, typer.Option(help="Floor of the decaying rate.")] = 0.01,
     epsilon_end: Annotated[float, typer.Option(help="Final exploration probability.")] = 0.05,
+    refit: Annotated[bool, typer.Option(
+        "--refit/--no-refit",
+        help="Online: finish with the offline fixed point of all experienced transitions.")]
+    = False,
     fallback: Annotated[str, typer.Option(
         help="Greedy action in an unseen state: nearest, random or scripted.")] = "nearest",
     json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")]
@@ -161,6 +165,7 @@ def learn_command(
                     gamma=gamma, max_hold=max_hold, min_hold=min_hold, alpha=alpha,
                     alpha_power=alpha_power,
                     alpha_floor=alpha_floor, epsilon_end=epsilon_end, fallback=fallback,
+                    refit=refit,
                     progress=lambda done, total: bar.update(job, completed=done))
         meta = write_qtable(output, result.table, result.encoder, result.info)
     summary = {k: meta.get(k) for k in ("mode", "task", "state_kind", "agents", "gamma",

@@ -116,6 +116,7 @@ def learn_online(
     epsilon_end: float = 0.05,
     epsilon_decay: float = 0.8,
     fallback: str = "nearest",
+    refit: bool = False,
     progress: Callable[[int, int], None] | None = None,
 ) -> LearnResult:
     """Learn ``task`` in ``num_envs`` simulated environments seeded with ``seed``."""
@@ -126,11 +127,12 @@ def learn_online(
         encoder, episodes=episodes, gamma=gamma, alpha=alpha, alpha_power=alpha_power,
         alpha_floor=alpha_floor, epsilon_start=epsilon_start, epsilon_end=epsilon_end,
         epsilon_decay=epsilon_decay, max_hold=max_hold, min_hold=min_hold, seed=seed,
+        refit=refit,
     ).fit(env, progress)
     st = learner.stats_
     info = _common_info(
         encoder, ests, mode="online", task=task, gamma=gamma, max_hold=max_hold,
-        min_hold=min_hold,
+        min_hold=min_hold, refit=refit,
         alpha={"value": alpha, "power": alpha_power, "floor": alpha_floor},
         epsilon={"start": epsilon_start, "end": epsilon_end, "decay": epsilon_decay},
         seeds={"learn": seed}, episodes=st.episodes, num_envs=num_envs, fallback=fallback,

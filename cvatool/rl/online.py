@@ -21,7 +21,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import NotFittedError
-from .macro import DEFAULT_MAX_HOLD, MacroBatch
+from .macro import DEFAULT_MAX_HOLD, MacroBatch, MacroTransitions
+from .offline import OfflineQ
 from .qlearning import QLearner, QTable
 from .states import StateEncoder, StateStream
 
@@ -115,6 +116,13 @@ class OnlineQLearning:
         Input vector of each action (the simulator's (v, phi) table by default).
     seed : int or None
         Seed of the exploration generator.
+    refit : bool
+        After learning, replace Q by the offline fixed point (:class:`~.offline.OfflineQ`)
+        of every macro transition experienced: Eq. (9) with 1/visits averaging run to
+        convergence on the data, free of the learning-rate noise (certainty
+        equivalence; Bradtke & Duff 1995).  Default False.
+    refit_tol : float
+        Tolerance of that fixed point.
 
     Attributes
     ----------
@@ -140,6 +148,8 @@ class OnlineQLearning:
         n_actions: int = 7,
         action_inputs: ArrayLike | None = None,
         seed: int | None = None,
+        refit: bool = False,
+        refit_tol: float = 1e-7,
     ) -> None:
         self.encoder = encoder
         self.episodes = episodes
@@ -155,6 +165,8 @@ class OnlineQLearning:
         self.n_actions = n_actions
         self.action_inputs = action_inputs
         self.seed = seed
+        self.refit = refit
+        self.refit_tol = refit_tol
 
     def fit(
         self, env: VecEnv, progress: Callable[[int, int], None] | None = None
@@ -179,6 +191,7 @@ class OnlineQLearning:
         done, steps, successes = 0, 0, 0
         ep_success = np.zeros(b, dtype=bool)
         history: list[bool] = []
+        seen: list[MacroTransitions] = []
         t0 = time.perf_counter()
         while done < self.episodes:
             obs, reward, term, trunc, info = env.step(a)
@@ -194,6 +207,8 @@ class OnlineQLearning:
             dec = macro.decisions(s_end, ended)
             if dec.any():
                 tr = macro.transitions(dec, s_end, term)
+                if self.refit:
+                    seen.append(tr)
                 learner.update(tr.state, tr.action, tr.reward, tr.discount, tr.next_state,
                                tr.terminated)
                 eps = learner.epsilon(done / max(self.episodes, 1))
@@ -210,6 +225,8 @@ class OnlineQLearning:
                 ep_success[ended] = False
             if progress is not None:
                 progress(min(done, self.episodes), self.episodes)
+        if self.refit and seen:
+            self._refit(table, seen)
         tail = history[-max(1, len(history) // 10):]
         self.learner_ = learner
         self.table_ = table
@@ -219,6 +236,17 @@ class OnlineQLearning:
             last_success_rate=float(np.mean(tail)) if tail else float("nan"),
         )
         return self
+
+    def _refit(self, table: QTable, seen: list[MacroTransitions]) -> None:
+        def cat(name: str) -> Any:
+            return np.concatenate([getattr(p, name) for p in seen])
+
+        tr = MacroTransitions(cat("state"), cat("action"), cat("reward"), cat("discount"),
+                              cat("next_state"), cat("terminated"), cat("ticks"))
+        off = OfflineQ(self.n_actions, tol=self.refit_tol).fit(tr, table.n_states)
+        n = table.n_states
+        table.q[:n] = off.q_[:n]
+        self.refit_ = off
 
     def check_fitted(self) -> QTable:
         """The learned table; ``NotFittedError`` before :meth:`fit`."""

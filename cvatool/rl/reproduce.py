@@ -115,6 +115,7 @@ class Setup:
     remember_lost: bool = False
     dims: tuple[tuple[str, int], ...] = ()
     min_hold: int = 1
+    refit: bool = False
     label: str = ""
 
 
@@ -194,7 +195,7 @@ def reproduce_learning(
                                      dims=dict(setup.dims) or None)
             res = learn_online(task, enc, ests, episodes=episodes, seed=seed,
                                num_envs=num_envs, gamma=gamma, max_hold=max_hold,
-                               min_hold=setup.min_hold)
+                               min_hold=setup.min_hold, refit=setup.refit)
             name = setup.label or setup.state
             path = root / f"q-{task}-{name}.parquet"
             write_qtable(path, res.table, res.encoder, res.info)
