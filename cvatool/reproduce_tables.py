@@ -19,6 +19,7 @@ holds, beside the paper's published numbers (:data:`PAPER_TABLE1`,
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -297,6 +298,7 @@ def reproduce_tables(
     mover_threshold_db: float = MOVER_THRESHOLD_DB,
     simulate: Callable[[str, int, int, int], Any] | None = None,
     identify: Identifier | None = None,
+    overrides: Sequence[str] = (),
 ) -> Reproduction:
     """Simulate, identify and classify; return our Tables 1-3 beside the paper's.
 
@@ -318,6 +320,9 @@ def reproduce_tables(
         Where to draw the classification space (all agents of all logs).
     mover_threshold_db : float
         As in :func:`cvatool.classify.classify_model`.
+    overrides : sequence of str
+        Simulator settings ``key=value`` (as ``cvatool sim --set``) for every
+        log, e.g. ``robot.steer_deg=5``; recorded in the result's settings.
     simulate, identify : callable, optional
         Replace the simulator ``(strategy, steps, seed, episodes) -> Log`` or the
         identification ``log -> {agent: model dict | failure reason}`` (tests).
@@ -326,7 +331,7 @@ def reproduce_tables(
     -------
     Reproduction
     """
-    simulate = simulate or _simulate
+    simulate = simulate or functools.partial(_simulate, overrides=tuple(overrides))
     identify = identify or _identify
     classification: list[dict[str, Any]] = []
     models: dict[tuple[str, str], Mapping[str, Any]] = {}
@@ -369,7 +374,7 @@ def reproduce_tables(
     return Reproduction(
         table1=table1, table2=table2, table3=table3, classification=classification,
         expectations=check_expectations(classification, models), failures=failures,
-        settings={"steps": steps, "episodes": episodes, "seed": seed,
+        settings={"steps": steps, "episodes": episodes, "seed": seed, "set": list(overrides),
                   "strategies": list(strategies),
                   "log_tables_from": first, "mover_threshold_db": mover_threshold_db},
         plot=plot,
@@ -382,12 +387,14 @@ def _plot_label(row: Mapping[str, Any]) -> str:
     return str(row["agent"])
 
 
-def _simulate(strategy: str, steps: int, seed: int, episodes: int) -> Any:
+def _simulate(strategy: str, steps: int, seed: int, episodes: int,
+              overrides: tuple[str, ...] = ()) -> Any:
     from . import sim
 
     per_episode = max(1, steps // episodes)
+    settings = sim.Settings().with_overrides(list(overrides))
     return sim.run(task="explore", opponent=strategy, episodes=episodes, steps=per_episode,
-                   seed=seed)
+                   seed=seed, settings=settings)
 
 
 def _identify(log: Any) -> dict[str, Mapping[str, Any] | str]:

@@ -57,7 +57,8 @@ def to_markdown(rep: rt.Reproduction) -> str:
     s = rep.settings
     parts = [
         f"Simulated `explore` logs, {s.get('steps')} steps each in {s.get('episodes')} episodes, "
-        f"seed {s.get('seed')}; Tables 1-2 from the `{s.get('log_tables_from')}` log.",
+        f"seed {s.get('seed')}; Tables 1-2 from the `{s.get('log_tables_from')}` log"
+        + (f"; simulator settings `{' '.join(s['set'])}`." if s.get("set") else "."),
         "", "**Table 1** (stationary agents: l = 1, and our selected l when it differs)", "",
         markdown_table(rt.table1_beside_paper(rep),
                        (("agent", "agent"), ("l", "l"), ("n", "n"), *TABLE12_COLUMNS)),
@@ -102,6 +103,10 @@ def tables_command(
     strict: Annotated[bool, typer.Option(
         "--strict", help="Exit 1 when an expectation of issue 5 is not met.",
     )] = False,
+    overrides: Annotated[list[str] | None, typer.Option(
+        "--set", metavar="KEY=VALUE",
+        help="Simulator setting for every log, as `cvatool sim --set` (repeatable).",
+    )] = None,
 ) -> None:
     """Simulate, identify and classify; show our Tables 1-3 beside the paper's.
 
@@ -116,7 +121,8 @@ def tables_command(
         raise typer.BadParameter(f"{plot_file}: plot must be .png, .svg or .pdf",
                                  param_hint="'--plot-file'")
     with reported_errors():
-        rep = rt.reproduce_tables(steps=steps, seed=seed, plot_path=plot_file)
+        rep = rt.reproduce_tables(steps=steps, seed=seed, plot_path=plot_file,
+                                  overrides=overrides or ())
         if markdown is not None:
             from .. import io as cio
 
