@@ -1,0 +1,36 @@
+"""Real recorded data (DaISy dryer and ballbeam, copied from ../shared/data/daisy)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cvatool import io
+from cvatool.contract import Log
+from cvatool.identify import identify_log
+from cvatool.model import Model
+from cvatool.order import SearchOptions
+from cvatool.prediction import prediction_table
+
+DATA = Path(__file__).parent / "data"
+
+
+@pytest.mark.parametrize(("name", "bound"), [("dryer", 0.1), ("ballbeam", 0.1)])
+def test_fit_first_half_predicts_second_half(name: str, bound: float) -> None:
+    log = io.read_log(DATA / f"{name}.parquet")
+    half = len(log.table) // 2
+    first = Log(log.table.iloc[:half].reset_index(drop=True), log.metadata, log.source)
+    second = Log(log.table.iloc[half:].reset_index(drop=True), log.metadata, log.source)
+    ((agent, ident),) = identify_log(first, options=SearchOptions(procedure="aic")).items()
+    assert not isinstance(ident, Exception)
+    assert 2 <= ident.n <= 6  # the literature reports 4 (dryer) and 2 (ballbeam)
+    model = Model.from_identification(ident, agent, log.inputs, log.outputs(agent))
+    pred = prediction_table(model, second)
+    col = model.outputs[0]
+    err = pred[f"err.{col[2:]}"].to_numpy()
+    ok = np.isfinite(err)
+    assert ok.sum() == len(second.table) - ident.l  # every step with a full past is predicted
+    # Held-out one-step error far below the output's own spread (an independent check of fit).
+    assert np.sqrt(np.mean(err[ok] ** 2)) < bound * np.std(pred[col].to_numpy()[ok])
