@@ -5,7 +5,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 export TTY_COMPATIBLE ?= 0
 
-.PHONY: install venv demo test test-all lint bench sample-data reproduce reproduce-tables reproduce-learning clean
+.PHONY: install venv demo test test-all lint bench bench-quick sample-data reproduce reproduce-tables reproduce-learning clean
 
 venv install: $(STAMP)
 
@@ -15,9 +15,12 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[dev,bench,dask]'
 	touch $(STAMP)
 
+DEMO_LOG := sample_data/explore_random.mcap
+
 demo: $(STAMP)
-	$(BIN)/cvatool inspect sample_data/explore_random.mcap
-	$(BIN)/cvatool identify sample_data/explore_random.mcap
+	$(BIN)/cvatool identify $(DEMO_LOG) -o out/demo
+	$(BIN)/cvatool classify out/demo/*.json --plot-file out/demo/classification.png
+	@echo "models in out/demo/, classification plot: out/demo/classification.png"
 
 test: $(STAMP)
 	$(BIN)/cvatool --help > /dev/null
@@ -39,11 +42,12 @@ sample-data: $(STAMP)
 reproduce: reproduce-tables reproduce-learning
 
 reproduce-tables: $(STAMP)
-	$(BIN)/cvatool reproduce tables
+	mkdir -p out
+	$(BIN)/cvatool reproduce tables --plot-file out/reproduce_tables.png --markdown out/reproduce_tables.md
 
 reproduce-learning: $(STAMP)
 	$(BIN)/cvatool reproduce learning
 
 clean:
-	rm -rf $(VENV) build dist *.egg-info .pytest_cache .mypy_cache .ruff_cache .hypothesis
+	rm -rf out $(VENV) build dist *.egg-info .pytest_cache .mypy_cache .ruff_cache .hypothesis
 	find . -name __pycache__ -type d -prune -exec rm -rf {} +
