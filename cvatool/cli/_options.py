@@ -126,15 +126,3 @@ def search_options(
         )
     except ValueError as err:
         raise typer.BadParameter(str(err)) from err
-
-
-def column_globs(
-    inputs: str | None, agents: list[str] | None, outputs: str | None
-) -> list[str] | None:
-    """The column globs the selection options stand for (None = every column)."""
-    outs = [g.strip() for g in (outputs or "").split(",") if g.strip()]
-    outs += [f"y.{a}.*" for a in agents or []]
-    ins = [g.strip() for g in (inputs or "").split(",") if g.strip()]
-    if not ins and not outs:
-        return None
-    return (ins or ["u.*"]) + (outs or ["y.*"])

@@ -11,6 +11,7 @@ from typing import Annotated, Any
 import typer
 from rich.table import Table
 
+from .. import io
 from ..classify import MOVER_THRESHOLD_DB
 from ._app import app, reported_errors, stdout_console, warning_line
 from ._options import (
@@ -26,7 +27,6 @@ from ._options import (
     ProcedureOpt,
     ThresholdOpt,
     WindowsOpt,
-    column_globs,
     search_options,
 )
 
@@ -185,8 +185,8 @@ def classify_command(
         l_max=l_max, k=k, l=l, n=n, procedure=procedure, l_rule=l_rule,
         threshold=threshold, windows=windows, future_inputs=future_inputs,
     )  # fmt: skip
-    identify_kw = {"columns": column_globs(input_globs, agent, outputs), "agents": agent,
-                   "options": options}
+    globs = io.column_globs(inputs=input_globs, agent=agent, outputs=outputs)
+    identify_kw = {"columns": globs, "agents": agent, "options": options}
     with reported_errors():
         protos = cl.load_prototypes(prototypes) if prototypes else cl.DEFAULT_PROTOTYPES
         kw = {"prototypes": protos, "mover_threshold_db": mover_threshold, "scale": scales}
@@ -196,7 +196,7 @@ def classify_command(
         if output is not None:
             import pandas as pd
 
-            from .. import io as cio
+            cio = io
 
             cio.write_table(pd.DataFrame(rows), output)
         if plot_path is not None:

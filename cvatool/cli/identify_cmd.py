@@ -11,6 +11,7 @@ from typing import Annotated, Any
 import typer
 from rich.table import Table
 
+from .. import io
 from ..batch import Outcome, expand_paths, run_ordered
 from ..pipeline import LogResult, identify_path
 from ._app import app, error_line, reported_errors, stdout_console
@@ -33,7 +34,6 @@ from ._options import (
     SchedulerOpt,
     ThresholdOpt,
     WindowsOpt,
-    column_globs,
     search_options,
 )
 from ._progress import progress_callback
@@ -176,7 +176,7 @@ def identify(
         paths = expand_paths(logs)
         job = functools.partial(
             identify_path,
-            columns=column_globs(inputs, agent, outputs),
+            columns=io.column_globs(inputs=inputs, agent=agent, outputs=outputs),
             agents=agent or None,
             options=options,
             out_dir=out_dir,

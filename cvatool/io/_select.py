@@ -28,7 +28,10 @@ def split_globs(text: str | None) -> list[str]:
 
 
 def column_globs(
-    *, inputs: str | None = None, agent: str | None = None, outputs: str | None = None
+    *,
+    inputs: str | None = None,
+    agent: str | Sequence[str] | None = None,
+    outputs: str | None = None,
 ) -> list[str] | None:
     """The globs that the command-line options select, for ``read_log(columns=...)``.
 
@@ -36,8 +39,8 @@ def column_globs(
     ----------
     inputs : str, optional
         Comma-separated globs of input columns; default ``u.*``.
-    agent : str, optional
-        One agent name, standing for ``y.<agent>.*``.
+    agent : str or sequence of str, optional
+        Agent names, each standing for ``y.<agent>.*``.
     outputs : str, optional
         Comma-separated globs of output columns.
 
@@ -46,7 +49,8 @@ def column_globs(
     list of str or None
         None when no option narrows the choice (read every column).
     """
-    out = split_globs(outputs) + ([agent_glob(agent)] if agent else [])
+    agents = [agent] if isinstance(agent, str) else list(agent or [])
+    out = split_globs(outputs) + [agent_glob(a) for a in agents]
     ins = split_globs(inputs)
     if not ins and not out:
         return None
