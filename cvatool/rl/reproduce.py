@@ -120,9 +120,26 @@ class Setup:
 
 
 DEFAULT_SETUPS: dict[str, tuple[Setup, ...]] = {
-    "shoot": (Setup("current"), Setup("cva")),
-    "pass": (Setup("current"), Setup("cva")),
+    "shoot": (
+        Setup("current", label="current (ball, goal, line)"),
+        Setup("cva", label="cva (ball, goal, line; paper's mu(t))"),
+        Setup("current", agents=("ball",), label="current (ball), tuned", min_hold=5,
+              refit=True),
+        Setup("cva", agents=("ball",), dims=(("ball", 2),), use_current_frame=True,
+              inputs_at_mean=True, label="cva (ball, 2 states), tuned", min_hold=5, refit=True),
+    ),
+    "pass": (
+        Setup("current", label="current (ball, agent)"),
+        Setup("cva", label="cva (ball, agent; paper's mu(t))"),
+        Setup("current", label="current (ball, agent), tuned", min_hold=5, refit=True),
+        Setup("cva", dims=(("ball", 2), ("agent", 2)), use_current_frame=True,
+              inputs_at_mean=True, label="cva (ball 2, agent 2 states), tuned", min_hold=5,
+              refit=True),
+    ),
 }
+"""What ``reproduce learning`` runs: the paper's reading of each state, and the variant
+that worked best here (first canonical states only, newest frame, inputs at their mean,
+holds of at least 5 ticks, Q refitted to the fixed point of the experience)."""
 
 
 @dataclass
@@ -197,11 +214,13 @@ def reproduce_learning(
                                num_envs=num_envs, gamma=gamma, max_hold=max_hold,
                                min_hold=setup.min_hold, refit=setup.refit)
             name = setup.label or setup.state
-            path = root / f"q-{task}-{name}.parquet"
+            stem = "".join(ch if ch.isalnum() else "-" for ch in name).strip("-")
+            path = root / f"q-{task}-{stem}.parquet"
             write_qtable(path, res.table, res.encoder, res.info)
             ev, _ = evaluate_named_policy(str(path), task=task, episodes=eval_episodes,
                                           seed=seed + 1000)
             row = _row(task, name, PAPER_TABLE4.get((task, setup.state)), ev)
+            row["state"] = setup.state
             row.update(states=res.table.n_states, agents=",".join(res.info["agents"]),
                        learn_seconds=round(res.info["seconds"], 1), qtable=str(path))
             report.rows.append(row)
