@@ -8,6 +8,8 @@ once whatever the number of agents; the searches then use only small matrices.
 from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -66,34 +68,76 @@ def identify_chunks(chunks: Iterable[pd.DataFrame], agents: Sequence[str] | None
     """
     opts = options or order.SearchOptions()
     big_l, big_k = opts.horizons()
+    return search_agents(accumulate_agents(chunks, agents, inputs, big_l, big_k), opts)
+
+
+@dataclass
+class AgentStats:
+    """Per-agent window statistics of one pass (or one row range) over a log.
+
+    Attributes
+    ----------
+    inputs : list of str
+        The input columns (shared by every agent).
+    outputs : dict of str to list of str
+        Each requested agent's output columns (empty: not in the log).
+    stats : dict of str to WindowStats
+        The accumulated statistics of each agent that has columns.
+    """
+
+    inputs: list[str] = field(default_factory=list)
+    outputs: dict[str, list[str]] = field(default_factory=dict)
+    stats: dict[str, cva.WindowStats] = field(default_factory=dict)
+
+    def merge(self, other: AgentStats) -> AgentStats:
+        """Combine two row ranges' statistics (exact; see :meth:`WindowStats.merge`)."""
+        merged = {a: st.merge(other.stats[a]) for a, st in self.stats.items()}
+        return AgentStats(self.inputs, self.outputs, merged)
+
+
+def accumulate_agents(chunks: Iterable[pd.DataFrame], agents: Sequence[str] | None,
+                      inputs: Sequence[str] | None, l_max: int, k_max: int,
+                      **accumulator: Any) -> AgentStats:
+    """Feed every requested agent's accumulator from the same chunks (one pass).
+
+    ``accumulator`` goes to each :class:`cvatool.cva.Accumulator` (``row_offset``,
+    ``anchor_start``, ``anchor_stop``; ``shifts`` maps an agent to its ``shift``).
+    """
+    shifts: dict[str, Any] = accumulator.pop("shifts", None) or {}
     accs: dict[str, cva.Accumulator] = {}
-    outs: dict[str, list[str]] = {}
-    ins: list[str] = []
-    names: list[str] = []
+    out = AgentStats()
+    started = False
     for chunk in chunks:
-        if not names and not accs:
+        if not started:
+            started = True
             cols = list(chunk.columns)
-            ins = list(inputs) if inputs is not None else input_columns(cols)
-            names = list(agents) if agents is not None else agent_names(cols)
-            for a in names:
-                outs[a] = agent_columns(cols, a)
-                if outs[a]:
-                    accs[a] = cva.Accumulator(big_l, big_k, len(ins), len(outs[a]))
+            out.inputs = list(inputs) if inputs is not None else input_columns(cols)
+            for a in list(agents) if agents is not None else agent_names(cols):
+                out.outputs[a] = agent_columns(cols, a)
+                if out.outputs[a]:
+                    accs[a] = cva.Accumulator(l_max, k_max, len(out.inputs), len(out.outputs[a]),
+                                              shift=shifts.get(a), **accumulator)
         if len(chunk) == 0:
             continue
         ep = (chunk["episode"].to_numpy(np.int64) if "episode" in chunk.columns
               else np.zeros(len(chunk), np.int64))
-        u = chunk[ins].to_numpy(np.float64) if ins else np.zeros((len(chunk), 0))
+        u = chunk[out.inputs].to_numpy(np.float64) if out.inputs else np.zeros((len(chunk), 0))
         for a, acc in accs.items():
-            acc.update(ep, u, chunk[outs[a]].to_numpy(np.float64))
+            acc.update(ep, u, chunk[out.outputs[a]].to_numpy(np.float64))
+    out.stats = {a: acc.finish() for a, acc in accs.items()}
+    return out
+
+
+def search_agents(acc: AgentStats, options: order.SearchOptions) -> Result:
+    """Run the l/n search for every agent of ``acc``; a failed agent holds its error."""
     result: Result = {}
-    for a in names:
-        if a not in accs:
+    for a, cols in acc.outputs.items():
+        if a not in acc.stats:
             result[a] = IdentificationError(a, f"no columns y.{a}.* in the log")
             continue
         try:
-            result[a] = order.search(accs[a].finish(), opts, agent=a, inputs=ins,
-                                     outputs=outs[a])
+            result[a] = order.search(acc.stats[a], options, agent=a, inputs=acc.inputs,
+                                     outputs=cols)
         except IdentificationError as err:
             result[a] = err
     return result

@@ -15,7 +15,7 @@ from typing import Any
 from . import io
 from .contract import agent_names, input_columns
 from .errors import IdentificationError, LogError
-from .identify import identify_chunks
+from .identify import Result, identify_chunks
 from .model import Model
 from .order import SearchOptions
 
@@ -108,14 +108,25 @@ def identify_path(
         yield from chunks
 
     results = identify_chunks(all_chunks(), agents=agents, options=options)
-    inputs = input_columns(names)
+    outputs = {a: [c for c in names if c.startswith(f"y.{a}.")] for a in results}
+    return result_of(log, input_columns(names), outputs, results, out_dir, nested)
+
+
+def result_of(
+    log: str,
+    inputs: Sequence[str],
+    outputs: dict[str, list[str]],
+    results: Result,
+    out_dir: str | Path | None = None,
+    nested: bool = False,
+) -> LogResult:
+    """Model documents (written to ``out_dir`` if given) or errors, per agent of one log."""
     out: list[AgentResult] = []
     for agent, res in results.items():
         if isinstance(res, IdentificationError):
             out.append(AgentResult(agent, error=f"{log}: {res}"))
             continue
-        outputs = [c for c in names if c.startswith(f"y.{agent}.")]
-        model = Model.from_identification(res, agent, inputs, outputs, source=log)
+        model = Model.from_identification(res, agent, inputs, outputs[agent], source=log)
         doc = model.to_dict()
         target = None
         if out_dir is not None:

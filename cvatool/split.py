@@ -13,17 +13,18 @@ The search then runs once on the merged, small matrices.
 from __future__ import annotations
 
 import functools
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from typing import Any
 
 import numpy as np
+import pandas as pd
 
 from . import cva, io, order
 from .batch import Executor, run_ordered
 from .contract import agent_columns, agent_names, input_columns
-from .errors import CvatoolError, IdentificationError, LogError
-from .model import Model
-from .pipeline import AgentResult, LogResult
+from .errors import CvatoolError, LogError
+from .identify import AgentStats, accumulate_agents, search_agents
+from .pipeline import LogResult, result_of
 
 __all__ = ["accumulate_range", "anchor_ranges", "identify_split"]
 
@@ -36,12 +37,16 @@ def anchor_ranges(n_rows: int, parts: int) -> list[tuple[int, int]]:
     return [(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:], strict=True) if b > a]
 
 
-def _columns(
-    names: Sequence[str], agents: Sequence[str] | None
-) -> tuple[list[str], dict[str, list[str]]]:
-    ins = input_columns(names)
-    chosen = list(agents) if agents else agent_names(names)
-    return ins, {a: agent_columns(names, a) for a in chosen}
+def _rows(log: str, columns: Sequence[str] | None, lo: int, hi: int) -> Iterator[pd.DataFrame]:
+    """The rows ``[lo, hi)`` of a log, streamed in chunks (earlier rows are skipped)."""
+    row = 0
+    for chunk in io.iter_chunks(log, columns=columns, chunk_rows=65536):
+        a, b = max(lo - row, 0), min(hi - row, len(chunk))
+        row += len(chunk)
+        if b > a:
+            yield chunk.iloc[a:b]
+        if row >= hi:
+            return
 
 
 def accumulate_range(
@@ -53,8 +58,7 @@ def accumulate_range(
     l_max: int,
     k_max: int,
     shifts: Shifts | None = None,
-    chunk_rows: int = 65536,
-) -> dict[str, cva.WindowStats]:
+) -> AgentStats:
     """Accumulate every agent's windows anchored in ``anchors`` (one worker's part).
 
     Parameters
@@ -70,57 +74,28 @@ def accumulate_range(
     shifts : dict, optional
         Per-agent channel shifts shared by all parts (merging re-shifts
         exactly otherwise, at the cost of rounding).
-    chunk_rows : int
-        Rows per streamed chunk.
     """
     start, stop = anchors
     lo, hi = cva.rows_needed(start, stop, l_max, k_max, 2**62)
-    accs: dict[str, cva.Accumulator] = {}
-    ins: list[str] = []
-    outs: dict[str, list[str]] = {}
-    row = 0
-    for chunk in io.iter_chunks(log, columns=columns, chunk_rows=chunk_rows):
-        if not accs and not outs:
-            ins, outs = _columns(list(chunk.columns), agents)
-            for a, cols in outs.items():
-                accs[a] = cva.Accumulator(
-                    l_max, k_max, len(ins), len(cols), shift=None if shifts is None else shifts[a],
-                    row_offset=lo, anchor_start=start, anchor_stop=stop,
-                )  # fmt: skip
-        a0, a1 = max(lo - row, 0), min(hi - row, len(chunk))
-        row += len(chunk)
-        if a1 <= a0:
-            if row >= hi:
-                break
-            continue
-        part = chunk.iloc[a0:a1]
-        ep = part["episode"].to_numpy(np.int64)
-        u = part[ins].to_numpy(np.float64)
-        for a, acc in accs.items():
-            acc.update(ep, u, part[outs[a]].to_numpy(np.float64))
-        if row >= hi:
-            break
-    return {a: acc.finish() for a, acc in accs.items()}
+    return accumulate_agents(
+        _rows(log, columns, lo, hi), agents, None, l_max, k_max, shifts=shifts,
+        row_offset=lo, anchor_start=start, anchor_stop=stop,
+    )  # fmt: skip
 
 
-def _layout(
-    log: str, columns: Sequence[str] | None, agents: Sequence[str] | None
-) -> tuple[list[str], dict[str, list[str]], Shifts]:
-    """Inputs, each agent's outputs, and channel shifts shared by every part.
-
-    The shifts are the finite means of the first chunk, as a single pass uses.
-    """
+def _shifts(log: str, columns: Sequence[str] | None, agents: Sequence[str] | None) -> Shifts:
+    """Channel shifts shared by every part: the first chunk's finite means, as one pass uses."""
     chunk = next(iter(io.iter_chunks(log, columns=columns, chunk_rows=65536)), None)
     if chunk is None:
         raise LogError(log, "the log has no rows")
-    ins, outs = _columns(list(chunk.columns), agents)
+    ins = input_columns(list(chunk.columns))
     shifts: Shifts = {}
-    for a, cols in outs.items():
-        x = chunk[ins + cols].to_numpy(np.float64)
+    for a in agents or agent_names(list(chunk.columns)):
+        x = chunk[ins + agent_columns(list(chunk.columns), a)].to_numpy(np.float64)
         finite = np.isfinite(x)
         cnt = finite.sum(axis=0)
         shifts[a] = np.where(cnt > 0, np.where(finite, x, 0).sum(axis=0) / np.maximum(cnt, 1), 0)
-    return ins, outs, shifts
+    return shifts
 
 
 def _count_rows(log: str, columns: Sequence[str] | None) -> int:
@@ -155,50 +130,22 @@ def identify_split(
         raise LogError(log, "standard input cannot be split by row ranges; use a file")
     opts = options or order.SearchOptions()
     l_max, k_max = opts.horizons()
-    ins, outs, shifts = _layout(log, columns, agents)
+    shifts = _shifts(log, columns, agents)
     ranges = anchor_ranges(_count_rows(log, columns), parts)
     job = functools.partial(
         _accumulate_part, log, columns=columns, agents=agents, l_max=l_max, k_max=k_max,
         shifts=shifts,
     )  # fmt: skip
     keys = [f"{a}:{b}" for a, b in ranges]
-    merged: dict[str, cva.WindowStats] = {}
+    merged: AgentStats | None = None
     for outcome in run_ordered(job, keys, jobs=jobs, executor=executor, scheduler=scheduler):
         if outcome.error is not None or outcome.value is None:
             raise CvatoolError(outcome.error or f"{log}: rows {outcome.item} failed")
-        for a, st in outcome.value.items():
-            merged[a] = st if a not in merged else merged[a].merge(st)
-    return _search_merged(log, merged, ins, outs, opts, out_dir)
+        merged = outcome.value if merged is None else merged.merge(outcome.value)
+    assert merged is not None
+    return result_of(log, merged.inputs, merged.outputs, search_agents(merged, opts), out_dir)
 
 
-def _accumulate_part(log: str, key: str, **kw: Any) -> dict[str, cva.WindowStats]:
+def _accumulate_part(log: str, key: str, **kw: Any) -> AgentStats:
     start, stop = (int(v) for v in key.split(":"))
     return accumulate_range(log, (start, stop), **kw)
-
-
-def _search_merged(
-    log: str,
-    merged: dict[str, cva.WindowStats],
-    ins: list[str],
-    outs: dict[str, list[str]],
-    opts: order.SearchOptions,
-    out_dir: Any,
-) -> LogResult:
-    from .pipeline import model_path
-
-    results: list[AgentResult] = []
-    for a, stats in merged.items():
-        try:
-            ident = order.search(stats, opts, agent=a, inputs=ins, outputs=outs[a])
-        except IdentificationError as err:
-            results.append(AgentResult(a, error=f"{log}: {err}"))
-            continue
-        doc = Model.from_identification(ident, a, ins, outs[a], source=log).to_dict()
-        path = None
-        if out_dir is not None:
-            target = model_path(out_dir, log, a, nested=False)
-            target.parent.mkdir(parents=True, exist_ok=True)
-            io.write_json_atomic(target, doc)
-            path = str(target)
-        results.append(AgentResult(a, model=doc, path=path))
-    return LogResult(log, results)
