@@ -9,7 +9,7 @@ from typing import Annotated
 
 import typer
 
-from ._app import app, reported_errors, stdout_console
+from ._app import app, reported_errors
 
 
 @app.command("evaluate")
@@ -48,10 +48,9 @@ def evaluate_command(
     if json_out:
         typer.echo(json.dumps(doc))
         return
-    out = stdout_console()
-    out.print(f"{policy} on {used_task}, {result.episodes} episodes (seed {seed}):")
-    out.print(f"success rate {100 * result.success_rate:.1f} % "
+    typer.echo(f"{policy} on {used_task}, {result.episodes} episodes (seed {seed}):")
+    typer.echo(f"success rate {100 * result.success_rate:.1f} % "
               f"(95 % CI {100 * result.ci_low:.1f}-{100 * result.ci_high:.1f} %), "
               f"mean steps {result.mean_steps:.1f}, mean return {result.mean_return:.3f}")
     if result.decisions:
-        out.print(f"fallback in {result.fallback_decisions} of {result.decisions} decisions")
+        typer.echo(f"fallback in {result.fallback_decisions} of {result.decisions} decisions")

@@ -176,16 +176,15 @@ def learn_command(
         typer.echo(json.dumps(summary))
         return
     cov = meta.get("coverage", {})
-    out = stdout_console()
-    out.print(f"{meta['mode']} Q-learning, state {meta['state_kind']} "
+    typer.echo(f"{meta['mode']} Q-learning, state {meta['state_kind']} "
               f"({', '.join(meta['agents'])}), gamma {gamma}, max hold {max_hold}")
-    out.print(f"coverage: {cov.get('states', 0)} states, {cov.get('state_actions', 0)} "
+    typer.echo(f"coverage: {cov.get('states', 0)} states, {cov.get('state_actions', 0)} "
               f"state-actions, {cov.get('transitions', 0)} transitions"
               + (f", {cov['dead_ends']} dead-end states (V = 0)" if "dead_ends" in cov else ""))
     if meta["mode"] == "offline":
-        out.print(f"sweeps: {meta['sweeps']} (converged: {meta['converged']}); the max runs "
+        typer.echo(f"sweeps: {meta['sweeps']} (converged: {meta['converged']}); the max runs "
                   f"over seen actions only; unseen state at run time: {fallback}")
-    out.print(f"written: {output}")
+    typer.echo(f"written: {output}")
 
 
 def _register_reproduce() -> None:
