@@ -65,7 +65,7 @@ def learn_command(
     max_hold: Annotated[int, typer.Option(min=1, help="Cap on a held action (ticks).")] = 50,
     min_hold: Annotated[int, typer.Option(
         min=1, help="Online: ticks before a state change can end a hold (1 = the paper's).")]
-    = 1,
+    = 5,
     tol: Annotated[float, typer.Option(help="Offline: stop when the largest change < tol.")]
     = 1e-6,
     bins: Annotated[str | None, typer.Option(
@@ -73,11 +73,11 @@ def learn_command(
     current_frame: Annotated[bool, typer.Option(
         "--current-frame/--past-frames",
         help="cva: mu(t+1) with u(t) at its mean (uses the newest frame) or the paper's mu(t).")]
-    = False,
+    = True,
     inputs_at_mean: Annotated[bool, typer.Option(
         "--inputs-at-mean/--inputs-in-state",
         help="cva: set the window's inputs to their mean (mu from observations only), so the "
-             "action just taken cannot change the state by itself.")] = False,
+             "action just taken cannot change the state by itself.")] = True,
     remember_lost: Annotated[bool, typer.Option(
         "--remember-lost/--plain-lost",
         help="A lost agent keeps the cells where it was last seen (else one 'lost' code).")]
@@ -92,7 +92,7 @@ def learn_command(
     refit: Annotated[bool, typer.Option(
         "--refit/--no-refit",
         help="Online: finish with the offline fixed point of all experienced transitions.")]
-    = False,
+    = True,
     fallback: Annotated[str, typer.Option(
         help="Greedy action in an unseen state: nearest, random or scripted.")] = "nearest",
     json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")]
@@ -102,6 +102,12 @@ def learn_command(
 
     Online (default): `cvatool learn --task shoot --models DIR --episodes N --seed S -o q.parquet`.
     Offline: `cvatool learn --offline LOG... --models DIR -o q.parquet` (needs `reward`).
+
+    Defaults that differ from a literal reading of the paper, because the literal
+    reading did not learn here (see the README): the cva window uses the newest frame
+    and sets its inputs to their means, a hold lasts at least 5 ticks, and online
+    learning ends with the offline fixed point of its experience.  The paper's reading:
+    --past-frames --inputs-in-state --min-hold 1 --no-refit.
     """
     from ..rl import learn as rl_learn
     from ..rl.estimators import TASK_AGENTS
