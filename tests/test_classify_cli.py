@@ -146,7 +146,7 @@ def test_bad_model_files_give_one_line_and_no_output(tmp_path: Path, kind: str) 
     bad, problem = _bad(tmp_path, kind)
     out = tmp_path / "rows.csv"
     plot = tmp_path / "plot.png"
-    result = run("classify", str(good[0]), str(bad), "-o", str(out), "--plot-file", str(plot))
+    result = run("classify", str(bad), "-o", str(out), "--plot-file", str(plot))
     assert result.exit_code == 1
     # One line naming the file and the problem (the wording of model.py's checks).
     assert result.stderr.startswith(f"cvatool: error: {bad}: ")
@@ -155,6 +155,15 @@ def test_bad_model_files_give_one_line_and_no_output(tmp_path: Path, kind: str) 
     assert result.stdout == ""
     assert not out.exists()
     assert not plot.exists()
+    # Beside a good model (issue 3: one bad input never stops the others), the good
+    # one's row is still written and the exit code still says that one failed.
+    result = run("classify", str(good[0]), str(bad), "-o", str(out), "--json")
+    assert result.exit_code == 1
+    assert result.stderr.count("\n") == 1 and problem in result.stderr
+    lines = [json.loads(x) for x in result.stdout.splitlines()]
+    assert [d.get("error") is None for d in lines] == [True, False]
+    assert lines[1]["log"] == str(bad)
+    assert len(pd.read_csv(out)) == 1
 
 
 def test_bad_extensions_are_usage_errors(tmp_path: Path) -> None:
@@ -199,8 +208,8 @@ def test_classify_a_sim_log_end_to_end(tmp_path: Path) -> None:
     again = run("classify", *files, "--json")
     assert again.exit_code == 0, again.stderr
     rows2 = [json.loads(line) for line in again.stdout.splitlines()]
-    strip = [{k: v for k, v in r.items() if k != "source"} for r in rows]
-    assert strip == [{k: v for k, v in r.items() if k != "source"} for r in rows2]
+    strip = [{k: v for k, v in r.items() if k not in ("source", "log")} for r in rows]
+    assert strip == [{k: v for k, v in r.items() if k not in ("source", "log")} for r in rows2]
 
 
 def test_classify_log_passes_identify_options(tmp_path: Path) -> None:

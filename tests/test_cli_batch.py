@@ -46,9 +46,15 @@ def test_inspect_many_logs_by_glob_one_json_line_each(sim_logs: list[Path]) -> N
 
 def test_classify_several_logs_gives_one_line_per_log_and_agent(sim_logs: list[Path]) -> None:
     res = CliRunner().invoke(app, ["classify", *map(str, sim_logs), "--json"])
-    rows = [json.loads(line) for line in res.stdout.splitlines()]
+    lines = [json.loads(line) for line in res.stdout.splitlines()]
+    rows = [r for r in lines if "error" not in r]
+    assert {r["log"] for r in rows} == {str(p) for p in sim_logs}
     assert {r["agent"] for r in rows} <= {"ball", "goal", "line", "agent"}
     assert all(r["class"] in ("stationary", "passive", "active") for r in rows)
+    # Agents with too few windows in these short logs get an error line each, not a crash.
+    errors = [r for r in lines if "error" in r]
+    assert res.exit_code == (1 if errors else 0)
+    assert res.stderr.count("cvatool: error:") == len(errors)
 
 
 def test_sim_to_stdout_piped_into_identify_from_stdin(tmp_path: Path) -> None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import sys
@@ -13,11 +14,14 @@ from rich.table import Table
 
 from .. import io
 from ..classify import MOVER_THRESHOLD_DB
-from ._app import app, reported_errors, stdout_console, warning_line
+from ._app import app, error_line, reported_errors, stdout_console
 from ._options import (
+    DEFAULT_JOBS,
     AgentOpt,
+    ExecutorOpt,
     FutureInputsOpt,
     InputsOpt,
+    JobsOpt,
     KOpt,
     LMaxOpt,
     LOpt,
@@ -25,6 +29,7 @@ from ._options import (
     NOpt,
     OutputsOpt,
     ProcedureOpt,
+    SchedulerOpt,
     ThresholdOpt,
     WindowsOpt,
     search_options,
@@ -84,32 +89,53 @@ def _labelled(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
 
 def _rows_from_inputs(
-    inputs: list[Path], classify_kw: dict[str, Any], identify_kw: dict[str, Any]
-) -> tuple[list[dict[str, Any]], list[str]]:
-    """Classification rows of model files and logs, and the agents that failed to identify."""
+    inputs: list[str], classify_kw: dict[str, Any], identify_kw: dict[str, Any],
+    batch_kw: dict[str, Any],
+) -> tuple[list[dict[str, Any]], list[tuple[str, str]]]:
+    """Classification rows of model files and logs (in argument order), and the failures.
+
+    Logs are identified through the batch runner (``--jobs``, ``--executor``);
+    a failure is ``(item, message)`` and never stops the other items.
+    """
     from .. import classify as cl
+    from ..batch import expand_paths, run_ordered
+    from ..errors import CvatoolError
+    from ..pipeline import identify_path
 
+    paths = expand_paths(inputs)
+    logs = [p for p in paths if not p.lower().endswith(".json")]
+    outcomes = iter(run_ordered(functools.partial(identify_path, **identify_kw), logs,
+                                **batch_kw))
     rows: list[dict[str, Any]] = []
-    failed: list[str] = []
-    for path in inputs:
-        if path.suffix.lower() == ".json":
-            rows.append(cl.classify_model(cl.load_model_file(path), source=path, **classify_kw))
-            continue
-        from ..pipeline import identify_path
-
-        for res in identify_path(str(path), **identify_kw).agents:
-            if res.error is not None or res.model is None:
-                failed.append(res.error or f"{path}: {res.agent}: not identified")
+    failed: list[tuple[str, str]] = []
+    for path in paths:
+        if path.lower().endswith(".json"):
+            try:
+                model = cl.load_model_file(Path(path))
+            except CvatoolError as err:
+                failed.append((path, str(err)))
                 continue
-            rows.append(cl.classify_model(res.model, source=path, **classify_kw))
+            rows.append({"log": path, **cl.classify_model(model, source=path, **classify_kw)})
+            continue
+        outcome = next(outcomes)
+        if outcome.value is None:
+            failed.append((path, outcome.error or f"{path}: failed"))
+            continue
+        for res in outcome.value.agents:
+            if res.error is not None or res.model is None:
+                failed.append((path, res.error or f"{path}: {res.agent}: not identified"))
+                continue
+            row = cl.classify_model(res.model, source=path, **classify_kw)
+            rows.append({"log": path, **row})
     return rows, failed
 
 
 @app.command("classify")
 def classify_command(
-    inputs: Annotated[list[Path], typer.Argument(
+    inputs: Annotated[list[str], typer.Argument(
         metavar="MODEL.json|LOG",
-        help="Model files (.json, from `cvatool identify`), or a log to identify first.",
+        help="Model files (.json, from `cvatool identify`), or logs (globs, - for stdin) "
+        "to identify first.",
         show_default=False,
     )],
     prototypes: Annotated[Path | None, typer.Option(
@@ -152,6 +178,9 @@ def classify_command(
     threshold: ThresholdOpt = 0.0,
     windows: WindowsOpt = "paired",
     future_inputs: FutureInputsOpt = "project",
+    jobs: JobsOpt = DEFAULT_JOBS,
+    executor: ExecutorOpt = "process",
+    scheduler: SchedulerOpt = None,
 ) -> None:
     """Classify agents as stationary, passive or active by their model's (n/p, l).
 
@@ -190,9 +219,12 @@ def classify_command(
     with reported_errors():
         protos = cl.load_prototypes(prototypes) if prototypes else cl.DEFAULT_PROTOTYPES
         kw = {"prototypes": protos, "mover_threshold_db": mover_threshold, "scale": scales}
-        rows, failed = _rows_from_inputs(inputs, kw, identify_kw)
-        for problem in failed:
-            warning_line(problem)
+        batch_kw = {"jobs": jobs, "executor": executor, "scheduler": scheduler}
+        rows, failed = _rows_from_inputs(inputs, kw, identify_kw, batch_kw)
+        for _, problem in failed:
+            error_line(problem)
+        if not rows and failed:
+            raise typer.Exit(1)
         if output is not None:
             import pandas as pd
 
@@ -207,6 +239,8 @@ def classify_command(
     if json_lines:
         for r in rows:
             sys.stdout.write(json.dumps({k: _json_safe(v) for k, v in r.items()}) + "\n")
+        for item, problem in failed:
+            sys.stdout.write(json.dumps({"log": item, "error": problem}) + "\n")
     else:
         _show_table(rows)
     if failed:
