@@ -1,0 +1,24 @@
+"""The Table 4 reproduction runs end to end (slow: simulation, identification, learning)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from cvatool.rl.reproduce import PAPER_TABLE4, reproduce_learning
+
+
+@pytest.mark.slow
+def test_reproduction_rows_carry_ours_beside_the_paper(tmp_path: Path) -> None:
+    rep = reproduce_learning(tasks=("shoot",), episodes=400, eval_episodes=100, seed=0,
+                             work_dir=tmp_path)
+    policies = [r["policy"] for r in rep.rows]
+    assert policies[:2] == ["random", "scripted"]
+    learned = [r for r in rep.rows if r["policy"] not in ("random", "scripted")]
+    assert {r["state"] for r in learned} == {"current", "cva"}
+    for r in learned:
+        assert r["paper"] == PAPER_TABLE4[("shoot", r["state"])]
+        assert 0.0 <= r["ci_low"] <= r["success_rate"] <= r["ci_high"] <= 1.0
+        assert Path(r["qtable"]).exists()
+    assert (tmp_path / "models-shoot" / "ball.json").exists()
