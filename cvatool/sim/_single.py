@@ -41,9 +41,10 @@ class ScalarWorld:
         self.g = geom
         s = world.settings
         self.nr = world.n_robots
-        self.fwd = world._fwd.tolist()
-        self.left = world._left.tolist()
-        self.dth = world._dth.tolist()
+        # per robot: row 0 the learner's arcs, row 1 the opponent's (World._arcs)
+        k = len(world._fwd)
+        self.fwd, self.left, self.dth = ([a[i * k:(i + 1) * k].tolist() for i in range(self.nr)]
+                                         for a in world._arcs)
         self.xw, self.yw = world._xw, world._yw
         self.hl, self.hw = world._hl, world._hw
         self.mouth, self.r, self.col2 = world._mouth, world._r, world._col2
@@ -82,9 +83,9 @@ class ScalarWorld:
         w.bx[0], w.by[0], w.bvx[0], w.bvy[0] = self.bx, self.by, self.bvx, self.bvy
 
     def _move(self, r: int, a: int) -> tuple[float, float, float, float, float]:
-        f, lf = self.fwd[a], self.left[a]
+        f, lf = self.fwd[r][a], self.left[r][a]
         c, s = self.rc[r], self.rs[r]
-        t = self.th[r] + self.dth[a]
+        t = self.th[r] + self.dth[r][a]
         ct, st = math.cos(t), math.sin(t)
         act, ast = abs(ct), abs(st)
         ex = self.xw - (self.hl * act + self.hw * ast)

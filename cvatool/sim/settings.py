@@ -22,6 +22,7 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import json
+import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -53,7 +54,11 @@ class FieldSettings:
 
 @dataclass(frozen=True)
 class RobotSettings:
-    """The body and the 4-wheel-steering kinematics (learner and opponent alike)."""
+    """The body and the 4-wheel-steering kinematics (learner and opponent alike).
+
+    ``opponent.speed`` and ``opponent.steer_deg``, when set, replace ``speed`` and
+    ``steer_deg`` for the opponent only (:meth:`Settings.opponent_robot`).
+    """
 
     wheelbase: float = 0.2
     """Wheelbase L (m)."""
@@ -173,6 +178,10 @@ class OpponentSettings:
     """... and at most this many."""
     chaser_deadband_deg: float = 5.0
     """Strategy ``chaser``: drive straight when the ball's bearing is within +- this."""
+    speed: float | None = None
+    """The opponent's speed at |v| = 1 (m/s); None (the default): ``robot.speed``."""
+    steer_deg: float | None = None
+    """The opponent's steering angle at |phi| = 1 (degrees); None: ``robot.steer_deg``."""
 
 
 @dataclass(frozen=True)
@@ -196,12 +205,28 @@ class Settings:
     opponent: OpponentSettings = dataclasses.field(default_factory=OpponentSettings)
 
     def to_dict(self) -> dict[str, Any]:
-        """Return the settings as nested plain dicts."""
-        return dataclasses.asdict(self)
+        """Return the settings as nested plain dicts.
+
+        An optional key left unset (None, see :data:`OPTIONAL_KEYS`) is omitted,
+        so that the settings of logs written before it existed stay the same.
+        """
+        d = dataclasses.asdict(self)
+        for section, name in (k.split(".") for k in OPTIONAL_KEYS):
+            if d[section][name] is None:
+                del d[section][name]
+        return d
 
     def to_json(self) -> str:
         """Return the settings as a JSON document (sorted keys, deterministic)."""
         return json.dumps(self.to_dict(), sort_keys=True)
+
+    def opponent_robot(self) -> RobotSettings:
+        """The opponent's kinematics: ``robot`` with ``opponent.speed/steer_deg`` where set."""
+        o, r = self.opponent, self.robot
+        if o.speed is None and o.steer_deg is None:
+            return r
+        return dataclasses.replace(r, speed=r.speed if o.speed is None else o.speed,
+                                   steer_deg=r.steer_deg if o.steer_deg is None else o.steer_deg)
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> Settings:
@@ -293,6 +318,12 @@ class Settings:
         for k1, v1, k2, v2 in ordered:
             if not 0 < v1 <= v2:
                 raise SettingsError(f"settings need 0 < {k1} <= {k2}, got {v1} and {v2}")
+        o = self.opponent
+        if not (o.speed is None or (math.isfinite(o.speed) and o.speed >= 0)):
+            raise SettingsError(f"setting opponent.speed must be >= 0 or none, got {o.speed}")
+        if not (o.steer_deg is None or abs(o.steer_deg) < 90):
+            raise SettingsError(f"setting opponent.steer_deg must lie in (-90, 90) or be none, "
+                                f"got {o.steer_deg}")
         cam = self.camera
         if not (0 < cam.fov_h_deg < 180 and 0 < cam.fov_v_deg < 180):
             raise SettingsError("camera.fov_h_deg and camera.fov_v_deg must lie in (0, 180)")
@@ -331,6 +362,11 @@ _SECTION_TYPES: dict[str, type] = {
               ShootSettings, PassSettings, OpponentSettings)
 }
 _SCALAR_TYPES: dict[str, type] = {"float": float, "int": int, "str": str, "bool": bool}
+_OPTIONAL_TYPES: dict[str, type] = {"float | None": float}
+_NONE_WORDS = ("none", "null", "")
+
+OPTIONAL_KEYS: tuple[str, ...] = ("opponent.speed", "opponent.steer_deg")
+"""Keys whose value may be None (``--set opponent.speed=none``): "as ``robot.*``"."""
 
 
 def _pairs(overrides: Mapping[str, Any] | Iterable[str]) -> list[tuple[str, Any]]:
@@ -358,7 +394,12 @@ def _replace_path(obj: Any, path: list[str], raw: Any, key: str) -> Any:
         return dataclasses.replace(obj, **{name: _replace_path(current, path[1:], raw, key)})
     if len(path) > 1:
         raise SettingsError(_unknown(key))
-    typ = _SCALAR_TYPES.get(str(fields[name].type), type(current))
+    declared = str(fields[name].type)
+    if declared in _OPTIONAL_TYPES:
+        if raw is None or (isinstance(raw, str) and raw.strip().lower() in _NONE_WORDS):
+            return dataclasses.replace(obj, **{name: None})
+        return dataclasses.replace(obj, **{name: _coerce(raw, _OPTIONAL_TYPES[declared], key)})
+    typ = _SCALAR_TYPES.get(declared, type(current))
     return dataclasses.replace(obj, **{name: _coerce(raw, typ, key)})
 
 

@@ -9,6 +9,8 @@ and the yaw rate ``omega = 2 s tan(delta) / L = 2 |s| tan(phi * steer) / L``:
 turning radius of every turning action is ``L / (2 tan(steer))`` (0.567 m by
 default) and the turn rate is linear in ``u = (v, phi)`` over the 7 actions.
 A step integrates the arc exactly (constant ``s`` and ``omega`` for ``dt``).
+The opponent uses ``opponent.speed`` and ``opponent.steer_deg`` instead when
+they are set (:meth:`Settings.opponent_robot`; by default they are not).
 
 After the move, a robot is pushed back inside the walls (its body's bounding
 box must stay in the field; robots cannot enter the goal).  Robots collide as
@@ -36,7 +38,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from .settings import InvalidActionError, Settings
+from .settings import InvalidActionError, RobotSettings, Settings
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -99,17 +101,27 @@ def check_actions(actions: object, n: int) -> IntArray:
     return a.astype(np.int64, copy=False)
 
 
-def arc_table(s: Settings) -> tuple[FloatArray, FloatArray, FloatArray]:
+def arc_table(s: Settings, robot: RobotSettings | None = None
+              ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Displacement of one step of each action in the robot's own frame.
+
+    Parameters
+    ----------
+    s : Settings
+        For ``dt`` (and the kinematics when ``robot`` is not given).
+    robot : RobotSettings, optional
+        The kinematics; default ``s.robot`` (the learner's; the opponent's is
+        ``s.opponent_robot()``).
 
     Returns
     -------
     forward, left, dtheta : ndarray, shape (7,)
         Metres ahead, metres to the left and heading change (rad) after ``dt``.
     """
-    speed = ACTIONS[:, 0] * s.robot.speed
-    omega = 2 * np.abs(speed) * np.tan(ACTIONS[:, 1] * math.radians(s.robot.steer_deg))
-    omega /= s.robot.wheelbase
+    r = s.robot if robot is None else robot
+    speed = ACTIONS[:, 0] * r.speed
+    omega = 2 * np.abs(speed) * np.tan(ACTIONS[:, 1] * math.radians(r.steer_deg))
+    omega /= r.wheelbase
     dth = omega * s.dt
     turning = np.abs(omega) > 1e-12
     w = np.where(turning, omega, 1.0)
@@ -156,6 +168,11 @@ class World:
         self.bvx = np.zeros(n)
         self.bvy = np.zeros(n)
         self._fwd, self._left, self._dth = arc_table(settings)
+        # per robot (row 0 learner, row 1 opponent), flattened: index action + 7 * robot
+        tables = [arc_table(settings, settings.opponent_robot())] if n_robots == 2 else []
+        self._arcs = tuple(np.concatenate([own, *[t[k] for t in tables]])
+                           for k, own in enumerate((self._fwd, self._left, self._dth)))
+        self._row = np.arange(n_robots, dtype=np.int64) * len(ACTIONS)
         f, r, b = settings.field, settings.robot, settings.ball
         self._xw, self._yw = f.length / 2, f.width / 2
         self._hl, self._hw = r.length / 2, r.width / 2
@@ -194,10 +211,11 @@ class World:
         ndarray of bool, shape (B,)
             Whether the robots collided (and so stayed where they were).
         """
-        fwd = self._fwd[actions]
-        left = self._left[actions]
+        idx = actions + self._row
+        fwd = self._arcs[0][idx]
+        left = self._arcs[1][idx]
         c, s = self.rc, self.rs
-        nth = self.th + self._dth[actions]
+        nth = self.th + self._arcs[2][idx]
         nc = np.cos(nth)
         ns = np.sin(nth)
         anc, ans = np.abs(nc), np.abs(ns)
