@@ -304,3 +304,9 @@ def test_lost_memory_recodes_the_last_seen_cells_online_as_in_the_log() -> None:
         online.append(codes[0])
     assert np.array(online).tolist()[:6] == log_codes.tolist()[:6]
     assert np.array(online).tolist()[6:] == log_codes.tolist()[6:]
+
+
+def test_wilson_interval_holds_the_rate_at_the_ends() -> None:
+    for k, n in ((0, 100), (100, 100), (0, 1000)):
+        lo, hi = wilson_interval(k, n)
+        assert lo <= k / n <= hi

@@ -69,7 +69,8 @@ def wilson_interval(successes: int, n: int, z: float = 1.959963984540054) -> tup
     denom = 1 + z * z / n
     centre = (p + z * z / (2 * n)) / denom
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
-    return (max(0.0, centre - half), min(1.0, centre + half))
+    # the interval always holds p; clamp the rounding at p = 0 or 1
+    return (min(max(0.0, centre - half), p), max(min(1.0, centre + half), p))
 
 
 class GreedyQPolicy:
