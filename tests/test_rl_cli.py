@@ -123,3 +123,29 @@ def test_offline_cli_on_a_discrete_log_reaches_value_iteration(tmp_path: Path) -
 def test_usage_errors_exit_2(tmp_path: Path, args: list[str]) -> None:
     res = _run(["learn", *args, "--models", str(tmp_path), "-o", str(tmp_path / "q.parquet")])
     assert res.exit_code == 2
+
+
+@pytest.mark.parametrize("state", ["current", "cva"])
+def test_online_learn_then_evaluate_in_the_simulator(tmp_path: Path, state: str) -> None:
+    pytest.importorskip("cvatool.sim")
+    _write_model(tmp_path, "ball", ["y.ball.xc", "y.ball.yc"])
+    out = tmp_path / "q.parquet"
+    res = _run(["learn", "--task", "shoot", "--agents", "ball", "--state", state,
+                "--models", str(tmp_path), "--episodes", "16", "--num-envs", "8",
+                "--seed", "3", "-o", str(out), "--json"])
+    assert res.exit_code == 0, res.stderr
+    summary = json.loads(res.stdout)
+    assert summary["mode"] == "online" and summary["agents"] == ["ball"]
+    assert read_qtable(out).metadata["models"]["ball"]  # the model file's sha256
+    res = _run(["evaluate", "--policy", str(out), "--episodes", "8", "--num-envs", "4",
+                "--seed", "4", "--json"])
+    assert res.exit_code == 0, res.stderr
+    doc = json.loads(res.stdout)
+    assert doc["task"] == "shoot" and doc["episodes"] == 8
+    assert doc["ci_low"] <= doc["success_rate"] <= doc["ci_high"]
+
+
+def test_evaluate_a_baseline_needs_a_task() -> None:
+    res = _run(["evaluate", "--policy", "scripted", "--episodes", "4"])
+    assert res.exit_code == 1
+    assert res.stderr == "cvatool: error: scripted: a baseline policy needs --task\n"
