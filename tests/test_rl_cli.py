@@ -149,3 +149,17 @@ def test_evaluate_a_baseline_needs_a_task() -> None:
     res = _run(["evaluate", "--policy", "scripted", "--episodes", "4"])
     assert res.exit_code == 1
     assert res.stderr == "cvatool: error: scripted: a baseline policy needs --task\n"
+
+
+def test_a_learnt_table_used_as_sim_policy_keeps_its_holds(tmp_path: Path) -> None:
+    """`--policy PATH` / `policy:PATH` drive with the holds the table was learnt with."""
+    from cvatool.sim.agents import load_greedy
+
+    _write_model(tmp_path, "ball", ["y.ball.xc", "y.ball.yc"])
+    out = tmp_path / "q.parquet"
+    res = _run(["learn", "--task", "shoot", "--agents", "ball", "--state", "current",
+                "--models", str(tmp_path), "--episodes", "8", "--num-envs", "4",
+                "--min-hold", "4", "--max-hold", "30", "--seed", "1", "-o", str(out)])
+    assert res.exit_code == 0, res.stderr
+    policy = load_greedy(out, seed=0)
+    assert (policy.min_hold, policy.max_hold) == (4, 30)

@@ -26,7 +26,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -36,6 +36,9 @@ from .online import VecEnv, action_inputs_for
 from .qlearning import QTable
 from .quantize import LOST
 from .states import StateEncoder, StateStream
+
+if TYPE_CHECKING:
+    from .qtable import QTableFile
 
 FALLBACKS = ("nearest", "random", "scripted")
 LOST_DISTANCE = 3
@@ -166,6 +169,20 @@ class GreedyQPolicy:
                 near = self._nearest(codes[need])
                 a[need] = self._order[near, 0]
         return a
+
+    @classmethod
+    def from_file(cls, qf: QTableFile, *, seed: int | None = None,
+                  scripted: Callable[[NDArray[np.float64]], NDArray[np.int64]] | None = None,
+                  max_hold: int | None = None, fallback: str | None = None) -> GreedyQPolicy:
+        """The greedy policy of a Q-table file, with the holds and fallback it was learnt with.
+
+        ``max_hold`` and ``fallback`` override the table's metadata when given.
+        """
+        meta = qf.metadata
+        return cls(qf.table, qf.encoder, max_hold=max_hold or int(meta.get("max_hold", 50)),
+                   min_hold=int(meta.get("min_hold", 1)),
+                   fallback=fallback or str(meta.get("fallback", "nearest")), seed=seed,
+                   scripted=scripted)
 
     def reset(self, obs: NDArray[np.float64], feature_names: Sequence[str]) -> NDArray[np.int64]:
         """Start every environment; return the first actions."""

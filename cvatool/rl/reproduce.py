@@ -73,11 +73,8 @@ def evaluate_named_policy(
         missing = [c for c in qf.encoder.obs_columns if c not in names]
         if missing:
             raise ModelError(policy, f"the {task!r} task does not observe {missing}")
-        pol = GreedyQPolicy(qf.table, qf.encoder,
-                            max_hold=max_hold or int(qf.metadata.get("max_hold", 50)),
-                            min_hold=int(qf.metadata.get("min_hold", 1)),
-                            fallback=fallback or str(qf.metadata.get("fallback", "nearest")),
-                            seed=seed, scripted=sim.scripted_policy)
+        pol = GreedyQPolicy.from_file(qf, seed=seed, scripted=sim.scripted_policy,
+                                      max_hold=max_hold, fallback=fallback)
     env = sim.VecSoccerEnv(min(num_envs, episodes), task=task, seed=seed)
     return evaluate_policy(env, pol, episodes), task
 

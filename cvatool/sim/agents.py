@@ -247,9 +247,7 @@ def load_greedy(path: str | Path, seed: int | None = 0) -> BatchPolicy | None:
     from ..rl.qtable import read_qtable
 
     qf = read_qtable(path)
-    return GreedyQPolicy(qf.table, qf.encoder, max_hold=int(qf.metadata.get("max_hold", 50)),
-                         fallback=str(qf.metadata.get("fallback", "nearest")), seed=seed,
-                         scripted=scripted_policy)
+    return GreedyQPolicy.from_file(qf, seed=seed, scripted=scripted_policy)
 
 
 POLICY_METADATA_KEY = "cvatool.policy"
