@@ -24,8 +24,11 @@ Table = list[SearchRow]
 
 
 def _need(l: int, k: int, m: int, q: int) -> int:
-    """Fewest windows for l: more than the parameters of the largest order and the
-    dimension of [p; f; future inputs] (so the covariances can be regular)."""
+    """Fewest windows for l.
+
+    More than the parameters of the largest order and the dimension of
+    [p; f; future inputs] (so the covariances can be regular).
+    """
     return max(n_params(n_range(l, k, m, q), q, m), l * (m + q) + k * (q + m)) + 1
 
 

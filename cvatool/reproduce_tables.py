@@ -453,8 +453,10 @@ def table2_beside_paper(rep: Reproduction) -> list[dict[str, Any]]:
 
 
 def table3_beside_paper(rep: Reproduction) -> list[dict[str, Any]]:
-    """Table 3 by strategy: our l, n, n/p, predictability, m1x RMS error, class, mover;
-    the paper's l, n."""
+    """Table 3 by strategy, ours beside the paper's.
+
+    Ours: l, n, n/p, predictability, m1x RMS error, class, mover; the paper's: l, n.
+    """
     ours = {r["strategy"]: r for r in rep.table3}
     out = []
     for p in rep.paper_table3:

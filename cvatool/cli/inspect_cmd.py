@@ -68,8 +68,11 @@ def inspect(
     salvage: bool = typer.Option(False, "--salvage", help=SALVAGE_HELP),
     jobs: JobsOpt = DEFAULT_JOBS,
 ) -> None:
-    """Show a log's steps, episodes, duration and rate, and each column's agent, % observed,
-    min and max.  The log is streamed, so any size fits in memory."""
+    """Show each log's steps, episodes, duration, rate and per-column figures.
+
+    For every column: its agent, % observed, min and max.  The log is
+    streamed, so any size fits in memory.
+    """
     with reported_errors():
         globs = io.column_globs(inputs=inputs, agent=agent, outputs=outputs)
         paths = expand_paths(logs)

@@ -86,8 +86,11 @@ def _channels(table: pd.DataFrame) -> list[tuple[str, str, list[tuple[str, str]]
 
 
 def _text(path: str, name: str, values: np.ndarray) -> np.ndarray:
-    """JSON text of a column's values as an object array of str: shortest round-trip
-    floats (``repr``), NaN as ``null``, bools as ``true``/``false``."""
+    """JSON text of a column's values as an object array of str.
+
+    Shortest round-trip floats (``repr``), NaN as ``null``, bools as
+    ``true``/``false``.
+    """
     out = np.empty(len(values), dtype=object)
     if values.dtype == bool:
         out[:] = np.where(values, "true", "false").tolist()
