@@ -52,9 +52,13 @@ class StateEncoder(ABC):
         return [slice(a, b) for a, b in zip(cuts, [*cuts[1:], len(agents)], strict=True)]
 
     @property
-    @abstractmethod
     def state_columns(self) -> list[str]:
-        """Names of the code columns (the Q-table's state columns)."""
+        """Names of the code columns (the Q-table's state columns).
+
+        By default one per observation column: ``s.<agent>.<feature>`` for
+        ``y.<agent>.<feature>``.
+        """
+        return ["s." + c.split(".", 1)[1] for c in self.obs_columns]
 
     @abstractmethod
     def encode(
@@ -240,11 +244,6 @@ class CurrentEncoder(StateEncoder):
         self.standardizer = standardizer
         self.bins = tuple(float(b) for b in bins)
 
-    @property
-    def state_columns(self) -> list[str]:
-        """``s.<agent>.<feature>`` for each observation column ``y.<agent>.<feature>``."""
-        return ["s." + c.split(".", 1)[1] for c in self.obs_columns]
-
     def encode(
         self, u_hist: NDArray[np.float64], y_hist: NDArray[np.float64], n_hist: NDArray[np.int64]
     ) -> NDArray[np.int32]:
@@ -270,11 +269,6 @@ class DiscreteEncoder(StateEncoder):
 
     def __init__(self, columns: Sequence[str]) -> None:
         self.obs_columns = tuple(columns)
-
-    @property
-    def state_columns(self) -> list[str]:
-        """``s.<agent>.<feature>`` for each column ``y.<agent>.<feature>``."""
-        return ["s." + c.split(".", 1)[1] for c in self.obs_columns]
 
     def encode(
         self, u_hist: NDArray[np.float64], y_hist: NDArray[np.float64], n_hist: NDArray[np.int64]
