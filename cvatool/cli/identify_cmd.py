@@ -55,6 +55,9 @@ def render_model(doc: dict[str, Any], log: str) -> None:
         table.add_column(name, justify="right" if name not in ("windows", "") else "left")
     last_l = None
     for row in doc["search"]:
+        if last_l is not None and row["l"] < last_l:
+            # The search is over; what follows is the chosen l refitted on all its windows.
+            table.add_section()
         table.add_row(
             str(row["l"]) if row["l"] != last_l else "",
             str(row["k"]) if row["l"] != last_l else "",
