@@ -207,7 +207,9 @@ def run_search(stats: cva.WindowStats, opts: SearchOptions, agent: str,
     notes += why
     notes += e.notes
     final = e.table(l_sel, l_sel)  # refit on all windows valid at the chosen l
-    row = next(r for r in final if r.n == n_sel)
+    row = next((r for r in final if r.n == n_sel), None)
+    if row is None:
+        raise e.fail(f"the selected n={n_sel} is not computable on all windows valid at l={l_sel}")
     cf = e.canonical(l_sel, l_sel)
     try:
         fit = order_fit(cf, n_sel, e.m, e.q)
