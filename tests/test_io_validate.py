@@ -36,7 +36,7 @@ def _log(**columns: object) -> Log:
         (
             _log(**{"u.v": [np.inf]}),
             ".mcap",
-            "column 'u.v' has infinite values (JSON has no infinity)",
+            "column 'u.v' has an infinite value (row 0)",
         ),
         (
             _log(timestamp=[-5], **{"u.v": [1.0]}),
@@ -229,3 +229,17 @@ def test_stdin_can_be_opened_twice(make_log, monkeypatch: pytest.MonkeyPatch) ->
     cols, _ = io.read_columns("-")
     assert cols == list(make_log().table.columns)
     pd.testing.assert_frame_equal(io.read_log("-").table, make_log().table)
+
+
+def test_reading_an_infinite_value_names_the_column_and_row(tmp_path) -> None:
+    import pandas as pd
+
+    from cvatool import io
+    from cvatool.errors import LogError
+
+    path = tmp_path / "inf.parquet"
+    pd.DataFrame({"u.a": [0.0, 1.0, -np.inf], "y.o.f": [1.0, np.nan, 2.0]}).to_parquet(path)
+    with pytest.raises(LogError, match=r"column 'u.a' has an infinite value \(row 2\)$"):
+        io.read_log(path)
+    with pytest.raises(LogError, match="infinite"):
+        list(io.iter_chunks(path, chunk_rows=2))

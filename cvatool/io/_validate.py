@@ -133,7 +133,21 @@ class RowChecker:
         self._last: dict[int, int] = {}
 
     def check(self, chunk: pd.DataFrame) -> None:
-        """Check the next chunk (already conformed); raise LogError on a violation."""
+        """Check the next chunk (already conformed); raise LogError on a violation.
+
+        Besides the timestamps, no value may be infinite: NaN means "not
+        observed", an infinity is always a broken recording.
+        """
+        for name in chunk.columns:
+            if name in ("timestamp", "episode", "done"):
+                continue
+            values = chunk[name].to_numpy()
+            if values.dtype.kind == "f":
+                bad = np.flatnonzero(np.isinf(values))
+                if bad.size:
+                    raise LogError(
+                        self.path, f"column '{name}' has an infinite value (row {self.rows + bad[0]})"
+                    )
         if "timestamp" in chunk.columns and len(chunk):
             episode = chunk["episode"].to_numpy()
             stamp = chunk["timestamp"].to_numpy()
