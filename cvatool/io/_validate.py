@@ -145,9 +145,8 @@ class RowChecker:
             if values.dtype.kind == "f":
                 bad = np.flatnonzero(np.isinf(values))
                 if bad.size:
-                    raise LogError(
-                        self.path, f"column '{name}' has an infinite value (row {self.rows + bad[0]})"
-                    )
+                    row = self.rows + int(bad[0])
+                    raise LogError(self.path, f"column '{name}' has an infinite value (row {row})")
         if "timestamp" in chunk.columns and len(chunk):
             episode = chunk["episode"].to_numpy()
             stamp = chunk["timestamp"].to_numpy()
