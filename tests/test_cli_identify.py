@@ -139,3 +139,17 @@ def test_predict_errors_are_observation_minus_prediction(
     assert plot.stat().st_size > 0
     bad = runner.invoke(app, ["predict", str(out / "obj.json"), str(logs[0]), "--plot", "x.gif"])
     assert bad.exit_code == 1 and not Path("x.gif").exists()
+
+
+def test_predict_several_logs_isolates_a_missing_one(
+    runner: CliRunner, logs: list[Path], tmp_path: Path
+) -> None:
+    out = tmp_path / "m"
+    runner.invoke(app, ["identify", str(logs[0]), "--agent", "obj", "-o", str(out)])
+    model = str(out / "obj.json")
+    res = runner.invoke(app, ["predict", model, str(logs[0]), "nope.mcap", str(logs[1])])
+    assert res.exit_code == 1
+    assert res.stderr == "cvatool: error: nope.mcap: no such file\n"
+    assert res.stdout.count("one-step prediction") == 2
+    res = runner.invoke(app, ["predict", model, str(logs[0]), str(logs[1]), "-o", "x.parquet"])
+    assert res.exit_code == 2 and not Path("x.parquet").exists()

@@ -10,7 +10,7 @@ from rich.table import Table
 
 from .. import io
 from ..errors import LogError
-from ..model import load_model
+from ..model import Model, load_model
 from ..prediction import prediction_table, summarize_errors
 from ._app import app, reported_errors, stdout_console
 
@@ -20,7 +20,12 @@ def predict(
     model_file: Annotated[
         Path, typer.Argument(metavar="MODEL", help="A model file from `cvatool identify -o`.")
     ],
-    log: Annotated[str, typer.Argument(metavar="LOG", help="Log to predict (or - for stdin).")],
+    logs: Annotated[
+        list[str],
+        typer.Argument(
+            metavar="LOG...", help="Logs to predict (globs, or - for stdin); -o/--plot take one."
+        ),
+    ],
     output: Annotated[
         Path | None,
         typer.Option(
@@ -37,26 +42,43 @@ def predict(
         ),
     ] = None,
 ) -> None:
-    """Predict each step of LOG one step ahead with MODEL and report the errors.
+    """Predict each step of each LOG one step ahead with MODEL and report the errors.
 
     Prints the RMS one-step error of each feature (pixels, for the sim), its
     own standard deviation and the number of predicted steps.
     """
+    from ..batch import expand_paths
     from ..prediction_plot import PLOT_SUFFIXES
 
+    paths = expand_paths(logs)
+    if len(paths) > 1 and (output is not None or plot is not None):
+        raise typer.BadParameter("-o and --plot take one log", param_hint="LOG...")
     with reported_errors():
         if plot is not None and plot.suffix.lower() not in PLOT_SUFFIXES:
             raise LogError(plot, "unknown plot extension (use .png, .svg or .pdf)")
         model = load_model(model_file)
-        data = io.read_log(log, columns=[*model.inputs, *model.outputs])
-        table = prediction_table(model, data)
-        if output is not None:
-            io.write_table(table, output)
-        if plot is not None:
-            from ..prediction_plot import plot_predictions
+    failed = False
+    for log in paths:
+        try:
+            with reported_errors():
+                _predict_one(model, log, output, plot)
+        except typer.Exit:
+            failed = True
+    if failed:
+        raise typer.Exit(1)
 
-            plot_predictions(table, list(model.outputs), plot)
-        errors = summarize_errors(model, table)
+
+def _predict_one(model: Model, log: str, output: Path | None, plot: Path | None) -> None:
+    """Predict one log, write what was asked, print the error summary."""
+    data = io.read_log(log, columns=[*model.inputs, *model.outputs])
+    table = prediction_table(model, data)
+    if output is not None:
+        io.write_table(table, output)
+    if plot is not None:
+        from ..prediction_plot import plot_predictions
+
+        plot_predictions(table, list(model.outputs), plot)
+    errors = summarize_errors(model, table)
     view = Table(title=f"{model.agent}: one-step prediction (l={model.l}, n={model.n}) on {log}")
     for name in ("feature", "predicted steps", "RMS error", "std of feature", "error var / var"):
         view.add_column(name, justify="left" if name == "feature" else "right")
