@@ -35,6 +35,17 @@ def _runs(clean: NDArray[np.bool_], episode: NDArray[np.int64]) -> tuple[
     return idx - start, end - idx + 1
 
 
+def finite_means(x: Array) -> Array:
+    """Each column's mean over its finite values (0 for a column with none).
+
+    The default shift of :class:`Accumulator`, taken on its first block of rows.
+    """
+    finite = np.isfinite(x)
+    cnt = finite.sum(axis=0)
+    tot = np.where(finite, x, 0.0).sum(axis=0)
+    return np.where(cnt > 0, tot / np.maximum(cnt, 1), 0.0)
+
+
 class Accumulator:
     """Streaming accumulation of :class:`WindowStats` (one pass, chunk by chunk).
 
@@ -104,10 +115,7 @@ class Accumulator:
         x = np.concatenate([uu, yy], axis=1)
         finite = np.isfinite(x)
         if self._shift is None:
-            with np.errstate(invalid="ignore", divide="ignore"):
-                cnt = finite.sum(axis=0)
-                tot = np.where(finite, x, 0.0).sum(axis=0)
-                self._shift = np.where(cnt > 0, tot / np.maximum(cnt, 1), 0.0)
+            self._shift = finite_means(x)
         xs = np.where(finite, x - self._shift, 0.0)
         self._push(xs, finite.all(axis=1), np.ones(ep.shape[0], bool), ep)
 

@@ -20,6 +20,7 @@ import numpy as np
 import pandas as pd
 
 from . import cva, io, order
+from ._accumulate import finite_means
 from .batch import Executor, run_ordered
 from .contract import agent_columns, agent_names, input_columns
 from .errors import CvatoolError, LogError
@@ -92,9 +93,7 @@ def _shifts(log: str, columns: Sequence[str] | None, agents: Sequence[str] | Non
     shifts: Shifts = {}
     for a in agents or agent_names(list(chunk.columns)):
         x = chunk[ins + agent_columns(list(chunk.columns), a)].to_numpy(np.float64)
-        finite = np.isfinite(x)
-        cnt = finite.sum(axis=0)
-        shifts[a] = np.where(cnt > 0, np.where(finite, x, 0).sum(axis=0) / np.maximum(cnt, 1), 0)
+        shifts[a] = finite_means(x)
     return shifts
 
 
