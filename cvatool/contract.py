@@ -5,6 +5,9 @@ A log is one table, one row per time step, in time order::
     timestamp  int64 ns (optional)   episode  int64 (optional, absent = 0)
     u.<name>   float64 inputs         y.<agent>.<name>  float64 outputs, NaN = unobserved
     reward     float64 (optional)     done     bool (optional)
+    truncated  bool (optional: with done, the episode was cut by a limit)
+    truth.<object>.<name>  float64 (optional: a simulator's ground truth, world units;
+                           analysis ignores it)
 
 Arrays handed to the numerical core are ``(n_samples, n_channels)``: time on
 axis 0, like the table's rows.
@@ -25,7 +28,10 @@ CONTRACT_VERSION = "1"
 NAME_RE = re.compile(r"^[A-Za-z0-9_]+$")
 INPUT_RE = re.compile(r"^u\.([A-Za-z0-9_]+)$")
 OUTPUT_RE = re.compile(r"^y\.([A-Za-z0-9_]+)\.([A-Za-z0-9_]+)$")
-SPECIAL_COLUMNS = ("timestamp", "episode", "reward", "done")
+TRUTH_RE = re.compile(r"^truth\.([A-Za-z0-9_]+)\.([A-Za-z0-9_]+)$")
+SPECIAL_COLUMNS = ("timestamp", "episode", "reward", "done", "truncated")
+FLAG_COLUMNS = ("done", "truncated")
+"""The bool columns."""
 
 
 @dataclass(frozen=True)
@@ -60,6 +66,11 @@ class Log:
     def outputs(self, agent: str) -> list[str]:
         """The ``y.<agent>.*`` columns of one agent, in table order."""
         return agent_columns(self.table.columns, agent)
+
+
+def truth_columns(columns: Iterable[str]) -> list[str]:
+    """The ``truth.<object>.<name>`` columns (ground truth; analysis ignores them), in order."""
+    return [c for c in columns if TRUTH_RE.match(c)]
 
 
 def input_columns(columns: Iterable[str]) -> list[str]:

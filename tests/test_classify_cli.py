@@ -184,7 +184,7 @@ def test_classify_a_sim_log_end_to_end(tmp_path: Path) -> None:
     from cvatool.sim import run as sim_run
 
     log_path = tmp_path / "explore.parquet"
-    io.write_log(sim_run("explore", "forward-left", episodes=2, steps=2000, seed=3), log_path)
+    io.write_log(sim_run("explore", "forward-left", episodes=5, steps=1000, seed=3), log_path)
     out = tmp_path / "rows.jsonl"
     plot = tmp_path / "space.svg"
     result = run("classify", str(log_path), "--json", "-o", str(out), "--plot-file", str(plot))

@@ -61,8 +61,8 @@ def test_sim_to_stdout_piped_into_identify_from_stdin(tmp_path: Path) -> None:
     """`cvatool sim ... -o - | cvatool identify - --json` in a real shell pipeline."""
     cmd = [sys.executable, "-m", "cvatool"]
     sim = subprocess.Popen(
-        [*cmd, "sim", "--task", "explore", "--opponent", "stationary", "--episodes", "1",
-         "--steps", "3000", "--seed", "3", "-o", "-"],
+        [*cmd, "sim", "--task", "explore", "--opponent", "stationary", "--episodes", "5",
+         "--steps", "1000", "--seed", "3", "-o", "-"],
         stdout=subprocess.PIPE,
     )  # fmt: skip
     ident = subprocess.run(

@@ -101,8 +101,8 @@ BAD: dict[str, tuple[Callable[[Path, Callable[..., Log]], Path], str]] = {
     ),
     "bad_name": (
         lambda d, m: _parquet(d / "n.parquet", pa.table({"u.v": [1.0], "speed": [1.0]})),
-        "bad column name 'speed' (expected u.<name>, y.<agent>.<name>, timestamp, episode, "
-        "reward or done)",
+        "bad column name 'speed' (expected u.<name>, y.<agent>.<name>, truth.<object>.<name>, "
+        "timestamp, episode, reward, done or truncated)",
     ),
     "no_data_columns": (
         lambda d, m: _parquet(d / "r.parquet", pa.table({"reward": [1.0]})),

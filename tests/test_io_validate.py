@@ -46,8 +46,8 @@ def _log(**columns: object) -> Log:
         (
             _log(**{"u v": [1.0]}),
             ".parquet",
-            "bad column name 'u v' (expected u.<name>, "
-            "y.<agent>.<name>, timestamp, episode, reward or done)",
+            "bad column name 'u v' (expected u.<name>, y.<agent>.<name>, "
+            "truth.<object>.<name>, timestamp, episode, reward, done or truncated)",
         ),
         (_log(**{"u.v": [1.0], "done": [1]}), ".parquet", "column 'done' is not bool (int64)"),
         (_log(**{"u.v": pd.Series([], dtype=float)}), ".mcap", "empty log (no rows)"),
@@ -57,6 +57,27 @@ def _log(**columns: object) -> Log:
             "timestamps not strictly increasing in episode 0 (row 1)",
         ),
         (_log(**{"u.v": [1.0]}), ".csv", "unknown output extension '.csv' (use .parquet or .mcap)"),
+        (
+            _log(**{"u.v": [1.0], "truncated": [True]}),
+            ".parquet",
+            "column 'truncated' needs a 'done' column beside it",
+        ),
+        (
+            _log(**{"u.v": [1.0, 1.0], "done": [False, True], "truncated": [True, True]}),
+            ".parquet",
+            "column 'truncated' is true where 'done' is false (row 0)",
+        ),
+        (
+            _log(**{"u.v": [1.0], "truth.ball.x": ["a"]}),
+            ".parquet",
+            "column 'truth.ball.x' is not numeric (str)",
+        ),
+        (
+            _log(**{"u.v": [1.0], "done": [True], "truncated": [True], "truth.ball.x": [0.5]}),
+            ".mcap",
+            "the MCAP form does not carry columns truncated, truth.ball.x yet; "
+            "write Parquet (.parquet) to keep them",
+        ),
     ],
 )
 def test_write_log_refuses(tmp_path: Path, log: Log, suffix: str, problem: str) -> None:
@@ -65,6 +86,24 @@ def test_write_log_refuses(tmp_path: Path, log: Log, suffix: str, problem: str) 
         io.write_log(log, out)
     assert str(info.value) == f"{out}: {problem}"
     assert list(tmp_path.iterdir()) == []
+
+
+def test_truth_and_truncated_round_trip_through_parquet(tmp_path: Path) -> None:
+    table = pd.DataFrame({"episode": [0, 0, 1], "u.v": [1.0, 0.0, 1.0],
+                          "y.ball.xc": [np.nan, 3.0, 4.0], "done": [False, True, True],
+                          "truncated": [False, True, False],
+                          "truth.ball.x": [0.5, np.nan, -1.25], "truth.learner.theta": [0.1] * 3})
+    io.write_log(Log(table=table), tmp_path / "x.parquet")
+    back = io.read_log(tmp_path / "x.parquet")
+    pd.testing.assert_frame_equal(back.table, table)
+    schema = pq.read_schema(tmp_path / "x.parquet")
+    assert schema.field("truncated").type == pa.bool_()
+    assert schema.field("truth.ball.x").metadata == {b"unit": b"m"}
+    assert schema.field("truth.learner.theta").metadata == {b"unit": b"rad"}
+    # analysis selects u.* and y.*: the truth columns are not read
+    sel = io.read_log(tmp_path / "x.parquet", columns=["u.*", "y.*"])
+    assert [c for c in sel.table.columns if c.startswith("truth.")] == []
+    assert sel.inputs == ["u.v"] and sel.agents == ["ball"]
 
 
 def test_metadata_must_be_strings(tmp_path: Path) -> None:

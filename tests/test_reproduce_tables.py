@@ -158,7 +158,8 @@ def test_smoke_on_short_sim_logs(tmp_path: Path) -> None:
         for agent in ("ball", "goal", "line", "agent"):
             assert (strategy, agent) in done or f"{agent} ({strategy} log): " in " ".join(
                 rep.failures)
-    assert [r["strategy"] for r in rep.table3] == ["stationary", "random"][: len(rep.table3)]
+    assert [r["strategy"] for r in rep.table3] == [
+        s for s in ("stationary", "random") if (s, "agent") in done]
     assert rep.table2 and all(r["agent"] == "ball" for r in rep.table2)
     assert len(rep.expectations) == 6
     # forward-left/right were not run: the expectations that need them say so

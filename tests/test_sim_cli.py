@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io as stdio
+import json
 
 import pandas as pd
 import pytest
@@ -29,6 +30,41 @@ def test_sim_writes_an_mcap_log(tmp_path):
     assert r.stdout == ""
     log = io.read_log(out)
     assert len(log.table) == 100 and log.metadata["cvatool.sim.opponent"] == "random"
+    # the MCAP form does not carry the ground truth yet
+    assert not [c for c in log.table.columns if c.startswith("truth.") or c == "truncated"]
+
+
+def test_sim_parquet_carries_truth_and_inspect_shows_it(tmp_path):
+    out = tmp_path / "log.parquet"
+    r = invoke("sim", "--opponent", "forward-left", "--episodes", "5", "--steps", "400",
+               "--seed", "1", "-o", str(out))
+    assert r.exit_code == 0, r.stderr
+    log = io.read_log(out)
+    assert log.table["truncated"].tolist() == ([False] * 399 + [True]) * 5
+    assert log.agents == ["ball", "goal", "line", "agent"]  # truth.* are not agents
+    r = invoke("inspect", str(out), "--json")
+    assert r.exit_code == 0, r.stderr
+    cols = {c["name"]: c for c in json.loads(r.stdout)["columns"]}
+    assert cols["truth.agent.theta"]["kind"] == "truth"
+    assert cols["truth.agent.theta"]["agent"] == "agent"
+    assert cols["truncated"]["observed"] == 5
+    r = invoke("inspect", str(out))
+    assert "agent (truth)" in r.stdout and "5 true" in r.stdout
+    # converting it to MCAP is refused rather than losing the columns
+    r = invoke("convert", str(out), str(tmp_path / "x.mcap"))
+    assert r.exit_code == 1
+    assert "the MCAP form does not carry columns truncated, truth.learner.x, truth.learner.y" \
+        in r.stderr
+    assert not (tmp_path / "x.mcap").exists()
+    # analysis ignores truth.*: identifying with or without them gives the same model
+    plain = tmp_path / "plain.parquet"
+    io.write_log(io.Log(table=log.table.drop(
+        columns=[c for c in log.table.columns if c.startswith("truth.")]),
+        metadata=log.metadata), plain)
+    a = invoke("identify", str(out), "--agent", "ball", "--json")
+    b = invoke("identify", str(plain), "--agent", "ball", "--json")
+    assert a.exit_code == b.exit_code == 0, a.stderr
+    assert a.stdout.replace(str(out), "X") == b.stdout.replace(str(plain), "X")
 
 
 def test_sim_set_and_parquet_on_stdout():

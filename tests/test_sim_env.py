@@ -184,8 +184,9 @@ def test_explore_never_terminates_and_rolls_rarely():
         obs, r, te, tr, info = env.step(np.full(64, 3))
         rolls += int((still & (np.hypot(env.world.bvx, env.world.bvy) > 0)).sum())
         assert not te.any() and not tr.any() and not r.any()
-    # expected 64 * 200 * 0.1 / 20 = 64 rolls
-    assert 35 < rolls < 100
+    # expected 64 * 200 * dt / roll_interval rolls (128 at the defaults), Poisson
+    expected = 64 * 200 * s.dt / s.explore.roll_interval
+    assert 0.6 * expected < rolls < 1.5 * expected
 
 
 @pytest.mark.parametrize(("task", "opponent"), [
@@ -229,3 +230,20 @@ def test_shoot_pass_mark():
 
     assert shoot_success("random", episodes=600, seed=0) < 0.10
     assert 0.20 <= shoot_success("scripted", episodes=600, seed=0) <= 0.70
+
+
+def test_single_env_follows_the_batched_code_with_lag_and_slip():
+    s = Settings().with_overrides(["robot.lag=0.1", "robot.slip_speed=0.2", "robot.slip_yaw=0.1"])
+    single = SoccerEnv(task="explore", opponent="random", settings=s, max_steps=200)
+    vec = VecSoccerEnv(1, task="explore", opponent="random", settings=s, seed=4, max_steps=200)
+    o1, _ = single.reset(seed=4)
+    o2, _ = vec.reset()
+    np.testing.assert_array_equal(o1, o2[0])
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        a = int(rng.integers(7))
+        o1, r1, te1, tr1, _ = single.step(a)
+        o2, r2, te2, tr2, info = vec.step([a])
+        np.testing.assert_allclose(o1, info["final_obs"][0], rtol=0, atol=1e-9)
+        if te1 or tr1:
+            break

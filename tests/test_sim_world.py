@@ -7,10 +7,11 @@ import math
 import numpy as np
 import pytest
 
+from cvatool.errors import SettingsError
 from cvatool.sim import ACTIONS, InvalidActionError, Settings, action_id
 from cvatool.sim.world import World, arc_table, check_actions
 
-S = Settings()
+S = Settings().with_overrides(["dt=0.1"])  # the hand-worked values below use 0.1 s
 RADIUS = 0.2 / (2 * math.tan(math.radians(10)))  # L / (2 tan 10 deg) = 0.567 m
 
 
@@ -181,3 +182,40 @@ def test_rolling_ball_bounces_off_a_standing_robot():
             break
     assert w.bvx[0] < 0
     assert w.bvx[0] == pytest.approx(-0.8 * (0.5 - 0.01 * (_ + 1)))
+
+
+def test_actuator_lag_is_a_first_order_response():
+    # from rest, forward at once: the speed relaxes as s (1 - exp(-t / tau)), so one step
+    # covers s (dt - tau (1 - exp(-dt / tau)))
+    tau = 0.15
+    w = one_robot(-1.0, 0.0, 0.0, S.with_overrides([f"robot.lag={tau}"]))
+    path = drive(w, 0, 2)
+    s, dt = S.robot.speed, S.dt
+    first = s * (dt - tau * (1 - math.exp(-dt / tau)))
+    assert path[0, 0] + 1.0 == pytest.approx(first, rel=1e-12)
+    # the second step starts at s (1 - a) with a = exp(-dt / tau)
+    a = math.exp(-dt / tau)
+    second = s * dt - s * a * tau * (1 - a)
+    assert path[1, 0] - path[0, 0] == pytest.approx(second, rel=1e-12)
+
+
+def test_slip_factors_have_the_set_spread_and_memory():
+    s = S.with_overrides(["robot.slip_speed=0.2", "robot.slip_time=0.5"])
+    w = World(256, 1, s, rng=np.random.default_rng(0))
+    i = np.arange(256)
+    w.set_robot(i, 0, np.zeros(256), np.zeros(256), np.zeros(256))
+    xs = []
+    for _ in range(200):
+        w.move_robots(np.zeros((256, 1), dtype=np.int64))
+        xs.append(w.slip_s[:, 0].copy())  # (the walls stop the robots, not the slip)
+    x = np.array(xs)
+    assert x.std() == pytest.approx(0.2, rel=0.05)
+    # Ornstein-Uhlenbeck: correlation exp(-dt / slip_time) between steps
+    r = np.corrcoef(x[:-1].ravel(), x[1:].ravel())[0, 1]
+    assert r == pytest.approx(math.exp(-0.1 / 0.5), abs=0.02)
+
+
+@pytest.mark.parametrize("key", ["robot.lag", "robot.slip_speed", "robot.slip_yaw"])
+def test_physical_effects_must_be_non_negative(key):
+    with pytest.raises(SettingsError, match=f"setting {key} must be >= 0"):
+        Settings().with_overrides([f"{key}=-0.1"])

@@ -51,7 +51,10 @@ def render(summary: io.LogSummary) -> None:
         cols.add_column(name, justify=justify)  # type: ignore[arg-type]
     for c in summary.columns:
         agent = c.agent or ("(input)" if c.kind == "input" else "")
-        seen = f"{c.percent_observed:.1f}%" if c.kind != "done" else f"{c.observed} true"
+        if c.kind == "truth":
+            agent = f"{c.agent} (truth)"
+        seen = (f"{c.observed} true" if c.kind in ("done", "truncated")
+                else f"{c.percent_observed:.1f}%")
         cols.add_row(c.name, agent, seen, _num(c.minimum), _num(c.maximum))
     console.print(cols)
 

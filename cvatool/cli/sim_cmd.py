@@ -15,7 +15,8 @@ from ._app import app, reported_errors, stderr_console
 def sim_command(
     output: Annotated[str, typer.Option(
         "-o", "--output",
-        help="Output log: .mcap or .parquet/.pq (by extension); '-' = Parquet on stdout.")],
+        help="Output log: .mcap or .parquet/.pq (by extension); '-' = Parquet on stdout. "
+             "Parquet logs carry the ground truth (truth.*) and truncated; MCAP logs not yet.")],
     task: Annotated[str, typer.Option(help="explore, shoot or pass.")] = "explore",
     opponent: Annotated[str | None, typer.Option(
         help="none, stationary, random, forward-left, forward-right, chaser or policy:PATH "
@@ -40,6 +41,7 @@ def sim_command(
         from ..sim.tasks import check_task
 
         settings = Settings().with_overrides(set_ or [])
+        with_truth = output == "-" or io.write_log_format(output) == "parquet"
         check_task(task)
         if opponent is not None:
             check_strategy(opponent)
@@ -53,5 +55,5 @@ def sim_command(
                 bar.update(job, completed=done, total=total)
 
             log = run(task, opponent, episodes=episodes, steps=steps, seed=seed,
-                      settings=settings, policy=policy, progress=progress)
+                      settings=settings, policy=policy, progress=progress, truth=with_truth)
         io.write_log(log, output if output == "-" else Path(output))

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ..contract import INPUT_RE, OUTPUT_RE
+from ..contract import INPUT_RE, OUTPUT_RE, TRUTH_RE
 from ._detect import open_log
 
 
@@ -23,13 +23,14 @@ class ColumnSummary:
     name : str
         The column.
     kind : str
-        ``input``, ``output``, ``reward`` or ``done``.
+        ``input``, ``output``, ``truth``, ``reward``, ``done`` or ``truncated``.
     agent : str or None
-        The agent of an output column.
+        The agent of an output column, the object of a truth column.
     count : int
         Rows seen.
     observed : int
-        Rows with a value (not NaN); for ``done``, the rows where it is true.
+        Rows with a value (not NaN); for ``done`` and ``truncated``, the rows
+        where it is true.
     minimum, maximum : float or None
         Over the observed values (None when there is none).
     """
@@ -80,6 +81,9 @@ def _kind(name: str) -> tuple[str, str | None]:
         return "output", m.group(1)
     if INPUT_RE.match(name):
         return "input", None
+    t = TRUTH_RE.match(name)
+    if t:
+        return "truth", t.group(1)
     return name, None
 
 

@@ -14,7 +14,7 @@ from collections.abc import Sequence
 import numpy as np
 import pandas as pd
 
-from ..contract import INPUT_RE, OUTPUT_RE, SPECIAL_COLUMNS
+from ..contract import FLAG_COLUMNS, INPUT_RE, OUTPUT_RE, SPECIAL_COLUMNS, TRUTH_RE
 from ..errors import LogError
 
 INTEGER_COLUMNS = ("timestamp", "episode")
@@ -39,19 +39,21 @@ def check_names(path: str, names: Sequence[str]) -> None:
     Raises
     ------
     LogError
-        A duplicate name, a name that is not a contract column, or no
-        ``u.*`` / ``y.*.*`` column at all.
+        A duplicate name, a name that is not a contract column, ``truncated``
+        without ``done``, or no ``u.*`` / ``y.*.*`` column at all.
     """
     for name, count in Counter(names).items():
         if count > 1:
             raise LogError(path, f"duplicate column {name!r}")
     for name in names:
-        if name not in SPECIAL_COLUMNS and not is_data_column(name):
+        if name not in SPECIAL_COLUMNS and not is_data_column(name) and not TRUTH_RE.match(name):
             raise LogError(
                 path,
                 f"bad column name {name!r} (expected u.<name>, y.<agent>.<name>, "
-                "timestamp, episode, reward or done)",
+                "truth.<object>.<name>, timestamp, episode, reward, done or truncated)",
             )
+    if "truncated" in names and "done" not in names:
+        raise LogError(path, "column 'truncated' needs a 'done' column beside it")
     if not any(is_data_column(n) for n in names):
         raise LogError(path, "no u.<name> or y.<agent>.<name> columns")
 
@@ -86,7 +88,8 @@ def conform(path: str, table: pd.DataFrame) -> pd.DataFrame:
     """Return ``table`` with the contract's dtypes and an ``episode`` column.
 
     ``timestamp`` and ``episode`` become int64, ``u.*``, ``y.*.*`` and
-    ``reward`` float64 (missing values NaN), ``done`` bool.  A missing
+    ``reward`` and ``truth.*`` float64 (missing values NaN), ``done`` and
+    ``truncated`` bool.  A missing
     ``episode`` is added (all 0) after ``timestamp``, or first.  The index is
     reset to 0..n-1.
 
@@ -105,7 +108,7 @@ def conform(path: str, table: pd.DataFrame) -> pd.DataFrame:
         try:
             if name in INTEGER_COLUMNS:
                 columns[name] = _integer(path, name, s)
-            elif name == "done":
+            elif name in FLAG_COLUMNS:
                 columns[name] = _flag(path, name, s)
             else:
                 columns[name] = _number(path, name, s)
@@ -136,10 +139,16 @@ class RowChecker:
         """Check the next chunk (already conformed); raise LogError on a violation.
 
         Besides the timestamps, no value may be infinite: NaN means "not
-        observed", an infinity is always a broken recording.
+        observed", an infinity is always a broken recording; and a row can be
+        ``truncated`` only where it is ``done``.
         """
+        if "truncated" in chunk.columns and "done" in chunk.columns:
+            bad = np.flatnonzero(chunk["truncated"].to_numpy() & ~chunk["done"].to_numpy())
+            if bad.size:
+                raise LogError(self.path, f"column 'truncated' is true where 'done' is false "
+                                          f"(row {self.rows + int(bad[0])})")
         for name in chunk.columns:
-            if name in ("timestamp", "episode", "done"):
+            if name in ("timestamp", "episode", *FLAG_COLUMNS):
                 continue
             values = chunk[name].to_numpy()
             if values.dtype.kind == "f":

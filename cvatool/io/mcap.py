@@ -23,7 +23,15 @@ from typing import IO, Any
 import numpy as np
 import pandas as pd
 
-from ..contract import CONTRACT_VERSION, NAME_RE, Log, agent_columns, agent_names, input_columns
+from ..contract import (
+    CONTRACT_VERSION,
+    NAME_RE,
+    TRUTH_RE,
+    Log,
+    agent_columns,
+    agent_names,
+    input_columns,
+)
 from ..errors import LogError
 from ._mcap_writer import BlockWriter
 
@@ -120,10 +128,17 @@ def write(log: Log, stream: IO[bytes], path: str = "<stream>") -> None:
     Raises
     ------
     LogError
-        Negative timestamps, infinite values, or a ``u.episode`` column
-        (which would clash with the messages' ``episode`` field).
+        Negative timestamps, infinite values, a ``u.episode`` column
+        (which would clash with the messages' ``episode`` field), or
+        ``truth.*`` / ``truncated`` columns, which this form does not carry yet
+        (refused rather than dropped, so that a conversion never loses data).
     """
     table = log.table
+    extra = [c for c in table.columns if c == "truncated" or TRUTH_RE.match(c)]
+    if extra:
+        shown = ", ".join(extra[:3]) + (", ..." if len(extra) > 3 else "")
+        raise LogError(path, f"the MCAP form does not carry columns {shown} yet; "
+                             "write Parquet (.parquet) to keep them")
     if "u.episode" in table.columns:
         raise LogError(path, "column 'u.episode' clashes with the MCAP 'episode' field")
     n = len(table)

@@ -10,7 +10,7 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from ..contract import CONTRACT_VERSION, INPUT_RE, OUTPUT_RE, Log
+from ..contract import CONTRACT_VERSION, FLAG_COLUMNS, INPUT_RE, OUTPUT_RE, TRUTH_RE, Log
 from ..errors import LogError
 from ._select import resolve_globs
 from ._validate import RowChecker, check_names, conform
@@ -20,9 +20,15 @@ HIDDEN_METADATA = ("pandas", "ARROW:schema")
 
 
 def unit_of(name: str) -> str | None:
-    """The unit recorded in a column's field metadata: y pixels, u unitless, timestamp ns."""
+    """The unit recorded in a column's field metadata: y pixels, u unitless, timestamp ns.
+
+    Ground truth: ``x``, ``y`` m, ``theta`` rad, ``vx``, ``vy`` m/s (CONTRACT 1).
+    """
     if OUTPUT_RE.match(name):
         return "pixels"
+    truth = TRUTH_RE.match(name)
+    if truth:
+        return {"x": "m", "y": "m", "theta": "rad", "vx": "m/s", "vy": "m/s"}.get(truth.group(2))
     if INPUT_RE.match(name):
         return "unitless"
     if name == "timestamp":
@@ -34,7 +40,7 @@ def arrow_type(name: str) -> pa.DataType:
     """The Parquet column type of a contract column."""
     if name in ("timestamp", "episode"):
         return pa.int64()
-    if name == "done":
+    if name in FLAG_COLUMNS:
         return pa.bool_()
     return pa.float64()
 

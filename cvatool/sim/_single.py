@@ -48,6 +48,7 @@ class ScalarWorld:
         self.xw, self.yw = world._xw, world._yw
         self.hl, self.hw = world._hl, world._hw
         self.mouth, self.r, self.col2 = world._mouth, world._r, world._col2
+        self.cancel_both = s.robot.collision_rule == "cancel-both"
         self.inv_dt = 1.0 / s.dt
         self.dt = s.dt
         self.friction = s.ball.friction
@@ -95,7 +96,16 @@ class ScalarWorld:
         return x, y, t, ct, st
 
     def move_robots(self, actions: list[int]) -> bool:
-        """:meth:`World.move_robots` for one world; returns the collision flag."""
+        """:meth:`World.move_robots` for one world; returns the collision flag.
+
+        With actuator lag or slip (``robot.lag``, ``robot.slip_*``) the step goes
+        through the batched code on the shared :class:`World`.
+        """
+        if self.w.dynamic:
+            self.store()
+            hit = bool(self.w.move_robots(np.array([actions], dtype=np.int64))[0])
+            self.load()
+            return hit
         k = self.inv_dt
         tau, pi = 2 * math.pi, math.pi
         x0, y0, t0, c0, s0 = self._move(0, actions[0])
@@ -105,18 +115,49 @@ class ScalarWorld:
             self.rx, self.ry, self.rc, self.rs = [x0], [y0], [c0], [s0]
             self.th = [(t0 + pi) % tau - pi]
             return False
-        x1, y1, t1, c1, s1 = self._move(1, actions[1])
-        if (x0 - x1) ** 2 + (y0 - y1) ** 2 < self.col2:
-            # cancelled: the robots stay where they were, at rest
-            self.rvx = [0.0, 0.0]
-            self.rvy = [0.0, 0.0]
-            self.th = [(t + pi) % tau - pi for t in self.th]
-            return True
+        if self.cancel_both:
+            x1, y1, t1, c1, s1 = self._move(1, actions[1])
+            if (x0 - x1) ** 2 + (y0 - y1) ** 2 < self.col2:
+                # cancelled: the robots stay where they were, at rest
+                self.rvx = [0.0, 0.0]
+                self.rvy = [0.0, 0.0]
+                self.th = [(t + pi) % tau - pi for t in self.th]
+                return True
+            collided = False
+        else:
+            # cancel-approach: the learner against the opponent's pose before the step,
+            # then the opponent against the learner's resolved pose
+            ox, oy = self.rx[1], self.ry[1]
+            collided = (x0 - ox) ** 2 + (y0 - oy) ** 2 < self.col2
+            if collided:
+                x0, y0, t0, c0, s0 = self._slide(0, x0, y0, t0, c0, s0, ox, oy)
+            x1, y1, t1, c1, s1 = self._move(1, actions[1])
+            if (x1 - x0) ** 2 + (y1 - y0) ** 2 < self.col2:
+                collided = True
+                x1, y1, t1, c1, s1 = self._slide(1, x1, y1, t1, c1, s1, x0, y0)
         self.rvx = [(x0 - self.rx[0]) * k, (x1 - self.rx[1]) * k]
         self.rvy = [(y0 - self.ry[0]) * k, (y1 - self.ry[1]) * k]
         self.rx, self.ry, self.rc, self.rs = [x0, x1], [y0, y1], [c0, c1], [s0, s1]
         self.th = [(t0 + pi) % tau - pi, (t1 + pi) % tau - pi]
-        return False
+        return collided
+
+    def _slide(self, r: int, x: float, y: float, t: float, ct: float, st: float, ox: float,
+               oy: float) -> tuple[float, float, float, float, float]:
+        """:meth:`World._cancel_approach` for robot ``r`` against the other at ``(ox, oy)``."""
+        xr, yr = self.rx[r], self.ry[r]
+        gx, gy = xr - ox, yr - oy
+        inv = 1.0 / max(math.hypot(gx, gy), 1e-12)
+        gx, gy = gx * inv, gy * inv
+        mx, my = x - xr, y - yr
+        along = min(mx * gx + my * gy, 0.0)
+        act, ast = abs(ct), abs(st)
+        ex = self.xw - (self.hl * act + self.hw * ast)
+        ey = self.yw - (self.hl * ast + self.hw * act)
+        px = min(max(xr + mx - along * gx, -ex), ex)
+        py = min(max(yr + my - along * gy, -ey), ey)
+        if (px - ox) ** 2 + (py - oy) ** 2 < self.col2:
+            return xr, yr, self.th[r], self.rc[r], self.rs[r]
+        return px, py, t, ct, st
 
     def roll_ball(self) -> None:
         """:meth:`World.roll_ball` for one world."""

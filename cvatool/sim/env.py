@@ -100,6 +100,7 @@ class SoccerEnv:
         """
         if seed is not None:
             self._core.rng = np.random.default_rng(seed)
+            self._core.world.rng = self._core.rng
             if self._core.opponent is not None:
                 self._core.opponent.held.rng = self._core.rng
         self._core.reset_envs(self._idx)

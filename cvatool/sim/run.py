@@ -98,7 +98,7 @@ def policy_name(policy: Policy, task: str) -> str:
 
 def run(task: str = "explore", opponent: str | None = None, episodes: int = 1,
         steps: int | None = None, seed: int | None = 0, settings: Settings | None = None,
-        policy: Policy = None, progress: ProgressFn | None = None) -> Log:
+        policy: Policy = None, progress: ProgressFn | None = None, truth: bool = True) -> Log:
     """Simulate ``episodes`` episodes and return them as one log.
 
     Parameters
@@ -127,13 +127,20 @@ def run(task: str = "explore", opponent: str | None = None, episodes: int = 1,
         ``reset(obs, feature_names)`` and ``step(obs, ended, final_obs)``.
     progress : callable, optional
         ``progress(done, total)`` after each batch step.
+    truth : bool
+        Add the ground-truth columns and ``truncated`` (CONTRACT 1); False
+        leaves them out (the MCAP form does not carry them yet).
 
     Returns
     -------
     Log
         Columns ``timestamp`` (ns, one dt per row, increasing over the whole
-        log), ``episode``, ``u.v``, ``u.phi``, the ``y.*`` features, ``reward``
-        and ``done``; metadata ``cvatool.contract``, ``cvatool.units`` (JSON),
+        log), ``episode``, ``u.v``, ``u.phi``, the ``y.*`` features, ``reward``,
+        ``done`` and (with ``truth``) ``truncated`` (the episode hit its step
+        limit) and the ground truth of the instant each row's ``y`` was seen,
+        in world units: ``truth.learner.{x,y,theta}``,
+        ``truth.agent.{x,y,theta}`` (with an opponent) and
+        ``truth.ball.{x,y,vx,vy}``; metadata ``cvatool.contract``, ``cvatool.units`` (JSON),
         ``cvatool.sim.settings`` (the full settings, JSON), ``cvatool.sim.task``,
         ``cvatool.sim.opponent``, ``cvatool.sim.policy``, ``cvatool.sim.seed``.
 
@@ -169,15 +176,18 @@ def run(task: str = "explore", opponent: str | None = None, episodes: int = 1,
         obs, _ = env.reset()
         a = np.asarray(pol.reset(obs, env.feature_names), dtype=np.int64)
         live = np.ones(n, dtype=bool)
-        ys, acts, rews, dones, alive = [], [], [], [], []
+        ys, acts, rews, dones, truncs, alive, truths = [], [], [], [], [], [], []
         while True:
             ys.append(obs)
+            if truth:
+                truths.append(_truth(env))
             acts.append(a)
             alive.append(live.copy())
             obs, r, te, tr, info = env.step(a)
             ended = te | tr
             rews.append(r)
             dones.append(ended)
+            truncs.append(tr)
             live &= ~ended
             if not live.any():
                 break
@@ -185,7 +195,8 @@ def run(task: str = "explore", opponent: str | None = None, episodes: int = 1,
             if progress is not None:
                 done_steps += n
                 progress(min(done_steps, total), total)
-        frames.append(_frame(env.feature_names, ys, acts, rews, dones, alive, b * BATCH))
+        frames.append(_frame(env.feature_names, ys, acts, rews, dones, alive, b * BATCH,
+                             truncs if truth else None, truths if truth else None))
     table = pd.concat(frames, ignore_index=True).sort_values(
         ["episode", "_t"], kind="stable").drop(columns="_t").reset_index(drop=True)
     table.insert(0, "timestamp", (np.arange(len(table), dtype=np.int64)
@@ -208,9 +219,26 @@ def _default_steps(task: str, s: Settings) -> int:
     return max_steps(task, s)
 
 
+TRUTH_NAMES = ("learner.x", "learner.y", "learner.theta", "agent.x", "agent.y", "agent.theta",
+               "ball.x", "ball.y", "ball.vx", "ball.vy")
+"""The ground-truth columns (``truth.`` + these), the ``agent.*`` ones only with an opponent."""
+
+
+def _truth(env: VecSoccerEnv) -> NDArray[np.float64]:
+    """The world state now, one row per environment, in :data:`TRUTH_NAMES` order."""
+    w = env.world
+    cols = [w.rx[:, 0], w.ry[:, 0], w.th[:, 0]]
+    if w.n_robots == 2:
+        cols += [w.rx[:, 1], w.ry[:, 1], w.th[:, 1]]
+    cols += [w.bx, w.by, w.bvx, w.bvy]
+    return np.stack(cols, axis=1)
+
+
 def _frame(names: list[str], ys: list[NDArray[np.float64]], acts: list[NDArray[np.int64]],
            rews: list[NDArray[np.float64]], dones: list[NDArray[np.bool_]],
-           alive: list[NDArray[np.bool_]], first_episode: int) -> pd.DataFrame:
+           alive: list[NDArray[np.bool_]], first_episode: int,
+           truncs: list[NDArray[np.bool_]] | None = None,
+           truths: list[NDArray[np.float64]] | None = None) -> pd.DataFrame:
     """Rows of the first episode of each environment of one batch, time-major."""
     keep = np.stack(alive)  # (T, n)
     t_idx, e_idx = np.nonzero(keep)
@@ -226,4 +254,12 @@ def _frame(names: list[str], ys: list[NDArray[np.float64]], acts: list[NDArray[n
         cols[name] = y[:, j]
     cols["reward"] = np.stack(rews)[t_idx, e_idx].astype(np.float64)
     cols["done"] = np.stack(dones)[t_idx, e_idx].astype(bool)
+    if truncs is not None:
+        cols["truncated"] = np.stack(truncs)[t_idx, e_idx].astype(bool)
+    if truths is not None:
+        tv = np.stack(truths)[t_idx, e_idx]
+        names_kept = [k for k in TRUTH_NAMES
+                      if tv.shape[1] == len(TRUTH_NAMES) or not k.startswith("agent.")]
+        for j, k in enumerate(names_kept):
+            cols[f"truth.{k}"] = tv[:, j]
     return pd.DataFrame(cols)

@@ -9,7 +9,8 @@ Usage::
 (:data:`STRATEGIES`), :data:`EPISODES` episodes of :data:`STEPS` steps each
 (10 000 steps in all) with the default settings and seed :data:`SEED`, as
 ``explore_<strategy>.mcap``, plus ``explore_random.parquet`` (the same log as
-Parquet).  The program prints, per log, the fraction of steps in which each
+Parquet, with the ground-truth columns ``truth.*`` and ``truncated`` that the
+MCAP form does not carry yet).  The program prints, per log, the fraction of steps in which each
 object is in full view (every feature of it observed).
 """
 
@@ -33,9 +34,13 @@ STEPS = 2000
 SEED = 0
 
 
-def sample_log(strategy: str) -> Log:
-    """The sample ``explore`` log of one opponent strategy."""
-    return run("explore", strategy, episodes=EPISODES, steps=STEPS, seed=SEED)
+def sample_log(strategy: str, truth: bool = False) -> Log:
+    """The sample ``explore`` log of one opponent strategy.
+
+    ``truth`` adds the ground-truth columns and ``truncated`` (the Parquet
+    sample has them; the MCAP form does not carry them yet).
+    """
+    return run("explore", strategy, episodes=EPISODES, steps=STEPS, seed=SEED, truth=truth)
 
 
 def generate(outdir: str | Path) -> dict[str, Log]:
@@ -51,8 +56,9 @@ def generate(outdir: str | Path) -> dict[str, Log]:
         io.write_log(log, out / name)
         logs[name] = log
         if strategy == "random":
-            io.write_log(log, out / "explore_random.parquet")
-            logs["explore_random.parquet"] = log
+            full = sample_log(strategy, truth=True)
+            io.write_log(full, out / "explore_random.parquet")
+            logs["explore_random.parquet"] = full
     return logs
 
 

@@ -76,6 +76,24 @@ class RobotSettings:
     """Distance of the front and rear yellow markers from the body centre (m)."""
     collision_radius: float = 0.15
     """Robots collide as discs of this radius (m) (half the body length)."""
+    lag: float = 0.0
+    """Actuator lag (s): the time constant with which the actual speed and wheel angle
+    follow the command (first order); 0 = they follow at once."""
+    slip_speed: float = 0.0
+    """Wheel slip: relative standard deviation of a slowly varying factor on the speed."""
+    slip_yaw: float = 0.0
+    """Lateral slip: relative standard deviation of a slowly varying factor on the yaw rate."""
+    slip_time: float = 1.0
+    """Correlation time (s) of the slip factors (Ornstein-Uhlenbeck processes)."""
+    collision_rule: str = "cancel-approach"
+    """What a collision does to the moves (:data:`COLLISION_RULES`).
+
+    ``cancel-approach``: only the part of a robot's translation that approaches
+    the other is cancelled (learner first); it keeps its turn, so it can turn
+    away and drive off.  ``cancel-both``: both moves are cancelled whole (the
+    rule before issue 16; it locks an opponent that keeps turning into the
+    learner, since car steering turns only while driving).
+    """
 
 
 @dataclass(frozen=True)
@@ -126,6 +144,20 @@ class ExploreSettings:
     """Mean time between random rolls of the ball (s); 0 disables them."""
     roll_speed_max: float = 0.8
     """A random roll gives the ball a speed uniform in (0, roll_speed_max] (m/s)."""
+    speed: float | None = 0.075
+    """The identification gait: the learner's speed at |v| = 1 in ``explore`` (m/s).
+
+    None: ``robot.speed`` (the task gait).  0.075 m/s (a quarter of the task
+    gait) moves the learner 1.5 cm a frame, so that stationary things stay within
+    about a pixel of a model linear in u (paper: l = 1); a model identified at
+    this gait does not describe the learner's motion at the task gait (see the
+    README's trade-off table).
+    """
+    steer_deg: float | None = 5.0
+    """The identification gait's wheel angle at |phi| = 1 (degrees); None: ``robot.steer_deg``.
+
+    5 degrees: the learner turns 0.75 degrees a frame (at 0.075 m/s).
+    """
 
 
 @dataclass(frozen=True)
@@ -193,8 +225,14 @@ class Settings:
     ones with :meth:`with_overrides`.
     """
 
-    dt: float = 0.1
-    """One step = one camera frame (s)."""
+    dt: float = 0.2
+    """One step = one camera frame (s).
+
+    0.2 s (5 frames/s; 0.1 s before issue 16): per frame the opponent then moves
+    6 cm and turns 6 degrees against the learner's 1.5 cm and 0.75 degrees at the
+    identification gait (``explore.speed``), which gives the random walk a
+    one-step error far above the circling opponents' (``docs/reproduction-variants.md``).
+    """
     field: FieldSettings = dataclasses.field(default_factory=FieldSettings)
     robot: RobotSettings = dataclasses.field(default_factory=RobotSettings)
     camera: CameraSettings = dataclasses.field(default_factory=CameraSettings)
@@ -207,11 +245,13 @@ class Settings:
     def to_dict(self) -> dict[str, Any]:
         """Return the settings as nested plain dicts.
 
-        An optional key left unset (None, see :data:`OPTIONAL_KEYS`) is omitted,
-        so that the settings of logs written before it existed stay the same.
+        ``opponent.speed`` and ``opponent.steer_deg`` left unset (None, their
+        default) are omitted, so that the settings of logs written before they
+        existed stay the same; the other optional keys are written even as None
+        (``null``), since None is not their default.
         """
         d = dataclasses.asdict(self)
-        for section, name in (k.split(".") for k in OPTIONAL_KEYS):
+        for section, name in (k.split(".") for k in _OMITTED_WHEN_NONE):
             if d[section][name] is None:
                 del d[section][name]
         return d
@@ -227,6 +267,14 @@ class Settings:
             return r
         return dataclasses.replace(r, speed=r.speed if o.speed is None else o.speed,
                                    steer_deg=r.steer_deg if o.steer_deg is None else o.steer_deg)
+
+    def learner_robot(self, task: str) -> RobotSettings:
+        """The learner's kinematics in ``task``: ``robot``, with the explore gait in ``explore``."""
+        e, r = self.explore, self.robot
+        if task != "explore" or (e.speed is None and e.steer_deg is None):
+            return r
+        return dataclasses.replace(r, speed=r.speed if e.speed is None else e.speed,
+                                   steer_deg=r.steer_deg if e.steer_deg is None else e.steer_deg)
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> Settings:
@@ -318,15 +366,29 @@ class Settings:
         for k1, v1, k2, v2 in ordered:
             if not 0 < v1 <= v2:
                 raise SettingsError(f"settings need 0 < {k1} <= {k2}, got {v1} and {v2}")
-        o = self.opponent
-        if not (o.speed is None or (math.isfinite(o.speed) and o.speed >= 0)):
-            raise SettingsError(f"setting opponent.speed must be >= 0 or none, got {o.speed}")
-        if not (o.steer_deg is None or abs(o.steer_deg) < 90):
-            raise SettingsError(f"setting opponent.steer_deg must lie in (-90, 90) or be none, "
-                                f"got {o.steer_deg}")
+        for sec, o in (("opponent", self.opponent), ("explore", self.explore)):
+            if not (o.speed is None or (math.isfinite(o.speed) and o.speed >= 0)):
+                raise SettingsError(f"setting {sec}.speed must be >= 0 or none, got {o.speed}")
+            if not (o.steer_deg is None or abs(o.steer_deg) < 90):
+                raise SettingsError(f"setting {sec}.steer_deg must lie in (-90, 90) or be none, "
+                                    f"got {o.steer_deg}")
+        r = self.robot
+        for key, value in (("robot.lag", r.lag), ("robot.slip_speed", r.slip_speed),
+                           ("robot.slip_yaw", r.slip_yaw)):
+            if not (math.isfinite(value) and value >= 0):
+                raise SettingsError(f"setting {key} must be >= 0, got {value}")
+        if not (math.isfinite(r.slip_time) and r.slip_time > 0):
+            raise SettingsError(f"setting robot.slip_time must be > 0, got {r.slip_time}")
+        if self.robot.collision_rule not in COLLISION_RULES:
+            raise SettingsError(f"setting robot.collision_rule must be one of "
+                                f"{', '.join(COLLISION_RULES)}, got {self.robot.collision_rule!r}")
         cam = self.camera
         if not (0 < cam.fov_h_deg < 180 and 0 < cam.fov_v_deg < 180):
             raise SettingsError("camera.fov_h_deg and camera.fov_v_deg must lie in (0, 180)")
+
+
+COLLISION_RULES: tuple[str, ...] = ("cancel-approach", "cancel-both")
+"""The values of ``robot.collision_rule``; the first is the default."""
 
 
 UNITS: dict[str, str] = {
@@ -365,8 +427,10 @@ _SCALAR_TYPES: dict[str, type] = {"float": float, "int": int, "str": str, "bool"
 _OPTIONAL_TYPES: dict[str, type] = {"float | None": float}
 _NONE_WORDS = ("none", "null", "")
 
-OPTIONAL_KEYS: tuple[str, ...] = ("opponent.speed", "opponent.steer_deg")
+OPTIONAL_KEYS: tuple[str, ...] = ("opponent.speed", "opponent.steer_deg", "explore.speed",
+                                   "explore.steer_deg")
 """Keys whose value may be None (``--set opponent.speed=none``): "as ``robot.*``"."""
+_OMITTED_WHEN_NONE = ("opponent.speed", "opponent.steer_deg")
 
 
 def _pairs(overrides: Mapping[str, Any] | Iterable[str]) -> list[tuple[str, Any]]:

@@ -65,7 +65,8 @@ class _Batch:
         self.n = n
         self.rng = rng
         self.has_opponent = self.opponent_name != "none"
-        self.world = World(n, 2 if self.has_opponent else 1, self.settings)
+        self.world = World(n, 2 if self.has_opponent else 1, self.settings,
+                           self.settings.learner_robot(self.task), rng)
         self.geom = CameraGeometry.from_settings(self.settings)
         o = self.settings.opponent
         self.opponent = (Opponent(self.opponent_name, n, self.world, rng,
@@ -218,6 +219,7 @@ class VecSoccerEnv:
         """
         if seed is not None:
             self._core.rng = np.random.default_rng(seed)
+            self._core.world.rng = self._core.rng
             if self._core.opponent is not None:
                 self._core.opponent.held.rng = self._core.rng
         self._core.reset_envs(self._core._all)

@@ -10,13 +10,31 @@ turning radius of every turning action is ``L / (2 tan(steer))`` (0.567 m by
 default) and the turn rate is linear in ``u = (v, phi)`` over the 7 actions.
 A step integrates the arc exactly (constant ``s`` and ``omega`` for ``dt``).
 The opponent uses ``opponent.speed`` and ``opponent.steer_deg`` instead when
-they are set (:meth:`Settings.opponent_robot`; by default they are not).
+they are set (:meth:`Settings.opponent_robot`; by default they are not); the
+learner in the ``explore`` task drives at the identification gait
+``explore.speed`` / ``explore.steer_deg`` (:meth:`Settings.learner_robot`).
+
+Optional effects of a real robot, on every robot alike (off by default, they
+did not help reproduce the paper, ``docs/reproduction-variants.md``):
+``robot.lag`` (first-order actuator lag of the speed and the wheel angle),
+``robot.slip_speed`` and ``robot.slip_yaw`` (slowly varying factors
+``1 + xi`` on the speed and the yaw rate, ``xi`` an Ornstein-Uhlenbeck process of
+standard deviation ``slip_*`` and correlation time ``robot.slip_time``).  With
+any of them on, a step integrates the arc of the step's mean speed and wheel
+angle.
 
 After the move, a robot is pushed back inside the walls (its body's bounding
 box must stay in the field; robots cannot enter the goal).  Robots collide as
-discs of ``robot.collision_radius``: a move that would make them overlap is
-cancelled for both (they stay where they were) and flagged; so robots never
-overlap.
+discs of ``robot.collision_radius``; a step in which a proposed move would
+make them overlap is flagged as a collision, and ``robot.collision_rule``
+says what happens to the moves.  ``cancel-approach`` (the default): the
+learner, then the opponent, loses only the part of its translation that
+approaches the other robot; it keeps its turn and the rest of its
+translation, so a robot in contact can still turn away and drive off.
+``cancel-both`` (the rule before issue 16): both moves are cancelled whole,
+turns included, which locks an opponent that keeps a turning action pressed
+against the learner (car steering turns only while driving).  Either way
+robots never overlap.
 
 Ball
 ----
@@ -140,6 +158,11 @@ class World:
     n_robots : int
         1 (learner only) or 2 (learner and opponent).
     settings : Settings
+    learner : RobotSettings, optional
+        The learner's kinematics (default ``settings.robot``; the ``explore``
+        task passes its identification gait).
+    rng : numpy.random.Generator, optional
+        Draws the slip processes (used only when ``robot.slip_*`` > 0).
 
     Attributes
     ----------
@@ -151,7 +174,9 @@ class World:
         Ball position (m) and velocity (m/s).
     """
 
-    def __init__(self, n: int, n_robots: int, settings: Settings) -> None:
+    def __init__(self, n: int, n_robots: int, settings: Settings,
+                 learner: RobotSettings | None = None,
+                 rng: np.random.Generator | None = None) -> None:
         self.n = n
         self.n_robots = n_robots
         self.settings = settings
@@ -167,7 +192,8 @@ class World:
         self.by = np.zeros(n)
         self.bvx = np.zeros(n)
         self.bvy = np.zeros(n)
-        self._fwd, self._left, self._dth = arc_table(settings)
+        own = settings.robot if learner is None else learner
+        self._fwd, self._left, self._dth = arc_table(settings, own)
         # per robot (row 0 learner, row 1 opponent), flattened: index action + 7 * robot
         tables = [arc_table(settings, settings.opponent_robot())] if n_robots == 2 else []
         self._arcs = tuple(np.concatenate([own, *[t[k] for t in tables]])
@@ -179,10 +205,23 @@ class World:
         self._mouth = f.goal_width / 2
         self._r = b.radius
         self._col2 = (2 * r.collision_radius) ** 2
+        self.rng = rng if rng is not None else np.random.default_rng(0)
+        robots = [own] + ([settings.opponent_robot()] if n_robots == 2 else [])
+        self._speed = np.array([x.speed for x in robots])
+        self._steer = np.radians([x.steer_deg for x in robots])
+        self.dynamic = r.lag > 0 or r.slip_speed > 0 or r.slip_yaw > 0
+        self.sp = np.zeros(shape)
+        self.dl = np.zeros(shape)
+        self.slip_s = np.zeros(shape)
+        self.slip_y = np.zeros(shape)
 
     def set_robot(self, idx: IntArray, robot: int, x: FloatArray, y: FloatArray,
                   th: FloatArray) -> None:
-        """Place robot ``robot`` of the environments ``idx`` at rest at the given poses."""
+        """Place robot ``robot`` of the environments ``idx`` at rest at the given poses.
+
+        With slip on, its slip factors start the episode drawn from their
+        stationary distribution.
+        """
         self.rx[idx, robot] = x
         self.ry[idx, robot] = y
         self.th[idx, robot] = th
@@ -190,6 +229,44 @@ class World:
         self.rs[idx, robot] = np.sin(th)
         self.rvx[idx, robot] = 0.0
         self.rvy[idx, robot] = 0.0
+        self.sp[idx, robot] = 0.0
+        self.dl[idx, robot] = 0.0
+        r = self.settings.robot
+        if r.slip_speed > 0:
+            self.slip_s[idx, robot] = r.slip_speed * self.rng.standard_normal(np.size(x))
+        if r.slip_yaw > 0:
+            self.slip_y[idx, robot] = r.slip_yaw * self.rng.standard_normal(np.size(x))
+
+    def _dynamic_arcs(self, actions: IntArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """One step's arcs with actuator lag and slip (``robot.lag``, ``robot.slip_*``)."""
+        r, dt = self.settings.robot, self.settings.dt
+        v = ACTIONS[actions, 0].astype(np.float64)
+        phi = ACTIONS[actions, 1].astype(np.float64)
+        s_cmd = v * self._speed
+        d_cmd = np.sign(v) * phi * self._steer
+        if r.lag > 0:
+            a = math.exp(-dt / r.lag)
+            w = r.lag / dt * (1 - a)  # mean over the step of the relaxing part
+            s_mean = s_cmd + (self.sp - s_cmd) * w
+            d_mean = d_cmd + (self.dl - d_cmd) * w
+            self.sp = s_cmd + (self.sp - s_cmd) * a
+            self.dl = d_cmd + (self.dl - d_cmd) * a
+        else:
+            s_mean, d_mean = s_cmd, d_cmd
+        a = math.exp(-dt / r.slip_time)
+        b = math.sqrt(1 - a * a)
+        if r.slip_speed > 0:
+            self.slip_s = a * self.slip_s + b * r.slip_speed * self.rng.standard_normal(v.shape)
+        if r.slip_yaw > 0:
+            self.slip_y = a * self.slip_y + b * r.slip_yaw * self.rng.standard_normal(v.shape)
+        speed = s_mean * (1 + self.slip_s)
+        omega = 2 * speed * np.tan(d_mean) / r.wheelbase * (1 + self.slip_y)
+        dth = omega * dt
+        turning = np.abs(omega) > 1e-12
+        w_ = np.where(turning, omega, 1.0)
+        fwd = np.where(turning, speed / w_ * np.sin(dth), speed * dt)
+        left = np.where(turning, speed / w_ * (1 - np.cos(dth)), 0.0)
+        return fwd, left, dth
 
     def set_ball(self, idx: IntArray, x: FloatArray, y: FloatArray, vx: FloatArray,
                  vy: FloatArray) -> None:
@@ -211,11 +288,15 @@ class World:
         ndarray of bool, shape (B,)
             Whether the robots collided (and so stayed where they were).
         """
-        idx = actions + self._row
-        fwd = self._arcs[0][idx]
-        left = self._arcs[1][idx]
+        if self.dynamic:
+            fwd, left, dth = self._dynamic_arcs(actions)
+        else:
+            idx = actions + self._row
+            fwd = self._arcs[0][idx]
+            left = self._arcs[1][idx]
+            dth = self._arcs[2][idx]
         c, s = self.rc, self.rs
-        nth = self.th + self._arcs[2][idx]
+        nth = self.th + dth
         nc = np.cos(nth)
         ns = np.sin(nth)
         anc, ans = np.abs(nc), np.abs(ns)
@@ -224,15 +305,18 @@ class World:
         nx = np.clip(self.rx + c * fwd - s * left, -ex, ex)
         ny = np.clip(self.ry + s * fwd + c * left, -ey, ey)
         if self.n_robots == 2:
-            d2 = (nx[:, 0] - nx[:, 1]) ** 2 + (ny[:, 0] - ny[:, 1]) ** 2
-            collided = d2 < self._col2
-            if collided.any():
-                keep = collided[:, None]
-                nx = np.where(keep, self.rx, nx)
-                ny = np.where(keep, self.ry, ny)
-                nth = np.where(keep, self.th, nth)
-                nc = np.where(keep, c, nc)
-                ns = np.where(keep, s, ns)
+            if self.settings.robot.collision_rule == "cancel-both":
+                d2 = (nx[:, 0] - nx[:, 1]) ** 2 + (ny[:, 0] - ny[:, 1]) ** 2
+                collided = d2 < self._col2
+                if collided.any():
+                    keep = collided[:, None]
+                    nx = np.where(keep, self.rx, nx)
+                    ny = np.where(keep, self.ry, ny)
+                    nth = np.where(keep, self.th, nth)
+                    nc = np.where(keep, c, nc)
+                    ns = np.where(keep, s, ns)
+            else:
+                collided = self._cancel_approach(nx, ny, nth, nc, ns, ex, ey)
         else:
             collided = np.zeros(self.n, dtype=bool)
         inv_dt = 1.0 / self.settings.dt
@@ -240,6 +324,44 @@ class World:
         self.rvy = (ny - self.ry) * inv_dt
         self.rx, self.ry, self.rc, self.rs = nx, ny, nc, ns
         self.th = np.remainder(nth + math.pi, 2 * math.pi) - math.pi
+        return collided
+
+    def _cancel_approach(self, nx: FloatArray, ny: FloatArray, nth: FloatArray,
+                         nc: FloatArray, ns: FloatArray, ex: FloatArray, ey: FloatArray
+                         ) -> BoolArray:
+        """The ``cancel-approach`` collision rule, in place on the proposed poses.
+
+        The learner (robot 0) is resolved against the opponent's pose before the
+        step, then the opponent against the learner's resolved pose.  A robot
+        whose proposed position would overlap the other keeps its turn and the
+        part of its translation that does not approach the other (the
+        component along the line of centres towards it is removed); if the wall
+        clip then still leaves an overlap, its whole move is cancelled.  Neither
+        robot's pose can overlap the other's afterwards, since neither pose
+        before the step did.
+        """
+        collided = np.zeros(self.n, dtype=bool)
+        for i in (0, 1):
+            j = 1 - i
+            ox, oy = (self.rx[:, j], self.ry[:, j]) if i == 0 else (nx[:, j], ny[:, j])
+            hit = (nx[:, i] - ox) ** 2 + (ny[:, i] - oy) ** 2 < self._col2
+            if not hit.any():
+                continue
+            collided |= hit
+            x0, y0 = self.rx[:, i], self.ry[:, i]
+            gx, gy = x0 - ox, y0 - oy
+            inv = 1.0 / np.maximum(np.hypot(gx, gy), 1e-12)
+            gx, gy = gx * inv, gy * inv
+            mx, my = nx[:, i] - x0, ny[:, i] - y0
+            along = np.minimum(mx * gx + my * gy, 0.0)
+            px = np.clip(x0 + mx - along * gx, -ex[:, i], ex[:, i])
+            py = np.clip(y0 + my - along * gy, -ey[:, i], ey[:, i])
+            still = hit & ((px - ox) ** 2 + (py - oy) ** 2 < self._col2)
+            nx[:, i] = np.where(hit, np.where(still, x0, px), nx[:, i])
+            ny[:, i] = np.where(hit, np.where(still, y0, py), ny[:, i])
+            nth[:, i] = np.where(still, self.th[:, i], nth[:, i])
+            nc[:, i] = np.where(still, self.rc[:, i], nc[:, i])
+            ns[:, i] = np.where(still, self.rs[:, i], ns[:, i])
         return collided
 
     def roll_ball(self) -> None:
