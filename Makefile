@@ -44,9 +44,9 @@ reproduce: reproduce-tables reproduce-learning
 reproduce-tables: $(STAMP)
 	mkdir -p out
 	$(BIN)/cvatool reproduce tables --plot-file out/reproduce_tables.png --markdown out/reproduce_tables.md
-	# The same with the learner's slow identification gait (README: why).
-	$(BIN)/cvatool reproduce tables --plot-file out/reproduce_slow_gait.png --markdown out/reproduce_slow_gait.md \
-	  --set robot.speed=0.15 --set robot.steer_deg=5 --set opponent.speed=0.3 --set opponent.steer_deg=10
+	# The same in the world before issue 16 (README: why the defaults changed).
+	$(BIN)/cvatool reproduce tables --plot-file out/reproduce_former_world.png --markdown out/reproduce_former_world.md \
+	  --set robot.collision_rule=cancel-both --set dt=0.1 --set explore.speed=none --set explore.steer_deg=none
 
 reproduce-learning: $(STAMP)
 	$(BIN)/cvatool reproduce learning
