@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 from . import tasks
 from ._single import ScalarWorld
 from .agents import FORWARD, LEFT, RIGHT
+from .render import Snapshot
 from .settings import InvalidActionError, Settings
 from .vec import ActionSpace, _Batch
 from .world import STOP, World, action_id
@@ -80,6 +81,14 @@ class SoccerEnv:
         self._fast.store()
         self._dirty = True
         return self._core.world
+
+    def snapshot(self) -> Snapshot:
+        """Where the robots and the ball are now, for :mod:`cvatool.sim.render`."""
+        if self._dirty:
+            return Snapshot.from_world(self._core.world)
+        f = self._fast
+        agent = (f.rx[1], f.ry[1], f.th[1]) if f.nr == 2 else None
+        return Snapshot((f.rx[0], f.ry[0], f.th[0]), (f.bx, f.by), agent)
 
     def reset(self, *, seed: int | None = None,
               options: dict[str, Any] | None = None) -> tuple[FloatArray, dict[str, Any]]:
