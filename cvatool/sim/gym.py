@@ -10,10 +10,17 @@ checker compares observations with ``np.allclose`` without ``equal_nan``;
 ``missing=None`` keeps the NaN, in a :class:`NanBox` (a ``Box`` whose
 ``contains`` accepts NaN).  The space's bounds are the image widened by 12
 sigma of the feature noise, and ``missing`` below that.
+
+Rendering (:mod:`cvatool.sim.render`): ``render_mode="rgb_array"`` makes
+``render()`` return the learner's camera image (``camera.height_px`` x
+``camera.width_px`` x 3, uint8), ``render_mode="top"`` the top view with the
+ball's trail over the last :data:`TRAIL_SECONDS`.  ``gymnasium.make`` also
+accepts ``"rgb_array_list"`` and ``"human"`` through its wrappers.
 """
 
 from __future__ import annotations
 
+from collections import deque
 from typing import Any
 
 import gymnasium
@@ -21,10 +28,16 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
+from ..errors import SettingsError
 from .env import SoccerEnv
+from .render import Renderer
 from .settings import Settings
 
 ENV_ID = "cvatool/Soccer-v0"
+RENDER_MODES = ("rgb_array", "top")
+"""``rgb_array``: the learner's camera image; ``top``: the field from above."""
+TRAIL_SECONDS = 3.0
+"""The top view shows the ball's positions over this many seconds."""
 
 
 class NanBox(spaces.Box):
@@ -47,20 +60,33 @@ class GymSoccerEnv(gymnasium.Env[NDArray[np.float64], np.int64]):
     ----------
     task, opponent, settings, max_steps
         As :class:`~cvatool.sim.SoccerEnv`.
-    render_mode : None
-        No rendering.
+    render_mode : {None, "rgb_array", "top"}
+        What :meth:`render` returns (:data:`RENDER_MODES`); None renders nothing.
     missing : float or None
         Value of an unobserved feature (None: keep NaN).
+
+    Raises
+    ------
+    SettingsError
+        For an unknown ``render_mode``.
     """
 
-    metadata: dict[str, Any] = {"render_modes": []}
+    metadata: dict[str, Any] = {"render_modes": list(RENDER_MODES), "render_fps": 10}
 
     def __init__(self, task: str = "shoot", opponent: str | None = None,
                  settings: Settings | None = None, max_steps: int | None = None,
                  render_mode: str | None = None, missing: float | None = -100.0) -> None:
+        if render_mode is not None and render_mode not in RENDER_MODES:
+            raise SettingsError(f"render_mode {render_mode!r} is not one of "
+                                f"{', '.join(map(repr, RENDER_MODES))} (or None)")
         self.env = SoccerEnv(task=task, opponent=opponent, settings=settings,
                              max_steps=max_steps)
         self.render_mode = render_mode
+        dt = self.env.settings.dt
+        self.metadata = {**type(self).metadata, "render_fps": 1.0 / dt}
+        self._renderer = Renderer(self.env.settings) if render_mode is not None else None
+        self._trail: deque[tuple[float, float]] | None = (
+            deque(maxlen=max(1, round(TRAIL_SECONDS / dt))) if render_mode == "top" else None)
         self.action_space = spaces.Discrete(7)
         # the image, widened by 12 sigma of the feature noise
         cam = self.env.settings.camera
@@ -82,12 +108,34 @@ class GymSoccerEnv(gymnasium.Env[NDArray[np.float64], np.int64]):
             seed = int(self.np_random.integers(2**63 - 1))
         self._seeded = True
         obs, info = self.env.reset(seed=seed, options=options)
+        if self._trail is not None:
+            self._trail.clear()
+            self._trail.append(self.env.snapshot().ball)
         return self._fill(obs), info
 
     def step(self, action: Any) -> tuple[NDArray[np.float64], float, bool, bool, dict[str, Any]]:
         """Advance one step (Gymnasium's ``step``)."""
         obs, reward, terminated, truncated, info = self.env.step(int(action))
+        if self._trail is not None:
+            self._trail.append(self.env.snapshot().ball)
         return self._fill(obs), reward, terminated, truncated, info
+
+    def render(self) -> NDArray[np.uint8] | None:  # type: ignore[override]
+        """The picture of ``render_mode`` (Gymnasium's ``render``); None without one.
+
+        Returns
+        -------
+        ndarray of uint8, shape (rows, columns, 3), or None
+            A new array at each call.
+        """
+        if self._renderer is None:
+            gymnasium.logger.warn("render() called without a render_mode: pass "
+                                  f"render_mode={RENDER_MODES[0]!r} or {RENDER_MODES[1]!r}")
+            return None
+        snap = self.env.snapshot()
+        if self.render_mode == "rgb_array":
+            return self._renderer.camera(snap)
+        return self._renderer.top(snap, list(self._trail or ()))
 
     def _fill(self, obs: NDArray[np.float64]) -> NDArray[np.float64]:
         if self.missing is None:
