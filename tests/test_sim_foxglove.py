@@ -1,0 +1,257 @@
+"""Foxglove messages: valid against @foxglove/schemas, and geometrically right."""
+
+from __future__ import annotations
+
+import base64
+import io
+import json
+import math
+import shutil
+import subprocess
+from pathlib import Path
+
+import jsonschema
+import numpy as np
+import pytest
+
+from cvatool.sim import foxglove as fx
+from cvatool.sim.camera import CameraGeometry, project
+from cvatool.sim.render import Renderer, Snapshot
+from cvatool.sim.settings import Settings
+
+S = Settings()
+SNAP = Snapshot((-0.5, 0.1, 0.15), (0.4, 0.15), (0.9, -0.35, 2.6))
+FEATURES = {"y.ball.xc": 120.5, "y.ball.yc": 100.25, "y.goal.xl": 50.0, "y.goal.xr": 90.0,
+            "y.goal.yul": 30.0, "y.goal.yur": 31.0, "y.goal.ybl": 60.0, "y.goal.ybr": 61.0,
+            "y.line.xl": 10.0, "y.line.yl": 20.0, "y.line.xr": float("nan"), "y.line.yr": 22.0,
+            "y.agent.m1x": 200.0, "y.agent.m1y": 50.0, "y.agent.m2x": None, "y.agent.m2y": None,
+            "y.other.px": 3.0, "y.other.py": 4.0, "u.v": 1.0}
+T_NS = 12_345_678_901
+
+
+def all_messages() -> list[tuple[str, dict]]:
+    """(schema name, message) of every kind the module builds, in several variants."""
+    img = Renderer(S).camera(SNAP)
+    msgs = fx.step_messages(SNAP, FEATURES, T_NS, S, img, (0.1, -0.2))
+    out = [(fx.TOPICS[t], m) for t, m in msgs.items()]
+    alone = Snapshot((0.0, 0.0, 0.0), (1.0, 0.0))
+    out += [("foxglove.SceneUpdate", fx.scene(alone, S, 0)),
+            ("foxglove.FrameTransforms", fx.transforms(alone, S, 0)),
+            ("foxglove.ImageAnnotations", fx.image_annotations({}, 0)),
+            ("foxglove.RawImage", fx.image(img, T_NS, compressed=False))]
+    return out
+
+
+@pytest.fixture(scope="session")
+def npm_schemas(tmp_path_factory, pytestconfig) -> dict[str, dict]:
+    """The JSON Schemas of @foxglove/schemas, installed by npm into a cached folder."""
+    npm, node = shutil.which("npm"), shutil.which("node")
+    if npm is None or node is None:
+        pytest.skip("npm or node is not installed")
+    try:
+        folder = pytestconfig.cache.mkdir(f"npm-foxglove-schemas-{fx.SCHEMAS_VERSION}")
+    except AttributeError:  # the cache plugin is disabled
+        folder = tmp_path_factory.mktemp("npm")
+    package = Path(folder) / "node_modules" / "@foxglove" / "schemas"
+    if not (package / "package.json").is_file():
+        try:
+            # few, short retries: without a registry the test skips within seconds
+            subprocess.run([npm, "install", "--prefix", str(folder), "--no-audit", "--no-fund",
+                            "--no-save", "--prefer-offline", "--fetch-retries=1",
+                            "--fetch-retry-mintimeout=1000", "--fetch-retry-maxtimeout=3000",
+                            "--fetch-timeout=30000", f"@foxglove/schemas@{fx.SCHEMAS_VERSION}"],
+                           check=True, capture_output=True, timeout=120)
+        except (subprocess.SubprocessError, OSError) as err:
+            pytest.skip(f"npm could not install @foxglove/schemas (no registry?): {err}")
+    script = ("const s = require(process.argv[1]); const o = {};"
+              "for (const k of Object.keys(s)) if (s[k] && s[k].title) o[s[k].title] = s[k];"
+              "process.stdout.write(JSON.stringify(o));")
+    done = subprocess.run([node, "-e", script, str(package / "jsonschema")], check=True,
+                          capture_output=True, timeout=60)
+    return json.loads(done.stdout)
+
+
+def test_messages_follow_foxglove_schemas(npm_schemas):
+    for name, message in all_messages():
+        jsonschema.validate(message, npm_schemas[name])
+
+
+def test_shipped_schemas_are_the_packages(npm_schemas):
+    folder = Path(fx.__file__).parent / "foxglove_schemas"
+    shipped = sorted(p.name[:-5] for p in folder.glob("*.json"))
+    assert set(fx.TOPICS.values()) | {"foxglove.RawImage"} == set(shipped)
+    for name in shipped:
+        assert fx.schema(name) == npm_schemas[name], name
+
+
+def test_messages_follow_shipped_schemas():
+    """Without npm: the shipped copies validate the messages, and reject a broken one."""
+    for name, message in all_messages():
+        jsonschema.validate(message, fx.schema(name))
+    broken = fx.calibration(S, 0)
+    broken["K"] = broken["K"][:8]
+    with pytest.raises(jsonschema.ValidationError):
+        jsonschema.validate(broken, fx.schema("foxglove.CameraCalibration"))
+    with pytest.raises(KeyError, match="no shipped Foxglove schema 'foxglove.Grid'"):
+        fx.schema("foxglove.Grid")
+
+
+def test_schema_licence_is_shipped():
+    folder = Path(fx.__file__).parent / "foxglove_schemas"
+    licence = (folder / "LICENSE").read_text()
+    assert "MIT License" in licence and "Foxglove Technologies" in licence
+    assert fx.SCHEMAS_VERSION in (folder / "README.md").read_text()
+
+
+def quaternion_matrix(q: dict) -> np.ndarray:
+    """Rotation matrix of a unit quaternion (the textbook formula)."""
+    x, y, z, w = q["x"], q["y"], q["z"], q["w"]
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+def test_tf_and_calibration_reproduce_the_camera_model():
+    """World points through /tf and K land where cvatool.sim.camera.project puts them."""
+    g = CameraGeometry.from_settings(S)
+    tf = {t["child_frame_id"]: t for t in fx.transforms(SNAP, S, 0)["transforms"]}
+    assert tf["learner"]["parent_frame_id"] == "world"
+    assert tf["learner_camera"]["parent_frame_id"] == "learner"
+    assert tf["agent"]["parent_frame_id"] == "world"
+
+    def pose(t: dict) -> tuple[np.ndarray, np.ndarray]:
+        v = t["translation"]
+        return quaternion_matrix(t["rotation"]), np.array([v["x"], v["y"], v["z"]])
+
+    r1, t1 = pose(tf["learner"])
+    r2, t2 = pose(tf["learner_camera"])
+    cal = fx.calibration(S, 0)
+    k = np.array(cal["K"]).reshape(3, 3)
+    assert np.allclose(np.array(cal["P"]).reshape(3, 4)[:, :3], k)
+    rng = np.random.default_rng(0)
+    pts = np.column_stack([rng.uniform(0, 2, 50), rng.uniform(-1, 1, 50), rng.uniform(0, .3, 50)])
+    x, y, th = SNAP.learner
+    u, v, inside = project(g, pts[None, :, 0], pts[None, :, 1], pts[:, 2], np.array([x]),
+                           np.array([y]), np.array([math.cos(th)]), np.array([math.sin(th)]))
+    for p, uu, vv, ok in zip(pts, u[0], v[0], inside[0], strict=True):
+        body = r1.T @ (p - t1)
+        cam = r2.T @ (body - t2)
+        pix = k @ cam
+        if ok:
+            # K's pixel centres are integers (ROS), the camera model's at half-integers
+            assert pix[2] > 0
+            assert np.allclose(pix[:2] / pix[2], [uu - 0.5, vv - 0.5], atol=1e-9)
+    # the opponent's frame: its body box centre, seen from world
+    ra, ta = pose(tf["agent"])
+    assert np.allclose(ta, [0.9, -0.35, 0.0])
+    assert np.allclose(ra @ [1, 0, 0], [math.cos(2.6), math.sin(2.6), 0])
+
+
+def test_annotations_show_observed_features_only():
+    ann = fx.image_annotations(FEATURES, T_NS)
+    pts = [(p["type"], [(q["x"], q["y"]) for q in p["points"]]) for p in ann["points"]]
+    assert (1, [(120.5, 100.25)]) in pts  # the ball's centre, ringed
+    assert ann["circles"][0]["position"] == {"x": 120.5, "y": 100.25}
+    goal = [(50.0, 30.0), (90.0, 31.0), (90.0, 61.0), (50.0, 60.0)]
+    assert (1, goal) in pts and (2, goal) in pts  # corners and their closed outline
+    assert (1, [(10.0, 20.0)]) in pts  # the line's seen end only; no segment to a NaN end
+    assert (1, [(200.0, 50.0)]) in pts  # one marker seen, the other None
+    assert (1, [(3.0, 4.0)]) in pts  # another agent's px/py pair
+    assert not any(t == 3 for t, _ in pts)
+    assert {t["text"] for t in ann["texts"]} == {"ball", "goal", "line", "agent", "other"}
+    colours = {json.dumps(p["outline_color"]) for p in ann["points"] if p["type"] == 1}
+    assert len(colours) == 5  # a colour per agent
+    assert ann["timestamp"] == {"sec": 12, "nsec": 345_678_901}
+
+
+def test_scene_holds_every_object():
+    ents = {e["id"]: e for e in fx.scene(SNAP, S, T_NS)["entities"]}
+    assert set(ents) == {"field", "ball", "learner", "agent"}
+    ball = ents["ball"]["spheres"][0]
+    assert ball["pose"]["position"] == {"x": 0.4, "y": 0.15, "z": S.ball.radius}
+    assert len(ents["field"]["cubes"]) == 8  # floor, 5 wall pieces, goal, line
+    assert ents["agent"]["frame_id"] == "agent" and ents["agent"]["frame_locked"]
+    assert len(ents["agent"]["spheres"]) == 2  # the markers
+    goal = ents["field"]["cubes"][6]
+    assert goal["size"]["y"] == S.field.goal_width and goal["color"]["b"] > 0.8
+    assert "agent" not in {e["id"] for e in fx.scene(Snapshot((0, 0, 0), (1, 0)), S, 0)["entities"]}
+
+
+def test_truth_poses_carry_the_contract_fields():
+    t = fx.truth(SNAP, T_NS, (0.1, -0.2), S.ball.radius)
+    assert set(t) == {"/truth/learner", "/truth/agent", "/truth/ball"}
+    learner = t["/truth/learner"]
+    assert (learner["x"], learner["y"], learner["theta"]) == SNAP.learner
+    rot = quaternion_matrix(learner["pose"]["orientation"])
+    assert np.allclose(rot @ [1, 0, 0], [math.cos(0.15), math.sin(0.15), 0])
+    assert (t["/truth/ball"]["vx"], t["/truth/ball"]["vy"]) == (0.1, -0.2)
+
+
+def test_images_decode_to_the_rendered_frame():
+    import matplotlib.image as mpimg
+
+    img = Renderer(S).camera(SNAP)
+    msg = fx.image(img, T_NS)
+    assert msg["format"] == "png"
+    decoded = mpimg.imread(io.BytesIO(base64.b64decode(msg["data"])), format="png")
+    assert np.array_equal(np.rint(decoded[..., :3] * 255).astype(np.uint8), img)
+    raw = fx.image(img, T_NS, compressed=False)
+    data = np.frombuffer(base64.b64decode(raw["data"]), np.uint8)
+    assert np.array_equal(data.reshape(raw["height"], raw["step"] // 3, 3), img)
+    with pytest.raises(ValueError, match="uint8"):
+        fx.png(img.astype(np.float64))
+
+
+def test_stamps():
+    assert fx.stamp(0) == {"sec": 0, "nsec": 0}
+    assert fx.stamp(1_000_000_001) == {"sec": 1, "nsec": 1}
+    with pytest.raises(ValueError, match="negative"):
+        fx.stamp(-1)
+
+
+def test_layout_opens_the_sim_topics():
+    """docs/foxglove-layout.json: Foxglove's layout structure, over topics the sim writes."""
+    from cvatool.sim import feature_names
+
+    root = Path(__file__).resolve().parents[1]
+    layout = json.loads((root / "docs" / "foxglove-layout.json").read_text())
+    assert set(layout) >= {"configById", "globalVariables", "userNodes", "playbackConfig",
+                           "layout"}
+    leaves: list[str] = []
+
+    def walk(node):
+        if isinstance(node, str):
+            leaves.append(node)
+            return
+        assert node["direction"] in ("row", "column") and 0 < node["splitPercentage"] < 100
+        walk(node["first"])
+        walk(node["second"])
+
+    walk(layout["layout"])
+    panels = layout["configById"]
+    assert sorted(leaves) == sorted(panels)
+    kinds = {pid.split("!")[0] for pid in panels}
+    assert kinds == {"Image", "3D", "Plot"}
+    columns = set(feature_names(True)) | {"u.v", "u.phi"}
+    plotted = set()
+    for pid, cfg in panels.items():
+        kind = pid.split("!")[0]
+        if kind == "Image":
+            mode = cfg["imageMode"]
+            assert fx.TOPICS[mode["imageTopic"]] == "foxglove.CompressedImage"
+            assert fx.TOPICS[mode["calibrationTopic"]] == "foxglove.CameraCalibration"
+            assert [fx.TOPICS[t] for t in mode["annotations"]] == ["foxglove.ImageAnnotations"]
+        elif kind == "3D":
+            assert cfg["followTf"] == fx.WORLD
+            assert {t for t, v in cfg["topics"].items() if v["visible"]} == {"/scene"}
+        else:
+            assert cfg["xAxisVal"] == "timestamp"
+            for path in cfg["paths"]:
+                assert path["enabled"] and path["timestampMethod"] in ("receiveTime",
+                                                                        "headerStamp")
+                topic, field = path["value"].rsplit(".", 1)
+                column = f"u.{field}" if topic == "/cmd" else f"y.{topic[5:]}.{field}"
+                assert topic == "/cmd" or topic.startswith("/obs/")
+                assert column in columns
+                plotted.add(column)
+    assert plotted == columns  # u and every feature
