@@ -5,7 +5,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 export TTY_COMPATIBLE ?= 0
 
-.PHONY: install venv demo test test-all lint bench bench-quick sample-data reproduce reproduce-tables reproduce-learning clean
+.PHONY: install venv demo test test-all lint bench bench-quick sample-data docs-images reproduce reproduce-tables reproduce-learning clean
 
 venv install: $(STAMP)
 
@@ -38,6 +38,9 @@ bench: $(STAMP)
 
 sample-data: $(STAMP)
 	$(BIN)/python -m cvatool.sim.sample_data sample_data
+
+docs-images: $(STAMP)
+	$(BIN)/python -m cvatool.sim.pictures docs/img
 
 reproduce: reproduce-tables reproduce-learning
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -314,3 +315,14 @@ def test_walls_seen_from_below_and_above_their_rim(camera_height):
     centre = lab[r.height // 2 - 1, r.width // 2]
     assert centre == (1 if camera_height < 0.2 else 0)
 
+
+def test_readme_pictures_are_made_by_the_code():
+    """docs/img/*.png are what `make docs-images` makes (pixels compared)."""
+    import matplotlib.image as mpimg
+
+    from cvatool.sim.pictures import pictures
+
+    folder = Path(__file__).resolve().parents[1] / "docs" / "img"
+    for name, made in zip(("camera.png", "top.png"), pictures(), strict=True):
+        committed = np.rint(mpimg.imread(folder / name)[..., :3] * 255).astype(np.uint8)
+        assert np.array_equal(committed, made), f"{name} is stale: run make docs-images"
