@@ -326,3 +326,24 @@ def test_readme_pictures_are_made_by_the_code():
     for name, made in zip(("camera.png", "top.png"), pictures(), strict=True):
         committed = np.rint(mpimg.imread(folder / name)[..., :3] * 255).astype(np.uint8)
         assert np.array_equal(committed, made), f"{name} is stale: run make docs-images"
+
+
+def test_snapshots_from_a_world_and_from_truth_columns():
+    from cvatool.sim import VecSoccerEnv
+
+    env = VecSoccerEnv(3, task="explore", opponent="random", seed=0)
+    env.reset()
+    env.step(np.zeros(3, dtype=np.int64))
+    w = env.world
+    snap = Snapshot.from_world(w, 2)
+    assert snap.learner == (w.rx[2, 0], w.ry[2, 0], w.th[2, 0])
+    assert snap.agent == (w.rx[2, 1], w.ry[2, 1], w.th[2, 1]) and snap.ball == (w.bx[2], w.by[2])
+    row = {"truth.learner.x": 1.0, "truth.learner.y": 2.0, "truth.learner.theta": 0.5,
+           "truth.ball.x": 0.1, "truth.ball.y": 0.2, "truth.ball.vx": 0.0,
+           "truth.agent.x": float("nan"), "truth.agent.y": float("nan"),
+           "truth.agent.theta": float("nan")}
+    assert Snapshot.from_truth(row) == Snapshot((1.0, 2.0, 0.5), (0.1, 0.2), None)
+    row.update({"truth.agent.x": -1.0, "truth.agent.y": 0.0, "truth.agent.theta": 3.0})
+    assert Snapshot.from_truth(row).agent == (-1.0, 0.0, 3.0)
+    with pytest.raises(KeyError):
+        Snapshot.from_truth({"truth.ball.x": 0.0})
