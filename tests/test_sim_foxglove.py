@@ -198,6 +198,9 @@ def test_images_decode_to_the_rendered_frame():
     raw = fx.image(img, T_NS, compressed=False)
     data = np.frombuffer(base64.b64decode(raw["data"]), np.uint8)
     assert np.array_equal(data.reshape(raw["height"], raw["step"] // 3, 3), img)
+    noise = np.random.default_rng(0).integers(0, 256, (7, 5, 3), dtype=np.uint8)
+    back = mpimg.imread(io.BytesIO(fx.png(noise, level=9)), format="png")
+    assert np.array_equal(np.rint(back[..., :3] * 255).astype(np.uint8), noise)
     with pytest.raises(ValueError, match="uint8"):
         fx.png(img.astype(np.float64))
 
