@@ -33,9 +33,11 @@ def all_messages() -> list[tuple[str, dict]]:
     """(schema name, message) of every kind the module builds, in several variants."""
     img = Renderer(S).camera(SNAP)
     msgs = fx.step_messages(SNAP, FEATURES, T_NS, S, img, (0.1, -0.2))
+    msgs.update(fx.episode_messages(S, T_NS))
+    assert set(msgs) == set(fx.TOPICS)
     out = [(fx.TOPICS[t], m) for t, m in msgs.items()]
     alone = Snapshot((0.0, 0.0, 0.0), (1.0, 0.0))
-    out += [("foxglove.SceneUpdate", fx.scene(alone, S, 0)),
+    out += [("foxglove.SceneUpdate", fx.scene(S, 0, agent=False)),
             ("foxglove.FrameTransforms", fx.transforms(alone, S, 0)),
             ("foxglove.ImageAnnotations", fx.image_annotations({}, 0)),
             ("foxglove.RawImage", fx.image(img, T_NS, compressed=False))]
@@ -115,9 +117,8 @@ def test_tf_and_calibration_reproduce_the_camera_model():
     """World points through /tf and K land where cvatool.sim.camera.project puts them."""
     g = CameraGeometry.from_settings(S)
     tf = {t["child_frame_id"]: t for t in fx.transforms(SNAP, S, 0)["transforms"]}
-    assert tf["learner"]["parent_frame_id"] == "world"
-    assert tf["learner_camera"]["parent_frame_id"] == "learner"
-    assert tf["agent"]["parent_frame_id"] == "world"
+    assert {c: t["parent_frame_id"] for c, t in tf.items()} == {
+        "learner": "world", "learner_camera": "learner", "agent": "world", "ball": "world"}
 
     def pose(t: dict) -> tuple[np.ndarray, np.ndarray]:
         v = t["translation"]
@@ -145,6 +146,8 @@ def test_tf_and_calibration_reproduce_the_camera_model():
     ra, ta = pose(tf["agent"])
     assert np.allclose(ta, [0.9, -0.35, 0.0])
     assert np.allclose(ra @ [1, 0, 0], [math.cos(2.6), math.sin(2.6), 0])
+    rb, tb = pose(tf["ball"])  # the ball's frame: at its centre, world's axes
+    assert np.allclose(tb, [0.4, 0.15, S.ball.radius]) and np.allclose(rb, np.eye(3))
 
 
 def test_annotations_show_observed_features_only():
@@ -165,16 +168,20 @@ def test_annotations_show_observed_features_only():
 
 
 def test_scene_holds_every_object():
-    ents = {e["id"]: e for e in fx.scene(SNAP, S, T_NS)["entities"]}
+    ents = {e["id"]: e for e in fx.scene(S, T_NS)["entities"]}
     assert set(ents) == {"field", "ball", "learner", "agent"}
+    # what moves is frame-locked to its /tf frame, so the scene is constant
+    for name in ("ball", "learner", "agent"):
+        assert ents[name]["frame_id"] == name and ents[name]["frame_locked"]
     ball = ents["ball"]["spheres"][0]
-    assert ball["pose"]["position"] == {"x": 0.4, "y": 0.15, "z": S.ball.radius}
+    assert ball["pose"]["position"] == {"x": 0.0, "y": 0.0, "z": 0.0}
+    assert ball["size"]["x"] == 2 * S.ball.radius
     assert len(ents["field"]["cubes"]) == 8  # floor, 5 wall pieces, goal, line
-    assert ents["agent"]["frame_id"] == "agent" and ents["agent"]["frame_locked"]
+    assert ents["field"]["frame_id"] == "world"
     assert len(ents["agent"]["spheres"]) == 2  # the markers
     goal = ents["field"]["cubes"][6]
     assert goal["size"]["y"] == S.field.goal_width and goal["color"]["b"] > 0.8
-    assert "agent" not in {e["id"] for e in fx.scene(Snapshot((0, 0, 0), (1, 0)), S, 0)["entities"]}
+    assert "agent" not in {e["id"] for e in fx.scene(S, 0, agent=False)["entities"]}
 
 
 def test_truth_poses_carry_the_contract_fields():

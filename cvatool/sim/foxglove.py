@@ -15,14 +15,14 @@ topic                     schema                       content
 ``/camera/annotations``   foxglove.ImageAnnotations    each agent's feature points and outline
 ``/camera/image``         foxglove.CompressedImage     the rendered camera view, PNG (or RawImage)
 ``/scene``                foxglove.SceneUpdate         field, walls, goal, line, ball, robots
-``/tf``                   foxglove.FrameTransforms     world -> learner -> learner_camera, agent
+``/tf``                   foxglove.FrameTransforms     world -> learner -> learner_camera, agent, ball
 ``/truth/<object>``       foxglove.PoseInFrame         the pose, plus the ``truth.*`` fields flat
 ========================  ===========================  ===================================
 
 Frames: ``world`` (the field's frame of :mod:`cvatool.sim.settings`: origin at
 the centre, x towards the goal, z up), ``learner`` and ``agent`` (each robot's
-body: x ahead, y left, z up, on the floor below its centre) and
-``learner_camera`` (the optical frame Foxglove expects: z along the optical
+body: x ahead, y left, z up, on the floor below its centre), ``ball`` (at its
+centre, axes as ``world``'s) and ``learner_camera`` (the optical frame Foxglove expects: z along the optical
 axis, x right, y down in the image).  The calibration's ``K`` follows ROS's and
 OpenCV's convention (integer coordinates at pixel centres), so its principal
 point is the camera model's ``(W/2, H/2)`` minus half a pixel; annotations use
@@ -30,8 +30,10 @@ Foxglove's convention (origin at the image's top-left corner), the camera
 model's, so a feature's pixel coordinates are used as they are.
 
 Every message of one step carries the step's timestamp; Foxglove's Image panel
-matches annotations to images by it.  Messages of different steps may share
-their constant parts (the field's cubes): treat them as read-only.
+matches annotations to images by it.  Motion goes through ``/tf`` only, so the
+calibration and the scene are constant: :func:`episode_messages` are written at
+each episode's first step, :func:`step_messages` at every step.  Messages may
+share their constant parts (the field's cubes): treat them as read-only.
 """
 
 from __future__ import annotations
@@ -68,7 +70,7 @@ TOPICS: dict[str, str] = {
     "/truth/ball": "foxglove.PoseInFrame",
 }
 """Schema name of each topic (``/camera/image`` is foxglove.RawImage with ``png=False``)."""
-WORLD, LEARNER, AGENT, CAMERA = "world", "learner", "agent", "learner_camera"
+WORLD, LEARNER, AGENT, BALL, CAMERA = "world", "learner", "agent", "ball", "learner_camera"
 """Frame ids."""
 
 ANNOTATION_COLOURS: dict[str, tuple[float, float, float]] = {
@@ -120,10 +122,6 @@ def _colour(rgb: tuple[float, float, float], a: float = 1.0) -> dict[str, float]
 def _rgb(name: str) -> tuple[float, float, float]:
     r, g, b = COLOURS[name]
     return (r / 255, g / 255, b / 255)
-
-
-def _yaw(theta: float) -> dict[str, float]:
-    return {"x": 0.0, "y": 0.0, "z": math.sin(theta / 2), "w": math.cos(theta / 2)}
 
 
 def _quaternion(m: NDArray[np.float64]) -> dict[str, float]:
@@ -187,21 +185,40 @@ def calibration(settings: Settings, t_ns: int) -> Message:
 
 
 def transforms(snap: Snapshot, settings: Settings, t_ns: int) -> Message:
-    """foxglove.FrameTransforms: world -> learner -> learner_camera, and world -> agent."""
-    ts = stamp(t_ns)
-    cam_z = _geometry(settings).cam_z
+    """foxglove.FrameTransforms of one step.
+
+    ``world`` -> ``learner`` -> ``learner_camera``, ``world`` -> ``agent`` (with
+    an opponent) and ``world`` -> ``ball`` (at the ball's centre): everything that
+    moves moves through ``/tf``, so that :func:`scene` is constant.
+    """
+    x, y, th = snap.learner
+    agent = None
+    if snap.agent is not None:
+        ax, ay, ath = snap.agent
+        agent = (ax, ay, math.sin(ath / 2), math.cos(ath / 2))
+    return _transforms(stamp(t_ns), (x, y, math.sin(th / 2), math.cos(th / 2)), agent,
+                       snap.ball, settings)
+
+
+def _transforms(ts: dict[str, int], learner: tuple[float, float, float, float],
+                agent: tuple[float, float, float, float] | None, ball: tuple[float, float],
+                settings: Settings) -> Message:
+    """:func:`transforms` from each robot's (x, y, qz, qw), the yaw quaternion's z and w."""
 
     def tf(parent: str, child: str, xyz: tuple[float, float, float],
            rotation: dict[str, float]) -> Message:
         return {"timestamp": ts, "parent_frame_id": parent, "child_frame_id": child,
                 "translation": {"x": xyz[0], "y": xyz[1], "z": xyz[2]}, "rotation": rotation}
 
-    x, y, th = snap.learner
-    out = [tf(WORLD, LEARNER, (x, y, 0.0), _yaw(th)),
-           tf(LEARNER, CAMERA, (0.0, 0.0, cam_z), _camera_rotation(settings))]
-    if snap.agent is not None:
-        ax, ay, ath = snap.agent
-        out.append(tf(WORLD, AGENT, (ax, ay, 0.0), _yaw(ath)))
+    def yaw(qz: float, qw: float) -> dict[str, float]:
+        return {"x": 0.0, "y": 0.0, "z": qz, "w": qw}
+
+    out = [tf(WORLD, LEARNER, (learner[0], learner[1], 0.0), yaw(*learner[2:])),
+           tf(LEARNER, CAMERA, (0.0, 0.0, _geometry(settings).cam_z),
+              _camera_rotation(settings))]
+    if agent is not None:
+        out.append(tf(WORLD, AGENT, (agent[0], agent[1], 0.0), yaw(*agent[2:])))
+    out.append(tf(WORLD, BALL, (ball[0], ball[1], settings.ball.radius), yaw(0.0, 1.0)))
     return {"transforms": out}
 
 
@@ -228,31 +245,34 @@ def _entity(t_ns: int, frame: str, eid: str, locked: bool, **primitives: list[An
     return entity
 
 
-def scene(snap: Snapshot, settings: Settings, t_ns: int, *, wall_height: float = WALL_HEIGHT,
-          line_width: float = LINE_WIDTH, marker_radius: float = MARKER_RADIUS) -> Message:
+def scene(settings: Settings, t_ns: int, *, agent: bool = True,
+          wall_height: float = WALL_HEIGHT, line_width: float = LINE_WIDTH,
+          marker_radius: float = MARKER_RADIUS) -> Message:
     """foxglove.SceneUpdate with the whole world, in the renderer's colours and sizes.
 
-    Entities: ``field`` (floor, walls, goal, line; in ``world``), ``ball``
-    (in ``world``), ``learner`` and ``agent`` (body box, heading arrow and, for
-    the opponent, the markers; frame-locked to their frames of :func:`transforms`).
-    Every step repeats the static entities, so that a seek (after which
-    Foxglove keeps only each topic's latest message) shows the whole field.
+    Entities: ``field`` (floor, walls, goal, line; in ``world``), and, each
+    frame-locked to its frame of :func:`transforms`, ``ball`` (a sphere),
+    ``learner`` and ``agent`` (body box, heading arrow and, for the opponent, its
+    markers).  The message is the same at every step (motion is in ``/tf``):
+    write it at each episode's first step.  Foxglove keeps entities of lifetime
+    zero until replaced, and after a seek it re-reads each topic's latest
+    message before the new time, so that one message suffices.
     """
     r, b = settings.robot, settings.ball
-    field = _field(settings.field, wall_height, line_width)
+    d = 2 * b.radius
     entities = [
-        _entity(t_ns, WORLD, "field", False, cubes=field),
-        _entity(t_ns, WORLD, "ball", False, spheres=[
-            {"pose": _pose(snap.ball[0], snap.ball[1], b.radius),
-             "size": {"x": 2 * b.radius, "y": 2 * b.radius, "z": 2 * b.radius},
+        _entity(t_ns, WORLD, "field", False, cubes=_field(settings.field, wall_height,
+                                                           line_width)),
+        _entity(t_ns, BALL, "ball", True, spheres=[
+            {"pose": _pose(0.0, 0.0, 0.0), "size": {"x": d, "y": d, "z": d},
              "color": _colour(_rgb("ball"))}]),
         _robot(t_ns, LEARNER, r.length, r.width, r.height, _rgb("learner"), []),
     ]
-    if snap.agent is not None:
+    if agent:
         mz = r.height + MARKER_LIFT
-        d = 2 * marker_radius
+        m = 2 * marker_radius
         markers = [{"pose": _pose(sign * r.marker_offset, 0.0, mz),
-                    "size": {"x": d, "y": d, "z": d}, "color": _colour(_rgb("marker"))}
+                    "size": {"x": m, "y": m, "z": m}, "color": _colour(_rgb("marker"))}
                    for sign in (1.0, -1.0)]
         entities.append(_robot(t_ns, AGENT, r.length, r.width, r.height, _rgb("agent"),
                                markers))
@@ -306,16 +326,20 @@ def truth(snap: Snapshot, t_ns: int, ball_velocity: tuple[float, float] | None =
     for name, pose in (("learner", snap.learner), ("agent", snap.agent)):
         if pose is not None:
             x, y, th = pose
-            out[f"/truth/{name}"] = {"timestamp": ts, "frame_id": WORLD,
-                                     "pose": _pose(x, y, 0.0, _yaw(th)),
-                                     "x": x, "y": y, "theta": th}
+            out[f"/truth/{name}"] = _truth(ts, x, y, 0.0, math.sin(th / 2), math.cos(th / 2),
+                                           {"x": x, "y": y, "theta": th})
     bx, by = snap.ball
-    ball: Message = {"timestamp": ts, "frame_id": WORLD, "pose": _pose(bx, by, radius),
-                     "x": bx, "y": by}
+    fields = {"x": bx, "y": by}
     if ball_velocity is not None:
-        ball["vx"], ball["vy"] = ball_velocity
-    out["/truth/ball"] = ball
+        fields["vx"], fields["vy"] = ball_velocity
+    out["/truth/ball"] = _truth(ts, bx, by, radius, 0.0, 1.0, fields)
     return out
+
+
+def _truth(ts: dict[str, int], x: float, y: float, z: float, qz: float, qw: float,
+           fields: dict[str, float]) -> Message:
+    return {"timestamp": ts, "frame_id": WORLD,
+            "pose": _pose(x, y, z, {"x": 0.0, "y": 0.0, "z": qz, "w": qw}), **fields}
 
 
 def image_annotations(features: Mapping[str, float], t_ns: int) -> Message:
@@ -334,7 +358,7 @@ def image_annotations(features: Mapping[str, float], t_ns: int) -> Message:
         Per agent, in its colour: its feature points, its outline (the goal's
         four corners as a closed loop, the line's two ends and the opponent's
         two markers as a segment; a ring around a lone point such as the ball's
-        centre) and its name beside the first point.  The simulator's agents
+        centre) and its name at the first point.  The simulator's agents
         use the sim's feature names; any other agent's features pair up as
         ``<p>x``/``<p>y`` or ``x<p>``/``y<p>``.
     """
@@ -374,7 +398,7 @@ def image_annotations(features: Mapping[str, float], t_ns: int) -> Message:
             circles.append({"timestamp": ts, "position": {"x": pts[0][0], "y": pts[0][1]},
                             "diameter": 14.0, "thickness": 2.0, "fill_color": clear,
                             "outline_color": colour})
-        texts.append({"timestamp": ts, "position": {"x": pts[0][0] + 6, "y": pts[0][1] - 6},
+        texts.append({"timestamp": ts, "position": {"x": pts[0][0], "y": pts[0][1]},
                       "text": agent, "font_size": 10.0, "text_color": colour,
                       "background_color": _colour((0.0, 0.0, 0.0), 0.5)})
     return {"timestamp": ts, "circles": circles, "points": points, "texts": texts}
@@ -447,20 +471,25 @@ def image(rgb: NDArray[np.uint8], t_ns: int, *, compressed: bool = True) -> Mess
             "data": base64.b64encode(np.ascontiguousarray(rgb).tobytes()).decode("ascii")}
 
 
+def episode_messages(settings: Settings, t_ns: int, agent: bool = True) -> dict[str, Message]:
+    """The constant topics, for each episode's first step: calibration and scene."""
+    return {"/camera/calibration": calibration(settings, t_ns),
+            "/scene": scene(settings, t_ns, agent=agent)}
+
+
 def step_messages(snap: Snapshot, features: Mapping[str, float], t_ns: int, settings: Settings,
                   rgb: NDArray[np.uint8] | None = None,
                   ball_velocity: tuple[float, float] | None = None) -> dict[str, Message]:
-    """Every topic's message for one step (``/camera/image`` only when ``rgb`` is given).
+    """The topics that change at every step (``/camera/image`` only when ``rgb`` is given).
 
     Returns
     -------
     dict of topic to message
-        Keys among :data:`TOPICS`; ``/truth/agent`` only with an opponent.
+        ``/tf``, ``/camera/annotations``, ``/truth/*`` (``/truth/agent`` only with
+        an opponent) and maybe ``/camera/image``.
     """
     out: dict[str, Message] = {
-        "/camera/calibration": calibration(settings, t_ns),
         "/camera/annotations": image_annotations(features, t_ns),
-        "/scene": scene(snap, settings, t_ns),
         "/tf": transforms(snap, settings, t_ns),
     }
     out.update(truth(snap, t_ns, ball_velocity, settings.ball.radius))
