@@ -15,19 +15,21 @@ topic                     schema                       content
 ``/camera/annotations``   foxglove.ImageAnnotations    each agent's feature points and outline
 ``/camera/image``         foxglove.CompressedImage     the rendered camera view, PNG (or RawImage)
 ``/scene``                foxglove.SceneUpdate         field, walls, goal, line, ball, robots
-``/tf``                   foxglove.FrameTransforms     world -> learner -> learner_camera, agent, ball
+``/tf``                   foxglove.FrameTransforms     the frames below, as they move
 ``/truth/<object>``       foxglove.PoseInFrame         the pose, plus the ``truth.*`` fields flat
 ========================  ===========================  ===================================
 
 Frames: ``world`` (the field's frame of :mod:`cvatool.sim.settings`: origin at
 the centre, x towards the goal, z up), ``learner`` and ``agent`` (each robot's
 body: x ahead, y left, z up, on the floor below its centre), ``ball`` (at its
-centre, axes as ``world``'s) and ``learner_camera`` (the optical frame Foxglove expects: z along the optical
-axis, x right, y down in the image).  The calibration's ``K`` follows ROS's and
-OpenCV's convention (integer coordinates at pixel centres), so its principal
-point is the camera model's ``(W/2, H/2)`` minus half a pixel; annotations use
-Foxglove's convention (origin at the image's top-left corner), the camera
-model's, so a feature's pixel coordinates are used as they are.
+centre, axes as ``world``'s) and ``learner_camera`` (the optical frame Foxglove
+expects: z along the optical axis, x right, y down in the image); ``/tf`` holds
+world -> learner -> learner_camera, world -> agent and world -> ball.  The
+calibration's ``K`` follows ROS's and OpenCV's convention (integer coordinates
+at pixel centres), so its principal point is the camera model's ``(W/2, H/2)``
+minus half a pixel; annotations use Foxglove's convention (origin at the image's
+top-left corner), the camera model's, so a feature's pixel coordinates are used
+as they are.
 
 Every message of one step carries the step's timestamp; Foxglove's Image panel
 matches annotations to images by it.  Motion goes through ``/tf`` only, so the

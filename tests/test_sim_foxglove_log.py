@@ -1,0 +1,107 @@
+"""The vectorised encoder writes exactly the dict builders' messages."""
+
+from __future__ import annotations
+
+import base64
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from cvatool.sim import foxglove as fx
+from cvatool.sim.foxglove_log import TRUTH, LogEncoder
+from cvatool.sim.render import Renderer, Snapshot
+from cvatool.sim.run import run
+from cvatool.sim.settings import Settings
+
+S = Settings()
+
+
+def sim_table(opponent: str = "random", episodes: int = 3, steps: int = 60) -> pd.DataFrame:
+    """A sim log with truth columns (random poses: the encoder must not care)."""
+    t = run("explore", opponent, episodes=episodes, steps=steps, seed=1).table.copy()
+    rng = np.random.default_rng(0)
+    for obj, names in TRUTH.items():
+        if obj == "agent" and opponent == "none":
+            continue
+        for k in names:
+            t[f"truth.{obj}.{k}"] = rng.uniform(-1.5, 1.5, len(t))
+    feats = [c for c in t.columns if c.startswith("y.")]
+    fake = rng.uniform(0, 250, (len(t), len(feats)))  # more NaN patterns than the sim makes
+    fake[rng.random(fake.shape) < 0.3] = np.nan
+    t.loc[t.index[::2], feats] = fake[::2]
+    return t
+
+
+def reference(row: pd.Series, features: list[str], agent: bool) -> dict[str, dict]:
+    snap = Snapshot((row["truth.learner.x"], row["truth.learner.y"], row["truth.learner.theta"]),
+                    (row["truth.ball.x"], row["truth.ball.y"]),
+                    (row["truth.agent.x"], row["truth.agent.y"], row["truth.agent.theta"])
+                    if agent else None)
+    return fx.step_messages(snap, {c: row[c] for c in features}, int(row["timestamp"]), S,
+                            None, (row["truth.ball.vx"], row["truth.ball.vy"]))
+
+
+@pytest.mark.parametrize("opponent", ["random", "none"])
+def test_every_message_equals_the_dict_builders(opponent):
+    t = sim_table(opponent)
+    enc = LogEncoder(list(t.columns), S)
+    assert set(enc.topics) == {"/camera/calibration", "/camera/annotations", "/scene", "/tf",
+                               "/truth/learner", "/truth/ball"} | (
+        {"/truth/agent"} if opponent != "none" else set())
+    cols = {c: t[c].to_numpy() for c in t.columns}
+    out: dict[str, list] = {}
+    for start in range(0, len(t), 70):  # blocks that cut episodes
+        for topic, block in enc.encode(cols, start, min(start + 70, len(t))).items():
+            out.setdefault(topic, []).extend(zip((block.rows + start).tolist(), block.messages,
+                                                 strict=True))
+    patterns = set()
+    for i, row in t.iterrows():
+        ref = reference(row, enc.features, opponent != "none")
+        for topic, message in ref.items():
+            rows = dict(out[topic])
+            assert json.loads(rows[i]) == json.loads(json.dumps(message)), (topic, i)
+        patterns.add(tuple(np.isfinite(row[enc.features].to_numpy(float))))
+    assert len(patterns) > 3  # the features' NaN patterns are exercised
+    firsts = t.index[t["episode"].diff().fillna(1) != 0].tolist()
+    for topic, build in (("/scene", lambda tn: fx.scene(S, tn, agent=opponent != "none")),
+                         ("/camera/calibration", lambda tn: fx.calibration(S, tn))):
+        assert [i for i, _ in out[topic]] == firsts
+        for i, msg in out[topic]:
+            assert json.loads(msg) == json.loads(json.dumps(build(int(t["timestamp"][i]))))
+
+
+def test_without_truth_only_calibration_and_annotations():
+    t = run("explore", "stationary", episodes=1, steps=20, seed=0).table
+    enc = LogEncoder(list(t.columns), S)
+    assert set(enc.topics) == {"/camera/calibration", "/camera/annotations"}
+    blocks = enc.encode({c: t[c].to_numpy() for c in t.columns})
+    assert len(blocks["/camera/annotations"].messages) == 20
+    with pytest.raises(ValueError, match="truth"):
+        LogEncoder(list(t.columns), S, render=True)
+
+
+def test_rendered_images_and_skipped_rows():
+    t = sim_table(episodes=1, steps=6)
+    t.loc[2, "truth.ball.x"] = np.nan  # no truth, no pose, no picture at that step
+    enc = LogEncoder(list(t.columns), S, render=True, truth=False)
+    assert "/truth/ball" not in enc.topics
+    blocks = enc.encode({c: t[c].to_numpy() for c in t.columns})
+    assert blocks["/camera/image"].rows.tolist() == [0, 1, 3, 4, 5]
+    assert blocks["/tf"].rows.tolist() == [0, 1, 3, 4, 5]
+    import io
+
+    import matplotlib.image as mpimg
+
+    msg = json.loads(blocks["/camera/image"].messages[3])
+    assert msg["format"] == "png" and msg["timestamp"] == fx.stamp(int(t["timestamp"][4]))
+    got = mpimg.imread(io.BytesIO(base64.b64decode(msg["data"])), format="png")
+    row = t.iloc[4]
+    snap = Snapshot((row["truth.learner.x"], row["truth.learner.y"], row["truth.learner.theta"]),
+                    (row["truth.ball.x"], row["truth.ball.y"]),
+                    (row["truth.agent.x"], row["truth.agent.y"], row["truth.agent.theta"]))
+    assert np.array_equal(np.rint(got[..., :3] * 255).astype(np.uint8), Renderer(S).camera(snap))
+    t.loc[0, "timestamp"] = -1
+    with pytest.raises(ValueError, match="negative"):
+        enc.encode({c: t[c].to_numpy() for c in t.columns})
