@@ -83,6 +83,8 @@ COLOURS: dict[str, tuple[int, int, int]] = {
 """RGB colours, by label name (plus the top view's learner and field of view)."""
 PALETTE: Image = np.array([COLOURS[name] for name in LABELS], dtype=np.uint8)
 """RGB of each camera label, row = label index."""
+_RGB = np.dtype("V3")
+_PALETTE_V3 = np.frombuffer(PALETTE.tobytes(), dtype=_RGB)
 
 WALL_HEIGHT = 0.2
 """Height of the walls in the pictures (m); the physics has no wall height."""
@@ -226,7 +228,11 @@ class Renderer:
         lab = self.camera_labels(snap)
         if out is None:
             out = np.empty((self.height, self.width, 3), dtype=np.uint8)
-        np.take(PALETTE, lab, axis=0, out=out)
+        if out.flags.c_contiguous and out.shape == (self.height, self.width, 3):
+            # one 3-byte item per pixel: twice as fast as taking (H, W, 3) uint8 rows
+            np.take(_PALETTE_V3, lab, out=out.view(_RGB).reshape(lab.shape), mode="clip")
+        else:
+            np.take(PALETTE, lab, axis=0, out=out)
         return out
 
     def camera_labels(self, snap: Snapshot) -> NDArray[np.uint8]:

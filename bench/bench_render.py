@@ -1,0 +1,208 @@
+"""Rendering speed (issue 13): frames/s at the camera's resolution, and the cost of not rendering.
+
+Run: ``python bench/bench_render.py`` (or ``python -m bench``).  Targets: with
+rendering, at least 1 000 frames/s at the camera's resolution (256 x 240), the
+simulation step included; without it, the simulator slows by at most 10 %
+against the step without the rendering hooks (the pre-issue-13 body of
+``GymSoccerEnv.step``, timed on the same instance in the same run).  Episodes:
+``explore`` with a ``random`` opponent (both robots move, the opponent is often
+in view) and random learner actions.  Each figure is the best of interleaved
+repetitions; the whole-process figure runs a fresh interpreter (start-up,
+imports and renderer set-up included).
+"""
+
+from __future__ import annotations
+
+import io
+import subprocess
+import sys
+import time
+import types
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from cvatool.sim.foxglove import png
+from cvatool.sim.gym import GymSoccerEnv
+from cvatool.sim.render import Renderer, Snapshot
+
+FRAMES = 5000
+"""Frames per repetition: a trajectory long enough to meet every kind of scene."""
+
+
+def _actions(n: int) -> list[int]:
+    return np.random.default_rng(1).integers(0, 7, n).tolist()
+
+
+def _env(mode: str | None) -> GymSoccerEnv:
+    env = GymSoccerEnv(task="explore", opponent="random", render_mode=mode, max_steps=10**9)
+    env.reset(seed=0)
+    return env
+
+
+def _best(runs: dict[str, Callable[[], float]], repeats: int = 5) -> dict[str, float]:
+    """Best rate of each run, the runs interleaved so that machine load hits all alike."""
+    best = dict.fromkeys(runs, 0.0)
+    for _ in range(repeats):
+        for name, run in runs.items():
+            best[name] = max(best[name], run())
+    return best
+
+
+def _step_before_rendering(self: GymSoccerEnv, action: Any
+                           ) -> tuple[NDArray[np.float64], float, bool, bool, dict[str, Any]]:
+    """``GymSoccerEnv.step`` as it was before issue 13 (no trail bookkeeping)."""
+    obs, reward, terminated, truncated, info = self.env.step(int(action))
+    return self._fill(obs), reward, terminated, truncated, info
+
+
+def measure(frames: int = FRAMES) -> dict[str, float]:
+    """Frames (or steps) per second of each configuration."""
+    acts = _actions(frames)
+    plain, rgb, top = _env(None), _env("rgb_array"), _env("top")
+    snaps: list[Snapshot] = []
+    for a in acts:
+        rgb.step(a)
+        snaps.append(rgb.env.snapshot())
+    renderer = Renderer(rgb.env.settings)
+    out = np.empty((renderer.height, renderer.width, 3), dtype=np.uint8)
+    image = renderer.camera(snaps[-1])
+
+    def timed(body: Callable[[], None], env: GymSoccerEnv | None = None) -> Callable[[], float]:
+        def run() -> float:
+            if env is not None:  # every repetition replays the same trajectory
+                env.reset(seed=0)
+            t0 = time.perf_counter()
+            body()
+            return frames / (time.perf_counter() - t0)
+        return run
+
+    old_step = types.MethodType(_step_before_rendering, plain)
+
+    def before() -> None:
+        for a in acts:
+            old_step(a)
+
+    def after() -> None:
+        for a in acts:
+            plain.step(a)
+
+    def with_camera() -> None:
+        for a in acts:
+            rgb.step(a)
+            rgb.render()
+
+    def with_top() -> None:
+        for a in acts:
+            top.step(a)
+            top.render()
+
+    def camera_only() -> None:
+        for s in snaps:
+            renderer.camera(s, out)
+
+    def top_only() -> None:
+        for s in snaps:
+            renderer.top(s)
+
+    def png_only() -> None:
+        for _ in range(frames // 5):
+            png(image)
+
+    # the two no-render loops take ~50 ms each: many interleaved repeats beat the load
+    # the two no-render loops are short: many interleaved repeats beat the machine's load
+    rates = _best({"before": timed(before, plain), "after": timed(after, plain)}, repeats=15)
+    rates.update(_best({"sim+camera": timed(with_camera, rgb), "camera": timed(camera_only),
+                        "sim+top": timed(with_top, top), "top": timed(top_only)}, repeats=3))
+    rates["png"] = _best({"png": timed(png_only)}, repeats=3)["png"] / 5
+    return rates
+
+
+def encoder_costs(steps: int = 20_000) -> dict[str, float]:
+    """Seconds per row: simulating a log, writing it as MCAP, encoding its Foxglove topics.
+
+    The truth columns are filled with random poses when the log has none (the
+    encoder's cost does not depend on the values).
+    """
+    from cvatool.io import mcap as mcap_io
+    from cvatool.sim import run
+    from cvatool.sim.foxglove_log import TRUTH, LogEncoder
+
+    t0 = time.perf_counter()
+    log = run("explore", "random", episodes=4, steps=steps // 4, seed=0)
+    sim = time.perf_counter() - t0
+    table = log.table
+    rng = np.random.default_rng(0)
+    for obj, names in TRUTH.items():
+        for k in names:
+            col = f"truth.{obj}.{k}"
+            if col not in table.columns:
+                table[col] = rng.uniform(-1, 1, len(table))
+    base = log.table.drop(columns=[c for c in table.columns if c.startswith("truth.")])
+    t0 = time.perf_counter()
+    mcap_io.write(type(log)(table=base, metadata=log.metadata, source=log.source), io.BytesIO())
+    write = time.perf_counter() - t0
+    cols = {c: table[c].to_numpy() for c in table.columns}
+    out = {"sim": sim, "write": write}
+    for name, truth in (("foxglove", True), ("foxglove-no-truth", False)):
+        enc = LogEncoder(list(table.columns), log_settings(log), truth=truth)
+        t0 = time.perf_counter()
+        for start in range(0, len(table), 8192):
+            enc.encode(cols, start, min(start + 8192, len(table)))
+        out[name] = time.perf_counter() - t0
+    n = len(table)
+    return {k: v / n for k, v in out.items()}
+
+
+def log_settings(log: Any) -> Any:
+    """The simulator settings of a sim log."""
+    import json
+
+    from cvatool.sim.settings import Settings
+
+    return Settings.from_dict(json.loads(log.metadata["cvatool.sim.settings"]))
+
+
+def whole_process(frames: int) -> float:
+    """Seconds of a fresh interpreter that steps and renders ``frames`` camera frames."""
+    code = ("import numpy as np\n"
+            "from cvatool.sim.gym import GymSoccerEnv\n"
+            "env = GymSoccerEnv(task='explore', opponent='random', render_mode='rgb_array',"
+            " max_steps=10**9)\n"
+            "env.reset(seed=0)\n"
+            f"for a in np.random.default_rng(1).integers(0, 7, {frames}).tolist():\n"
+            "    env.step(a)\n"
+            "    env.render()\n")
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-c", code], check=True)
+    return time.perf_counter() - t0
+
+
+def main() -> None:
+    """Print the figures and the two ratios the issue sets targets on."""
+    r = measure()
+    print(f"render camera view 256x240, sim step included: {r['sim+camera']:,.0f} frames/s "
+          f"(target 1,000); renderer alone {r['camera']:,.0f} frames/s")
+    print(f"render top view 440x300, sim step included: {r['sim+top']:,.0f} frames/s; "
+          f"renderer alone {r['top']:,.0f} frames/s")
+    print(f"PNG encoding of a camera frame: {r['png']:,.0f} frames/s")
+    slow = r["before"] / r["after"] - 1
+    print(f"gym step without rendering: {r['after']:,.0f} steps/s, before the rendering hooks "
+          f"{r['before']:,.0f} steps/s: {100 * slow:+.1f} % time (target <= +10 %)")
+    c = encoder_costs()
+    us = {k: 1e6 * v for k, v in c.items()}
+    print(f"Foxglove topics of a 20,000-row explore log (LogEncoder, no image): "
+          f"{us['foxglove']:.1f} us/row ({us['foxglove-no-truth']:.1f} without /truth/*), "
+          f"vs simulating {us['sim']:.1f} us/row and writing its MCAP {us['write']:.1f} us/row: "
+          f"+{100 * c['foxglove-no-truth'] / (c['sim'] + c['write']):.0f} % of sim -o log.mcap")
+    n = 10_000
+    start, total = min(whole_process(0) for _ in range(2)), whole_process(n)
+    print(f"whole process, sim step + camera view, {n:,} frames: {total:.2f} s = "
+          f"{n / total:,.0f} frames/s with start-up ({start:.2f} s), "
+          f"{n / (total - start):,.0f} frames/s without")
+
+
+if __name__ == "__main__":
+    main()
