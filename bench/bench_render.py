@@ -14,6 +14,7 @@ imports and renderer set-up included).
 from __future__ import annotations
 
 import io
+import resource
 import subprocess
 import sys
 import time
@@ -28,6 +29,9 @@ from cvatool.sim.foxglove import png
 from cvatool.sim.gym import GymSoccerEnv
 from cvatool.sim.render import Renderer, Snapshot
 
+CLOCK = time.process_time
+"""In-process figures are per CPU second of this process: the machine is shared, and
+waiting for a core is not the code's cost (the whole-process figure gives both)."""
 FRAMES = 5000
 """Frames per repetition: a trajectory long enough to meet every kind of scene."""
 
@@ -74,9 +78,9 @@ def measure(frames: int = FRAMES) -> dict[str, float]:
         def run() -> float:
             if env is not None:  # every repetition replays the same trajectory
                 env.reset(seed=0)
-            t0 = time.perf_counter()
+            t0 = CLOCK()
             body()
-            return frames / (time.perf_counter() - t0)
+            return frames / (CLOCK() - t0)
         return run
 
     old_step = types.MethodType(_step_before_rendering, plain)
@@ -130,9 +134,9 @@ def encoder_costs(steps: int = 20_000) -> dict[str, float]:
     from cvatool.sim import run
     from cvatool.sim.foxglove_log import TRUTH, LogEncoder
 
-    t0 = time.perf_counter()
+    t0 = CLOCK()
     log = run("explore", "random", episodes=4, steps=steps // 4, seed=0)
-    sim = time.perf_counter() - t0
+    sim = CLOCK() - t0
     table = log.table
     rng = np.random.default_rng(0)
     for obj, names in TRUTH.items():
@@ -141,17 +145,17 @@ def encoder_costs(steps: int = 20_000) -> dict[str, float]:
             if col not in table.columns:
                 table[col] = rng.uniform(-1, 1, len(table))
     base = log.table.drop(columns=[c for c in table.columns if c.startswith("truth.")])
-    t0 = time.perf_counter()
+    t0 = CLOCK()
     mcap_io.write(type(log)(table=base, metadata=log.metadata, source=log.source), io.BytesIO())
-    write = time.perf_counter() - t0
+    write = CLOCK() - t0
     cols = {c: table[c].to_numpy() for c in table.columns}
     out = {"sim": sim, "write": write}
     for name, truth in (("foxglove", True), ("foxglove-no-truth", False)):
         enc = LogEncoder(list(table.columns), log_settings(log), truth=truth)
-        t0 = time.perf_counter()
+        t0 = CLOCK()
         for start in range(0, len(table), 8192):
             enc.encode(cols, start, min(start + 8192, len(table)))
-        out[name] = time.perf_counter() - t0
+        out[name] = CLOCK() - t0
     n = len(table)
     return {k: v / n for k, v in out.items()}
 
@@ -165,8 +169,8 @@ def log_settings(log: Any) -> Any:
     return Settings.from_dict(json.loads(log.metadata["cvatool.sim.settings"]))
 
 
-def whole_process(frames: int) -> float:
-    """Seconds of a fresh interpreter that steps and renders ``frames`` camera frames."""
+def whole_process(frames: int) -> tuple[float, float]:
+    """Wall and CPU seconds of a fresh interpreter that steps and renders ``frames`` frames."""
     code = ("import numpy as np\n"
             "from cvatool.sim.gym import GymSoccerEnv\n"
             "env = GymSoccerEnv(task='explore', opponent='random', render_mode='rgb_array',"
@@ -175,14 +179,18 @@ def whole_process(frames: int) -> float:
             f"for a in np.random.default_rng(1).integers(0, 7, {frames}).tolist():\n"
             "    env.step(a)\n"
             "    env.render()\n")
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     subprocess.run([sys.executable, "-c", code], check=True)
-    return time.perf_counter() - t0
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
 def main() -> None:
     """Print the figures and the two ratios the issue sets targets on."""
     r = measure()
+    print("in-process figures per CPU second (time.process_time)")
     print(f"render camera view 256x240, sim step included: {r['sim+camera']:,.0f} frames/s "
           f"(target 1,000); renderer alone {r['camera']:,.0f} frames/s")
     print(f"render top view 440x300, sim step included: {r['sim+top']:,.0f} frames/s; "
@@ -198,10 +206,12 @@ def main() -> None:
           f"vs simulating {us['sim']:.1f} us/row and writing its MCAP {us['write']:.1f} us/row: "
           f"+{100 * c['foxglove-no-truth'] / (c['sim'] + c['write']):.0f} % of sim -o log.mcap")
     n = 10_000
-    start, total = min(whole_process(0) for _ in range(2)), whole_process(n)
-    print(f"whole process, sim step + camera view, {n:,} frames: {total:.2f} s = "
-          f"{n / total:,.0f} frames/s with start-up ({start:.2f} s), "
-          f"{n / (total - start):,.0f} frames/s without")
+    start = min(whole_process(0) for _ in range(2))
+    total = whole_process(n)
+    for k, what in enumerate(("wall", "CPU")):
+        print(f"whole process, sim step + camera view, {n:,} frames, {what} time: "
+              f"{total[k]:.2f} s = {n / total[k]:,.0f} frames/s with start-up "
+              f"({start[k]:.2f} s), {n / (total[k] - start[k]):,.0f} frames/s without")
 
 
 if __name__ == "__main__":
