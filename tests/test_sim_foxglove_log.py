@@ -61,7 +61,7 @@ def test_every_message_equals_the_dict_builders(opponent):
         ref = reference(row, enc.features, opponent != "none")
         for topic, message in ref.items():
             rows = dict(out[topic])
-            assert json.loads(rows[i]) == json.loads(json.dumps(message)), (topic, i)
+            assert rows[i] == json.dumps(message).encode(), (topic, i)  # byte for byte
         patterns.add(tuple(np.isfinite(row[enc.features].to_numpy(float))))
     assert len(patterns) > 3  # the features' NaN patterns are exercised
     firsts = t.index[t["episode"].diff().fillna(1) != 0].tolist()
@@ -69,7 +69,7 @@ def test_every_message_equals_the_dict_builders(opponent):
                          ("/camera/calibration", lambda tn: fx.calibration(S, tn))):
         assert [i for i, _ in out[topic]] == firsts
         for i, msg in out[topic]:
-            assert json.loads(msg) == json.loads(json.dumps(build(int(t["timestamp"][i]))))
+            assert msg == json.dumps(build(int(t["timestamp"][i]))).encode()
 
 
 def test_without_truth_only_calibration_and_annotations():

@@ -6,8 +6,8 @@ module makes the same JSON text for a block of rows with numpy: each message
 kind becomes a template once (the dict builder's output for sentinel values,
 split where the sentinels are), and a block's messages are the templates'
 parts joined with the block's columns formatted as JSON numbers (``repr``, as
-``json.dumps`` writes them).  ``json.loads`` of every message equals the dict
-builder's message for that row (tested).
+``json.dumps`` writes them).  Every message is, byte for byte, ``json.dumps``
+of the dict builder's message for that row (tested).
 
 Inputs are the log's contract columns: ``timestamp`` (ns), ``episode``, the
 ``y.<agent>.<name>`` features and the simulator's ``truth.*`` columns
