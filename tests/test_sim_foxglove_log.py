@@ -73,7 +73,7 @@ def test_every_message_equals_the_dict_builders(opponent):
 
 
 def test_without_truth_only_calibration_and_annotations():
-    t = run("explore", "stationary", episodes=1, steps=20, seed=0).table
+    t = run("explore", "stationary", episodes=1, steps=20, seed=0, truth=False).table
     enc = LogEncoder(list(t.columns), S)
     assert set(enc.topics) == {"/camera/calibration", "/camera/annotations"}
     blocks = enc.encode({c: t[c].to_numpy() for c in t.columns})
