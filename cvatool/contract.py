@@ -19,8 +19,10 @@ import fnmatch
 import re
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
-import pandas as pd
+if TYPE_CHECKING:
+    import pandas as pd
 
 CONTRACT_VERSION = "1"
 """Value of the ``cvatool.contract`` metadata key and of ``contract`` in model files."""

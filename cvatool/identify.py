@@ -1,24 +1,28 @@
 """Identify every agent of a log in one pass over its rows (issue 4, library side).
 
 One :class:`cvatool.cva.Accumulator` per agent is fed from the same chunk of
-rows, so a table or a stream of chunks (``cvatool.io.iter_chunks``) is read
+rows, so a table or a stream of chunks (``cvatool.io.iter_batches``) is read
 once whatever the number of agents; the searches then use only small matrices.
+A chunk is a mapping of column names to numpy arrays of equal length (NaN =
+not observed), so no table library is needed here.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-import pandas as pd
+from numpy.typing import NDArray
 
 from . import cva, order
 from .contract import Log, agent_columns, agent_names, input_columns
 from .errors import IdentificationError
 
 Result = dict[str, order.Identification | IdentificationError]
+Columns = Mapping[str, NDArray[Any]]
+"""One chunk of rows: column name -> array (T,), every column of the same length."""
 
 
 def identify_log(log: Log, agents: Sequence[str] | None = None,
@@ -44,19 +48,25 @@ def identify_log(log: Log, agents: Sequence[str] | None = None,
     dict of str to Identification or IdentificationError
         One entry per agent, in order; a failed agent holds its error.
     """
+    return identify_chunks(log_chunks(log, chunk_rows), agents, inputs, options)
+
+
+def log_chunks(log: Log, chunk_rows: int = 65536) -> Iterable[Columns]:
+    """The rows of an in-memory log as consecutive column chunks."""
     table = log.table
-    chunks = (table.iloc[lo:lo + chunk_rows] for lo in range(0, max(len(table), 1), chunk_rows))
-    return identify_chunks(chunks, agents, inputs, options)
+    arrays = {str(c): table[c].to_numpy() for c in table.columns}
+    for lo in range(0, max(len(table), 1), chunk_rows):
+        yield {c: a[lo:lo + chunk_rows] for c, a in arrays.items()}
 
 
-def identify_chunks(chunks: Iterable[pd.DataFrame], agents: Sequence[str] | None = None,
+def identify_chunks(chunks: Iterable[Columns], agents: Sequence[str] | None = None,
                     inputs: Sequence[str] | None = None,
                     options: order.SearchOptions | None = None) -> Result:
-    """Identify agents from consecutive DataFrame chunks (one streaming pass).
+    """Identify agents from consecutive chunks of column arrays (one streaming pass).
 
     Parameters
     ----------
-    chunks : iterable of pandas.DataFrame
+    chunks : iterable of mapping of str to ndarray
         Consecutive rows, each chunk with the same columns (``episode``
         optional: absent = episode 0).
     agents, inputs, options
@@ -95,7 +105,18 @@ class AgentStats:
         return AgentStats(self.inputs, self.outputs, merged)
 
 
-def accumulate_agents(chunks: Iterable[pd.DataFrame], agents: Sequence[str] | None,
+def _rows(chunk: Columns) -> int:
+    return len(next(iter(chunk.values()))) if chunk else 0
+
+
+def _matrix(chunk: Columns, columns: Sequence[str], rows: int) -> NDArray[np.float64]:
+    out = np.empty((rows, len(columns)), dtype=np.float64)
+    for j, c in enumerate(columns):
+        out[:, j] = chunk[c]
+    return out
+
+
+def accumulate_agents(chunks: Iterable[Columns], agents: Sequence[str] | None,
                       inputs: Sequence[str] | None, l_max: int, k_max: int,
                       **accumulator: Any) -> AgentStats:
     """Feed every requested agent's accumulator from the same chunks (one pass).
@@ -110,20 +131,21 @@ def accumulate_agents(chunks: Iterable[pd.DataFrame], agents: Sequence[str] | No
     for chunk in chunks:
         if not started:
             started = True
-            cols = list(chunk.columns)
+            cols = list(chunk)
             out.inputs = list(inputs) if inputs is not None else input_columns(cols)
             for a in list(agents) if agents is not None else agent_names(cols):
                 out.outputs[a] = agent_columns(cols, a)
                 if out.outputs[a]:
                     accs[a] = cva.Accumulator(l_max, k_max, len(out.inputs), len(out.outputs[a]),
                                               shift=shifts.get(a), **accumulator)
-        if len(chunk) == 0:
+        rows = _rows(chunk)
+        if rows == 0:
             continue
-        ep = (chunk["episode"].to_numpy(np.int64) if "episode" in chunk.columns
-              else np.zeros(len(chunk), np.int64))
-        u = chunk[out.inputs].to_numpy(np.float64) if out.inputs else np.zeros((len(chunk), 0))
+        ep = (np.asarray(chunk["episode"], dtype=np.int64) if "episode" in chunk
+              else np.zeros(rows, np.int64))
+        u = _matrix(chunk, out.inputs, rows)
         for a, acc in accs.items():
-            acc.update(ep, u, chunk[out.outputs[a]].to_numpy(np.float64))
+            acc.update(ep, u, _matrix(chunk, out.outputs[a], rows))
     out.stats = {a: acc.finish() for a, acc in accs.items()}
     return out
 

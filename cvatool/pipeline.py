@@ -96,11 +96,11 @@ def identify_path(
     LogError
         The log cannot be read, or has no inputs or no agents to identify.
     """
-    chunks = io.iter_chunks(log, columns=columns, chunk_rows=chunk_rows)
+    chunks = map(io.batch_arrays, io.iter_batches(log, columns=columns, chunk_rows=chunk_rows))
     first = next(chunks, None)
     if first is None:
         raise LogError(log, "the log has no rows")
-    names = list(first.columns)
+    names = list(first)
     _check_columns(log, names, agents)
 
     def all_chunks() -> Any:

@@ -17,14 +17,13 @@ from collections.abc import Iterator, Sequence
 from typing import Any
 
 import numpy as np
-import pandas as pd
 
 from . import cva, io, order
 from ._accumulate import finite_means
 from .batch import Executor, run_ordered
 from .contract import agent_columns, agent_names, input_columns
 from .errors import CvatoolError, LogError
-from .identify import AgentStats, accumulate_agents, search_agents
+from .identify import AgentStats, Columns, accumulate_agents, search_agents
 from .pipeline import LogResult, result_of
 
 __all__ = ["accumulate_range", "anchor_ranges", "identify_split"]
@@ -38,14 +37,14 @@ def anchor_ranges(n_rows: int, parts: int) -> list[tuple[int, int]]:
     return [(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:], strict=True) if b > a]
 
 
-def _rows(log: str, columns: Sequence[str] | None, lo: int, hi: int) -> Iterator[pd.DataFrame]:
+def _rows(log: str, columns: Sequence[str] | None, lo: int, hi: int) -> Iterator[Columns]:
     """The rows ``[lo, hi)`` of a log, streamed in chunks (earlier rows are skipped)."""
     row = 0
-    for chunk in io.iter_chunks(log, columns=columns, chunk_rows=65536):
-        a, b = max(lo - row, 0), min(hi - row, len(chunk))
-        row += len(chunk)
+    for batch in io.iter_batches(log, columns=columns, chunk_rows=65536):
+        a, b = max(lo - row, 0), min(hi - row, batch.num_rows)
+        row += batch.num_rows
         if b > a:
-            yield chunk.iloc[a:b]
+            yield io.batch_arrays(batch.slice(a, b - a))
         if row >= hi:
             return
 
@@ -86,19 +85,19 @@ def accumulate_range(
 
 def _shifts(log: str, columns: Sequence[str] | None, agents: Sequence[str] | None) -> Shifts:
     """Channel shifts shared by every part: the first chunk's finite means, as one pass uses."""
-    chunk = next(iter(io.iter_chunks(log, columns=columns, chunk_rows=65536)), None)
-    if chunk is None:
+    batch = next(iter(io.iter_batches(log, columns=columns, chunk_rows=65536)), None)
+    if batch is None:
         raise LogError(log, "the log has no rows")
-    ins = input_columns(list(chunk.columns))
+    names = list(batch.schema.names)
+    ins = input_columns(names)
     shifts: Shifts = {}
-    for a in agents or agent_names(list(chunk.columns)):
-        x = chunk[ins + agent_columns(list(chunk.columns), a)].to_numpy(np.float64)
-        shifts[a] = finite_means(x)
+    for a in agents or agent_names(names):
+        shifts[a] = finite_means(io.batch_matrix(batch, ins + agent_columns(names, a)))
     return shifts
 
 
 def _count_rows(log: str, columns: Sequence[str] | None) -> int:
-    return sum(len(c) for c in io.iter_chunks(log, columns=columns, chunk_rows=262144))
+    return sum(b.num_rows for b in io.iter_batches(log, columns=columns, chunk_rows=262144))
 
 
 def identify_split(

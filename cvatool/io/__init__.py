@@ -4,11 +4,20 @@ Every reader returns (or yields) the contract table of ``CONTRACT.md``
 section 1 and raises :class:`~cvatool.errors.LogError` with a short message for
 anything wrong; library exceptions never escape.  Every writer is atomic.
 
+The low-level reader of every format is :func:`iter_batches`: a stream of
+``pyarrow.RecordBatch`` holding the contract's columns (a null in a data
+column = not observed, like NaN).  :func:`iter_chunks` (DataFrames) and
+:func:`read_log` (a :class:`~cvatool.contract.Log`) are built on it, and
+:func:`batch_matrix` / :func:`batch_arrays` turn a batch into numpy without
+pandas.
+
 Examples
 --------
 >>> from cvatool import io                                  # doctest: +SKIP
 >>> log = io.read_log("run.mcap", columns=["u.*", "y.ball.*"])  # doctest: +SKIP
 >>> io.write_log(log, "run.parquet")                        # doctest: +SKIP
+>>> for batch in io.iter_batches("run.parquet", ["u.*"]):   # doctest: +SKIP
+...     u = io.batch_matrix(batch, ["u.v", "u.phi"])
 """
 
 from __future__ import annotations
@@ -17,18 +26,24 @@ import io as _stdio
 import sys
 from collections.abc import Iterator, Sequence
 from pathlib import Path
+from typing import IO, TYPE_CHECKING, Any
 
-import pandas as pd
+import pyarrow as pa
 
 from ..contract import Log
 from ..errors import LogError
-from . import _mcap_reader, mcap, parquet
+from . import parquet
 from ._atomic import atomic_output, write_json_atomic, write_table
+from ._batches import batch_arrays, batch_matrix, concat_batches, frame_to_batch
 from ._detect import STDIN, format_for_output, open_log
 from ._select import Selection, column_globs, select, split_globs
 from ._summary import ColumnSummary, LogSummary, summarize
 from ._validate import RowChecker, check_names, conform
-from .mcap import SALVAGED_KEY
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+    from ._mcap_reader import McapLogReader
 
 __all__ = [
     "SALVAGED_KEY",
@@ -36,7 +51,10 @@ __all__ = [
     "LogSummary",
     "Selection",
     "atomic_output",
+    "batch_arrays",
+    "batch_matrix",
     "column_globs",
+    "iter_batches",
     "iter_chunks",
     "read_columns",
     "read_log",
@@ -50,6 +68,28 @@ __all__ = [
 ]
 
 DEFAULT_CHUNK_ROWS = 65536
+
+
+def __getattr__(name: str) -> Any:
+    """``SALVAGED_KEY`` lives with the MCAP form, imported only when asked for."""
+    if name == "SALVAGED_KEY":
+        from .mcap import SALVAGED_KEY
+
+        return SALVAGED_KEY
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def _open_mcap(source: str, stream: IO[bytes], columns: Sequence[str] | None,
+                 salvage: bool) -> McapLogReader:
+    from ._mcap_reader import McapLogReader
+
+    return McapLogReader(source, stream, columns, salvage)
+
+
+def _salvage_metadata(reader: McapLogReader) -> dict[str, str]:
+    from ._mcap_reader import salvage_metadata
+
+    return salvage_metadata(reader)
 
 
 def read_log(path: str | Path, columns: Sequence[str] | None = None, salvage: bool = False) -> Log:
@@ -85,11 +125,56 @@ def read_log(path: str | Path, columns: Sequence[str] | None = None, salvage: bo
     fmt, stream = open_log(path)
     with stream:
         if fmt == "parquet":
-            return parquet.read(source, stream, columns)
-        reader = _mcap_reader.McapLogReader(source, stream, columns, salvage)
-        frames = list(reader.chunks(DEFAULT_CHUNK_ROWS))
-        table = _mcap_reader.frames_to_table(frames)
-        return Log(table=table, metadata=_mcap_reader.salvage_metadata(reader), source=source)
+            table, metadata = parquet.read_table(source, stream, columns)
+        else:
+            reader = _open_mcap(source, stream, columns, salvage)
+            table = concat_batches(frame_to_batch(f) for f in reader.chunks(DEFAULT_CHUNK_ROWS))
+            metadata = _salvage_metadata(reader)
+    return Log(table=parquet.to_frame(source, table), metadata=metadata, source=source)
+
+
+def iter_batches(
+    path: str | Path,
+    columns: Sequence[str] | None = None,
+    chunk_rows: int = DEFAULT_CHUNK_ROWS,
+    salvage: bool = False,
+) -> Iterator[pa.RecordBatch]:
+    """Stream a log as record batches of at most about ``chunk_rows`` rows, selected columns only.
+
+    The low-level reader of every format.  Each batch holds the contract's
+    columns with the contract's types (``timestamp`` and ``episode`` int64,
+    ``u.*``, ``y.*.*`` and ``reward`` float64, ``done`` bool; ``episode``
+    always present), and is validated as :func:`read_log` validates the whole
+    table (timestamps are checked across batches too).  In a data column a
+    null and a NaN both mean "not observed".
+
+    Parameters
+    ----------
+    path, columns, salvage
+        As for :func:`read_log`.
+    chunk_rows : int, default 65536
+        Rows per batch (the last batch may be shorter).
+
+    Yields
+    ------
+    pyarrow.RecordBatch
+
+    Raises
+    ------
+    LogError
+        As for :func:`read_log`, possibly after some batches were yielded.
+    """
+    if chunk_rows < 1:
+        raise ValueError("chunk_rows must be at least 1")
+    source = str(path)
+    fmt, stream = open_log(path)
+    with stream:
+        if fmt == "parquet":
+            yield from parquet.iter_batches(source, stream, columns, chunk_rows)
+        else:
+            reader = _open_mcap(source, stream, columns, salvage)
+            for frame in reader.chunks(chunk_rows):
+                yield frame_to_batch(frame)
 
 
 def iter_chunks(
@@ -98,11 +183,7 @@ def iter_chunks(
     chunk_rows: int = DEFAULT_CHUNK_ROWS,
     salvage: bool = False,
 ) -> Iterator[pd.DataFrame]:
-    """Stream a log as DataFrames of at most about ``chunk_rows`` rows, selected columns only.
-
-    Each chunk is validated as :func:`read_log` validates the whole table
-    (timestamps are checked across chunks too).  Parquet is read by
-    ``iter_batches``; MCAP chunk by chunk.
+    """Stream a log as DataFrames: :func:`iter_batches`, each batch converted to pandas.
 
     Parameters
     ----------
@@ -120,16 +201,9 @@ def iter_chunks(
     LogError
         As for :func:`read_log`, possibly after some chunks were yielded.
     """
-    if chunk_rows < 1:
-        raise ValueError("chunk_rows must be at least 1")
     source = str(path)
-    fmt, stream = open_log(path)
-    with stream:
-        if fmt == "parquet":
-            yield from parquet.iter_chunks(source, stream, columns, chunk_rows)
-        else:
-            reader = _mcap_reader.McapLogReader(source, stream, columns, salvage)
-            yield from reader.chunks(chunk_rows)
+    for batch in iter_batches(path, columns, chunk_rows, salvage):
+        yield parquet.to_frame(source, batch)
 
 
 def read_columns(path: str | Path) -> tuple[list[str], dict[str, str]]:
@@ -149,7 +223,9 @@ def read_columns(path: str | Path) -> tuple[list[str], dict[str, str]]:
     with stream:
         if fmt == "parquet":
             return parquet.read_columns(source, stream)
-        return _mcap_reader.read_columns(source, stream)
+        from ._mcap_reader import read_columns as mcap_columns
+
+        return mcap_columns(source, stream)
 
 
 def write_log_format(path: str | Path) -> str:
@@ -187,7 +263,9 @@ def write_log(log: Log, path: str | Path) -> None:
     for k, v in log.metadata.items():
         if not isinstance(k, str) or not isinstance(v, str):
             raise LogError(target, f"metadata {k!r} is not a str -> str entry")
-    meta = {k: v for k, v in log.metadata.items() if k != SALVAGED_KEY}
+    from . import mcap
+
+    meta = {k: v for k, v in log.metadata.items() if k != mcap.SALVAGED_KEY}
     clean = Log(table=table, metadata=meta, source=log.source)
     if target == STDIN:
         buf = _stdio.BytesIO()

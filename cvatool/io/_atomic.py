@@ -8,13 +8,12 @@ import tempfile
 from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
-
-import pandas as pd
-import pyarrow as pa
-import pyarrow.parquet as pq
+from typing import TYPE_CHECKING, Any
 
 from ..errors import LogError
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 
 @contextmanager
@@ -121,6 +120,9 @@ def write_table(
         elif suffix == ".jsonl":
             table.to_json(tmp, orient="records", lines=True)
         else:
+            import pyarrow as pa
+            import pyarrow.parquet as pq
+
             arrow = pa.Table.from_pandas(table, preserve_index=False)
             meta = dict(arrow.schema.metadata or {})
             meta.update({k.encode(): v.encode() for k, v in (metadata or {}).items()})

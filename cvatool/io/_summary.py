@@ -8,9 +8,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pandas as pd
+import pyarrow as pa
 
 from ..contract import INPUT_RE, OUTPUT_RE, TRUTH_RE
+from ._batches import batch_arrays, frame_to_batch
 from ._detect import open_log
 
 
@@ -190,12 +191,12 @@ def summarize(
         if fmt == "parquet":
             _, out.metadata = parquet.read_columns(source, stream)
             stream.seek(0)
-            chunks = parquet.iter_chunks(source, stream, columns, chunk_rows)
+            batches = parquet.iter_batches(source, stream, columns, chunk_rows)
         else:
             reader = _mcap_reader.McapLogReader(source, stream, columns, salvage)
-            chunks = reader.chunks(chunk_rows)
-        for chunk in chunks:
-            _fold(out, chunk, spans, episodes)
+            batches = (frame_to_batch(f) for f in reader.chunks(chunk_rows))
+        for batch in batches:
+            _fold(out, batch, spans, episodes)
         if reader is not None:
             out.metadata = dict(reader.metadata)
             out.salvaged = reader.salvaged
@@ -205,16 +206,18 @@ def summarize(
     return out
 
 
-def _fold(out: LogSummary, chunk: pd.DataFrame, spans: dict[int, list[int]], eps: set[int]) -> None:
+def _fold(out: LogSummary, batch: pa.RecordBatch, spans: dict[int, list[int]],
+          eps: set[int]) -> None:
+    chunk = batch_arrays(batch)
     if not out.columns:
         out.columns = [
-            ColumnSummary(c, *_kind(c)) for c in chunk.columns if c not in ("timestamp", "episode")
+            ColumnSummary(c, *_kind(c)) for c in chunk if c not in ("timestamp", "episode")
         ]
-    out.steps += len(chunk)
-    episode = chunk["episode"].to_numpy()
+    out.steps += batch.num_rows
+    episode = chunk["episode"]
     eps.update(np.unique(episode).tolist())
-    if "timestamp" in chunk.columns and len(chunk):
-        ts = chunk["timestamp"].to_numpy()
+    if "timestamp" in chunk and batch.num_rows:
+        ts = chunk["timestamp"]
         if out.first_timestamp is None:
             out.first_timestamp = int(ts[0])
         out.last_timestamp = int(ts[-1])
@@ -226,4 +229,4 @@ def _fold(out: LogSummary, chunk: pd.DataFrame, spans: dict[int, list[int]], eps
             span = spans.setdefault(e, [lo, hi])
             span[0], span[1] = min(span[0], lo), max(span[1], hi)
     for col in out.columns:
-        col.add(chunk[col.name].to_numpy())
+        col.add(chunk[col.name])

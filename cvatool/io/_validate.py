@@ -4,18 +4,29 @@ Name checks run on the column names alone (before any data is read); dtype and
 timestamp checks run chunk by chunk, so that a streamed log is checked as it
 is read.  Every failure is a :class:`~cvatool.errors.LogError` with a short,
 exact message.
+
+Chunks are Arrow record batches (:func:`conform_arrow`, the readers' common
+currency) or pandas DataFrames (:func:`conform`, for tables built in memory);
+both get the same checks and the same messages.  pandas is imported only by
+:func:`conform`.
 """
 
 from __future__ import annotations
 
 from collections import Counter
 from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
-import pandas as pd
+import pyarrow as pa
 
 from ..contract import FLAG_COLUMNS, INPUT_RE, OUTPUT_RE, SPECIAL_COLUMNS, TRUTH_RE
 from ..errors import LogError
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+ArrowData = TypeVar("ArrowData", pa.RecordBatch, pa.Table)
 
 INTEGER_COLUMNS = ("timestamp", "episode")
 INT64_MAX = np.iinfo(np.int64).max
@@ -59,6 +70,8 @@ def check_names(path: str, names: Sequence[str]) -> None:
 
 
 def _integer(path: str, name: str, s: pd.Series) -> np.ndarray:
+    import pandas as pd
+
     if s.hasnans:
         raise LogError(path, f"column {name!r} has missing values")
     if pd.api.types.is_datetime64_any_dtype(s.dtype):  # ns since the epoch (UTC)
@@ -71,12 +84,16 @@ def _integer(path: str, name: str, s: pd.Series) -> np.ndarray:
 
 
 def _number(path: str, name: str, s: pd.Series) -> np.ndarray:
+    import pandas as pd
+
     if pd.api.types.is_numeric_dtype(s.dtype) and not pd.api.types.is_complex_dtype(s.dtype):
         return s.to_numpy(dtype=np.float64, na_value=np.nan)
     raise LogError(path, f"column {name!r} is not numeric ({s.dtype})")
 
 
 def _flag(path: str, name: str, s: pd.Series) -> np.ndarray:
+    import pandas as pd
+
     if s.hasnans:
         raise LogError(path, f"column {name!r} has missing values")
     if pd.api.types.is_bool_dtype(s.dtype):
@@ -99,6 +116,8 @@ def conform(path: str, table: pd.DataFrame) -> pd.DataFrame:
         A column of the wrong kind, or missing values in ``timestamp``,
         ``episode`` or ``done``.
     """
+    import pandas as pd
+
     columns: dict[str, np.ndarray] = {}
     if "episode" not in table.columns:
         if "timestamp" not in table.columns:
@@ -121,6 +140,126 @@ def conform(path: str, table: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(columns, copy=False)
 
 
+def type_name(t: pa.DataType) -> str:
+    """The dtype name a message gives an Arrow type (as pandas would name the column)."""
+    if pa.types.is_string(t) or pa.types.is_large_string(t) or pa.types.is_string_view(t):
+        return "str"
+    if pa.types.is_dictionary(t):
+        return "category"
+    try:
+        return np.dtype(t.to_pandas_dtype()).name
+    except (NotImplementedError, TypeError):
+        return str(t)
+
+
+def int64_array(values: np.ndarray) -> pa.Array:
+    """An int64 numpy array as an Arrow array, sharing its memory.
+
+    (``pyarrow.array`` on a numpy array first asks whether it is a pandas
+    Series, which imports pandas.)
+    """
+    data = np.ascontiguousarray(values, dtype=np.int64)
+    return pa.Array.from_buffers(pa.int64(), len(data), [None, pa.py_buffer(data)])
+
+
+def _has_nan(col: pa.Array | pa.ChunkedArray) -> bool:
+    """Missing values: nulls, or NaN in a floating-point column."""
+    if col.null_count:
+        return True
+    if pa.types.is_floating(col.type):
+        return bool(np.isnan(col.to_numpy()).any())
+    return False
+
+
+def _arrow_integer(path: str, name: str, col: Any) -> Any:
+    if _has_nan(col):
+        raise LogError(path, f"column {name!r} has missing values")
+    t = col.type
+    if pa.types.is_timestamp(t):  # ns since the epoch (UTC)
+        return col.cast(pa.timestamp("ns", t.tz)).cast(pa.int64())
+    if pa.types.is_integer(t):
+        if pa.types.is_uint64(t) and len(col) and col.to_numpy().max() > INT64_MAX:
+            raise LogError(path, f"column {name!r} is out of the int64 range")
+        return col.cast(pa.int64())
+    raise LogError(path, f"column {name!r} is not integer ({type_name(t)})")
+
+
+def _arrow_number(path: str, name: str, col: Any) -> Any:
+    t = col.type
+    if pa.types.is_null(t):  # a column never observed
+        return pa.nulls(len(col), pa.float64())
+    if pa.types.is_integer(t) or pa.types.is_floating(t) or pa.types.is_boolean(t):
+        return col.cast(pa.float64(), safe=False)
+    raise LogError(path, f"column {name!r} is not numeric ({type_name(t)})")
+
+
+def _arrow_flag(path: str, name: str, col: Any) -> Any:
+    if _has_nan(col):
+        raise LogError(path, f"column {name!r} has missing values")
+    if pa.types.is_boolean(col.type):
+        return col
+    raise LogError(path, f"column {name!r} is not bool ({type_name(col.type)})")
+
+
+def conform_arrow(path: str, data: ArrowData) -> ArrowData:
+    """Return a batch (or table) with the contract's types and an ``episode`` column.
+
+    The Arrow form of :func:`conform`: ``timestamp`` and ``episode`` become
+    int64, ``u.*``, ``y.*.*``, ``reward`` and ``truth.*`` float64 (a null
+    stays a null: not observed, like NaN), ``done`` and ``truncated`` bool.
+    A missing ``episode`` is added (all 0) after ``timestamp``, or first.
+
+    Raises
+    ------
+    LogError
+        As for :func:`conform`, with the same messages.
+    """
+    names = list(data.schema.names)
+    arrays: list[Any] = []
+    out: list[str] = []
+    zeros = int64_array(np.zeros(data.num_rows, dtype=np.int64))
+    if "episode" not in names and "timestamp" not in names:
+        arrays.append(zeros)
+        out.append("episode")
+    for i, name in enumerate(names):
+        col = data.column(i)
+        try:
+            if name in INTEGER_COLUMNS:
+                col = _arrow_integer(path, name, col)
+            elif name in FLAG_COLUMNS:
+                col = _arrow_flag(path, name, col)
+            else:
+                col = _arrow_number(path, name, col)
+        except pa.ArrowException as err:
+            raise LogError(path, f"column {name!r} cannot be converted ({type_name(col.type)})"
+                           ) from err
+        arrays.append(col)
+        out.append(name)
+        if name == "timestamp" and "episode" not in names:
+            arrays.append(zeros)
+            out.append("episode")
+    if isinstance(data, pa.Table):
+        return pa.Table.from_arrays(arrays, names=out)
+    return pa.RecordBatch.from_arrays(arrays, names=out)
+
+
+def _names(chunk: Any) -> list[str]:
+    if isinstance(chunk, pa.RecordBatch | pa.Table):
+        return list(chunk.schema.names)
+    return [str(c) for c in chunk.columns]
+
+
+def _values(chunk: Any, name: str) -> np.ndarray:
+    """A column of a batch, table or DataFrame as numpy (nulls as NaN)."""
+    if isinstance(chunk, pa.RecordBatch | pa.Table):
+        return np.asarray(chunk.column(name).to_numpy(zero_copy_only=False))
+    return np.asarray(chunk[name].to_numpy())
+
+
+def _rows(chunk: Any) -> int:
+    return int(chunk.num_rows) if isinstance(chunk, pa.RecordBatch | pa.Table) else len(chunk)
+
+
 class RowChecker:
     """Check, chunk by chunk, that timestamps increase strictly within each episode.
 
@@ -135,30 +274,32 @@ class RowChecker:
         self.rows = 0
         self._last: dict[int, int] = {}
 
-    def check(self, chunk: pd.DataFrame) -> None:
+    def check(self, chunk: pa.RecordBatch | pa.Table | pd.DataFrame) -> None:
         """Check the next chunk (already conformed); raise LogError on a violation.
 
         Besides the timestamps, no value may be infinite: NaN means "not
         observed", an infinity is always a broken recording; and a row can be
         ``truncated`` only where it is ``done``.
         """
-        if "truncated" in chunk.columns and "done" in chunk.columns:
-            bad = np.flatnonzero(chunk["truncated"].to_numpy() & ~chunk["done"].to_numpy())
+        names = _names(chunk)
+        rows = _rows(chunk)
+        if "truncated" in names and "done" in names:
+            bad = np.flatnonzero(_values(chunk, "truncated") & ~_values(chunk, "done"))
             if bad.size:
                 raise LogError(self.path, f"column 'truncated' is true where 'done' is false "
                                           f"(row {self.rows + int(bad[0])})")
-        for name in chunk.columns:
+        for name in names:
             if name in ("timestamp", "episode", *FLAG_COLUMNS):
                 continue
-            values = chunk[name].to_numpy()
+            values = _values(chunk, name)
             if values.dtype.kind == "f":
                 bad = np.flatnonzero(np.isinf(values))
                 if bad.size:
                     row = self.rows + int(bad[0])
                     raise LogError(self.path, f"column '{name}' has an infinite value (row {row})")
-        if "timestamp" in chunk.columns and len(chunk):
-            episode = chunk["episode"].to_numpy()
-            stamp = chunk["timestamp"].to_numpy()
+        if "timestamp" in names and rows:
+            episode = _values(chunk, "episode")
+            stamp = _values(chunk, "timestamp")
             order = np.argsort(episode, kind="stable")
             ep, ts = episode[order], stamp[order]
             same = ep[1:] == ep[:-1]
@@ -174,7 +315,7 @@ class RowChecker:
                 if last is not None and int(ts[s]) <= last:
                     self._fail(key, int(order[s]))
                 self._last[key] = int(ts[e])
-        self.rows += len(chunk)
+        self.rows += rows
 
     def _fail(self, episode: int, row: int) -> None:
         raise LogError(

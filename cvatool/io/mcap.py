@@ -18,10 +18,9 @@ from __future__ import annotations
 
 import json
 from collections.abc import Sequence
-from typing import IO, Any
+from typing import IO, TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
 
 from ..contract import (
     CONTRACT_VERSION,
@@ -34,6 +33,9 @@ from ..contract import (
 )
 from ..errors import LogError
 from ._mcap_writer import BlockWriter
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 META_NAME = "cvatool"
 """Name of the Metadata record holding :attr:`Log.metadata`."""

@@ -1,19 +1,26 @@
-"""The Parquet form of a log (``CONTRACT.md`` section 1): read, stream, write."""
+"""The Parquet form of a log (``CONTRACT.md`` section 1): read, stream, write.
+
+Reading yields conformed Arrow record batches (:func:`iter_batches`); the
+DataFrame forms are built on them.  pandas is imported only where a DataFrame
+is made or written.
+"""
 
 from __future__ import annotations
 
 from collections.abc import Iterator, Sequence
-from typing import IO
+from typing import IO, TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
 from ..contract import CONTRACT_VERSION, FLAG_COLUMNS, INPUT_RE, OUTPUT_RE, TRUTH_RE, Log
 from ..errors import LogError
 from ._select import resolve_globs
-from ._validate import RowChecker, check_names, conform
+from ._validate import RowChecker, check_names, conform_arrow
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 HIDDEN_METADATA = ("pandas", "ARROW:schema")
 """File metadata keys that belong to the libraries, not to the log."""
@@ -70,18 +77,18 @@ def read_columns(path: str, stream: IO[bytes]) -> tuple[list[str], dict[str, str
     return names, _metadata(pf)
 
 
-def _to_frame(path: str, table: pa.Table | pa.RecordBatch) -> pd.DataFrame:
+def to_frame(path: str, data: pa.Table | pa.RecordBatch) -> pd.DataFrame:
+    """A conformed batch or table as a DataFrame (nulls in data columns become NaN)."""
     try:
-        frame = table.to_pandas()
+        return data.to_pandas()
     except (pa.ArrowException, ValueError) as err:
         raise LogError(path, f"cannot convert Parquet data: {err}") from err
-    return conform(path, frame)
 
 
-def iter_chunks(
+def iter_batches(
     path: str, stream: IO[bytes], globs: Sequence[str] | None, chunk_rows: int
-) -> Iterator[pd.DataFrame]:
-    """Yield the log as conformed DataFrames of up to ``chunk_rows`` rows, selected columns only.
+) -> Iterator[pa.RecordBatch]:
+    """Yield the log as conformed record batches of up to ``chunk_rows`` rows, selected columns.
 
     Raises
     ------
@@ -96,19 +103,35 @@ def iter_chunks(
     batches = pf.iter_batches(batch_size=chunk_rows, columns=keep, use_threads=False)
     while True:
         try:
-            batch = next(batches)
+            raw = next(batches)
         except StopIteration:
             break
         except (pa.ArrowException, OSError, ValueError) as err:
             raise LogError(path, "corrupt Parquet data") from err
-        chunk = _to_frame(path, batch)
-        checker.check(chunk)
-        yield chunk
+        batch = conform_arrow(path, raw)
+        checker.check(batch)
+        yield batch
     checker.finish()
 
 
-def read(path: str, stream: IO[bytes], globs: Sequence[str] | None) -> Log:
-    """Read a whole Parquet log (selected columns only) into a validated :class:`Log`."""
+def iter_chunks(
+    path: str, stream: IO[bytes], globs: Sequence[str] | None, chunk_rows: int
+) -> Iterator[pd.DataFrame]:
+    """Yield the log as conformed DataFrames of up to ``chunk_rows`` rows (:func:`iter_batches`).
+
+    Raises
+    ------
+    LogError
+        As for :func:`iter_batches`.
+    """
+    for batch in iter_batches(path, stream, globs, chunk_rows):
+        yield to_frame(path, batch)
+
+
+def read_table(
+    path: str, stream: IO[bytes], globs: Sequence[str] | None
+) -> tuple[pa.Table, dict[str, str]]:
+    """Read a whole Parquet log (selected columns) as one conformed, checked table, and metadata."""
     pf = _open(path, stream)
     names = list(pf.schema_arrow.names)
     check_names(path, names)
@@ -117,11 +140,17 @@ def read(path: str, stream: IO[bytes], globs: Sequence[str] | None) -> Log:
         table = pf.read(columns=keep, use_threads=False)
     except (pa.ArrowException, OSError, ValueError) as err:
         raise LogError(path, "corrupt Parquet data") from err
-    frame = _to_frame(path, table)
+    table = conform_arrow(path, table)
     checker = RowChecker(path)
-    checker.check(frame)
+    checker.check(table)
     checker.finish()
-    return Log(table=frame, metadata=_metadata(pf), source=path)
+    return table, _metadata(pf)
+
+
+def read(path: str, stream: IO[bytes], globs: Sequence[str] | None) -> Log:
+    """Read a whole Parquet log (selected columns only) into a validated :class:`Log`."""
+    table, metadata = read_table(path, stream, globs)
+    return Log(table=to_frame(path, table), metadata=metadata, source=path)
 
 
 def to_arrow(log: Log) -> pa.Table:
