@@ -21,10 +21,8 @@ import numpy as np
 from cvatool import io
 from cvatool.contract import Log
 from cvatool.errors import CvatoolError
-from cvatool.identify import identify_log
-from cvatool.model import Model
-from cvatool.order import SearchOptions
-from cvatool.prediction import prediction_table
+from cvatool.ident import Model, SearchOptions, identify_log
+from cvatool.ident.predict import prediction_table
 
 LITERATURE = {"dryer": 4, "ballbeam": 2, "cd_player_arm": 8, "glassfurnace": 5}
 SEARCHES = {

@@ -2,8 +2,8 @@
 
 N = 10^6 steps, m = 2 inputs in {-1, 0, 1}, q = 6 outputs, l_max = 6.  Printed:
 
-- ours: one streaming pass (:func:`cvatool.cva.accumulate`) plus the search
-  (:func:`cvatool.order.search`), default options and the full AIC grid;
+- ours: one streaming pass (:func:`cvatool.ident.cva.accumulate`) plus the search
+  (:func:`cvatool.ident.procedure.search`), default options and the full AIC grid;
 - (a) the floor: numpy computing ``Z^T Z`` once for the stacked window matrix
   ``Z`` (rows ``z(t)``, (l_max + k_max)(m + q) = 96 columns) of the same data,
   ``Z`` built beforehand and not timed; target: ours <= 2x;
@@ -31,7 +31,8 @@ from collections.abc import Callable
 import numpy as np
 from scipy.signal import lfilter
 
-from cvatool import cva, order
+from cvatool import ident
+from cvatool.ident import cva
 
 
 def simulate(steps: int, seed: int = 0, m: int = 2, q: int = 6, n: int = 4) -> tuple[
@@ -59,13 +60,13 @@ def best_of(fn: Callable[[], object], repeats: int) -> float:
     return min(times)
 
 
-def ours(u: np.ndarray, y: np.ndarray, options: order.SearchOptions) -> order.Identification:
+def ours(u: np.ndarray, y: np.ndarray, options: ident.SearchOptions) -> ident.Identification:
     """The whole search from arrays: one accumulation pass, then the search."""
     big_l, big_k = options.horizons()
     ep = np.zeros(len(y), np.int64)
     chunks = ((ep[i:i + 65536], u[i:i + 65536], y[i:i + 65536])
               for i in range(0, len(y), 65536))
-    return order.search(cva.accumulate(chunks, big_l, big_k), options)
+    return ident.search(cva.accumulate(chunks, big_l, big_k), options)
 
 
 def floor(u: np.ndarray, y: np.ndarray, l_max: int = 6, k_max: int = 6) -> Callable[[], object]:
@@ -93,8 +94,8 @@ def main(argv: list[str] | None = None) -> None:
     args, _ = parser.parse_known_args(argv)  # tolerate other benches' flags
     steps, steps_sippy, repeats = (100_000, 20_000, 3) if args.quick else (1_000_000, 100_000, 3)
     u, y = simulate(steps)
-    default = order.SearchOptions()
-    grid = order.SearchOptions(procedure="aic")
+    default = ident.SearchOptions()
+    grid = ident.SearchOptions(procedure="aic")
     ep = np.zeros(steps, np.int64)
     t_acc = best_of(lambda: cva.accumulate([(ep, u, y)], 6, 6), repeats)
     t_default = best_of(lambda: ours(u, y, default), repeats)

@@ -54,7 +54,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .errors import CvatoolError, ModelError
-from .model import Model, load_model
+from .ident.model import Model, load_model
 
 __all__ = [
     "CLASSES",
@@ -90,7 +90,7 @@ walk"); recalibrate with ``--mover-threshold`` for other data.
 """
 
 ModelLike = Model | Mapping[str, Any]
-"""A :class:`cvatool.model.Model`, or its CONTRACT 3 JSON object."""
+"""A :class:`cvatool.ident.model.Model`, or its CONTRACT 3 JSON object."""
 
 
 class PrototypeError(CvatoolError, ValueError):
@@ -253,8 +253,8 @@ def classify_model(
     Parameters
     ----------
     model : Model or mapping
-        A :class:`cvatool.model.Model`, or its CONTRACT 3 JSON object (read
-        with :meth:`cvatool.model.Model.from_dict`, which checks it).
+        A :class:`cvatool.ident.model.Model`, or its CONTRACT 3 JSON object (read
+        with :meth:`cvatool.ident.model.Model.from_dict`, which checks it).
     prototypes, scale
         As in :func:`classify_points`.
     mover_threshold_db : float
@@ -329,7 +329,7 @@ def classify_models(
 
 
 def load_model_file(path: str | Path) -> Model:
-    """Read a model JSON file (CONTRACT 3) with :func:`cvatool.model.load_model`.
+    """Read a model JSON file (CONTRACT 3) with :func:`cvatool.ident.model.load_model`.
 
     Raises
     ------

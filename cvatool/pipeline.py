@@ -15,9 +15,9 @@ from typing import Any
 from . import io
 from .contract import agent_names, input_columns
 from .errors import IdentificationError, LogError
-from .identify import Result, identify_chunks
-from .model import Model
-from .order import SearchOptions
+from .ident.agents import Result, identify_chunks
+from .ident.model import Model
+from .ident.options import SearchOptions
 
 __all__ = ["AgentResult", "LogResult", "identify_path", "model_path"]
 

@@ -399,8 +399,8 @@ def _simulate(strategy: str, steps: int, seed: int, episodes: int,
 
 def _identify(log: Any) -> dict[str, Mapping[str, Any] | str]:
     from .errors import IdentificationError
-    from .identify import identify_log
-    from .model import Model
+    from .ident.agents import identify_log
+    from .ident.model import Model
 
     out: dict[str, Mapping[str, Any] | str] = {}
     for agent, result in identify_log(log).items():

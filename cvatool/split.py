@@ -1,11 +1,11 @@
 """Identify one log too big for one machine: accumulate row ranges apart, merge, search.
 
-The one-pass statistics of :mod:`cvatool.cva` are sums over windows, each
+The one-pass statistics of :mod:`cvatool.ident.cva` are sums over windows, each
 window counted at its anchor row.  A log of ``N`` rows is cut into anchor
 ranges ``[a_i, a_{i+1})``; part ``i`` reads the rows its windows touch
-(:func:`cvatool.cva.rows_needed`: ``l_max`` rows before its first anchor and
+(:func:`cvatool.ident.cva.rows_needed`: ``l_max`` rows before its first anchor and
 ``k_max - 1`` after its last), counts only its own anchors, and the parts'
-:class:`~cvatool.cva.WindowStats` merge exactly (episode boundaries and NaN
+:class:`~cvatool.ident.cva.WindowStats` merge exactly (episode boundaries and NaN
 gaps at a range edge included, since every window sees all of its rows).
 The search then runs once on the merged, small matrices.
 """
@@ -18,12 +18,14 @@ from typing import Any
 
 import numpy as np
 
-from . import cva, io, order
-from ._accumulate import finite_means
+from . import io
 from .batch import Executor, run_ordered
 from .contract import agent_columns, agent_names, input_columns
 from .errors import CvatoolError, LogError
-from .identify import AgentStats, Columns, accumulate_agents, search_agents
+from .ident import cva
+from .ident.accumulate import finite_means
+from .ident.agents import AgentStats, Columns, accumulate_agents, search_agents
+from .ident.options import SearchOptions
 from .pipeline import LogResult, result_of
 
 __all__ = ["accumulate_range", "anchor_ranges", "identify_split"]
@@ -106,7 +108,7 @@ def identify_split(
     *,
     columns: Sequence[str] | None = None,
     agents: Sequence[str] | None = None,
-    options: order.SearchOptions | None = None,
+    options: SearchOptions | None = None,
     executor: Executor = "process",
     scheduler: str | None = None,
     jobs: int = 1,
@@ -126,7 +128,7 @@ def identify_split(
     """
     if log == "-":
         raise LogError(log, "standard input cannot be split by row ranges; use a file")
-    opts = options or order.SearchOptions()
+    opts = options or SearchOptions()
     l_max, k_max = opts.horizons()
     shifts = _shifts(log, columns, agents)
     ranges = anchor_ranges(_count_rows(log, columns), parts)

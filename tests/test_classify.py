@@ -220,7 +220,7 @@ def test_invalid_model_dicts_raise_model_error(change: dict[str, Any], message: 
 
 
 def test_classify_accepts_a_model_object() -> None:
-    from cvatool.model import Model
+    from cvatool.ident import Model
 
     d = make_model("ball", n=4, p=2, l=2, r_diag=[4.0, 1.0], variance=[400.0, 100.0])
     assert classify_model(Model.from_dict(d)) == classify_model(d)

@@ -8,7 +8,7 @@ import reference_cva as ref
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from cvatool import cva
+from cvatool.ident import cva
 
 L, K = 3, 4
 
@@ -117,7 +117,7 @@ def test_canonical_correlations_in_unit_interval_and_scale_free():
 
 @pytest.mark.parametrize("n", [24, 25, 37, 300])
 def test_block_toeplitz_gram_equals_window_product(n):
-    from cvatool._toeplitz import window_gram
+    from cvatool.ident.toeplitz import window_gram
 
     rng = np.random.default_rng(n)
     w, d = 7, 3

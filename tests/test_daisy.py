@@ -9,10 +9,8 @@ import pytest
 
 from cvatool import io
 from cvatool.contract import Log
-from cvatool.identify import identify_log
-from cvatool.model import Model
-from cvatool.order import SearchOptions
-from cvatool.prediction import prediction_table
+from cvatool.ident import Model, SearchOptions, identify_log
+from cvatool.ident.predict import prediction_table
 
 DATA = Path(__file__).parent / "data"
 

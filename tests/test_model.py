@@ -11,10 +11,10 @@ import pandas as pd
 import pytest
 import reference_cva as ref
 
-from cvatool import model, order
+from cvatool import ident
 from cvatool.contract import Log
 from cvatool.errors import IdentificationError, ModelError
-from cvatool.identify import identify_log
+from cvatool.ident import identify_log, model
 
 SCHEMA = json.loads((Path(__file__).parents[1] / "schemas" / "model.schema.json").read_text())
 INPUTS = ["u.v", "u.phi"]
@@ -28,9 +28,9 @@ def fitted():
     u, y = sim["u"], sim["y"].copy()
     y[300:302, 1] = np.nan
     ep = np.repeat([0, 1], 600)
-    ident = order.identify(u, y, ep, order.SearchOptions(procedure="aic", l_max=3))
-    mod = model.Model.from_identification(ident, "ball", INPUTS, OUTPUTS, "mem.parquet")
-    return u, y, ep, ident, mod
+    fit = ident.identify(u, y, ep, ident.SearchOptions(procedure="aic", l_max=3))
+    mod = model.Model.from_identification(fit, "ball", INPUTS, OUTPUTS, "mem.parquet")
+    return u, y, ep, fit, mod
 
 
 def test_json_round_trip_and_schema(fitted, tmp_path):
@@ -73,7 +73,7 @@ def test_from_dict_errors(fitted, change, problem):
 
 
 def test_states_and_predictions_match_reference(fitted):
-    u, y, ep, ident, mod = fitted
+    u, y, ep, fit, mod = fitted
     ts = ref.valid_windows(ep, u, y, mod.l, mod.k)
     plain = ref.fit(u, y, ts, mod.l, mod.k, ns=[mod.n])
     mu = model.estimate_states(mod, u, y, ep)
@@ -98,14 +98,14 @@ def test_identify_log_one_pass_over_agents():
                           "u.phi": sim["u"][:, 1], "y.ball.xc": sim["y"][:, 0],
                           "y.ball.yc": sim["y"][:, 1], "y.goal.xl": 3.0,
                           "y.line.xl": sim2["y"][:, 0]})
-    out = identify_log(Log(frame), options=order.SearchOptions(procedure="aic", l_max=2),
+    out = identify_log(Log(frame), options=ident.SearchOptions(procedure="aic", l_max=2),
                        chunk_rows=97)
     assert list(out) == ["ball", "goal", "line"]
     assert isinstance(out["goal"], IdentificationError)
     assert "y.goal.xl is constant" in str(out["goal"])
-    single = order.identify(frame[["u.v", "u.phi"]], frame[OUTPUTS], frame["episode"],
-                            order.SearchOptions(procedure="aic", l_max=2))
+    single = ident.identify(frame[["u.v", "u.phi"]], frame[OUTPUTS], frame["episode"],
+                            ident.SearchOptions(procedure="aic", l_max=2))
     ball = out["ball"]
-    assert isinstance(ball, order.Identification)
+    assert isinstance(ball, ident.Identification)
     assert (ball.l, ball.n) == (single.l, single.n)
     assert ball.log_det_R == pytest.approx(single.log_det_R, rel=1e-10)

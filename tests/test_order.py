@@ -6,8 +6,10 @@ import numpy as np
 import pytest
 import reference_cva as ref
 
-from cvatool import cva, order
+from cvatool import ident
 from cvatool.errors import IdentificationError
+from cvatool.ident import aic as ident_aic
+from cvatool.ident import cva
 
 
 def _gappy_log(seed: int, steps: int = 1500, noise: float = 2.0, q: int = 2):
@@ -23,7 +25,7 @@ def _gappy_log(seed: int, steps: int = 1500, noise: float = 2.0, q: int = 2):
     return u, y, episode
 
 
-def _engine_rows(ident: order.Identification) -> dict[tuple[int, int, str], order.SearchRow]:
+def _engine_rows(ident: ident.Identification) -> dict[tuple[int, int, str], ident.SearchRow]:
     return {(r.l, r.n, r.windows): r for r in ident.search}
 
 
@@ -39,9 +41,9 @@ def _engine_rows(ident: order.Identification) -> dict[tuple[int, int, str], orde
 )
 def test_search_table_matches_plain_reference(procedure, l_rule, windows, future_inputs):
     u, y, ep = _gappy_log(1)
-    opts = order.SearchOptions(procedure=procedure, l_rule=l_rule, windows=windows,
+    opts = ident.SearchOptions(procedure=procedure, l_rule=l_rule, windows=windows,
                                future_inputs=future_inputs, l_max=4)
-    got = order.identify(u, y, ep, opts)
+    got = ident.identify(u, y, ep, opts)
     rows, (l_sel, n_sel) = ref.search(u, y, ep, procedure=procedure, l_rule=l_rule,
                                       windows=windows, project=future_inputs == "project",
                                       l_max=4)
@@ -64,7 +66,7 @@ def test_search_table_matches_plain_reference(procedure, l_rule, windows, future
 
 def test_threshold_stop_takes_smallest_n_below():
     u, y, ep = _gappy_log(2, noise=0.05)
-    got = order.identify(u, y, ep, order.SearchOptions(l_max=3))
+    got = ident.identify(u, y, ep, ident.SearchOptions(l_max=3))
     rows, sel = ref.search(u, y, ep, l_max=3)
     assert (got.l, got.n) == sel
     below = [r.n for r in got.search if r.l == got.l and r.log_det_R < 0]
@@ -75,7 +77,7 @@ def test_threshold_stop_takes_smallest_n_below():
 def test_known_order_and_poles_recovered(n, m, q):
     rng = np.random.default_rng(10 + n)
     sim = ref.simulate(rng, n, m, q, 6000, noise=0.05)
-    got = order.identify(sim["u"], sim["y"], None, order.SearchOptions(procedure="aic", l_max=4))
+    got = ident.identify(sim["u"], sim["y"], None, ident.SearchOptions(procedure="aic", l_max=4))
     assert got.n == n
     eig = np.sort_complex(np.linalg.eigvals(got.A))
     np.testing.assert_allclose(eig, sim["eig"], atol=0.03)
@@ -83,12 +85,12 @@ def test_known_order_and_poles_recovered(n, m, q):
 
 def test_rescaling_a_feature_shifts_log_det_by_two_log_s():
     u, y, ep = _gappy_log(3)
-    opts = order.SearchOptions(procedure="aic", windows="per-l", l_max=3)
-    a = order.identify(u, y, ep, opts)
+    opts = ident.SearchOptions(procedure="aic", windows="per-l", l_max=3)
+    a = ident.identify(u, y, ep, opts)
     y2 = y.copy()
     s = 7.5
     y2[:, 1] *= s
-    b = order.identify(u, y2, ep, opts)
+    b = ident.identify(u, y2, ep, opts)
     ra, rb = _engine_rows(a), _engine_rows(b)
     assert set(ra) == set(rb)
     for key in ra:
@@ -121,10 +123,10 @@ def test_splitting_an_episode_equals_dropping_the_crossing_windows():
 
 def test_fixed_l_and_n():
     u, y, ep = _gappy_log(5)
-    got = order.identify(u, y, ep, order.SearchOptions(l=2, n=3))
+    got = ident.identify(u, y, ep, ident.SearchOptions(l=2, n=3))
     assert (got.l, got.k, got.n) == (2, 2, 3)
     assert {r.l for r in got.search} == {2}
-    got = order.identify(u, y, ep, order.SearchOptions(l=2, k=3))
+    got = ident.identify(u, y, ep, ident.SearchOptions(l=2, k=3))
     assert got.k == 3
 
 
@@ -132,14 +134,14 @@ def test_degenerate_constant_feature():
     u, y, ep = _gappy_log(6)
     y[:, 1] = 42.0
     with pytest.raises(IdentificationError, match=r"feature y\.ball\.yc is constant"):
-        order.identify(u, y, ep, agent="ball", outputs=["y.ball.xc", "y.ball.yc"])
+        ident.identify(u, y, ep, agent="ball", outputs=["y.ball.xc", "y.ball.yc"])
 
 
 def test_degenerate_collinear_inputs():
     u, y, ep = _gappy_log(7)
     u[:, 1] = 2.0 * u[:, 0] + 1.0
     with pytest.raises(IdentificationError, match=r"inputs u\.v and u\.phi are collinear"):
-        order.identify(u, y, ep, inputs=["u.v", "u.phi"])
+        ident.identify(u, y, ep, inputs=["u.v", "u.phi"])
 
 
 def test_degenerate_too_few_windows():
@@ -148,20 +150,20 @@ def test_degenerate_too_few_windows():
     u, y, ep = sim["u"], sim["y"], np.zeros(16, np.int64)
     with pytest.raises(IdentificationError, match=r"only \d+ usable windows, need at least \d+ "
                                                   r"for l=1"):
-        order.identify(u, y, ep)
+        ident.identify(u, y, ep)
 
 
 def test_degenerate_never_observed():
     u, y, ep = _gappy_log(9)
     y[::2, 0] = np.nan
     with pytest.raises(IdentificationError, match="never observed in a complete window"):
-        order.identify(u, y, ep, agent="goal")
+        ident.identify(u, y, ep, agent="goal")
 
 
 def test_l_limited_by_window_count_is_noted():
     u, y, ep = _gappy_log(11)
     y[np.arange(0, 1500, 7), 0] = np.nan  # clean runs of 6 rows: l + k <= 6
-    got = order.identify(u, y, ep, order.SearchOptions(procedure="aic", l_max=4))
+    got = ident.identify(u, y, ep, ident.SearchOptions(procedure="aic", l_max=4))
     assert got.l <= 3
     assert any("limited" in note for note in got.notes)
 
@@ -174,18 +176,18 @@ class _TableStub:
               3: [5.12, 0.414, 0.187, 5.08e-3, 3.98e-3, 2.00e-3]}
 
     def __init__(self, l_rule: str) -> None:
-        self.opts = order.SearchOptions(l_rule=l_rule, l_max=3)
+        self.opts = ident.SearchOptions(l_rule=l_rule, l_max=3)
 
-    def table(self, l: int, lw: int) -> list[order.SearchRow]:
-        return [order.SearchRow(l, l, n + 1, self.LOGDET[l][n], float(a), 330, f"valid@l={lw}")
+    def table(self, l: int, lw: int) -> list[ident.SearchRow]:
+        return [ident.SearchRow(l, l, n + 1, self.LOGDET[l][n], float(a), 330, f"valid@l={lw}")
                 for n, a in enumerate(self.AIC[l])]
 
     def top(self, l: int) -> int:
-        return order.n_range(l, l, 2, 2)
+        return ident_aic.n_range(l, l, 2, 2)
 
 
 def test_step_2b_rules_on_table_2():
-    from cvatool._search import _paper
+    from cvatool.ident.procedure import _paper
 
     # NOTES 12: smallest-sufficient reproduces the paper's l = 2, n = 4 ...
     assert _paper(_TableStub("smallest-sufficient"), [1, 2, 3])[:2] == (2, 4)
@@ -201,7 +203,7 @@ def test_step_2b_rules_on_table_2():
 
 def test_fixed_k_other_than_l_matches_reference():
     u, y, ep = _gappy_log(12)
-    got = order.identify(u, y, ep, order.SearchOptions(procedure="aic", l=2, k=3,
+    got = ident.identify(u, y, ep, ident.SearchOptions(procedure="aic", l=2, k=3,
                                                        windows="per-l"))
     ts = ref.valid_windows(ep, u, y, 2, 3)
     plain = ref.fit(u, y, ts, 2, 3)
@@ -217,14 +219,14 @@ def test_degenerate_collinear_features():
     y[:, 1] = 3.0 * y[:, 0] - 7.0
     with pytest.raises(IdentificationError, match=r"features y\.goal\.xl and y\.goal\.xr are "
                                                   "collinear"):
-        order.identify(u, y, ep, agent="goal", outputs=["y.goal.xl", "y.goal.xr"])
+        ident.identify(u, y, ep, agent="goal", outputs=["y.goal.xl", "y.goal.xr"])
 
 
 @pytest.mark.parametrize(("key", "value"), [("procedure", "best"), ("windows", "all"),
                                             ("l_max", 0), ("n", -1)])
 def test_bad_options_are_refused(key, value):
     with pytest.raises(ValueError, match=key):
-        order.SearchOptions(**{key: value})
+        ident.SearchOptions(**{key: value})
 
 
 @pytest.mark.parametrize("project", [True, False])
@@ -240,7 +242,7 @@ def test_canonical_correlations_of_every_table_match_reference(project):
             assert got.windows.count == len(ts)
             np.testing.assert_allclose(got.correlations, plain.correlations, rtol=1e-8,
                                        atol=1e-10)
-            rows, _ = order.log_det_table(got, list(plain.log_det_R), 2, 2)
+            rows, _ = ident_aic.log_det_table(got, list(plain.log_det_R), 2, 2)
             for n, logdet, aic in rows:
                 assert logdet == pytest.approx(plain.log_det_R[n], rel=1e-8, abs=1e-9)
                 assert aic == pytest.approx(plain.aic[n], rel=1e-8, abs=1e-7)

@@ -219,7 +219,7 @@ def test_wilson_interval_matches_the_formula() -> None:
 
 
 def test_cva_state_matches_the_model_modules_estimate_states(tmp_path) -> None:  # type: ignore[no-untyped-def]
-    model_mod = pytest.importorskip("cvatool.model")
+    model_mod = pytest.importorskip("cvatool.ident.model")
     est = _toy_estimator(l_=2)
     doc = {"contract": "1", "agent": "ball", "inputs": list(est.inputs),
            "outputs": list(est.outputs), "m": 2, "p": 2, "l": 2, "k": 2, "n": 3,

@@ -11,7 +11,7 @@ from typing import Annotated, Literal
 import typer
 
 from ..batch import default_jobs
-from ..order import SearchOptions
+from ..ident.options import SearchOptions
 
 Procedure = Literal["paper", "aic"]
 LRule = Literal["smallest-sufficient", "min-aic", "n-stable"]

@@ -10,8 +10,8 @@ from rich.table import Table
 
 from .. import io
 from ..errors import LogError
-from ..model import Model, load_model
-from ..prediction import prediction_table, summarize_errors
+from ..ident.model import Model, load_model
+from ..ident.predict import prediction_table, summarize_errors
 from ._app import app, reported_errors, stdout_console
 
 
@@ -48,7 +48,7 @@ def predict(
     own standard deviation and the number of predicted steps.
     """
     from ..batch import expand_paths
-    from ..prediction_plot import PLOT_SUFFIXES
+    from ..ident.predict_plot import PLOT_SUFFIXES
 
     paths = expand_paths(logs)
     if len(paths) > 1 and (output is not None or plot is not None):
@@ -75,9 +75,9 @@ def _predict_one(model: Model, log: str, output: Path | None, plot: Path | None)
     if output is not None:
         io.write_table(table, output)
     if plot is not None:
-        from ..prediction_plot import plot_predictions
+        from ..ident.predict_plot import prediction_figure
 
-        plot_predictions(table, list(model.outputs), plot)
+        io.save_figure(prediction_figure(table, list(model.outputs)), plot)
     errors = summarize_errors(model, table)
     view = Table(title=f"{model.agent}: one-step prediction (l={model.l}, n={model.n}) on {log}")
     for name in ("feature", "predicted steps", "RMS error", "std of feature", "error var / var"):

@@ -33,7 +33,7 @@ import pyarrow as pa
 from ..contract import Log
 from ..errors import LogError
 from . import parquet
-from ._atomic import atomic_output, write_json_atomic, write_table
+from ._atomic import atomic_output, save_figure, write_json_atomic, write_table
 from ._batches import batch_arrays, batch_matrix, concat_batches, frame_to_batch
 from ._detect import STDIN, format_for_output, open_log
 from ._select import Selection, column_globs, select, split_globs
@@ -58,6 +58,7 @@ __all__ = [
     "iter_chunks",
     "read_columns",
     "read_log",
+    "save_figure",
     "select",
     "split_globs",
     "summarize",

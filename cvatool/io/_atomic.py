@@ -127,3 +127,20 @@ def write_table(
             meta = dict(arrow.schema.metadata or {})
             meta.update({k.encode(): v.encode() for k, v in (metadata or {}).items()})
             pq.write_table(arrow.replace_schema_metadata(meta), tmp, compression="zstd")
+
+
+def save_figure(fig: Any, path: str | Path) -> None:
+    """Write a matplotlib figure by extension (``.png``, ``.svg``, ``.pdf``), atomically; close it.
+
+    Raises
+    ------
+    LogError
+        The file cannot be written.
+    """
+    import matplotlib.pyplot as plt
+
+    try:
+        with atomic_output(path) as tmp:
+            fig.savefig(tmp, format=Path(path).suffix.lower().lstrip("."))
+    finally:
+        plt.close(fig)

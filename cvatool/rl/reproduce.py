@@ -1,7 +1,7 @@
 """Reproduction of the paper's Table 4 (success rates of shooting and passing).
 
 :func:`reproduce_learning` simulates explore logs, identifies the task's
-agents with :func:`cvatool.identify.identify_log` (or takes a models folder),
+agents with :func:`cvatool.ident.agents.identify_log` (or takes a models folder),
 learns online with the ``current`` and the ``cva`` state, evaluates each
 greedy policy, and puts the simulator's random and scripted baselines and the
 paper's numbers beside ours.  :func:`evaluate_named_policy` is what
@@ -84,8 +84,8 @@ def identify_models(task: str, folder: Path, *, steps: int = 10_000, episodes: i
     """Simulate an explore log and write the task's agents' models to ``folder``."""
     from .. import sim
     from ..errors import IdentificationError
-    from ..identify import identify_log
-    from ..model import Model
+    from ..ident.agents import identify_log
+    from ..ident.model import Model
 
     log = sim.run(task="explore", opponent=EXPLORE_OPPONENT[task], episodes=episodes,
                   steps=steps, seed=seed)

@@ -21,17 +21,18 @@ any window set ``{b >= l, f >= k}`` are exact suffix sums over classes.
 Sums are taken around a per-channel ``shift`` (the first chunk's means) so
 that ``E[zz^T] - mean mean^T`` keeps its digits on data with large means.
 Windows inside long clean runs (class ``(L, K)``) are summed from block-Toeplitz
-lag sums (:mod:`cvatool._toeplitz`); the other classes by BLAS ``syrk`` on
+lag sums (:mod:`cvatool.ident.toeplitz`); the other classes by BLAS ``syrk`` on
 their copied windows.  The whole log's window (Hankel) matrix is never built.
 
 Example
 -------
 >>> import numpy as np
->>> from cvatool import cva, order
+>>> from cvatool import ident
+>>> from cvatool.ident import cva
 >>> rng = np.random.default_rng(0)
 >>> u = rng.normal(size=(500, 1)); y = np.convolve(u[:, 0], [0, 1, .5])[:500, None]
 >>> stats = cva.accumulate([(np.zeros(500, int), u, y + 0.1 * rng.normal(size=(500, 1)))], 2, 2)
->>> order.search(stats, order.SearchOptions(procedure="aic", l_max=2)).n
+>>> ident.search(stats, ident.SearchOptions(procedure="aic", l_max=2)).n
 2
 """
 
@@ -43,9 +44,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._accumulate import Accumulator, rows_needed
-from ._linalg import condition, inv_sqrt_sym
-from ._windows import Layout, WindowSet, WindowStats
+from .accumulate import Accumulator, rows_needed
+from .linalg import condition, inv_sqrt_sym
+from .windows import Layout, WindowSet, WindowStats
 
 __all__ = ["Accumulator", "CanonicalFit", "Chunk", "Layout", "WindowSet", "WindowStats",
            "accumulate", "canonical_fit", "rows_needed"]
@@ -143,7 +144,7 @@ def canonical_fit(ws: WindowSet, layout: Layout, l: int, k: int, *,
 
     Raises
     ------
-    cvatool._linalg.SingularCovarianceError
+    cvatool.ident.linalg.SingularCovarianceError
         If a covariance that must be regular is singular.
     """
     ip, jf, ju = layout.past(l), layout.future(k), layout.future_inputs(k)

@@ -1,6 +1,6 @@
 """Identify every agent of a log in one pass over its rows (issue 4, library side).
 
-One :class:`cvatool.cva.Accumulator` per agent is fed from the same chunk of
+One :class:`cvatool.ident.cva.Accumulator` per agent is fed from the same chunk of
 rows, so a table or a stream of chunks (``cvatool.io.iter_batches``) is read
 once whatever the number of agents; the searches then use only small matrices.
 A chunk is a mapping of column names to numpy arrays of equal length (NaN =
@@ -16,18 +16,21 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from . import cva, order
-from .contract import Log, agent_columns, agent_names, input_columns
-from .errors import IdentificationError
+from ..contract import Log, agent_columns, agent_names, input_columns
+from ..errors import IdentificationError
+from . import cva
+from .model import Identification
+from .options import SearchOptions
+from .procedure import search
 
-Result = dict[str, order.Identification | IdentificationError]
+Result = dict[str, Identification | IdentificationError]
 Columns = Mapping[str, NDArray[Any]]
 """One chunk of rows: column name -> array (T,), every column of the same length."""
 
 
 def identify_log(log: Log, agents: Sequence[str] | None = None,
                  inputs: Sequence[str] | None = None,
-                 options: order.SearchOptions | None = None, *,
+                 options: SearchOptions | None = None, *,
                  chunk_rows: int = 65536) -> Result:
     """Identify agents of an in-memory log.
 
@@ -61,7 +64,7 @@ def log_chunks(log: Log, chunk_rows: int = 65536) -> Iterable[Columns]:
 
 def identify_chunks(chunks: Iterable[Columns], agents: Sequence[str] | None = None,
                     inputs: Sequence[str] | None = None,
-                    options: order.SearchOptions | None = None) -> Result:
+                    options: SearchOptions | None = None) -> Result:
     """Identify agents from consecutive chunks of column arrays (one streaming pass).
 
     Parameters
@@ -76,7 +79,7 @@ def identify_chunks(chunks: Iterable[Columns], agents: Sequence[str] | None = No
     -------
     dict of str to Identification or IdentificationError
     """
-    opts = options or order.SearchOptions()
+    opts = options or SearchOptions()
     big_l, big_k = opts.horizons()
     return search_agents(accumulate_agents(chunks, agents, inputs, big_l, big_k), opts)
 
@@ -121,7 +124,7 @@ def accumulate_agents(chunks: Iterable[Columns], agents: Sequence[str] | None,
                       **accumulator: Any) -> AgentStats:
     """Feed every requested agent's accumulator from the same chunks (one pass).
 
-    ``accumulator`` goes to each :class:`cvatool.cva.Accumulator` (``row_offset``,
+    ``accumulator`` goes to each :class:`cvatool.ident.cva.Accumulator` (``row_offset``,
     ``anchor_start``, ``anchor_stop``; ``shifts`` maps an agent to its ``shift``).
     """
     shifts: dict[str, Any] = accumulator.pop("shifts", None) or {}
@@ -150,7 +153,7 @@ def accumulate_agents(chunks: Iterable[Columns], agents: Sequence[str] | None,
     return out
 
 
-def search_agents(acc: AgentStats, options: order.SearchOptions) -> Result:
+def search_agents(acc: AgentStats, options: SearchOptions) -> Result:
     """Run the l/n search for every agent of ``acc``; a failed agent holds its error."""
     result: Result = {}
     for a, cols in acc.outputs.items():
@@ -158,7 +161,7 @@ def search_agents(acc: AgentStats, options: order.SearchOptions) -> Result:
             result[a] = IdentificationError(a, f"no columns y.{a}.* in the log")
             continue
         try:
-            result[a] = order.search(acc.stats[a], options, agent=a, inputs=acc.inputs,
+            result[a] = search(acc.stats[a], options, agent=a, inputs=acc.inputs,
                                      outputs=cols)
         except IdentificationError as err:
             result[a] = err

@@ -14,22 +14,54 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .contract import CONTRACT_VERSION
-from .errors import ModelError
-
-if TYPE_CHECKING:
-    from .order import Identification
+from ..contract import CONTRACT_VERSION
+from ..errors import ModelError
+from .options import SearchOptions, SearchRow
 
 Array = NDArray[np.float64]
 LAYOUT = "u(t-1..t-l),y(t-1..t-l)"
 REQUIRED = ("contract", "agent", "inputs", "outputs", "m", "p", "l", "k", "n", "n_over_p",
             "n_samples", "theta", "noise_covariance", "estimator", "canonical_correlations",
             "search")
+
+
+@dataclass(frozen=True)
+class Identification:
+    """The selected model with its diagnostics and the search table.
+
+    ``estimator`` maps a past ``p(t)`` to ``mu(t) = estimator @ (p(t) - past_mean)``
+    (Eq. 5); ``y_hat(t) = output_mean + C mu(t) + D (u(t) - input_mean)``.
+    """
+
+    l: int
+    k: int
+    n: int
+    m: int
+    q: int
+    A: Array
+    B: Array
+    C: Array
+    D: Array
+    noise_covariance: Array
+    log_det_R: float
+    aic: float
+    n_windows: int
+    windows: str
+    canonical_correlations: Array
+    estimator: Array
+    past_mean: Array
+    input_mean: Array
+    output_mean: Array
+    output_variance: Array
+    skipped_windows: int
+    search: tuple[SearchRow, ...]
+    options: SearchOptions
+    notes: tuple[str, ...] = field(default=())
 
 
 @dataclass(frozen=True)
@@ -112,7 +144,7 @@ class Model:
     @classmethod
     def from_identification(cls, ident: Identification, agent: str, inputs: Sequence[str],
                             outputs: Sequence[str], source: str = "<memory>") -> Model:
-        """Build a model from a :class:`cvatool.order.Identification`.
+        """Build a model from a :class:`cvatool.ident.model.Identification`.
 
         Raises
         ------

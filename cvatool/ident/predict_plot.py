@@ -2,28 +2,28 @@
 
 from __future__ import annotations
 
-from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
 
-from .io import atomic_output
+if TYPE_CHECKING:
+    import pandas as pd
 
 PLOT_SUFFIXES = (".png", ".svg", ".pdf")
 
 
-def plot_predictions(table: pd.DataFrame, outputs: list[str], path: str | Path) -> None:
-    """Draw each output with its prediction (top) and the error (bottom) to ``path``.
+def prediction_figure(table: pd.DataFrame, outputs: list[str]) -> Any:
+    """A figure of each output with its prediction (left) and the error (right).
 
-    The format follows the extension (PNG, SVG or PDF); the file is written
-    atomically.  matplotlib is imported here only, with the Agg backend.
+    ``table`` is :func:`cvatool.ident.predict.prediction_table`'s.  Returns a
+    matplotlib Figure (saved with :func:`cvatool.io.save_figure`); matplotlib
+    is imported here only, with the Agg backend.
     """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    suffix = Path(path).suffix.lower()
     t = np.arange(len(table))
     fig, axes = plt.subplots(len(outputs), 2, figsize=(11, 2.2 * len(outputs)), squeeze=False)
     for row, col in enumerate(outputs):
@@ -39,6 +39,4 @@ def plot_predictions(table: pd.DataFrame, outputs: list[str], path: str | Path) 
     for ax in axes[-1]:
         ax.set_xlabel("step")
     fig.tight_layout()
-    with atomic_output(path) as tmp:
-        fig.savefig(tmp, format=suffix.lstrip("."))
-    plt.close(fig)
+    return fig

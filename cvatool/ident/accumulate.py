@@ -1,4 +1,4 @@
-"""Streaming accumulation of :class:`WindowStats` (private; see :mod:`cvatool.cva`)."""
+"""Streaming accumulation of :class:`WindowStats` (see :mod:`cvatool.ident.cva`)."""
 
 from __future__ import annotations
 
@@ -6,9 +6,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg.blas import dsyrk
 
-from ._linalg import single_blas_thread
-from ._toeplitz import window_gram
-from ._windows import WindowStats
+from .linalg import single_blas_thread
+from .toeplitz import window_gram
+from .windows import WindowStats
 
 Array = NDArray[np.float64]
 PIECE_ROWS = 32768

@@ -12,8 +12,8 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from .contract import Log
-from .errors import LogError
+from ..contract import Log
+from ..errors import LogError
 from .model import Model, predict
 
 __all__ = ["FeatureError", "prediction_table", "summarize_errors"]

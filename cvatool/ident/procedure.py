@@ -1,24 +1,22 @@
-"""The l/n search procedures of :func:`cvatool.order.search` (private).
+"""The paper's l/n search (step 2 of its "Agent Classification Procedure"; NOTES 4, 11, 12).
 
-Paper, "Agent Classification Procedure", step 2, with NOTES 4, 11, 12.
+:func:`search` runs on accumulated window statistics, :func:`identify` on
+arrays in memory; both return an :class:`~cvatool.ident.model.Identification`.
 """
 
 from __future__ import annotations
 
-import numpy as np
+from collections.abc import Sequence
 
+import numpy as np
+from numpy.typing import ArrayLike
+
+from ..errors import IdentificationError
 from . import cva
-from ._linalg import SingularCovarianceError
-from .errors import IdentificationError
-from .order import (
-    Identification,
-    SearchOptions,
-    SearchRow,
-    log_det_table,
-    n_params,
-    n_range,
-    order_fit,
-)
+from .aic import log_det_table, n_params, n_range, order_fit
+from .linalg import SingularCovarianceError, single_blas_thread
+from .model import Identification
+from .options import SearchOptions, SearchRow
 
 Table = list[SearchRow]
 
@@ -193,7 +191,7 @@ def _aic(e: _Engine, lags: list[int]) -> tuple[int, int, list[str]]:
 
 def run_search(stats: cva.WindowStats, opts: SearchOptions, agent: str,
                names_u: list[str], names_y: list[str]) -> Identification:
-    """See :func:`cvatool.order.search`."""
+    """The search of :func:`search` on checked arguments."""
     e = _Engine(stats, opts, agent, names_u, names_y)
     lags = _check_data(e, opts.lags())
     notes: list[str] = []
@@ -232,3 +230,67 @@ def run_search(stats: cva.WindowStats, opts: SearchOptions, agent: str,
         input_mean=ws.mean[ui].copy(), output_mean=ws.mean[yi].copy(),
         output_variance=np.diag(ws.cov)[yi].copy(), skipped_windows=int(skipped),
         search=tuple(rows), options=opts, notes=tuple(notes))
+
+
+def identify(u: ArrayLike, y: ArrayLike, episode: ArrayLike | None = None,
+             options: SearchOptions | None = None, *, agent: str = "agent",
+             inputs: Sequence[str] | None = None,
+             outputs: Sequence[str] | None = None) -> Identification:
+    """Identify one agent from in-memory arrays (one accumulation, then :func:`search`).
+
+    Parameters
+    ----------
+    u : array_like, shape (T, m)
+        Inputs.
+    y : array_like, shape (T, q)
+        Outputs; NaN = not observed.
+    episode : array_like of int, shape (T,), optional
+        Episode of each row (default: one episode).
+    options : SearchOptions, optional
+    agent, inputs, outputs
+        Names for error messages.
+    """
+    opts = options or SearchOptions()
+    ua = np.asarray(u, dtype=np.float64)
+    ua = ua.reshape(ua.shape[0], -1)
+    ya = np.asarray(y, dtype=np.float64)
+    ya = ya.reshape(ya.shape[0], -1)
+    ep = np.zeros(ya.shape[0], np.int64) if episode is None else np.asarray(episode)
+    big_l, big_k = opts.horizons()
+    stats = cva.accumulate([(ep, ua, ya)], big_l, big_k)
+    return search(stats, opts, agent=agent, inputs=inputs, outputs=outputs)
+
+
+def search(stats: cva.WindowStats, options: SearchOptions | None = None, *,
+           agent: str = "agent", inputs: Sequence[str] | None = None,
+           outputs: Sequence[str] | None = None) -> Identification:
+    """Run the l/n search on accumulated window statistics.
+
+    Parameters
+    ----------
+    stats : WindowStats
+        From :func:`cvatool.ident.cva.accumulate` with ``l_max, k_max`` at least
+        ``options.horizons()``.
+    options : SearchOptions, optional
+    agent, inputs, outputs
+        Names used in error messages (defaults ``u.0``, ``y.0``, ...).
+
+    Returns
+    -------
+    Identification
+
+    Raises
+    ------
+    cvatool.errors.IdentificationError
+        Degenerate data: a constant feature, collinear inputs, too few
+        windows, an agent never observed, a singular covariance.
+    """
+    opts = options or SearchOptions()
+    big_l, big_k = opts.horizons()
+    if stats.l_max < big_l or stats.k_max < big_k:
+        raise ValueError(f"stats cover l <= {stats.l_max}, k <= {stats.k_max}; "
+                         f"the search needs l <= {big_l}, k <= {big_k}")
+    names_u = list(inputs) if inputs is not None else [f"u.{i}" for i in range(stats.m)]
+    names_y = list(outputs) if outputs is not None else [f"y.{i}" for i in range(stats.q)]
+    with single_blas_thread():  # small matrices only: BLAS threads cost, never help
+        return run_search(stats, opts, agent, names_u, names_y)

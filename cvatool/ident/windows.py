@@ -1,4 +1,4 @@
-"""Window moments and the index layout of the stacked window (private; see :mod:`cvatool.cva`)."""
+"""Window moments and the index layout of the stacked window (see :mod:`cvatool.ident.cva`)."""
 
 from __future__ import annotations
 

@@ -1,0 +1,95 @@
+"""The options of the l/n search and the rows of its table (paper Tables 1-2)."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Any, Literal
+
+
+@dataclass(frozen=True)
+class SearchOptions:
+    """Options of the l/n search (issue 4; NOTES 4, 9, 11, 12).
+
+    Attributes
+    ----------
+    procedure : {"paper", "aic"}
+        ``paper``: the paper's step 2 for l = 1, 2, ...; ``aic``: argmin AIC
+        over the whole (l, n) grid.
+    l_rule : {"smallest-sufficient", "min-aic", "n-stable"}
+        Step 2(b) of the paper procedure.  ``smallest-sufficient`` (NOTES 12):
+        go on while the AIC-best n sits at the top of its range, then take the
+        smallest l whose range holds that n, with its AIC-best n.  ``min-aic``
+        (literal): go on while the minimum AIC over n falls, then keep the
+        previous l.  ``n-stable`` (ours): stop at the first l whose AIC-best n
+        equals that of l + 1.
+    threshold : float
+        Step 2(a): stop at the first l where some n has log|R| below it, taking
+        the smallest such n (NOTES 4).  In the units of y.
+    windows : {"paired", "per-l"}
+        ``paired`` (NOTES 11): search step l sees l and l + 1 on the windows
+        valid at l + 1 (the aic grid: all l on those valid at l_max); the chosen
+        model is refitted on all windows valid at its l.  ``per-l``: each l on
+        its own windows.
+    future_inputs : {"project", "keep"}
+        Condition p and f on the future inputs before the SVD (NOTES 9,
+        default) or keep the paper's text literally.
+    l_max : int
+        Largest l searched.
+    l, n, k : int or None
+        Fix l and/or n; k (default: k = l, NOTES 3).
+    """
+
+    procedure: Literal["paper", "aic"] = "paper"
+    l_rule: Literal["smallest-sufficient", "min-aic", "n-stable"] = "smallest-sufficient"
+    threshold: float = 0.0
+    windows: Literal["paired", "per-l"] = "paired"
+    future_inputs: Literal["project", "keep"] = "project"
+    l_max: int = 6
+    l: int | None = None
+    n: int | None = None
+    k: int | None = None
+
+    def __post_init__(self) -> None:
+        """Check the option values (``ValueError`` on a bad one)."""
+        allowed = {"procedure": ("paper", "aic"),
+                   "l_rule": ("smallest-sufficient", "min-aic", "n-stable"),
+                   "windows": ("paired", "per-l"), "future_inputs": ("project", "keep")}
+        for key, values in allowed.items():
+            if getattr(self, key) not in values:
+                raise ValueError(f"{key} must be one of {', '.join(values)}, "
+                                 f"not {getattr(self, key)!r}")
+        for key in ("l_max", "l", "n", "k"):
+            v = getattr(self, key)
+            if v is not None and (not isinstance(v, int) or v < 1):
+                raise ValueError(f"{key} must be a positive integer, not {v!r}")
+
+    def lags(self) -> list[int]:
+        """The l values searched."""
+        return [self.l] if self.l is not None else list(range(1, self.l_max + 1))
+
+    def k_of(self, l: int) -> int:
+        """The future horizon used with past horizon l."""
+        return self.k if self.k is not None else l
+
+    def horizons(self) -> tuple[int, int]:
+        """``(l_max, k_max)`` the accumulation needs."""
+        top = max(self.lags())
+        return top, self.k_of(top)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-safe form."""
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class SearchRow:
+    """One row of the search table (paper Tables 1-2)."""
+
+    l: int
+    k: int
+    n: int
+    log_det_R: float
+    aic: float
+    n_windows: int
+    windows: str
+    selected: bool = False
