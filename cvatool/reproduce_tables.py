@@ -116,7 +116,7 @@ class Reproduction:
     settings : dict
         Steps, seed and the identification options used.
     plot : object or None
-        :class:`cvatool.classify_plot.PlotData` when a plot was drawn.
+        :class:`cvatool.classify.plot.PlotData` when a plot was drawn.
     """
 
     table1: list[dict[str, Any]]
@@ -366,7 +366,7 @@ def reproduce_tables(
                            "rms_m1x": r.get("prediction_error.y.agent.m1x")})
     plot = None
     if plot_path is not None and classification:
-        from .classify_plot import plot_classification
+        from .classify.plot import plot_classification
 
         labelled = [{**r, "label": _plot_label(r)} for r in classification]
         plot = plot_classification(labelled, plot_path, DEFAULT_PROTOTYPES,

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from cvatool.classify import DEFAULT_PROTOTYPES, classify_point
-from cvatool.classify_plot import GRID_SIZE, plot_classification
+from cvatool.classify.plot import GRID_SIZE, plot_classification
 
 ROWS = [
     {"agent": "ball", "n_over_p": 2.0, "l": 2, "class": "passive"},
@@ -71,7 +71,7 @@ def test_bad_extension(tmp_path: Path) -> None:
 
 def test_importing_cvatool_does_not_import_matplotlib() -> None:
     code = (
-        "import sys, cvatool, cvatool.classify, cvatool.classify_plot, cvatool.cli; "
+        "import sys, cvatool, cvatool.classify, cvatool.classify.plot, cvatool.cli; "
         "print('matplotlib' in sys.modules)"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

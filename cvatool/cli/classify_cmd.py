@@ -195,7 +195,7 @@ def classify_command(
     .json) is identified first, with the same options as `cvatool identify`.
     """
     from .. import classify as cl
-    from ..classify_plot import PLOT_FORMATS
+    from ..classify.plot import PLOT_FORMATS
 
     if output is not None and output.suffix.lower() not in TABLE_FORMATS:
         raise typer.BadParameter(
@@ -232,7 +232,7 @@ def classify_command(
 
             cio.write_table(pd.DataFrame(rows), output)
         if plot_path is not None:
-            from ..classify_plot import plot_classification
+            from ..classify.plot import plot_classification
 
             plot_classification(_labelled(rows), plot_path, protos, scale=scales)
 

@@ -115,7 +115,7 @@ def tables_command(
     options of `cvatool identify`; each expectation of issue 5 shown as met
     or not, with the numbers that decide it.
     """
-    from ..classify_plot import PLOT_FORMATS
+    from ..classify.plot import PLOT_FORMATS
 
     if plot_file.suffix.lower() not in PLOT_FORMATS:
         raise typer.BadParameter(f"{plot_file}: plot must be .png, .svg or .pdf",

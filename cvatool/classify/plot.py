@@ -2,7 +2,7 @@
 
 Each agent is a labelled point, each prototype a marked point, and the class
 regions (the Voronoi cells of the prototypes under the metric of
-:mod:`cvatool.classify`) are shaded by classifying a grid with the same rule,
+:mod:`cvatool.classify.space`) are shaded by classifying a grid with the same rule,
 so the picture cannot disagree with the table.  matplotlib is imported only
 when a plot is drawn (``import cvatool`` does not import it), with the
 headless Agg backend.  The format follows the file's extension: ``.png``,
@@ -18,7 +18,8 @@ from typing import Any
 
 import numpy as np
 
-from .classify import CLASSES, DEFAULT_PROTOTYPES, Prototype, classify_points
+from .prototypes import CLASSES, DEFAULT_PROTOTYPES, Prototype
+from .space import classify_points
 
 __all__ = ["CLASS_COLOURS", "PLOT_FORMATS", "PlotData", "PlottedPoint", "plot_classification"]
 
@@ -138,7 +139,7 @@ def plot_classification(
     from matplotlib.figure import Figure
     from matplotlib.patches import Patch
 
-    from . import io as cio
+    from .. import io as cio
 
     agents = tuple(
         PlottedPoint(
