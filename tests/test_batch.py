@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from cvatool.batch import expand_paths, run_ordered
 from cvatool.errors import LogError
+from cvatool.jobs.batch import expand_paths, run_ordered
 
 
 def _slow_square(item: str) -> int:

@@ -53,7 +53,7 @@ def test_identify_of_a_parquet_log_never_imports_pandas(tmp_path: Path, make_log
     io.write_log(make_log(rows=400, episodes=1), path)
     code = (
         "import sys; sys.modules['pandas'] = None\n"
-        "from cvatool.pipeline import identify_path\n"
+        "from cvatool.jobs.pipeline import identify_path\n"
         f"r = identify_path({str(path)!r})\n"
         "print(len(r.agents))\n"
     )

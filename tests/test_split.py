@@ -9,10 +9,10 @@ import pandas as pd
 import pytest
 
 from cvatool import io
-from cvatool.batch import run_ordered
 from cvatool.contract import Log
-from cvatool.pipeline import identify_path
-from cvatool.split import anchor_ranges, identify_split
+from cvatool.jobs.batch import run_ordered
+from cvatool.jobs.pipeline import identify_path
+from cvatool.jobs.split import anchor_ranges, identify_split
 
 
 def _log(seed: int, steps: int = 3000) -> Log:

@@ -10,8 +10,8 @@ from typing import Annotated, Literal
 
 import typer
 
-from ..batch import default_jobs
 from ..ident.options import SearchOptions
+from ..jobs.batch import default_jobs
 
 Procedure = Literal["paper", "aic"]
 LRule = Literal["smallest-sufficient", "min-aic", "n-stable"]

@@ -98,9 +98,9 @@ def _rows_from_inputs(
     a failure is ``(item, message)`` and never stops the other items.
     """
     from .. import classify as cl
-    from ..batch import expand_paths, run_ordered
     from ..errors import CvatoolError
-    from ..pipeline import identify_path
+    from ..jobs.batch import expand_paths, run_ordered
+    from ..jobs.pipeline import identify_path
 
     paths = expand_paths(inputs)
     logs = [p for p in paths if not p.lower().endswith(".json")]

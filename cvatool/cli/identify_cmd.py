@@ -12,8 +12,8 @@ import typer
 from rich.table import Table
 
 from .. import io
-from ..batch import Outcome, expand_paths, run_ordered
-from ..pipeline import LogResult, identify_path
+from ..jobs.batch import Outcome, expand_paths, run_ordered
+from ..jobs.pipeline import LogResult, identify_path
 from ._app import app, error_line, reported_errors, stdout_console
 from ._options import (
     DEFAULT_JOBS,
@@ -111,7 +111,7 @@ def _split_one(
 ) -> Outcome[LogResult]:
     """Identify one log by row ranges; its failure becomes its outcome."""
     from ..errors import CvatoolError
-    from ..split import identify_split
+    from ..jobs.split import identify_split
 
     try:
         value = identify_split(

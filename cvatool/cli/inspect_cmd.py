@@ -9,7 +9,7 @@ import typer
 from rich.table import Table
 
 from .. import io
-from ..batch import expand_paths, run_ordered
+from ..jobs.batch import expand_paths, run_ordered
 from ._app import app, error_line, reported_errors, stdout_console, warning_line
 from ._options import DEFAULT_JOBS, JobsOpt, LogsArg
 from ._progress import progress_callback

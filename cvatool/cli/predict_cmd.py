@@ -47,8 +47,8 @@ def predict(
     Prints the RMS one-step error of each feature (pixels, for the sim), its
     own standard deviation and the number of predicted steps.
     """
-    from ..batch import expand_paths
     from ..ident.predict_plot import PLOT_SUFFIXES
+    from ..jobs.batch import expand_paths
 
     paths = expand_paths(logs)
     if len(paths) > 1 and (output is not None or plot is not None):

@@ -1,6 +1,6 @@
 """Per-log jobs: read one log, identify its agents, write the model files.
 
-These are the units of work that the batch runner (:mod:`cvatool.batch`)
+These are the units of work that the batch runner (:mod:`cvatool.jobs.batch`)
 sends to processes or to a Dask cluster, so they take and return only
 picklable, JSON-ready values.  They touch files only through :mod:`cvatool.io`.
 """
@@ -12,12 +12,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from . import io
-from .contract import agent_names, input_columns
-from .errors import IdentificationError, LogError
-from .ident.agents import Result, identify_chunks
-from .ident.model import Model
-from .ident.options import SearchOptions
+from .. import io
+from ..contract import agent_names, input_columns
+from ..errors import IdentificationError, LogError
+from ..ident.agents import Result, identify_chunks
+from ..ident.model import Model
+from ..ident.options import SearchOptions
 
 __all__ = ["AgentResult", "LogResult", "identify_path", "model_path"]
 

@@ -18,14 +18,14 @@ from typing import Any
 
 import numpy as np
 
-from . import io
+from .. import io
+from ..contract import agent_columns, agent_names, input_columns
+from ..errors import CvatoolError, LogError
+from ..ident import cva
+from ..ident.accumulate import finite_means
+from ..ident.agents import AgentStats, Columns, accumulate_agents, search_agents
+from ..ident.options import SearchOptions
 from .batch import Executor, run_ordered
-from .contract import agent_columns, agent_names, input_columns
-from .errors import CvatoolError, LogError
-from .ident import cva
-from .ident.accumulate import finite_means
-from .ident.agents import AgentStats, Columns, accumulate_agents, search_agents
-from .ident.options import SearchOptions
 from .pipeline import LogResult, result_of
 
 __all__ = ["accumulate_range", "anchor_ranges", "identify_split"]
@@ -116,7 +116,7 @@ def identify_split(
 ) -> LogResult:
     """Identify the agents of one log from ``parts`` row ranges reduced on workers.
 
-    Results equal :func:`cvatool.pipeline.identify_path` on the same log
+    Results equal :func:`cvatool.jobs.pipeline.identify_path` on the same log
     (to rounding, ~1e-12 relative).
 
     Raises

@@ -18,7 +18,7 @@ from concurrent.futures import Future, ProcessPoolExecutor
 from dataclasses import dataclass
 from typing import Any, Generic, Literal, TypeVar
 
-from .errors import CvatoolError
+from ..errors import CvatoolError
 
 T = TypeVar("T")
 Executor = Literal["process", "dask"]
