@@ -8,8 +8,8 @@ from typing import Any
 import pytest
 from test_classify import make_model
 
-from cvatool import reproduce_tables as rt
 from cvatool.cli.reproduce_cmd import to_markdown
+from cvatool.reproduce import tables as rt
 
 
 def fake_models(strategy: str, *, ball_l: int = 2, random_db: float = 10.0) -> dict[str, Any]:

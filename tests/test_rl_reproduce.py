@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from cvatool.rl.reproduce import PAPER_TABLE4, reproduce_learning
+from cvatool.reproduce.learning import PAPER_TABLE4, reproduce_learning
 
 
 @pytest.mark.slow

@@ -39,7 +39,7 @@ def evaluate_command(
         raise typer.BadParameter(f"{fallback!r} is not one of {', '.join(FALLBACKS)}",
                                  param_hint="'--fallback'")
     with reported_errors():
-        from ..rl.reproduce import evaluate_named_policy
+        from ..rl.evaluate import evaluate_named_policy
 
         result, used_task = evaluate_named_policy(
             str(policy), task=task, episodes=episodes, seed=seed, num_envs=num_envs,

@@ -1,8 +1,4 @@
-"""`cvatool reproduce ...`: rerun the paper's results (sub-app; `tables` here).
-
-Other reproduction commands (for example `learning`) add themselves to
-:data:`reproduce_app` with ``@reproduce_app.command("name")``.
-"""
+"""`cvatool reproduce tables|learning`: rerun the paper's results (a sub-app)."""
 
 from __future__ import annotations
 
@@ -14,8 +10,8 @@ from typing import Annotated, Any
 import typer
 from rich.table import Table
 
-from .. import reproduce_tables as rt
-from ._app import app, reported_errors, stdout_console
+from ..reproduce import tables as rt
+from ._app import app, reported_errors, stderr_console, stdout_console
 
 reproduce_app = typer.Typer(
     help="Reproduce the paper's results on simulated data.", no_args_is_help=True
@@ -152,3 +148,45 @@ def tables_command(
         console.print(f"plot: {plot_file}")
     if strict and not all(e.met for e in rep.expectations):
         raise typer.Exit(1)
+
+
+@reproduce_app.command("learning")
+def learning_command(
+    episodes: Annotated[int, typer.Option(min=1, help="Learning episodes per run.")]
+    = 20_000,
+    eval_episodes: Annotated[int, typer.Option(min=1, help="Evaluation episodes.")] = 1000,
+    seed: Annotated[int, typer.Option(help="Seed of identification and learning.")] = 0,
+    tasks: Annotated[str, typer.Option(help="Comma-separated tasks.")] = "shoot,pass",
+    work_dir: Annotated[Path | None, typer.Option(
+        metavar="DIR", help="Keep the models and Q-tables here.")] = None,
+    json_out: Annotated[bool, typer.Option("--json", help="Print JSON rows.")] = False,
+) -> None:
+    """Table 4: shooting and passing with the current position and the CVA state.
+
+    Identifies ball, goal, line (shoot) and ball, partner (pass) from explore logs,
+    learns online, evaluates the greedy policies (evaluation seed = seed + 1000), and
+    shows them beside the simulator's random and scripted baselines and the paper.
+    """
+    from rich.table import Table
+
+    from ..reproduce.learning import reproduce_learning
+
+    err = stderr_console()
+    with reported_errors():
+        rep = reproduce_learning(
+            tasks=[t.strip() for t in tasks.split(",")], episodes=episodes,
+            eval_episodes=eval_episodes, seed=seed, work_dir=work_dir,
+            progress=lambda msg: err.print(msg) if err.is_terminal else None)
+    if json_out:
+        typer.echo(json.dumps({"settings": rep.settings, "rows": rep.rows}, default=str))
+        return
+    table = Table(title=f"Table 4: success rates ({eval_episodes} evaluation episodes, "
+                        f"{episodes} learning episodes, seed {seed})")
+    for col in ("task", "policy", "paper %", "ours %", "95 % CI", "mean steps", "states"):
+        table.add_column(col)
+    for r in rep.rows:
+        paper = "" if r["paper"] is None else f"{100 * r['paper']:.1f}"
+        table.add_row(r["task"], r["policy"], paper, f"{100 * r['success_rate']:.1f}",
+                      f"{100 * r['ci_low']:.1f}-{100 * r['ci_high']:.1f}",
+                      f"{r['mean_steps']:.0f}", str(r.get("states", "")))
+    stdout_console().print(table)

@@ -31,6 +31,7 @@ from typing import TYPE_CHECKING, Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..errors import ModelError
 from .macro import DEFAULT_MAX_HOLD
 from .online import VecEnv, action_inputs_for
 from .qlearning import QTable
@@ -294,3 +295,50 @@ def evaluate_policy(env: VecEnv, policy: Policy, episodes: int) -> Evaluation:
         decisions=int(getattr(policy, "decisions_", 0)),
         fallback_decisions=int(getattr(policy, "fallbacks_", 0)),
     )
+
+
+def _baseline(name: str, seed: int | None) -> Policy:
+    from .. import sim
+
+    if name == "scripted":
+        return FunctionPolicy(sim.scripted_policy)
+    rng = np.random.default_rng(seed)
+    return FunctionPolicy(lambda obs: sim.random_policy(obs, rng))
+
+
+def evaluate_named_policy(
+    policy: str,
+    *,
+    task: str | None = None,
+    episodes: int = 1000,
+    seed: int | None = 0,
+    num_envs: int = 100,
+    fallback: str | None = None,
+    max_hold: int | None = None,
+) -> tuple[Evaluation, str]:
+    """Evaluate a Q-table file, or the baseline ``scripted`` / ``random``, in the simulator.
+
+    Returns the evaluation and the task used (default: the table's own task).
+    """
+    from .. import sim
+
+    if policy in ("scripted", "random"):
+        if task is None:
+            raise ModelError(policy, "a baseline policy needs --task")
+        pol: Policy = _baseline(policy, seed)
+    else:
+        from .qtable import read_qtable
+
+        qf = read_qtable(policy)
+        table_task = qf.metadata.get("task")
+        task = task or table_task
+        if task is None:
+            raise ModelError(policy, "the Q-table has no task: give --task")
+        names = sim.feature_names(task == "pass")
+        missing = [c for c in qf.encoder.obs_columns if c not in names]
+        if missing:
+            raise ModelError(policy, f"the {task!r} task does not observe {missing}")
+        pol = GreedyQPolicy.from_file(qf, seed=seed, scripted=sim.scripted_policy,
+                                      max_hold=max_hold, fallback=fallback)
+    env = sim.VecSoccerEnv(min(num_envs, episodes), task=task, seed=seed)
+    return evaluate_policy(env, pol, episodes), task

@@ -4,8 +4,7 @@
 agents with :func:`cvatool.ident.agents.identify_log` (or takes a models folder),
 learns online with the ``current`` and the ``cva`` state, evaluates each
 greedy policy, and puts the simulator's random and scripted baselines and the
-paper's numbers beside ours.  :func:`evaluate_named_policy` is what
-``cvatool evaluate`` runs.
+paper's numbers beside ours.
 """
 
 from __future__ import annotations
@@ -17,66 +16,15 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from ..errors import ModelError
-from .estimators import TASK_AGENTS
-from .evaluate import Evaluation, FunctionPolicy, GreedyQPolicy, Policy, evaluate_policy
-from .learn import learn_online, make_encoder
-from .qtable import read_qtable, write_qtable
-from .quantize import PAPER_BINS
-
-PAPER_TABLE4 = {("shoot", "current"): 0.102, ("shoot", "cva"): 0.785,
-                ("pass", "current"): 0.098, ("pass", "cva"): 0.532}
-"""Table 4 of the paper: success rates with the current position and the CVA state."""
+from ..rl.estimators import TASK_AGENTS
+from ..rl.evaluate import Evaluation, evaluate_named_policy
+from ..rl.learn import learn_online, make_encoder
+from ..rl.qtable import write_qtable
+from ..rl.quantize import PAPER_BINS
+from .paper import PAPER_TABLE4
 
 EXPLORE_OPPONENT = {"shoot": "none", "pass": "chaser"}
 """Opponent of the explore log whose identification gives each task's models."""
-
-
-def _baseline(name: str, seed: int | None) -> Policy:
-    from .. import sim
-
-    if name == "scripted":
-        return FunctionPolicy(sim.scripted_policy)
-    rng = np.random.default_rng(seed)
-    return FunctionPolicy(lambda obs: sim.random_policy(obs, rng))
-
-
-def evaluate_named_policy(
-    policy: str,
-    *,
-    task: str | None = None,
-    episodes: int = 1000,
-    seed: int | None = 0,
-    num_envs: int = 100,
-    fallback: str | None = None,
-    max_hold: int | None = None,
-) -> tuple[Evaluation, str]:
-    """Evaluate a Q-table file, or the baseline ``scripted`` / ``random``, in the simulator.
-
-    Returns the evaluation and the task used (default: the table's own task).
-    """
-    from .. import sim
-
-    if policy in ("scripted", "random"):
-        if task is None:
-            raise ModelError(policy, "a baseline policy needs --task")
-        pol: Policy = _baseline(policy, seed)
-    else:
-        qf = read_qtable(policy)
-        table_task = qf.metadata.get("task")
-        task = task or table_task
-        if task is None:
-            raise ModelError(policy, "the Q-table has no task: give --task")
-        names = sim.feature_names(task == "pass")
-        missing = [c for c in qf.encoder.obs_columns if c not in names]
-        if missing:
-            raise ModelError(policy, f"the {task!r} task does not observe {missing}")
-        pol = GreedyQPolicy.from_file(qf, seed=seed, scripted=sim.scripted_policy,
-                                      max_hold=max_hold, fallback=fallback)
-    env = sim.VecSoccerEnv(min(num_envs, episodes), task=task, seed=seed)
-    return evaluate_policy(env, pol, episodes), task
 
 
 def identify_models(task: str, folder: Path, *, steps: int = 10_000, episodes: int = 4,

@@ -25,7 +25,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .classify import DEFAULT_PROTOTYPES, MOVER_THRESHOLD_DB, classify_model
+from ..classify import DEFAULT_PROTOTYPES, MOVER_THRESHOLD_DB, classify_model
+from .expectations import Expectation, check_expectations, row_of
+from .paper import (
+    FAR_LESS_PREDICTABLE_DB,
+    PAPER_TABLE1,
+    PAPER_TABLE2,
+    PAPER_TABLE3,
+    STRATEGIES,
+    STRATEGY_LABELS,
+)
 
 __all__ = [
     "FAR_LESS_PREDICTABLE_DB",
@@ -38,62 +47,6 @@ __all__ = [
     "check_expectations",
     "reproduce_tables",
 ]
-
-STRATEGIES: tuple[str, ...] = ("stationary", "random", "forward-left", "forward-right")
-"""The opponent strategies of the paper's Table 3, as ``--opponent`` names."""
-
-STRATEGY_LABELS: dict[str, str] = {
-    "stationary": "stationary",
-    "random": "random walk",
-    "forward-left": "forward left",
-    "forward-right": "forward right",
-}
-"""The paper's names of the strategies."""
-
-FAR_LESS_PREDICTABLE_DB = 10.0
-""""Far less predictable": at least this many dB (a factor 10 in error variance) below."""
-
-# --- the paper's published tables (copied from the paper's text, not computed) ----------------
-
-PAPER_TABLE1: tuple[dict[str, Any], ...] = tuple(
-    {"agent": a, "l": 1, "n": n, "log_det_R": r, "aic": aic, "selected": s}
-    for a, n, r, aic, s in (
-        ("line", 1, 3.78, 1632, False), ("line", 2, 0.12, 126, False),
-        ("line", 3, -2.14, -800, True), ("line", 4, -2.93, -1104, False),
-        ("goal", 1, 3.37, 1859, False), ("goal", 2, -0.001, 121, True),
-        ("goal", 3, -2.30, -1052, False), ("goal", 4, -3.79, -1802, False),
-        ("goal", 5, -4.17, -1978, False), ("goal", 6, -4.41, -2070, False),
-    )
-)
-"""The paper's Table 1, "The dimension of stationary agent" (``selected`` = the paper's ``*``)."""
-
-PAPER_TABLE2: tuple[dict[str, Any], ...] = tuple(
-    {"agent": "ball", "l": lag, "n": n, "log_det_R": r, "aic": aic, "selected": s}
-    for lag, n, r, aic, s in (
-        (1, 1, 5.82, 1964, False), (1, 2, 1.91, 675, False),
-        (2, 1, 5.13, 1725, False), (2, 2, 0.518, 209, False),
-        (2, 3, 0.342, 163, False), (2, 4, 0.232, 138, True),
-        (3, 1, 5.12, 1709, False), (3, 2, 0.414, 174, False), (3, 3, 0.187, 112, False),
-        (3, 4, 5.08e-3, 64, False), (3, 5, 3.98e-3, 75, False), (3, 6, 2.00e-3, 87, False),
-    )
-)
-"""The paper's Table 2, "The dimension of passive agent (ball)"."""
-
-PAPER_TABLE3: tuple[dict[str, Any], ...] = (
-    {"strategy": "stationary", "l": 1, "n": 3}, {"strategy": "random", "l": 3, "n": 6},
-    {"strategy": "forward-left", "l": 3, "n": 6}, {"strategy": "forward-right", "l": 3, "n": 6},
-)
-"""The paper's Table 3, "The dimension of agent (other agent)"."""
-
-
-@dataclass(frozen=True)
-class Expectation:
-    """One expectation of issue 5, checked on our numbers."""
-
-    name: str
-    met: bool
-    detail: str
-
 
 @dataclass(frozen=True)
 class Reproduction:
@@ -167,127 +120,6 @@ def _search_rows(model: Mapping[str, Any]) -> list[dict[str, Any]]:
     return sorted(rows, key=lambda r: (r["l"], r["n"]))
 
 
-def _row(rows: Sequence[Mapping[str, Any]], strategy: str, agent: str) -> Mapping[str, Any] | None:
-    for r in rows:
-        if r["strategy"] == strategy and r["agent"] == agent:
-            return r
-    return None
-
-
-def _fmt_lp(r: Mapping[str, Any]) -> str:
-    return f"l={r['l']}, n/p={r['n_over_p']:.2f}"
-
-
-def _detail(bad: Sequence[str], good: Sequence[str]) -> str:
-    """The failures first, then what passed."""
-    if not bad:
-        return "; ".join(good)
-    return "; ".join(bad) + (f" -- as expected: {'; '.join(good)}" if good else "")
-
-
-def _why_not_l1(model: Mapping[str, Any] | None) -> str:
-    """Why the search left l = 1: its smallest log|R| against the threshold."""
-    rows = [r for r in (model or {}).get("search", []) if int(r["l"]) == 1]
-    if not rows:
-        return ""
-    best = min(rows, key=lambda r: float(r["log_det_R"]))
-    threshold = float((model or {}).get("options", {}).get("threshold", 0.0))
-    return (f" [at l=1 the smallest log|R| is {float(best['log_det_R']):.2f} (n={best['n']})"
-            f", not below the threshold {threshold:g}]")
-
-
-def check_expectations(
-    classification: Sequence[Mapping[str, Any]],
-    models: Mapping[tuple[str, str], Mapping[str, Any]] | None = None,
-) -> list[Expectation]:
-    """Check issue 5's expectations on the classification rows of the four logs.
-
-    The rows need ``strategy``, ``agent``, ``l``, ``n_over_p``, ``class``,
-    ``prototype``, ``distance`` and ``predictability``.  An agent missing from
-    a log (not identified) makes the expectation that needs it not met, saying
-    so.  With ``models`` (``(strategy, agent) -> model dict``), an agent not at
-    l = 1 where expected gets the reason from its search table.
-    """
-    out: list[Expectation] = []
-    models = models or {}
-
-    def agents_at(names: Sequence[str], test: Callable[[Mapping[str, Any]], bool],
-                  what: str, strategies: Sequence[str] = STRATEGIES) -> Expectation:
-        bad, seen = [], []
-        for s in strategies:
-            for a in names:
-                r = _row(classification, s, a)
-                if r is None:
-                    bad.append(f"{a} ({s} log): not identified")
-                    continue
-                if test(r):
-                    seen.append(f"{a}/{s}: {_fmt_lp(r)}")
-                else:
-                    why = _why_not_l1(models.get((s, a))) if "l = 1" in what else ""
-                    bad.append(f"{a} ({s} log): {_fmt_lp(r)}{why}")
-        return Expectation(what, not bad, _detail(bad, seen))
-
-    out.append(agents_at(["goal", "line"], lambda r: r["l"] == 1, "goal and line at l = 1"))
-    out.append(agents_at(["agent"], lambda r: r["l"] == 1, "stationary opponent at l = 1",
-                         strategies=["stationary"]))
-    out.append(agents_at(["ball"], lambda r: r["l"] >= 2, "ball at l >= 2"))
-    still = _row(classification, "stationary", "agent")
-    movers = ["random", "forward-left", "forward-right"]
-    bad, seen = [], []
-    for s in movers:
-        r = _row(classification, s, "agent")
-        if r is None or still is None:
-            bad.append(f"{s}: not identified" if r is None
-                       else "stationary opponent: not identified")
-            continue
-        if r["l"] >= 2 and r["n_over_p"] > still["n_over_p"]:
-            seen.append(f"{s}: {_fmt_lp(r)}")
-        else:
-            bad.append(f"{s}: {_fmt_lp(r)}")
-    ref = "" if still is None else f" (stationary opponent: {_fmt_lp(still)})"
-    out.append(Expectation(
-        "moving opponents at l >= 2 with n/p above the stationary one's", not bad,
-        _detail(bad, seen) + ref))
-    rw = _row(classification, "random", "agent")
-    fl = [_row(classification, s, "agent") for s in ("forward-left", "forward-right")]
-    name = (f"random walk far less predictable than forward-left/right "
-            f"(>= {FAR_LESS_PREDICTABLE_DB:g} dB lower)")
-    if rw is None or any(r is None for r in fl) or rw.get("predictability") is None or any(
-        r is not None and r.get("predictability") is None for r in fl
-    ):
-        out.append(Expectation(name, False, "a mover or its predictability is missing"))
-    else:
-        pr = float(rw["predictability"])
-        pf = [float(r["predictability"]) for r in fl if r is not None]
-        gap = min(pf) - pr
-        detail = (f"random {pr:.1f} dB, forward-left {pf[0]:.1f} dB, forward-right {pf[1]:.1f} dB;"
-                  f" gap {gap:.1f} dB")
-        key = "prediction_error.y.agent.m1x"
-        if key in rw and all(r is not None and key in r for r in fl):
-            detail += (f" (marker 1 x RMS error: random {rw[key]:.2f}, forward-left "
-                       f"{fl[0][key]:.2f}, forward-right {fl[1][key]:.2f})")  # type: ignore[index]
-        met = gap >= FAR_LESS_PREDICTABLE_DB
-        out.append(Expectation(name, met, detail))
-    expected = {"goal": "stationary", "line": "stationary", "ball": "passive"}
-    bad, n_checked = [], 0
-    for r in classification:
-        want = expected.get(r["agent"])
-        if r["agent"] == "agent":
-            want = "stationary" if r["strategy"] == "stationary" else "active"
-        if want is None:
-            continue
-        n_checked += 1
-        if r["class"] != want:
-            near = (f" (nearest: {r['prototype']}, d={r['distance']:.2f})"
-                    if "prototype" in r else "")
-            bad.append(f"{r['agent']} ({r['strategy']} log): {r['class']}{near}, paper {want}")
-    out.append(Expectation(
-        "classes as in the paper (goal, line, stationary opponent: stationary; ball: passive; "
-        "movers: active)", not bad,
-        "; ".join(bad) if bad else f"all {n_checked} agents"))
-    return out
-
-
 def reproduce_tables(
     *,
     steps: int = 10_000,
@@ -357,7 +189,7 @@ def reproduce_tables(
     table2 = _search_rows(ball) if ball is not None else []
     table3 = []
     for strategy in strategies:
-        r = _row(classification, strategy, "agent")
+        r = row_of(classification, strategy, "agent")
         if r is not None:
             keep = ("strategy", "l", "n", "n_over_p", "predictability", "log_det_R", "class",
                     "mover")
@@ -366,7 +198,7 @@ def reproduce_tables(
                            "rms_m1x": r.get("prediction_error.y.agent.m1x")})
     plot = None
     if plot_path is not None and classification:
-        from .classify.plot import plot_classification
+        from ..classify.plot import plot_classification
 
         labelled = [{**r, "label": _plot_label(r)} for r in classification]
         plot = plot_classification(labelled, plot_path, DEFAULT_PROTOTYPES,
@@ -389,7 +221,7 @@ def _plot_label(row: Mapping[str, Any]) -> str:
 
 def _simulate(strategy: str, steps: int, seed: int, episodes: int,
               overrides: tuple[str, ...] = ()) -> Any:
-    from . import sim
+    from .. import sim
 
     per_episode = max(1, steps // episodes)
     settings = sim.Settings().with_overrides(list(overrides))
@@ -398,9 +230,9 @@ def _simulate(strategy: str, steps: int, seed: int, episodes: int,
 
 
 def _identify(log: Any) -> dict[str, Mapping[str, Any] | str]:
-    from .errors import IdentificationError
-    from .ident.agents import identify_log
-    from .ident.model import Model
+    from ..errors import IdentificationError
+    from ..ident.agents import identify_log
+    from ..ident.model import Model
 
     out: dict[str, Mapping[str, Any] | str] = {}
     for agent, result in identify_log(log).items():
