@@ -1,14 +1,31 @@
-"""Errors cvatool raises on purpose.
+"""Errors cvatool raises on purpose: every class is here, under :class:`CvatoolError`.
 
 Every error derives from :class:`CvatoolError` and from the builtin it narrows,
 and builds its message from the facts.  The library never prints and never
-exits; the CLI turns a ``CvatoolError`` into one line
-``cvatool: error: <message>`` on stderr and exit code 1.
+exits, and its messages name its own parameters, never command-line flags.
+The CLI turns a ``CvatoolError`` into one line ``cvatool: error: <message>``
+on stderr and exit code 1, and an :class:`OptionError` into a usage error
+(exit code 2) naming the flag that its ``name`` stands for.
 """
 
 from __future__ import annotations
 
+from collections.abc import Collection
 from pathlib import Path
+from typing import Any
+
+__all__ = [
+    "CvatoolError",
+    "IdentificationError",
+    "InvalidActionError",
+    "LogError",
+    "ModelError",
+    "NotFittedError",
+    "OptionError",
+    "PrototypeError",
+    "SettingsError",
+    "SingularCovarianceError",
+]
 
 
 class CvatoolError(Exception):
@@ -23,14 +40,20 @@ class LogError(CvatoolError, ValueError):
         self.problem = problem
         super().__init__(f"{path}: {problem}")
 
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (type(self), (self.path, self.problem))
+
 
 class ModelError(CvatoolError, ValueError):
-    """A model file is missing keys, has the wrong contract version, or is inconsistent."""
+    """A model or Q-table file is unreadable, of another contract version, or inconsistent."""
 
     def __init__(self, path: str | Path, problem: str) -> None:
         self.path = str(path)
         self.problem = problem
         super().__init__(f"{path}: {problem}")
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (type(self), (self.path, self.problem))
 
 
 class IdentificationError(CvatoolError, ValueError):
@@ -41,10 +64,94 @@ class IdentificationError(CvatoolError, ValueError):
         self.problem = problem
         super().__init__(f"agent {agent!r}: {problem}")
 
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (type(self), (self.agent, self.problem))
+
+
+class OptionError(CvatoolError, ValueError):
+    """A value given for an option (a parameter of the library) is not allowed.
+
+    Parameters
+    ----------
+    name : str
+        The library's name of the option (``"task"``, ``"l_max"``); the CLI
+        maps it to its flag.
+    value : object
+        The value given.
+    allowed : collection or str
+        The allowed values, or a phrase saying what is allowed
+        (``"a positive integer"``).
+    problem : str, optional
+        The whole problem, when "value is not allowed" does not say it.
+
+    Examples
+    --------
+    >>> str(OptionError("task", "dribble", ("shoot", "pass")))
+    "task: 'dribble' is not one of shoot, pass"
+    """
+
+    def __init__(self, name: str, value: Any, allowed: Collection[Any] | str,
+                 problem: str | None = None) -> None:
+        self.name = name
+        self.value = value
+        self.allowed = allowed
+        if problem is None:
+            if isinstance(allowed, str):
+                problem = f"{value!r} is not {allowed}"
+            else:
+                problem = f"{value!r} is not one of {', '.join(map(str, allowed))}"
+        self.problem = problem
+        super().__init__(f"{name}: {problem}")
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (type(self), (self.name, self.value, self.allowed, self.problem))
+
 
 class SettingsError(CvatoolError, ValueError):
-    """A settings key or value (for example ``--set key=value``) is invalid."""
+    """A simulator setting key or value (``key=value``) is invalid."""
 
 
 class NotFittedError(CvatoolError, ValueError, AttributeError):
     """An estimator was used before ``fit``."""
+
+
+class SingularCovarianceError(CvatoolError, ValueError):
+    """A covariance matrix that must be regular is (numerically) singular.
+
+    The identification engine turns it into an :class:`IdentificationError`
+    naming the agent.
+
+    Attributes
+    ----------
+    what : str
+        Which matrix.
+    rank : int
+        Numerical rank found.
+    size : int
+        Order of the matrix.
+    """
+
+    def __init__(self, what: str, rank: int, size: int) -> None:
+        self.what = what
+        self.rank = rank
+        self.size = size
+        super().__init__(f"{what} is singular (numerical rank {rank} of {size})")
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (type(self), (self.what, self.rank, self.size))
+
+
+class PrototypeError(CvatoolError, ValueError):
+    """A prototype file cannot be read or holds an invalid prototype."""
+
+    def __init__(self, path: str | Path, problem: str) -> None:
+        self.path = str(path)
+        self.problem = problem
+        super().__init__(f"{path}: {problem}")
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (type(self), (self.path, self.problem))
+
+
+class InvalidActionError(CvatoolError, ValueError):
+    """An action is not one of the 7 (for example the command ``(v, phi) = (0, 1)``)."""

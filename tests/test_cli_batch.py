@@ -99,7 +99,11 @@ def test_ctrl_c_exits_130_with_one_line_and_no_partial_files(tmp_path: Path) -> 
          "--jobs", "2", "--procedure", "aic"],
         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
-    time.sleep(2.0)
+    # Interrupt once the batch is under way (the first model is written), not after a fixed
+    # sleep: on a loaded machine the process may still be importing after any fixed delay.
+    deadline = time.monotonic() + 120
+    while not any(out.rglob("*.json")) and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
     assert proc.poll() is None, "the batch finished before the interrupt: make it bigger"
     proc.send_signal(signal.SIGINT)
     assert proc.wait(timeout=120) == 130

@@ -82,11 +82,11 @@ BAD: dict[str, tuple[Callable[[Path, Callable[..., Log]], Path], str]] = {
     ),
     "truncated_mcap": (
         lambda d, m: _cut(_good(d, m, ".mcap", 10000), 0.5, d / "cut.mcap"),
-        "truncated MCAP file after 12288 messages (--salvage reads them)",
+        "truncated MCAP file after 12288 messages (salvage mode reads them)",
     ),
     "corrupt_mcap": (
         lambda d, m: _flip(_good(d, m, ".mcap", 10000), 20000, d / "bad.mcap"),
-        "corrupt MCAP file after 0 messages (--salvage reads them)",
+        "corrupt MCAP file after 0 messages (salvage mode reads them)",
     ),
     "non_numeric": (
         lambda d, m: _parquet(d / "s.parquet", pa.table({"u.v": ["a", "b"]})),

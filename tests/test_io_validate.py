@@ -212,7 +212,7 @@ def test_salvage_after_a_corrupt_chunk(tmp_path: Path, make_log) -> None:
     middle = len(data) // 2
     data[middle : middle + 20] = bytes(20)
     (tmp_path / "bad.mcap").write_bytes(bytes(data))
-    with pytest.raises(LogError, match=r"MCAP file after \d+ messages \(--salvage reads them\)$"):
+    with pytest.raises(LogError, match=r"MCAP file after \d+ messages \(salvage mode reads them"):
         io.read_log(tmp_path / "bad.mcap")
     log = io.read_log(tmp_path / "bad.mcap", salvage=True)
     n = int(log.metadata[io.SALVAGED_KEY])

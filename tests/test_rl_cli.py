@@ -146,9 +146,11 @@ def test_online_learn_then_evaluate_in_the_simulator(tmp_path: Path, state: str)
 
 
 def test_evaluate_a_baseline_needs_a_task() -> None:
+    # A missing option is a usage error (exit 2) naming the flag, from the library's OptionError.
     res = _run(["evaluate", "--policy", "scripted", "--episodes", "4"])
-    assert res.exit_code == 1
-    assert res.stderr == "cvatool: error: scripted: a baseline policy needs --task\n"
+    assert res.exit_code == 2
+    assert "Invalid value for '--task': the scripted baseline needs a task" in res.stderr
+    assert "Traceback" not in res.output
 
 
 def test_a_learnt_table_used_as_sim_policy_keeps_its_holds(tmp_path: Path) -> None:

@@ -87,7 +87,7 @@ def test_sim_bad_set_key_is_one_error_line(tmp_path):
 @pytest.mark.parametrize(("arg", "message"), [
     ("ball.friction=fast", "setting 'ball.friction' expects float, got 'fast'"),
     ("shoot.max_steps=2.5", "setting 'shoot.max_steps' expects int, got '2.5'"),
-    ("ball.friction", "--set expects key=value"),
+    ("ball.friction", "a setting override is key=value"),
     ("ball.radius=-1", "setting ball.radius must be > 0"),
 ])
 def test_sim_bad_set_values(tmp_path, arg, message):

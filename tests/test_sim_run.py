@@ -12,7 +12,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from cvatool import io
-from cvatool.errors import ModelError, SettingsError
+from cvatool.errors import ModelError, OptionError
 from cvatool.sim import Settings, load_policy, run, scripted_policy
 from cvatool.sim.sample_data import STRATEGIES, sample_log, view_fractions
 
@@ -124,9 +124,9 @@ def test_same_seed_same_log():
 
 
 def test_bad_arguments():
-    with pytest.raises(SettingsError, match="--episodes"):
+    with pytest.raises(OptionError, match="^episodes: 0 is not an integer >= 1$"):
         run(episodes=0)
-    with pytest.raises(SettingsError, match="policy"):
+    with pytest.raises(OptionError, match="^policy: 'no-such-policy': not"):
         run(policy="no-such-policy")
 
 

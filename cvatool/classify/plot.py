@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import OptionError
 from .prototypes import CLASSES, DEFAULT_PROTOTYPES, Prototype
 from .space import classify_points
 
@@ -124,14 +125,14 @@ def plot_classification(
 
     Raises
     ------
-    ValueError
+    OptionError
         If the extension is not one of :data:`PLOT_FORMATS`.
     """
     out = Path(path)
     if out.suffix.lower() not in PLOT_FORMATS:
-        raise ValueError(
-            f"{out}: plot format must be one of {', '.join(PLOT_FORMATS)} (by extension)"
-        )
+        raise OptionError("plot_path", str(out), PLOT_FORMATS,
+                          f"{out}: plot format must be one of {', '.join(PLOT_FORMATS)} "
+                          "(by extension)")
     import matplotlib
 
     matplotlib.use("Agg", force=True)

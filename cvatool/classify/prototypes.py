@@ -16,21 +16,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ..errors import CvatoolError
+from ..errors import OptionError, PrototypeError
 
 __all__ = ["CLASSES", "DEFAULT_PROTOTYPES", "Prototype", "PrototypeError", "load_prototypes"]
 
 CLASSES: tuple[str, ...] = ("stationary", "passive", "active")
 """The classes of CONTRACT section 4, from the simplest to the most complex (the tie order)."""
-
-class PrototypeError(CvatoolError, ValueError):
-    """A prototype file cannot be read or holds an invalid prototype."""
-
-    def __init__(self, path: str | Path, problem: str) -> None:
-        self.path = str(path)
-        self.problem = problem
-        super().__init__(f"{path}: {problem}")
-
 
 @dataclass(frozen=True)
 class Prototype:
@@ -55,12 +46,12 @@ class Prototype:
 
     def __post_init__(self) -> None:
         if self.agent_class not in CLASSES:
-            raise ValueError(
-                f"prototype {self.name!r}: class {self.agent_class!r} is not one of "
-                + ", ".join(CLASSES)
-            )
+            raise OptionError("agent_class", self.agent_class, CLASSES,
+                              f"prototype {self.name!r}: class {self.agent_class!r} is not one "
+                              "of " + ", ".join(CLASSES))
         if not (math.isfinite(self.n_over_p) and math.isfinite(self.l)):
-            raise ValueError(f"prototype {self.name!r}: coordinates must be finite numbers")
+            raise OptionError("prototype", (self.n_over_p, self.l), "finite coordinates",
+                              f"prototype {self.name!r}: coordinates must be finite numbers")
 
 
 DEFAULT_PROTOTYPES: tuple[Prototype, ...] = (
@@ -85,8 +76,8 @@ def _prototype_from_record(rec: Mapping[str, Any], where: str, path: Path) -> Pr
     name = str(rec.get("name") or rec["class"])
     try:
         return Prototype(name, str(rec["class"]).strip(), x, y)
-    except ValueError as err:
-        raise PrototypeError(path, f"{where}: {err}") from None
+    except OptionError as err:
+        raise PrototypeError(path, f"{where}: {err.problem}") from None
 
 
 def load_prototypes(path: str | Path) -> tuple[Prototype, ...]:

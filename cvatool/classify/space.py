@@ -50,7 +50,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from ..errors import ModelError
+from ..errors import ModelError, OptionError
 from ..ident.model import Model, load_model
 from .prototypes import CLASSES, DEFAULT_PROTOTYPES, Prototype
 
@@ -86,7 +86,7 @@ ModelLike = Model | Mapping[str, Any]
 def _check_scale(scale: tuple[float, float]) -> tuple[float, float]:
     sx, sy = float(scale[0]), float(scale[1])
     if not (sx > 0 and sy > 0 and math.isfinite(sx) and math.isfinite(sy)):
-        raise ValueError(f"scale must be two positive finite numbers, got {scale!r}")
+        raise OptionError("scale", scale, "two positive finite numbers")
     return sx, sy
 
 
@@ -115,11 +115,12 @@ def classify_points(
         The scaled distance to it.
     """
     if len(prototypes) == 0:
-        raise ValueError("at least one prototype is needed")
+        raise OptionError("prototypes", prototypes, "at least one prototype")
     sx, sy = _check_scale(scale)
     xy = np.asarray(points, dtype=np.float64).reshape(-1, 2)
     if not np.all(np.isfinite(xy)):
-        raise ValueError("points must be finite")
+        raise OptionError("points", "non-finite", "finite (n/p, l) points",
+                          "points must be finite")
     proto = np.array([[p.n_over_p, p.l] for p in prototypes], dtype=np.float64)
     dx = (xy[:, None, 0] - proto[None, :, 0]) / sx
     dy = (xy[:, None, 1] - proto[None, :, 1]) / sy

@@ -2,7 +2,9 @@
 
 Only ``cvatool.cli`` imports typer and rich.  A command parses its arguments,
 calls the library, renders the result, and lets :func:`reported_errors` map a
-:class:`~cvatool.errors.CvatoolError` to one stderr line and exit code 1.
+:class:`~cvatool.errors.CvatoolError` to one stderr line and exit code 1, and
+an :class:`~cvatool.errors.OptionError` to a usage error (exit code 2) that
+names the flag of the option (:data:`OPTION_FLAGS`).
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ from contextlib import contextmanager
 import typer
 from rich.console import Console
 
-from ..errors import CvatoolError
+from ..errors import CvatoolError, OptionError
 
 app = typer.Typer(
     name="cvatool",
@@ -29,6 +31,43 @@ app = typer.Typer(
 )
 
 _state = {"debug": False}
+
+OPTION_FLAGS: dict[str, str] = {
+    "agents": "--agents",
+    "bins": "--bins",
+    "chunk_rows": "--chunk-rows",
+    "dims": "--dims",
+    "episodes": "--episodes",
+    "executor": "--executor",
+    "fallback": "--fallback",
+    "future_inputs": "--future-inputs",
+    "k": "--k",
+    "l": "--l",
+    "l_max": "--l-max",
+    "l_rule": "--l-rule",
+    "max_hold": "--max-hold",
+    "min_hold": "--min-hold",
+    "models": "--models",
+    "n": "--n",
+    "num_envs": "--num-envs",
+    "plot_path": "--plot-file",
+    "policy": "--policy",
+    "procedure": "--procedure",
+    "prototypes": "--prototypes",
+    "scale": "--scale",
+    "state": "--state",
+    "steps": "--steps",
+    "task": "--task",
+    "threshold": "--threshold",
+    "windows": "--windows",
+}
+"""The one table from the library's option names (:class:`OptionError`'s ``name``) to flags."""
+
+
+def usage_error(err: OptionError) -> typer.BadParameter:
+    """The usage error (exit code 2) of an :class:`OptionError`, naming its flag."""
+    flag = OPTION_FLAGS.get(err.name, err.name)
+    return typer.BadParameter(err.problem, param_hint=f"'{flag}'")
 
 
 def stdout_console() -> Console:
@@ -62,9 +101,16 @@ def warning_line(message: str) -> None:
 
 @contextmanager
 def reported_errors() -> Iterator[None]:
-    """Turn a ``CvatoolError`` into one stderr line and exit 1 (traceback with ``--debug``)."""
+    """Turn a ``CvatoolError`` into one stderr line and exit 1 (traceback with ``--debug``).
+
+    An ``OptionError`` becomes a usage error (exit 2) naming the option's flag.
+    """
     try:
         yield
+    except OptionError as err:
+        if debug_enabled():
+            raise
+        raise usage_error(err) from None
     except CvatoolError as err:
         if debug_enabled():
             raise

@@ -10,8 +10,10 @@ from typing import Annotated, Literal
 
 import typer
 
+from ..errors import OptionError
 from ..ident.options import SearchOptions
 from ..jobs.batch import default_jobs
+from ._app import usage_error
 
 Procedure = Literal["paper", "aic"]
 LRule = Literal["smallest-sufficient", "min-aic", "n-stable"]
@@ -111,7 +113,7 @@ def search_options(
     windows: str,
     future_inputs: str,
 ) -> SearchOptions:
-    """Build the identification options from the command-line values."""
+    """Build the identification options from the command-line values (a usage error if bad)."""
     try:
         return SearchOptions(
             procedure=procedure,  # type: ignore[arg-type]
@@ -124,5 +126,5 @@ def search_options(
             n=n,
             k=k,
         )
-    except ValueError as err:
-        raise typer.BadParameter(str(err)) from err
+    except OptionError as err:
+        raise usage_error(err) from None

@@ -8,7 +8,6 @@ from typing import Annotated
 
 import typer
 
-from ..errors import CvatoolError
 from ._app import app, reported_errors, stderr_console
 
 
@@ -137,12 +136,9 @@ def learn_command(
     err = stderr_console()
     with reported_errors():
         if subset is not None:
-            try:
-                from ..rl.estimators import task_agents
+            from ..rl.estimators import task_agents
 
-                task_agents(task, subset)
-            except ValueError as e:
-                raise typer.BadParameter(str(e), param_hint="'--agents'") from None
+            task_agents(task, subset)
         if offline:
             result, off = rl_learn.learn_offline(
                 [str(p) for p in logs or []], state, models, task=task, agents=subset,
@@ -155,15 +151,10 @@ def learn_command(
         else:
             from rich.progress import Progress
 
-            try:
-                encoder, ests = rl_learn.make_encoder(
-                    state, task, models, agents=subset, bins=edges,
-                    use_current_frame=current_frame, inputs_at_mean=inputs_at_mean,
-                    remember_lost=remember_lost, dims=keep)
-            except CvatoolError:
-                raise
-            except ValueError as e:
-                raise typer.BadParameter(str(e), param_hint="'--dims'") from None
+            encoder, ests = rl_learn.make_encoder(
+                state, task, models, agents=subset, bins=edges,
+                use_current_frame=current_frame, inputs_at_mean=inputs_at_mean,
+                remember_lost=remember_lost, dims=keep)
             with Progress(console=err, disable=not err.is_terminal, transient=True) as bar:
                 job = bar.add_task("learning", total=episodes)
                 result = rl_learn.learn_online(

@@ -6,6 +6,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg.blas import dsyrk
 
+from ..errors import OptionError
 from .linalg import single_blas_thread
 from .toeplitz import window_gram
 from .windows import WindowStats
@@ -79,7 +80,7 @@ class Accumulator:
                  row_offset: int = 0, anchor_start: int | None = None,
                  anchor_stop: int | None = None, block_rows: int = 262144) -> None:
         if l_max < 1 or k_max < 1:
-            raise ValueError("l_max and k_max must be at least 1")
+            raise OptionError("l_max", (l_max, k_max), "at least 1 (and k_max too)")
         self.l_max, self.k_max, self.m, self.q = l_max, k_max, m, q
         self.width = l_max + k_max
         self.anchor_start = -(2**62) if anchor_start is None else anchor_start

@@ -12,8 +12,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from ..errors import SingularCovarianceError
 from . import cva
-from .linalg import SingularCovarianceError, nested_residuals
+from .linalg import nested_residuals
 
 Array = NDArray[np.float64]
 
@@ -51,7 +52,7 @@ def order_fit(cf: cva.CanonicalFit, n: int, m: int, q: int) -> OrderFit:
 
     Raises
     ------
-    cvatool.ident.linalg.SingularCovarianceError
+    cvatool.errors.SingularCovarianceError
         If the regressors or R are singular.
     """
     r = cf.state_matrix.shape[0]
@@ -99,7 +100,7 @@ def log_det_table(cf: cva.CanonicalFit, ns: Sequence[int], m: int,
 
     Raises
     ------
-    cvatool.ident.linalg.SingularCovarianceError
+    cvatool.errors.SingularCovarianceError
         If ``u(t)`` itself is collinear, or an R is singular.
     """
     r = cf.state_matrix.shape[0]

@@ -44,6 +44,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..errors import OptionError
 from .accumulate import Accumulator, rows_needed
 from .linalg import condition, inv_sqrt_sym
 from .windows import Layout, WindowSet, WindowStats
@@ -79,7 +80,7 @@ def accumulate(chunks: Iterable[Chunk], l_max: int, k_max: int, *,
 
     Raises
     ------
-    ValueError
+    OptionError
         If no chunk is given.
     """
     it: Iterator[Chunk] = iter(chunks)
@@ -94,7 +95,7 @@ def accumulate(chunks: Iterable[Chunk], l_max: int, k_max: int, *,
                               block_rows=block_rows)
         acc.update(ep, ua, ya)
     if acc is None:
-        raise ValueError("accumulate needs at least one chunk")
+        raise OptionError("chunks", "none", "at least one chunk of rows")
     return acc.finish()
 
 
@@ -144,7 +145,7 @@ def canonical_fit(ws: WindowSet, layout: Layout, l: int, k: int, *,
 
     Raises
     ------
-    cvatool.ident.linalg.SingularCovarianceError
+    cvatool.errors.SingularCovarianceError
         If a covariance that must be regular is singular.
     """
     ip, jf, ju = layout.past(l), layout.future(k), layout.future_inputs(k)

@@ -17,28 +17,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ..errors import SingularCovarianceError
+
 Array = NDArray[np.float64]
 
 RCOND = 1e-11
 """Eigenvalues below ``RCOND * max eigenvalue`` make a covariance singular."""
-
-
-class SingularCovarianceError(ValueError):
-    """A covariance matrix that must be regular is (numerically) singular.
-
-    Attributes
-    ----------
-    rank : int
-        Numerical rank found (eigenvalues above ``RCOND`` times the largest).
-    size : int
-        Order of the matrix.
-    """
-
-    def __init__(self, what: str, rank: int, size: int) -> None:
-        self.what = what
-        self.rank = rank
-        self.size = size
-        super().__init__(f"{what} is singular (numerical rank {rank} of {size})")
 
 
 def inv_sqrt_sym(s: Array, what: str = "covariance") -> Array:

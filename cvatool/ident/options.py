@@ -5,6 +5,8 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 from typing import Any, Literal
 
+from ..errors import OptionError
+
 
 @dataclass(frozen=True)
 class SearchOptions:
@@ -50,18 +52,17 @@ class SearchOptions:
     k: int | None = None
 
     def __post_init__(self) -> None:
-        """Check the option values (``ValueError`` on a bad one)."""
+        """Check the option values (:class:`~cvatool.errors.OptionError` on a bad one)."""
         allowed = {"procedure": ("paper", "aic"),
                    "l_rule": ("smallest-sufficient", "min-aic", "n-stable"),
                    "windows": ("paired", "per-l"), "future_inputs": ("project", "keep")}
         for key, values in allowed.items():
             if getattr(self, key) not in values:
-                raise ValueError(f"{key} must be one of {', '.join(values)}, "
-                                 f"not {getattr(self, key)!r}")
+                raise OptionError(key, getattr(self, key), values)
         for key in ("l_max", "l", "n", "k"):
             v = getattr(self, key)
             if v is not None and (not isinstance(v, int) or v < 1):
-                raise ValueError(f"{key} must be a positive integer, not {v!r}")
+                raise OptionError(key, v, "a positive integer")
 
     def lags(self) -> list[int]:
         """The l values searched."""

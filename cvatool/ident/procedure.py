@@ -11,10 +11,10 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..errors import IdentificationError
+from ..errors import IdentificationError, OptionError, SingularCovarianceError
 from . import cva
 from .aic import log_det_table, n_params, n_range, order_fit
-from .linalg import SingularCovarianceError, single_blas_thread
+from .linalg import single_blas_thread
 from .model import Identification
 from .options import SearchOptions, SearchRow
 
@@ -288,8 +288,8 @@ def search(stats: cva.WindowStats, options: SearchOptions | None = None, *,
     opts = options or SearchOptions()
     big_l, big_k = opts.horizons()
     if stats.l_max < big_l or stats.k_max < big_k:
-        raise ValueError(f"stats cover l <= {stats.l_max}, k <= {stats.k_max}; "
-                         f"the search needs l <= {big_l}, k <= {big_k}")
+        raise OptionError("options", f"l <= {big_l}, k <= {big_k}",
+                          f"within the statistics' l <= {stats.l_max}, k <= {stats.k_max}")
     names_u = list(inputs) if inputs is not None else [f"u.{i}" for i in range(stats.m)]
     names_y = list(outputs) if outputs is not None else [f"y.{i}" for i in range(stats.q)]
     with single_blas_thread():  # small matrices only: BLAS threads cost, never help

@@ -31,7 +31,7 @@ from typing import IO, TYPE_CHECKING, Any
 import pyarrow as pa
 
 from ..contract import Log
-from ..errors import LogError
+from ..errors import LogError, OptionError
 from . import parquet
 from ._atomic import atomic_output, save_figure, write_json_atomic, write_table
 from ._batches import batch_arrays, batch_matrix, concat_batches, frame_to_batch
@@ -166,7 +166,7 @@ def iter_batches(
         As for :func:`read_log`, possibly after some batches were yielded.
     """
     if chunk_rows < 1:
-        raise ValueError("chunk_rows must be at least 1")
+        raise OptionError("chunk_rows", chunk_rows, "a positive integer")
     source = str(path)
     fmt, stream = open_log(path)
     with stream:

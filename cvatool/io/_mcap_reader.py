@@ -244,7 +244,7 @@ class McapLogReader:
     def _fail_cut(self, err: Exception) -> None:
         what = "truncated" if isinstance(err, EndOfFile | EOFError | struct.error) else "corrupt"
         raise LogError(
-            self.path, f"{what} MCAP file after {self._messages} messages (--salvage reads them)"
+            self.path, f"{what} MCAP file after {self._messages} messages (salvage mode reads them)"
         )
 
     def _decode(

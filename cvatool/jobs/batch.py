@@ -177,7 +177,7 @@ def _run_dask(
         from dask.distributed import Client, LocalCluster
     except ImportError as err:  # pragma: no cover - depends on the extra
         raise CvatoolError(
-            "--executor dask needs dask.distributed: pip install 'cvatool[dask]'"
+            "the dask executor needs dask.distributed: pip install 'cvatool[dask]'"
         ) from err
     cluster: Any = None
     if scheduler is None:

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..errors import ModelError
+from ..errors import ModelError, OptionError
 
 TASK_AGENTS: dict[str, tuple[str, ...]] = {
     "shoot": ("ball", "goal", "line"),
@@ -118,7 +118,8 @@ class AgentEstimator:
     def truncated(self, k: int) -> AgentEstimator:
         """The estimator of the first ``k`` canonical states only (the most correlated ones)."""
         if not 1 <= k <= self.n:
-            raise ValueError(f"agent {self.agent!r} has {self.n} states; cannot keep {k}")
+            raise OptionError("dims", k, f"1..{self.n}",
+                              f"agent {self.agent!r} has {self.n} states; cannot keep {k}")
         return replace(self, n=k, matrix=self.matrix[:k].copy())
 
     def to_dict(self) -> dict[str, Any]:
@@ -162,14 +163,14 @@ def load_estimator(path: str | Path) -> AgentEstimator:
 def task_agents(task: str, agents: Sequence[str] | None = None) -> tuple[str, ...]:
     """The agents of ``task`` (or the explicit subset ``agents`` of them)."""
     if task not in TASK_AGENTS:
-        raise ValueError(f"unknown task {task!r}; expected one of {sorted(TASK_AGENTS)}")
+        raise OptionError("task", task, tuple(TASK_AGENTS))
     if agents is None:
         return TASK_AGENTS[task]
     extra = [a for a in agents if a not in TASK_AGENTS[task]]
     if extra:
-        raise ValueError(
-            f"agents {extra} are not in task {task!r} ({', '.join(TASK_AGENTS[task])})"
-        )
+        raise OptionError("agents", extra, TASK_AGENTS[task],
+                          f"agents {extra} are not in task {task!r} "
+                          f"({', '.join(TASK_AGENTS[task])})")
     return tuple(agents)
 
 

@@ -31,7 +31,7 @@ from typing import TYPE_CHECKING, Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..errors import ModelError
+from ..errors import ModelError, OptionError
 from .macro import DEFAULT_MAX_HOLD
 from .online import VecEnv, action_inputs_for
 from .qlearning import QTable
@@ -117,9 +117,10 @@ class GreedyQPolicy:
         scripted: Callable[[NDArray[np.float64]], NDArray[np.int64]] | None = None,
     ) -> None:
         if fallback not in FALLBACKS:
-            raise ValueError(f"fallback must be one of {FALLBACKS}, got {fallback!r}")
+            raise OptionError("fallback", fallback, FALLBACKS)
         if fallback == "scripted" and scripted is None:
-            raise ValueError("the scripted fallback needs a scripted policy")
+            raise OptionError("fallback", fallback, "scripted without a scripted policy",
+                              "the scripted fallback needs a scripted policy")
         self.table = table
         self.encoder = encoder
         self.max_hold = max_hold
@@ -324,7 +325,8 @@ def evaluate_named_policy(
 
     if policy in ("scripted", "random"):
         if task is None:
-            raise ModelError(policy, "a baseline policy needs --task")
+            raise OptionError("task", None, ("shoot", "pass"),
+                              f"the {policy} baseline needs a task")
         pol: Policy = _baseline(policy, seed)
     else:
         from .qtable import read_qtable
@@ -333,7 +335,8 @@ def evaluate_named_policy(
         table_task = qf.metadata.get("task")
         task = task or table_task
         if task is None:
-            raise ModelError(policy, "the Q-table has no task: give --task")
+            raise OptionError("task", None, ("shoot", "pass"),
+                              f"{policy}: the Q-table records no task")
         names = sim.feature_names(task == "pass")
         missing = [c for c in qf.encoder.obs_columns if c not in names]
         if missing:

@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .. import __version__
-from ..errors import LogError, ModelError
+from ..errors import LogError, ModelError, OptionError
 from .estimators import AgentEstimator, load_task_models, task_agents
 from .macro import DEFAULT_MAX_HOLD, MacroTransitions, macro_transitions
 from .offline import OfflineQ
@@ -61,13 +61,16 @@ def make_encoder(
     keeps only the first ``dims[agent]`` elements of an agent's mu (``cva``).
     """
     if kind not in ("cva", "current"):
-        raise ValueError(f"state {kind!r} is built from log columns, not from models")
+        raise OptionError("state", kind, ("cva", "current"),
+                          f"state {kind!r} is built from log columns, not from models")
     if models is None:
-        raise ModelError("--models", f"the {kind!r} state needs a models folder")
+        raise OptionError("models", None, "a models folder",
+                          f"the {kind!r} state needs a models folder")
     ests = load_task_models(models, task, agents)
     unknown = sorted(set(dims or {}) - {e.agent for e in ests})
     if unknown:
-        raise ValueError(f"--dims names agents {unknown} that are not in the state")
+        raise OptionError("dims", unknown, [e.agent for e in ests],
+                          f"names agents {unknown} that are not in the state")
     ests = [e.truncated(min(dims[e.agent], e.n)) if dims and e.agent in dims else e
             for e in ests]
     if kind == "cva":
@@ -79,7 +82,7 @@ def make_encoder(
     else:
         if any(e.output_mean is None or e.output_std is None for e in ests):
             raise ModelError(str(models),
-                             "models lack output_mean/output_variance for --state current")
+                             "models lack output_mean/output_variance for the current state")
         st.mean_ = np.concatenate([np.asarray(e.output_mean) for e in ests])
         st.std_ = np.maximum(np.concatenate([np.asarray(e.output_std) for e in ests]), 1e-9)
     return CurrentEncoder(cols, st, bins, remember_lost), ests
@@ -190,7 +193,7 @@ def learn_offline(
     from .. import io as cio
 
     if kind not in STATE_KINDS:
-        raise ValueError(f"unknown state {kind!r}; expected one of {STATE_KINDS}")
+        raise OptionError("state", kind, STATE_KINDS)
     tables = []
     for path in logs:
         log = cio.read_log(path)

@@ -20,6 +20,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..errors import OptionError
+
 DEFAULT_MAX_HOLD = 50
 """Default cap on a hold, in ticks (``--max-hold``)."""
 
@@ -122,7 +124,7 @@ def macro_transitions(
     if not (a.size == r.size == ep.size == dn.size == tr.size == n):
         raise ValueError("states, actions, rewards, episode and done must have the same length")
     if max_hold < 1:
-        raise ValueError(f"max_hold must be >= 1, got {max_hold}")
+        raise OptionError("max_hold", max_hold, "an integer >= 1")
     empty_i = np.zeros(0, dtype=np.int64)
     if n == 0:
         return MacroTransitions(empty_i, empty_i, np.zeros(0), np.zeros(0), empty_i,
@@ -178,7 +180,7 @@ class MacroBatch:
     def __init__(self, num_envs: int, gamma: float, max_hold: int = DEFAULT_MAX_HOLD,
                  min_hold: int = 1) -> None:
         if not 1 <= min_hold <= max_hold:
-            raise ValueError(f"need 1 <= min_hold <= max_hold, got {min_hold}, {max_hold}")
+            raise OptionError("min_hold", min_hold, f"an integer in 1..max_hold ({max_hold})")
         self.gamma = gamma
         self.max_hold = max_hold
         self.min_hold = min_hold

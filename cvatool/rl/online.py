@@ -20,7 +20,7 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..errors import NotFittedError
+from ..errors import NotFittedError, OptionError
 from .macro import DEFAULT_MAX_HOLD, MacroBatch, MacroTransitions
 from .offline import OfflineQ
 from .qlearning import QLearner, QTable
@@ -61,9 +61,11 @@ def action_inputs_for(encoder: StateEncoder, table: ArrayLike | None = None) -> 
     acts = SIM_ACTIONS if table is None else np.asarray(table, dtype=float)
     names = list(encoder.input_columns)
     if table is None and names != ["u.v", "u.phi"]:
-        raise ValueError(f"no action table for inputs {names}; expected u.v, u.phi")
+        raise OptionError("action_inputs", None, "given for inputs other than u.v, u.phi",
+                          f"no action table for inputs {names}; expected u.v, u.phi")
     if acts.shape[1] != m:
-        raise ValueError(f"action table has {acts.shape[1]} inputs, the models {m}")
+        raise OptionError("action_inputs", acts.shape, f"a table of {m} inputs per action",
+                          f"action table has {acts.shape[1]} inputs, the models {m}")
     return acts
 
 

@@ -16,7 +16,7 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..errors import NotFittedError
+from ..errors import NotFittedError, OptionError
 
 PAPER_BINS: tuple[float, ...] = (-2.0, -1.0, 1.0, 2.0)
 """The paper's bin edges for a unit-variance element (5 cells)."""
@@ -50,7 +50,7 @@ def quantize(x: ArrayLike, edges: Sequence[float] = PAPER_BINS) -> NDArray[np.in
     arr = np.asarray(x, dtype=float)
     e = np.asarray(edges, dtype=float)
     if e.ndim != 1 or e.size == 0 or np.any(np.diff(e) <= 0):
-        raise ValueError(f"bin edges must be a non-empty increasing sequence, got {list(edges)}")
+        raise OptionError("bins", list(edges), "a non-empty increasing sequence of edges")
     codes = np.searchsorted(e, arr, side="right").astype(CODE_DTYPE)
     codes[np.isnan(arr)] = LOST
     return codes

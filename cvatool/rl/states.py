@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..errors import OptionError
 from .estimators import AgentEstimator
 from .memory import LostMemory, remember_log
 from .quantize import CODE_DTYPE, LOST, PAPER_BINS, Standardizer, quantize
@@ -152,7 +153,7 @@ class CVAEncoder(StateEncoder):
         self.use_current_frame = use_current_frame
         self.inputs_at_mean = inputs_at_mean
         if not self.estimators:
-            raise ValueError("the cva state needs at least one model")
+            raise OptionError("models", "none", "at least one model (the cva state)")
         self.input_columns = self.estimators[0].inputs
         cols: dict[str, None] = {}
         for e in self.estimators:

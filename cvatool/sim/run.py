@@ -20,7 +20,7 @@ import pandas as pd
 from numpy.typing import NDArray
 
 from ..contract import CONTRACT_VERSION, Log
-from ..errors import SettingsError
+from ..errors import OptionError
 from .agents import (
     BatchPolicy,
     HeldRandomPolicy,
@@ -81,8 +81,9 @@ def _make_policy(policy: Policy, task: str, n: int, settings: Settings,
         w = float(settings.camera.width_px)
         return _Stateless(lambda obs: scripted_policy(obs, image_width=w))
     if not Path(name).is_file():
-        raise SettingsError(f"--policy {name!r}: not 'explore', 'random', 'scripted' nor an "
-                            "existing Q-table file")
+        raise OptionError("policy", name, "'explore', 'random', 'scripted' or a Q-table file",
+                          f"{name!r}: not 'explore', 'random', 'scripted' nor an "
+                          "existing Q-table file")
     greedy = load_greedy(name, seed)
     return greedy if greedy is not None else _Stateless(load_policy(name))
 
@@ -147,7 +148,9 @@ def run(task: str = "explore", opponent: str | None = None, episodes: int = 1,
     Raises
     ------
     SettingsError
-        Bad task, opponent, policy, episode or step counts.
+        Bad task or opponent.
+    OptionError
+        Bad policy, episode or step counts.
 
     Examples
     --------
@@ -158,9 +161,9 @@ def run(task: str = "explore", opponent: str | None = None, episodes: int = 1,
     s = settings if settings is not None else Settings()
     check_task(task)
     if episodes < 1:
-        raise SettingsError(f"--episodes must be >= 1, got {episodes}")
+        raise OptionError("episodes", episodes, "an integer >= 1")
     if steps is not None and steps < 1:
-        raise SettingsError(f"--steps must be >= 1, got {steps}")
+        raise OptionError("steps", steps, "an integer >= 1")
     opp = opponent if opponent is not None else DEFAULT_OPPONENT[task]
     root = np.random.default_rng(seed)
     batch_seeds = root.integers(0, 2**63 - 1, size=(episodes + BATCH - 1) // BATCH)

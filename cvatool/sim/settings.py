@@ -27,11 +27,8 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from ..errors import CvatoolError, SettingsError
-
-
-class InvalidActionError(CvatoolError, ValueError):
-    """An action is not one of the 7 (for example the command ``(v, phi) = (0, 1)``)."""
+from ..errors import InvalidActionError as InvalidActionError  # re-exported: world, env
+from ..errors import SettingsError
 
 
 @dataclass(frozen=True)
@@ -440,7 +437,7 @@ def _pairs(overrides: Mapping[str, Any] | Iterable[str]) -> list[tuple[str, Any]
     for item in overrides:
         key, sep, value = str(item).partition("=")
         if not sep or not key.strip():
-            raise SettingsError(f"--set expects key=value, got {item!r}")
+            raise SettingsError(f"a setting override is key=value, got {item!r}")
         pairs.append((key.strip(), value.strip()))
     return pairs
 

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ..errors import OptionError
 from . import tasks
 from .agents import Opponent, check_strategy
 from .camera import CameraGeometry, feature_names, observe
@@ -179,7 +180,7 @@ class VecSoccerEnv:
                  settings: Settings | None = None, seed: int | None = None,
                  max_steps: int | None = None) -> None:
         if num_envs < 1:
-            raise ValueError(f"num_envs must be >= 1, got {num_envs}")
+            raise OptionError("num_envs", num_envs, "an integer >= 1")
         self.num_envs = num_envs
         self._seed = seed
         self._core = _Batch(num_envs, task, opponent, settings, max_steps,
