@@ -47,7 +47,7 @@ def held_out_error(log: Log, options: SearchOptions) -> tuple[int, int, float]:
     ((agent, ident),) = identify_log(first, options=options).items()
     if isinstance(ident, Exception):
         raise ident
-    model = Model.from_identification(ident, agent, log.inputs, log.outputs(agent))
+    model = Model.of(ident, log.source)
     pred = prediction_table(model, second)
     ratios = []
     for col in model.outputs:

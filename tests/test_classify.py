@@ -207,7 +207,7 @@ def test_mover_by_predictability_threshold() -> None:
     ],
 )
 def test_invalid_model_dicts_raise_model_error(change: dict[str, Any], message: str | None) -> None:
-    # Model dicts are checked by cvatool.model.Model.from_dict (one source of truth).
+    # Model dicts are checked by the one model loader, cvatool.io.model_from_dict.
     model = make_model()
     model.update(change)
     if change.get("n", 1) is None:
@@ -220,10 +220,10 @@ def test_invalid_model_dicts_raise_model_error(change: dict[str, Any], message: 
 
 
 def test_classify_accepts_a_model_object() -> None:
-    from cvatool.ident import Model
+    from cvatool import io
 
     d = make_model("ball", n=4, p=2, l=2, r_diag=[4.0, 1.0], variance=[400.0, 100.0])
-    assert classify_model(Model.from_dict(d)) == classify_model(d)
+    assert classify_model(io.model_from_dict(d)) == classify_model(d)
 
 
 # --- prototype files --------------------------------------------------------------------------

@@ -24,7 +24,7 @@ def test_fit_first_half_predicts_second_half(name: str, bound: float) -> None:
     ((agent, ident),) = identify_log(first, options=SearchOptions(procedure="aic")).items()
     assert not isinstance(ident, Exception)
     assert 2 <= ident.n <= 6  # the literature reports 4 (dryer) and 2 (ballbeam)
-    model = Model.from_identification(ident, agent, log.inputs, log.outputs(agent))
+    model = Model.of(ident, log.source)
     pred = prediction_table(model, second)
     col = model.outputs[0]
     err = pred[f"err.{col[2:]}"].to_numpy()

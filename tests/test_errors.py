@@ -18,7 +18,8 @@ from cvatool.cli import app
 from cvatool.cli._app import OPTION_FLAGS
 
 PACKAGE = Path(cvatool.__file__).parent
-LIBRARY_ONLY = {"agent_class", "prototype", "points", "chunks", "options", "action_inputs"}
+LIBRARY_ONLY = {"agent_class", "prototype", "points", "chunks", "options", "action_inputs",
+                "inputs"}
 """OptionError names no command can reach (their values never come from a flag)."""
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -11,7 +12,7 @@ import pandas as pd
 import pytest
 import reference_cva as ref
 
-from cvatool import ident
+from cvatool import ident, io
 from cvatool.contract import Log
 from cvatool.errors import IdentificationError, ModelError
 from cvatool.ident import identify_log, model
@@ -28,30 +29,33 @@ def fitted():
     u, y = sim["u"], sim["y"].copy()
     y[300:302, 1] = np.nan
     ep = np.repeat([0, 1], 600)
-    fit = ident.identify(u, y, ep, ident.SearchOptions(procedure="aic", l_max=3))
-    mod = model.Model.from_identification(fit, "ball", INPUTS, OUTPUTS, "mem.parquet")
+    fit = ident.identify(u, y, ep, ident.SearchOptions(procedure="aic", l_max=3), agent="ball",
+                         inputs=INPUTS, outputs=OUTPUTS)
+    mod = model.Model.of(fit, "mem.parquet")
     return u, y, ep, fit, mod
 
 
 def test_json_round_trip_and_schema(fitted, tmp_path):
     *_, mod = fitted
-    doc = mod.to_dict()
+    doc = io.model_to_dict(mod)
     text = json.dumps(doc, allow_nan=False)  # plain JSON types only
     jsonschema.validate(json.loads(text), SCHEMA)
     assert doc["p"] == 2 and doc["m"] == 2 and doc["n_over_p"] == mod.n / 2
     assert sum(r["selected"] for r in doc["search"]) == 1
     path = tmp_path / "ball.json"
     path.write_text(text)
-    back = model.load_model(path)
+    back = io.read_model(path)
+    assert back.file == str(path) and len(back.sha256) == 64 and back.source == "mem.parquet"
     for name in ("A", "B", "C", "D", "noise_covariance", "estimator", "past_mean",
                  "input_mean", "output_mean", "output_variance", "canonical_correlations"):
         np.testing.assert_array_equal(getattr(back, name), getattr(mod, name))
-    assert back.to_dict() == doc
+    assert io.model_to_dict(back) == doc
+    assert back.search == mod.search and back.options == mod.options
 
 
 def test_nan_becomes_null(fitted):
     *_, mod = fitted
-    doc = model.Model(**{**mod.__dict__, "aic": float("nan")}).to_dict()
+    doc = io.model_to_dict(dataclasses.replace(mod, aic=float("nan")))
     assert doc["aic"] is None
     jsonschema.validate(doc, SCHEMA)
 
@@ -62,12 +66,12 @@ def test_nan_becomes_null(fitted):
 ])
 def test_from_dict_errors(fitted, change, problem):
     *_, mod = fitted
-    doc = mod.to_dict()
+    doc = io.model_to_dict(mod)
     doc.update(change)
     if change.get("theta", 0) is None:
         del doc["theta"]
     with pytest.raises(ModelError) as info:
-        model.Model.from_dict(doc, "m.json")
+        io.model_from_dict(doc, "m.json")
     assert info.value.problem == problem
     assert str(info.value) == f"m.json: {problem}"
 

@@ -207,7 +207,7 @@ def test_fixed_k_other_than_l_matches_reference():
                                                        windows="per-l"))
     ts = ref.valid_windows(ep, u, y, 2, 3)
     plain = ref.fit(u, y, ts, 2, 3)
-    assert got.n_windows == len(ts)
+    assert got.n_samples == len(ts)
     for r in got.search:
         assert r.log_det_R == pytest.approx(plain.log_det_R[r.n], rel=1e-8, abs=1e-9)
     np.testing.assert_allclose(got.canonical_correlations, plain.correlations, rtol=1e-8,

@@ -8,6 +8,7 @@ from typing import Any
 import pytest
 from test_classify import make_model
 
+from cvatool import io
 from cvatool.cli.reproduce_cmd import to_markdown
 from cvatool.reproduce import tables as rt
 
@@ -15,7 +16,7 @@ from cvatool.reproduce import tables as rt
 def fake_models(strategy: str, *, ball_l: int = 2, random_db: float = 10.0) -> dict[str, Any]:
     """Models shaped like the paper's: variance 1e4 and error variance set by the dB wanted."""
 
-    def model(agent: str, n: int, p: int, l: int, db: float) -> dict[str, Any]:
+    def model(agent: str, n: int, p: int, l: int, db: float) -> Any:
         m = make_model(agent, n=n, p=p, l=l, r_diag=[1e4 / 10 ** (db / 10)] * p,
                        variance=[1e4] * p)
         m["search"] = [
@@ -23,7 +24,7 @@ def fake_models(strategy: str, *, ball_l: int = 2, random_db: float = 10.0) -> d
              "selected": (lag, k) == (l, n)}
             for lag in range(1, l + 1) for k in range(1, 2 * lag + 1)
         ]
-        return m
+        return io.model_from_dict(m, f"{agent}.json")
 
     moving = strategy != "stationary"
     return {
@@ -103,9 +104,11 @@ def test_reasons_for_l_and_class() -> None:
 
     rows = [row("stationary", "line", 2, 1.25, "passive"), row("stationary", "goal", 1, 0.5,
                                                                  "stationary")]
-    models = {("stationary", "line"): {"options": {"threshold": 0.0}, "search": [
-        {"l": 1, "n": 1, "log_det_R": 21.5}, {"l": 1, "n": 4, "log_det_R": 4.47},
-        {"l": 2, "n": 5, "log_det_R": 3.23}]}}
+    line = {**make_model("line", n=5, p=4, l=2), "options": {"threshold": 0.0}, "search": [
+        {"l": 1, "k": 1, "n": 1, "log_det_R": 21.5, "aic": 0.0},
+        {"l": 1, "k": 1, "n": 4, "log_det_R": 4.47, "aic": 0.0},
+        {"l": 2, "k": 2, "n": 5, "log_det_R": 3.23, "aic": 0.0, "selected": True}]}
+    models = {("stationary", "line"): io.model_from_dict(line, "line.json")}
     checks = rt.check_expectations(rows, models)
     assert checks[0].detail.startswith(
         "line (stationary log): l=2, n/p=1.25 [at l=1 the smallest log|R| is 4.47 (n=4), "
@@ -133,13 +136,13 @@ def test_search_rows_keep_one_window_set_per_l() -> None:
                 "n_windows": 500 - 10 * int(windows[-1]), "windows": windows,
                 "selected": selected}
 
-    model = {"agent": "ball", "search": [
+    model = {**make_model("ball", n=2, p=2, l=2), "search": [
         row(1, 1, "valid@l=2"), row(1, 2, "valid@l=2"),
         row(2, 1, "valid@l=3"), row(2, 2, "valid@l=3"),
         row(2, 1, "valid@l=2"), row(2, 2, "valid@l=2", selected=True),
         row(3, 1, "valid@l=3"), row(3, 1, "valid@l=4"),
     ]}
-    rows = rt._search_rows(model)
+    rows = rt._search_rows(io.model_from_dict(model, "ball.json"))
     # l = 1: only one set; l = 2: the selected row's set; l = 3: its own windows
     assert [(r["l"], r["n"], r["n_windows"], r["selected"]) for r in rows] == [
         (1, 1, 480, False), (1, 2, 480, False),

@@ -22,12 +22,18 @@ def _run(args: list[str]):  # type: ignore[no-untyped-def]
 
 
 def _write_model(
-    folder: Path, agent: str, outputs: list[str], file_agent: str | None = None
+    folder: Path, agent: str, outputs: list[str], file_agent: str | None = None,
+    contract: str = "1",
 ) -> None:
+    """A CONTRACT 3 model file with a random estimator (what the learner uses)."""
     rng = np.random.default_rng(0)
     l_, m, p, n = 1, 2, len(outputs), 2
-    doc = {"contract": "1", "agent": agent, "inputs": ["u.v", "u.phi"], "outputs": outputs,
-           "l": l_, "k": 1, "n": n, "m": m, "p": p,
+    doc = {"contract": contract, "agent": agent, "inputs": ["u.v", "u.phi"], "outputs": outputs,
+           "l": l_, "k": 1, "n": n, "m": m, "p": p, "n_over_p": n / p, "n_samples": 100,
+           "theta": {"A": np.eye(n).tolist(), "B": np.zeros((n, m)).tolist(),
+                     "C": np.zeros((p, n)).tolist(), "D": np.zeros((p, m)).tolist()},
+           "noise_covariance": np.eye(p).tolist(), "canonical_correlations": [0.9, 0.5],
+           "search": [],
            "estimator": {"matrix": rng.normal(size=(n, l_ * (m + p))).tolist(),
                          "past_mean": np.zeros(l_ * (m + p)).tolist(),
                          "layout": "u(t-1..t-l),y(t-1..t-l)"},
@@ -82,6 +88,21 @@ def test_a_model_file_of_another_agent_is_a_one_line_error(tmp_path: Path) -> No
     assert res.exit_code == 1
     assert res.stderr == (f"cvatool: error: {tmp_path / 'line.json'}: is the model of agent "
                           f"'goal', expected 'line'\n")
+
+
+def test_learn_refuses_a_model_of_another_contract_version_as_classify_does(
+        tmp_path: Path) -> None:
+    # One loader for every command: a "contract": "99" model is refused by both.
+    _write_model(tmp_path, "ball", ["y.ball.xc", "y.ball.yc"], contract="99")
+    problem = "contract version '99' is not supported (expected '1')"
+    res = _run(["learn", "--task", "shoot", "--agents", "ball", "--models", str(tmp_path),
+                "--episodes", "1", "-o", str(tmp_path / "q.parquet")])
+    assert res.exit_code == 1
+    assert res.stderr == f"cvatool: error: {tmp_path / 'ball.json'}: {problem}\n"
+    res = _run(["classify", str(tmp_path / "ball.json")])
+    assert res.exit_code == 1
+    assert res.stderr == f"cvatool: error: {tmp_path / 'ball.json'}: {problem}\n"
+    assert not (tmp_path / "q.parquet").exists()
 
 
 def test_evaluate_a_file_that_is_not_a_qtable(tmp_path: Path) -> None:

@@ -9,7 +9,8 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from cvatool.rl.estimators import AgentEstimator
+from cvatool import io
+from cvatool.ident import Model, estimate_states
 from cvatool.rl.evaluate import GreedyQPolicy, wilson_interval
 from cvatool.rl.macro import MacroBatch, macro_transitions
 from cvatool.rl.qlearning import QLearner, QTable
@@ -87,12 +88,25 @@ def test_macro_batch_accumulates_like_the_offline_cut() -> None:
     assert mb.discount[0] == pytest.approx(0.9**3)
 
 
-def _toy_estimator(l_: int = 2) -> AgentEstimator:
+def _toy_doc(l_: int = 2) -> dict:
+    """A model document with a random estimator (the learner uses nothing else of it)."""
     rng = np.random.default_rng(0)
     m, p, n = 2, 2, 3
-    return AgentEstimator("ball", ("u.v", "u.phi"), ("y.ball.xc", "y.ball.yc"), l_, n,
-                          rng.normal(size=(n, l_ * (m + p))), rng.normal(size=l_ * (m + p)),
-                          np.zeros(p), np.ones(p), "0" * 64, "toy")
+    return {"contract": "1", "agent": "ball", "inputs": ["u.v", "u.phi"],
+            "outputs": ["y.ball.xc", "y.ball.yc"], "m": m, "p": p, "l": l_, "k": l_, "n": n,
+            "n_over_p": 1.5, "n_samples": 10,
+            "theta": {"A": np.eye(n).tolist(), "B": np.zeros((n, m)).tolist(),
+                      "C": np.zeros((p, n)).tolist(), "D": np.zeros((p, m)).tolist()},
+            "noise_covariance": np.eye(p).tolist(),
+            "estimator": {"matrix": rng.normal(size=(n, l_ * (m + p))).tolist(),
+                          "past_mean": rng.normal(size=l_ * (m + p)).tolist(),
+                          "layout": "u(t-1..t-l),y(t-1..t-l)"},
+            "canonical_correlations": [0.9, 0.5, 0.1], "search": [],
+            "input_mean": [0.0, 0.0], "output_mean": [0.0, 0.0], "output_variance": [1.0, 1.0]}
+
+
+def _toy_estimator(l_: int = 2) -> Model:
+    return io.model_from_dict(_toy_doc(l_), "toy", sha256="0" * 64)
 
 
 def test_cva_state_is_eq5_on_the_past_window_and_lost_when_incomplete() -> None:
@@ -105,7 +119,7 @@ def test_cva_state_is_eq5_on_the_past_window_and_lost_when_incomplete() -> None:
     mu = enc.mu(*_windows(enc, u, y))
     t = 3  # p(3) = [u(2); u(1); y(2); y(1)]
     past = np.concatenate([u[2], u[1], y[2], y[1]])
-    np.testing.assert_allclose(mu[t], est.matrix @ (past - est.past_mean))
+    np.testing.assert_allclose(mu[t], est.estimator @ (past - est.past_mean))
     assert np.isnan(mu[:2]).all()  # episode start: window incomplete
     assert np.isnan(mu[5]).all() and np.isfinite(mu[4]).all()  # y(4) NaN spoils only p(5), p(6)
     codes = enc.encode_log(u, y, np.zeros(6, dtype=int))
@@ -178,7 +192,8 @@ def test_qtable_round_trip_and_schema(tmp_path) -> None:  # type: ignore[no-unty
     assert back.table.q[ids[0], 3] == 0.25 and back.table.visits[ids[0], 3] == 7
     assert back.table.q[ids[1], 6] == -0.5 and back.table.visits[ids[1], 6] == 2
     assert isinstance(back.encoder, CVAEncoder)
-    np.testing.assert_array_equal(back.encoder.estimators[0].matrix, enc.estimators[0].matrix)
+    np.testing.assert_array_equal(back.encoder.models[0].estimator, enc.models[0].estimator)
+    assert back.encoder.models[0].sha256 == "0" * 64
 
 
 def test_current_table_carries_the_sims_policy_spec(tmp_path) -> None:  # type: ignore[no-untyped-def]
@@ -218,32 +233,16 @@ def test_wilson_interval_matches_the_formula() -> None:
     assert lo == 0.0 and hi == pytest.approx(1.959964**2 / (20 + 1.959964**2), rel=1e-6)
 
 
-def test_cva_state_matches_the_model_modules_estimate_states(tmp_path) -> None:  # type: ignore[no-untyped-def]
-    model_mod = pytest.importorskip("cvatool.ident.model")
+def test_cva_state_matches_the_model_modules_estimate_states() -> None:
+    # The encoder's running windows and the log's lagged rows give the same Eq. 5 states.
     est = _toy_estimator(l_=2)
-    doc = {"contract": "1", "agent": "ball", "inputs": list(est.inputs),
-           "outputs": list(est.outputs), "m": 2, "p": 2, "l": 2, "k": 2, "n": 3,
-           "n_over_p": 1.5, "n_samples": 10,
-           "theta": {"A": np.eye(3).tolist(), "B": np.zeros((3, 2)).tolist(),
-                     "C": np.zeros((2, 3)).tolist(), "D": np.zeros((2, 2)).tolist()},
-           "noise_covariance": np.eye(2).tolist(),
-           "estimator": {"matrix": est.matrix.tolist(), "past_mean": est.past_mean.tolist(),
-                         "layout": "u(t-1..t-l),y(t-1..t-l)"},
-           "canonical_correlations": [0.9, 0.5, 0.1], "search": [],
-           "input_mean": [0.0, 0.0], "output_mean": [0.0, 0.0], "output_variance": [1.0, 1.0]}
-    path = tmp_path / "ball.json"
-    path.write_text(json.dumps(doc))
-    try:
-        model = model_mod.load_model(path)
-    except Exception as err:  # the model module may require keys this toy lacks
-        pytest.skip(f"model module rejects the toy model: {err}")
     rng = np.random.default_rng(5)
     u = rng.integers(-1, 2, size=(40, 2)).astype(float)
     y = rng.normal(size=(40, 2))
     y[17] = np.nan
     episode = np.repeat([0, 1], 20)
     ours = CVAEncoder([est]).mu(*_windows_ep(CVAEncoder([est]), u, y, episode))
-    theirs = model_mod.estimate_states(model, u, y, episode)
+    theirs = estimate_states(est, u, y, episode)
     np.testing.assert_allclose(ours, theirs, equal_nan=True, atol=1e-12)
 
 
@@ -269,7 +268,7 @@ def test_inputs_at_mean_makes_mu_independent_of_the_actions() -> None:
     # mu(t+1) with every input at its mean: only the y blocks [y(t); y(t-1)] act
     t = 4
     past = np.concatenate([est.past_mean[:4], y[t], y[t - 1]])
-    np.testing.assert_allclose(mu1[t], est.matrix @ (past - est.past_mean))
+    np.testing.assert_allclose(mu1[t], est.estimator @ (past - est.past_mean))
 
 
 def test_min_hold_delays_the_decision_of_a_state_change() -> None:

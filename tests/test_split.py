@@ -10,6 +10,7 @@ import pytest
 
 from cvatool import io
 from cvatool.contract import Log
+from cvatool.ident import Model
 from cvatool.jobs.batch import run_ordered
 from cvatool.jobs.pipeline import identify_path
 from cvatool.jobs.split import anchor_ranges, identify_split
@@ -49,15 +50,15 @@ def log_path(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return path
 
 
-def _same_model(got: dict, want: dict) -> None:
-    assert (got["l"], got["n"], got["n_samples"]) == (want["l"], want["n"], want["n_samples"])
+def _same_model(got: Model, want: Model) -> None:
+    assert (got.l, got.n, got.n_samples) == (want.l, want.n, want.n_samples)
     rel = dict(rtol=1e-10, atol=1e-12)
-    for g, w in zip(got["search"], want["search"], strict=True):
-        assert (g["l"], g["n"], g["n_windows"]) == (w["l"], w["n"], w["n_windows"])
-        np.testing.assert_allclose([g["log_det_R"], g["aic"]], [w["log_det_R"], w["aic"]], **rel)
-    np.testing.assert_allclose(got["noise_covariance"], want["noise_covariance"], **rel)
-    np.testing.assert_allclose(got["canonical_correlations"], want["canonical_correlations"], **rel)
-    eig = [np.sort_complex(np.linalg.eigvals(np.array(d["theta"]["A"]))) for d in (got, want)]
+    for g, w in zip(got.search, want.search, strict=True):
+        assert (g.l, g.n, g.n_windows) == (w.l, w.n, w.n_windows)
+        np.testing.assert_allclose([g.log_det_R, g.aic], [w.log_det_R, w.aic], **rel)
+    np.testing.assert_allclose(got.noise_covariance, want.noise_covariance, **rel)
+    np.testing.assert_allclose(got.canonical_correlations, want.canonical_correlations, **rel)
+    eig = [np.sort_complex(np.linalg.eigvals(d.A)) for d in (got, want)]
     np.testing.assert_allclose(eig[0], eig[1], **rel)
 
 
@@ -92,7 +93,8 @@ def test_dask_local_cluster_equals_local(log_path: Path, tmp_path: Path) -> None
     for lo, re_ in zip(local, remote, strict=True):
         assert lo is not None and re_ is not None and lo.log == re_.log
         for a, b in zip(lo.agents, re_.agents, strict=True):
-            assert a.model == b.model
+            assert a.model is not None and b.model is not None
+            assert io.model_to_dict(a.model) == io.model_to_dict(b.model)
     split = identify_split(str(log_path), 3, executor="dask", jobs=2)
     for got, want in zip(split.agents, local[0].agents, strict=True):  # type: ignore[union-attr]
         _same_model(got.model, want.model)  # type: ignore[arg-type]

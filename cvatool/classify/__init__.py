@@ -23,7 +23,6 @@ from .space import (
     classify_models,
     classify_point,
     classify_points,
-    load_model_file,
     predictability_db,
 )
 
@@ -38,7 +37,6 @@ __all__ = [
     "classify_models",
     "classify_point",
     "classify_points",
-    "load_model_file",
     "load_prototypes",
     "predictability_db",
 ]

@@ -50,8 +50,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from ..errors import ModelError, OptionError
-from ..ident.model import Model, load_model
+from ..errors import OptionError
+from ..ident.model import Identification
 from .prototypes import CLASSES, DEFAULT_PROTOTYPES, Prototype
 
 __all__ = [
@@ -61,7 +61,6 @@ __all__ = [
     "classify_models",
     "classify_point",
     "classify_points",
-    "load_model_file",
     "predictability_db",
 ]
 
@@ -79,8 +78,8 @@ gives no number ("the prediction error is much smaller than that of random
 walk"); recalibrate with ``--mover-threshold`` for other data.
 """
 
-ModelLike = Model | Mapping[str, Any]
-"""A :class:`cvatool.ident.model.Model`, or its CONTRACT 3 JSON object."""
+ModelLike = Identification | Mapping[str, Any]
+"""A model (:class:`cvatool.ident.model.Identification` or ``Model``), or its CONTRACT 3 JSON."""
 
 
 def _check_scale(scale: tuple[float, float]) -> tuple[float, float]:
@@ -194,9 +193,9 @@ def classify_model(
 
     Parameters
     ----------
-    model : Model or mapping
-        A :class:`cvatool.ident.model.Model`, or its CONTRACT 3 JSON object (read
-        with :meth:`cvatool.ident.model.Model.from_dict`, which checks it).
+    model : Identification, Model or mapping
+        A model, or its CONTRACT 3 JSON object (checked by the one model
+        loader, :func:`cvatool.io.model_from_dict`).
     prototypes, scale
         As in :func:`classify_points`.
     mover_threshold_db : float
@@ -220,9 +219,10 @@ def classify_model(
     ModelError
         If the JSON object is not a valid CONTRACT 3 model.
     """
-    if not isinstance(model, Model):
-        doc = dict(model) if isinstance(model, Mapping) else model  # from_dict rejects the rest
-        model = Model.from_dict(doc, "<memory>" if source is None else str(source))
+    if not isinstance(model, Identification):
+        from ..io import model_from_dict
+
+        model = model_from_dict(model, "<memory>" if source is None else str(source))
     n, p, lag = model.n, model.p, model.l
     n_over_p = n / p
     proto, dist = classify_point(n_over_p, lag, prototypes, scale=scale)
@@ -268,19 +268,3 @@ def classify_models(
         classify_model(m, prototypes, scale=scale, mover_threshold_db=mover_threshold_db)
         for m in models
     ]
-
-
-def load_model_file(path: str | Path) -> Model:
-    """Read a model JSON file (CONTRACT 3) with :func:`cvatool.ident.model.load_model`.
-
-    Raises
-    ------
-    ModelError
-        Missing file, a folder, unreadable, not JSON, or not a valid model.
-    """
-    p = Path(path)
-    if not p.exists():
-        raise ModelError(p, "no such file")
-    if p.is_dir():
-        raise ModelError(p, "is a folder, not a model file")
-    return load_model(p)

@@ -39,12 +39,6 @@ TABLE_FORMATS = (".csv", ".parquet", ".pq", ".jsonl")
 DEFAULT_PLOT_NAME = "classification.png"
 
 
-def _json_safe(value: Any) -> Any:
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
-
-
 def _show_table(rows: list[dict[str, Any]]) -> None:
     table = Table(title="Classification in (n/p, l)")
     for name, justify in (
@@ -111,7 +105,7 @@ def _rows_from_inputs(
     for path in paths:
         if path.lower().endswith(".json"):
             try:
-                model = cl.load_model_file(Path(path))
+                model = io.read_model(path)
             except CvatoolError as err:
                 failed.append((path, str(err)))
                 continue
@@ -238,7 +232,7 @@ def classify_command(
 
     if json_lines:
         for r in rows:
-            sys.stdout.write(json.dumps({k: _json_safe(v) for k, v in r.items()}) + "\n")
+            sys.stdout.write(json.dumps(io.json_safe(r)) + "\n")
         for item, problem in failed:
             sys.stdout.write(json.dumps({"log": item, "error": problem}) + "\n")
     else:

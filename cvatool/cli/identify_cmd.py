@@ -12,6 +12,7 @@ import typer
 from rich.table import Table
 
 from .. import io
+from ..ident.model import Model
 from ..jobs.batch import Outcome, expand_paths, run_ordered
 from ..jobs.pipeline import LogResult, identify_path
 from ._app import app, error_line, reported_errors, stdout_console
@@ -45,36 +46,36 @@ def _fmt(x: Any) -> str:
     return f"{x:.4g}"
 
 
-def render_model(doc: dict[str, Any], log: str) -> None:
+def render_model(model: Model, log: str) -> None:
     """Print one agent's search table (the paper's Tables 1-2) and its selection."""
     console = stdout_console()
     table = Table(
-        title=f"{log}: {doc['agent']}  (m={doc['m']}, p={doc['p']})", title_justify="left"
+        title=f"{log}: {model.agent}  (m={model.m}, p={model.p})", title_justify="left"
     )
     for name in ("l", "k", "n", "log|R|", "AIC", "windows", ""):
         table.add_column(name, justify="right" if name not in ("windows", "") else "left")
     last_l = None
-    for row in doc["search"]:
-        if last_l is not None and row["l"] < last_l:
+    for row in model.search:
+        if last_l is not None and row.l < last_l:
             # The search is over; what follows is the chosen l refitted on all its windows.
             table.add_section()
         table.add_row(
-            str(row["l"]) if row["l"] != last_l else "",
-            str(row["k"]) if row["l"] != last_l else "",
-            str(row["n"]),
-            _fmt(row["log_det_R"]),
-            _fmt(row["aic"]),
-            f"{row.get('n_windows', '')} {row.get('windows', '')}".strip(),
-            "*" if row["selected"] else "",
+            str(row.l) if row.l != last_l else "",
+            str(row.k) if row.l != last_l else "",
+            str(row.n),
+            _fmt(row.log_det_R),
+            _fmt(row.aic),
+            " ".join(str(v) for v in (row.n_windows, row.windows) if v is not None),
+            "*" if row.selected else "",
         )
-        last_l = row["l"]
+        last_l = row.l
     console.print(table)
     console.print(
-        f"selected l={doc['l']} n={doc['n']} n/p={doc['n_over_p']:.3g} "
-        f"log|R|={_fmt(doc.get('log_det_R'))} on {doc['n_samples']} windows "
-        f"({doc.get('skipped_windows', 0)} skipped for NaN)"
+        f"selected l={model.l} n={model.n} n/p={model.n_over_p:.3g} "
+        f"log|R|={_fmt(model.log_det_R)} on {model.n_samples} windows "
+        f"({model.skipped_windows} skipped for NaN)"
     )
-    for note in doc.get("notes", []) or []:
+    for note in model.notes:
         console.print(f"  {note}", style="dim")
 
 
@@ -97,7 +98,7 @@ def _emit(outcome: Outcome[LogResult], as_json: bool) -> bool:
             continue
         assert res.model is not None
         if as_json:
-            line = {"log": outcome.item, **res.model}
+            line = {"log": outcome.item, **io.model_to_dict(res.model)}
             if res.path is not None:
                 line["model_file"] = res.path
             typer.echo(json.dumps(line))

@@ -10,7 +10,7 @@ from rich.table import Table
 
 from .. import io
 from ..errors import LogError
-from ..ident.model import Model, load_model
+from ..ident.model import Model
 from ..ident.predict import prediction_table, summarize_errors
 from ._app import app, reported_errors, stdout_console
 
@@ -56,7 +56,7 @@ def predict(
     with reported_errors():
         if plot is not None and plot.suffix.lower() not in PLOT_SUFFIXES:
             raise LogError(plot, "unknown plot extension (use .png, .svg or .pdf)")
-        model = load_model(model_file)
+        model = io.read_model(model_file)
     failed = False
     for log in paths:
         try:

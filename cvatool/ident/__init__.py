@@ -14,6 +14,8 @@ The pipeline, in module order::
     agents      every agent of a log in one pass: identify_log, identify_chunks
     predict     a model's one-step predictions over a log, and their errors
 
+The names below are imported on first use.
+
 Examples
 --------
 >>> import numpy as np
@@ -27,12 +29,23 @@ Examples
 
 from __future__ import annotations
 
-from .agents import AgentStats, accumulate_agents, identify_chunks, identify_log, search_agents
-from .cva import accumulate
-from .model import Identification, Model, estimate_states, predict
-from .options import SearchOptions, SearchRow
-from .procedure import identify, search
-from .windows import WindowStats
+from typing import TYPE_CHECKING
+
+from .._lazy import lazy_exports
+
+if TYPE_CHECKING:
+    from .agents import (
+        AgentStats,
+        accumulate_agents,
+        identify_chunks,
+        identify_log,
+        search_agents,
+    )
+    from .cva import accumulate
+    from .model import Identification, Model, estimate_states, past_states, predict
+    from .options import SearchOptions, SearchRow
+    from .procedure import identify, search
+    from .windows import WindowStats
 
 __all__ = [
     "AgentStats",
@@ -47,7 +60,18 @@ __all__ = [
     "identify",
     "identify_chunks",
     "identify_log",
+    "past_states",
     "predict",
     "search",
     "search_agents",
 ]
+
+_MODULES = {
+    "AgentStats": ".agents", "accumulate_agents": ".agents", "identify_chunks": ".agents",
+    "identify_log": ".agents", "search_agents": ".agents", "accumulate": ".cva",
+    "Identification": ".model", "Model": ".model", "estimate_states": ".model",
+    "past_states": ".model", "predict": ".model", "SearchOptions": ".options",
+    "SearchRow": ".options", "identify": ".procedure", "search": ".procedure",
+    "WindowStats": ".windows",
+}
+__getattr__, __dir__ = lazy_exports(__name__, _MODULES)

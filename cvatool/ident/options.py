@@ -84,13 +84,27 @@ class SearchOptions:
 
 @dataclass(frozen=True)
 class SearchRow:
-    """One row of the search table (paper Tables 1-2)."""
+    """One row of the search table (paper Tables 1-2).
+
+    Attributes
+    ----------
+    l, k, n : int
+        Horizons and order.
+    log_det_R, aic : float
+        log|R| and AIC of Eq. 6 for this (l, n).
+    n_windows : int or None
+        The windows N' it was computed on (None: not recorded in a model file).
+    windows : str or None
+        Which window set (``valid@l=<l'>``; None: not recorded).
+    selected : bool
+        The chosen model (the paper's ``*``).
+    """
 
     l: int
     k: int
     n: int
     log_det_R: float
     aic: float
-    n_windows: int
-    windows: str
+    n_windows: int | None = None
+    windows: str | None = None
     selected: bool = False

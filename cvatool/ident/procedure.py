@@ -223,8 +223,9 @@ def run_search(stats: cva.WindowStats, opts: SearchOptions, agent: str,
     k_sel = opts.k_of(l_sel)
     skipped = stats.n_episode_windows(l_sel, k_sel) - stats.n_windows(l_sel, k_sel)
     return Identification(
-        l=l_sel, k=k_sel, n=n_sel, m=e.m, q=e.q, A=fit.A, B=fit.B, C=fit.C, D=fit.D,
-        noise_covariance=fit.R, log_det_R=row.log_det_R, aic=row.aic, n_windows=ws.count,
+        agent=agent, inputs=tuple(names_u), outputs=tuple(names_y),
+        l=l_sel, k=k_sel, n=n_sel, A=fit.A, B=fit.B, C=fit.C, D=fit.D,
+        noise_covariance=fit.R, log_det_R=row.log_det_R, aic=row.aic, n_samples=ws.count,
         windows=ws.label, canonical_correlations=cf.correlations.copy(),
         estimator=cf.state_matrix[:n_sel].copy(), past_mean=cf.past_mean.copy(),
         input_mean=ws.mean[ui].copy(), output_mean=ws.mean[yi].copy(),
@@ -248,7 +249,7 @@ def identify(u: ArrayLike, y: ArrayLike, episode: ArrayLike | None = None,
         Episode of each row (default: one episode).
     options : SearchOptions, optional
     agent, inputs, outputs
-        Names for error messages.
+        The model's names (defaults ``agent``, ``u.0``, ..., ``y.agent.0``, ...).
     """
     opts = options or SearchOptions()
     ua = np.asarray(u, dtype=np.float64)
@@ -273,7 +274,8 @@ def search(stats: cva.WindowStats, options: SearchOptions | None = None, *,
         ``options.horizons()``.
     options : SearchOptions, optional
     agent, inputs, outputs
-        Names used in error messages (defaults ``u.0``, ``y.0``, ...).
+        The names the model carries and error messages use (defaults ``agent``,
+        ``u.0``, ..., ``y.<agent>.0``, ...).
 
     Returns
     -------
@@ -291,6 +293,11 @@ def search(stats: cva.WindowStats, options: SearchOptions | None = None, *,
         raise OptionError("options", f"l <= {big_l}, k <= {big_k}",
                           f"within the statistics' l <= {stats.l_max}, k <= {stats.k_max}")
     names_u = list(inputs) if inputs is not None else [f"u.{i}" for i in range(stats.m)]
-    names_y = list(outputs) if outputs is not None else [f"y.{i}" for i in range(stats.q)]
+    names_y = (list(outputs) if outputs is not None
+               else [f"y.{agent}.{i}" for i in range(stats.q)])
+    if len(names_u) != stats.m or len(names_y) != stats.q:
+        raise OptionError("inputs", names_u, f"{stats.m} input and {stats.q} output names",
+                          f"{len(names_u)} inputs and {len(names_y)} outputs named for "
+                          f"m={stats.m}, p={stats.q}")
     with single_blas_thread():  # small matrices only: BLAS threads cost, never help
         return run_search(stats, opts, agent, names_u, names_y)

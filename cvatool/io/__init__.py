@@ -1,4 +1,4 @@
-"""The log layer: read, stream and write logs in the contract's Parquet and MCAP forms.
+"""Files in the contract's forms: logs (Parquet, MCAP), model files, result tables.
 
 Every reader returns (or yields) the contract table of ``CONTRACT.md``
 section 1 and raises :class:`~cvatool.errors.LogError` with a short message for
@@ -9,7 +9,8 @@ The low-level reader of every format is :func:`iter_batches`: a stream of
 column = not observed, like NaN).  :func:`iter_chunks` (DataFrames) and
 :func:`read_log` (a :class:`~cvatool.contract.Log`) are built on it, and
 :func:`batch_matrix` / :func:`batch_arrays` turn a batch into numpy without
-pandas.
+pandas.  :func:`read_model` / :func:`write_model` are the one reader and
+writer of model files (CONTRACT 3).
 
 Examples
 --------
@@ -36,6 +37,8 @@ from . import parquet
 from ._atomic import atomic_output, save_figure, write_json_atomic, write_table
 from ._batches import batch_arrays, batch_matrix, concat_batches, frame_to_batch
 from ._detect import STDIN, format_for_output, open_log
+from ._json import json_safe
+from ._model import model_from_dict, model_to_dict, read_model, write_model
 from ._select import Selection, column_globs, select, split_globs
 from ._summary import ColumnSummary, LogSummary, summarize
 from ._validate import RowChecker, check_names, conform
@@ -56,8 +59,12 @@ __all__ = [
     "column_globs",
     "iter_batches",
     "iter_chunks",
+    "json_safe",
+    "model_from_dict",
+    "model_to_dict",
     "read_columns",
     "read_log",
+    "read_model",
     "save_figure",
     "select",
     "split_globs",
@@ -65,6 +72,7 @@ __all__ = [
     "write_json_atomic",
     "write_log",
     "write_log_format",
+    "write_model",
     "write_table",
 ]
 

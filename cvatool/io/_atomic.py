@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from ..errors import LogError
+from ._json import json_safe
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -63,13 +64,6 @@ def atomic_output(path: str | Path) -> Iterator[Path]:
         raise
 
 
-def _json_default(obj: Any) -> Any:
-    tolist = getattr(obj, "tolist", None)
-    if callable(tolist):  # numpy arrays and scalars
-        return tolist()
-    raise TypeError(f"{type(obj).__name__} is not JSON serializable")
-
-
 def write_json_atomic(path: str | Path, obj: Any) -> None:
     """Write ``obj`` as one indented JSON document, atomically.
 
@@ -85,7 +79,7 @@ def write_json_atomic(path: str | Path, obj: Any) -> None:
     TypeError
         ``obj`` holds something JSON cannot represent.
     """
-    text = json.dumps(obj, indent=2, allow_nan=False, default=_json_default) + "\n"
+    text = json.dumps(json_safe(obj, strict=True), indent=2) + "\n"
     with atomic_output(path) as tmp:
         tmp.write_text(text, encoding="utf-8")
 

@@ -1,21 +1,25 @@
-"""Per-log jobs: read one log, identify its agents, write the model files.
+"""The one identify path: a log in, one :class:`~cvatool.ident.model.Model` (or error) per agent.
 
-These are the units of work that the batch runner (:mod:`cvatool.jobs.batch`)
-sends to processes or to a Dask cluster, so they take and return only
-picklable, JSON-ready values.  They touch files only through :mod:`cvatool.io`.
+:func:`identify_path` reads a log file (or takes a log in memory), identifies
+every agent in one pass, and returns a :class:`LogResult` of dataclasses; with
+``out_dir`` it writes each model with :func:`cvatool.io.write_model`.  The
+``identify`` and ``classify`` commands, the row-range split (through
+:func:`result_of`) and the reproductions all go through it.  Its results are
+picklable, so the batch runner (:mod:`cvatool.jobs.batch`) can send it to
+processes or to a Dask cluster.  Files are touched only through
+:mod:`cvatool.io`.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 from .. import io
-from ..contract import agent_names, input_columns
+from ..contract import Log, agent_names, input_columns
 from ..errors import IdentificationError, LogError
-from ..ident.agents import Result, identify_chunks
+from ..ident.agents import Columns, Result, identify_chunks, log_chunks
 from ..ident.model import Model
 from ..ident.options import SearchOptions
 
@@ -24,12 +28,26 @@ __all__ = ["AgentResult", "LogResult", "identify_path", "model_path"]
 
 @dataclass(frozen=True)
 class AgentResult:
-    """One agent of one log: its model document, or why it could not be identified."""
+    """One agent of one log: its model, or why it could not be identified.
+
+    Attributes
+    ----------
+    agent : str
+    model : Model or None
+        The identified model (None when it failed).
+    error : str or None
+        The one-line reason, naming the log and the agent.
+    path : str or None
+        The model file written (with ``out_dir``).
+    problem : str or None
+        The reason alone (``error`` without the log and the agent).
+    """
 
     agent: str
-    model: dict[str, Any] | None = None
+    model: Model | None = None
     error: str | None = None
     path: str | None = None
+    problem: str | None = None
 
 
 @dataclass(frozen=True)
@@ -59,7 +77,7 @@ def model_path(out_dir: str | Path, log: str, agent: str, nested: bool) -> Path:
 
 
 def identify_path(
-    log: str,
+    log: str | Path | Log,
     *,
     columns: Sequence[str] | None = None,
     agents: Sequence[str] | None = None,
@@ -72,10 +90,12 @@ def identify_path(
 
     Parameters
     ----------
-    log : str
-        Path of a Parquet or MCAP log, or ``-`` for stdin.
+    log : str, Path or Log
+        Path of a Parquet or MCAP log (streamed), ``-`` for stdin, or a log in
+        memory (its ``source`` names it).
     columns : sequence of str, optional
-        Column globs to read (``--inputs``/``--agent``/``--outputs``).
+        Column globs to read (the inputs, agents and outputs selected); not
+        used for a log in memory.
     agents : sequence of str, optional
         The agents to identify (default: every agent among the columns read).
     options : SearchOptions, optional
@@ -96,44 +116,44 @@ def identify_path(
     LogError
         The log cannot be read, or has no inputs or no agents to identify.
     """
-    chunks = map(io.batch_arrays, io.iter_batches(log, columns=columns, chunk_rows=chunk_rows))
+    if isinstance(log, Log):
+        source = log.source
+        chunks: Iterator[Columns] = iter(log_chunks(log, chunk_rows))
+    else:
+        source = str(log)
+        chunks = map(io.batch_arrays, io.iter_batches(log, columns=columns,
+                                                      chunk_rows=chunk_rows))
     first = next(chunks, None)
     if first is None:
-        raise LogError(log, "the log has no rows")
-    names = list(first)
-    _check_columns(log, names, agents)
+        raise LogError(source, "the log has no rows")
+    _check_columns(source, list(first), agents)
 
-    def all_chunks() -> Any:
+    def all_chunks() -> Iterable[Columns]:
         yield first
         yield from chunks
 
     results = identify_chunks(all_chunks(), agents=agents, options=options)
-    outputs = {a: [c for c in names if c.startswith(f"y.{a}.")] for a in results}
-    return result_of(log, input_columns(names), outputs, results, out_dir, nested)
+    return result_of(source, results, out_dir, nested)
 
 
 def result_of(
     log: str,
-    inputs: Sequence[str],
-    outputs: dict[str, list[str]],
     results: Result,
     out_dir: str | Path | None = None,
     nested: bool = False,
 ) -> LogResult:
-    """Model documents (written to ``out_dir`` if given) or errors, per agent of one log."""
+    """The models (written to ``out_dir`` if given) or errors, per agent of one log."""
     out: list[AgentResult] = []
     for agent, res in results.items():
         if isinstance(res, IdentificationError):
-            out.append(AgentResult(agent, error=f"{log}: {res}"))
+            out.append(AgentResult(agent, error=f"{log}: {res}", problem=res.problem))
             continue
-        model = Model.from_identification(res, agent, inputs, outputs[agent], source=log)
-        doc = model.to_dict()
+        model = Model.of(res, source=log)
         target = None
         if out_dir is not None:
             target = model_path(out_dir, log, agent, nested)
-            target.parent.mkdir(parents=True, exist_ok=True)
-            io.write_json_atomic(target, doc)
-        out.append(AgentResult(agent, model=doc, path=None if target is None else str(target)))
+            io.write_model(model, target)
+        out.append(AgentResult(agent, model=model, path=None if target is None else str(target)))
     return LogResult(log, out)
 
 

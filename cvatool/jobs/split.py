@@ -143,7 +143,7 @@ def identify_split(
             raise CvatoolError(outcome.error or f"{log}: rows {outcome.item} failed")
         merged = outcome.value if merged is None else merged.merge(outcome.value)
     assert merged is not None
-    return result_of(log, merged.inputs, merged.outputs, search_agents(merged, opts), out_dir)
+    return result_of(log, search_agents(merged, opts), out_dir)
 
 
 def _accumulate_part(log: str, key: str, **kw: Any) -> AgentStats:

@@ -12,6 +12,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from ..ident.model import Identification
 from .paper import FAR_LESS_PREDICTABLE_DB, STRATEGIES
 
 __all__ = ["Expectation", "check_expectations", "row_of"]
@@ -46,27 +47,27 @@ def _detail(bad: Sequence[str], good: Sequence[str]) -> str:
     return "; ".join(bad) + (f" -- as expected: {'; '.join(good)}" if good else "")
 
 
-def _why_not_l1(model: Mapping[str, Any] | None) -> str:
+def _why_not_l1(model: Identification | None) -> str:
     """Why the search left l = 1: its smallest log|R| against the threshold."""
-    rows = [r for r in (model or {}).get("search", []) if int(r["l"]) == 1]
-    if not rows:
+    rows = [r for r in (model.search if model is not None else ()) if r.l == 1]
+    if not rows or model is None:
         return ""
-    best = min(rows, key=lambda r: float(r["log_det_R"]))
-    threshold = float((model or {}).get("options", {}).get("threshold", 0.0))
-    return (f" [at l=1 the smallest log|R| is {float(best['log_det_R']):.2f} (n={best['n']})"
+    best = min(rows, key=lambda r: r.log_det_R)
+    threshold = model.options.threshold if model.options is not None else 0.0
+    return (f" [at l=1 the smallest log|R| is {best.log_det_R:.2f} (n={best.n})"
             f", not below the threshold {threshold:g}]")
 
 
 def check_expectations(
     classification: Sequence[Mapping[str, Any]],
-    models: Mapping[tuple[str, str], Mapping[str, Any]] | None = None,
+    models: Mapping[tuple[str, str], Identification] | None = None,
 ) -> list[Expectation]:
     """Check issue 5's expectations on the classification rows of the four logs.
 
     The rows need ``strategy``, ``agent``, ``l``, ``n_over_p``, ``class``,
     ``prototype``, ``distance`` and ``predictability``.  An agent missing from
     a log (not identified) makes the expectation that needs it not met, saying
-    so.  With ``models`` (``(strategy, agent) -> model dict``), an agent not at
+    so.  With ``models`` (``(strategy, agent) -> model``), an agent not at
     l = 1 where expected gets the reason from its search table.
     """
     out: list[Expectation] = []

@@ -9,10 +9,9 @@ paper's numbers beside ours.
 
 from __future__ import annotations
 
-import json
 import tempfile
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -32,19 +31,15 @@ def identify_models(task: str, folder: Path, *, steps: int = 10_000, episodes: i
     """Simulate an explore log and write the task's agents' models to ``folder``."""
     from .. import sim
     from ..errors import IdentificationError
-    from ..ident.agents import identify_log
-    from ..ident.model import Model
+    from ..jobs.pipeline import identify_path
 
     log = sim.run(task="explore", opponent=EXPLORE_OPPONENT[task], episodes=episodes,
                   steps=steps, seed=seed)
-    folder.mkdir(parents=True, exist_ok=True)
-    results = identify_log(log, agents=list(TASK_AGENTS[task]))
-    for agent, result in results.items():
-        if isinstance(result, IdentificationError):
-            raise result
-        model = Model.from_identification(result, agent, log.inputs, log.outputs(agent),
-                                          source=f"sim explore seed {seed}")
-        (folder / f"{agent}.json").write_text(json.dumps(model.to_dict()), encoding="utf-8")
+    log = replace(log, source=f"sim explore seed {seed}")
+    result = identify_path(log, agents=list(TASK_AGENTS[task]), out_dir=folder)
+    for res in result.agents:
+        if res.model is None:
+            raise IdentificationError(res.agent, str(res.problem))
     return folder
 
 

@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from ..classify import DEFAULT_PROTOTYPES, MOVER_THRESHOLD_DB, classify_model
+from ..ident.model import Identification
 from .expectations import Expectation, check_expectations, row_of
 from .paper import (
     FAR_LESS_PREDICTABLE_DB,
@@ -85,37 +86,36 @@ class Reproduction:
     paper_table3: tuple[dict[str, Any], ...] = PAPER_TABLE3
 
 
-Identifier = Callable[[Any], Mapping[str, Mapping[str, Any] | str]]
-"""A function from a log to ``{agent: model dict, or the failure reason}``."""
+Identifier = Callable[[Any], Mapping[str, Identification | str]]
+"""A function from a log to ``{agent: its model, or the failure reason}``."""
 
 
-def _search_rows(model: Mapping[str, Any]) -> list[dict[str, Any]]:
+def _search_rows(model: Identification) -> list[dict[str, Any]]:
     """The model's search rows, one per (l, n), as in the paper's Tables 1-2.
 
     The paired search (NOTES 11) evaluates an l on several window sets
     (``windows``); per l this keeps one set: the one holding the selected row,
     else the l's own windows (``valid@l=<l>``), else the first listed.
     """
-    search = list(model.get("search", []))
-    chosen: dict[int, Any] = {}
+    search = model.search
+    chosen: dict[int, str | None] = {}
     for r in search:
-        if r.get("selected"):
-            chosen[int(r["l"])] = r.get("windows")
+        if r.selected:
+            chosen[r.l] = r.windows
     for r in search:
-        lag = int(r["l"])
-        if lag not in chosen and r.get("windows") == f"valid@l={lag}":
-            chosen[lag] = r.get("windows")
+        if r.l not in chosen and r.windows == f"valid@l={r.l}":
+            chosen[r.l] = r.windows
     for r in search:
-        chosen.setdefault(int(r["l"]), r.get("windows"))
+        chosen.setdefault(r.l, r.windows)
     rows = []
     for r in search:
-        if r.get("windows") != chosen[int(r["l"])]:
+        if r.windows != chosen[r.l]:
             continue
-        row = {"agent": model["agent"], "l": int(r["l"]), "n": int(r["n"]),
-               "log_det_R": float(r["log_det_R"]), "aic": float(r["aic"]),
-               "selected": bool(r.get("selected", False))}
-        if "n_windows" in r:
-            row["n_windows"] = int(r["n_windows"])
+        row: dict[str, Any] = {"agent": model.agent, "l": r.l, "n": r.n,
+                               "log_det_R": float(r.log_det_R), "aic": float(r.aic),
+                               "selected": r.selected}
+        if r.n_windows is not None:
+            row["n_windows"] = r.n_windows
         rows.append(row)
     return sorted(rows, key=lambda r: (r["l"], r["n"]))
 
@@ -157,7 +157,7 @@ def reproduce_tables(
         log, e.g. ``robot.steer_deg=5``; recorded in the result's settings.
     simulate, identify : callable, optional
         Replace the simulator ``(strategy, steps, seed, episodes) -> Log`` or the
-        identification ``log -> {agent: model dict | failure reason}`` (tests).
+        identification ``log -> {agent: model | failure reason}`` (tests).
 
     Returns
     -------
@@ -166,7 +166,7 @@ def reproduce_tables(
     simulate = simulate or functools.partial(_simulate, overrides=tuple(overrides))
     identify = identify or _identify
     classification: list[dict[str, Any]] = []
-    models: dict[tuple[str, str], Mapping[str, Any]] = {}
+    models: dict[tuple[str, str], Identification] = {}
     failures: list[str] = []
     for strategy in strategies:
         log = simulate(strategy, steps, seed, episodes)
@@ -184,7 +184,7 @@ def reproduce_tables(
         m = models.get((first, agent))
         if m is not None:
             # The paper's l (1), and our selected l when it differs.
-            table1 += [r for r in _search_rows(m) if r["l"] in (1, int(m["l"]))]
+            table1 += [r for r in _search_rows(m) if r["l"] in (1, m.l)]
     ball = models.get((first, "ball"))
     table2 = _search_rows(ball) if ball is not None else []
     table3 = []
@@ -229,20 +229,11 @@ def _simulate(strategy: str, steps: int, seed: int, episodes: int,
                    seed=seed, settings=settings)
 
 
-def _identify(log: Any) -> dict[str, Mapping[str, Any] | str]:
-    from ..errors import IdentificationError
-    from ..ident.agents import identify_log
-    from ..ident.model import Model
+def _identify(log: Any) -> dict[str, Identification | str]:
+    from ..jobs.pipeline import identify_path
 
-    out: dict[str, Mapping[str, Any] | str] = {}
-    for agent, result in identify_log(log).items():
-        if isinstance(result, IdentificationError):
-            out[agent] = result.problem
-        else:
-            model = Model.from_identification(result, agent, log.inputs, log.outputs(agent),
-                                              source=log.source)
-            out[agent] = model.to_dict()
-    return out
+    return {a.agent: a.model if a.model is not None else str(a.problem)
+            for a in identify_path(log).agents}
 
 
 # --- side by side with the paper --------------------------------------------------------------

@@ -5,7 +5,7 @@ Public API::
     quantize(x, edges) / PAPER_BINS / LOST      the paper's 5 cells at -2, -1, 1, 2; NaN -> LOST
     CVAEncoder, CurrentEncoder, DiscreteEncoder state kinds cva / current / discrete
     StateStream                                 running windows for batched environments
-    load_task_models(folder, task, agents)      <agent>.json estimators of a task's agents
+    load_task_models(folder, task, agents)      the <agent>.json models of a task's agents
     macro_transitions(...) / MacroBatch         held actions as semi-MDP transitions
     QLearner / QTable                           Eq. 9 with the semi-MDP target, alpha = visits^-p
     OnlineQLearning(encoder, ...).fit(env)      batched online learning in VecSoccerEnv
@@ -20,7 +20,7 @@ References: Watkins (1989); Bradtke & Duff (1995); Sutton, Precup & Singh (1999)
 
 from __future__ import annotations
 
-from .estimators import TASK_AGENTS, AgentEstimator, load_task_models
+from .estimators import TASK_AGENTS, load_task_models
 from .evaluate import Evaluation, GreedyQPolicy, evaluate_policy, wilson_interval
 from .macro import MacroBatch, MacroTransitions, macro_transitions
 from .offline import OfflineQ
@@ -34,7 +34,6 @@ __all__ = [
     "LOST",
     "PAPER_BINS",
     "TASK_AGENTS",
-    "AgentEstimator",
     "CVAEncoder",
     "CurrentEncoder",
     "DiscreteEncoder",

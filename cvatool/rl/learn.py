@@ -20,7 +20,8 @@ from numpy.typing import NDArray
 
 from .. import __version__
 from ..errors import LogError, ModelError, OptionError
-from .estimators import AgentEstimator, load_task_models, task_agents
+from ..ident.model import Model
+from .estimators import load_task_models, task_agents
 from .macro import DEFAULT_MAX_HOLD, MacroTransitions, macro_transitions
 from .offline import OfflineQ
 from .online import SIM_ACTIONS, OnlineQLearning
@@ -52,7 +53,7 @@ def make_encoder(
     remember_lost: bool = False,
     current_data: NDArray[np.float64] | None = None,
     dims: Mapping[str, int] | None = None,
-) -> tuple[StateEncoder, list[AgentEstimator]]:
+) -> tuple[StateEncoder, list[Model]]:
     """Build the state encoder of ``task``.
 
     ``cva`` needs the models; ``current`` standardizes with ``current_data``
@@ -71,16 +72,15 @@ def make_encoder(
     if unknown:
         raise OptionError("dims", unknown, [e.agent for e in ests],
                           f"names agents {unknown} that are not in the state")
-    ests = [e.truncated(min(dims[e.agent], e.n)) if dims and e.agent in dims else e
-            for e in ests]
     if kind == "cva":
-        return CVAEncoder(ests, bins, use_current_frame, inputs_at_mean, remember_lost), ests
+        encoder = CVAEncoder(ests, bins, use_current_frame, inputs_at_mean, remember_lost, dims)
+        return encoder, ests
     cols = [c for e in ests for c in e.outputs]
     st = Standardizer()
     if current_data is not None:
         st.fit(current_data)
     else:
-        if any(e.output_mean is None or e.output_std is None for e in ests):
+        if any(np.isnan(e.output_variance).any() for e in ests):
             raise ModelError(str(models),
                              "models lack output_mean/output_variance for the current state")
         st.mean_ = np.concatenate([np.asarray(e.output_mean) for e in ests])
@@ -89,7 +89,7 @@ def make_encoder(
 
 
 def _common_info(
-    encoder: StateEncoder, ests: Sequence[AgentEstimator], **kw: Any
+    encoder: StateEncoder, ests: Sequence[Model], **kw: Any
 ) -> dict[str, Any]:
     info: dict[str, Any] = {
         "agents": [e.agent for e in ests] if ests else sorted(
@@ -104,7 +104,7 @@ def _common_info(
 def learn_online(
     task: str,
     encoder: StateEncoder,
-    ests: Sequence[AgentEstimator],
+    ests: Sequence[Model],
     *,
     episodes: int,
     seed: int | None,
@@ -202,7 +202,7 @@ def learn_offline(
         if log.table["reward"].isna().any():
             raise LogError(path, "'reward' has missing values: offline learning needs rewards")
         tables.append((str(path), log))
-    ests: list[AgentEstimator] = []
+    ests: list[Model] = []
     if kind == "discrete":
         first = tables[0][1]
         wanted = agents or first.agents

@@ -4,8 +4,9 @@ One row per *seen* state-action (``visits > 0``).  File metadata:
 
 ``cvatool.qtable``
     A JSON document described by ``schemas/qtable.schema.json``: the state
-    (kind, bins, and what rebuilds the encoder: the models' estimators with
-    their files' sha256, or the standardization), gamma, the learning-rate and
+    (kind, bins, and what rebuilds the encoder: the models' whole documents
+    with their files' sha256 and the states kept, or the standardization),
+    gamma, the learning-rate and
     exploration settings, ``max_hold``, seeds, task, agents, the fallback for
     unseen states, coverage, and the column list.
 ``cvatool.policy``
@@ -38,7 +39,8 @@ from .states import CurrentEncoder, StateEncoder, encoder_from_dict
 
 QTABLE_KEY = "cvatool.qtable"
 POLICY_KEY = "cvatool.policy"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+"""2: a cva state holds whole model documents (1 held estimators only)."""
 SCHEMA_PATH = Path(__file__).resolve().parents[2] / "schemas" / "qtable.schema.json"
 
 

@@ -31,7 +31,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import OptionError
-from .estimators import AgentEstimator
+from ..ident.model import Identification, past_states
 from .memory import LostMemory, remember_log
 from .quantize import CODE_DTYPE, LOST, PAPER_BINS, Standardizer, quantize
 
@@ -116,16 +116,16 @@ class CVAEncoder(StateEncoder):
 
     Parameters
     ----------
-    estimators : sequence of AgentEstimator
-        One per agent, in state order.
+    models : sequence of Identification
+        One per agent, in state order (:class:`cvatool.ident.model.Model`).
     bins : sequence of float
         Cell edges for each (unit-variance) element of mu.
     use_current_frame : bool
         False (the paper's mu(t)): the window is u(t-1..t-l), y(t-1..t-l), so
         the newest frame y(t) is not used.  True: mu(t+1) from the window
         u(t..t-l+1), y(t..t-l+1) with the not-yet-chosen u(t) at its mean:
-        the state of the newest frame before the action (NOTES.md 13: mu(t)
-        lags by one frame).
+        the state of the newest frame before the action (docs/notes.md,
+        note 13: mu(t) lags by one frame).
     inputs_at_mean : bool
         True: every input slot of the window is set to its mean, so that mu
         depends on the observations only.  With the inputs in the window, the
@@ -135,65 +135,81 @@ class CVAEncoder(StateEncoder):
     remember_lost : bool
         A lost agent keeps (recoded) the cells where it was last seen
         (:mod:`cvatool.rl.memory`).
+    dims : mapping of str to int, optional
+        Keep the first ``dims[agent]`` states of an agent (the most
+        correlated); default all ``n``.
     """
 
     kind = "cva"
 
     def __init__(
         self,
-        estimators: Sequence[AgentEstimator],
+        models: Sequence[Identification],
         bins: Sequence[float] = PAPER_BINS,
         use_current_frame: bool = False,
         inputs_at_mean: bool = False,
         remember_lost: bool = False,
+        dims: Mapping[str, int] | None = None,
     ) -> None:
         self.remember_lost = remember_lost
-        self.estimators = list(estimators)
+        self.models = list(models)
         self.bins = tuple(float(b) for b in bins)
         self.use_current_frame = use_current_frame
         self.inputs_at_mean = inputs_at_mean
-        if not self.estimators:
+        if not self.models:
             raise OptionError("models", "none", "at least one model (the cva state)")
-        self.input_columns = self.estimators[0].inputs
+        unknown = sorted(set(dims or {}) - {e.agent for e in self.models})
+        if unknown:
+            raise OptionError("dims", unknown, [e.agent for e in self.models],
+                              f"names agents {unknown} that are not in the state")
+        self.dims = [min(int((dims or {}).get(e.agent, e.n)), e.n) for e in self.models]
+        for e, k in zip(self.models, self.dims, strict=True):
+            if k < 1:
+                raise OptionError("dims", k, f"1..{e.n}",
+                                  f"agent {e.agent!r} has {e.n} states; cannot keep {k}")
+        self.input_columns = self.models[0].inputs
         cols: dict[str, None] = {}
-        for e in self.estimators:
+        for e in self.models:
             cols.update(dict.fromkeys(e.outputs))
         self.obs_columns = tuple(cols)
-        self.history = max(e.l for e in self.estimators)
+        self.history = max(e.l for e in self.models)
         self._out_idx = [
-            np.array([self.obs_columns.index(c) for c in e.outputs]) for e in self.estimators
+            np.array([self.obs_columns.index(c) for c in e.outputs]) for e in self.models
         ]
 
     @property
     def state_columns(self) -> list[str]:
-        """``s.<agent>.<i>`` for each element of each agent's mu."""
-        return [f"s.{e.agent}.{i}" for e in self.estimators for i in range(e.n)]
+        """``s.<agent>.<i>`` for each kept element of each agent's mu."""
+        return [f"s.{e.agent}.{i}" for e, k in zip(self.models, self.dims, strict=True)
+                for i in range(k)]
 
     def mu(
         self, u_hist: NDArray[np.float64], y_hist: NDArray[np.float64], n_hist: NDArray[np.int64]
     ) -> NDArray[np.float64]:
-        """The concatenated mu of every agent, (B, sum n); NaN where the window is incomplete."""
-        b = y_hist.shape[0]
+        """The kept mu of every agent, concatenated (B, sum of dims); NaN: window incomplete."""
         parts = []
-        for e, idx in zip(self.estimators, self._out_idx, strict=True):
+        for e, k, idx in zip(self.models, self.dims, self._out_idx, strict=True):
             if self.use_current_frame:
-                # mu(t+1) with u(t) at its mean: blocks u(t), u(t-1..t-l+1), y(t..t-l+1)
-                u_now = np.broadcast_to(e.past_mean[: e.m], (b, e.m))
-                u_part = np.concatenate([u_now, u_hist[:, : e.l - 1].reshape(b, -1)], axis=1)
-                y_win = y_hist[:, : e.l][:, :, idx]
+                # mu(t+1) with u(t) at its mean: lags u(t), u(t-1..t-l+1), y(t..t-l+1)
+                u_lags: list[NDArray[np.float64] | None] = [None] + [
+                    u_hist[:, j] for j in range(e.l - 1)]
+                y_lags = [y_hist[:, j][:, idx] for j in range(e.l)]
                 need = e.l
             else:
-                # mu(t): blocks u(t-1..t-l), y(t-1..t-l) (paper step 1, Eq. 5)
-                u_part = u_hist[:, : e.l].reshape(b, -1)
-                y_win = y_hist[:, 1 : e.l + 1][:, :, idx]
+                # mu(t): lags u(t-1..t-l), y(t-1..t-l) (paper step 1, Eq. 5)
+                u_lags = [u_hist[:, j] for j in range(e.l)]
+                y_lags = [y_hist[:, j + 1][:, idx] for j in range(e.l)]
                 need = e.l + 1
             if self.inputs_at_mean:
-                u_part = np.broadcast_to(e.past_mean[: e.l * e.m], (b, e.l * e.m))
-            past = np.concatenate([u_part, y_win.reshape(b, -1)], axis=1)
-            ok = (n_hist >= need) & np.isfinite(past).all(axis=1)
-            mu = np.full((b, e.n), np.nan)
+                u_lags = [None] * e.l
+            ok = n_hist >= need
+            for lag in [*u_lags, *y_lags]:
+                if lag is not None:
+                    ok &= np.isfinite(lag).all(axis=1)
+            mu = np.full((y_hist.shape[0], k), np.nan)
             if ok.any():
-                mu[ok] = (past[ok] - e.past_mean) @ e.matrix.T  # Eq. 5
+                mu[ok] = past_states(e, [None if lag is None else lag[ok] for lag in u_lags],
+                                     [lag[ok] for lag in y_lags], k)  # Eq. 5
             parts.append(mu)
         return np.concatenate(parts, axis=1)
 
@@ -204,15 +220,24 @@ class CVAEncoder(StateEncoder):
         return quantize(self.mu(u_hist, y_hist, n_hist), self.bins)
 
     def to_dict(self) -> dict[str, Any]:
-        """Kind, bins, the timing option and every estimator (enough to rebuild the state)."""
+        """Kind, bins, the timing options and every model (enough to rebuild the state).
+
+        Each model is its whole CONTRACT 3 document with the sha256 of its
+        file and the number of states kept, so that reading it back goes
+        through the one model loader.
+        """
+        from ..io import model_to_dict
+
         return {
             "kind": self.kind,
             "bins": list(self.bins),
             "use_current_frame": self.use_current_frame,
             "inputs_at_mean": self.inputs_at_mean,
             "remember_lost": self.remember_lost,
-            "agents": [e.agent for e in self.estimators],
-            "estimators": [e.to_dict() for e in self.estimators],
+            "agents": [e.agent for e in self.models],
+            "models": [{"model": model_to_dict(e), "states": k,
+                        "sha256": getattr(e, "sha256", ""), "file": getattr(e, "file", "")}
+                       for e, k in zip(self.models, self.dims, strict=True)],
         }
 
 
@@ -290,13 +315,17 @@ def encoder_from_dict(d: Mapping[str, Any]) -> StateEncoder:
     """Rebuild an encoder from :meth:`StateEncoder.to_dict` (e.g. a Q-table's metadata)."""
     kind = d.get("kind")
     if kind == "cva":
-        ests = [
-            AgentEstimator.from_dict(e, str(e.get("source", "<qtable>")), str(e.get("sha256", "")))
-            for e in d["estimators"]
-        ]
-        return CVAEncoder(ests, d["bins"], bool(d.get("use_current_frame", False)),
+        from ..io import model_from_dict
+
+        if "models" not in d:
+            raise KeyError("models (a Q-table whose state does not hold whole models: "
+                           "learn it again)")
+        models = [model_from_dict(e["model"], "<qtable>", file=str(e.get("file", "")),
+                                  sha256=str(e.get("sha256", ""))) for e in d["models"]]
+        dims = {m.agent: int(e["states"]) for m, e in zip(models, d["models"], strict=True)}
+        return CVAEncoder(models, d["bins"], bool(d.get("use_current_frame", False)),
                           bool(d.get("inputs_at_mean", False)),
-                          bool(d.get("remember_lost", False)))
+                          bool(d.get("remember_lost", False)), dims)
     if kind == "current":
         st = Standardizer()
         st.mean_ = np.asarray(d["mean"], dtype=float)
