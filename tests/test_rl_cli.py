@@ -157,7 +157,11 @@ def test_online_learn_then_evaluate_in_the_simulator(tmp_path: Path, state: str)
     assert res.exit_code == 0, res.stderr
     summary = json.loads(res.stdout)
     assert summary["mode"] == "online" and summary["agents"] == ["ball"]
-    assert read_qtable(out).metadata["models"]["ball"]  # the model file's sha256
+    meta = read_qtable(out).metadata
+    assert meta["models"]["ball"]  # the model file's sha256
+    seeds = meta["seeds"]  # spawned from one SeedSequence: the sim and exploration differ
+    assert seeds["learn"] == 3 and seeds["env"] != seeds["explore"]
+    assert meta["config"]["gamma"] == 0.99 and meta["config"]["min_hold"] == 5
     res = _run(["evaluate", "--policy", str(out), "--episodes", "8", "--num-envs", "4",
                 "--seed", "4", "--json"])
     assert res.exit_code == 0, res.stderr

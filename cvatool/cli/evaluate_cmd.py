@@ -33,7 +33,7 @@ def evaluate_command(
     as in learning.  In a state the table never saw, it uses the fallback
     (reported as fallback decisions).
     """
-    from ..rl.evaluate import FALLBACKS
+    from ..rl.config import FALLBACKS
 
     if fallback is not None and fallback not in FALLBACKS:
         raise typer.BadParameter(f"{fallback!r} is not one of {', '.join(FALLBACKS)}",

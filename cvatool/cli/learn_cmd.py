@@ -8,27 +8,26 @@ from typing import Annotated
 
 import typer
 
+from ..rl.config import LearnConfig
 from ._app import app, reported_errors, stderr_console
+
+_D = LearnConfig()
+"""The library's defaults, shown by --help (the one place that holds them)."""
 
 
 def _bins(text: str | None) -> tuple[float, ...]:
-    from ..rl.quantize import PAPER_BINS
-
     if text is None:
-        return PAPER_BINS
+        return _D.bins
     try:
-        edges = tuple(float(x) for x in text.split(","))
+        return tuple(float(x) for x in text.split(","))
     except ValueError:
         raise typer.BadParameter(f"{text!r} is not a comma-separated list of numbers",
                                  param_hint="'--bins'") from None
-    if any(b <= a for a, b in zip(edges, edges[1:], strict=False)):
-        raise typer.BadParameter(f"{text!r} is not increasing", param_hint="'--bins'")
-    return edges
 
 
-def _dims(text: str | None) -> dict[str, int] | None:
+def _dims(text: str | None) -> dict[str, int]:
     if not text:
-        return None
+        return {}
     out: dict[str, int] = {}
     for part in text.split(","):
         name, _, k = part.partition("=")
@@ -53,47 +52,53 @@ def learn_command(
     models: Annotated[Path | None, typer.Option(
         metavar="DIR", help="Folder of model files <agent>.json from `cvatool identify -o`.")]
     = None,
-    state: Annotated[str, typer.Option(help="cva, current or discrete (offline only).")] = "cva",
+    state: Annotated[str, typer.Option(help="cva, current or discrete (offline only).")]
+    = _D.state,
     agents: Annotated[str | None, typer.Option(
         help="Comma-separated subset of the task's agents (e.g. ball).")] = None,
-    episodes: Annotated[int, typer.Option(min=1, help="Online: episodes to learn.")] = 20_000,
+    episodes: Annotated[int, typer.Option(min=1, help="Online: episodes to learn.")]
+    = _D.episodes,
     seed: Annotated[int | None, typer.Option(help="Seed of the sim and of exploration.")] = 0,
     num_envs: Annotated[int, typer.Option(min=1, help="Online: environments in the batch.")]
-    = 128,
-    gamma: Annotated[float, typer.Option(min=0.0, max=1.0, help="Discount per tick.")] = 0.99,
-    max_hold: Annotated[int, typer.Option(min=1, help="Cap on a held action (ticks).")] = 50,
+    = _D.num_envs,
+    gamma: Annotated[float, typer.Option(help="Discount per tick, in (0, 1].")] = _D.gamma,
+    max_hold: Annotated[int, typer.Option(min=1, help="Cap on a held action (ticks).")]
+    = _D.max_hold,
     min_hold: Annotated[int, typer.Option(
         min=1, help="Online: ticks before a state change can end a hold (1 = the paper's).")]
-    = 5,
+    = _D.min_hold,
     tol: Annotated[float, typer.Option(help="Offline: stop when the largest change < tol.")]
-    = 1e-6,
+    = _D.tol,
     bins: Annotated[str | None, typer.Option(
         help="Comma-separated cell edges (default the paper's -2,-1,1,2).")] = None,
     current_frame: Annotated[bool, typer.Option(
         "--current-frame/--past-frames",
         help="cva: mu(t+1) with u(t) at its mean (uses the newest frame) or the paper's mu(t).")]
-    = True,
+    = _D.use_current_frame,
     inputs_at_mean: Annotated[bool, typer.Option(
         "--inputs-at-mean/--inputs-in-state",
         help="cva: set the window's inputs to their mean (mu from observations only), so the "
-             "action just taken cannot change the state by itself.")] = True,
+             "action just taken cannot change the state by itself.")] = _D.inputs_at_mean,
     remember_lost: Annotated[bool, typer.Option(
         "--remember-lost/--plain-lost",
         help="A lost agent keeps the cells where it was last seen (else one 'lost' code).")]
-    = False,
+    = _D.remember_lost,
     dims: Annotated[str | None, typer.Option(
         help="cva: keep the first k elements of an agent's mu, e.g. ball=4,goal=1.")] = None,
     alpha: Annotated[float | None, typer.Option(
-        help="Constant learning rate (default: visits^-alpha-power, floored).")] = None,
-    alpha_power: Annotated[float, typer.Option(help="Exponent of the decaying rate.")] = 0.8,
-    alpha_floor: Annotated[float, typer.Option(help="Floor of the decaying rate.")] = 0.01,
-    epsilon_end: Annotated[float, typer.Option(help="Final exploration probability.")] = 0.05,
+        help="Constant learning rate (default: visits^-alpha-power, floored).")] = _D.alpha,
+    alpha_power: Annotated[float, typer.Option(help="Exponent of the decaying rate.")]
+    = _D.alpha_power,
+    alpha_floor: Annotated[float, typer.Option(help="Floor of the decaying rate.")]
+    = _D.alpha_floor,
+    epsilon_end: Annotated[float, typer.Option(help="Final exploration probability.")]
+    = _D.epsilon_end,
     refit: Annotated[bool, typer.Option(
         "--refit/--no-refit",
         help="Online: finish with the offline fixed point of all experienced transitions.")]
-    = True,
+    = _D.refit,
     fallback: Annotated[str, typer.Option(
-        help="Greedy action in an unseen state: nearest, random or scripted.")] = "nearest",
+        help="Greedy action in an unseen state: nearest, random or scripted.")] = _D.fallback,
     json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")]
     = False,
 ) -> None:
@@ -102,27 +107,17 @@ def learn_command(
     Online (default): `cvatool learn --task shoot --models DIR --episodes N --seed S -o q.parquet`.
     Offline: `cvatool learn --offline LOG... --models DIR -o q.parquet` (needs `reward`).
 
-    Defaults that differ from a literal reading of the paper, because the literal
-    reading did not learn here (see the README): the cva window uses the newest frame
-    and sets its inputs to their means, a hold lasts at least 5 ticks, and online
-    learning ends with the offline fixed point of its experience.  The paper's reading:
+    The defaults are the library's (cvatool.rl.LearnConfig).  Where they differ from a
+    literal reading of the paper, because the literal reading did not learn here (see
+    the README): the cva window uses the newest frame and sets its inputs to their
+    means, a hold lasts at least 5 ticks, and online learning ends with the offline
+    fixed point of its experience.  The paper's reading (LearnConfig.paper()):
     --past-frames --inputs-in-state --min-hold 1 --no-refit.
     """
     from ..rl import learn as rl_learn
-    from ..rl.estimators import TASK_AGENTS
-    from ..rl.evaluate import FALLBACKS
+    from ..rl.estimators import task_agents
     from ..rl.qtable import write_qtable
 
-    edges = _bins(bins)
-    if state not in rl_learn.STATE_KINDS:
-        raise typer.BadParameter(f"{state!r} is not one of {', '.join(rl_learn.STATE_KINDS)}",
-                                 param_hint="'--state'")
-    if task not in TASK_AGENTS:
-        raise typer.BadParameter(f"{task!r} is not one of {', '.join(TASK_AGENTS)}",
-                                 param_hint="'--task'")
-    if fallback not in FALLBACKS:
-        raise typer.BadParameter(f"{fallback!r} is not one of {', '.join(FALLBACKS)}",
-                                 param_hint="'--fallback'")
     if offline and not logs:
         raise typer.BadParameter("--offline needs at least one LOG", param_hint="LOG")
     if logs and not offline:
@@ -131,38 +126,31 @@ def learn_command(
         raise typer.BadParameter("the discrete state is offline only", param_hint="'--state'")
     if state != "discrete" and models is None and not (offline and state == "current"):
         raise typer.BadParameter(f"--state {state} needs --models DIR", param_hint="'--models'")
-    subset = [a.strip() for a in agents.split(",")] if agents else None
-    keep = _dims(dims)
+    subset = tuple(a.strip() for a in agents.split(",")) if agents else None
+    edges, keep = _bins(bins), _dims(dims)
     err = stderr_console()
     with reported_errors():
-        if subset is not None:
-            from ..rl.estimators import task_agents
-
-            task_agents(task, subset)
+        config = LearnConfig(
+            state=state, agents=subset, bins=edges, use_current_frame=current_frame,
+            inputs_at_mean=inputs_at_mean, remember_lost=remember_lost, dims=tuple(keep.items()),
+            episodes=episodes, num_envs=num_envs, gamma=gamma, max_hold=max_hold,
+            min_hold=min_hold, alpha=alpha, alpha_power=alpha_power, alpha_floor=alpha_floor,
+            epsilon_end=epsilon_end, refit=refit, tol=tol, fallback=fallback)
+        task_agents(task, subset)
         if offline:
-            result, off = rl_learn.learn_offline(
-                [str(p) for p in logs or []], state, models, task=task, agents=subset,
-                bins=edges, use_current_frame=current_frame, inputs_at_mean=inputs_at_mean,
-                remember_lost=remember_lost, dims=keep, gamma=gamma,
-                max_hold=max_hold, tol=tol, fallback=fallback)
+            result, off = rl_learn.learn_offline([str(p) for p in logs or []], models,
+                                                 task=task, config=config)
             if not off.converged_:
                 err.print(f"cvatool: warning: not converged after {off.sweeps_} sweeps "
                           f"(largest change {off.delta_:.3g})")
         else:
             from rich.progress import Progress
 
-            encoder, ests = rl_learn.make_encoder(
-                state, task, models, agents=subset, bins=edges,
-                use_current_frame=current_frame, inputs_at_mean=inputs_at_mean,
-                remember_lost=remember_lost, dims=keep)
+            encoder, ests = rl_learn.make_encoder(task, models, config)
             with Progress(console=err, disable=not err.is_terminal, transient=True) as bar:
                 job = bar.add_task("learning", total=episodes)
                 result = rl_learn.learn_online(
-                    task, encoder, ests, episodes=episodes, seed=seed, num_envs=num_envs,
-                    gamma=gamma, max_hold=max_hold, min_hold=min_hold, alpha=alpha,
-                    alpha_power=alpha_power,
-                    alpha_floor=alpha_floor, epsilon_end=epsilon_end, fallback=fallback,
-                    refit=refit,
+                    task, encoder, ests, seed=seed, config=config,
                     progress=lambda done, total: bar.update(job, completed=done))
         meta = write_qtable(output, result.table, result.encoder, result.info)
     summary = {k: meta.get(k) for k in ("mode", "task", "state_kind", "agents", "gamma",

@@ -15,11 +15,11 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+from ..rl.config import LearnConfig
 from ..rl.estimators import TASK_AGENTS
 from ..rl.evaluate import Evaluation, evaluate_named_policy
 from ..rl.learn import learn_online, make_encoder
 from ..rl.qtable import write_qtable
-from ..rl.quantize import PAPER_BINS
 from .paper import PAPER_TABLE4
 
 EXPLORE_OPPONENT = {"shoot": "none", "pass": "chaser"}
@@ -45,41 +45,33 @@ def identify_models(task: str, folder: Path, *, steps: int = 10_000, episodes: i
 
 @dataclass(frozen=True)
 class Setup:
-    """One learning configuration of the reproduction."""
+    """One learning configuration of the reproduction: a label and a LearnConfig."""
 
-    state: str
-    agents: tuple[str, ...] | None = None
-    bins: tuple[float, ...] = PAPER_BINS
-    use_current_frame: bool = False
-    inputs_at_mean: bool = False
-    remember_lost: bool = False
-    dims: tuple[tuple[str, int], ...] = ()
-    min_hold: int = 1
-    refit: bool = False
-    label: str = ""
+    label: str
+    config: LearnConfig
 
 
 DEFAULT_SETUPS: dict[str, tuple[Setup, ...]] = {
     "shoot": (
-        Setup("current", label="current (ball, goal, line)"),
-        Setup("cva", label="cva (ball, goal, line; paper's mu(t))"),
-        Setup("current", agents=("ball",), label="current (ball), tuned", min_hold=5,
-              refit=True),
-        Setup("cva", agents=("ball",), dims=(("ball", 2),), use_current_frame=True,
-              inputs_at_mean=True, label="cva (ball, 2 states), tuned", min_hold=5, refit=True),
+        Setup("current (ball, goal, line)", LearnConfig.paper(state="current")),
+        Setup("cva (ball, goal, line; paper's mu(t))", LearnConfig.paper(state="cva")),
+        Setup("current (ball), tuned", LearnConfig(state="current", agents=("ball",))),
+        Setup("cva (ball, 2 states), tuned",
+              LearnConfig(state="cva", agents=("ball",), dims=(("ball", 2),))),
     ),
     "pass": (
-        Setup("current", label="current (ball, agent)"),
-        Setup("cva", label="cva (ball, agent; paper's mu(t))"),
-        Setup("current", label="current (ball, agent), tuned", min_hold=5, refit=True),
-        Setup("cva", dims=(("ball", 2), ("agent", 2)), use_current_frame=True,
-              inputs_at_mean=True, label="cva (ball 2, agent 2 states), tuned", min_hold=5,
-              refit=True),
+        Setup("current (ball, agent)", LearnConfig.paper(state="current")),
+        Setup("cva (ball, agent; paper's mu(t))", LearnConfig.paper(state="cva")),
+        Setup("current (ball, agent), tuned", LearnConfig(state="current")),
+        Setup("cva (ball 2, agent 2 states), tuned",
+              LearnConfig(state="cva", dims=(("ball", 2), ("agent", 2)))),
     ),
 }
-"""What ``reproduce learning`` runs: the paper's reading of each state, and the variant
-that worked best here (first canonical states only, newest frame, inputs at their mean,
-holds of at least 5 ticks, Q refitted to the fixed point of the experience)."""
+"""What ``reproduce learning`` runs: the paper's reading of each state
+(``LearnConfig.paper()``), and the variant that worked best here (the default
+``LearnConfig()``: newest frame, inputs at their mean, holds of at least 5
+ticks, Q refitted to the fixed point of the experience; for CVA the first
+canonical states only)."""
 
 
 @dataclass
@@ -96,9 +88,7 @@ def reproduce_learning(
     episodes: int = 20_000,
     eval_episodes: int = 1000,
     seed: int = 0,
-    num_envs: int = 128,
-    gamma: float = 0.99,
-    max_hold: int = 50,
+    num_envs: int = LearnConfig().num_envs,
     models: dict[str, Path] | None = None,
     setups: dict[str, tuple[Setup, ...]] | None = None,
     explore_steps: int = 10_000,
@@ -111,7 +101,7 @@ def reproduce_learning(
     ----------
     tasks : sequence of str
     episodes : int
-        Online learning episodes per configuration.
+        Online learning episodes per configuration (replacing the setups').
     eval_episodes : int
         Evaluation episodes per policy (seed ``seed + 1000``, unseen in learning).
     seed : int
@@ -119,7 +109,8 @@ def reproduce_learning(
     models : dict of task to Path, optional
         Model folders to use instead of identifying from a fresh explore log.
     setups : dict of task to Setups, optional
-        What to learn (default: ``current`` and ``cva`` over the task's agents).
+        What to learn (default :data:`DEFAULT_SETUPS`: ``current`` and ``cva``,
+        each in the paper's reading and tuned).
     work_dir : Path, optional
         Where models and Q-tables go (a temporary folder by default).
     progress : callable, optional
@@ -130,8 +121,8 @@ def reproduce_learning(
     root.mkdir(parents=True, exist_ok=True)
     report = LearningReport(settings={
         "episodes": episodes, "eval_episodes": eval_episodes, "seed": seed,
-        "eval_seed": seed + 1000, "num_envs": num_envs, "gamma": gamma, "max_hold": max_hold,
-        "explore_steps": explore_steps, "work_dir": str(root)})
+        "eval_seed": seed + 1000, "num_envs": num_envs, "explore_steps": explore_steps,
+        "work_dir": str(root)})
     for task in tasks:
         folder = (models or {}).get(task)
         if folder is None:
@@ -144,23 +135,19 @@ def reproduce_learning(
                                           seed=seed + 1000)
             report.rows.append(_row(task, name, None, ev))
         for setup in (setups or DEFAULT_SETUPS)[task]:
-            say(f"{task}: learning with state {setup.state} ({episodes} episodes)")
-            enc, ests = make_encoder(setup.state, task, folder, agents=setup.agents,
-                                     bins=setup.bins, use_current_frame=setup.use_current_frame,
-                                     inputs_at_mean=setup.inputs_at_mean,
-                                     remember_lost=setup.remember_lost,
-                                     dims=dict(setup.dims) or None)
-            res = learn_online(task, enc, ests, episodes=episodes, seed=seed,
-                               num_envs=num_envs, gamma=gamma, max_hold=max_hold,
-                               min_hold=setup.min_hold, refit=setup.refit)
-            name = setup.label or setup.state
+            cfg = replace(setup.config, episodes=episodes, num_envs=num_envs)
+            say(f"{task}: learning with state {cfg.state} ({episodes} episodes)")
+            enc, ests = make_encoder(task, folder, cfg)
+            res = learn_online(task, enc, ests, seed=seed, config=cfg)
+            name = setup.label
             stem = "".join(ch if ch.isalnum() else "-" for ch in name).strip("-")
             path = root / f"q-{task}-{stem}.parquet"
             write_qtable(path, res.table, res.encoder, res.info)
             ev, _ = evaluate_named_policy(str(path), task=task, episodes=eval_episodes,
                                           seed=seed + 1000)
-            row = _row(task, name, PAPER_TABLE4.get((task, setup.state)), ev)
-            row["state"] = setup.state
+            row = _row(task, name, PAPER_TABLE4.get((task, cfg.state)), ev)
+            row["state"] = cfg.state
+            row["config"] = cfg.to_dict()
             row.update(states=res.table.n_states, agents=",".join(res.info["agents"]),
                        learn_seconds=round(res.info["seconds"], 1), qtable=str(path))
             report.rows.append(row)

@@ -2,6 +2,7 @@
 
 Public API::
 
+    LearnConfig / LearnConfig.paper()           every setting; default = the tuned configuration
     quantize(x, edges) / PAPER_BINS / LOST      the paper's 5 cells at -2, -1, 1, 2; NaN -> LOST
     CVAEncoder, CurrentEncoder, DiscreteEncoder state kinds cva / current / discrete
     StateStream                                 running windows for batched environments
@@ -10,50 +11,92 @@ Public API::
     QLearner / QTable                           Eq. 9 with the semi-MDP target, alpha = visits^-p
     OnlineQLearning(encoder, ...).fit(env)      batched online learning in VecSoccerEnv
     OfflineQ(...).fit(transitions)              vectorised sweeps to the fixed point
-    learn_online / learn_offline / make_encoder what `cvatool learn` calls
+    make_encoder / learn_online / learn_offline what `cvatool learn` calls, with a LearnConfig
     write_qtable / read_qtable                  the Q-table Parquet file and its metadata
     GreedyQPolicy / evaluate_policy / wilson_interval   what `cvatool evaluate` runs
-    reproduce_learning                          Table 4 beside the paper's numbers
+    greedy_policy_factory(path)                 a Q-table's greedy policy for the simulator
+
+The names are imported on first use.  Table 4's reproduction is
+:mod:`cvatool.reproduce.learning`.
 
 References: Watkins (1989); Bradtke & Duff (1995); Sutton, Precup & Singh (1999).
 """
 
 from __future__ import annotations
 
-from .estimators import TASK_AGENTS, load_task_models
-from .evaluate import Evaluation, GreedyQPolicy, evaluate_policy, wilson_interval
-from .macro import MacroBatch, MacroTransitions, macro_transitions
-from .offline import OfflineQ
-from .online import OnlineQLearning
-from .qlearning import QLearner, QTable
-from .qtable import read_qtable, write_qtable
-from .quantize import LOST, PAPER_BINS, Standardizer, StateIndex, quantize
-from .states import CurrentEncoder, CVAEncoder, DiscreteEncoder, StateEncoder, StateStream
+from typing import TYPE_CHECKING
+
+from .._lazy import lazy_exports
+
+if TYPE_CHECKING:
+    from .config import PAPER_BINS, LearnConfig
+    from .estimators import TASK_AGENTS, load_task_models
+    from .evaluate import (
+        Evaluation,
+        GreedyQPolicy,
+        evaluate_named_policy,
+        evaluate_policy,
+        wilson_interval,
+    )
+    from .learn import LearnResult, learn_offline, learn_online, make_encoder
+    from .macro import MacroBatch, MacroTransitions, macro_transitions
+    from .offline import OfflineQ
+    from .online import OnlineQLearning
+    from .qlearning import QLearner, QTable
+    from .qtable import read_qtable, write_qtable
+    from .quantize import LOST, Standardizer, StateIndex, quantize
+    from .states import CurrentEncoder, CVAEncoder, DiscreteEncoder, StateEncoder, StateStream
+
+_MODULES = {
+    "LearnConfig": ".config", "PAPER_BINS": ".config",
+    "TASK_AGENTS": ".estimators", "load_task_models": ".estimators",
+    "Evaluation": ".evaluate", "GreedyQPolicy": ".evaluate",
+    "evaluate_named_policy": ".evaluate", "evaluate_policy": ".evaluate",
+    "wilson_interval": ".evaluate",
+    "LearnResult": ".learn", "learn_offline": ".learn", "learn_online": ".learn",
+    "make_encoder": ".learn",
+    "MacroBatch": ".macro", "MacroTransitions": ".macro", "macro_transitions": ".macro",
+    "OfflineQ": ".offline", "OnlineQLearning": ".online",
+    "QLearner": ".qlearning", "QTable": ".qlearning",
+    "read_qtable": ".qtable", "write_qtable": ".qtable",
+    "LOST": ".quantize", "Standardizer": ".quantize", "StateIndex": ".quantize",
+    "quantize": ".quantize",
+    "CVAEncoder": ".states", "CurrentEncoder": ".states", "DiscreteEncoder": ".states",
+    "StateEncoder": ".states", "StateStream": ".states",
+}
 
 __all__ = [
-    "LOST",
-    "PAPER_BINS",
-    "TASK_AGENTS",
     "CVAEncoder",
     "CurrentEncoder",
     "DiscreteEncoder",
     "Evaluation",
     "GreedyQPolicy",
+    "LOST",
+    "LearnConfig",
+    "LearnResult",
     "MacroBatch",
     "MacroTransitions",
     "OfflineQ",
     "OnlineQLearning",
+    "PAPER_BINS",
     "QLearner",
     "QTable",
+    "Standardizer",
     "StateEncoder",
     "StateIndex",
     "StateStream",
-    "Standardizer",
+    "TASK_AGENTS",
+    "evaluate_named_policy",
     "evaluate_policy",
+    "learn_offline",
+    "learn_online",
     "load_task_models",
     "macro_transitions",
+    "make_encoder",
     "quantize",
     "read_qtable",
     "wilson_interval",
     "write_qtable",
 ]
+
+__getattr__, __dir__ = lazy_exports(__name__, _MODULES)

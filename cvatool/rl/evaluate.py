@@ -32,7 +32,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import ModelError, OptionError
-from .macro import DEFAULT_MAX_HOLD
+from .config import FALLBACKS, PAPER
 from .online import VecEnv, action_inputs_for
 from .qlearning import QTable
 from .quantize import LOST
@@ -41,7 +41,6 @@ from .states import StateEncoder, StateStream
 if TYPE_CHECKING:
     from .qtable import QTableFile
 
-FALLBACKS = ("nearest", "random", "scripted")
 LOST_DISTANCE = 3
 
 
@@ -109,9 +108,9 @@ class GreedyQPolicy:
         table: QTable,
         encoder: StateEncoder,
         *,
-        max_hold: int = DEFAULT_MAX_HOLD,
-        min_hold: int = 1,
-        fallback: str = "nearest",
+        max_hold: int = PAPER.max_hold,
+        min_hold: int = PAPER.min_hold,
+        fallback: str = PAPER.fallback,
         seed: int | None = None,
         action_inputs: ArrayLike | None = None,
         scripted: Callable[[NDArray[np.float64]], NDArray[np.int64]] | None = None,

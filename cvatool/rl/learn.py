@@ -1,16 +1,20 @@
-"""High-level learning entry points (what ``cvatool learn`` calls).
+"""High-level learning entry points (what ``cvatool learn`` calls), configured by a LearnConfig.
 
 - :func:`make_encoder`: the state of a task from a models folder (``cva``,
-  ``current``) or from log columns (``discrete``).
+  ``current``).
 - :func:`learn_online`: Q-learning in the simulator's batched environments.
 - :func:`learn_offline`: the offline sweeps on macro transitions built from logs.
 
-Both return a :class:`LearnResult` that :func:`cvatool.rl.qtable.write_qtable` stores.
+Both return a :class:`LearnResult` that :func:`cvatool.rl.qtable.write_qtable`
+stores.  Every setting comes from :class:`~cvatool.rl.config.LearnConfig`,
+whose default is the tuned configuration.  The online run's seed is spread by
+a ``numpy.random.SeedSequence`` into independent streams for the simulator
+and for the learner's exploration.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -18,18 +22,19 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .. import __version__
 from ..errors import LogError, ModelError, OptionError
 from ..ident.model import Model
+from .config import STATE_KINDS, LearnConfig
 from .estimators import load_task_models, task_agents
-from .macro import DEFAULT_MAX_HOLD, MacroTransitions, macro_transitions
+from .macro import MacroTransitions, macro_transitions
 from .offline import OfflineQ
 from .online import SIM_ACTIONS, OnlineQLearning
 from .qlearning import QTable
-from .quantize import PAPER_BINS, Standardizer, StateIndex
+from .quantize import Standardizer, StateIndex
 from .states import CurrentEncoder, CVAEncoder, DiscreteEncoder, StateEncoder
 
-STATE_KINDS = ("cva", "current", "discrete")
+__all__ = ["STATE_KINDS", "LearnResult", "learn_offline", "learn_online", "log_actions",
+           "make_encoder", "spawn_seeds"]
 
 
 @dataclass
@@ -41,39 +46,62 @@ class LearnResult:
     info: dict[str, Any] = field(default_factory=dict)
 
 
+def spawn_seeds(seed: int | None, names: Sequence[str]) -> dict[str, int]:
+    """Independent integer seeds for ``names``, spawned from ``SeedSequence(seed)``.
+
+    With ``seed=None`` the sequence draws fresh entropy; the seeds returned
+    (recorded in the Q-table's metadata) still reproduce the run.
+
+    Examples
+    --------
+    >>> a = spawn_seeds(0, ["env", "learner"])
+    >>> a == spawn_seeds(0, ["env", "learner"]) and a["env"] != a["learner"]
+    True
+    """
+    children = np.random.SeedSequence(seed).spawn(len(names))
+    return {n: int(c.generate_state(1, np.uint64)[0] >> np.uint64(1))
+            for n, c in zip(names, children, strict=True)}
+
+
 def make_encoder(
-    kind: str,
     task: str,
     models: str | Path | None,
+    config: LearnConfig | None = None,
     *,
-    agents: Sequence[str] | None = None,
-    bins: Sequence[float] = PAPER_BINS,
-    use_current_frame: bool = False,
-    inputs_at_mean: bool = False,
-    remember_lost: bool = False,
     current_data: NDArray[np.float64] | None = None,
-    dims: Mapping[str, int] | None = None,
 ) -> tuple[StateEncoder, list[Model]]:
-    """Build the state encoder of ``task``.
+    """Build the ``config.state`` encoder (``cva`` or ``current``) of ``task`` from its models.
 
-    ``cva`` needs the models; ``current`` standardizes with ``current_data``
-    (rows of the agents' output columns) when given, else with the models'
-    ``output_mean`` / ``output_variance`` (the identification data).  ``dims``
-    keeps only the first ``dims[agent]`` elements of an agent's mu (``cva``).
+    ``cva`` uses the models' estimators (keeping ``config.dims`` states of an
+    agent); ``current`` standardizes with ``current_data`` (rows of the
+    agents' output columns) when given, else with the models'
+    ``output_mean`` / ``output_variance`` (the identification data).
+
+    Raises
+    ------
+    OptionError
+        A state built from log columns (``discrete``), no models folder, or
+        ``dims`` naming an agent not in the state.
+    ModelError
+        A model is missing, unreadable or invalid (:func:`cvatool.io.read_model`).
     """
+    cfg = config or LearnConfig()
+    kind = cfg.state
     if kind not in ("cva", "current"):
         raise OptionError("state", kind, ("cva", "current"),
                           f"state {kind!r} is built from log columns, not from models")
     if models is None:
         raise OptionError("models", None, "a models folder",
                           f"the {kind!r} state needs a models folder")
-    ests = load_task_models(models, task, agents)
-    unknown = sorted(set(dims or {}) - {e.agent for e in ests})
+    ests = load_task_models(models, task, cfg.agents)
+    dims = cfg.dims_map
+    unknown = sorted(set(dims) - {e.agent for e in ests})
     if unknown:
         raise OptionError("dims", unknown, [e.agent for e in ests],
                           f"names agents {unknown} that are not in the state")
     if kind == "cva":
-        encoder = CVAEncoder(ests, bins, use_current_frame, inputs_at_mean, remember_lost, dims)
+        encoder = CVAEncoder(ests, cfg.bins, cfg.use_current_frame, cfg.inputs_at_mean,
+                             cfg.remember_lost, dims)
         return encoder, ests
     cols = [c for e in ests for c in e.outputs]
     st = Standardizer()
@@ -84,18 +112,22 @@ def make_encoder(
             raise ModelError(str(models),
                              "models lack output_mean/output_variance for the current state")
         st.mean_ = np.concatenate([np.asarray(e.output_mean) for e in ests])
-        st.std_ = np.maximum(np.concatenate([np.asarray(e.output_std) for e in ests]), 1e-9)
-    return CurrentEncoder(cols, st, bins, remember_lost), ests
+        st.std_ = np.maximum(np.concatenate([e.output_std for e in ests]), 1e-9)
+    return CurrentEncoder(cols, st, cfg.bins, cfg.remember_lost), ests
 
 
 def _common_info(
-    encoder: StateEncoder, ests: Sequence[Model], **kw: Any
+    encoder: StateEncoder, ests: Sequence[Model], cfg: LearnConfig, **kw: Any
 ) -> dict[str, Any]:
+    from .. import __version__
+
     info: dict[str, Any] = {
         "agents": [e.agent for e in ests] if ests else sorted(
             {c.split(".")[1] for c in encoder.obs_columns}),
         "models": {e.agent: e.sha256 for e in ests if e.sha256},
         "cvatool_version": __version__,
+        "gamma": cfg.gamma, "max_hold": cfg.max_hold, "fallback": cfg.fallback,
+        "config": cfg.to_dict(),
     }
     info.update(kw)
     return info
@@ -104,41 +136,49 @@ def _common_info(
 def learn_online(
     task: str,
     encoder: StateEncoder,
-    ests: Sequence[Model],
+    models: Sequence[Model],
     *,
-    episodes: int,
     seed: int | None,
-    num_envs: int = 64,
-    gamma: float = 0.95,
-    max_hold: int = DEFAULT_MAX_HOLD,
-    min_hold: int = 1,
-    alpha: float | None = None,
-    alpha_power: float = 0.8,
-    alpha_floor: float = 0.01,
-    epsilon_start: float = 1.0,
-    epsilon_end: float = 0.05,
-    epsilon_decay: float = 0.8,
-    fallback: str = "nearest",
-    refit: bool = False,
+    config: LearnConfig | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> LearnResult:
-    """Learn ``task`` in ``num_envs`` simulated environments seeded with ``seed``."""
+    """Learn ``task`` online in ``config.num_envs`` simulated environments.
+
+    Parameters
+    ----------
+    task : {"shoot", "pass"}
+    encoder : StateEncoder
+        The state (from :func:`make_encoder`).
+    models : sequence of Model
+        The models the state was built from (their sha256 go into the metadata).
+    seed : int or None
+        Spawns independent streams for the simulator and for exploration.
+    config : LearnConfig, optional
+        Default: ``LearnConfig()``, the tuned configuration.
+    progress : callable, optional
+        ``progress(done, total)`` episodes after each tick.
+    """
     from ..sim import VecSoccerEnv
 
-    env = VecSoccerEnv(num_envs, task=task, seed=seed)
+    cfg = config or LearnConfig()
+    seeds = spawn_seeds(seed, ["env", "explore"])
+    env = VecSoccerEnv(cfg.num_envs, task=task, seed=seeds["env"])
     learner = OnlineQLearning(
-        encoder, episodes=episodes, gamma=gamma, alpha=alpha, alpha_power=alpha_power,
-        alpha_floor=alpha_floor, epsilon_start=epsilon_start, epsilon_end=epsilon_end,
-        epsilon_decay=epsilon_decay, max_hold=max_hold, min_hold=min_hold, seed=seed,
-        refit=refit,
+        encoder, episodes=cfg.episodes, gamma=cfg.gamma, alpha=cfg.alpha,
+        alpha_power=cfg.alpha_power, alpha_floor=cfg.alpha_floor,
+        epsilon_start=cfg.epsilon_start, epsilon_end=cfg.epsilon_end,
+        epsilon_decay=cfg.epsilon_decay, max_hold=cfg.max_hold, min_hold=cfg.min_hold,
+        n_actions=cfg.n_actions, seed=seeds["explore"], refit=cfg.refit,
+        refit_tol=cfg.refit_tol,
     ).fit(env, progress)
     st = learner.stats_
     info = _common_info(
-        encoder, ests, mode="online", task=task, gamma=gamma, max_hold=max_hold,
-        min_hold=min_hold, refit=refit,
-        alpha={"value": alpha, "power": alpha_power, "floor": alpha_floor},
-        epsilon={"start": epsilon_start, "end": epsilon_end, "decay": epsilon_decay},
-        seeds={"learn": seed}, episodes=st.episodes, num_envs=num_envs, fallback=fallback,
+        encoder, models, cfg, mode="online", task=task, min_hold=cfg.min_hold,
+        refit=cfg.refit,
+        alpha={"value": cfg.alpha, "power": cfg.alpha_power, "floor": cfg.alpha_floor},
+        epsilon={"start": cfg.epsilon_start, "end": cfg.epsilon_end,
+                 "decay": cfg.epsilon_decay},
+        seeds={"learn": seed, **seeds}, episodes=st.episodes, num_envs=cfg.num_envs,
         env_steps=st.env_steps, updates=st.updates, seconds=st.seconds,
         coverage={"states": learner.table_.n_states,
                   "state_actions": int((learner.table_.visits > 0).sum()),
@@ -166,23 +206,16 @@ def log_actions(u: NDArray[np.float64], names: Sequence[str], source: str) -> ND
 
 def learn_offline(
     logs: Sequence[str | Path],
-    kind: str,
     models: str | Path | None,
     *,
     task: str = "shoot",
-    agents: Sequence[str] | None = None,
-    bins: Sequence[float] = PAPER_BINS,
-    use_current_frame: bool = False,
-    inputs_at_mean: bool = False,
-    remember_lost: bool = False,
-    dims: Mapping[str, int] | None = None,
-    gamma: float = 0.95,
-    max_hold: int = DEFAULT_MAX_HOLD,
-    tol: float = 1e-6,
-    n_actions: int = 7,
-    fallback: str = "nearest",
+    config: LearnConfig | None = None,
 ) -> tuple[LearnResult, OfflineQ]:
     """Offline Q from logs with ``u.*``, ``y.*``, ``reward``, ``done`` and ``episode``.
+
+    ``config.state`` may also be ``discrete`` (integer labels already in the
+    logs' ``y.*`` columns); ``current`` without models standardizes with the
+    logs themselves.
 
     Raises
     ------
@@ -192,8 +225,8 @@ def learn_offline(
     """
     from .. import io as cio
 
-    if kind not in STATE_KINDS:
-        raise OptionError("state", kind, STATE_KINDS)
+    cfg = config or LearnConfig()
+    kind, agents, n_actions = cfg.state, cfg.agents, cfg.n_actions
     tables = []
     for path in logs:
         log = cio.read_log(path)
@@ -213,16 +246,12 @@ def learn_offline(
             if models is not None else [c for a in task_agents(task, agents)
                                         for c in tables[0][1].outputs(a)]
         data = np.vstack([_columns(log, cols, src) for src, log in tables])
-        encoder, ests = (make_encoder(kind, task, models, agents=agents, bins=bins,
-                                      remember_lost=remember_lost, current_data=data)
+        encoder, ests = (make_encoder(task, models, cfg, current_data=data)
                          if models is not None else
-                         (CurrentEncoder(cols, Standardizer().fit(data), bins, remember_lost),
-                          []))
+                         (CurrentEncoder(cols, Standardizer().fit(data), cfg.bins,
+                                         cfg.remember_lost), []))
     else:
-        encoder, ests = make_encoder(kind, task, models, agents=agents, bins=bins,
-                                     use_current_frame=use_current_frame,
-                                     inputs_at_mean=inputs_at_mean,
-                                     remember_lost=remember_lost, dims=dims)
+        encoder, ests = make_encoder(task, models, cfg)
     index = StateIndex(len(encoder.state_columns))
     parts: list[MacroTransitions] = []
     for src, log in tables:
@@ -242,14 +271,15 @@ def learn_offline(
             raise LogError(src, str(err)) from err
         ids = index.lookup(codes)
         parts.append(macro_transitions(ids, actions, t["reward"].to_numpy(float), episode, done,
-                                       gamma=gamma, max_hold=max_hold, truncated=trunc))
+                                       gamma=cfg.gamma, max_hold=cfg.max_hold,
+                                       truncated=trunc))
     tr = _concat(parts)
-    off = OfflineQ(n_actions, tol=tol).fit(tr, len(index))
+    off = OfflineQ(n_actions, tol=cfg.tol).fit(tr, len(index))
     table = off.to_table(index)
     info = _common_info(
-        encoder, ests, mode="offline", task=task if kind != "discrete" else None, gamma=gamma,
-        max_hold=max_hold, alpha={"value": None, "power": 1.0, "floor": 0.0}, tol=tol,
-        seeds={}, logs=[src for src, _ in tables], fallback=fallback,
+        encoder, ests, cfg, mode="offline", task=task if kind != "discrete" else None,
+        alpha={"value": None, "power": 1.0, "floor": 0.0}, tol=cfg.tol,
+        seeds={}, logs=[src for src, _ in tables],
         coverage=vars(off.coverage_), converged=off.converged_, sweeps=off.sweeps_,
     )
     return LearnResult(table, encoder, info), off

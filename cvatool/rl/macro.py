@@ -21,9 +21,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import OptionError
+from .config import PAPER
 
-DEFAULT_MAX_HOLD = 50
-"""Default cap on a hold, in ticks (``--max-hold``)."""
+DEFAULT_MAX_HOLD = PAPER.max_hold
+"""Default cap on a hold, in ticks (from :mod:`cvatool.rl.config`)."""
 
 
 @dataclass(frozen=True)
@@ -178,7 +179,7 @@ class MacroBatch:
     """
 
     def __init__(self, num_envs: int, gamma: float, max_hold: int = DEFAULT_MAX_HOLD,
-                 min_hold: int = 1) -> None:
+                 min_hold: int = PAPER.min_hold) -> None:
         if not 1 <= min_hold <= max_hold:
             raise OptionError("min_hold", min_hold, f"an integer in 1..max_hold ({max_hold})")
         self.gamma = gamma

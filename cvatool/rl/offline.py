@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import NotFittedError
+from .config import PAPER
 from .macro import MacroTransitions
 from .qlearning import QTable
 from .quantize import StateIndex
@@ -81,7 +82,8 @@ class OfflineQ:
         Mean wall time of one sweep.
     """
 
-    def __init__(self, n_actions: int = 7, *, tol: float = 1e-6, max_sweeps: int = 100_000) -> None:
+    def __init__(self, n_actions: int = PAPER.n_actions, *, tol: float = PAPER.tol,
+                 max_sweeps: int = 100_000) -> None:
         self.n_actions = n_actions
         self.tol = tol
         self.max_sweeps = max_sweeps

@@ -21,7 +21,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import NotFittedError, OptionError
-from .macro import DEFAULT_MAX_HOLD, MacroBatch, MacroTransitions
+from .config import PAPER
+from .macro import MacroBatch, MacroTransitions
 from .offline import OfflineQ
 from .qlearning import QLearner, QTable
 from .states import StateEncoder, StateStream
@@ -138,20 +139,20 @@ class OnlineQLearning:
         encoder: StateEncoder,
         *,
         episodes: int = 10_000,
-        gamma: float = 0.95,
-        alpha: float | None = None,
-        alpha_power: float = 0.8,
-        alpha_floor: float = 0.01,
-        epsilon_start: float = 1.0,
-        epsilon_end: float = 0.05,
-        epsilon_decay: float = 0.8,
-        max_hold: int = DEFAULT_MAX_HOLD,
-        min_hold: int = 1,
-        n_actions: int = 7,
+        gamma: float = PAPER.gamma,
+        alpha: float | None = PAPER.alpha,
+        alpha_power: float = PAPER.alpha_power,
+        alpha_floor: float = PAPER.alpha_floor,
+        epsilon_start: float = PAPER.epsilon_start,
+        epsilon_end: float = PAPER.epsilon_end,
+        epsilon_decay: float = PAPER.epsilon_decay,
+        max_hold: int = PAPER.max_hold,
+        min_hold: int = PAPER.min_hold,
+        n_actions: int = PAPER.n_actions,
         action_inputs: ArrayLike | None = None,
         seed: int | None = None,
-        refit: bool = False,
-        refit_tol: float = 1e-7,
+        refit: bool = PAPER.refit,
+        refit_tol: float = PAPER.refit_tol,
     ) -> None:
         self.encoder = encoder
         self.episodes = episodes

@@ -25,6 +25,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import NotFittedError
+from .config import PAPER
 from .quantize import StateIndex
 
 
@@ -153,15 +154,15 @@ class QLearner:
 
     def __init__(
         self,
-        n_actions: int = 7,
+        n_actions: int = PAPER.n_actions,
         *,
-        gamma: float = 0.95,
+        gamma: float = PAPER.gamma,
         alpha: float | None = None,
-        alpha_power: float = 0.8,
-        alpha_floor: float = 0.01,
-        epsilon_start: float = 1.0,
-        epsilon_end: float = 0.05,
-        epsilon_decay: float = 0.8,
+        alpha_power: float = PAPER.alpha_power,
+        alpha_floor: float = PAPER.alpha_floor,
+        epsilon_start: float = PAPER.epsilon_start,
+        epsilon_end: float = PAPER.epsilon_end,
+        epsilon_decay: float = PAPER.epsilon_decay,
     ) -> None:
         self.n_actions = n_actions
         self.gamma = gamma

@@ -17,9 +17,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import NotFittedError, OptionError
-
-PAPER_BINS: tuple[float, ...] = (-2.0, -1.0, 1.0, 2.0)
-"""The paper's bin edges for a unit-variance element (5 cells)."""
+from .config import PAPER_BINS
 
 LOST: int = -1
 """Code of an element that is unobserved or whose past window is incomplete."""

@@ -32,8 +32,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..errors import OptionError
 from ..ident.model import Identification, past_states
+from .config import PAPER_BINS
 from .memory import LostMemory, remember_log
-from .quantize import CODE_DTYPE, LOST, PAPER_BINS, Standardizer, quantize
+from .quantize import CODE_DTYPE, LOST, Standardizer, quantize
 
 
 class StateEncoder(ABC):

@@ -1,0 +1,183 @@
+"""Every setting of the learner, in one frozen, validated dataclass: the library owns its defaults.
+
+:class:`LearnConfig` holds the state (kind, agents, bins, which frames and
+inputs the CVA window uses), the learning rule (gamma, the decaying rate,
+exploration, the holds, the final refit) and the greedy policy's fallback.
+Its defaults are the configuration that learned in our simulator (README,
+"learn"; ``docs/learning-experiments.md``); :meth:`LearnConfig.paper` is the
+literal reading of the paper, which did not learn here.  ``cvatool learn``
+only maps its flags onto these fields, and the Table 4 reproduction runs both.
+
+This module imports nothing heavy, so the command line can show the defaults
+in ``--help`` without importing numpy.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, field, replace
+from typing import Any
+
+from ..errors import OptionError
+
+__all__ = ["FALLBACKS", "PAPER", "PAPER_BINS", "STATE_KINDS", "LearnConfig"]
+
+PAPER_BINS: tuple[float, ...] = (-2.0, -1.0, 1.0, 2.0)
+"""The paper's bin edges for a unit-variance element (5 cells)."""
+
+STATE_KINDS = ("cva", "current", "discrete")
+"""The state kinds: the CVA state, the current position, labels already in the log."""
+
+FALLBACKS = ("nearest", "random", "scripted")
+"""What the greedy policy does in a state without any seen action."""
+
+
+@dataclass(frozen=True)
+class LearnConfig:
+    """The learner's settings; the default is the tuned configuration.
+
+    Attributes
+    ----------
+    state : {"cva", "current", "discrete"}
+        The state kind (``discrete``: offline only).
+    agents : tuple of str or None
+        The subset of the task's agents in the state (None: all of them).
+    bins : tuple of float
+        Cell edges of every (standardized) state element; the paper's -2, -1, 1, 2.
+    use_current_frame : bool
+        cva: mu(t+1) with u(t) at its mean (the newest frame) instead of the
+        paper's mu(t) from frames up to t - 1.
+    inputs_at_mean : bool
+        cva: the window's inputs at their means, so the action just taken
+        cannot change the state by itself.
+    remember_lost : bool
+        A lost agent keeps the cells where it was last seen.
+    dims : tuple of (str, int)
+        cva: keep the first k states of an agent (a mapping is accepted).
+    episodes : int
+        Online: episodes to learn.
+    num_envs : int
+        Online: simulated environments in the batch.
+    gamma : float
+        Discount per tick, in (0, 1].
+    max_hold, min_hold : int
+        Cap on a held action (a decision at the cap), and the ticks before a
+        state change can end a hold (1: the paper's rule).
+    alpha : float or None
+        A constant learning rate, or None for ``visits^-alpha_power`` floored
+        at ``alpha_floor``.
+    alpha_power, alpha_floor : float
+    epsilon_start, epsilon_end, epsilon_decay : float
+        Epsilon-greedy exploration, falling linearly from start to end over the
+        first ``epsilon_decay`` of the episodes.
+    refit : bool
+        Online: end with the offline fixed point of every transition experienced.
+    refit_tol, tol : float
+        Tolerance of that refit, and of offline learning's sweeps.
+    fallback : {"nearest", "random", "scripted"}
+        The greedy action in a state never seen in learning.
+    n_actions : int
+        Number of actions (the simulator's 7).
+    """
+
+    state: str = "cva"
+    agents: tuple[str, ...] | None = None
+    bins: tuple[float, ...] = PAPER_BINS
+    use_current_frame: bool = True
+    inputs_at_mean: bool = True
+    remember_lost: bool = False
+    dims: tuple[tuple[str, int], ...] = field(default=())
+    episodes: int = 20_000
+    num_envs: int = 128
+    gamma: float = 0.99
+    max_hold: int = 50
+    min_hold: int = 5
+    alpha: float | None = None
+    alpha_power: float = 0.8
+    alpha_floor: float = 0.01
+    epsilon_start: float = 1.0
+    epsilon_end: float = 0.05
+    epsilon_decay: float = 0.8
+    refit: bool = True
+    refit_tol: float = 1e-7
+    tol: float = 1e-6
+    fallback: str = "nearest"
+    n_actions: int = 7
+
+    @classmethod
+    def paper(cls, **changes: Any) -> LearnConfig:
+        """The paper's literal reading (``changes`` override fields).
+
+        The CVA state mu(t) from frames up to t - 1 with the inputs in the
+        window, every state change ends a hold, and Q is what the online
+        updates left (no refit).  The rest as the default (the paper gives
+        no gamma beyond "slightly less than 1", nor rates or a hold cap).
+        """
+        base = cls(use_current_frame=False, inputs_at_mean=False, min_hold=1, refit=False)
+        return replace(base, **changes)
+
+    def __post_init__(self) -> None:
+        """Normalize the containers and check every value (``OptionError`` on a bad one)."""
+        dims = self.dims.items() if isinstance(self.dims, Mapping) else self.dims
+        object.__setattr__(self, "dims", tuple((str(a), int(k)) for a, k in dims))
+        object.__setattr__(self, "bins", tuple(float(b) for b in self.bins))
+        if self.agents is not None:
+            object.__setattr__(self, "agents", tuple(str(a) for a in self.agents))
+        _choice("state", self.state, STATE_KINDS)
+        _choice("fallback", self.fallback, FALLBACKS)
+        if not self.bins or any(b <= a for a, b in zip(self.bins, self.bins[1:], strict=False)):
+            raise OptionError("bins", list(self.bins), "a non-empty increasing sequence of edges")
+        for a, k in self.dims:
+            if k < 1:
+                raise OptionError("dims", f"{a}={k}", "AGENT=K with K >= 1")
+        for name in ("episodes", "num_envs", "max_hold", "min_hold", "n_actions"):
+            _positive_int(name, getattr(self, name))
+        if self.min_hold > self.max_hold:
+            raise OptionError("min_hold", self.min_hold, f"at most max_hold ({self.max_hold})")
+        _within("gamma", self.gamma, 0.0, 1.0, low_open=True)
+        if self.alpha is not None:
+            _within("alpha", self.alpha, 0.0, 1.0, low_open=True)
+        _within("alpha_power", self.alpha_power, 0.0, math.inf, low_open=True)
+        _within("alpha_floor", self.alpha_floor, 0.0, 1.0)
+        _within("epsilon_start", self.epsilon_start, 0.0, 1.0)
+        _within("epsilon_end", self.epsilon_end, 0.0, 1.0)
+        _within("epsilon_decay", self.epsilon_decay, 0.0, math.inf)
+        _within("refit_tol", self.refit_tol, 0.0, math.inf, low_open=True)
+        _within("tol", self.tol, 0.0, math.inf, low_open=True)
+
+    @property
+    def dims_map(self) -> dict[str, int]:
+        """``dims`` as a mapping agent -> states kept."""
+        return dict(self.dims)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-safe form (``dims`` as a mapping)."""
+        d = asdict(self)
+        d["dims"] = self.dims_map
+        d["bins"] = list(self.bins)
+        d["agents"] = None if self.agents is None else list(self.agents)
+        return d
+
+
+def _choice(name: str, value: Any, allowed: tuple[str, ...]) -> None:
+    if value not in allowed:
+        raise OptionError(name, value, allowed)
+
+
+def _positive_int(name: str, value: Any) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise OptionError(name, value, "an integer >= 1")
+
+
+def _within(name: str, value: Any, low: float, high: float, *, low_open: bool = False) -> None:
+    ok = isinstance(value, int | float) and not isinstance(value, bool) and (
+        (low < value if low_open else low <= value) and value <= high)
+    if not ok:
+        left = "(" if low_open else "["
+        raise OptionError(name, value, f"a number in {left}{low:g}, {high:g}]")
+
+
+PAPER = LearnConfig.paper()
+"""The paper's reading: the defaults of the engine classes (``OnlineQLearning``,
+``QLearner``, ``MacroBatch``, ``GreedyQPolicy``, ``OfflineQ``), the plain algorithm."""
