@@ -180,7 +180,7 @@ def test_evaluate_a_baseline_needs_a_task() -> None:
 
 def test_a_learnt_table_used_as_sim_policy_keeps_its_holds(tmp_path: Path) -> None:
     """`--policy PATH` / `policy:PATH` drive with the holds the table was learnt with."""
-    from cvatool.sim.agents import load_greedy
+    from cvatool.rl import greedy_policy_factory
 
     _write_model(tmp_path, "ball", ["y.ball.xc", "y.ball.yc"])
     out = tmp_path / "q.parquet"
@@ -188,5 +188,25 @@ def test_a_learnt_table_used_as_sim_policy_keeps_its_holds(tmp_path: Path) -> No
                 "--models", str(tmp_path), "--episodes", "8", "--num-envs", "4",
                 "--min-hold", "4", "--max-hold", "30", "--seed", "1", "-o", str(out)])
     assert res.exit_code == 0, res.stderr
-    policy = load_greedy(out, seed=0)
+    factory = greedy_policy_factory(out)
+    assert factory is not None
+    policy = factory.make(0)
     assert (policy.min_hold, policy.max_hold) == (4, 30)
+
+
+def test_sim_is_given_a_cva_tables_greedy_policy_for_both_robots(tmp_path: Path) -> None:
+    # The simulator never imports the learner: the command hands it policy objects.
+    _write_model(tmp_path, "ball", ["y.ball.xc", "y.ball.yc"])
+    q = tmp_path / "q.parquet"
+    res = _run(["learn", "--task", "shoot", "--agents", "ball", "--models", str(tmp_path),
+                "--episodes", "8", "--num-envs", "4", "--seed", "1", "-o", str(q)])
+    assert res.exit_code == 0, res.stderr
+    log = tmp_path / "x.parquet"
+    res = _run(["sim", "--task", "pass", "--opponent", f"policy:{q}", "--policy", str(q),
+                "--episodes", "2", "--steps", "20", "-o", str(log)])
+    assert res.exit_code == 0, res.stderr
+    from cvatool import io
+
+    meta = io.read_log(log).metadata
+    assert meta["cvatool.sim.policy"] == str(q)
+    assert meta["cvatool.sim.opponent"] == f"policy:{q}"

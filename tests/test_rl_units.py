@@ -11,12 +11,14 @@ import pytest
 
 from cvatool import io
 from cvatool.ident import Model, estimate_states
-from cvatool.rl.evaluate import GreedyQPolicy, wilson_interval
+from cvatool.rl.evaluate import wilson_interval
 from cvatool.rl.macro import MacroBatch, macro_transitions
+from cvatool.rl.policy import GreedyQPolicy
 from cvatool.rl.qlearning import QLearner, QTable
 from cvatool.rl.qtable import POLICY_KEY, QTABLE_KEY, load_schema, read_qtable, write_qtable
 from cvatool.rl.quantize import LOST, Standardizer, StateIndex, quantize
-from cvatool.rl.states import CurrentEncoder, CVAEncoder, DiscreteEncoder, StateStream
+from cvatool.rl.states import CurrentEncoder, CVAEncoder, DiscreteEncoder
+from cvatool.rl.stream import StateStream
 
 
 def test_exact_edges_go_to_the_upper_cell() -> None:

@@ -36,6 +36,7 @@ def sim_command(
     """Simulate the soccer world (ball, goal, line, opponent) and write the log."""
     with reported_errors():
         from .. import io
+        from ..rl.policy import sim_policies
         from ..sim import Settings, run
         from ..sim.agents import check_strategy
         from ..sim.tasks import check_task
@@ -45,6 +46,7 @@ def sim_command(
         check_task(task)
         if opponent is not None:
             check_strategy(opponent)
+        learner, rival = sim_policies(opponent, policy)
         console = stderr_console()
         with Progress(TextColumn("sim"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
                       TimeRemainingColumn(), console=console,
@@ -55,5 +57,6 @@ def sim_command(
                 bar.update(job, completed=done, total=total)
 
             log = run(task, opponent, episodes=episodes, steps=steps, seed=seed,
-                      settings=settings, policy=policy, progress=progress, truth=with_truth)
+                      settings=settings, policy=learner, progress=progress, truth=with_truth,
+                      opponent_policy=rival)
         io.write_log(log, output if output == "-" else Path(output))

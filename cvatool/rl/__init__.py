@@ -31,27 +31,24 @@ from .._lazy import lazy_exports
 if TYPE_CHECKING:
     from .config import PAPER_BINS, LearnConfig
     from .estimators import TASK_AGENTS, load_task_models
-    from .evaluate import (
-        Evaluation,
-        GreedyQPolicy,
-        evaluate_named_policy,
-        evaluate_policy,
-        wilson_interval,
-    )
+    from .evaluate import Evaluation, evaluate_named_policy, evaluate_policy, wilson_interval
     from .learn import LearnResult, learn_offline, learn_online, make_encoder
     from .macro import MacroBatch, MacroTransitions, macro_transitions
     from .offline import OfflineQ
     from .online import OnlineQLearning
+    from .policy import GreedyPolicyFactory, GreedyQPolicy, greedy_policy_factory
     from .qlearning import QLearner, QTable
     from .qtable import read_qtable, write_qtable
     from .quantize import LOST, Standardizer, StateIndex, quantize
-    from .states import CurrentEncoder, CVAEncoder, DiscreteEncoder, StateEncoder, StateStream
+    from .states import CurrentEncoder, CVAEncoder, DiscreteEncoder, StateEncoder
+    from .stream import StateStream
 
 _MODULES = {
     "LearnConfig": ".config", "PAPER_BINS": ".config",
     "TASK_AGENTS": ".estimators", "load_task_models": ".estimators",
-    "Evaluation": ".evaluate", "GreedyQPolicy": ".evaluate",
+    "Evaluation": ".evaluate", "GreedyQPolicy": ".policy",
     "evaluate_named_policy": ".evaluate", "evaluate_policy": ".evaluate",
+    "GreedyPolicyFactory": ".policy", "greedy_policy_factory": ".policy",
     "wilson_interval": ".evaluate",
     "LearnResult": ".learn", "learn_offline": ".learn", "learn_online": ".learn",
     "make_encoder": ".learn",
@@ -62,7 +59,7 @@ _MODULES = {
     "LOST": ".quantize", "Standardizer": ".quantize", "StateIndex": ".quantize",
     "quantize": ".quantize",
     "CVAEncoder": ".states", "CurrentEncoder": ".states", "DiscreteEncoder": ".states",
-    "StateEncoder": ".states", "StateStream": ".states",
+    "StateEncoder": ".states", "StateStream": ".stream",
 }
 
 __all__ = [
@@ -70,6 +67,7 @@ __all__ = [
     "CurrentEncoder",
     "DiscreteEncoder",
     "Evaluation",
+    "GreedyPolicyFactory",
     "GreedyQPolicy",
     "LOST",
     "LearnConfig",
@@ -88,6 +86,7 @@ __all__ = [
     "TASK_AGENTS",
     "evaluate_named_policy",
     "evaluate_policy",
+    "greedy_policy_factory",
     "learn_offline",
     "learn_online",
     "load_task_models",

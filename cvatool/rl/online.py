@@ -25,7 +25,8 @@ from .config import PAPER
 from .macro import MacroBatch, MacroTransitions
 from .offline import OfflineQ
 from .qlearning import QLearner, QTable
-from .states import StateEncoder, StateStream
+from .states import StateEncoder
+from .stream import StateStream
 
 SIM_ACTIONS = np.array([(1, 0), (1, 1), (1, -1), (0, 0), (-1, 0), (-1, 1), (-1, -1)], dtype=float)
 """The simulator's action table (v, phi) by action id (DESIGN.md; ``cvatool.sim.ACTIONS``)."""

@@ -7,8 +7,10 @@ Opponent strategies (``--opponent``): ``none``, ``stationary`` (always
 towards the ball's true bearing when it is off by more than
 ``opponent.chaser_deadband_deg``), and ``policy:PATH`` (greedy in a Q-table
 file, on the features of its own camera: ball, goal and line, occluded by the
-learner; a ``cvatool learn`` table of any state kind through
-:func:`load_greedy`, else the minimal form of :func:`load_policy`).
+learner: the policy object a :class:`PolicyFactory` makes, such as
+``cvatool.rl``'s greedy policy of a ``cvatool learn`` table of any state
+kind, else the minimal form of :func:`load_policy`).  The simulator never
+imports the learner: a policy is an object it is given.
 
 Learner policies are functions over observation batches ``(B, F) -> (B,)``
 action ids: :func:`scripted_policy`, :func:`random_policy`,
@@ -143,20 +145,24 @@ class Opponent:
         ``(min, max)`` hold of the ``random`` strategy.
     deadband_deg : float
         The ``chaser``'s straight-ahead band.
+    policy : PolicyFactory, optional
+        For ``policy:PATH``: what makes the policy (else the file is read in
+        the minimal form of :func:`load_policy`).
     """
 
     def __init__(self, strategy: str, n: int, world: World, rng: np.random.Generator,
-                 hold: tuple[int, int] = (1, 5), deadband_deg: float = 5.0) -> None:
+                 hold: tuple[int, int] = (1, 5), deadband_deg: float = 5.0,
+                 policy: PolicyFactory | None = None) -> None:
         self.strategy = check_strategy(strategy)
         self.world = world
         self.deadband = math.radians(deadband_deg)
         self.policy: PolicyFn | None = None
         self.greedy: BatchPolicy | None = None
         if strategy.startswith("policy:"):
-            path = strategy[len("policy:"):]
-            self.greedy = load_greedy(path, seed=0)
-            if self.greedy is None:
-                self.policy = load_policy(path)
+            if policy is not None:
+                self.greedy = policy.make(0)
+            else:
+                self.policy = load_policy(strategy[len("policy:"):])
         self.held = HeldRandomPolicy(n, hold[0], hold[1], rng)
         self.n = n
         self._started = False
@@ -223,31 +229,16 @@ class BatchPolicy(Protocol):
         ...
 
 
-def load_greedy(path: str | Path, seed: int | None = 0) -> BatchPolicy | None:
-    """The greedy policy of a ``cvatool learn`` Q-table (any state kind), or None if not one.
+class PolicyFactory(Protocol):
+    """Makes a fresh :class:`BatchPolicy` for each batch of environments.
 
-    A file with the ``cvatool.qtable`` metadata is driven by
-    ``cvatool.rl.evaluate.GreedyQPolicy`` (held actions, the table's fallback,
-    the scripted policy as the ``scripted`` fallback); any other file gives None.
-
-    Raises
-    ------
-    ModelError
-        When the file is a Q-table that cannot be read.
+    ``cvatool.rl.greedy_policy_factory(path)`` is one: the greedy policy of a
+    ``cvatool learn`` Q-table.  ``str(factory)`` names it in a log's metadata.
     """
-    import pyarrow.parquet as pq
 
-    try:
-        meta = pq.read_schema(Path(path)).metadata or {}
-    except (OSError, ValueError):
-        return None
-    if b"cvatool.qtable" not in meta:
-        return None
-    from ..rl.evaluate import GreedyQPolicy
-    from ..rl.qtable import read_qtable
-
-    qf = read_qtable(path)
-    return GreedyQPolicy.from_file(qf, seed=seed, scripted=scripted_policy)
+    def make(self, seed: int | None) -> BatchPolicy:
+        """A new policy whose randomness is seeded with ``seed``."""
+        ...
 
 
 POLICY_METADATA_KEY = "cvatool.policy"

@@ -24,8 +24,8 @@ from ..errors import OptionError
 from .agents import (
     BatchPolicy,
     HeldRandomPolicy,
+    PolicyFactory,
     PolicyFn,
-    load_greedy,
     load_policy,
     random_policy,
     scripted_policy,
@@ -66,6 +66,8 @@ def _make_policy(policy: Policy, task: str, n: int, settings: Settings,
     """The learner's policy over a batch of ``n`` environments."""
     if policy is None:
         policy = "explore" if task == "explore" else "random"
+    if hasattr(policy, "make"):  # a PolicyFactory: a fresh policy for each batch
+        return cast(PolicyFactory, policy).make(seed)
     if hasattr(policy, "reset") and hasattr(policy, "step"):
         return cast(BatchPolicy, policy)
     if callable(policy):
@@ -84,14 +86,15 @@ def _make_policy(policy: Policy, task: str, n: int, settings: Settings,
         raise OptionError("policy", name, "'explore', 'random', 'scripted' or a Q-table file",
                           f"{name!r}: not 'explore', 'random', 'scripted' nor an "
                           "existing Q-table file")
-    greedy = load_greedy(name, seed)
-    return greedy if greedy is not None else _Stateless(load_policy(name))
+    return _Stateless(load_policy(name))
 
 
 def policy_name(policy: Policy, task: str) -> str:
     """The policy's name as recorded in the log's metadata."""
     if policy is None:
         return "explore" if task == "explore" else "random"
+    if hasattr(policy, "make"):
+        return str(policy)
     if callable(policy):
         return getattr(policy, "__name__", "callable")
     return str(policy)
@@ -99,7 +102,8 @@ def policy_name(policy: Policy, task: str) -> str:
 
 def run(task: str = "explore", opponent: str | None = None, episodes: int = 1,
         steps: int | None = None, seed: int | None = 0, settings: Settings | None = None,
-        policy: Policy = None, progress: ProgressFn | None = None, truth: bool = True) -> Log:
+        policy: Policy = None, progress: ProgressFn | None = None, truth: bool = True, *,
+        opponent_policy: PolicyFactory | None = None) -> Log:
     """Simulate ``episodes`` episodes and return them as one log.
 
     Parameters
@@ -121,9 +125,10 @@ def run(task: str = "explore", opponent: str | None = None, episodes: int = 1,
         The learner: ``"explore"`` (random actions held ``explore.hold_min``..
         ``hold_max`` steps; default for explore), ``"random"`` (a random action
         each step; default otherwise), ``"scripted"`` (drive at the ball's
-        image position), a Q-table path (a ``cvatool learn`` table of any
-        state kind, through ``cvatool.rl``'s greedy policy; else the minimal
-        form of :func:`~cvatool.sim.load_policy`), a function
+        image position), a Q-table path (read in the minimal form of
+        :func:`~cvatool.sim.load_policy`), a :class:`~cvatool.sim.agents.PolicyFactory`
+        (a fresh policy per batch; ``cvatool.rl.greedy_policy_factory(path)``
+        for a ``cvatool learn`` table of any state kind), a function
         ``obs (B, F) -> action ids (B,)``, or an object with
         ``reset(obs, feature_names)`` and ``step(obs, ended, final_obs)``.
     progress : callable, optional
@@ -131,6 +136,8 @@ def run(task: str = "explore", opponent: str | None = None, episodes: int = 1,
     truth : bool
         Add the ground-truth columns and ``truncated`` (CONTRACT 1); False
         leaves them out (the MCAP form does not carry them yet).
+    opponent_policy : PolicyFactory, optional
+        What makes the policy of a ``policy:PATH`` opponent.
 
     Returns
     -------
@@ -173,7 +180,7 @@ def run(task: str = "explore", opponent: str | None = None, episodes: int = 1,
     for b, bseed in enumerate(batch_seeds.tolist()):
         n = min(BATCH, episodes - b * BATCH)
         env = VecSoccerEnv(n, task=task, opponent=opp, settings=s, seed=int(bseed),
-                           max_steps=steps)
+                           max_steps=steps, opponent_policy=opponent_policy)
         pol_rng = np.random.default_rng([int(bseed), 1])
         pol = _make_policy(policy, task, n, s, pol_rng, int(bseed) % 2**32)
         obs, _ = env.reset()

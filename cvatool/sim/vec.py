@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 
 from ..errors import OptionError
 from . import tasks
-from .agents import Opponent, check_strategy
+from .agents import Opponent, PolicyFactory, check_strategy
 from .camera import CameraGeometry, feature_names, observe
 from .settings import Settings
 from .world import World, check_actions
@@ -57,7 +57,8 @@ class _Batch:
     """World + opponent + task over B environments, without autoreset."""
 
     def __init__(self, n: int, task: str, opponent: str | None, settings: Settings | None,
-                 max_steps: int | None, rng: np.random.Generator) -> None:
+                 max_steps: int | None, rng: np.random.Generator,
+                 opponent_policy: PolicyFactory | None = None) -> None:
         self.settings = settings if settings is not None else Settings()
         self.settings.validate()
         self.task = tasks.check_task(task)
@@ -71,7 +72,8 @@ class _Batch:
         self.geom = CameraGeometry.from_settings(self.settings)
         o = self.settings.opponent
         self.opponent = (Opponent(self.opponent_name, n, self.world, rng,
-                                  (o.random_hold_min, o.random_hold_max), o.chaser_deadband_deg)
+                                  (o.random_hold_min, o.random_hold_max), o.chaser_deadband_deg,
+                                  opponent_policy)
                          if self.has_opponent else None)
         self.max_steps = max_steps if max_steps is not None else tasks.max_steps(task,
                                                                                self.settings)
@@ -152,6 +154,10 @@ class VecSoccerEnv:
     max_steps : int, optional
         Truncation length; default the task's (``explore.max_steps``,
         ``shoot.max_steps``, ``passing.max_steps``).
+    opponent_policy : PolicyFactory, optional
+        What makes the ``policy:PATH`` opponent's policy (for example
+        ``cvatool.rl.greedy_policy_factory(PATH)``); without it the file is
+        read in the minimal form of :func:`cvatool.sim.load_policy`.
 
     Attributes
     ----------
@@ -178,13 +184,14 @@ class VecSoccerEnv:
 
     def __init__(self, num_envs: int, *, task: str = "explore", opponent: str | None = None,
                  settings: Settings | None = None, seed: int | None = None,
-                 max_steps: int | None = None) -> None:
+                 max_steps: int | None = None,
+                 opponent_policy: PolicyFactory | None = None) -> None:
         if num_envs < 1:
             raise OptionError("num_envs", num_envs, "an integer >= 1")
         self.num_envs = num_envs
         self._seed = seed
         self._core = _Batch(num_envs, task, opponent, settings, max_steps,
-                            np.random.default_rng(seed))
+                            np.random.default_rng(seed), opponent_policy)
         self.feature_names = self._core.feature_names
         self.action_space = ActionSpace(7)
         self.settings = self._core.settings
