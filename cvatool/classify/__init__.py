@@ -2,9 +2,11 @@
 
 The pipeline::
 
-    prototypes  the labelled points (the paper's, or a CSV/JSON file)
+    prototypes  the labelled points (the paper's, or a CSV/JSON file) and the rule's constants
     space       nearest-prototype rule, predictability, one row per model
     plot        the plane with the class regions, the prototypes and the agents
+
+The names below are imported on first use.
 
 Examples
 --------
@@ -15,16 +17,27 @@ Examples
 
 from __future__ import annotations
 
-from .prototypes import CLASSES, DEFAULT_PROTOTYPES, Prototype, PrototypeError, load_prototypes
-from .space import (
-    MOVER_THRESHOLD_DB,
-    TIE_TOLERANCE,
-    classify_model,
-    classify_models,
-    classify_point,
-    classify_points,
-    predictability_db,
-)
+from typing import TYPE_CHECKING
+
+from .._lazy import lazy_exports
+
+if TYPE_CHECKING:
+    from .prototypes import (
+        CLASSES,
+        DEFAULT_PROTOTYPES,
+        MOVER_THRESHOLD_DB,
+        TIE_TOLERANCE,
+        Prototype,
+        PrototypeError,
+        load_prototypes,
+    )
+    from .space import (
+        classify_model,
+        classify_models,
+        classify_point,
+        classify_points,
+        predictability_db,
+    )
 
 __all__ = [
     "CLASSES",
@@ -40,3 +53,10 @@ __all__ = [
     "load_prototypes",
     "predictability_db",
 ]
+
+_MODULES = {name: ".prototypes" for name in (
+    "CLASSES", "DEFAULT_PROTOTYPES", "MOVER_THRESHOLD_DB", "TIE_TOLERANCE", "Prototype",
+    "PrototypeError", "load_prototypes")} | {name: ".space" for name in (
+    "classify_model", "classify_models", "classify_point", "classify_points",
+    "predictability_db")}
+__getattr__, __dir__ = lazy_exports(__name__, _MODULES)

@@ -18,10 +18,25 @@ from typing import Any
 
 from ..errors import OptionError, PrototypeError
 
-__all__ = ["CLASSES", "DEFAULT_PROTOTYPES", "Prototype", "PrototypeError", "load_prototypes"]
+__all__ = ["CLASSES", "DEFAULT_PROTOTYPES", "MOVER_THRESHOLD_DB", "TIE_TOLERANCE", "Prototype",
+           "PrototypeError", "load_prototypes"]
 
 CLASSES: tuple[str, ...] = ("stationary", "passive", "active")
 """The classes of CONTRACT section 4, from the simplest to the most complex (the tie order)."""
+
+TIE_TOLERANCE = 1e-9
+"""Relative tolerance under which two distances to prototypes count as equal."""
+
+MOVER_THRESHOLD_DB = 26.0
+"""Default ``predictability`` (dB) at or above which an active agent is a predictable mover.
+
+A calibration on our simulator, not a number from the paper: on the
+``sample_data/`` explore logs (default settings, 0.5 px noise) the opponent's
+predictability is 23.9 dB for the random walk and 27.3-28.0 dB for
+forward-left/right (28.3 dB standing still); 26 dB lies between.  The paper
+gives no number ("the prediction error is much smaller than that of random
+walk"); recalibrate with ``--mover-threshold`` for other data.
+"""
 
 @dataclass(frozen=True)
 class Prototype:

@@ -52,7 +52,13 @@ import numpy.typing as npt
 
 from ..errors import OptionError
 from ..ident.model import Identification
-from .prototypes import CLASSES, DEFAULT_PROTOTYPES, Prototype
+from .prototypes import (
+    CLASSES,
+    DEFAULT_PROTOTYPES,
+    MOVER_THRESHOLD_DB,
+    TIE_TOLERANCE,
+    Prototype,
+)
 
 __all__ = [
     "MOVER_THRESHOLD_DB",
@@ -63,20 +69,6 @@ __all__ = [
     "classify_points",
     "predictability_db",
 ]
-
-TIE_TOLERANCE = 1e-9
-"""Relative tolerance under which two distances to prototypes count as equal."""
-
-MOVER_THRESHOLD_DB = 26.0
-"""Default ``predictability`` (dB) at or above which an active agent is a predictable mover.
-
-A calibration on our simulator, not a number from the paper: on the
-``sample_data/`` explore logs (default settings, 0.5 px noise) the opponent's
-predictability is 23.9 dB for the random walk and 27.3-28.0 dB for
-forward-left/right (28.3 dB standing still); 26 dB lies between.  The paper
-gives no number ("the prediction error is much smaller than that of random
-walk"); recalibrate with ``--mover-threshold`` for other data.
-"""
 
 ModelLike = Identification | Mapping[str, Any]
 """A model (:class:`cvatool.ident.model.Identification` or ``Model``), or its CONTRACT 3 JSON."""

@@ -121,10 +121,22 @@ def reported_errors() -> Iterator[None]:
         raise typer.Exit(130) from None
 
 
+def _print_version(value: bool) -> None:
+    if value:
+        from importlib.metadata import version
+
+        typer.echo(f"cvatool {version('cvatool')}")
+        raise typer.Exit()
+
+
 @app.callback()
 def _main(
     debug: bool = typer.Option(
         False, "--debug", help="Show tracebacks instead of one-line errors."
+    ),
+    version: bool = typer.Option(
+        False, "--version", "-V", is_eager=True, callback=_print_version,
+        help="Print the version and exit.",
     ),
 ) -> None:
     """Identify, classify and learn from robot logs (Uchibe, Asada & Hosoda, CVA + AIC)."""

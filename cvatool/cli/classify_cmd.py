@@ -12,8 +12,7 @@ from typing import Annotated, Any
 import typer
 from rich.table import Table
 
-from .. import io
-from ..classify import MOVER_THRESHOLD_DB
+from ..classify.prototypes import MOVER_THRESHOLD_DB
 from ._app import app, error_line, reported_errors, stdout_console
 from ._options import (
     DEFAULT_JOBS,
@@ -92,6 +91,7 @@ def _rows_from_inputs(
     a failure is ``(item, message)`` and never stops the other items.
     """
     from .. import classify as cl
+    from .. import io
     from ..errors import CvatoolError
     from ..jobs.batch import expand_paths, run_ordered
     from ..jobs.pipeline import identify_path
@@ -189,6 +189,7 @@ def classify_command(
     .json) is identified first, with the same options as `cvatool identify`.
     """
     from .. import classify as cl
+    from .. import io
     from ..classify.plot import PLOT_FORMATS
 
     if output is not None and output.suffix.lower() not in TABLE_FORMATS:

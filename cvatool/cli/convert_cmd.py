@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import typer
 
-from .. import io
 from ._app import app, reported_errors, warning_line
 from .inspect_cmd import SALVAGE_HELP
 
@@ -21,6 +20,8 @@ def convert(
 
     OUT appears only when complete: nothing is left behind on failure.
     """
+    from .. import io
+
     with reported_errors():
         io.write_log_format(dst)
         log = io.read_log(src, salvage=salvage)

@@ -6,15 +6,12 @@ import functools
 import json
 import math
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 from rich.table import Table
 
-from .. import io
-from ..ident.model import Model
 from ..jobs.batch import Outcome, expand_paths, run_ordered
-from ..jobs.pipeline import LogResult, identify_path
 from ._app import app, error_line, reported_errors, stdout_console
 from ._options import (
     DEFAULT_JOBS,
@@ -38,6 +35,10 @@ from ._options import (
     search_options,
 )
 from ._progress import progress_callback
+
+if TYPE_CHECKING:
+    from ..ident.model import Model
+    from ..jobs.pipeline import LogResult
 
 
 def _fmt(x: Any) -> str:
@@ -98,6 +99,8 @@ def _emit(outcome: Outcome[LogResult], as_json: bool) -> bool:
             continue
         assert res.model is not None
         if as_json:
+            from .. import io
+
             line = {"log": outcome.item, **io.model_to_dict(res.model)}
             if res.path is not None:
                 line["model_file"] = res.path
@@ -177,6 +180,9 @@ def identify(
             l_max=l_max, k=k, l=l, n=n, procedure=procedure, l_rule=l_rule,
             threshold=threshold, windows=windows, future_inputs=future_inputs,
         )  # fmt: skip
+        from .. import io
+        from ..jobs.pipeline import identify_path
+
         paths = expand_paths(logs)
         job = functools.partial(
             identify_path,

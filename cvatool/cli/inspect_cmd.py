@@ -4,15 +4,18 @@ from __future__ import annotations
 
 import functools
 import json
+from typing import TYPE_CHECKING
 
 import typer
 from rich.table import Table
 
-from .. import io
 from ..jobs.batch import expand_paths, run_ordered
 from ._app import app, error_line, reported_errors, stdout_console, warning_line
 from ._options import DEFAULT_JOBS, JobsOpt, LogsArg
 from ._progress import progress_callback
+
+if TYPE_CHECKING:
+    from ..io import LogSummary
 
 LOG_HELP = "Log file, Parquet or MCAP (found by content), or - for stdin."
 AGENT_HELP = "Only this agent's outputs: the columns y.AGENT.*."
@@ -25,7 +28,7 @@ def _num(x: float | None) -> str:
     return "-" if x is None else f"{x:.6g}"
 
 
-def render(summary: io.LogSummary) -> None:
+def render(summary: LogSummary) -> None:
     """Print a summary as rich tables on stdout."""
     console = stdout_console()
     head = Table(title=f"{summary.source} ({summary.format})", show_header=False)
@@ -76,6 +79,8 @@ def inspect(
     For every column: its agent, % observed, min and max.  The log is
     streamed, so any size fits in memory.
     """
+    from .. import io
+
     with reported_errors():
         globs = io.column_globs(inputs=inputs, agent=agent, outputs=outputs)
         paths = expand_paths(logs)

@@ -3,16 +3,16 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 from rich.table import Table
 
-from .. import io
 from ..errors import LogError
-from ..ident.model import Model
-from ..ident.predict import prediction_table, summarize_errors
 from ._app import app, reported_errors, stdout_console
+
+if TYPE_CHECKING:
+    from ..ident.model import Model
 
 
 @app.command()
@@ -47,6 +47,7 @@ def predict(
     Prints the RMS one-step error of each feature (pixels, for the sim), its
     own standard deviation and the number of predicted steps.
     """
+    from .. import io
     from ..ident.predict_plot import PLOT_SUFFIXES
     from ..jobs.batch import expand_paths
 
@@ -70,6 +71,9 @@ def predict(
 
 def _predict_one(model: Model, log: str, output: Path | None, plot: Path | None) -> None:
     """Predict one log, write what was asked, print the error summary."""
+    from .. import io
+    from ..ident.predict import prediction_table, summarize_errors
+
     data = io.read_log(log, columns=[*model.inputs, *model.outputs])
     table = prediction_table(model, data)
     if output is not None:

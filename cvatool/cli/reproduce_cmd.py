@@ -5,13 +5,15 @@ from __future__ import annotations
 import json
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 from rich.table import Table
 
-from ..reproduce import tables as rt
 from ._app import app, reported_errors, stderr_console, stdout_console
+
+if TYPE_CHECKING:
+    from ..reproduce.tables import Reproduction
 
 reproduce_app = typer.Typer(
     help="Reproduce the paper's results on simulated data.", no_args_is_help=True
@@ -48,8 +50,10 @@ TABLE3_COLUMNS = (("strategy", "strategy"), ("l", "l"), ("n", "n"), ("n_over_p",
                   ("paper_l", "l (paper)"), ("paper_n", "n (paper)"))
 
 
-def to_markdown(rep: rt.Reproduction) -> str:
+def to_markdown(rep: Reproduction) -> str:
     """The whole reproduction as Markdown (for the README)."""
+    from ..reproduce import tables as rt
+
     s = rep.settings
     parts = [
         f"Simulated `explore` logs, {s.get('steps')} steps each in {s.get('episodes')} episodes, "
@@ -116,6 +120,8 @@ def tables_command(
     if plot_file.suffix.lower() not in PLOT_FORMATS:
         raise typer.BadParameter(f"{plot_file}: plot must be .png, .svg or .pdf",
                                  param_hint="'--plot-file'")
+    from ..reproduce import tables as rt
+
     with reported_errors():
         rep = rt.reproduce_tables(steps=steps, seed=seed, plot_path=plot_file,
                                   overrides=overrides or ())
