@@ -16,11 +16,10 @@ import pytest
 from test_classify import make_model
 from typer.testing import CliRunner
 
+from cvatool import io
 from cvatool.cli import app
 
-SCHEMA = json.loads(
-    (Path(__file__).resolve().parents[1] / "schemas" / "classification.schema.json").read_text()
-)
+SCHEMA = io.load_schema("classification")
 
 
 @pytest.fixture(autouse=True)
@@ -179,7 +178,6 @@ def test_bad_extensions_are_usage_errors(tmp_path: Path) -> None:
 # --- end to end on a short simulated log -----------------------------------------------------
 
 def test_classify_a_sim_log_end_to_end(tmp_path: Path) -> None:
-    from cvatool import io
     from cvatool.classify import classify_point
     from cvatool.sim import run as sim_run
 
@@ -213,7 +211,6 @@ def test_classify_a_sim_log_end_to_end(tmp_path: Path) -> None:
 
 
 def test_classify_log_passes_identify_options(tmp_path: Path) -> None:
-    from cvatool import io
     from cvatool.sim import run as sim_run
 
     log_path = tmp_path / "explore.parquet"

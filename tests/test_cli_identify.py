@@ -15,8 +15,6 @@ from cvatool import io
 from cvatool.cli import app
 from cvatool.contract import Log
 
-SCHEMAS = Path(__file__).resolve().parents[1] / "schemas"
-
 
 def _system_log(seed: int, steps: int = 1500) -> Log:
     """A known 2-state system seen as agent `obj` (2 features), 2 episodes, a NaN gap."""
@@ -72,7 +70,7 @@ def test_identify_writes_schema_valid_models_and_reports_the_failed_agent(
     assert sorted(p.name for p in out.iterdir()) == ["obj.json"]
     assert "constant" in res.stderr and "flat" in res.stderr
     doc = json.loads((out / "obj.json").read_text())
-    schema = json.loads((SCHEMAS / "model.schema.json").read_text())
+    schema = io.load_schema("model")
     jsonschema.validate(doc, schema)
     assert doc["n"] == 2 and doc["outputs"] == ["y.obj.f0", "y.obj.f1"]
     eig = np.sort(np.abs(np.linalg.eigvals(np.array(doc["theta"]["A"]))))

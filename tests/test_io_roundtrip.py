@@ -15,11 +15,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from mcap.reader import make_reader
 
+from cvatool import errors as io_errors
 from cvatool import io
 from cvatool.contract import Log
 from cvatool.errors import LogError
 
-SCHEMAS = Path(__file__).resolve().parents[1] / "schemas"
 NAMES = st.from_regex(r"[A-Za-z0-9_]{1,8}", fullmatch=True)
 VALUES = st.one_of(
     st.just(float("nan")), st.floats(allow_nan=False, allow_infinity=False, width=64)
@@ -118,7 +118,7 @@ def test_mcap_read_by_the_plain_mcap_reader(tmp_path: Path, make_log) -> None:
 def test_written_messages_follow_the_static_schemas(tmp_path: Path, make_log) -> None:
     io.write_log(make_log(), tmp_path / "x.mcap")
     static = {
-        k: json.loads((SCHEMAS / f"log_{k}.schema.json").read_text())
+        k: io.load_schema(f"log_{k}")
         for k in ("cmd", "obs", "reward")
     }
     for schema in static.values():
@@ -142,8 +142,8 @@ def test_written_messages_follow_the_static_schemas(tmp_path: Path, make_log) ->
 
 
 def test_static_schemas_reject_bad_messages() -> None:
-    obs = json.loads((SCHEMAS / "log_obs.schema.json").read_text())
-    reward = json.loads((SCHEMAS / "log_reward.schema.json").read_text())
+    obs = io.load_schema("log_obs")
+    reward = io.load_schema("log_reward")
     for bad, schema in [
         ({"episode": 0, "xc": "12"}, obs),
         ({"episode": 0.5}, obs),
@@ -256,3 +256,12 @@ def test_atomic_outputs_leave_nothing_on_failure(tmp_path: Path) -> None:
         "t.jsonl",
         "t.parquet",
     ]
+
+
+def test_the_schemas_are_package_data_read_with_importlib_resources() -> None:
+    # From the installed package, not from a folder beside the source tree.
+    for name in io.SCHEMAS:
+        schema = io.load_schema(name)
+        assert schema["$schema"].startswith("https://json-schema.org/")
+    with pytest.raises(io_errors.OptionError):
+        io.load_schema("nothing")

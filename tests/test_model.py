@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-from pathlib import Path
 
 import jsonschema
 import numpy as np
@@ -17,7 +16,7 @@ from cvatool.contract import Log
 from cvatool.errors import IdentificationError, ModelError
 from cvatool.ident import identify_log, model
 
-SCHEMA = json.loads((Path(__file__).parents[1] / "schemas" / "model.schema.json").read_text())
+SCHEMA = io.load_schema("model")
 INPUTS = ["u.v", "u.phi"]
 OUTPUTS = ["y.ball.xc", "y.ball.yc"]
 

@@ -37,7 +37,7 @@ from . import parquet
 from ._atomic import atomic_output, save_figure, write_json_atomic, write_table
 from ._batches import batch_arrays, batch_matrix, concat_batches, frame_to_batch
 from ._detect import STDIN, format_for_output, open_log
-from ._json import json_safe
+from ._json import SCHEMAS, json_safe, load_schema
 from ._model import model_from_dict, model_to_dict, read_model, write_model
 from ._select import Selection, column_globs, select, split_globs
 from ._summary import ColumnSummary, LogSummary, summarize
@@ -50,6 +50,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "SALVAGED_KEY",
+    "SCHEMAS",
     "ColumnSummary",
     "LogSummary",
     "Selection",
@@ -60,6 +61,7 @@ __all__ = [
     "iter_batches",
     "iter_chunks",
     "json_safe",
+    "load_schema",
     "model_from_dict",
     "model_to_dict",
     "read_columns",

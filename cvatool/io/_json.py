@@ -1,11 +1,20 @@
-"""The one JSON sanitiser: numpy values to plain JSON types, non-finite floats to null."""
+"""JSON: the one sanitiser, and the package's JSON Schemas of the contract's documents.
+
+:func:`json_safe` turns numpy values into plain JSON types and non-finite
+floats into null; :func:`load_schema` reads a schema shipped as package data.
+"""
 
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 from collections.abc import Mapping
+from importlib import resources
 from typing import Any
+
+SCHEMAS = ("classification", "log_cmd", "log_obs", "log_reward", "model", "qtable")
+"""The JSON Schemas shipped in ``cvatool/schemas/`` (package data)."""
 
 
 def json_safe(value: Any, *, strict: bool = False) -> Any:
@@ -41,3 +50,23 @@ def json_safe(value: Any, *, strict: bool = False) -> Any:
     if callable(tolist):  # numpy arrays and scalars
         return json_safe(tolist(), strict=strict)
     raise TypeError(f"{type(value).__name__} is not JSON serializable")
+
+
+def load_schema(name: str) -> dict[str, Any]:
+    """The JSON Schema ``<name>.schema.json`` shipped with the package (see :data:`SCHEMAS`).
+
+    Read with :mod:`importlib.resources`, so it works from a wheel or a zip too.
+
+    Examples
+    --------
+    >>> load_schema("model")["title"][:7]
+    'cvatool'
+    """
+    if name not in SCHEMAS:
+        from ..errors import OptionError
+
+        raise OptionError("schema", name, SCHEMAS)
+    text = resources.files("cvatool").joinpath("schemas", f"{name}.schema.json").read_text(
+        encoding="utf-8")
+    doc: dict[str, Any] = json.loads(text)
+    return doc

@@ -3,7 +3,7 @@
 One row per *seen* state-action (``visits > 0``).  File metadata:
 
 ``cvatool.qtable``
-    A JSON document described by ``schemas/qtable.schema.json``: the state
+    A JSON document described by ``cvatool/schemas/qtable.schema.json``: the state
     (kind, bins, and what rebuilds the encoder: the models' whole documents
     with their files' sha256 and the states kept, or the standardization),
     gamma, the learning-rate and
@@ -41,7 +41,6 @@ QTABLE_KEY = "cvatool.qtable"
 POLICY_KEY = "cvatool.policy"
 FORMAT_VERSION = 2
 """2: a cva state holds whole model documents (1 held estimators only)."""
-SCHEMA_PATH = Path(__file__).resolve().parents[2] / "schemas" / "qtable.schema.json"
 
 
 @dataclass(frozen=True)
@@ -161,6 +160,7 @@ def read_qtable(path: str | Path) -> QTableFile:
 
 
 def load_schema() -> dict[str, Any]:
-    """The JSON Schema of the ``cvatool.qtable`` metadata document."""
-    result: dict[str, Any] = json.loads(SCHEMA_PATH.read_text(encoding="utf-8"))
-    return result
+    """The JSON Schema of the ``cvatool.qtable`` metadata document (package data)."""
+    from ..io import load_schema as schema
+
+    return schema("qtable")
