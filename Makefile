@@ -32,6 +32,8 @@ test-all: $(STAMP)
 lint: $(STAMP)
 	$(BIN)/ruff check cvatool tests bench
 	$(BIN)/mypy
+	# The tests too, bodies included, without annotating every test function.
+	$(BIN)/mypy --allow-untyped-defs --allow-incomplete-defs tests
 
 bench: $(STAMP)
 	$(BIN)/python -m bench

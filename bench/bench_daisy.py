@@ -1,6 +1,7 @@
 """Real data: identify the four DaISy sets, fit on the first half, predict the second.
 
-For each set in ``../shared/data/daisy`` (or ``$CVATOOL_DAISY``) prints the
+For each set in ``data/daisy`` of the shared folder (``$CVATOOL_SHARED``, else
+``../shared``; see ``bench/_shared.py``) prints the
 selected (l, n) and the one-step prediction error on the held-out second half
 (RMS error / std of each output, averaged over outputs) for three searches:
 ``--procedure aic``, the paper's procedure with the threshold off
@@ -13,11 +14,11 @@ order the literature reports.
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
 
+from bench._shared import HINT, shared_dir
 from cvatool import io
 from cvatool.contract import Log
 from cvatool.errors import CvatoolError
@@ -32,10 +33,10 @@ SEARCHES = {
 }
 
 
-def folder() -> Path:
-    """Where the DaISy logs are."""
-    env = os.environ.get("CVATOOL_DAISY")
-    return Path(env) if env else Path(__file__).resolve().parents[2] / "shared" / "data" / "daisy"
+def folder() -> Path | None:
+    """Where the DaISy logs are (None without the shared folder)."""
+    base = shared_dir()
+    return None if base is None else base / "data" / "daisy"
 
 
 def held_out_error(log: Log, options: SearchOptions) -> tuple[int, int, float]:
@@ -60,8 +61,8 @@ def held_out_error(log: Log, options: SearchOptions) -> tuple[int, int, float]:
 def main() -> None:
     """Print the real-data table (the README's)."""
     base = folder()
-    if not base.is_dir():
-        print(f"DaISy data not found at {base}; set CVATOOL_DAISY")
+    if base is None or not base.is_dir():
+        print(f"DaISy data not found ({HINT}); skipped")
         return
     head = "| set | N | m | q | literature n |" + "".join(f" {k} (l, n, err) |" for k in SEARCHES)
     print(head)

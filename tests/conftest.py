@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -16,6 +18,27 @@ def _plain_terminal(monkeypatch: pytest.MonkeyPatch) -> None:
     """rich output without colours or terminal tricks, in every test."""
     monkeypatch.setenv("TTY_COMPATIBLE", "0")
     monkeypatch.delenv("FORCE_COLOR", raising=False)
+
+
+SHARED_HINT = "set CVATOOL_SHARED, or put the shared folder beside the repository (../shared)"
+
+
+def shared_dir() -> Path | None:
+    """The shared material: ``$CVATOOL_SHARED``, else ``<repo>/../shared``; None if absent."""
+    env = os.environ.get("CVATOOL_SHARED")
+    path = Path(env) if env else Path(__file__).resolve().parents[1].parent / "shared"
+    return path if path.is_dir() else None
+
+
+def shared_path(*parts: str) -> Path:
+    """A path inside the shared material; the calling test is skipped, saying why, if absent."""
+    base = shared_dir()
+    if base is None:
+        pytest.skip(f"shared data not found ({SHARED_HINT})")
+    path = base.joinpath(*parts)
+    if not path.exists():
+        pytest.skip(f"{path} not found ({SHARED_HINT})")
+    return path
 
 
 def build_log(rows: int = 12, *, episodes: int = 2, timestamps: bool = True, seed: int = 0) -> Log:

@@ -10,6 +10,7 @@ text (Eqs. 1-7), NOTES 4, 9, 11, 12 and issue 4, independently of
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -61,12 +62,14 @@ def future(y: np.ndarray, t: int, k: int) -> np.ndarray:
 
 
 def _centre(a: np.ndarray) -> np.ndarray:
-    return a - a.mean(axis=0)
+    out: np.ndarray = a - a.mean(axis=0)
+    return out
 
 
 def _inv_sqrt(s: np.ndarray) -> np.ndarray:
     uu, sv, _ = np.linalg.svd(s)
-    return uu @ np.diag(sv ** -0.5) @ uu.T
+    out: np.ndarray = uu @ np.diag(sv ** -0.5) @ uu.T
+    return out
 
 
 @dataclass
@@ -124,7 +127,8 @@ def fit(u: np.ndarray, y: np.ndarray, ts: list[int], l: int, k: int, *,
 
 def search(u: np.ndarray, y: np.ndarray, episode: np.ndarray, *, procedure: str = "paper",
            l_rule: str = "smallest-sufficient", windows: str = "paired", project: bool = True,
-           l_max: int = 6, threshold: float = 0.0) -> tuple[list[tuple], tuple[int, int]]:
+           l_max: int = 6, threshold: float = 0.0) -> tuple[list[tuple[Any, ...]],
+                                                            tuple[int, int]]:
     """The whole search, plainly.  Returns (rows, (l, n)).
 
     rows: (l, n, windows_l, log_det_R, aic, count) for every table the search used,
@@ -147,12 +151,13 @@ def search(u: np.ndarray, y: np.ndarray, episode: np.ndarray, *, procedure: str 
         return min(f.aic, key=lambda n: (f.aic[n], n))
 
     paired = windows == "paired"
+    sel: tuple[int, int] | None = None
     if procedure == "aic":
         grid = [(tab(l, l_max if paired else l).aic[n], l, n)
                 for l in range(1, l_max + 1) for n in range(1, top[l] + 1)]
-        sel = min(grid)[1:]
+        _, sel_l, sel_n = min(grid)
+        sel = (sel_l, sel_n)
     else:
-        sel = None
         for l in range(1, l_max + 1):
             lw = min(l + 1, l_max) if paired else l
             f = tab(l, lw)
@@ -177,7 +182,7 @@ def search(u: np.ndarray, y: np.ndarray, episode: np.ndarray, *, procedure: str 
             if l_rule == "n-stable" and best(g) == nb:
                 sel = (l, nb)
                 break
-        assert sel is not None
+    assert sel is not None
     tab(sel[0], sel[0])
     rows = [(l, n, lw, c.log_det_R[n], c.aic[n], c.count)
             for (l, lw) in used for c in [cache[(l, lw)]] for n in sorted(c.aic)]

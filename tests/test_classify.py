@@ -216,7 +216,7 @@ def test_invalid_model_dicts_raise_model_error(change: dict[str, Any], message: 
     with pytest.raises(ModelError) as info:
         classify_model(model, source="m.json")
     assert str(info.value).startswith("m.json: ")
-    assert message in str(info.value)
+    assert message is not None and message in str(info.value)
 
 
 def test_classify_accepts_a_model_object() -> None:
@@ -262,6 +262,6 @@ def test_bad_prototype_files(tmp_path: Path, name: str, text: str, message: str)
     f.write_text(text)
     with pytest.raises(PrototypeError, match="^" + str(f).replace("\\", "\\\\")) as info:
         load_prototypes(f)
-    assert message in str(info.value)
+    assert message is not None and message in str(info.value)
     with pytest.raises(PrototypeError, match="no such file"):
         load_prototypes(tmp_path / "missing.csv")

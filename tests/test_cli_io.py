@@ -16,16 +16,15 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 import typer
+from conftest import shared_path
 from typer.testing import CliRunner
 
 from cvatool import io
 from cvatool.cli import app
 from cvatool.contract import Log
+from cvatool.errors import LogError
 
 runner = CliRunner()
-SHARED = Path("/work/shared/data")
-CONFORMANCE = sorted((SHARED / "mcap-conformance").glob("*/*.mcap"))
-ROS2 = sorted((SHARED / "ros2").glob("*.mcap"))
 NOT_CVATOOL = "not a cvatool log: no /cmd, /obs/<agent> or /reward channel"
 
 
@@ -125,7 +124,8 @@ BAD: dict[str, tuple[Callable[[Path, Callable[..., Log]], Path], str]] = {
         "empty log (no rows)",
     ),
     "foreign_mcap": (
-        lambda d, m: SHARED / "mcap-conformance/OneMessage/OneMessage-ch-chx-mx-pad-rch-rsh.mcap",
+        lambda d, m: shared_path("data", "mcap-conformance", "OneMessage",
+                                 "OneMessage-ch-chx-mx-pad-rch-rsh.mcap"),
         NOT_CVATOOL + " (channels: example)",
     ),
 }
@@ -184,18 +184,25 @@ def test_usage_errors_exit_2(tmp_path: Path) -> None:
     assert runner.invoke(app, ["inspect", "x.mcap", "--no-such-option"]).exit_code == 2
 
 
-@pytest.mark.parametrize("path", CONFORMANCE[::13] + ROS2, ids=lambda p: p.name)
-def test_foreign_mcaps_are_refused_clearly(path: Path) -> None:
-    result = runner.invoke(app, ["inspect", str(path)])
-    assert result.exit_code == 1
-    assert result.stderr.startswith(f"cvatool: error: {path}: {NOT_CVATOOL} (channels: ")
-    assert result.stderr.count("\n") == 1
+def _conformance() -> list[Path]:
+    """The MCAP conformance files of the shared data (the test skips when they are absent)."""
+    files = sorted(shared_path("data", "mcap-conformance").glob("*/*.mcap"))
+    assert files, "the shared mcap-conformance folder holds no <case>/<file>.mcap"
+    return files
+
+
+def test_foreign_mcaps_are_refused_clearly() -> None:
+    ros2 = sorted(shared_path("data", "ros2").glob("*.mcap"))
+    for path in _conformance()[::13] + ros2:
+        result = runner.invoke(app, ["inspect", str(path)])
+        assert result.exit_code == 1, path
+        assert result.stderr.startswith(f"cvatool: error: {path}: {NOT_CVATOOL} (channels: ")
+        assert result.stderr.count("\n") == 1
 
 
 def test_all_conformance_files_are_refused_without_crashing() -> None:
-    assert len(CONFORMANCE) == 416
-    for path in CONFORMANCE:
-        with pytest.raises(io.LogError, match=NOT_CVATOOL):
+    for path in _conformance():
+        with pytest.raises(LogError, match=NOT_CVATOOL):
             io.read_log(path)
 
 

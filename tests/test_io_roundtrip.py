@@ -5,6 +5,7 @@ from __future__ import annotations
 import io as stdio
 import json
 from pathlib import Path
+from typing import Any
 
 import jsonschema
 import numpy as np
@@ -100,9 +101,10 @@ def test_mcap_read_by_the_plain_mcap_reader(tmp_path: Path, make_log) -> None:
         assert all(c.message_encoding == "json" for c in summary.channels.values())
         assert all(s.encoding == "jsonschema" for s in summary.schemas.values())
         assert summary.statistics is not None and summary.statistics.message_count == 3 * 12
-        got = {t: [] for t in topics}
+        got: dict[str, list[tuple[int, Any]]] = {t: [] for t in topics}
         for schema, channel, message in reader.iter_messages(log_time_order=False):
             doc = json.loads(message.data)
+            assert schema is not None
             jsonschema.validate(doc, json.loads(schema.data))
             got[channel.topic].append((message.log_time, doc))
         meta = {m.name: m.metadata for m in reader.iter_metadata()}
@@ -125,9 +127,10 @@ def test_written_messages_follow_the_static_schemas(tmp_path: Path, make_log) ->
         jsonschema.Draft202012Validator.check_schema(schema)
     seen = set()
     with open(tmp_path / "x.mcap", "rb") as f:
-        for schema, channel, message in make_reader(f).iter_messages():
+        for record, channel, message in make_reader(f).iter_messages():
             kind = channel.topic.split("/")[1]
-            embedded = json.loads(schema.data)
+            assert record is not None
+            embedded = json.loads(record.data)
             jsonschema.Draft202012Validator.check_schema(embedded)
             doc = json.loads(message.data)
             jsonschema.validate(doc, embedded)

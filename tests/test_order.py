@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pytest
 import reference_cva as ref
@@ -25,7 +27,8 @@ def _gappy_log(seed: int, steps: int = 1500, noise: float = 2.0, q: int = 2):
     return u, y, episode
 
 
-def _engine_rows(ident: ident.Identification) -> dict[tuple[int, int, str], ident.SearchRow]:
+def _engine_rows(
+        ident: ident.Identification) -> dict[tuple[int, int, str | None], ident.SearchRow]:
     return {(r.l, r.n, r.windows): r for r in ident.search}
 
 
@@ -175,7 +178,7 @@ class _TableStub:
     LOGDET = {1: [5.82, 1.91], 2: [5.13, 0.518, 0.342, 0.232],
               3: [5.12, 0.414, 0.187, 5.08e-3, 3.98e-3, 2.00e-3]}
 
-    def __init__(self, l_rule: str) -> None:
+    def __init__(self, l_rule: Any) -> None:
         self.opts = ident.SearchOptions(l_rule=l_rule, l_max=3)
 
     def table(self, l: int, lw: int) -> list[ident.SearchRow]:
@@ -190,15 +193,19 @@ def test_step_2b_rules_on_table_2():
     from cvatool.ident.procedure import _paper
 
     # NOTES 12: smallest-sufficient reproduces the paper's l = 2, n = 4 ...
-    assert _paper(_TableStub("smallest-sufficient"), [1, 2, 3])[:2] == (2, 4)
+    def paper(stub: _TableStub, lags: list[int]) -> tuple[int, int]:
+        l, n, _ = _paper(stub, lags)  # type: ignore[arg-type]  # duck-typed engine
+        return l, n
+
+    assert paper(_TableStub("smallest-sufficient"), [1, 2, 3]) == (2, 4)
     # ... where the literal rule (NOTES 5) goes on while the minimum AIC falls.
-    assert _paper(_TableStub("min-aic"), [1, 2, 3])[:2] == (3, 4)
-    assert _paper(_TableStub("n-stable"), [1, 2, 3])[:2] == (2, 4)
+    assert paper(_TableStub("min-aic"), [1, 2, 3]) == (3, 4)
+    assert paper(_TableStub("n-stable"), [1, 2, 3]) == (2, 4)
     # Table 1, goal: the first n with log|R| < 0 is n* = 2 (NOTES 4).
     goal = _TableStub("smallest-sufficient")
     goal.LOGDET = {1: [3.37, -0.001, -2.30, -3.79, -4.17, -4.41]}
     goal.AIC = {1: [1859, 121, -1052, -1802, -1978, -2070]}
-    assert _paper(goal, [1])[:2] == (1, 2)
+    assert paper(goal, [1]) == (1, 2)
 
 
 def test_fixed_k_other_than_l_matches_reference():

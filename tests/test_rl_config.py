@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+from typing import Any
 
 import pytest
 import typer
@@ -40,7 +41,8 @@ def test_frozen_and_normalized() -> None:
     ({"alpha": 0.0}, "alpha"), ({"dims": {"ball": 0}}, "dims"),
     ({"epsilon_end": 2.0}, "epsilon_end"),
 ])
-def test_bad_values_are_option_errors_naming_the_field(change: dict, name: str) -> None:
+def test_bad_values_are_option_errors_naming_the_field(change: dict[str, Any],
+                                                       name: str) -> None:
     with pytest.raises(OptionError) as info:
         LearnConfig(**change)
     assert info.value.name == name

@@ -6,7 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from cvatool.reproduce.learning import PAPER_TABLE4, reproduce_learning
+from cvatool.reproduce.learning import reproduce_learning
+from cvatool.reproduce.paper import PAPER_TABLE4
 
 
 @pytest.mark.slow

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from typing import Any
 
 import jsonschema
 import numpy as np
@@ -90,7 +91,7 @@ def test_macro_batch_accumulates_like_the_offline_cut() -> None:
     assert mb.discount[0] == pytest.approx(0.9**3)
 
 
-def _toy_doc(l_: int = 2) -> dict:
+def _toy_doc(l_: int = 2) -> dict[str, Any]:
     """A model document with a random estimator (the learner uses nothing else of it)."""
     rng = np.random.default_rng(0)
     m, p, n = 2, 2, 3
@@ -195,7 +196,8 @@ def test_qtable_round_trip_and_schema(tmp_path) -> None:  # type: ignore[no-unty
     assert back.table.q[ids[1], 6] == -0.5 and back.table.visits[ids[1], 6] == 2
     assert isinstance(back.encoder, CVAEncoder)
     np.testing.assert_array_equal(back.encoder.models[0].estimator, enc.models[0].estimator)
-    assert back.encoder.models[0].sha256 == "0" * 64
+    restored = back.encoder.models[0]
+    assert isinstance(restored, Model) and restored.sha256 == "0" * 64
 
 
 def test_current_table_carries_the_sims_policy_spec(tmp_path) -> None:  # type: ignore[no-untyped-def]

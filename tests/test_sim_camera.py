@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import pytest
@@ -67,12 +68,13 @@ def test_behind_and_outside_are_not_inside():
 
 def look(cam, ball=(0.0, 0.0), other=None, with_agent=False, settings=NOISELESS):
     g = CameraGeometry.from_settings(settings)
-    arr = [np.array([v]) for v in (cam[0], cam[1], math.cos(cam[2]), math.sin(cam[2]))]
-    oth = None
-    if other is not None:
-        oth = tuple(np.array([v]) for v in (other[0], other[1], math.cos(other[2]),
-                                             math.sin(other[2])))
-    return observe(g, np.random.default_rng(0), tuple(arr), (np.array([ball[0]]),
+    def pose(p: Any) -> tuple[Any, Any, Any, Any]:
+        return (np.array([p[0]]), np.array([p[1]]), np.array([math.cos(p[2])]),
+                np.array([math.sin(p[2])]))
+
+    arr = pose(cam)
+    oth = None if other is None else pose(other)
+    return observe(g, np.random.default_rng(0), arr, (np.array([ball[0]]),
                                                               np.array([ball[1]])),
                    oth, with_agent)[0]
 

@@ -11,6 +11,7 @@ from typer.testing import CliRunner
 
 from cvatool import io
 from cvatool.cli import app
+from cvatool.contract import Log
 
 
 @pytest.fixture(autouse=True)
@@ -58,7 +59,7 @@ def test_sim_parquet_carries_truth_and_inspect_shows_it(tmp_path):
     assert not (tmp_path / "x.mcap").exists()
     # analysis ignores truth.*: identifying with or without them gives the same model
     plain = tmp_path / "plain.parquet"
-    io.write_log(io.Log(table=log.table.drop(
+    io.write_log(Log(table=log.table.drop(
         columns=[c for c in log.table.columns if c.startswith("truth.")]),
         metadata=log.metadata), plain)
     a = invoke("identify", str(out), "--agent", "ball", "--json")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import pytest
@@ -55,7 +56,7 @@ def run_vec(seed, steps=60, **kw):
     env = VecSoccerEnv(8, seed=seed, **kw)
     obs, _ = env.reset()
     rng = np.random.default_rng(123)
-    out = [obs]
+    out: list[Any] = [obs]
     for _ in range(steps):
         obs, r, te, tr, info = env.step(rng.integers(0, 7, 8))
         out += [obs, r, te, tr, info["final_obs"]]

@@ -9,6 +9,7 @@ import math
 import shutil
 import subprocess
 from pathlib import Path
+from typing import Any
 
 import jsonschema
 import numpy as np
@@ -29,10 +30,10 @@ FEATURES = {"y.ball.xc": 120.5, "y.ball.yc": 100.25, "y.goal.xl": 50.0, "y.goal.
 T_NS = 12_345_678_901
 
 
-def all_messages() -> list[tuple[str, dict]]:
+def all_messages() -> list[tuple[str, dict[str, Any]]]:
     """(schema name, message) of every kind the module builds, in several variants."""
     img = Renderer(S).camera(SNAP)
-    msgs = fx.step_messages(SNAP, FEATURES, T_NS, S, img, (0.1, -0.2))
+    msgs = fx.step_messages(SNAP, FEATURES, T_NS, S, img, (0.1, -0.2))  # type: ignore[arg-type]
     msgs.update(fx.episode_messages(S, T_NS))
     assert set(msgs) == set(fx.TOPICS)
     out = [(fx.TOPICS[t], m) for t, m in msgs.items()]
@@ -45,7 +46,7 @@ def all_messages() -> list[tuple[str, dict]]:
 
 
 @pytest.fixture(scope="session")
-def npm_schemas(tmp_path_factory, pytestconfig) -> dict[str, dict]:
+def npm_schemas(tmp_path_factory, pytestconfig) -> dict[str, dict[str, Any]]:
     """The JSON Schemas of @foxglove/schemas, installed by npm into a cached folder."""
     npm, node = shutil.which("npm"), shutil.which("node")
     if npm is None or node is None:
@@ -70,7 +71,8 @@ def npm_schemas(tmp_path_factory, pytestconfig) -> dict[str, dict]:
               "process.stdout.write(JSON.stringify(o));")
     done = subprocess.run([node, "-e", script, str(package / "jsonschema")], check=True,
                           capture_output=True, timeout=60)
-    return json.loads(done.stdout)
+    schemas: dict[str, dict[str, Any]] = json.loads(done.stdout)
+    return schemas
 
 
 def test_messages_follow_foxglove_schemas(npm_schemas):
@@ -105,7 +107,7 @@ def test_schema_licence_is_shipped():
     assert fx.SCHEMAS_VERSION in (folder / "README.md").read_text()
 
 
-def quaternion_matrix(q: dict) -> np.ndarray:
+def quaternion_matrix(q: dict[str, float]) -> np.ndarray:
     """Rotation matrix of a unit quaternion (the textbook formula)."""
     x, y, z, w = q["x"], q["y"], q["z"], q["w"]
     return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
@@ -120,7 +122,7 @@ def test_tf_and_calibration_reproduce_the_camera_model():
     assert {c: t["parent_frame_id"] for c, t in tf.items()} == {
         "learner": "world", "learner_camera": "learner", "agent": "world", "ball": "world"}
 
-    def pose(t: dict) -> tuple[np.ndarray, np.ndarray]:
+    def pose(t: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
         v = t["translation"]
         return quaternion_matrix(t["rotation"]), np.array([v["x"], v["y"], v["z"]])
 
@@ -151,7 +153,7 @@ def test_tf_and_calibration_reproduce_the_camera_model():
 
 
 def test_annotations_show_observed_features_only():
-    ann = fx.image_annotations(FEATURES, T_NS)
+    ann = fx.image_annotations(FEATURES, T_NS)  # type: ignore[arg-type]
     pts = [(p["type"], [(q["x"], q["y"]) for q in p["points"]]) for p in ann["points"]]
     assert (1, [(120.5, 100.25)]) in pts  # the ball's centre, ringed
     assert ann["circles"][0]["position"] == {"x": 120.5, "y": 100.25}

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import base64
 import json
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -34,7 +35,7 @@ def sim_table(opponent: str = "random", episodes: int = 3, steps: int = 60) -> p
     return t
 
 
-def reference(row: pd.Series, features: list[str], agent: bool) -> dict[str, dict]:
+def reference(row: pd.Series, features: list[str], agent: bool) -> dict[str, dict[str, Any]]:
     snap = Snapshot((row["truth.learner.x"], row["truth.learner.y"], row["truth.learner.theta"]),
                     (row["truth.ball.x"], row["truth.ball.y"]),
                     (row["truth.agent.x"], row["truth.agent.y"], row["truth.agent.theta"])
@@ -51,7 +52,7 @@ def test_every_message_equals_the_dict_builders(opponent):
                                "/truth/learner", "/truth/ball"} | (
         {"/truth/agent"} if opponent != "none" else set())
     cols = {c: t[c].to_numpy() for c in t.columns}
-    out: dict[str, list] = {}
+    out: dict[str, list[Any]] = {}
     for start in range(0, len(t), 70):  # blocks that cut episodes
         for topic, block in enc.encode(cols, start, min(start + 70, len(t))).items():
             out.setdefault(topic, []).extend(zip((block.rows + start).tolist(), block.messages,

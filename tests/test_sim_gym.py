@@ -64,6 +64,7 @@ def test_render_modes():
     for _ in range(20):
         env.step(env.action_space.sample())
     frame = env.render()
+    assert frame is not None
     cam = env.env.settings.camera
     assert frame.shape == (cam.height_px, cam.width_px, 3) and frame.dtype == np.uint8
     # the frame is the renderer's picture of the env's current state, and a fresh array
@@ -72,10 +73,13 @@ def test_render_modes():
     top = GymSoccerEnv(task="shoot", render_mode="top")
     top.reset(seed=0)
     first = top.render()
+    assert first is not None
     for _ in range(5):
         top.step(3)  # stand still: only the rolling ball moves, leaving a trail
-    assert first.shape[2] == 3 and not np.array_equal(first, top.render())
-    assert len(top._trail) == 6
+    again = top.render()
+    assert again is not None
+    assert first.shape[2] == 3 and not np.array_equal(first, again)
+    assert top._trail is not None and len(top._trail) == 6
 
 
 def test_unknown_render_mode_is_a_clear_error():

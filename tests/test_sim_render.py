@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -54,7 +55,7 @@ def label_at(lab: np.ndarray, x: float, y: float) -> int:
 
 def random_snaps(n: int, seed: int, agent: bool = False):
     rng = np.random.default_rng(seed)
-    out = []
+    out: list[Any] = []
     while len(out) < n:
         lx, ly = rng.uniform(-1.8, 1.8), rng.uniform(-1.1, 1.1)
         th = rng.uniform(-math.pi, math.pi)
@@ -146,6 +147,8 @@ def test_ball_silhouette_is_the_sphere():
 
 
 def test_goal_and_line_are_drawn_between_their_features():
+    x: Any
+    y: Any
     snap = Snapshot((0.2, 0.1, -0.05), (-1.5, 0.0))  # facing the goal from 1.8 m
     f = features(snap)
     assert not math.isnan(f["goal.xl"]) and not math.isnan(f["line.xl"])
@@ -217,6 +220,8 @@ def test_colours_present_where_objects_are_in_view():
 
 
 def test_occlusion_follows_the_camera_model():
+    u: Any
+    v: Any
     # over random scenes, the pixel at the ball centre's projection shows the ball exactly
     # when the camera model observes it (its occlusion rule tests the centre)
     compared = hidden = 0
@@ -288,6 +293,8 @@ def test_top_view_places_every_object():
 
 
 def test_fov_floor_matches_the_projection():
+    u: Any
+    v: Any
     poly = R.fov_floor((0.3, -0.2, 1.0))
     # every vertex projects onto the image border (or is the far cut)
     for x, y in poly:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -52,7 +53,7 @@ def log_path(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 def _same_model(got: Model, want: Model) -> None:
     assert (got.l, got.n, got.n_samples) == (want.l, want.n, want.n_samples)
-    rel = dict(rtol=1e-10, atol=1e-12)
+    rel: dict[str, Any] = dict(rtol=1e-10, atol=1e-12)
     for g, w in zip(got.search, want.search, strict=True):
         assert (g.l, g.n, g.n_windows) == (w.l, w.n, w.n_windows)
         np.testing.assert_allclose([g.log_det_R, g.aic], [w.log_det_R, w.aic], **rel)

@@ -241,7 +241,8 @@ class Accumulator:
 def _gram(zc: Array) -> Array:
     """``zc^T zc`` for a C-ordered (rows, D) block via BLAS ``dsyrk``, symmetrised."""
     upper = dsyrk(1.0, zc.T, lower=0)  # zc.T is Fortran-ordered: no copy
-    return np.triu(upper) + np.triu(upper, 1).T
+    out: Array = np.triu(upper) + np.triu(upper, 1).T
+    return out
 
 
 def rows_needed(anchor_start: int, anchor_stop: int, l_max: int, k_max: int,

@@ -51,7 +51,8 @@ def inv_sqrt_sym(s: Array, what: str = "covariance") -> Array:
     sym = 0.5 * (s + s.T)
     w, v = np.linalg.eigh(sym)
     check_regular(w, what)
-    return (v / np.sqrt(w)) @ v.T
+    out: Array = (v / np.sqrt(w)) @ v.T
+    return out
 
 
 def check_regular(eigenvalues: Array, what: str) -> None:
@@ -71,7 +72,8 @@ def solve_sym(s: Array, b: Array, what: str = "covariance") -> Array:
     sym = 0.5 * (s + s.T)
     w, v = np.linalg.eigh(sym)
     check_regular(w, what)
-    return v @ ((v.T @ b) / w[:, None])
+    out: Array = v @ ((v.T @ b) / w[:, None])
+    return out
 
 
 def condition(s: Array, a: Array, c: Array, b: Array, what: str) -> Array:

@@ -90,4 +90,5 @@ def window_gram(x: Array, n: int, width: int) -> tuple[Array, Array]:
 def _sym_blocks(y: Array, blocks: int, d: int) -> Array:
     """``y^T y`` by BLAS ``dsyrk`` (Fortran view of C-ordered ``y``), as (blocks, d, blocks, d)."""
     g = dsyrk(1.0, y.T, lower=0)
-    return (np.triu(g) + np.triu(g, 1).T).reshape(blocks, d, blocks, d)
+    out: Array = (np.triu(g) + np.triu(g, 1).T).reshape(blocks, d, blocks, d)
+    return out

@@ -147,7 +147,7 @@ def type_name(t: pa.DataType) -> str:
     if pa.types.is_dictionary(t):
         return "category"
     try:
-        return np.dtype(t.to_pandas_dtype()).name
+        return str(np.dtype(t.to_pandas_dtype()).name)
     except (NotImplementedError, TypeError):
         return str(t)
 

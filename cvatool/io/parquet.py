@@ -80,7 +80,8 @@ def read_columns(path: str, stream: IO[bytes]) -> tuple[list[str], dict[str, str
 def to_frame(path: str, data: pa.Table | pa.RecordBatch) -> pd.DataFrame:
     """A conformed batch or table as a DataFrame (nulls in data columns become NaN)."""
     try:
-        return data.to_pandas()
+        frame: pd.DataFrame = data.to_pandas()
+        return frame
     except (pa.ArrowException, ValueError) as err:
         raise LogError(path, f"cannot convert Parquet data: {err}") from err
 

@@ -195,7 +195,8 @@ def log_actions(u: NDArray[np.float64], names: Sequence[str], source: str) -> ND
         if not ok.all():
             bad = u[np.flatnonzero(~ok)[0]].tolist()
             raise LogError(source, f"input {bad} is not one of the 7 actions (v, phi)")
-        return np.argmax(match, axis=1).astype(np.int64)
+        ids: NDArray[np.int64] = np.argmax(match, axis=1).astype(np.int64)
+        return ids
     if len(names) == 1:
         col = u[:, 0]
         if np.any(~np.isfinite(col)) or np.any(col != np.round(col)) or np.any(col < 0):

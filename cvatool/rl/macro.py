@@ -210,7 +210,9 @@ class MacroBatch:
         """Environments whose hold ends now: episode ended, state changed, or cap reached."""
         s2 = np.asarray(next_states, dtype=np.int64)
         changed = (s2 != self.state) & (self.ticks >= self.min_hold)
-        return np.asarray(ended, dtype=bool) | changed | (self.ticks >= self.max_hold)
+        out: NDArray[np.bool_] = np.asarray(ended, dtype=bool) | changed | (
+            self.ticks >= self.max_hold)
+        return out
 
     def transitions(
         self, mask: ArrayLike, next_states: ArrayLike, terminated: ArrayLike

@@ -91,7 +91,8 @@ class Standardizer:
         """Standardize ``x`` (..., n_features) with the fitted means and deviations."""
         if not hasattr(self, "mean_"):
             raise NotFittedError("Standardizer is not fitted: call fit() first")
-        return (np.asarray(x, dtype=float) - self.mean_) / self.std_
+        out: NDArray[np.float64] = (np.asarray(x, dtype=float) - self.mean_) / self.std_
+        return out
 
 
 class StateIndex:

@@ -323,4 +323,4 @@ class ScalarWorld:
             ay, byy = (-inf, inf) if -hw < cly < hw else (inf, inf)
         t_in = max(min(ax, bxx), min(ay, byy), self.t_top[j])
         t_out = min(max(ax, bxx), max(ay, byy), self.t_floor[j])
-        return t_in < t_out and t_in < 1.0 and t_out > 0.0
+        return bool(t_in < t_out and t_in < 1.0 and t_out > 0.0)
