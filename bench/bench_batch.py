@@ -1,9 +1,9 @@
 """Batch identification: 64 logs of 10^5 steps, --jobs 1 vs --jobs 2 vs a 2-worker Dask cluster.
 
-Prints wall times and their ratios to ``--jobs 1`` measured in the same run
-(issue 3).  The logs are a known 3-state system seen by two agents with the
-sim's kind of gaps (features observed in runs, ~20 % of the time), written as
-Parquet once into a temporary folder.
+Prints wall times and their ratios to ``--jobs 1`` measured in the same run.
+The logs are a known 3-state system seen by two agents with the sim's kind of
+gaps (features observed in runs, ~20 % of the time), written as Parquet once
+into a temporary folder.
 
     python -m bench.bench_batch [--quick]
 """

@@ -1,4 +1,4 @@
-"""Benchmark of the whole l/n search (issue 4): ratios measured in the same run.
+"""Benchmark of the whole l/n search: ratios measured in the same run.
 
 N = 10^6 steps, m = 2 inputs in {-1, 0, 1}, q = 6 outputs, l_max = 6.  Printed:
 

@@ -1,4 +1,4 @@
-"""Peak memory of ``cvatool identify`` on a 10^7-step Parquet log (issue 4).
+"""Peak memory of ``cvatool identify`` on a 10^7-step Parquet log.
 
 Target: peak RSS <= 2x the in-memory size of the columns identify selects
 (``episode``, 2 inputs, 6 outputs: float64/int64).  The log (a known 4-state

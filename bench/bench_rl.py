@@ -1,6 +1,6 @@
 """Learner speed: online env-steps per second, and one offline sweep over 10^6 transitions.
 
-Run: ``python bench/bench_rl.py`` (or ``python -m bench``).  Targets (issue 6):
+Run: ``python bench/bench_rl.py`` (or ``python -m bench``).  Targets:
 one offline sweep over 10^6 transitions <= 1 s (vectorised, no Python loop per
 transition).  The online figure includes the simulator's own stepping.
 """

@@ -1,6 +1,6 @@
 """Simulator speed: env-steps per second for one environment and for a batch of 1024.
 
-Run: ``python bench/bench_sim.py`` (or ``python -m bench``).  Targets (issue 7):
+Run: ``python bench/bench_sim.py`` (or ``python -m bench``).  Targets:
 >= 20 000 steps/s for one :class:`~cvatool.sim.SoccerEnv` and >= 500 000
 env-steps/s for a :class:`~cvatool.sim.VecSoccerEnv` of 1024, on one core.
 Measured on the ``explore`` task with a ``random`` opponent (both robots move,

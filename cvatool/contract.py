@@ -1,4 +1,4 @@
-"""The log contract (``CONTRACT.md`` section 1) in code.
+"""The log contract (``docs/contract.md`` section 1) in code.
 
 A log is one table, one row per time step, in time order::
 

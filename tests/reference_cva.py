@@ -3,8 +3,8 @@
 Loops over windows build p(t), f(t) and the Eq. 2 terms one vector at a time;
 covariances come from centred data matrices, inverse square roots from an SVD,
 Theta from ``np.linalg.lstsq`` with an intercept.  Written from the paper's
-text (Eqs. 1-7), NOTES 4, 9, 11, 12 and issue 4, independently of
-``cvatool/cva.py``, ``cvatool/order.py`` and ``cvatool/_search.py``.
+text (Eqs. 1-7) and docs/notes.md (notes 4, 9, 11, 12), independently of
+``cvatool/ident/`` (cva.py, aic.py, procedure.py).
 """
 
 from __future__ import annotations
@@ -98,7 +98,7 @@ def fit(u: np.ndarray, y: np.ndarray, ts: list[int], l: int, k: int, *,
     u0 = np.array([u[t] for t in ts])
     big_n = len(ts)
     pc, fc = _centre(pm), _centre(fm)
-    if project:  # remove the least-squares effect of the future inputs (NOTES 9)
+    if project:  # remove the least-squares effect of the future inputs (docs/notes.md, note 9)
         ufc = _centre(ufm)
         pc = pc - ufc @ np.linalg.lstsq(ufc, pc, rcond=None)[0]
         fc = fc - ufc @ np.linalg.lstsq(ufc, fc, rcond=None)[0]

@@ -78,7 +78,7 @@ def make_model(
         (0.75, 1.0, "stationary opponent", "stationary", 0.0),
         (2.0, 2.0, "ball", "passive", 0.0),
         (1.5, 3.0, "moving opponent", "active", 0.0),
-        # goal as the paper's NOTES give it: n = 2, p = 6 -> (1/3, 1); 0.5 - 1/3 = 1/6
+        # goal as docs/notes.md, note 2, gives it: n = 2, p = 6 -> (1/3, 1); 0.5 - 1/3 = 1/6
         (2 / 6, 1.0, "goal and line", "stationary", 1 / 6),
         # (1, 3): ball sqrt(1 + 1) = 1.414, moving opponent 0.5
         (1.0, 3.0, "moving opponent", "active", 0.5),

@@ -154,7 +154,7 @@ def test_bad_model_files_give_one_line_and_no_output(tmp_path: Path, kind: str) 
     assert result.stdout == ""
     assert not out.exists()
     assert not plot.exists()
-    # Beside a good model (issue 3: one bad input never stops the others), the good
+    # Beside a good model (one bad input never stops the others), the good
     # one's row is still written and the exit code still says that one failed.
     result = run("classify", str(good[0]), str(bad), "-o", str(out), "--json")
     assert result.exit_code == 1

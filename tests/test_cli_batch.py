@@ -1,4 +1,4 @@
-"""Batch use from the shell (issue 3): many logs, globs, JSON lines, pipelines."""
+"""Batch use from the shell: many logs, globs, JSON lines, pipelines."""
 
 from __future__ import annotations
 

@@ -192,16 +192,16 @@ class _TableStub:
 def test_step_2b_rules_on_table_2():
     from cvatool.ident.procedure import _paper
 
-    # NOTES 12: smallest-sufficient reproduces the paper's l = 2, n = 4 ...
+    # docs/notes.md, note 12: smallest-sufficient reproduces the paper's l = 2, n = 4 ...
     def paper(stub: _TableStub, lags: list[int]) -> tuple[int, int]:
         l, n, _ = _paper(stub, lags)  # type: ignore[arg-type]  # duck-typed engine
         return l, n
 
     assert paper(_TableStub("smallest-sufficient"), [1, 2, 3]) == (2, 4)
-    # ... where the literal rule (NOTES 5) goes on while the minimum AIC falls.
+    # ... where the literal rule (docs/notes.md, note 5) goes on while the minimum AIC falls.
     assert paper(_TableStub("min-aic"), [1, 2, 3]) == (3, 4)
     assert paper(_TableStub("n-stable"), [1, 2, 3]) == (2, 4)
-    # Table 1, goal: the first n with log|R| < 0 is n* = 2 (NOTES 4).
+    # Table 1, goal: the first n with log|R| < 0 is n* = 2 (docs/notes.md, note 4).
     goal = _TableStub("smallest-sufficient")
     goal.LOGDET = {1: [3.37, -0.001, -2.30, -3.79, -4.17, -4.41]}
     goal.AIC = {1: [1859, 121, -1052, -1802, -1978, -2070]}

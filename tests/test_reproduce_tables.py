@@ -46,7 +46,7 @@ def run_fake(tmp_path: Path | None = None, **kw: Any) -> rt.Reproduction:
 
 
 def test_paper_tables_follow_notes_4() -> None:
-    # The paper's n* for the goal and the line is the first n with log|R| < 0 (NOTES 4).
+    # The paper's n* for the goal and the line: the first n with log|R| < 0 (docs/notes.md, note 4).
     for agent in ("line", "goal"):
         rows = [r for r in rt.PAPER_TABLE1 if r["agent"] == agent]
         first_negative = next(r["n"] for r in rows if r["log_det_R"] < 0)

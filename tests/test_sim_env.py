@@ -226,7 +226,7 @@ def test_single_env_world_edits_take_effect():
 
 
 def test_shoot_pass_mark():
-    # issue 7: random < 10 %, the drive-at-the-ball script 20-70 % (room to learn and to beat it)
+    # random < 10 %, the drive-at-the-ball script 20-70 % (room to learn and to beat it)
     from cvatool.sim.sample_data import shoot_success
 
     assert shoot_success("random", episodes=600, seed=0) < 0.10

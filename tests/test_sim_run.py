@@ -137,9 +137,9 @@ def test_sample_data_regenerates_identically(strategy):
     pd.testing.assert_frame_equal(stored.table, fresh.table)
     assert {k: v for k, v in stored.metadata.items() if k.startswith("cvatool.sim")} == {
         k: v for k, v in fresh.metadata.items() if k.startswith("cvatool.sim")}
-    # objects are in full view a few % of the time (NOTES 10: 5-20 % at the task gait; at the
-    # slow identification gait the learner's heading wanders less, the goal is seen 2 % of the
-    # time in the seed-0 logs)
+    # objects are in full view a few % of the time (docs/notes.md, note 10: 5-20 % at the task
+    # gait; at the slow identification gait the learner's heading wanders less, the goal is seen
+    # 2 % of the time in the seed-0 logs)
     for agent, share in view_fractions(fresh).items():
         assert 0.01 <= share <= 0.30, (agent, share)
 

@@ -1,4 +1,4 @@
-"""Row-range splitting of one log (issue 3): the merged parts equal one pass."""
+"""Row-range splitting of one log: the merged parts equal one pass."""
 
 from __future__ import annotations
 

@@ -1,7 +1,8 @@
 """The labelled points of the classification plane: the paper's, or read from a file.
 
 A prototype is a point ``(n/p, l)`` with a class (``stationary`` | ``passive``
-| ``active``, CONTRACT section 4).  :data:`DEFAULT_PROTOTYPES` are the paper's
+| ``active``, docs/contract.md, section 4).  :data:`DEFAULT_PROTOTYPES` are the
+paper's
 points (Figure 1, Tables 1-3); :func:`load_prototypes` reads others from CSV
 or JSON.
 """
@@ -22,7 +23,7 @@ __all__ = ["CLASSES", "DEFAULT_PROTOTYPES", "MOVER_THRESHOLD_DB", "TIE_TOLERANCE
            "PrototypeError", "load_prototypes"]
 
 CLASSES: tuple[str, ...] = ("stationary", "passive", "active")
-"""The classes of CONTRACT section 4, from the simplest to the most complex (the tie order)."""
+"""The classes (docs/contract.md, section 4), from the simplest to the most complex (tie order)."""
 
 TIE_TOLERANCE = 1e-9
 """Relative tolerance under which two distances to prototypes count as equal."""
@@ -75,7 +76,7 @@ DEFAULT_PROTOTYPES: tuple[Prototype, ...] = (
     Prototype("ball", "passive", 2.0, 2.0),
     Prototype("moving opponent", "active", 1.5, 3.0),
 )
-"""The paper's points (Figure 1, Tables 1-3), as given in issue 5."""
+"""The paper's points (Figure 1, Tables 1-3; docs/notes.md, note 14)."""
 
 
 # --- prototype files -------------------------------------------------------------------------
@@ -107,7 +108,8 @@ def load_prototypes(path: str | Path) -> tuple[Prototype, ...]:
 
     JSON (``.json``): a list of objects with the same keys, or an object
     ``{"prototypes": [...]}``.  ``class`` must be one of :data:`CLASSES`
-    (CONTRACT 4); ``name`` defaults to the class.  Order matters only for
+    (docs/contract.md, section 4); ``name`` defaults to the class.  Order matters only
+    for
     ties within one class.
 
     Raises

@@ -9,7 +9,8 @@ turns that picture into a rule.
 Rule
 ----
 Each agent is given the class (``stationary`` | ``passive`` | ``active``,
-CONTRACT section 4) of its nearest *prototype*, a labelled point of the plane.
+docs/contract.md, section 4) of its nearest *prototype*, a labelled point of the
+plane.
 
 * Metric: the scaled Euclidean distance
   ``d = sqrt(((x - x0) / sx)**2 + ((y - y0) / sy)**2)`` with ``x = n/p``,
@@ -71,7 +72,7 @@ __all__ = [
 ]
 
 ModelLike = Identification | Mapping[str, Any]
-"""A model (:class:`cvatool.ident.model.Identification` or ``Model``), or its CONTRACT 3 JSON."""
+"""A model (``Identification`` or ``Model``), or its JSON (docs/contract.md, section 3)."""
 
 
 def _check_scale(scale: tuple[float, float]) -> tuple[float, float]:
@@ -181,12 +182,12 @@ def classify_model(
     mover_threshold_db: float = MOVER_THRESHOLD_DB,
     source: str | Path | None = None,
 ) -> dict[str, Any]:
-    """One classification row (CONTRACT 4 plus extras) for one model.
+    """One classification row (docs/contract.md, section 4, plus extras) for one model.
 
     Parameters
     ----------
     model : Identification, Model or mapping
-        A model, or its CONTRACT 3 JSON object (checked by the one model
+        A model, or its JSON object (docs/contract.md, section 3; checked by the one model
         loader, :func:`cvatool.io.model_from_dict`).
     prototypes, scale
         As in :func:`classify_points`.
@@ -200,7 +201,8 @@ def classify_model(
     Returns
     -------
     dict
-        ``agent, l, n, p, n_over_p, class`` (CONTRACT 4), then ``prototype``
+        ``agent, l, n, p, n_over_p, class`` (docs/contract.md, section 4), then
+        ``prototype``
         (name of the nearest prototype), ``distance``, ``mover``,
         ``log_det_R``, ``predictability`` (dB, ``None`` without
         ``output_variance``) and ``prediction_error.<column>`` (RMS, units of
@@ -209,7 +211,7 @@ def classify_model(
     Raises
     ------
     ModelError
-        If the JSON object is not a valid CONTRACT 3 model.
+        If the JSON object is not a valid model (docs/contract.md, section 3).
     """
     if not isinstance(model, Identification):
         from ..io import model_from_dict

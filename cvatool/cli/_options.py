@@ -43,7 +43,8 @@ OutputsOpt = Annotated[
 ]
 LMaxOpt = Annotated[int, typer.Option("--l-max", min=1, help="Largest past horizon l searched.")]
 KOpt = Annotated[
-    int | None, typer.Option("--k", min=1, help="Future horizon k (default: k = l, NOTES 3).")
+    int | None,
+    typer.Option("--k", min=1, help="Future horizon k (default: k = l; docs/notes.md, note 3)."),
 ]
 LOpt = Annotated[int | None, typer.Option("--l", min=1, help="Fix the past horizon l.")]
 NOpt = Annotated[int | None, typer.Option("--n", min=1, help="Fix the state order n.")]
@@ -58,7 +59,8 @@ LRuleOpt = Annotated[
     LRule,
     typer.Option(
         "--l-rule",
-        help="Step 2(b) when no n passes the threshold (NOTES 12; min-aic = literal reading).",
+        help="Step 2(b) when no n passes the threshold (docs/notes.md, note 12; "
+        "min-aic = the literal reading).",
     ),
 ]
 ThresholdOpt = Annotated[
@@ -69,14 +71,16 @@ WindowsOpt = Annotated[
     Windows,
     typer.Option(
         "--windows",
-        help="paired: compare l with l+1 on the same windows (NOTES 11); per-l: each l its own.",
+        help="paired: compare l with l+1 on the same windows (docs/notes.md, note 11); "
+        "per-l: each l its own.",
     ),
 ]
 FutureInputsOpt = Annotated[
     FutureInputs,
     typer.Option(
         "--future-inputs",
-        help="project: condition on future inputs before the SVD (NOTES 9); keep: paper literal.",
+        help="project: condition on future inputs before the SVD (docs/notes.md, note 9); "
+        "keep: the paper literally.",
     ),
 ]
 JsonOpt = Annotated[

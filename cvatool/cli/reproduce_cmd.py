@@ -66,7 +66,7 @@ def to_markdown(rep: Reproduction) -> str:
         markdown_table(rt.table2_beside_paper(rep), (("l", "l"), ("n", "n"), *TABLE12_COLUMNS)),
         "", "**Table 3** (opponent)", "",
         markdown_table(rt.table3_beside_paper(rep), TABLE3_COLUMNS),
-        "", "**Expectations (issue 5)**", "",
+        "", "**Expectations (docs/notes.md, note 14)**", "",
     ]
     parts += [f"- {'met' if e.met else 'NOT met'}: {e.name}. {e.detail}" for e in rep.expectations]
     if rep.failures:
@@ -101,7 +101,7 @@ def tables_command(
         "--json", help="Print one JSON document instead of tables.",
     )] = False,
     strict: Annotated[bool, typer.Option(
-        "--strict", help="Exit 1 when an expectation of issue 5 is not met.",
+        "--strict", help="Exit 1 when an expectation (docs/notes.md, note 14) is not met.",
     )] = False,
     overrides: Annotated[list[str] | None, typer.Option(
         "--set", metavar="KEY=VALUE",
@@ -112,7 +112,7 @@ def tables_command(
 
     One explore log per opponent strategy (stationary, random, forward-left,
     forward-right); ball, goal, line and opponent identified with the default
-    options of `cvatool identify`; each expectation of issue 5 shown as met
+    options of `cvatool identify`; each expectation (docs/notes.md, note 14) shown as met
     or not, with the numbers that decide it.
     """
     from ..classify.plot import PLOT_FORMATS

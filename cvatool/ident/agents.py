@@ -1,4 +1,4 @@
-"""Identify every agent of a log in one pass over its rows (issue 4, library side).
+"""Identify every agent of a log in one pass over its rows.
 
 One :class:`cvatool.ident.cva.Accumulator` per agent is fed from the same chunk of
 rows, so a table or a stream of chunks (``cvatool.io.iter_batches``) is read

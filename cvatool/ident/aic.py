@@ -34,7 +34,7 @@ class OrderFit:
 
 
 def n_params(n: int, q: int, m: int) -> int:
-    """lambda(n) = n(2q + m) + qm + q(q+1)/2 (Eq. 7 with p = q, NOTES 1)."""
+    """lambda(n) = n(2q + m) + qm + q(q+1)/2 (Eq. 7 with p = q, docs/notes.md, note 1)."""
     return n * (2 * q + m) + q * m + q * (q + 1) // 2
 
 

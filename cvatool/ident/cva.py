@@ -140,7 +140,7 @@ def canonical_fit(ws: WindowSet, layout: Layout, l: int, k: int, *,
     change, the accuracy does).  With ``project`` the three covariances are
     first conditioned on the future inputs ``[u(t)..u(t+k-1)]`` (their
     least-squares effect removed: Larimore 1990; Katayama 2005, Sec. 10.6;
-    NOTES 9).  The state is still
+    docs/notes.md, note 9).  The state is still
     computed from the raw mean-removed past: ``mu(t) = [I_n 0] U (p(t) - pbar)``.
 
     Raises

@@ -6,7 +6,7 @@ R (Eq. 6), the state estimator of Eq. 5, the names of its columns, and the
 diagnostics (canonical correlations, the search table, why the search
 stopped).  :class:`Model` is the same plus where it came from (the log it was
 identified from, the file it was read from and that file's sha256); the JSON
-form (CONTRACT section 3) is read and written by :mod:`cvatool.io` only.
+form (docs/contract.md, section 3) is read and written by :mod:`cvatool.io` only.
 
 Eq. 5 lives here once, in :func:`past_states`: ``mu(t) = [I_n 0] U (p(t) -
 past_mean)`` with the past ``p(t) = [u(t-1); ...; u(t-l); y(t-1); ...;

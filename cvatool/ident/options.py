@@ -10,7 +10,7 @@ from ..errors import OptionError
 
 @dataclass(frozen=True)
 class SearchOptions:
-    """Options of the l/n search (issue 4; NOTES 4, 9, 11, 12).
+    """Options of the l/n search (docs/notes.md, notes 3, 4, 9, 11, 12).
 
     Attributes
     ----------
@@ -18,7 +18,7 @@ class SearchOptions:
         ``paper``: the paper's step 2 for l = 1, 2, ...; ``aic``: argmin AIC
         over the whole (l, n) grid.
     l_rule : {"smallest-sufficient", "min-aic", "n-stable"}
-        Step 2(b) of the paper procedure.  ``smallest-sufficient`` (NOTES 12):
+        Step 2(b) of the paper procedure.  ``smallest-sufficient`` (note 12):
         go on while the AIC-best n sits at the top of its range, then take the
         smallest l whose range holds that n, with its AIC-best n.  ``min-aic``
         (literal): go on while the minimum AIC over n falls, then keep the
@@ -26,19 +26,19 @@ class SearchOptions:
         equals that of l + 1.
     threshold : float
         Step 2(a): stop at the first l where some n has log|R| below it, taking
-        the smallest such n (NOTES 4).  In the units of y.
+        the smallest such n (note 4).  In the units of y.
     windows : {"paired", "per-l"}
-        ``paired`` (NOTES 11): search step l sees l and l + 1 on the windows
+        ``paired`` (note 11): search step l sees l and l + 1 on the windows
         valid at l + 1 (the aic grid: all l on those valid at l_max); the chosen
         model is refitted on all windows valid at its l.  ``per-l``: each l on
         its own windows.
     future_inputs : {"project", "keep"}
-        Condition p and f on the future inputs before the SVD (NOTES 9,
+        Condition p and f on the future inputs before the SVD (note 9,
         default) or keep the paper's text literally.
     l_max : int
         Largest l searched.
     l, n, k : int or None
-        Fix l and/or n; k (default: k = l, NOTES 3).
+        Fix l and/or n; k (default: k = l, note 3).
     """
 
     procedure: Literal["paper", "aic"] = "paper"

@@ -1,4 +1,6 @@
-"""The paper's l/n search (step 2 of its "Agent Classification Procedure"; NOTES 4, 11, 12).
+"""The paper's l/n search (step 2 of its "Agent Classification Procedure").
+
+The rules where the paper is open are docs/notes.md, notes 4, 11 and 12.
 
 :func:`search` runs on accumulated window statistics, :func:`identify` on
 arrays in memory; both return an :class:`~cvatool.ident.model.Identification`.
@@ -153,10 +155,10 @@ def _paper(e: _Engine, lags: list[int]) -> tuple[int, int, list[str]]:
         lw = min(l + 1, last) if paired else l
         t = e.table(l, lw)
         hits = [r.n for r in t if r.log_det_R < opts.threshold]
-        if hits:  # step 2(a), smallest such n (NOTES 4)
+        if hits:  # step 2(a), smallest such n (docs/notes.md, note 4)
             return l, hits[0], [f"log|R| < {opts.threshold:g} at l={l}"]
         nb = _best(t)
-        if opts.l_rule == "smallest-sufficient":  # NOTES 12
+        if opts.l_rule == "smallest-sufficient":  # docs/notes.md, note 12
             if nb >= e.top(l) and l != last:
                 continue
             l2 = next(x for x in lags if e.top(x) >= nb)

@@ -1,6 +1,6 @@
 """Files in the contract's forms: logs (Parquet, MCAP), model files, result tables.
 
-Every reader returns (or yields) the contract table of ``CONTRACT.md``
+Every reader returns (or yields) the contract table of ``docs/contract.md``
 section 1 and raises :class:`~cvatool.errors.LogError` with a short message for
 anything wrong; library exceptions never escape.  Every writer is atomic.
 
@@ -10,7 +10,7 @@ column = not observed, like NaN).  :func:`iter_chunks` (DataFrames) and
 :func:`read_log` (a :class:`~cvatool.contract.Log`) are built on it, and
 :func:`batch_matrix` / :func:`batch_arrays` turn a batch into numpy without
 pandas.  :func:`read_model` / :func:`write_model` are the one reader and
-writer of model files (CONTRACT 3).
+writer of model files (docs/contract.md, section 3).
 
 Examples
 --------

@@ -1,4 +1,4 @@
-"""The model file (CONTRACT section 3): the one reader and the one writer of its JSON form.
+"""The model file (docs/contract.md, section 3): the one reader and the one writer of its JSON.
 
 ``read_model`` is the only way a model file becomes a
 :class:`~cvatool.ident.model.Model`: it checks the contract version, the
@@ -6,7 +6,7 @@ required keys, the shapes and the estimator's layout, and records the file's
 path and sha256.  ``write_model`` is the only writer; ``model_to_dict`` is
 the document both write (files, ``--json`` lines, Q-table metadata).
 
-Keys beyond CONTRACT 3's required ones: ``log_det_R``, ``aic``,
+Keys beyond the required ones (docs/contract.md, section 3): ``log_det_R``, ``aic``,
 ``input_mean`` (m), ``output_mean`` (p), ``output_variance`` (p),
 ``skipped_windows``, ``windows``, ``options`` (the search options),
 ``source`` (the log), ``notes``; ``estimator = {"matrix": n x l(m+p),
@@ -35,11 +35,11 @@ from ._json import json_safe
 REQUIRED = ("contract", "agent", "inputs", "outputs", "m", "p", "l", "k", "n", "n_over_p",
             "n_samples", "theta", "noise_covariance", "estimator", "canonical_correlations",
             "search")
-"""The keys CONTRACT 3 requires."""
+"""The keys a model must have (docs/contract.md, section 3)."""
 
 
 def model_to_dict(model: Identification) -> dict[str, Any]:
-    """The CONTRACT 3 JSON document of a model (plain JSON types; non-finite numbers as null)."""
+    """The JSON document of a model (docs/contract.md, section 3; non-finite numbers as null)."""
     source = model.source if isinstance(model, Model) else "<memory>"
     doc: dict[str, Any] = {
         "contract": CONTRACT_VERSION, "agent": model.agent, "inputs": list(model.inputs),
@@ -106,7 +106,7 @@ def _options(source: str, raw: Any) -> SearchOptions | None:
 
 def model_from_dict(d: Any, source: str = "<memory>", *, file: str = "",
                     sha256: str = "") -> Model:
-    """Check a CONTRACT 3 document and build its :class:`Model` (inverse of :func:`model_to_dict`).
+    """Check a model's JSON document and build its :class:`Model` (see :func:`model_to_dict`).
 
     Parameters
     ----------
@@ -207,7 +207,7 @@ def read_model(path: str | Path) -> Model:
 
 
 def write_model(model: Identification, path: str | Path) -> None:
-    """Write a model file (CONTRACT 3), atomically; its folder is created if needed.
+    """Write a model file (docs/contract.md, section 3) atomically, creating its folder.
 
     Raises
     ------

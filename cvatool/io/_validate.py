@@ -1,4 +1,4 @@
-"""Checks that make a table a contract log (``CONTRACT.md`` section 1).
+"""Checks that make a table a contract log (``docs/contract.md`` section 1).
 
 Name checks run on the column names alone (before any data is read); dtype and
 timestamp checks run chunk by chunk, so that a streamed log is checked as it

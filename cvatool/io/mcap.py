@@ -1,4 +1,4 @@
-"""The MCAP form of a log (``CONTRACT.md`` section 2): its layout, and writing it.
+"""The MCAP form of a log (``docs/contract.md`` section 2): its layout, and writing it.
 
 Writing: one JSON message per channel and time step (``/cmd``, ``/obs/<agent>``,
 ``/reward``), each with an ``episode`` field and the step's ``log_time``

@@ -1,4 +1,4 @@
-"""The Parquet form of a log (``CONTRACT.md`` section 1): read, stream, write.
+"""The Parquet form of a log (``docs/contract.md`` section 1): read, stream, write.
 
 Reading yields conformed Arrow record batches (:func:`iter_batches`); the
 DataFrame forms are built on them.  pandas is imported only where a DataFrame
@@ -29,7 +29,7 @@ HIDDEN_METADATA = ("pandas", "ARROW:schema")
 def unit_of(name: str) -> str | None:
     """The unit recorded in a column's field metadata: y pixels, u unitless, timestamp ns.
 
-    Ground truth: ``x``, ``y`` m, ``theta`` rad, ``vx``, ``vy`` m/s (CONTRACT 1).
+    Ground truth: ``x``, ``y`` m, ``theta`` rad, ``vx``, ``vy`` m/s (docs/contract.md, section 1).
     """
     if OUTPUT_RE.match(name):
         return "pixels"

@@ -86,7 +86,7 @@ def identify_path(
     nested: bool = False,
     chunk_rows: int = 65536,
 ) -> LogResult:
-    """Identify the agents of one log in one streaming pass (issue 4).
+    """Identify the agents of one log in one streaming pass.
 
     Parameters
     ----------

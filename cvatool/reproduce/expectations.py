@@ -1,4 +1,4 @@
-"""The expectations of the reproduction (issue 5), checked on our classification rows.
+"""The reproduction's expectations (docs/notes.md, note 14), checked on our classification rows.
 
 Each :class:`Expectation` is met or not, with the numbers that decide it:
 goal and line at l = 1, the stationary opponent at l = 1, the ball at
@@ -20,7 +20,7 @@ __all__ = ["Expectation", "check_expectations", "row_of"]
 
 @dataclass(frozen=True)
 class Expectation:
-    """One expectation of issue 5, checked on our numbers."""
+    """One expectation of the reproduction, checked on our numbers."""
 
     name: str
     met: bool
@@ -62,7 +62,7 @@ def check_expectations(
     classification: Sequence[Mapping[str, Any]],
     models: Mapping[tuple[str, str], Identification] | None = None,
 ) -> list[Expectation]:
-    """Check issue 5's expectations on the classification rows of the four logs.
+    """Check the reproduction's expectations on the classification rows of the four logs.
 
     The rows need ``strategy``, ``agent``, ``l``, ``n_over_p``, ``class``,
     ``prototype``, ``distance`` and ``predictability``.  An agent missing from

@@ -14,7 +14,8 @@ holds, beside the paper's published numbers (:data:`PAPER_TABLE1`,
   predictability, so that the paper's remark (random walk far less
   predictable than forward left/right, at the same dimension) can be checked;
 * the classification rows of every agent of every log, and the checks of
-  issue 5's expectations, each met or not with the numbers that decide it.
+  the reproduction's expectations (docs/notes.md, note 14), each met or not
+  with the numbers that decide it.
 """
 
 from __future__ import annotations
@@ -93,7 +94,7 @@ Identifier = Callable[[Any], Mapping[str, Identification | str]]
 def _search_rows(model: Identification) -> list[dict[str, Any]]:
     """The model's search rows, one per (l, n), as in the paper's Tables 1-2.
 
-    The paired search (NOTES 11) evaluates an l on several window sets
+    The paired search (docs/notes.md, note 11) evaluates an l on several window sets
     (``windows``); per l this keeps one set: the one holding the selected row,
     else the l's own windows (``valid@l=<l>``), else the first listed.
     """

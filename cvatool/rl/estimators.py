@@ -1,6 +1,6 @@
 """The identified models a task's state is built from (paper, Table 4).
 
-Each agent of a task has a model file ``<agent>.json`` (CONTRACT section 3,
+Each agent of a task has a model file ``<agent>.json`` (docs/contract.md, section 3,
 written by ``cvatool identify -o``), read with the one model loader,
 :func:`cvatool.io.read_model`, which checks its contract version.  The CVA
 state uses each model's estimator (Eq. 5, :func:`cvatool.ident.model.past_states`);

@@ -7,7 +7,7 @@ decision it takes the best *seen* action of the state.  Two documented rules:
 - **Stuck rule.**  When the cap is reached in the same state, the next
   decision takes the next-best seen action (2nd, 3rd, ... cycling), so that a
   state that does not change under the best action cannot hold the policy
-  forever (NOTES.md 13).
+  forever (docs/notes.md, note 13).
 - **Fallback** for a state without any seen action (never visited in
   learning): ``nearest`` (default) takes the greedy action of the closest
   known state (L1 distance between cell codes; a lost element against a seen

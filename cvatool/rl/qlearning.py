@@ -127,7 +127,7 @@ class QLearner:
     alpha : float or None
         Constant learning rate, or None (default) for the per-state-action
         decaying rate ``visits(s, a) ** -alpha_power`` floored at
-        ``alpha_floor`` (NOTES.md 13: a constant rate left the Q-values of the
+        ``alpha_floor`` (docs/notes.md, note 13: a constant rate left the Q-values of the
         7 actions as noisy as their differences).
     alpha_power : float
         Exponent of the decaying rate (default 0.8).  1 makes Q the running

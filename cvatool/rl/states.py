@@ -223,7 +223,7 @@ class CVAEncoder(StateEncoder):
     def to_dict(self) -> dict[str, Any]:
         """Kind, bins, the timing options and every model (enough to rebuild the state).
 
-        Each model is its whole CONTRACT 3 document with the sha256 of its
+        Each model is its whole document (docs/contract.md, section 3) with the sha256 of its
         file and the number of states kept, so that reading it back goes
         through the one model loader.
         """

@@ -1,4 +1,4 @@
-"""The simulated soccer world of the paper (issue 7): physics, camera, tasks, logs.
+"""The simulated soccer world of the paper: physics, camera, tasks, logs.
 
 Public API::
 

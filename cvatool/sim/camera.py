@@ -31,7 +31,7 @@ Visibility rules (a feature that breaks one is NaN)
 - Ball ``xc, yc``: the projection of the ball's centre.
 - Goal ``xl, xr, yul, yur, ybl, ybr``: only when all four corners are seen
   (mirroring the line's rule: a goal cut by the image border would make the
-  features jump, NOTES 10); ``xl`` is the mean x of the two left corners (world
+  features jump, docs/notes.md, note 10); ``xl`` is the mean x of the two left corners (world
   ``y = +goal_width/2``, on the left whenever the goal is in front of the camera),
   ``xr`` likewise.
 - Line ``xl, yl, xr, yr``: only when both ends are seen; ``l`` is the end at

@@ -37,7 +37,7 @@ TRUTH: dict[str, tuple[str, ...]] = {
     "agent": ("x", "y", "theta"),
     "ball": ("x", "y", "vx", "vy"),
 }
-"""The ``truth.<object>.<name>`` columns the simulator writes (CONTRACT 1)."""
+"""The ``truth.<object>.<name>`` columns the simulator writes (docs/contract.md, section 1)."""
 
 _SEC, _NSEC = 987_654_321, 123_456_789
 _T_SENTINEL = _SEC * 1_000_000_000 + _NSEC

@@ -1,10 +1,10 @@
 """The simulator's settings: one frozen dataclass tree, SI units, dotted ``--set`` keys.
 
-Every default is the one issue 7 fixes (see ``../shared/paper/NOTES.md`` items
-2, 8, 10 and 13 for why).  Lengths are in metres, times in seconds, speeds in
-m/s, accelerations in m/s^2, image quantities in pixels; angles are given in
-degrees and say so in their name (``*_deg``), because that is how the paper and
-the issue state them.
+Every default is the simulator's specification (see docs/notes.md, notes 2, 8,
+10 and 13 for why).  Lengths are in metres, times in seconds, speeds in m/s,
+accelerations in m/s^2, image quantities in pixels; angles are given in
+degrees and say so in their name (``*_deg``), because that is how the paper
+states them.
 
 World frame: origin at the field's centre, ``x`` towards the goal (the goal is
 in the wall at ``x = field.length / 2``), ``y`` to the left when facing the
@@ -88,7 +88,7 @@ class RobotSettings:
     ``cancel-approach``: only the part of a robot's translation that approaches
     the other is cancelled (learner first); it keeps its turn, so it can turn
     away and drive off.  ``cancel-both``: both moves are cancelled whole (the
-    rule before issue 16; it locks an opponent that keeps turning into the
+    former world's rule; it locks an opponent that keeps turning into the
     learner, since car steering turns only while driving).
     """
 
@@ -225,7 +225,7 @@ class Settings:
     dt: float = 0.2
     """One step = one camera frame (s).
 
-    0.2 s (5 frames/s; 0.1 s before issue 16): per frame the opponent then moves
+    0.2 s (5 frames/s; 0.1 s in the former world): per frame the opponent then moves
     6 cm and turns 6 degrees against the learner's 1.5 cm and 0.75 degrees at the
     identification gait (``explore.speed``), which gives the random walk a
     one-step error far above the circling opponents' (``docs/reproduction-variants.md``).

@@ -19,7 +19,7 @@
     the start on a random side, ``P`` being its closest point; its speed
     ``sqrt(2 a (|P - ball| + d))``, with ``d`` uniform in
     ``overshoot_min``..``overshoot_max``, would stop it ``d`` behind ``P``
-    (NOTES 13: rolled straight at the learner, position alone decides the
+    (docs/notes.md, note 13: rolled straight at the learner, position alone decides the
     task).  Reward 1 and terminated when the ball enters the goal; truncated
     after ``shoot.max_steps``.
 ``pass``

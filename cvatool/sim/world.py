@@ -31,7 +31,7 @@ says what happens to the moves.  ``cancel-approach`` (the default): the
 learner, then the opponent, loses only the part of its translation that
 approaches the other robot; it keeps its turn and the rest of its
 translation, so a robot in contact can still turn away and drive off.
-``cancel-both`` (the rule before issue 16): both moves are cancelled whole,
+``cancel-both`` (the former world's rule): both moves are cancelled whole,
 turns included, which locks an opponent that keeps a turning action pressed
 against the learner (car steering turns only while driving).  Either way
 robots never overlap.
