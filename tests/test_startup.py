@@ -35,6 +35,19 @@ def test_no_heavy_library_before_a_command_needs_it(code: str) -> None:
     assert not _loaded(code) & set(HEAVY)
 
 
+def test_identify_of_a_parquet_log_loads_neither_pandas_nor_scipy(tmp_path, make_log) -> None:
+    from cvatool import io
+
+    path = tmp_path / "x.parquet"
+    io.write_log(make_log(rows=400, episodes=1), path)
+    code = ("import sys\nfrom cvatool.cli import main\n"
+            f"sys.argv = ['cvatool', 'identify', {str(path)!r}, '--procedure', 'aic', '--json']\n"
+            "try:\n    main()\nexcept SystemExit:\n    pass")
+    loaded = _loaded(code)
+    assert "cvatool" in loaded and "pyarrow" in loaded and "numpy" in loaded
+    assert not loaded & {"pandas", "scipy", "matplotlib", "mcap"}
+
+
 def test_version_comes_from_the_package_metadata() -> None:
     from importlib.metadata import version
 

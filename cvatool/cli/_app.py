@@ -13,11 +13,14 @@ import os
 import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
+from typing import TYPE_CHECKING
 
 import typer
-from rich.console import Console
 
 from ..errors import CvatoolError, OptionError
+
+if TYPE_CHECKING:
+    from rich.console import Console
 
 app = typer.Typer(
     name="cvatool",
@@ -71,12 +74,16 @@ def usage_error(err: OptionError) -> typer.BadParameter:
 
 
 def stdout_console() -> Console:
-    """A console for results (stdout)."""
+    """A console for results (stdout); rich is imported when output is rendered."""
+    from rich.console import Console
+
     return Console(highlight=False)
 
 
 def stderr_console() -> Console:
     """A console for progress, warnings and errors (stderr)."""
+    from rich.console import Console
+
     return Console(stderr=True, highlight=False)
 
 

@@ -5,8 +5,6 @@ from __future__ import annotations
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
 from ._app import stderr_console
 
 
@@ -16,6 +14,14 @@ def progress_callback(total: int, what: str = "logs") -> Iterator[Callable[[int,
 
     The bar is disabled when stderr is not a terminal or there is one item.
     """
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+    )
+
     console = stderr_console()
     progress = Progress(
         TextColumn(what),

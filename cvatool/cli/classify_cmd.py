@@ -10,7 +10,6 @@ from pathlib import Path
 from typing import Annotated, Any
 
 import typer
-from rich.table import Table
 
 from ..classify.prototypes import MOVER_THRESHOLD_DB
 from ._app import app, error_line, reported_errors, stdout_console
@@ -39,6 +38,8 @@ DEFAULT_PLOT_NAME = "classification.png"
 
 
 def _show_table(rows: list[dict[str, Any]]) -> None:
+    from rich.table import Table
+
     table = Table(title="Classification in (n/p, l)")
     for name, justify in (
         ("agent", "left"), ("l", "right"), ("n", "right"), ("p", "right"), ("n/p", "right"),

@@ -9,7 +9,6 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
-from rich.table import Table
 
 from ..jobs.batch import Outcome, expand_paths, run_ordered
 from ._app import app, error_line, reported_errors, stdout_console
@@ -50,6 +49,8 @@ def _fmt(x: Any) -> str:
 def render_model(model: Model, log: str) -> None:
     """Print one agent's search table (the paper's Tables 1-2) and its selection."""
     console = stdout_console()
+    from rich.table import Table
+
     table = Table(
         title=f"{log}: {model.agent}  (m={model.m}, p={model.p})", title_justify="left"
     )

@@ -7,7 +7,6 @@ import json
 from typing import TYPE_CHECKING
 
 import typer
-from rich.table import Table
 
 from ..jobs.batch import expand_paths, run_ordered
 from ._app import app, error_line, reported_errors, stdout_console, warning_line
@@ -31,6 +30,8 @@ def _num(x: float | None) -> str:
 def render(summary: LogSummary) -> None:
     """Print a summary as rich tables on stdout."""
     console = stdout_console()
+    from rich.table import Table
+
     head = Table(title=f"{summary.source} ({summary.format})", show_header=False)
     head.add_column("what")
     head.add_column("value", justify="right")

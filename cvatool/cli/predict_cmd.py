@@ -6,7 +6,6 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Annotated
 
 import typer
-from rich.table import Table
 
 from ..errors import LogError
 from ._app import app, reported_errors, stdout_console
@@ -83,6 +82,8 @@ def _predict_one(model: Model, log: str, output: Path | None, plot: Path | None)
 
         io.save_figure(prediction_figure(table, list(model.outputs)), plot)
     errors = summarize_errors(model, table)
+    from rich.table import Table
+
     view = Table(title=f"{model.agent}: one-step prediction (l={model.l}, n={model.n}) on {log}")
     for name in ("feature", "predicted steps", "RMS error", "std of feature", "error var / var"):
         view.add_column(name, justify="left" if name == "feature" else "right")

@@ -8,7 +8,6 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
-from rich.table import Table
 
 from ._app import app, reported_errors, stderr_console, stdout_console
 
@@ -76,6 +75,8 @@ def to_markdown(rep: Reproduction) -> str:
 
 def _print_table(title: str, rows: Sequence[Mapping[str, Any]],
                  columns: Sequence[tuple[str, str]]) -> None:
+    from rich.table import Table
+
     table = Table(title=title)
     for _, header in columns:
         table.add_column(header.replace("\\|", "|"))

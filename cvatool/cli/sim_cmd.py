@@ -6,7 +6,6 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
 from ._app import app, reported_errors, stderr_console
 
@@ -34,6 +33,8 @@ def sim_command(
         help="Override a setting, e.g. --set ball.friction=0.2 (repeatable).")] = None,
 ) -> None:
     """Simulate the soccer world (ball, goal, line, opponent) and write the log."""
+    from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
     with reported_errors():
         from .. import io
         from ..rl.policy import sim_policies

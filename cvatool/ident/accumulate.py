@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.linalg.blas import dsyrk
 
 from ..errors import OptionError
 from .linalg import single_blas_thread
@@ -239,9 +238,13 @@ class Accumulator:
 
 
 def _gram(zc: Array) -> Array:
-    """``zc^T zc`` for a C-ordered (rows, D) block via BLAS ``dsyrk``, symmetrised."""
-    upper = dsyrk(1.0, zc.T, lower=0)  # zc.T is Fortran-ordered: no copy
-    out: Array = np.triu(upper) + np.triu(upper, 1).T
+    """``zc^T zc`` for a C-ordered (rows, D) block.
+
+    numpy computes ``a.T @ a`` by BLAS ``syrk`` (half the flops of a general
+    product) and fills in the other triangle, so the result is exactly
+    symmetric; no scipy import is needed.
+    """
+    out: Array = zc.T @ zc
     return out
 
 

@@ -10,6 +10,7 @@ import contextlib
 import ctypes
 import functools
 import importlib
+import sys
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -118,13 +119,16 @@ def nested_residuals(joint: Array, n_reg: int, rtol: float = 1e-10) -> list[Arra
 
 @functools.cache
 def _thread_setters() -> tuple[Any, ...]:
-    """OpenBLAS ``openblas_set_num_threads_local`` of numpy's and scipy's bundled libraries.
+    """OpenBLAS ``openblas_set_num_threads_local`` of numpy's (and a loaded scipy's) libraries.
 
     The function (OpenBLAS >= 0.3.27) sets the thread count for the calling
-    thread only and returns the previous value.  Empty when not found.
+    thread only and returns the previous value.  Empty when not found.  scipy
+    is not imported for this: its library counts only if it is already loaded.
     """
     found = []
     for pkg in ("numpy", "scipy"):
+        if pkg != "numpy" and pkg not in sys.modules:
+            continue
         try:
             root = Path(importlib.import_module(pkg).__file__ or "").parent.parent / f"{pkg}.libs"
         except ImportError:

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.linalg.blas import dsyrk
 
 Array = NDArray[np.float64]
 
@@ -88,7 +87,6 @@ def window_gram(x: Array, n: int, width: int) -> tuple[Array, Array]:
 
 
 def _sym_blocks(y: Array, blocks: int, d: int) -> Array:
-    """``y^T y`` by BLAS ``dsyrk`` (Fortran view of C-ordered ``y``), as (blocks, d, blocks, d)."""
-    g = dsyrk(1.0, y.T, lower=0)
-    out: Array = (np.triu(g) + np.triu(g, 1).T).reshape(blocks, d, blocks, d)
+    """``y^T y`` (numpy uses ``syrk`` for ``a.T @ a``, exactly symmetric), as 4 block axes."""
+    out: Array = (y.T @ y).reshape(blocks, d, blocks, d)
     return out

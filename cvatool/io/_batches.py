@@ -23,22 +23,55 @@ if TYPE_CHECKING:
     import pandas as pd
 
 
+def _bits(buf: pa.Buffer, offset: int, length: int) -> NDArray[np.bool_]:
+    """An Arrow bitmap (validity or boolean data) as a numpy bool array."""
+    raw = np.frombuffer(buf, dtype=np.uint8)
+    return np.unpackbits(raw, bitorder="little")[offset:offset + length].astype(bool)
+
+
+def to_numpy(column: pa.Array | pa.ChunkedArray) -> np.ndarray:
+    """A contract column (float64, int64 or bool) as numpy, nulls as NaN, without pandas.
+
+    ``pyarrow``'s own ``to_numpy(zero_copy_only=False)`` imports pandas; this
+    reads the buffers: a column without nulls is a zero-copy (read-only) view,
+    a float64 column's nulls become NaN, a boolean column is unpacked.
+    """
+    if isinstance(column, pa.ChunkedArray):
+        chunks = [to_numpy(c) for c in column.chunks]
+        if len(chunks) == 1:
+            return chunks[0]
+        return np.concatenate(chunks) if chunks else np.zeros(0, column.type.to_pandas_dtype())
+    n, off = len(column), column.offset
+    validity, data = column.buffers()[:2]
+    if pa.types.is_boolean(column.type):
+        values = _bits(data, off, n) if data is not None else np.zeros(n, dtype=bool)
+    elif pa.types.is_null(column.type):
+        return np.full(n, np.nan)
+    elif data is None:
+        return np.full(n, np.nan)
+    else:
+        dtype = np.dtype(column.type.to_pandas_dtype())
+        values = np.frombuffer(data, dtype=dtype, count=off + n)[off:]
+    if column.null_count:
+        valid = _bits(validity, off, n)
+        values = values.astype(np.float64)  # a copy: nulls become NaN
+        values[~valid] = np.nan
+    return values
+
+
 def batch_arrays(batch: pa.RecordBatch) -> dict[str, np.ndarray]:
     """Every column of a batch as a numpy array, by name, in order (nulls as NaN).
 
-    Columns without nulls are zero-copy views (read-only).
+    Columns without nulls are zero-copy views (read-only).  No pandas import.
     """
-    return {
-        name: np.asarray(batch.column(i).to_numpy(zero_copy_only=False))
-        for i, name in enumerate(batch.schema.names)
-    }
+    return {name: to_numpy(batch.column(i)) for i, name in enumerate(batch.schema.names)}
 
 
 def batch_matrix(batch: pa.RecordBatch, columns: Sequence[str]) -> NDArray[np.float64]:
     """The named columns of a batch as one float64 array ``(rows, len(columns))``, nulls NaN."""
     out = np.empty((batch.num_rows, len(columns)), dtype=np.float64)
     for j, name in enumerate(columns):
-        out[:, j] = batch.column(name).to_numpy(zero_copy_only=False)
+        out[:, j] = to_numpy(batch.column(name))
     return out
 
 

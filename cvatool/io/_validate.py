@@ -22,6 +22,7 @@ import pyarrow as pa
 
 from ..contract import FLAG_COLUMNS, INPUT_RE, OUTPUT_RE, SPECIAL_COLUMNS, TRUTH_RE
 from ..errors import LogError
+from ._batches import to_numpy
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -167,7 +168,7 @@ def _has_nan(col: pa.Array | pa.ChunkedArray) -> bool:
     if col.null_count:
         return True
     if pa.types.is_floating(col.type):
-        return bool(np.isnan(col.to_numpy()).any())
+        return bool(np.isnan(np.asarray(to_numpy(col), dtype=np.float64)).any())
     return False
 
 
@@ -178,9 +179,9 @@ def _arrow_integer(path: str, name: str, col: Any) -> Any:
     if pa.types.is_timestamp(t):  # ns since the epoch (UTC)
         return col.cast(pa.timestamp("ns", t.tz)).cast(pa.int64())
     if pa.types.is_integer(t):
-        if pa.types.is_uint64(t) and len(col) and col.to_numpy().max() > INT64_MAX:
+        if pa.types.is_uint64(t) and len(col) and to_numpy(col).max() > INT64_MAX:
             raise LogError(path, f"column {name!r} is out of the int64 range")
-        return col.cast(pa.int64())
+        return col if t == pa.int64() else col.cast(pa.int64())
     raise LogError(path, f"column {name!r} is not integer ({type_name(t)})")
 
 
@@ -188,6 +189,8 @@ def _arrow_number(path: str, name: str, col: Any) -> Any:
     t = col.type
     if pa.types.is_null(t):  # a column never observed
         return pa.nulls(len(col), pa.float64())
+    if t == pa.float64():  # already the contract's type (casting would load pyarrow.compute)
+        return col
     if pa.types.is_integer(t) or pa.types.is_floating(t) or pa.types.is_boolean(t):
         return col.cast(pa.float64(), safe=False)
     raise LogError(path, f"column {name!r} is not numeric ({type_name(t)})")
@@ -252,7 +255,7 @@ def _names(chunk: Any) -> list[str]:
 def _values(chunk: Any, name: str) -> np.ndarray:
     """A column of a batch, table or DataFrame as numpy (nulls as NaN)."""
     if isinstance(chunk, pa.RecordBatch | pa.Table):
-        return np.asarray(chunk.column(name).to_numpy(zero_copy_only=False))
+        return to_numpy(chunk.column(name))
     return np.asarray(chunk[name].to_numpy())
 
 

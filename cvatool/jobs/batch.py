@@ -14,7 +14,6 @@ import glob
 import os
 import signal
 from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import Future, ProcessPoolExecutor
 from dataclasses import dataclass
 from typing import Any, Generic, Literal, TypeVar
 
@@ -149,6 +148,8 @@ def run_ordered(
         return
     # On Ctrl-C the parent cancels what has not started and waits for the items
     # in progress, whose outputs are written atomically: nothing partial is left.
+    from concurrent.futures import Future, ProcessPoolExecutor
+
     pool = ProcessPoolExecutor(max_workers=min(jobs, total), initializer=_ignore_sigint)
     try:
         futures: list[Future[Outcome[T]]] = []
