@@ -115,8 +115,8 @@ def learn_command(
     --past-frames --inputs-in-state --min-hold 1 --no-refit.
     """
     from ..rl import learn as rl_learn
-    from ..rl.estimators import task_agents
     from ..rl.qtable import write_qtable
+    from ..rl.task_models import task_agents
 
     if offline and not logs:
         raise typer.BadParameter("--offline needs at least one LOG", param_hint="LOG")

@@ -16,10 +16,10 @@ from pathlib import Path
 from typing import Any
 
 from ..rl.config import LearnConfig
-from ..rl.estimators import TASK_AGENTS
 from ..rl.evaluate import Evaluation, evaluate_named_policy
 from ..rl.learn import learn_online, make_encoder
 from ..rl.qtable import write_qtable
+from ..rl.task_models import TASK_AGENTS
 from .paper import PAPER_TABLE4
 
 EXPLORE_OPPONENT = {"shoot": "none", "pass": "chaser"}

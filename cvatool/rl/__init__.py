@@ -30,7 +30,6 @@ from .._lazy import lazy_exports
 
 if TYPE_CHECKING:
     from .config import PAPER_BINS, LearnConfig
-    from .estimators import TASK_AGENTS, load_task_models
     from .evaluate import Evaluation, evaluate_named_policy, evaluate_policy, wilson_interval
     from .learn import LearnResult, learn_offline, learn_online, make_encoder
     from .macro import MacroBatch, MacroTransitions, macro_transitions
@@ -42,10 +41,11 @@ if TYPE_CHECKING:
     from .quantize import LOST, Standardizer, StateIndex, quantize
     from .states import CurrentEncoder, CVAEncoder, DiscreteEncoder, StateEncoder
     from .stream import StateStream
+    from .task_models import TASK_AGENTS, load_task_models
 
 _MODULES = {
     "LearnConfig": ".config", "PAPER_BINS": ".config",
-    "TASK_AGENTS": ".estimators", "load_task_models": ".estimators",
+    "TASK_AGENTS": ".task_models", "load_task_models": ".task_models",
     "Evaluation": ".evaluate", "GreedyQPolicy": ".policy",
     "evaluate_named_policy": ".evaluate", "evaluate_policy": ".evaluate",
     "GreedyPolicyFactory": ".policy", "greedy_policy_factory": ".policy",

@@ -25,13 +25,13 @@ from numpy.typing import NDArray
 from ..errors import LogError, ModelError, OptionError
 from ..ident.model import Model
 from .config import STATE_KINDS, LearnConfig
-from .estimators import load_task_models, task_agents
 from .macro import MacroTransitions, macro_transitions
 from .offline import OfflineQ
 from .online import SIM_ACTIONS, OnlineQLearning
 from .qlearning import QTable
 from .quantize import Standardizer, StateIndex
 from .states import CurrentEncoder, CVAEncoder, DiscreteEncoder, StateEncoder
+from .task_models import load_task_models, task_agents
 
 __all__ = ["STATE_KINDS", "LearnResult", "learn_offline", "learn_online", "log_actions",
            "make_encoder", "spawn_seeds"]
