@@ -94,10 +94,13 @@ def test_ctrl_c_exits_130_with_one_line_and_no_partial_files(tmp_path: Path) -> 
     log = tmp_path / "big.parquet"
     io.write_log(Log(table=table, metadata={}), log)
     out = tmp_path / "models"
+    # The default SIGINT disposition in the child even when the suite itself runs with
+    # SIGINT ignored (a background job): Python then turns Ctrl-C into KeyboardInterrupt.
     proc = subprocess.Popen(
         [sys.executable, "-m", "cvatool", "identify", *[str(log)] * 30, "-o", str(out),
          "--jobs", "2", "--procedure", "aic"],
         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )  # fmt: skip
     # Interrupt once the batch is under way (the first model is written), not after a fixed
     # sleep: on a loaded machine the process may still be importing after any fixed delay.
