@@ -12,7 +12,8 @@ N = 10^6 steps, m = 2 inputs in {-1, 0, 1}, q = 6 outputs, l_max = 6.  Printed:
 - ours in process, from the log: :func:`cvatool.jobs.pipeline.identify_path`
   on the same data written as a Parquet log (read, check, accumulate, search);
 - ours as a whole process: ``cvatool identify LOG --procedure aic --json``
-  (interpreter start, imports, reading, identification, output); target
+  (interpreter start, imports, reading, identification, output; after one
+  untimed run, with bytecode caches, see ``bench/bench_startup.py``); target
   <= 3x the floor;
 - SIPPY's CVA (``sippy_unipi.system_identification(..., "CVA", IC="AIC",
   SS_f=6)``, its own AIC order selection over n = 1..6 at one horizon 6) on
@@ -41,7 +42,7 @@ from pathlib import Path
 import numpy as np
 from scipy.signal import lfilter
 
-from bench.bench_startup import cvatool_command
+from bench.bench_startup import child_env, cvatool_command
 from cvatool import ident
 from cvatool.ident import cva
 
@@ -115,7 +116,7 @@ def whole_process(path: Path) -> tuple[int, int]:
     import json
 
     out = subprocess.run([*cvatool_command(), "identify", str(path), "--procedure", "aic",
-                          "--json"], capture_output=True, text=True, check=True)
+                          "--json"], capture_output=True, text=True, check=True, env=child_env())
     doc = json.loads(out.stdout.splitlines()[0])
     return int(doc["l"]), int(doc["n"])
 
@@ -144,8 +145,8 @@ def main(argv: list[str] | None = None) -> None:
     with tempfile.TemporaryDirectory(prefix="cvatool-bench-") as tmp:
         log = write_log(u, y, Path(tmp) / "big.parquet")
         t_path = best_of(lambda: identify_path(str(log), options=grid), repeats)
+        lw, nw = whole_process(log)  # warm-up: the bytecode caches (bench_startup's docstring)
         t_whole = best_of(lambda: whole_process(log), repeats)
-        lw, nw = whole_process(log)
         size = log.stat().st_size / 1e6
     print(f"identify bench: N = {steps}, m = 2, q = 6, l_max = 6 (true order 4)")
     print(f"  (load average {load0:.2f} on {os.cpu_count()} cores; best of {repeats})")

@@ -8,6 +8,11 @@ and the median of ``--repeats`` runs (default 15), wall and CPU time, and the
 load average (the machine is shared: compare the ratios, and the CPU times,
 when it is busy).  Never asserts time.
 
+The programs run as installed programs do after their first start: with their
+bytecode caches (``PYTHONDONTWRITEBYTECODE`` is dropped from the children's
+environment, and one untimed run of each comes first), since compiling the
+package's sources on every start would measure the environment, not cvatool.
+
 Run: ``.venv/bin/python -m bench.bench_startup [--repeats N]``.
 """
 
@@ -35,13 +40,22 @@ def cvatool_command() -> list[str]:
     return [found] if found else [sys.executable, "-m", "cvatool"]
 
 
+def child_env() -> dict[str, str]:
+    """This environment, with bytecode caching allowed (see the module docstring)."""
+    return {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+
+
 def timed(argv: list[str], repeats: int) -> tuple[float, float, float]:
     """Best and median wall time, and the median CPU time (user + sys), of ``argv``."""
+    env = child_env()
+    subprocess.run(argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, check=True,
+                   env=env)  # warm-up: the bytecode caches are written
     walls, cpus = [], []
     for _ in range(repeats):
         before = resource.getrusage(resource.RUSAGE_CHILDREN)
         t0 = time.perf_counter()
-        subprocess.run(argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, check=True)
+        subprocess.run(argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, check=True,
+                       env=env)
         walls.append(time.perf_counter() - t0)
         after = resource.getrusage(resource.RUSAGE_CHILDREN)
         cpus.append(after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime)
