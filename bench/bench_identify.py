@@ -45,6 +45,7 @@ from scipy.signal import lfilter
 from bench.bench_startup import child_env, cvatool_command
 from cvatool import ident
 from cvatool.ident import cva
+from cvatool.ident.linalg import single_blas_thread
 
 
 def simulate(steps: int, seed: int = 0, m: int = 2, q: int = 6, n: int = 4) -> tuple[
@@ -137,6 +138,8 @@ def main(argv: list[str] | None = None) -> None:
     ep = np.zeros(steps, np.int64)
     zz = floor(u, y)
     t_floor = best_of(zz, repeats)
+    with single_blas_thread():
+        t_floor1 = best_of(zz, repeats)
     del zz
     t_acc = best_of(lambda: cva.accumulate([(ep, u, y)], 6, 6), repeats)
     t_default = best_of(lambda: ours(u, y, default), repeats)
@@ -150,7 +153,8 @@ def main(argv: list[str] | None = None) -> None:
         size = log.stat().st_size / 1e6
     print(f"identify bench: N = {steps}, m = 2, q = 6, l_max = 6 (true order 4)")
     print(f"  (load average {load0:.2f} on {os.cpu_count()} cores; best of {repeats})")
-    print(f"  floor: numpy Z^T Z once (96 columns):   {t_floor:.3f} s")
+    print(f"  floor: numpy Z^T Z once (96 columns):   {t_floor:.3f} s "
+          f"(one BLAS thread, as ours runs: {t_floor1:.3f} s)")
     print(f"  ours, the one accumulation pass:        {t_acc:.3f} s  "
           f"({t_acc / t_floor:.2f}x the floor)")
     print(f"  ours, default search (paper, paired):   {t_default:.3f} s  "
