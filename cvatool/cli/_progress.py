@@ -12,8 +12,12 @@ from ._app import stderr_console
 def progress_callback(total: int, what: str = "logs") -> Iterator[Callable[[int, int], None]]:
     """Yield ``tick(done, total)`` that advances a bar of ``total`` items on stderr.
 
-    The bar is disabled when stderr is not a terminal or there is one item.
+    The bar is disabled when stderr is not a terminal or there is one item
+    (then rich is not even imported).
     """
+    if total <= 1:
+        yield lambda done, _total: None
+        return
     from rich.progress import (
         BarColumn,
         MofNCompleteColumn,
