@@ -1,4 +1,4 @@
-"""The log contract (``CONTRACT.md`` section 1) in code.
+"""The log contract (``docs/contract.md`` section 1) in code.
 
 A log is one table, one row per time step, in time order::
 
@@ -19,8 +19,10 @@ import fnmatch
 import re
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
-import pandas as pd
+if TYPE_CHECKING:
+    import pandas as pd
 
 CONTRACT_VERSION = "1"
 """Value of the ``cvatool.contract`` metadata key and of ``contract`` in model files."""

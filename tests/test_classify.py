@@ -78,7 +78,7 @@ def make_model(
         (0.75, 1.0, "stationary opponent", "stationary", 0.0),
         (2.0, 2.0, "ball", "passive", 0.0),
         (1.5, 3.0, "moving opponent", "active", 0.0),
-        # goal as the paper's NOTES give it: n = 2, p = 6 -> (1/3, 1); 0.5 - 1/3 = 1/6
+        # goal as docs/notes.md, note 2, gives it: n = 2, p = 6 -> (1/3, 1); 0.5 - 1/3 = 1/6
         (2 / 6, 1.0, "goal and line", "stationary", 1 / 6),
         # (1, 3): ball sqrt(1 + 1) = 1.414, moving opponent 0.5
         (1.0, 3.0, "moving opponent", "active", 0.5),
@@ -207,7 +207,7 @@ def test_mover_by_predictability_threshold() -> None:
     ],
 )
 def test_invalid_model_dicts_raise_model_error(change: dict[str, Any], message: str | None) -> None:
-    # Model dicts are checked by cvatool.model.Model.from_dict (one source of truth).
+    # Model dicts are checked by the one model loader, cvatool.io.model_from_dict.
     model = make_model()
     model.update(change)
     if change.get("n", 1) is None:
@@ -216,14 +216,14 @@ def test_invalid_model_dicts_raise_model_error(change: dict[str, Any], message: 
     with pytest.raises(ModelError) as info:
         classify_model(model, source="m.json")
     assert str(info.value).startswith("m.json: ")
-    assert message in str(info.value)
+    assert message is not None and message in str(info.value)
 
 
 def test_classify_accepts_a_model_object() -> None:
-    from cvatool.model import Model
+    from cvatool import io
 
     d = make_model("ball", n=4, p=2, l=2, r_diag=[4.0, 1.0], variance=[400.0, 100.0])
-    assert classify_model(Model.from_dict(d)) == classify_model(d)
+    assert classify_model(io.model_from_dict(d)) == classify_model(d)
 
 
 # --- prototype files --------------------------------------------------------------------------
@@ -262,6 +262,6 @@ def test_bad_prototype_files(tmp_path: Path, name: str, text: str, message: str)
     f.write_text(text)
     with pytest.raises(PrototypeError, match="^" + str(f).replace("\\", "\\\\")) as info:
         load_prototypes(f)
-    assert message in str(info.value)
+    assert message is not None and message in str(info.value)
     with pytest.raises(PrototypeError, match="no such file"):
         load_prototypes(tmp_path / "missing.csv")

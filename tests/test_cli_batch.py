@@ -1,4 +1,4 @@
-"""Batch use from the shell (issue 3): many logs, globs, JSON lines, pipelines."""
+"""Batch use from the shell: many logs, globs, JSON lines, pipelines."""
 
 from __future__ import annotations
 
@@ -94,12 +94,19 @@ def test_ctrl_c_exits_130_with_one_line_and_no_partial_files(tmp_path: Path) -> 
     log = tmp_path / "big.parquet"
     io.write_log(Log(table=table, metadata={}), log)
     out = tmp_path / "models"
+    # The default SIGINT disposition in the child even when the suite itself runs with
+    # SIGINT ignored (a background job): Python then turns Ctrl-C into KeyboardInterrupt.
     proc = subprocess.Popen(
         [sys.executable, "-m", "cvatool", "identify", *[str(log)] * 30, "-o", str(out),
          "--jobs", "2", "--procedure", "aic"],
         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )  # fmt: skip
-    time.sleep(2.0)
+    # Interrupt once the batch is under way (the first model is written), not after a fixed
+    # sleep: on a loaded machine the process may still be importing after any fixed delay.
+    deadline = time.monotonic() + 120
+    while not any(out.rglob("*.json")) and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
     assert proc.poll() is None, "the batch finished before the interrupt: make it bigger"
     proc.send_signal(signal.SIGINT)
     assert proc.wait(timeout=120) == 130

@@ -9,10 +9,8 @@ import pytest
 
 from cvatool import io
 from cvatool.contract import Log
-from cvatool.identify import identify_log
-from cvatool.model import Model
-from cvatool.order import SearchOptions
-from cvatool.prediction import prediction_table
+from cvatool.ident import Model, SearchOptions, identify_log
+from cvatool.ident.predict import prediction_table
 
 DATA = Path(__file__).parent / "data"
 
@@ -26,7 +24,7 @@ def test_fit_first_half_predicts_second_half(name: str, bound: float) -> None:
     ((agent, ident),) = identify_log(first, options=SearchOptions(procedure="aic")).items()
     assert not isinstance(ident, Exception)
     assert 2 <= ident.n <= 6  # the literature reports 4 (dryer) and 2 (ballbeam)
-    model = Model.from_identification(ident, agent, log.inputs, log.outputs(agent))
+    model = Model.of(ident, log.source)
     pred = prediction_table(model, second)
     col = model.outputs[0]
     err = pred[f"err.{col[2:]}"].to_numpy()

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
-from pathlib import Path
 
 import jsonschema
 import numpy as np
@@ -11,12 +11,12 @@ import pandas as pd
 import pytest
 import reference_cva as ref
 
-from cvatool import model, order
+from cvatool import ident, io
 from cvatool.contract import Log
 from cvatool.errors import IdentificationError, ModelError
-from cvatool.identify import identify_log
+from cvatool.ident import identify_log, model
 
-SCHEMA = json.loads((Path(__file__).parents[1] / "schemas" / "model.schema.json").read_text())
+SCHEMA = io.load_schema("model")
 INPUTS = ["u.v", "u.phi"]
 OUTPUTS = ["y.ball.xc", "y.ball.yc"]
 
@@ -28,30 +28,33 @@ def fitted():
     u, y = sim["u"], sim["y"].copy()
     y[300:302, 1] = np.nan
     ep = np.repeat([0, 1], 600)
-    ident = order.identify(u, y, ep, order.SearchOptions(procedure="aic", l_max=3))
-    mod = model.Model.from_identification(ident, "ball", INPUTS, OUTPUTS, "mem.parquet")
-    return u, y, ep, ident, mod
+    fit = ident.identify(u, y, ep, ident.SearchOptions(procedure="aic", l_max=3), agent="ball",
+                         inputs=INPUTS, outputs=OUTPUTS)
+    mod = model.Model.of(fit, "mem.parquet")
+    return u, y, ep, fit, mod
 
 
 def test_json_round_trip_and_schema(fitted, tmp_path):
     *_, mod = fitted
-    doc = mod.to_dict()
+    doc = io.model_to_dict(mod)
     text = json.dumps(doc, allow_nan=False)  # plain JSON types only
     jsonschema.validate(json.loads(text), SCHEMA)
     assert doc["p"] == 2 and doc["m"] == 2 and doc["n_over_p"] == mod.n / 2
     assert sum(r["selected"] for r in doc["search"]) == 1
     path = tmp_path / "ball.json"
     path.write_text(text)
-    back = model.load_model(path)
+    back = io.read_model(path)
+    assert back.file == str(path) and len(back.sha256) == 64 and back.source == "mem.parquet"
     for name in ("A", "B", "C", "D", "noise_covariance", "estimator", "past_mean",
                  "input_mean", "output_mean", "output_variance", "canonical_correlations"):
         np.testing.assert_array_equal(getattr(back, name), getattr(mod, name))
-    assert back.to_dict() == doc
+    assert io.model_to_dict(back) == doc
+    assert back.search == mod.search and back.options == mod.options
 
 
 def test_nan_becomes_null(fitted):
     *_, mod = fitted
-    doc = model.Model(**{**mod.__dict__, "aic": float("nan")}).to_dict()
+    doc = io.model_to_dict(dataclasses.replace(mod, aic=float("nan")))
     assert doc["aic"] is None
     jsonschema.validate(doc, SCHEMA)
 
@@ -62,18 +65,18 @@ def test_nan_becomes_null(fitted):
 ])
 def test_from_dict_errors(fitted, change, problem):
     *_, mod = fitted
-    doc = mod.to_dict()
+    doc = io.model_to_dict(mod)
     doc.update(change)
     if change.get("theta", 0) is None:
         del doc["theta"]
     with pytest.raises(ModelError) as info:
-        model.Model.from_dict(doc, "m.json")
+        io.model_from_dict(doc, "m.json")
     assert info.value.problem == problem
     assert str(info.value) == f"m.json: {problem}"
 
 
 def test_states_and_predictions_match_reference(fitted):
-    u, y, ep, ident, mod = fitted
+    u, y, ep, fit, mod = fitted
     ts = ref.valid_windows(ep, u, y, mod.l, mod.k)
     plain = ref.fit(u, y, ts, mod.l, mod.k, ns=[mod.n])
     mu = model.estimate_states(mod, u, y, ep)
@@ -98,14 +101,14 @@ def test_identify_log_one_pass_over_agents():
                           "u.phi": sim["u"][:, 1], "y.ball.xc": sim["y"][:, 0],
                           "y.ball.yc": sim["y"][:, 1], "y.goal.xl": 3.0,
                           "y.line.xl": sim2["y"][:, 0]})
-    out = identify_log(Log(frame), options=order.SearchOptions(procedure="aic", l_max=2),
+    out = identify_log(Log(frame), options=ident.SearchOptions(procedure="aic", l_max=2),
                        chunk_rows=97)
     assert list(out) == ["ball", "goal", "line"]
     assert isinstance(out["goal"], IdentificationError)
     assert "y.goal.xl is constant" in str(out["goal"])
-    single = order.identify(frame[["u.v", "u.phi"]], frame[OUTPUTS], frame["episode"],
-                            order.SearchOptions(procedure="aic", l_max=2))
+    single = ident.identify(frame[["u.v", "u.phi"]], frame[OUTPUTS], frame["episode"],
+                            ident.SearchOptions(procedure="aic", l_max=2))
     ball = out["ball"]
-    assert isinstance(ball, order.Identification)
+    assert isinstance(ball, ident.Identification)
     assert (ball.l, ball.n) == (single.l, single.n)
     assert ball.log_det_R == pytest.approx(single.log_det_R, rel=1e-10)

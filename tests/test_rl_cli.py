@@ -22,12 +22,18 @@ def _run(args: list[str]):  # type: ignore[no-untyped-def]
 
 
 def _write_model(
-    folder: Path, agent: str, outputs: list[str], file_agent: str | None = None
+    folder: Path, agent: str, outputs: list[str], file_agent: str | None = None,
+    contract: str = "1",
 ) -> None:
+    """A CONTRACT 3 model file with a random estimator (what the learner uses)."""
     rng = np.random.default_rng(0)
     l_, m, p, n = 1, 2, len(outputs), 2
-    doc = {"contract": "1", "agent": agent, "inputs": ["u.v", "u.phi"], "outputs": outputs,
-           "l": l_, "k": 1, "n": n, "m": m, "p": p,
+    doc = {"contract": contract, "agent": agent, "inputs": ["u.v", "u.phi"], "outputs": outputs,
+           "l": l_, "k": 1, "n": n, "m": m, "p": p, "n_over_p": n / p, "n_samples": 100,
+           "theta": {"A": np.eye(n).tolist(), "B": np.zeros((n, m)).tolist(),
+                     "C": np.zeros((p, n)).tolist(), "D": np.zeros((p, m)).tolist()},
+           "noise_covariance": np.eye(p).tolist(), "canonical_correlations": [0.9, 0.5],
+           "search": [],
            "estimator": {"matrix": rng.normal(size=(n, l_ * (m + p))).tolist(),
                          "past_mean": np.zeros(l_ * (m + p)).tolist(),
                          "layout": "u(t-1..t-l),y(t-1..t-l)"},
@@ -84,6 +90,21 @@ def test_a_model_file_of_another_agent_is_a_one_line_error(tmp_path: Path) -> No
                           f"'goal', expected 'line'\n")
 
 
+def test_learn_refuses_a_model_of_another_contract_version_as_classify_does(
+        tmp_path: Path) -> None:
+    # One loader for every command: a "contract": "99" model is refused by both.
+    _write_model(tmp_path, "ball", ["y.ball.xc", "y.ball.yc"], contract="99")
+    problem = "contract version '99' is not supported (expected '1')"
+    res = _run(["learn", "--task", "shoot", "--agents", "ball", "--models", str(tmp_path),
+                "--episodes", "1", "-o", str(tmp_path / "q.parquet")])
+    assert res.exit_code == 1
+    assert res.stderr == f"cvatool: error: {tmp_path / 'ball.json'}: {problem}\n"
+    res = _run(["classify", str(tmp_path / "ball.json")])
+    assert res.exit_code == 1
+    assert res.stderr == f"cvatool: error: {tmp_path / 'ball.json'}: {problem}\n"
+    assert not (tmp_path / "q.parquet").exists()
+
+
 def test_evaluate_a_file_that_is_not_a_qtable(tmp_path: Path) -> None:
     bad = tmp_path / "q.parquet"
     bad.write_text("not parquet")
@@ -136,7 +157,11 @@ def test_online_learn_then_evaluate_in_the_simulator(tmp_path: Path, state: str)
     assert res.exit_code == 0, res.stderr
     summary = json.loads(res.stdout)
     assert summary["mode"] == "online" and summary["agents"] == ["ball"]
-    assert read_qtable(out).metadata["models"]["ball"]  # the model file's sha256
+    meta = read_qtable(out).metadata
+    assert meta["models"]["ball"]  # the model file's sha256
+    seeds = meta["seeds"]  # spawned from one SeedSequence: the sim and exploration differ
+    assert seeds["learn"] == 3 and seeds["env"] != seeds["explore"]
+    assert meta["config"]["gamma"] == 0.99 and meta["config"]["min_hold"] == 5
     res = _run(["evaluate", "--policy", str(out), "--episodes", "8", "--num-envs", "4",
                 "--seed", "4", "--json"])
     assert res.exit_code == 0, res.stderr
@@ -146,14 +171,16 @@ def test_online_learn_then_evaluate_in_the_simulator(tmp_path: Path, state: str)
 
 
 def test_evaluate_a_baseline_needs_a_task() -> None:
+    # A missing option is a usage error (exit 2) naming the flag, from the library's OptionError.
     res = _run(["evaluate", "--policy", "scripted", "--episodes", "4"])
-    assert res.exit_code == 1
-    assert res.stderr == "cvatool: error: scripted: a baseline policy needs --task\n"
+    assert res.exit_code == 2
+    assert "Invalid value for '--task': the scripted baseline needs a task" in res.stderr
+    assert "Traceback" not in res.output
 
 
 def test_a_learnt_table_used_as_sim_policy_keeps_its_holds(tmp_path: Path) -> None:
     """`--policy PATH` / `policy:PATH` drive with the holds the table was learnt with."""
-    from cvatool.sim.agents import load_greedy
+    from cvatool.rl import greedy_policy_factory
 
     _write_model(tmp_path, "ball", ["y.ball.xc", "y.ball.yc"])
     out = tmp_path / "q.parquet"
@@ -161,5 +188,25 @@ def test_a_learnt_table_used_as_sim_policy_keeps_its_holds(tmp_path: Path) -> No
                 "--models", str(tmp_path), "--episodes", "8", "--num-envs", "4",
                 "--min-hold", "4", "--max-hold", "30", "--seed", "1", "-o", str(out)])
     assert res.exit_code == 0, res.stderr
-    policy = load_greedy(out, seed=0)
+    factory = greedy_policy_factory(out)
+    assert factory is not None
+    policy = factory.make(0)
     assert (policy.min_hold, policy.max_hold) == (4, 30)
+
+
+def test_sim_is_given_a_cva_tables_greedy_policy_for_both_robots(tmp_path: Path) -> None:
+    # The simulator never imports the learner: the command hands it policy objects.
+    _write_model(tmp_path, "ball", ["y.ball.xc", "y.ball.yc"])
+    q = tmp_path / "q.parquet"
+    res = _run(["learn", "--task", "shoot", "--agents", "ball", "--models", str(tmp_path),
+                "--episodes", "8", "--num-envs", "4", "--seed", "1", "-o", str(q)])
+    assert res.exit_code == 0, res.stderr
+    log = tmp_path / "x.parquet"
+    res = _run(["sim", "--task", "pass", "--opponent", f"policy:{q}", "--policy", str(q),
+                "--episodes", "2", "--steps", "20", "-o", str(log)])
+    assert res.exit_code == 0, res.stderr
+    from cvatool import io
+
+    meta = io.read_log(log).metadata
+    assert meta["cvatool.sim.policy"] == str(q)
+    assert meta["cvatool.sim.opponent"] == f"policy:{q}"

@@ -11,6 +11,7 @@ from typer.testing import CliRunner
 
 from cvatool import io
 from cvatool.cli import app
+from cvatool.contract import Log
 
 
 @pytest.fixture(autouse=True)
@@ -58,7 +59,7 @@ def test_sim_parquet_carries_truth_and_inspect_shows_it(tmp_path):
     assert not (tmp_path / "x.mcap").exists()
     # analysis ignores truth.*: identifying with or without them gives the same model
     plain = tmp_path / "plain.parquet"
-    io.write_log(io.Log(table=log.table.drop(
+    io.write_log(Log(table=log.table.drop(
         columns=[c for c in log.table.columns if c.startswith("truth.")]),
         metadata=log.metadata), plain)
     a = invoke("identify", str(out), "--agent", "ball", "--json")
@@ -87,7 +88,7 @@ def test_sim_bad_set_key_is_one_error_line(tmp_path):
 @pytest.mark.parametrize(("arg", "message"), [
     ("ball.friction=fast", "setting 'ball.friction' expects float, got 'fast'"),
     ("shoot.max_steps=2.5", "setting 'shoot.max_steps' expects int, got '2.5'"),
-    ("ball.friction", "--set expects key=value"),
+    ("ball.friction", "a setting override is key=value"),
     ("ball.radius=-1", "setting ball.radius must be > 0"),
 ])
 def test_sim_bad_set_values(tmp_path, arg, message):

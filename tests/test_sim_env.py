@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import pytest
@@ -55,7 +56,7 @@ def run_vec(seed, steps=60, **kw):
     env = VecSoccerEnv(8, seed=seed, **kw)
     obs, _ = env.reset()
     rng = np.random.default_rng(123)
-    out = [obs]
+    out: list[Any] = [obs]
     for _ in range(steps):
         obs, r, te, tr, info = env.step(rng.integers(0, 7, 8))
         out += [obs, r, te, tr, info["final_obs"]]
@@ -225,7 +226,7 @@ def test_single_env_world_edits_take_effect():
 
 
 def test_shoot_pass_mark():
-    # issue 7: random < 10 %, the drive-at-the-ball script 20-70 % (room to learn and to beat it)
+    # random < 10 %, the drive-at-the-ball script 20-70 % (room to learn and to beat it)
     from cvatool.sim.sample_data import shoot_success
 
     assert shoot_success("random", episodes=600, seed=0) < 0.10

@@ -12,7 +12,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from cvatool import io
-from cvatool.errors import ModelError, SettingsError
+from cvatool.errors import ModelError, OptionError
 from cvatool.sim import Settings, load_policy, run, scripted_policy
 from cvatool.sim.sample_data import STRATEGIES, sample_log, view_fractions
 
@@ -124,9 +124,9 @@ def test_same_seed_same_log():
 
 
 def test_bad_arguments():
-    with pytest.raises(SettingsError, match="--episodes"):
+    with pytest.raises(OptionError, match="^episodes: 0 is not an integer >= 1$"):
         run(episodes=0)
-    with pytest.raises(SettingsError, match="policy"):
+    with pytest.raises(OptionError, match="^policy: 'no-such-policy': not"):
         run(policy="no-such-policy")
 
 
@@ -137,9 +137,9 @@ def test_sample_data_regenerates_identically(strategy):
     pd.testing.assert_frame_equal(stored.table, fresh.table)
     assert {k: v for k, v in stored.metadata.items() if k.startswith("cvatool.sim")} == {
         k: v for k, v in fresh.metadata.items() if k.startswith("cvatool.sim")}
-    # objects are in full view a few % of the time (NOTES 10: 5-20 % at the task gait; at the
-    # slow identification gait the learner's heading wanders less, the goal is seen 2 % of the
-    # time in the seed-0 logs)
+    # objects are in full view a few % of the time (docs/notes.md, note 10: 5-20 % at the task
+    # gait; at the slow identification gait the learner's heading wanders less, the goal is seen
+    # 2 % of the time in the seed-0 logs)
     for agent, share in view_fractions(fresh).items():
         assert 0.01 <= share <= 0.30, (agent, share)
 

@@ -10,8 +10,10 @@ from typing import Annotated, Literal
 
 import typer
 
-from ..batch import default_jobs
-from ..order import SearchOptions
+from ..errors import OptionError
+from ..ident.options import SearchOptions
+from ..jobs.batch import default_jobs
+from ._app import usage_error
 
 Procedure = Literal["paper", "aic"]
 LRule = Literal["smallest-sufficient", "min-aic", "n-stable"]
@@ -41,7 +43,8 @@ OutputsOpt = Annotated[
 ]
 LMaxOpt = Annotated[int, typer.Option("--l-max", min=1, help="Largest past horizon l searched.")]
 KOpt = Annotated[
-    int | None, typer.Option("--k", min=1, help="Future horizon k (default: k = l, NOTES 3).")
+    int | None,
+    typer.Option("--k", min=1, help="Future horizon k (default: k = l; docs/notes.md, note 3)."),
 ]
 LOpt = Annotated[int | None, typer.Option("--l", min=1, help="Fix the past horizon l.")]
 NOpt = Annotated[int | None, typer.Option("--n", min=1, help="Fix the state order n.")]
@@ -56,7 +59,8 @@ LRuleOpt = Annotated[
     LRule,
     typer.Option(
         "--l-rule",
-        help="Step 2(b) when no n passes the threshold (NOTES 12; min-aic = literal reading).",
+        help="Step 2(b) when no n passes the threshold (docs/notes.md, note 12; "
+        "min-aic = the literal reading).",
     ),
 ]
 ThresholdOpt = Annotated[
@@ -67,14 +71,16 @@ WindowsOpt = Annotated[
     Windows,
     typer.Option(
         "--windows",
-        help="paired: compare l with l+1 on the same windows (NOTES 11); per-l: each l its own.",
+        help="paired: compare l with l+1 on the same windows (docs/notes.md, note 11); "
+        "per-l: each l its own.",
     ),
 ]
 FutureInputsOpt = Annotated[
     FutureInputs,
     typer.Option(
         "--future-inputs",
-        help="project: condition on future inputs before the SVD (NOTES 9); keep: paper literal.",
+        help="project: condition on future inputs before the SVD (docs/notes.md, note 9); "
+        "keep: the paper literally.",
     ),
 ]
 JsonOpt = Annotated[
@@ -111,7 +117,7 @@ def search_options(
     windows: str,
     future_inputs: str,
 ) -> SearchOptions:
-    """Build the identification options from the command-line values."""
+    """Build the identification options from the command-line values (a usage error if bad)."""
     try:
         return SearchOptions(
             procedure=procedure,  # type: ignore[arg-type]
@@ -124,5 +130,5 @@ def search_options(
             n=n,
             k=k,
         )
-    except ValueError as err:
-        raise typer.BadParameter(str(err)) from err
+    except OptionError as err:
+        raise usage_error(err) from None

@@ -5,8 +5,6 @@ from __future__ import annotations
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
 from ._app import stderr_console
 
 
@@ -14,8 +12,20 @@ from ._app import stderr_console
 def progress_callback(total: int, what: str = "logs") -> Iterator[Callable[[int, int], None]]:
     """Yield ``tick(done, total)`` that advances a bar of ``total`` items on stderr.
 
-    The bar is disabled when stderr is not a terminal or there is one item.
+    The bar is disabled when stderr is not a terminal or there is one item
+    (then rich is not even imported).
     """
+    if total <= 1:
+        yield lambda done, _total: None
+        return
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+    )
+
     console = stderr_console()
     progress = Progress(
         TextColumn(what),

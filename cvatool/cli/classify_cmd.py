@@ -10,10 +10,8 @@ from pathlib import Path
 from typing import Annotated, Any
 
 import typer
-from rich.table import Table
 
-from .. import io
-from ..classify import MOVER_THRESHOLD_DB
+from ..classify.prototypes import MOVER_THRESHOLD_DB
 from ._app import app, error_line, reported_errors, stdout_console
 from ._options import (
     DEFAULT_JOBS,
@@ -39,13 +37,9 @@ TABLE_FORMATS = (".csv", ".parquet", ".pq", ".jsonl")
 DEFAULT_PLOT_NAME = "classification.png"
 
 
-def _json_safe(value: Any) -> Any:
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
-
-
 def _show_table(rows: list[dict[str, Any]]) -> None:
+    from rich.table import Table
+
     table = Table(title="Classification in (n/p, l)")
     for name, justify in (
         ("agent", "left"), ("l", "right"), ("n", "right"), ("p", "right"), ("n/p", "right"),
@@ -98,9 +92,10 @@ def _rows_from_inputs(
     a failure is ``(item, message)`` and never stops the other items.
     """
     from .. import classify as cl
-    from ..batch import expand_paths, run_ordered
+    from .. import io
     from ..errors import CvatoolError
-    from ..pipeline import identify_path
+    from ..jobs.batch import expand_paths, run_ordered
+    from ..jobs.pipeline import identify_path
 
     paths = expand_paths(inputs)
     logs = [p for p in paths if not p.lower().endswith(".json")]
@@ -111,7 +106,7 @@ def _rows_from_inputs(
     for path in paths:
         if path.lower().endswith(".json"):
             try:
-                model = cl.load_model_file(Path(path))
+                model = io.read_model(path)
             except CvatoolError as err:
                 failed.append((path, str(err)))
                 continue
@@ -195,7 +190,8 @@ def classify_command(
     .json) is identified first, with the same options as `cvatool identify`.
     """
     from .. import classify as cl
-    from ..classify_plot import PLOT_FORMATS
+    from .. import io
+    from ..classify.plot import PLOT_FORMATS
 
     if output is not None and output.suffix.lower() not in TABLE_FORMATS:
         raise typer.BadParameter(
@@ -232,13 +228,13 @@ def classify_command(
 
             cio.write_table(pd.DataFrame(rows), output)
         if plot_path is not None:
-            from ..classify_plot import plot_classification
+            from ..classify.plot import plot_classification
 
             plot_classification(_labelled(rows), plot_path, protos, scale=scales)
 
     if json_lines:
         for r in rows:
-            sys.stdout.write(json.dumps({k: _json_safe(v) for k, v in r.items()}) + "\n")
+            sys.stdout.write(json.dumps(io.json_safe(r)) + "\n")
         for item, problem in failed:
             sys.stdout.write(json.dumps({"log": item, "error": problem}) + "\n")
     else:

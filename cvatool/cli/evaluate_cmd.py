@@ -33,13 +33,13 @@ def evaluate_command(
     as in learning.  In a state the table never saw, it uses the fallback
     (reported as fallback decisions).
     """
-    from ..rl.evaluate import FALLBACKS
+    from ..rl.config import FALLBACKS
 
     if fallback is not None and fallback not in FALLBACKS:
         raise typer.BadParameter(f"{fallback!r} is not one of {', '.join(FALLBACKS)}",
                                  param_hint="'--fallback'")
     with reported_errors():
-        from ..rl.reproduce import evaluate_named_policy
+        from ..rl.evaluate import evaluate_named_policy
 
         result, used_task = evaluate_named_policy(
             str(policy), task=task, episodes=episodes, seed=seed, num_envs=num_envs,

@@ -3,16 +3,15 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
-from rich.table import Table
 
-from .. import io
 from ..errors import LogError
-from ..model import Model, load_model
-from ..prediction import prediction_table, summarize_errors
 from ._app import app, reported_errors, stdout_console
+
+if TYPE_CHECKING:
+    from ..ident.model import Model
 
 
 @app.command()
@@ -47,8 +46,9 @@ def predict(
     Prints the RMS one-step error of each feature (pixels, for the sim), its
     own standard deviation and the number of predicted steps.
     """
-    from ..batch import expand_paths
-    from ..prediction_plot import PLOT_SUFFIXES
+    from .. import io
+    from ..ident.predict_plot import PLOT_SUFFIXES
+    from ..jobs.batch import expand_paths
 
     paths = expand_paths(logs)
     if len(paths) > 1 and (output is not None or plot is not None):
@@ -56,7 +56,7 @@ def predict(
     with reported_errors():
         if plot is not None and plot.suffix.lower() not in PLOT_SUFFIXES:
             raise LogError(plot, "unknown plot extension (use .png, .svg or .pdf)")
-        model = load_model(model_file)
+        model = io.read_model(model_file)
     failed = False
     for log in paths:
         try:
@@ -70,15 +70,20 @@ def predict(
 
 def _predict_one(model: Model, log: str, output: Path | None, plot: Path | None) -> None:
     """Predict one log, write what was asked, print the error summary."""
+    from .. import io
+    from ..ident.predict import prediction_table, summarize_errors
+
     data = io.read_log(log, columns=[*model.inputs, *model.outputs])
     table = prediction_table(model, data)
     if output is not None:
         io.write_table(table, output)
     if plot is not None:
-        from ..prediction_plot import plot_predictions
+        from ..ident.predict_plot import prediction_figure
 
-        plot_predictions(table, list(model.outputs), plot)
+        io.save_figure(prediction_figure(table, list(model.outputs)), plot)
     errors = summarize_errors(model, table)
+    from rich.table import Table
+
     view = Table(title=f"{model.agent}: one-step prediction (l={model.l}, n={model.n}) on {log}")
     for name in ("feature", "predicted steps", "RMS error", "std of feature", "error var / var"):
         view.add_column(name, justify="left" if name == "feature" else "right")

@@ -1,21 +1,18 @@
-"""`cvatool reproduce ...`: rerun the paper's results (sub-app; `tables` here).
-
-Other reproduction commands (for example `learning`) add themselves to
-:data:`reproduce_app` with ``@reproduce_app.command("name")``.
-"""
+"""`cvatool reproduce tables|learning`: rerun the paper's results (a sub-app)."""
 
 from __future__ import annotations
 
 import json
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
-from rich.table import Table
 
-from .. import reproduce_tables as rt
-from ._app import app, reported_errors, stdout_console
+from ._app import app, reported_errors, stderr_console, stdout_console
+
+if TYPE_CHECKING:
+    from ..reproduce.tables import Reproduction
 
 reproduce_app = typer.Typer(
     help="Reproduce the paper's results on simulated data.", no_args_is_help=True
@@ -52,8 +49,10 @@ TABLE3_COLUMNS = (("strategy", "strategy"), ("l", "l"), ("n", "n"), ("n_over_p",
                   ("paper_l", "l (paper)"), ("paper_n", "n (paper)"))
 
 
-def to_markdown(rep: rt.Reproduction) -> str:
+def to_markdown(rep: Reproduction) -> str:
     """The whole reproduction as Markdown (for the README)."""
+    from ..reproduce import tables as rt
+
     s = rep.settings
     parts = [
         f"Simulated `explore` logs, {s.get('steps')} steps each in {s.get('episodes')} episodes, "
@@ -66,7 +65,7 @@ def to_markdown(rep: rt.Reproduction) -> str:
         markdown_table(rt.table2_beside_paper(rep), (("l", "l"), ("n", "n"), *TABLE12_COLUMNS)),
         "", "**Table 3** (opponent)", "",
         markdown_table(rt.table3_beside_paper(rep), TABLE3_COLUMNS),
-        "", "**Expectations (issue 5)**", "",
+        "", "**Expectations (docs/notes.md, note 14)**", "",
     ]
     parts += [f"- {'met' if e.met else 'NOT met'}: {e.name}. {e.detail}" for e in rep.expectations]
     if rep.failures:
@@ -76,6 +75,8 @@ def to_markdown(rep: rt.Reproduction) -> str:
 
 def _print_table(title: str, rows: Sequence[Mapping[str, Any]],
                  columns: Sequence[tuple[str, str]]) -> None:
+    from rich.table import Table
+
     table = Table(title=title)
     for _, header in columns:
         table.add_column(header.replace("\\|", "|"))
@@ -101,7 +102,7 @@ def tables_command(
         "--json", help="Print one JSON document instead of tables.",
     )] = False,
     strict: Annotated[bool, typer.Option(
-        "--strict", help="Exit 1 when an expectation of issue 5 is not met.",
+        "--strict", help="Exit 1 when an expectation (docs/notes.md, note 14) is not met.",
     )] = False,
     overrides: Annotated[list[str] | None, typer.Option(
         "--set", metavar="KEY=VALUE",
@@ -112,14 +113,16 @@ def tables_command(
 
     One explore log per opponent strategy (stationary, random, forward-left,
     forward-right); ball, goal, line and opponent identified with the default
-    options of `cvatool identify`; each expectation of issue 5 shown as met
+    options of `cvatool identify`; each expectation (docs/notes.md, note 14) shown as met
     or not, with the numbers that decide it.
     """
-    from ..classify_plot import PLOT_FORMATS
+    from ..classify.plot import PLOT_FORMATS
 
     if plot_file.suffix.lower() not in PLOT_FORMATS:
         raise typer.BadParameter(f"{plot_file}: plot must be .png, .svg or .pdf",
                                  param_hint="'--plot-file'")
+    from ..reproduce import tables as rt
+
     with reported_errors():
         rep = rt.reproduce_tables(steps=steps, seed=seed, plot_path=plot_file,
                                   overrides=overrides or ())
@@ -152,3 +155,45 @@ def tables_command(
         console.print(f"plot: {plot_file}")
     if strict and not all(e.met for e in rep.expectations):
         raise typer.Exit(1)
+
+
+@reproduce_app.command("learning")
+def learning_command(
+    episodes: Annotated[int, typer.Option(min=1, help="Learning episodes per run.")]
+    = 20_000,
+    eval_episodes: Annotated[int, typer.Option(min=1, help="Evaluation episodes.")] = 1000,
+    seed: Annotated[int, typer.Option(help="Seed of identification and learning.")] = 0,
+    tasks: Annotated[str, typer.Option(help="Comma-separated tasks.")] = "shoot,pass",
+    work_dir: Annotated[Path | None, typer.Option(
+        metavar="DIR", help="Keep the models and Q-tables here.")] = None,
+    json_out: Annotated[bool, typer.Option("--json", help="Print JSON rows.")] = False,
+) -> None:
+    """Table 4: shooting and passing with the current position and the CVA state.
+
+    Identifies ball, goal, line (shoot) and ball, partner (pass) from explore logs,
+    learns online, evaluates the greedy policies (evaluation seed = seed + 1000), and
+    shows them beside the simulator's random and scripted baselines and the paper.
+    """
+    from rich.table import Table
+
+    from ..reproduce.learning import reproduce_learning
+
+    err = stderr_console()
+    with reported_errors():
+        rep = reproduce_learning(
+            tasks=[t.strip() for t in tasks.split(",")], episodes=episodes,
+            eval_episodes=eval_episodes, seed=seed, work_dir=work_dir,
+            progress=lambda msg: err.print(msg) if err.is_terminal else None)
+    if json_out:
+        typer.echo(json.dumps({"settings": rep.settings, "rows": rep.rows}, default=str))
+        return
+    table = Table(title=f"Table 4: success rates ({eval_episodes} evaluation episodes, "
+                        f"{episodes} learning episodes, seed {seed})")
+    for col in ("task", "policy", "paper %", "ours %", "95 % CI", "mean steps", "states"):
+        table.add_column(col)
+    for r in rep.rows:
+        paper = "" if r["paper"] is None else f"{100 * r['paper']:.1f}"
+        table.add_row(r["task"], r["policy"], paper, f"{100 * r['success_rate']:.1f}",
+                      f"{100 * r['ci_low']:.1f}-{100 * r['ci_high']:.1f}",
+                      f"{r['mean_steps']:.0f}", str(r.get("states", "")))
+    stdout_console().print(table)

@@ -6,7 +6,6 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
 from ._app import app, reported_errors, stderr_console
 
@@ -34,8 +33,11 @@ def sim_command(
         help="Override a setting, e.g. --set ball.friction=0.2 (repeatable).")] = None,
 ) -> None:
     """Simulate the soccer world (ball, goal, line, opponent) and write the log."""
+    from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
     with reported_errors():
         from .. import io
+        from ..rl.policy import sim_policies
         from ..sim import Settings, run
         from ..sim.agents import check_strategy
         from ..sim.tasks import check_task
@@ -45,6 +47,7 @@ def sim_command(
         check_task(task)
         if opponent is not None:
             check_strategy(opponent)
+        learner, rival = sim_policies(opponent, policy)
         console = stderr_console()
         with Progress(TextColumn("sim"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
                       TimeRemainingColumn(), console=console,
@@ -55,5 +58,6 @@ def sim_command(
                 bar.update(job, completed=done, total=total)
 
             log = run(task, opponent, episodes=episodes, steps=steps, seed=seed,
-                      settings=settings, policy=policy, progress=progress, truth=with_truth)
+                      settings=settings, policy=learner, progress=progress, truth=with_truth,
+                      opponent_policy=rival)
         io.write_log(log, output if output == "-" else Path(output))

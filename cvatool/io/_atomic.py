@@ -8,13 +8,13 @@ import tempfile
 from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
-
-import pandas as pd
-import pyarrow as pa
-import pyarrow.parquet as pq
+from typing import TYPE_CHECKING, Any
 
 from ..errors import LogError
+from ._json import json_safe
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 
 @contextmanager
@@ -64,13 +64,6 @@ def atomic_output(path: str | Path) -> Iterator[Path]:
         raise
 
 
-def _json_default(obj: Any) -> Any:
-    tolist = getattr(obj, "tolist", None)
-    if callable(tolist):  # numpy arrays and scalars
-        return tolist()
-    raise TypeError(f"{type(obj).__name__} is not JSON serializable")
-
-
 def write_json_atomic(path: str | Path, obj: Any) -> None:
     """Write ``obj`` as one indented JSON document, atomically.
 
@@ -86,7 +79,7 @@ def write_json_atomic(path: str | Path, obj: Any) -> None:
     TypeError
         ``obj`` holds something JSON cannot represent.
     """
-    text = json.dumps(obj, indent=2, allow_nan=False, default=_json_default) + "\n"
+    text = json.dumps(json_safe(obj, strict=True), indent=2) + "\n"
     with atomic_output(path) as tmp:
         tmp.write_text(text, encoding="utf-8")
 
@@ -121,7 +114,27 @@ def write_table(
         elif suffix == ".jsonl":
             table.to_json(tmp, orient="records", lines=True)
         else:
+            import pyarrow as pa
+            import pyarrow.parquet as pq
+
             arrow = pa.Table.from_pandas(table, preserve_index=False)
             meta = dict(arrow.schema.metadata or {})
             meta.update({k.encode(): v.encode() for k, v in (metadata or {}).items()})
             pq.write_table(arrow.replace_schema_metadata(meta), tmp, compression="zstd")
+
+
+def save_figure(fig: Any, path: str | Path) -> None:
+    """Write a matplotlib figure by extension (``.png``, ``.svg``, ``.pdf``), atomically; close it.
+
+    Raises
+    ------
+    LogError
+        The file cannot be written.
+    """
+    import matplotlib.pyplot as plt
+
+    try:
+        with atomic_output(path) as tmp:
+            fig.savefig(tmp, format=Path(path).suffix.lower().lstrip("."))
+    finally:
+        plt.close(fig)

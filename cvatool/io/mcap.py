@@ -1,4 +1,4 @@
-"""The MCAP form of a log (``CONTRACT.md`` section 2): its layout, and writing it.
+"""The MCAP form of a log (``docs/contract.md`` section 2): its layout, and writing it.
 
 Writing: one JSON message per channel and time step (``/cmd``, ``/obs/<agent>``,
 ``/reward``), each with an ``episode`` field and the step's ``log_time``
@@ -18,10 +18,9 @@ from __future__ import annotations
 
 import json
 from collections.abc import Sequence
-from typing import IO, Any
+from typing import IO, TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
 
 from ..contract import (
     CONTRACT_VERSION,
@@ -34,6 +33,9 @@ from ..contract import (
 )
 from ..errors import LogError
 from ._mcap_writer import BlockWriter
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 META_NAME = "cvatool"
 """Name of the Metadata record holding :attr:`Log.metadata`."""

@@ -20,8 +20,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-DEFAULT_MAX_HOLD = 50
-"""Default cap on a hold, in ticks (``--max-hold``)."""
+from ..errors import OptionError
+from .config import PAPER
+
+DEFAULT_MAX_HOLD = PAPER.max_hold
+"""Default cap on a hold, in ticks (from :mod:`cvatool.rl.config`)."""
 
 
 @dataclass(frozen=True)
@@ -122,7 +125,7 @@ def macro_transitions(
     if not (a.size == r.size == ep.size == dn.size == tr.size == n):
         raise ValueError("states, actions, rewards, episode and done must have the same length")
     if max_hold < 1:
-        raise ValueError(f"max_hold must be >= 1, got {max_hold}")
+        raise OptionError("max_hold", max_hold, "an integer >= 1")
     empty_i = np.zeros(0, dtype=np.int64)
     if n == 0:
         return MacroTransitions(empty_i, empty_i, np.zeros(0), np.zeros(0), empty_i,
@@ -176,9 +179,9 @@ class MacroBatch:
     """
 
     def __init__(self, num_envs: int, gamma: float, max_hold: int = DEFAULT_MAX_HOLD,
-                 min_hold: int = 1) -> None:
+                 min_hold: int = PAPER.min_hold) -> None:
         if not 1 <= min_hold <= max_hold:
-            raise ValueError(f"need 1 <= min_hold <= max_hold, got {min_hold}, {max_hold}")
+            raise OptionError("min_hold", min_hold, f"an integer in 1..max_hold ({max_hold})")
         self.gamma = gamma
         self.max_hold = max_hold
         self.min_hold = min_hold
@@ -207,7 +210,9 @@ class MacroBatch:
         """Environments whose hold ends now: episode ended, state changed, or cap reached."""
         s2 = np.asarray(next_states, dtype=np.int64)
         changed = (s2 != self.state) & (self.ticks >= self.min_hold)
-        return np.asarray(ended, dtype=bool) | changed | (self.ticks >= self.max_hold)
+        out: NDArray[np.bool_] = np.asarray(ended, dtype=bool) | changed | (
+            self.ticks >= self.max_hold)
+        return out
 
     def transitions(
         self, mask: ArrayLike, next_states: ArrayLike, terminated: ArrayLike

@@ -25,6 +25,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import NotFittedError
+from .config import PAPER
 from .quantize import StateIndex
 
 
@@ -126,7 +127,7 @@ class QLearner:
     alpha : float or None
         Constant learning rate, or None (default) for the per-state-action
         decaying rate ``visits(s, a) ** -alpha_power`` floored at
-        ``alpha_floor`` (NOTES.md 13: a constant rate left the Q-values of the
+        ``alpha_floor`` (docs/notes.md, note 13: a constant rate left the Q-values of the
         7 actions as noisy as their differences).
     alpha_power : float
         Exponent of the decaying rate (default 0.8).  1 makes Q the running
@@ -153,15 +154,15 @@ class QLearner:
 
     def __init__(
         self,
-        n_actions: int = 7,
+        n_actions: int = PAPER.n_actions,
         *,
-        gamma: float = 0.95,
+        gamma: float = PAPER.gamma,
         alpha: float | None = None,
-        alpha_power: float = 0.8,
-        alpha_floor: float = 0.01,
-        epsilon_start: float = 1.0,
-        epsilon_end: float = 0.05,
-        epsilon_decay: float = 0.8,
+        alpha_power: float = PAPER.alpha_power,
+        alpha_floor: float = PAPER.alpha_floor,
+        epsilon_start: float = PAPER.epsilon_start,
+        epsilon_end: float = PAPER.epsilon_end,
+        epsilon_decay: float = PAPER.epsilon_decay,
     ) -> None:
         self.n_actions = n_actions
         self.gamma = gamma

@@ -16,10 +16,8 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..errors import NotFittedError
-
-PAPER_BINS: tuple[float, ...] = (-2.0, -1.0, 1.0, 2.0)
-"""The paper's bin edges for a unit-variance element (5 cells)."""
+from ..errors import NotFittedError, OptionError
+from .config import PAPER_BINS
 
 LOST: int = -1
 """Code of an element that is unobserved or whose past window is incomplete."""
@@ -50,7 +48,7 @@ def quantize(x: ArrayLike, edges: Sequence[float] = PAPER_BINS) -> NDArray[np.in
     arr = np.asarray(x, dtype=float)
     e = np.asarray(edges, dtype=float)
     if e.ndim != 1 or e.size == 0 or np.any(np.diff(e) <= 0):
-        raise ValueError(f"bin edges must be a non-empty increasing sequence, got {list(edges)}")
+        raise OptionError("bins", list(edges), "a non-empty increasing sequence of edges")
     codes = np.searchsorted(e, arr, side="right").astype(CODE_DTYPE)
     codes[np.isnan(arr)] = LOST
     return codes
@@ -93,7 +91,8 @@ class Standardizer:
         """Standardize ``x`` (..., n_features) with the fitted means and deviations."""
         if not hasattr(self, "mean_"):
             raise NotFittedError("Standardizer is not fitted: call fit() first")
-        return (np.asarray(x, dtype=float) - self.mean_) / self.std_
+        out: NDArray[np.float64] = (np.asarray(x, dtype=float) - self.mean_) / self.std_
+        return out
 
 
 class StateIndex:
