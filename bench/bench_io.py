@@ -1,14 +1,26 @@
-"""Log layer benchmark: peak memory of a streamed ``inspect``, and conversion speed.
+"""Log layer benchmark: peak memory of a streamed ``inspect``, and MCAP against Parquet.
 
 1. ``cvatool inspect --json`` of a 10^7-row Parquet log with 10 columns
    (timestamp, episode, 2 inputs, 6 outputs), run in a child process: its peak
    RSS against the in-memory size of the columns it reads (all of them, and
    with ``--agent ball``).  Issue 2 asks for a ratio under 1.5.
-2. Parquet -> MCAP -> Parquet conversion of a 10^6-row log (same columns),
-   with rows per second.
+2. MCAP against Parquet on a 10^6-step log from the simulator (explore task,
+   random opponent: every column the simulator writes, ground truth included
+   unless ``--no-truth``; 1000 episodes of 1000 steps), both measured in this
+   one run (issue 12 asks for ratios within 3x):
+
+   * reading into the table: ``io.read_log`` in this process, and the whole
+     process ``cvatool convert LOG out.parquet`` (start-up, reading, the same
+     Parquet write) for LOG = the MCAP and the Parquet file;
+   * writing: ``io.write_log`` of the table in this process, and the whole
+     process ``cvatool convert log.parquet OUT`` for OUT = ``.mcap`` and
+     ``.parquet``.
+
+   Each figure is the best of ``--repeats`` runs; the round trip is checked
+   lossless.
 
 It prints figures and never asserts.  ``python -m bench.bench_io --rows N
---convert-rows M`` runs smaller sizes.
+--steps M`` runs smaller sizes (``--rows 0`` skips part 1).
 """
 
 from __future__ import annotations
@@ -19,6 +31,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -119,42 +132,87 @@ def bench_inspect(folder: Path, rows: int) -> None:
     path.unlink()
 
 
-def bench_convert(folder: Path, rows: int) -> None:
-    src, mid, dst = folder / "c.parquet", folder / "c.mcap", folder / "d.parquet"
-    write_big(src, rows, seed=1)
-    t0 = time.perf_counter()
-    log = io.read_log(src)
-    t1 = time.perf_counter()
-    io.write_log(log, mid)
-    t2 = time.perf_counter()
-    back = io.read_log(mid)
-    t3 = time.perf_counter()
-    io.write_log(back, dst)
-    t4 = time.perf_counter()
-    same = back.table.equals(log.table)
-    print(f"convert {rows:,} rows (10 columns, 4 channels/step): lossless={same}")
-    for what, sec in [
-        ("read Parquet", t1 - t0),
-        ("write MCAP", t2 - t1),
-        ("read MCAP", t3 - t2),
-        ("write Parquet", t4 - t3),
-    ]:
-        print(f"  {what:14s} {sec:6.2f} s  ({rows / sec / 1e3:,.0f} k rows/s)")
-    print(
-        f"  Parquet -> MCAP -> Parquet total {t4 - t0:.1f} s; "
-        f"MCAP {mid.stat().st_size / 1e6:.0f} MB, Parquet {src.stat().st_size / 1e6:.0f} MB"
+def _best(fn: Callable[[], object], repeats: int) -> float:
+    """Best wall time of ``repeats`` calls (seconds)."""
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def _cli(args: list[str]) -> None:
+    subprocess.run(
+        [sys.executable, "-m", "cvatool", *args],
+        check=True,
+        stdout=subprocess.DEVNULL,
+        env={**os.environ, "TTY_COMPATIBLE": "0"},
     )
+
+
+def bench_mcap(folder: Path, steps: int, repeats: int, truth: bool = True) -> None:
+    from cvatool.sim import run
+
+    episodes = max(1, steps // 1000)
+    t0 = time.perf_counter()
+    log = run("explore", "random", episodes=episodes, steps=steps // episodes, seed=0, truth=truth)
+    pq_path, mc_path = folder / "log.parquet", folder / "log.mcap"
+    io.write_log(log, pq_path)
+    io.write_log(log, mc_path)
+    same = io.read_log(mc_path).table.equals(io.read_log(pq_path).table)
+    rows, cols = log.table.shape
+    print(
+        f"MCAP vs Parquet, {rows:,} sim steps x {cols} columns "
+        f"(made in {time.perf_counter() - t0:.1f} s; round trip lossless: {same}); "
+        f"MCAP {mc_path.stat().st_size / 1e6:.0f} MB, Parquet {pq_path.stat().st_size / 1e6:.0f} MB"
+    )
+    out_pq, out_mc = folder / "out.parquet", folder / "out.mcap"
+    figures = [
+        (
+            "read into the table, in-process (io.read_log)",
+            _best(lambda: io.read_log(mc_path), repeats),
+            _best(lambda: io.read_log(pq_path), repeats),
+        ),
+        (
+            "read, whole process (cvatool convert LOG out.parquet)",
+            _best(lambda: _cli(["convert", str(mc_path), str(out_pq)]), repeats),
+            _best(lambda: _cli(["convert", str(pq_path), str(out_pq)]), repeats),
+        ),
+        (
+            "write the table, in-process (io.write_log)",
+            _best(lambda: io.write_log(log, out_mc), repeats),
+            _best(lambda: io.write_log(log, out_pq), repeats),
+        ),
+        (
+            "write, whole process (cvatool convert log.parquet OUT)",
+            _best(lambda: _cli(["convert", str(pq_path), str(out_mc)]), repeats),
+            _best(lambda: _cli(["convert", str(pq_path), str(out_pq)]), repeats),
+        ),
+    ]
+    startup = _best(lambda: _cli(["--help"]), repeats)
+    for what, mcap_s, parquet_s in figures:
+        print(
+            f"  {what:56s} MCAP {mcap_s:6.2f} s  Parquet {parquet_s:6.2f} s  "
+            f"ratio {mcap_s / parquet_s:5.2f} (target <= 3)"
+        )
+    print(f"  (start-up alone, cvatool --help: {startup:.2f} s; best of {repeats})")
 
 
 def main(argv: list[str] | None = None) -> None:
     """Run both measurements and print their figures."""
     parser = argparse.ArgumentParser(prog="python -m bench.bench_io", description=__doc__)
     parser.add_argument("--rows", type=int, default=10_000_000, help="rows of the inspect log")
-    parser.add_argument("--convert-rows", type=int, default=1_000_000, help="rows to convert")
+    parser.add_argument("--steps", type=int, default=1_000_000, help="steps of the MCAP log")
+    parser.add_argument("--repeats", type=int, default=3, help="runs per figure (best kept)")
+    parser.add_argument(
+        "--no-truth", action="store_true", help="leave out the simulator's truth.* and truncated"
+    )
     args = parser.parse_args([] if argv is None else argv)
     with tempfile.TemporaryDirectory(prefix="cvatool-bench-io-") as tmp:
-        bench_inspect(Path(tmp), args.rows)
-        bench_convert(Path(tmp), args.convert_rows)
+        if args.rows:
+            bench_inspect(Path(tmp), args.rows)
+        bench_mcap(Path(tmp), args.steps, args.repeats, truth=not args.no_truth)
 
 
 if __name__ == "__main__":

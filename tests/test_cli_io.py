@@ -17,6 +17,7 @@ import pyarrow.parquet as pq
 import pytest
 import typer
 from conftest import shared_path
+from mcap.reader import make_reader
 from typer.testing import CliRunner
 
 from cvatool import io
@@ -58,12 +59,48 @@ def _write(path: Path, data: bytes) -> Path:
     return path
 
 
+def _chunks(path: Path) -> list[tuple[int, int]]:
+    """(offset, length) of an MCAP file's chunks in file order, by the mcap package's reader."""
+    with open(path, "rb") as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None
+    return sorted((c.chunk_start_offset, c.chunk_length) for c in summary.chunk_indexes)
+
+
+def _messages_before_row(path: Path, rows: int) -> int:
+    """Messages of the rows before ``rows`` (cvatool writes the row number as sequence)."""
+    with open(path, "rb") as f:
+        return sum(m.sequence < rows for _, _, m in make_reader(f).iter_messages())
+
+
+def _cut_in_chunk(d: Path, m: Callable[..., Log], k: int) -> Path:
+    """A 10000-row MCAP cut 30 bytes into its chunk ``k`` (chunks hold 256 rows)."""
+    good = _good(d, m, ".mcap", 10000)
+    offset, _ = _chunks(good)[k]
+    return _write(d / "cut.mcap", good.read_bytes()[: offset + 30])
+
+
+def _damage_chunk(d: Path, m: Callable[..., Log], k: int) -> Path:
+    """A 10000-row MCAP with 40 bytes flipped in the middle of its chunk ``k``."""
+    good = _good(d, m, ".mcap", 10000)
+    offset, length = _chunks(good)[k]
+    return _flip(good, offset + length // 2, d / "bad.mcap")
+
+
+def _salvage_problem(kind: str, rows: int) -> Callable[[Path], str]:
+    def problem(src: Path) -> str:
+        n = _messages_before_row(src.parent / "good.mcap", rows)
+        return f"{kind} MCAP file after {n} messages (salvage mode reads them)"
+
+    return problem
+
+
 def _ts_table() -> pa.Table:
     return pa.table({"timestamp": [0, 10, 10], "u.v": [0.0, 1.0, 0.0]})
 
 
-# name -> (build the bad file in tmp_path, expected problem); the file is "<tmp>/bad.<ext>"
-BAD: dict[str, tuple[Callable[[Path, Callable[..., Log]], Path], str]] = {
+# name -> (build the bad file in tmp_path, expected problem, or a function of the file giving it)
+BAD: dict[str, tuple[Callable[[Path, Callable[..., Log]], Path], str | Callable[[Path], str]]] = {
     "missing": (lambda d, m: d / "nope.parquet", "no such file"),
     "folder": (lambda d, m: d, "is a folder, not a log file"),
     "empty_file": (lambda d, m: _write(d / "e.mcap", b""), "empty file (not a log)"),
@@ -79,14 +116,12 @@ BAD: dict[str, tuple[Callable[[Path, Callable[..., Log]], Path], str]] = {
         lambda d, m: _flip(_good(d, m, ".parquet", 2000), 1000, d / "bad.parquet"),
         "corrupt Parquet data",
     ),
-    "truncated_mcap": (
-        lambda d, m: _cut(_good(d, m, ".mcap", 10000), 0.5, d / "cut.mcap"),
-        "truncated MCAP file after 12288 messages (salvage mode reads them)",
+    "truncated_mcap": (lambda d, m: _cut_in_chunk(d, m, 2), _salvage_problem("truncated", 512)),
+    "truncated_before_any_chunk": (
+        lambda d, m: _cut_in_chunk(d, m, 0),
+        lambda src: f"truncated MCAP: no complete chunk before byte {src.stat().st_size}",
     ),
-    "corrupt_mcap": (
-        lambda d, m: _flip(_good(d, m, ".mcap", 10000), 20000, d / "bad.mcap"),
-        "corrupt MCAP file after 0 messages (salvage mode reads them)",
-    ),
+    "corrupt_mcap": (lambda d, m: _damage_chunk(d, m, 2), _salvage_problem("corrupt", 512)),
     "non_numeric": (
         lambda d, m: _parquet(d / "s.parquet", pa.table({"u.v": ["a", "b"]})),
         "column 'u.v' is not numeric (str)",
@@ -139,8 +174,9 @@ def _one_error_line(result, path: Path | str, problem: str) -> None:
 
 @pytest.mark.parametrize("case", sorted(BAD))
 def test_bad_input_gives_one_line_and_no_output(tmp_path: Path, make_log, case: str) -> None:
-    build, problem = BAD[case]
+    build, expected = BAD[case]
     src = build(tmp_path, make_log)
+    problem = expected if isinstance(expected, str) else expected(src)
     out_dir = tmp_path / "out"
     out_dir.mkdir()
     for out in ("x.mcap", "x.parquet"):
@@ -209,18 +245,22 @@ def test_all_conformance_files_are_refused_without_crashing() -> None:
 def test_salvage_reads_up_to_the_cut(tmp_path: Path, make_log) -> None:
     good = _good(tmp_path, make_log, ".mcap", 10000)
     cut = _cut(good, 0.5, tmp_path / "cut.mcap")
+    size = cut.stat().st_size
+    whole = sum(offset + length <= size for offset, length in _chunks(good))
     out = tmp_path / "saved.parquet"
     result = runner.invoke(app, ["convert", "--salvage", str(cut), str(out)])
     assert result.exit_code == 0, result.output
-    assert result.stderr == f"cvatool: warning: {cut}: salvaged 12288 messages before the cut\n"
     saved = io.read_log(out)
-    assert len(saved.table) == 12288 // 3
+    rows = len(saved.table)
+    assert 256 * whole <= rows <= 256 * (whole + 1)  # whole chunks, and what zstd still decodes
+    n = _messages_before_row(good, rows)
+    assert result.stderr == f"cvatool: warning: {cut}: salvaged {n} messages before the cut\n"
     full = make_log(rows=10000).table
-    pd.testing.assert_frame_equal(saved.table, full.iloc[: len(saved.table)])
+    pd.testing.assert_frame_equal(saved.table, full.iloc[:rows])
     assert io.SALVAGED_KEY not in saved.metadata
     result = runner.invoke(app, ["inspect", "--salvage", "--json", str(cut)])
     assert result.exit_code == 0
-    assert json.loads(result.stdout)["salvaged_messages"] == 12288
+    assert json.loads(result.stdout)["salvaged_messages"] == n
 
 
 def test_inspect_json_figures(tmp_path: Path, make_log) -> None:

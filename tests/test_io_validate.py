@@ -12,6 +12,7 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
+from mcap.reader import make_reader
 from mcap.writer import Writer
 from typer.testing import CliRunner
 
@@ -71,12 +72,6 @@ def _log(**columns: object) -> Log:
             _log(**{"u.v": [1.0], "truth.ball.x": ["a"]}),
             ".parquet",
             "column 'truth.ball.x' is not numeric (str)",
-        ),
-        (
-            _log(**{"u.v": [1.0], "done": [True], "truncated": [True], "truth.ball.x": [0.5]}),
-            ".mcap",
-            "the MCAP form does not carry columns truncated, truth.ball.x yet; "
-            "write Parquet (.parquet) to keep them",
         ),
     ],
 )
@@ -208,16 +203,26 @@ def test_bad_messages(tmp_path: Path, doc: dict[str, object], problem: str) -> N
 
 def test_salvage_after_a_corrupt_chunk(tmp_path: Path, make_log) -> None:
     io.write_log(make_log(rows=10000), tmp_path / "x.mcap")
+    with open(tmp_path / "x.mcap", "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        assert summary is not None
+        chunks = sorted((c.chunk_start_offset, c.chunk_length) for c in summary.chunk_indexes)
+        sequences = [m.sequence for _, _, m in reader.iter_messages()]
+    assert len(chunks) == -(-10000 // 256)  # chunks of 256 steps
     data = bytearray((tmp_path / "x.mcap").read_bytes())
-    middle = len(data) // 2
-    data[middle : middle + 20] = bytes(20)
+    offset, length = chunks[len(chunks) // 2]
+    data[offset + length // 2 : offset + length // 2 + 20] = bytes(20)
     (tmp_path / "bad.mcap").write_bytes(bytes(data))
-    with pytest.raises(LogError, match=r"MCAP file after \d+ messages \(salvage mode reads them"):
+    problem = r"corrupt MCAP file after \d+ messages \(salvage mode reads them\)$"
+    with pytest.raises(LogError, match=problem):
         io.read_log(tmp_path / "bad.mcap")
     log = io.read_log(tmp_path / "bad.mcap", salvage=True)
+    rows = len(log.table)
+    assert rows == 256 * (len(chunks) // 2)  # every chunk before the damaged one
     n = int(log.metadata[io.SALVAGED_KEY])
-    assert 0 < n < 30000 and n == 3 * len(log.table)
-    pd.testing.assert_frame_equal(log.table, make_log(rows=10000).table.iloc[: len(log.table)])
+    assert n == sum(s < rows for s in sequences)  # cvatool writes the row number as sequence
+    pd.testing.assert_frame_equal(log.table, make_log(rows=10000).table.iloc[:rows])
     whole = io.read_log(tmp_path / "x.mcap", salvage=True)
     assert io.SALVAGED_KEY not in whole.metadata
 

@@ -15,7 +15,7 @@ import cvatool
 PACKAGE = Path(cvatool.__file__).parent
 MAX_LINES = 400
 OVER_LIMIT = {"cvatool.sim.settings": 500, "cvatool.sim.world": 460, "cvatool.sim.render": 500,
-              "cvatool.sim.foxglove": 500, "cvatool.io._mcap_reader": 410}
+              "cvatool.sim.foxglove": 500}
 """Modules other work is changing at the same time (their split is left to it)."""
 
 

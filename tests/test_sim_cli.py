@@ -31,8 +31,11 @@ def test_sim_writes_an_mcap_log(tmp_path):
     assert r.stdout == ""
     log = io.read_log(out)
     assert len(log.table) == 100 and log.metadata["cvatool.sim.opponent"] == "random"
-    # the MCAP form does not carry the ground truth yet
-    assert not [c for c in log.table.columns if c.startswith("truth.") or c == "truncated"]
+    # the MCAP form carries the ground truth and truncated, as Parquet does
+    assert "truncated" in log.table.columns and "truth.agent.theta" in log.table.columns
+    back = tmp_path / "log.parquet"
+    assert invoke("convert", str(out), str(back)).exit_code == 0
+    pd.testing.assert_frame_equal(io.read_log(back).table, log.table)
 
 
 def test_sim_parquet_carries_truth_and_inspect_shows_it(tmp_path):
@@ -51,12 +54,10 @@ def test_sim_parquet_carries_truth_and_inspect_shows_it(tmp_path):
     assert cols["truncated"]["observed"] == 5
     r = invoke("inspect", str(out))
     assert "agent (truth)" in r.stdout and "5 true" in r.stdout
-    # converting it to MCAP is refused rather than losing the columns
+    # and so does its MCAP form
     r = invoke("convert", str(out), str(tmp_path / "x.mcap"))
-    assert r.exit_code == 1
-    assert "the MCAP form does not carry columns truncated, truth.learner.x, truth.learner.y" \
-        in r.stderr
-    assert not (tmp_path / "x.mcap").exists()
+    assert r.exit_code == 0, r.stderr
+    pd.testing.assert_frame_equal(io.read_log(tmp_path / "x.mcap").table, log.table)
     # analysis ignores truth.*: identifying with or without them gives the same model
     plain = tmp_path / "plain.parquet"
     io.write_log(Log(table=log.table.drop(

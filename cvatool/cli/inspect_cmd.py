@@ -61,6 +61,14 @@ def render(summary: LogSummary) -> None:
                 else f"{c.percent_observed:.1f}%")
         cols.add_row(c.name, agent, seen, _num(c.minimum), _num(c.maximum))
     console.print(cols)
+    if summary.other_topics:
+        other = Table(title="other topics (not read by analysis)")
+        for name, justify in [("topic", "left"), ("schema", "left"), ("messages", "right")]:
+            other.add_column(name, justify=justify)  # type: ignore[arg-type]
+        for t in summary.other_topics:
+            schema = t["schema"] or "(none)"
+            other.add_row(t["topic"], f"{schema} ({t['message_encoding']})", str(t["messages"]))
+        console.print(other)
 
 
 @app.command()

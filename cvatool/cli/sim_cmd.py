@@ -15,7 +15,7 @@ def sim_command(
     output: Annotated[str, typer.Option(
         "-o", "--output",
         help="Output log: .mcap or .parquet/.pq (by extension); '-' = Parquet on stdout. "
-             "Parquet logs carry the ground truth (truth.*) and truncated; MCAP logs not yet.")],
+             "Both carry the ground truth (truth.*) and truncated.")],
     task: Annotated[str, typer.Option(help="explore, shoot or pass.")] = "explore",
     opponent: Annotated[str | None, typer.Option(
         help="none, stationary, random, forward-left, forward-right, chaser or policy:PATH "
@@ -43,7 +43,8 @@ def sim_command(
         from ..sim.tasks import check_task
 
         settings = Settings().with_overrides(set_ or [])
-        with_truth = output == "-" or io.write_log_format(output) == "parquet"
+        if output != "-":
+            io.write_log_format(output)  # a bad extension fails before the simulation
         check_task(task)
         if opponent is not None:
             check_strategy(opponent)
@@ -58,6 +59,6 @@ def sim_command(
                 bar.update(job, completed=done, total=total)
 
             log = run(task, opponent, episodes=episodes, steps=steps, seed=seed,
-                      settings=settings, policy=learner, progress=progress, truth=with_truth,
+                      settings=settings, policy=learner, progress=progress,
                       opponent_policy=rival)
         io.write_log(log, output if output == "-" else Path(output))

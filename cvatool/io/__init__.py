@@ -35,7 +35,7 @@ from ..contract import Log
 from ..errors import LogError, OptionError
 from . import parquet
 from ._atomic import atomic_output, save_figure, write_json_atomic, write_table
-from ._batches import batch_arrays, batch_matrix, concat_batches, frame_to_batch
+from ._batches import batch_arrays, batch_matrix
 from ._detect import STDIN, format_for_output, open_log
 from ._json import SCHEMAS, json_safe, load_schema
 from ._model import model_from_dict, model_to_dict, read_model, write_model
@@ -47,11 +47,13 @@ if TYPE_CHECKING:
     import pandas as pd
 
     from ._mcap_reader import McapLogReader
+    from .mcap import ExtraChannel
 
 __all__ = [
     "SALVAGED_KEY",
     "SCHEMAS",
     "ColumnSummary",
+    "ExtraChannel",
     "LogSummary",
     "Selection",
     "atomic_output",
@@ -82,11 +84,15 @@ DEFAULT_CHUNK_ROWS = 65536
 
 
 def __getattr__(name: str) -> Any:
-    """``SALVAGED_KEY`` lives with the MCAP form, imported only when asked for."""
+    """``SALVAGED_KEY`` and ``ExtraChannel`` live with the MCAP form (imported when asked for)."""
     if name == "SALVAGED_KEY":
         from .mcap import SALVAGED_KEY
 
         return SALVAGED_KEY
+    if name == "ExtraChannel":
+        from .mcap import ExtraChannel
+
+        return ExtraChannel
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
@@ -139,7 +145,7 @@ def read_log(path: str | Path, columns: Sequence[str] | None = None, salvage: bo
             table, metadata = parquet.read_table(source, stream, columns)
         else:
             reader = _open_mcap(source, stream, columns, salvage)
-            table = concat_batches(frame_to_batch(f) for f in reader.chunks(DEFAULT_CHUNK_ROWS))
+            table = reader.read_table()
             metadata = _salvage_metadata(reader)
     return Log(table=parquet.to_frame(source, table), metadata=metadata, source=source)
 
@@ -184,8 +190,7 @@ def iter_batches(
             yield from parquet.iter_batches(source, stream, columns, chunk_rows)
         else:
             reader = _open_mcap(source, stream, columns, salvage)
-            for frame in reader.chunks(chunk_rows):
-                yield frame_to_batch(frame)
+            yield from reader.checked_batches(chunk_rows)
 
 
 def iter_chunks(
@@ -250,7 +255,9 @@ def write_log_format(path: str | Path) -> str:
     return format_for_output(path)
 
 
-def write_log(log: Log, path: str | Path) -> None:
+def write_log(
+    log: Log, path: str | Path, extra_channels: Sequence[ExtraChannel] = ()
+) -> None:
     """Write a log by extension (``.mcap``, ``.parquet``/``.pq``; ``-`` = Parquet on stdout).
 
     The table is validated (contract names and dtypes, increasing timestamps,
@@ -258,13 +265,25 @@ def write_log(log: Log, path: str | Path) -> None:
     complete.  The salvage note (:data:`SALVAGED_KEY`) that ``read_log`` adds
     is not written.
 
+    Parameters
+    ----------
+    log : Log
+    path : str or pathlib.Path
+    extra_channels : sequence of ExtraChannel
+        MCAP only: channels written beside the contract's (e.g. Foxglove's
+        ``/camera/*``, ``/scene``, ``/tf``), one optional message per row.
+
     Raises
     ------
     LogError
-        An unknown extension, a table that breaks the contract, or a write failure.
+        An unknown extension, a table that breaks the contract, extra
+        channels for a Parquet output, or a write failure.
     """
     target = str(path)
     fmt = format_for_output(path)
+    if extra_channels and fmt != "mcap":
+        topics = ", ".join(e.topic for e in extra_channels)
+        raise LogError(target, f"extra channels ({topics}) need an .mcap output")
     names = [str(c) for c in log.table.columns]
     check_names(target, names)
     table = conform(target, log.table)
@@ -289,4 +308,4 @@ def write_log(log: Log, path: str | Path) -> None:
             parquet.write(clean, str(tmp))
         else:
             with open(tmp, "wb") as f:
-                mcap.write(clean, f, target)
+                mcap.write(clean, f, target, extra_channels)

@@ -13,7 +13,7 @@ from collections.abc import Mapping
 from importlib import resources
 from typing import Any
 
-SCHEMAS = ("classification", "log_cmd", "log_obs", "log_reward", "model", "qtable")
+SCHEMAS = ("classification", "log_cmd", "log_obs", "log_reward", "log_truth", "model", "qtable")
 """The JSON Schemas shipped in ``cvatool/schemas/`` (package data)."""
 
 

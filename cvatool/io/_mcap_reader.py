@@ -1,105 +1,69 @@
-"""Reading the MCAP form of a log, streamed chunk by chunk, with optional salvage.
+"""Reading the MCAP form of a log: streamed, in log-time order, fast, with salvage.
 
-The ``mcap`` package's stream reader delivers the records (with
-``emit_chunks=True``, each Chunk whole); this module splits a chunk's message
-records itself and decodes the JSON of all its messages with one
-:func:`json.loads`, which is many times faster than message-by-message
-decoding.  A row is a run of consecutive messages sharing ``log_time`` and
-``episode`` in which no topic repeats.
+Where the messages come from (:mod:`cvatool.io._mcap_source`)
+    A file written by cvatool (it has the ``cvatool.mcap`` layout record) is
+    read front to back: its messages are in row order.  Any other file with a
+    summary is read through its chunk index, chunks in order of their first
+    log time, and messages are released in log-time order as soon as no
+    unread chunk can hold an earlier one (so topic-ordered files read right,
+    in memory bounded by the chunks that overlap in time).  A file without a
+    usable summary (cut, or written without one) is read front to back and
+    its messages sorted by log time at the end.
+
+How chunks are split (:mod:`cvatool.io._mcap_split`)
+    By their MessageIndex records with numpy, checked to tile each chunk
+    exactly; else record by record.
+
+How messages become rows (:mod:`cvatool.io._mcap_json`, :mod:`cvatool.io._mcap_rows`)
+    Each channel's messages are decoded by a
+    :class:`~cvatool.io._mcap_json.ChannelDecoder` (fast or reference, same
+    answer), then grouped into rows.
+
+Salvage
+    At a cut, the complete chunks before it are read, and of the cut chunk
+    what its codec still decodes; the last step seen there is dropped, since
+    it may lack messages.
+
+Batches are :class:`pyarrow.RecordBatch` of the contract's columns (null =
+not observed); :meth:`McapLogReader.checked_batches` gives them the contract's
+types and checks.
 """
 
 from __future__ import annotations
 
-import json
-import struct
 from collections.abc import Iterator, Sequence
-from io import BytesIO
-from itertools import chain
 from typing import IO, Any
 
 import numpy as np
-import pandas as pd
-from mcap.data_stream import ReadDataStream
-from mcap.exceptions import EndOfFile
-from mcap.opcode import Opcode
-from mcap.records import Channel, Chunk, Message, Metadata, Schema
-from mcap.stream_reader import StreamReader, get_chunk_data_stream
+import pyarrow as pa
 
-from ..contract import NAME_RE
+from ..contract import SPECIAL_COLUMNS, select_columns
 from ..errors import LogError
+from ._mcap_channels import Registry
+from ._mcap_records import parse_metadata
+from ._mcap_rows import Decoded, combine, concat, rows, tail, tail_start, to_batch, unify
+from ._mcap_source import INT64_MAX, Piece, Source, _Cut
+from ._mcap_split import split
 from ._select import resolve_globs
-from ._validate import RowChecker, check_names, conform
-from .mcap import LAYOUT_NAME, META_NAME, SALVAGED_KEY, topic_prefix
+from ._threads import pool
+from ._validate import RowChecker, check_names, conform_arrow
+from .mcap import SALVAGED_KEY
 
-_NUMBER_TYPES = frozenset({float, int, type(None)})
-_RECORD = struct.Struct("<BQ")
-_MESSAGE = struct.Struct("<HIQQ")
-
-
-class _Cut(Exception):
-    """The file ends or breaks here (wraps the library's exception)."""
-
-    def __init__(self, err: Exception) -> None:
-        super().__init__(str(err))
-        self.err = err
-
-
-class _Topic:
-    """A contract channel: topic, column prefix, and the block's messages on it."""
-
-    def __init__(self, topic: str, prefix: str, bit: int) -> None:
-        self.topic = topic
-        self.prefix = prefix
-        self.bit = bit
-        self.columns: dict[str, str] = {}
-        self.rows: list[int] = []
-        self.docs: list[dict[str, Any]] = []
-
-    def column(self, path: str, field: str) -> str:
-        """The table column of a message field (checked once per field)."""
-        col = self.columns.get(field)
-        if col is None:
-            if self.prefix == "":
-                if field not in ("reward", "done"):
-                    raise LogError(path, f"unexpected field {field!r} on /reward")
-            elif not NAME_RE.match(field):
-                raise LogError(path, f"bad field name {field!r} on {self.topic}")
-            col = self.columns[field] = self.prefix + field
-        return col
-
-
-def _chunk_messages(chunk: Chunk) -> tuple[list[tuple[int, int, bytes]], list[Schema | Channel]]:
-    """Split a chunk into (channel id, log time, data) messages and Schema/Channel records."""
-    stream, length = get_chunk_data_stream(chunk, validate_crc=True)
-    data = stream.read(length)
-    pos, end = 0, len(data)
-    messages: list[tuple[int, int, bytes]] = []
-    others: list[Schema | Channel] = []
-    record, message, append = _RECORD.unpack_from, _MESSAGE.unpack_from, messages.append
-    while pos < end:
-        opcode, size = record(data, pos)
-        body, pos = pos + 9, pos + 9 + size
-        if pos > end:
-            raise EndOfFile()
-        if opcode == Opcode.MESSAGE:
-            cid, _, log_time, _ = message(data, body)
-            append((cid, log_time, data[body + 22 : pos]))
-        elif opcode == Opcode.SCHEMA:
-            others.append(Schema.read(ReadDataStream(BytesIO(data[body:pos]))))
-        elif opcode == Opcode.CHANNEL:
-            others.append(Channel.read(ReadDataStream(BytesIO(data[body:pos]))))
-    return messages, others
+FOXGLOVE = "foxglove."
+"""Schema names of Foxglove's well-known types (their channels are never the log's)."""
+DECODE_BYTES = 1 << 25
+"""Uncompressed record bytes decoded at a time (Arrow and numpy work on arrays this big)."""
 
 
 class McapLogReader:
-    """One pass over an MCAP log, yielding contract DataFrames.
+    """One pass over an MCAP log, yielding contract RecordBatches (or checked DataFrames).
 
     Parameters
     ----------
     path : str
         The log, for messages.
     stream : binary file object
-        The MCAP bytes, at the start.
+        The MCAP bytes, at the start (seekable streams use the summary).
     globs : sequence of str, optional
         Column globs to keep (special columns always kept).
     salvage : bool
@@ -118,284 +82,244 @@ class McapLogReader:
         self, path: str, stream: IO[bytes], globs: Sequence[str] | None, salvage: bool
     ) -> None:
         self.path = path
-        self.stream = stream
         self.globs = globs
         self.salvage = salvage
-        self.metadata: dict[str, str] = {}
         self.salvaged: int | None = None
-        self._layout: list[str] | None = None
-        self._synthesized = False
-        self._known: dict[str, None] = {}  # every column seen, in order
+        self.reg = Registry(path)
+        self.source = Source(path, stream, self.reg.record)
         self._keep: set[str] | None = None
-        self._topics: dict[int, _Topic | None] = {}
-        self._schemas: dict[int, Schema] = {}
-        self._foreign: list[str] = []
         self._messages = 0
-        self._times: list[int] = []
-        self._episodes: list[int] = []
-        self._row_mask = 0
-        self._row_messages = 0
 
-    # -- records -------------------------------------------------------------------------
+    @property
+    def metadata(self) -> dict[str, str]:
+        """The ``cvatool`` Metadata record (complete once iteration ends)."""
+        return self.reg.metadata
 
-    def _records(self) -> Iterator[tuple[list[tuple[int, int, bytes]], list[Any]]]:
-        """(messages, other records) per chunk, or for one record outside chunks.
+    def _open(self) -> None:
+        self.source.open(lambda body: self.reg.take_metadata(*parse_metadata(body)))
 
-        Messages are (channel id, log time, data).  A library failure (a cut or
-        corrupt file) becomes :class:`_Cut`.
-        """
-        records = StreamReader(self.stream, emit_chunks=True, validate_crcs=True).records
-        while True:
-            try:
-                rec = next(records)
-                if isinstance(rec, Chunk):
-                    parts = _chunk_messages(rec)
-            except StopIteration:
-                return
-            except Exception as err:  # the library's own failure: a cut or corrupt file
-                raise _Cut(err) from err
-            if isinstance(rec, Chunk):
-                yield parts
-            elif isinstance(rec, Message):
-                yield [(rec.channel_id, rec.log_time, rec.data)], []
-            else:
-                yield [], [rec]
+    def layout_columns(self) -> list[str] | None:
+        """The column list of cvatool's layout record, if the summary indexes it (no data read)."""
+        self._open()
+        return None if self.reg.layout is None else list(self.reg.layout)
 
-    def _channel(self, ch: Channel) -> None:
-        prefix = topic_prefix(ch.topic)
-        if prefix is None:
-            self._topics[ch.id] = None
-            self._foreign.append(ch.topic)
-            return
-        if ch.message_encoding != "json":
-            raise LogError(
-                self.path,
-                f"channel {ch.topic} has message encoding {ch.message_encoding!r}, not 'json'",
-            )
-        topic = _Topic(ch.topic, prefix, 1 << len(self._topics))
-        self._topics[ch.id] = topic
-        schema = self._schemas.get(ch.schema_id)
-        if schema is not None and schema.encoding == "jsonschema":
-            try:
-                props = json.loads(schema.data).get("properties", {})
-            except (ValueError, AttributeError):
-                props = {}
-            for field in props:
-                if field != "episode":
-                    self._known.setdefault(topic.column(self.path, field), None)
-
-    def _metadata(self, rec: Metadata) -> None:
-        if rec.name == META_NAME:
-            self.metadata.update(rec.metadata)
-        elif rec.name == LAYOUT_NAME:
-            try:
-                layout = json.loads(rec.metadata.get("columns", "null"))
-            except ValueError:
-                layout = None
-            if isinstance(layout, list) and all(isinstance(c, str) for c in layout):
-                self._layout = layout
-            self._synthesized = rec.metadata.get("timestamps") == "synthesized"
-
-    # -- rows ----------------------------------------------------------------------------
-
-    def chunks(self, chunk_rows: int) -> Iterator[pd.DataFrame]:
-        """Yield conformed, checked DataFrames of about ``chunk_rows`` rows."""
-        checker = RowChecker(self.path)
-        pending: list[tuple[_Topic, int, bytes]] = []
-        records = self._records()
-        topics = self._topics
-        while True:
-            try:
-                batch = next(records)
-            except StopIteration:
-                break
-            except _Cut as cut:
-                yield from self._decode(pending, chunk_rows, checker)
-                if not self.salvage:
-                    self._fail_cut(cut.err)
-                self._drop_partial_row()
-                self.salvaged = self._messages
-                break
-            messages, others = batch
-            for rec in others:  # a chunk's Channel records precede their messages
-                if isinstance(rec, Schema):
-                    self._schemas[rec.id] = rec
-                elif isinstance(rec, Channel):
-                    if rec.id not in topics:
-                        self._channel(rec)
-                elif isinstance(rec, Metadata):
-                    self._metadata(rec)
-            if messages:
-                get = topics.get
-                pending.extend([(t, m[1], m[2]) for m in messages if (t := get(m[0])) is not None])
-            if len(pending) >= 8192:
-                yield from self._decode(pending, chunk_rows, checker)
-        yield from self._decode(pending, chunk_rows, checker)
-        if not any(t is not None for t in self._topics.values()):
-            seen = ", ".join(sorted(set(self._foreign))[:5]) or "none"
-            raise LogError(
-                self.path,
-                f"not a cvatool log: no /cmd, /obs/<agent> or /reward channel (channels: {seen})",
-            )
-        if self._times:
-            yield self._flush(checker)
-        checker.finish()
-
-    def _fail_cut(self, err: Exception) -> None:
-        what = "truncated" if isinstance(err, EndOfFile | EOFError | struct.error) else "corrupt"
-        raise LogError(
-            self.path, f"{what} MCAP file after {self._messages} messages (salvage mode reads them)"
-        )
-
-    def _decode(
-        self, pending: list[tuple[_Topic, int, bytes]], chunk_rows: int, checker: RowChecker
-    ) -> Iterator[pd.DataFrame]:
-        """Decode a batch of messages (one json.loads) and assign them to rows."""
-        if not pending:
-            return
-        try:
-            docs = json.loads(b"[" + b",".join([p[2] for p in pending]) + b"]")
-        except ValueError as err:
-            raise LogError(self.path, "a message is not valid JSON") from err
-        times, episodes = self._times, self._episodes
-        cur_t = times[-1] if times else None
-        cur_e = episodes[-1] if episodes else None
-        mask, row_messages, row = self._row_mask, self._row_messages, len(times) - 1
-        count = 0
-        for (topic, log_time, _), doc in zip(pending, docs, strict=True):
-            if type(doc) is not dict:
-                raise LogError(self.path, f"a message on {topic.topic} is not a JSON object")
-            episode = doc.get("episode", 0)
-            if type(episode) is not int:
-                raise LogError(self.path, f"a message on {topic.topic} has a non-integer episode")
-            bit = topic.bit
-            if log_time != cur_t or episode != cur_e or mask & bit:
-                if len(times) >= chunk_rows:
-                    self._messages += count
-                    count = 0
-                    yield self._flush(checker)
-                    times, episodes = self._times, self._episodes
-                cur_t, cur_e = log_time, episode
-                times.append(log_time)
-                episodes.append(episode)
-                row = len(times) - 1
-                mask = row_messages = 0
-            mask |= bit
-            row_messages += 1
-            count += 1
-            topic.rows.append(row)
-            topic.docs.append(doc)
-        self._row_mask, self._row_messages = mask, row_messages
-        self._messages += count
-        pending.clear()
-
-    def _drop_partial_row(self) -> None:
-        """At a cut, forget the last row if it lacks some channel (it was cut mid-step)."""
-        channels = [t for t in self._topics.values() if t is not None]
-        full = sum(t.bit for t in channels)
-        if self._times and self._row_mask != full:
-            row = len(self._times) - 1
-            self._times.pop()
-            self._episodes.pop()
-            for t in channels:
-                while t.rows and t.rows[-1] == row:
-                    t.rows.pop()
-                    t.docs.pop()
-            self._messages -= self._row_messages
-            self._row_mask = full
+    def other_topics(self) -> list[dict[str, Any]]:
+        """The channels outside the contract (ignored): topic, schema, encodings, message count."""
+        return self.reg.other_topics()
 
     def columns(self) -> list[str]:
         """Every column of the log as known so far, in table order."""
-        if self._layout is not None:
-            return list(self._layout)
-        names = ["episode"] if self._synthesized else ["timestamp", "episode"]
-        return names + [c for c in self._known if c not in names]
+        return self.reg.columns()
 
-    def _flush(self, checker: RowChecker) -> pd.DataFrame:
-        n = len(self._times)
-        fields: list[tuple[_Topic, list[tuple[str, str]]]] = []
-        for topic in self._topics.values():
-            if topic is None or not topic.docs:
-                continue
-            keys = dict.fromkeys(chain.from_iterable(topic.docs))  # first-seen order
-            keys.pop("episode", None)
-            pairs = [(f, topic.column(self.path, f)) for f in keys]
-            for _, col in pairs:
-                self._known.setdefault(col, None)
-            fields.append((topic, pairs))
+    # -- decoding -------------------------------------------------------------------------
+
+    def _decode(self, pieces: list[Piece]) -> tuple[Decoded, _Cut | None]:
+        """Decode the contract messages of some pieces (file order kept).
+
+        Returns the decoded messages and, if a piece was corrupt, its cut (the
+        messages are then those of the pieces before it).
+        """
+        batch, cut = split(pieces, self.reg.record)
+        cids = batch.channel.astype(np.int64)
+        self.reg.count(cids)
+        ch = self.reg.stream_of(cids)
+        keep = ch >= 0
+        episode = np.zeros(len(ch), dtype=np.int64)
+        values: list[dict[str, np.ndarray]] = [{} for _ in self.reg.contract]
+        chans = np.unique(ch[keep]).tolist()
+        sels = [np.flatnonzero(ch == c) for c in chans]
+
+        def decode(c: int, sel: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+            return self.reg.contract[c].decoder.decode(batch.payloads(sel))
+
+        # channel by channel, two at a time (Arrow lets go of the GIL); errors in channel order
+        done = pool().map(decode, chans, sels) if len(chans) > 1 else map(decode, chans, sels)
+        for c, sel, (ep, fields) in zip(chans, sels, list(done), strict=True):
+            episode[sel] = ep
+            values[c] = fields
+        out = Decoded(batch.log_time[keep], episode[keep], ch[keep], values, batch.partial[keep])
+        return out, cut
+
+    def _rows(self, d: Decoded, by_time: bool) -> dict[str, np.ndarray]:
+        out = rows(d, [t.prefix for t in self.reg.contract], by_time)
+        for col in out:
+            if col not in ("", "episode"):
+                self.reg.known.setdefault(col, None)
+        self._messages += len(d)
+        return out
+
+    def _batch(self, row_data: dict[str, np.ndarray]) -> pa.RecordBatch:
+        """A RecordBatch of the selected contract columns (null = not observed)."""
         names = self.columns()
-        extra = [c for _, pairs in fields for _, c in pairs if c not in names]
-        if extra:
-            raise LogError(self.path, f"column {extra[0]!r} is not in the file's column list")
+        if self.reg.layout is not None:
+            extra = [c for c in row_data if c not in ("", "episode") and c not in self.reg.layout]
+            if extra:
+                raise LogError(self.path, f"column {extra[0]!r} is not in the file's column list")
         if self._keep is None:
             check_names(self.path, names)
             self._keep = set(resolve_globs(self.path, names, self.globs))
-        values: dict[str, np.ndarray] = {}
-        for topic, pairs in fields:  # only the selected columns are built (and checked)
-            kept = [(f, c) for f, c in pairs if c in self._keep]
-            if kept:
-                rows = np.asarray(topic.rows, dtype=np.int64)
-                for field, col in kept:
-                    values[col] = self._column(col, n, rows, [d.get(field) for d in topic.docs])
-            topic.rows, topic.docs = [], []
-        data: dict[str, np.ndarray] = {}
-        for name in names:
-            if name not in self._keep or (name == "timestamp" and self._synthesized):
+        else:
+            data = [c for c in names if c not in SPECIAL_COLUMNS]
+            self._keep |= set(select_columns(data, list(self.globs or ["*"])))
+            self._keep |= {c for c in names if c in SPECIAL_COLUMNS}
+        return to_batch(self.path, row_data, names, self._keep, self.reg.synthesized)
+
+    # -- the pass -------------------------------------------------------------------------
+
+    def batches(self, chunk_rows: int | None = None) -> Iterator[pa.RecordBatch]:
+        """Yield RecordBatches of exactly ``chunk_rows`` rows (the last may be shorter).
+
+        With ``chunk_rows=None``, batches come as they are decoded (fewest
+        copies).  Columns as in the contract (``timestamp`` unless
+        synthesized, ``episode``, then the selected columns); null = not
+        observed.  Rows are not yet checked for increasing timestamps
+        (:meth:`checked_batches` does that).
+
+        Raises
+        ------
+        LogError
+            A cut or corrupt file (unless ``salvage``), a foreign file, or a
+            message that breaks the contract.
+        """
+        pending: list[pa.RecordBatch] = []
+        held = 0
+        for group in self._row_groups():
+            if not len(group[""]):
                 continue
-            if name == "timestamp":
-                data[name] = _int64(self.path, name, self._times)
-            elif name == "episode":
-                data[name] = _int64(self.path, name, self._episodes)
-            elif name in values:
-                data[name] = values[name]
+            if chunk_rows is None:
+                yield self._batch(group)
+                continue
+            pending.append(self._batch(group))
+            held += pending[-1].num_rows
+            while held >= chunk_rows:
+                table = combine(pending)
+                yield table.slice(0, chunk_rows)
+                rest = table.slice(chunk_rows)
+                pending = [rest] if rest.num_rows else []
+                held = rest.num_rows
+        if held:
+            yield combine(pending)
+
+    def _row_groups(self) -> Iterator[dict[str, np.ndarray]]:
+        """Rows group by group, in their final order; handles cuts and salvage."""
+        src = self.source
+        self._open()
+        summary = src.summary
+        indexed = summary is not None and self.reg.layout is None and bool(summary.chunks)
+        if summary is not None and indexed:
+            self.reg.schemas.update(summary.schemas)
+            for cid, info in summary.channels.items():
+                self.reg.channel(cid, info)
+        held: list[Decoded] = []
+        raw: list[Piece] = []
+        size = 0
+        cut: _Cut | None = None
+        try:
+            if indexed:
+                for piece, horizon in src.indexed_pieces():
+                    raw.append(piece)
+                    size += piece.nbytes
+                    if size < DECODE_BYTES and horizon != INT64_MAX:
+                        continue
+                    decoded, cut = self._decode(raw)
+                    held.append(decoded)
+                    raw, size = [], 0
+                    if cut is not None:
+                        raise cut
+                    d = concat(held, len(self.reg.contract))
+                    ready = d.t < np.uint64(horizon)
+                    if ready.any():
+                        yield self._rows(d.take(ready), by_time=True)
+                    held = [d.take(~ready)] if not ready.all() else []
             else:
-                data[name] = np.zeros(n, dtype=bool) if name == "done" else np.full(n, np.nan)
-        self._times, self._episodes = [], []
-        frame = conform(self.path, pd.DataFrame(data, copy=False))
-        checker.check(frame)
-        return frame
+                for piece in src.pieces():
+                    raw.append(piece)
+                    size += piece.nbytes
+                    if size < DECODE_BYTES:
+                        continue
+                    decoded, cut = self._decode(raw)
+                    held.append(decoded)
+                    raw, size = [], 0
+                    if cut is not None:
+                        raise cut
+                    if self.reg.layout is None:
+                        continue  # not cvatool's row order (as far as known): sorted at the end
+                    d = concat(held, len(self.reg.contract))
+                    done, rest = d.split_at(tail_start(d))  # the last step may go on
+                    yield self._rows(done, by_time=False)
+                    held = [rest]
+        except _Cut as err:
+            cut = err
+        by_time = self.reg.layout is None  # (a stream shows its layout record only as it is read)
+        if raw:
+            decoded, late = self._decode(raw)
+            held.append(decoded)
+            cut = cut if late is None else late
+        self._check_contract(cut)
+        width = len(self.reg.contract)
+        rest = concat(held, width) if held else Decoded.empty(width)
+        if cut is not None:
+            if indexed:  # what precedes the damaged chunk in log time is complete
+                rest = rest.take(rest.t < np.uint64(cut.time or 0))
+            elif by_time or rest.partial.any():
+                rest = rest.take(~tail(rest, partial_only=not by_time))
+            recovered = self._messages + len(rest)
+            if not self.salvage or recovered == 0:
+                self._fail(cut, recovered)
+            self.salvaged = recovered
+        if len(rest):
+            yield self._rows(rest, by_time=by_time)
 
-    def _column(self, name: str, n: int, rows: np.ndarray, vals: list[Any]) -> np.ndarray:
-        if name == "done":
-            if not all(type(v) is bool for v in vals):
-                raise LogError(self.path, "field 'done' on /reward is not a boolean")
-            flags = np.zeros(n, dtype=bool)
-            flags[rows] = vals
-            return flags
-        if not set(map(type, vals)) <= _NUMBER_TYPES:
-            raise LogError(self.path, f"column {name!r}: a message value is not a number")
-        out = np.full(n, np.nan)
-        out[rows] = np.array(vals, dtype=np.float64)
-        return out
+    def _check_contract(self, cut: _Cut | None) -> None:
+        if self.reg.contract or (cut is not None and not self.reg.channels):
+            return  # (cut before any channel: say it is cut)
+        seen = ", ".join(sorted({t for t, _, _ in self.reg.channels.values()})[:5]) or "none"
+        raise LogError(
+            self.path,
+            f"not a cvatool log: no /cmd, /obs/<agent> or /reward channel (channels: {seen})",
+        )
 
+    def _fail(self, cut: _Cut, recovered: int) -> None:
+        hint = f" (salvage mode reads {recovered} messages)" if recovered else ""
+        if cut.kind == "truncated" and self.source.complete == 0:
+            problem = f"truncated MCAP: no complete chunk before byte {cut.at}{hint}"
+        elif recovered:
+            problem = f"{cut.kind} MCAP file after {recovered} messages (salvage mode reads them)"
+        else:
+            problem = f"{cut.kind} MCAP file at byte {cut.at}, with no log message before it"
+        raise LogError(self.path, problem)
 
-def _int64(path: str, name: str, values: list[int]) -> np.ndarray:
-    try:
-        return np.array(values, dtype=np.int64)
-    except OverflowError as err:
-        raise LogError(path, f"{name} out of the int64 range") from err
+    def checked_batches(self, chunk_rows: int | None = None) -> Iterator[pa.RecordBatch]:
+        """:meth:`batches` with the contract's types and checks (timestamps across batches too).
 
+        Raises
+        ------
+        LogError
+            As :meth:`batches`, and a table that breaks the contract (rows with
+            equal timestamps in an episode, infinite values, ...), or no rows.
+        """
+        checker = RowChecker(self.path)
+        for batch in self.batches(chunk_rows):
+            batch = conform_arrow(self.path, batch)
+            checker.check(batch)
+            yield batch
+        checker.finish()
 
-def frames_to_table(frames: list[pd.DataFrame]) -> pd.DataFrame:
-    """Concatenate chunks into one table (index 0..n-1), columns as in the last chunk."""
-    if len(frames) == 1:
-        return frames[0]
-    columns = list(frames[-1].columns)
-    fixed = []
-    for f in frames:
-        missing = [c for c in columns if c not in f.columns]
-        for c in missing:
-            f[c] = np.zeros(len(f), dtype=bool) if c == "done" else np.full(len(f), np.nan)
-        fixed.append(f[columns])
-    return pd.concat(fixed, ignore_index=True)
+    def read_table(self) -> pa.Table:
+        """The whole log as one checked table (batches as decoded: the fewest copies)."""
+        return unify(list(self.checked_batches()))
 
 
 def read_columns(path: str, stream: IO[bytes]) -> tuple[list[str], dict[str, str]]:
-    """Column names and metadata of an MCAP log, from its first rows."""
+    """Column names and metadata of an MCAP log (from its layout record, or its first rows)."""
     reader = McapLogReader(path, stream, None, salvage=True)
-    for _ in reader.chunks(1):
-        break
-    return reader.columns(), dict(reader.metadata)
+    names = reader.layout_columns()
+    if names is None:
+        for _ in reader.batches(1):
+            break
+        names = reader.columns()
+    check_names(path, names)
+    return names, dict(reader.metadata)
 
 
 def salvage_metadata(reader: McapLogReader) -> dict[str, str]:

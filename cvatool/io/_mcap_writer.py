@@ -1,53 +1,66 @@
-"""A small, fast MCAP writer for blocks of rows (``mcap``'s Writer adds one message at a time).
+"""A fast, indexed MCAP writer for blocks of time steps.
 
-It writes the same records as :class:`mcap.writer.Writer` (Header, Metadata,
-Schema, Channel, zstd Chunks, DataEnd, a summary with Schema, Channel,
-Statistics, Metadata and Chunk indexes, Footer), except Message Index records,
-which the format makes optional.  A chunk's message records are built with
-numpy from the row block: a million rows take seconds instead of a minute.
+``mcap.writer.Writer`` adds one message at a time; this writer takes the
+records of many steps at once (built with Arrow and numpy by
+:mod:`cvatool.io.mcap`) and writes the same file structure as the reference
+writer with every index turned on:
+
+* Header, then Metadata, Schema and Channel records;
+* zstd Chunks, each followed by one MessageIndex record per channel in it;
+* DataEnd (with the data section's CRC), then a summary section with Schema,
+  Channel, Statistics, MetadataIndex and ChunkIndex records (each chunk's
+  message-index offsets), SummaryOffset records, and the Footer (with the
+  summary CRC).
+
+A chunk holds whole steps only: at most ``chunk_steps`` steps and, unless one
+step alone is larger, at most ``chunk_bytes`` bytes of records.  So a cut at
+any byte loses at most one chunk of what was written before it; and since the
+chunk is compressed in zstd blocks of 64 KiB, a reader also gets back the
+messages of the cut chunk's whole blocks.
 """
 
 from __future__ import annotations
 
+import struct
+import threading
 import zlib
 from collections.abc import Sequence
 from typing import IO
 
 import numpy as np
 import zstandard
-from mcap.data_stream import RecordBuilder
 from mcap.opcode import Opcode
-from mcap.records import (
-    Channel,
-    Chunk,
-    ChunkIndex,
-    DataEnd,
-    Footer,
-    Header,
-    McapRecord,
-    Metadata,
-    MetadataIndex,
-    Schema,
-    Statistics,
-    SummaryOffset,
-)
 
-MAGIC = b"\x89MCAP0\r\n"
-_HEADER = np.dtype(
-    [
-        ("opcode", "u1"),
-        ("length", "<u8"),
-        ("channel", "<u2"),
-        ("sequence", "<u4"),
-        ("log_time", "<u8"),
-        ("publish_time", "<u8"),
-    ]
+from ._mcap_records import (
+    CHUNK_HEAD,
+    INDEX_ENTRY,
+    MAGIC,
+    RECORD,
+    message_index,
+    record,
+    string,
 )
-_FIXED = _HEADER.itemsize - 9  # message record body before the data
+from ._threads import pool
+
+CHUNK_STEPS = 256
+"""Most steps in one chunk (the salvage bound: a cut loses at most this many steps)."""
+CHUNK_BYTES = 1 << 20
+"""Most uncompressed record bytes in one chunk (unless a single step is larger)."""
+ZSTD_BLOCK = 1 << 16
+"""Uncompressed bytes per zstd block: a reader of a cut chunk decodes every whole block before
+the cut (measured on sim logs: 16 KiB blocks cost a third of zstd's speed, 64 KiB about 1/8,
+and under 1% of size)."""
+ZSTD_LEVEL = 1
+"""On cvatool's messages level 1 compresses as well as 3 (measured), and faster."""
+
+
+def _map(entries: dict[str, str]) -> bytes:
+    body = b"".join(string(k) + string(v) for k, v in entries.items())
+    return struct.pack("<I", len(body)) + body
 
 
 class BlockWriter:
-    """Write an MCAP file whose messages come in blocks of rows x channels.
+    """Write an indexed MCAP file whose messages come in blocks of whole steps.
 
     Parameters
     ----------
@@ -55,163 +68,275 @@ class BlockWriter:
         Where to write; need not be seekable.
     library : str
         The Header's ``library`` field.
+    chunk_steps, chunk_bytes : int
+        Chunk limits (see the module docstring).
     """
 
-    def __init__(self, stream: IO[bytes], library: str = "cvatool") -> None:
+    def __init__(
+        self,
+        stream: IO[bytes],
+        library: str = "cvatool",
+        chunk_steps: int = CHUNK_STEPS,
+        chunk_bytes: int = CHUNK_BYTES,
+    ) -> None:
+        if chunk_steps < 1 or chunk_bytes < 1:
+            raise ValueError("chunk limits must be positive")
         self._out = stream
         self._pos = 0
-        self._schemas: list[Schema] = []
-        self._channels: list[Channel] = []
-        self._metadata_index: list[MetadataIndex] = []
-        self._chunk_index: list[ChunkIndex] = []
+        self._crc = 0
+        self._in_data = True
+        self.chunk_steps = chunk_steps
+        self.chunk_bytes = chunk_bytes
+        self._schemas: dict[tuple[str, str, bytes], int] = {}
+        self._schema_records: list[bytes] = []
+        self._channel_records: list[bytes] = []
+        self._channel_ids: dict[str, int] = {}
+        self._metadata_index: list[bytes] = []
+        self._chunk_index: list[bytes] = []
         self._counts: dict[int, int] = {}
         self._messages = 0
         self._start: int | None = None
         self._end = 0
-        self._zstd = zstandard.ZstdCompressor(level=3)
-        self._write_raw(MAGIC)
-        self._write(Header(profile="", library=library))
+        self._local = threading.local()
+        self._write(MAGIC)
+        self._write(record(Opcode.HEADER, string("") + string(library)))
 
-    def _write_raw(self, data: bytes) -> None:
+    @property
+    def chunk_count(self) -> int:
+        """Chunks written so far."""
+        return len(self._chunk_index)
+
+    def _write(self, data: bytes | memoryview) -> None:
         self._out.write(data)
         self._pos += len(data)
-
-    def _write(self, record: McapRecord) -> int:
-        builder = RecordBuilder()
-        record.write(builder)
-        data = builder.end()
-        self._write_raw(data)
-        return len(data)
+        if self._in_data:
+            self._crc = zlib.crc32(data, self._crc)
 
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
         """Write a Metadata record (indexed in the summary)."""
         offset = self._pos
-        length = self._write(Metadata(name=name, metadata=dict(data)))
-        self._metadata_index.append(MetadataIndex(offset=offset, length=length, name=name))
+        rec = record(Opcode.METADATA, string(name) + _map(data))
+        self._write(rec)
+        body = struct.pack("<QQ", offset, len(rec)) + string(name)
+        self._metadata_index.append(record(Opcode.METADATA_INDEX, body))
 
-    def add_channel(self, topic: str, schema_name: str, schema: bytes) -> int:
-        """Write a jsonschema Schema and a json Channel for it; return the channel id."""
-        sid = len(self._schemas) + 1
-        record = Schema(id=sid, name=schema_name, encoding="jsonschema", data=schema)
-        self._schemas.append(record)
-        self._write(record)
-        cid = len(self._channels) + 1
-        channel = Channel(id=cid, topic=topic, message_encoding="json", schema_id=sid, metadata={})
-        self._channels.append(channel)
+    def add_channel(
+        self,
+        topic: str,
+        schema_name: str,
+        schema_data: bytes,
+        *,
+        schema_encoding: str = "jsonschema",
+        message_encoding: str = "json",
+    ) -> int:
+        """Write a Schema (once per distinct schema) and a Channel record; return the channel id.
+
+        Raises
+        ------
+        ValueError
+            A topic that already has a channel.
+        """
+        if topic in self._channel_ids:
+            raise ValueError(f"topic {topic!r} has a channel already")
+        key = (schema_name, schema_encoding, bytes(schema_data))
+        sid = self._schemas.get(key)
+        if sid is None:
+            sid = self._schemas[key] = len(self._schemas) + 1
+            body = (
+                struct.pack("<H", sid)
+                + string(schema_name)
+                + string(schema_encoding)
+                + struct.pack("<I", len(key[2]))
+                + key[2]
+            )
+            rec = record(Opcode.SCHEMA, body)
+            self._schema_records.append(rec)
+            self._write(rec)
+        cid = len(self._channel_ids) + 1
+        self._channel_ids[topic] = cid
+        body = struct.pack("<HH", cid, sid) + string(topic) + string(message_encoding) + _map({})
+        rec = record(Opcode.CHANNEL, body)
+        self._channel_records.append(rec)
+        self._write(rec)
         self._counts[cid] = 0
-        self._write(channel)
         return cid
 
-    def add_block(
+    def add_steps(
         self,
-        channels: Sequence[int],
+        records: bytes | memoryview,
+        offsets: np.ndarray,
+        channels: np.ndarray,
         log_times: np.ndarray,
-        first_row: int,
-        datas: Sequence[list[bytes]],
+        step_starts: np.ndarray,
     ) -> None:
-        """Write one chunk: for every row, one message on each channel, in that order.
+        """Write the Message records of whole steps, cut into chunks.
 
         Parameters
         ----------
-        channels : sequence of int
-            Channel ids, in message order within a row.
-        log_times : numpy.ndarray of int64, shape (R,)
-            Each row's log (and publish) time in ns, non-negative.
-        first_row : int
-            Row number of the block's first row (messages' ``sequence``).
-        datas : sequence of list of bytes
-            ``datas[c][r]``: the message of channel ``channels[c]`` at row ``r``.
+        records : bytes-like
+            The Message records, back to back, in file order.
+        offsets : numpy.ndarray of int64, shape (n + 1,)
+            Where each record starts in ``records`` (and where the last ends).
+        channels, log_times : numpy.ndarray, shape (n,)
+            Each message's channel id and log time (ns, non-negative).
+        step_starts : numpy.ndarray of int64, shape (m + 1,)
+            The first message of each step, then ``n``: step ``s`` is messages
+            ``step_starts[s]`` to ``step_starts[s + 1] - 1``.  Every step has
+            at least one message.
         """
-        rows, width = len(log_times), len(channels)
-        if rows == 0 or width == 0:
-            return
-        flat = [d for row in zip(*datas, strict=True) for d in row]
-        header = np.zeros(rows * width, dtype=_HEADER)
-        header["opcode"] = int(Opcode.MESSAGE)
-        header["length"] = np.fromiter(map(len, flat), dtype=np.uint64, count=len(flat)) + _FIXED
-        header["channel"] = np.tile(np.asarray(channels, dtype=np.uint16), rows)
-        sequence = np.arange(first_row, first_row + rows, dtype=np.int64) & 0xFFFFFFFF
-        header["sequence"] = np.repeat(sequence.astype(np.uint32), width)
-        times = np.repeat(log_times.astype(np.uint64), width)
-        header["log_time"] = times
-        header["publish_time"] = times
-        raw = header.tobytes()
-        size = _HEADER.itemsize
-        heads = [raw[i : i + size] for i in range(0, len(raw), size)]
-        body = b"".join([x for pair in zip(heads, flat, strict=True) for x in pair])
-        start, end = int(log_times.min()), int(log_times.max())
-        chunk = Chunk(
-            compression="zstd",
-            data=self._zstd.compress(body),
-            message_start_time=start,
-            message_end_time=end,
-            uncompressed_crc=zlib.crc32(body),
-            uncompressed_size=len(body),
-        )
-        offset = self._pos
-        length = self._write(chunk)
-        self._chunk_index.append(
-            ChunkIndex(
-                chunk_length=length,
-                chunk_start_offset=offset,
-                compression="zstd",
-                compressed_size=len(chunk.data),
-                message_end_time=end,
-                message_index_length=0,
-                message_index_offsets={},
-                message_start_time=start,
-                uncompressed_size=len(body),
+        view = memoryview(records)
+        offsets = np.asarray(offsets, dtype=np.int64)
+        step_starts = np.asarray(step_starts, dtype=np.int64)
+        ends = offsets[step_starts]  # byte position of each step
+        steps = len(step_starts) - 1
+        cuts = [0]
+        while cuts[-1] < steps:
+            i = cuts[-1]
+            j = min(i + self.chunk_steps, steps)
+            if ends[j] - ends[i] > self.chunk_bytes:
+                fit = int(np.searchsorted(ends, ends[i] + self.chunk_bytes, side="right")) - 1
+                j = max(i + 1, min(j, fit))
+            cuts.append(j)
+        bounds = step_starts[np.asarray(cuts)]  # message range of each chunk
+        n = int(bounds[-1])
+        chunk = np.repeat(np.arange(len(bounds) - 1), np.diff(bounds))
+        chan = np.asarray(channels[:n], dtype=np.int64)
+        rel = offsets[:n] - offsets[bounds[:-1]][chunk]
+        order = np.lexsort((np.arange(n), chan, chunk))  # by chunk, then channel, then position
+        entries = np.empty(n, dtype=INDEX_ENTRY)
+        entries["log_time"] = log_times[:n][order]
+        entries["offset"] = rel[order]
+        key = chunk[order] * (1 << 16) + chan[order]
+        group = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
+        group_end = np.r_[group[1:], n]
+        group_chunk = chunk[order][group]
+        group_chan = chan[order][group]
+        per_chunk = np.searchsorted(group_chunk, np.arange(len(bounds)))
+        bodies = [
+            view[int(offsets[bounds[k]]) : int(offsets[bounds[k + 1]])]
+            for k in range(len(bounds) - 1)
+        ]
+        if len(bodies) > 1:  # zstd and crc32 let go of the GIL: chunks compress side by side
+            packed = list(pool().map(self._compress, bodies))
+        else:
+            packed = [self._compress(b) for b in bodies]
+        for k, (data, crc) in enumerate(packed):
+            a, b = int(bounds[k]), int(bounds[k + 1])
+            g0, g1 = int(per_chunk[k]), int(per_chunk[k + 1])
+            times = log_times[a:b]
+            self._chunk(
+                len(bodies[k]),
+                data,
+                crc,
+                int(times.min()),
+                int(times.max()),
+                [
+                    (int(group_chan[g]), entries[int(group[g]) : int(group_end[g])])
+                    for g in range(g0, g1)
+                ],
             )
+
+    def _compress(self, body: memoryview) -> tuple[bytes, int]:
+        """The chunk zstd-compressed in blocks of :data:`ZSTD_BLOCK`, and its CRC."""
+        zstd = getattr(self._local, "zstd", None)
+        if zstd is None:  # a compressor per thread: they are not shared
+            zstd = self._local.zstd = zstandard.ZstdCompressor(level=ZSTD_LEVEL)
+        crc = zlib.crc32(body)
+        if len(body) <= ZSTD_BLOCK:
+            return zstd.compress(body), crc
+        obj = zstd.compressobj(size=len(body))
+        parts = []
+        for i in range(0, len(body), ZSTD_BLOCK):
+            parts.append(obj.compress(body[i : i + ZSTD_BLOCK]))
+            parts.append(obj.flush(zstandard.COMPRESSOBJ_FLUSH_BLOCK))
+        parts.append(obj.flush())
+        return b"".join(parts), crc
+
+    def _chunk(
+        self,
+        size: int,
+        data: bytes,
+        crc: int,
+        start: int,
+        end: int,
+        groups: list[tuple[int, np.ndarray]],
+    ) -> None:
+        head = CHUNK_HEAD.pack(start, end, size, crc) + string("zstd")
+        head += struct.pack("<Q", len(data))
+        offset = self._pos
+        self._write(RECORD.pack(Opcode.CHUNK, len(head) + len(data)) + head)
+        self._write(data)
+        chunk_length = self._pos - offset
+        index_start = self._pos
+        table, indexes = [], []
+        pos = self._pos
+        count = 0
+        for cid, entries in groups:
+            rec = message_index(cid, entries)
+            table.append(struct.pack("<HQ", cid, pos))
+            indexes.append(rec)
+            pos += len(rec)
+            self._counts[cid] += len(entries)
+            count += len(entries)
+        self._write(b"".join(indexes))
+        index_length = self._pos - index_start
+        offsets = b"".join(table)
+        body_ = (
+            struct.pack("<QQQQ", start, end, offset, chunk_length)
+            + struct.pack("<I", len(offsets))
+            + offsets
+            + struct.pack("<Q", index_length)
+            + string("zstd")
+            + struct.pack("<QQ", len(data), size)
         )
-        for c in channels:
-            self._counts[c] += rows
-        self._messages += rows * width
+        self._chunk_index.append(record(Opcode.CHUNK_INDEX, body_))
+        self._messages += count
         self._start = start if self._start is None else min(self._start, start)
         self._end = max(self._end, end)
 
     def finish(self) -> None:
         """Write DataEnd, the summary section and the Footer (the stream stays open)."""
-        self._write(DataEnd(data_section_crc=0))
+        self._write(record(Opcode.DATA_END, struct.pack("<I", self._crc)))
+        self._in_data = False
         summary_start = self._pos
-        stats = Statistics(
-            attachment_count=0,
-            channel_count=len(self._channels),
-            channel_message_counts=dict(self._counts),
-            chunk_count=len(self._chunk_index),
-            message_count=self._messages,
-            message_end_time=self._end,
-            message_start_time=self._start or 0,
-            metadata_count=len(self._metadata_index),
-            schema_count=len(self._schemas),
-        )
-        groups: list[tuple[Opcode, Sequence[McapRecord]]] = [
-            (Opcode.SCHEMA, self._schemas),
-            (Opcode.CHANNEL, self._channels),
-            (Opcode.STATISTICS, [stats]),
+        counts = b"".join(struct.pack("<HQ", c, n) for c, n in sorted(self._counts.items()))
+        stats = struct.pack(
+            "<QHIIIIQQ",
+            self._messages,
+            len(self._schemas),
+            len(self._channel_ids),
+            0,
+            len(self._metadata_index),
+            len(self._chunk_index),
+            self._start or 0,
+            self._end,
+        ) + struct.pack("<I", len(counts)) + counts
+        groups: list[tuple[int, Sequence[bytes]]] = [
+            (Opcode.SCHEMA, self._schema_records),
+            (Opcode.CHANNEL, self._channel_records),
+            (Opcode.STATISTICS, [record(Opcode.STATISTICS, stats)]),
             (Opcode.METADATA_INDEX, self._metadata_index),
             (Opcode.CHUNK_INDEX, self._chunk_index),
         ]
-        offsets = []
+        summary = bytearray()
+        offsets = bytearray()
         for opcode, records in groups:
             if not records:
                 continue
-            group_start = self._pos
+            group_start = summary_start + len(summary)
             for r in records:
-                self._write(r)
-            offsets.append(
-                SummaryOffset(
-                    group_opcode=opcode,
-                    group_start=group_start,
-                    group_length=self._pos - group_start,
-                )
-            )
-        offset_start = self._pos
-        for o in offsets:
-            self._write(o)
-        self._write(
-            Footer(summary_start=summary_start, summary_offset_start=offset_start, summary_crc=0)
-        )
-        self._write_raw(MAGIC)
+                summary += r
+            length = summary_start + len(summary) - group_start
+            body = struct.pack("<BQQ", opcode, group_start, length)
+            offsets += record(Opcode.SUMMARY_OFFSET, body)
+        summary += offsets
+        offset_start = summary_start + len(summary) - len(offsets)
+        footer_head = RECORD.pack(Opcode.FOOTER, 20)
+        footer_head += struct.pack("<QQ", summary_start, offset_start)
+        crc = zlib.crc32(footer_head, zlib.crc32(summary))
+        self._write(bytes(summary))
+        self._write(footer_head + struct.pack("<I", crc))
+        self._write(MAGIC)
 
 
-__all__ = ["BlockWriter"]
+__all__ = ["CHUNK_BYTES", "CHUNK_STEPS", "BlockWriter"]

@@ -11,7 +11,7 @@ import numpy as np
 import pyarrow as pa
 
 from ..contract import INPUT_RE, OUTPUT_RE, TRUTH_RE
-from ._batches import batch_arrays, frame_to_batch
+from ._batches import batch_arrays
 from ._detect import open_log
 
 
@@ -108,6 +108,10 @@ class LogSummary:
         The file metadata.
     salvaged : int or None
         Messages recovered from a cut MCAP (``salvage=True``), else None.
+    other_topics : list of dict
+        An MCAP's channels outside the contract (camera, scene, tf, ...), which
+        analysis ignores: ``topic``, ``schema``, ``schema_encoding``,
+        ``message_encoding``, ``messages`` (count).
     """
 
     source: str
@@ -120,6 +124,7 @@ class LogSummary:
     columns: list[ColumnSummary] = field(default_factory=list)
     metadata: dict[str, str] = field(default_factory=dict)
     salvaged: int | None = None
+    other_topics: list[dict[str, Any]] = field(default_factory=list)
 
     @property
     def duration_s(self) -> float | None:
@@ -147,6 +152,7 @@ class LogSummary:
             "columns": [c.to_dict() for c in self.columns],
             "metadata": dict(self.metadata),
             "salvaged_messages": self.salvaged,
+            "other_topics": [dict(t) for t in self.other_topics],
         }
 
 
@@ -194,12 +200,13 @@ def summarize(
             batches = parquet.iter_batches(source, stream, columns, chunk_rows)
         else:
             reader = _mcap_reader.McapLogReader(source, stream, columns, salvage)
-            batches = (frame_to_batch(f) for f in reader.chunks(chunk_rows))
+            batches = reader.checked_batches(chunk_rows)
         for batch in batches:
             _fold(out, batch, spans, episodes)
         if reader is not None:
             out.metadata = dict(reader.metadata)
             out.salvaged = reader.salvaged
+            out.other_topics = reader.other_topics()
     out.episodes = len(episodes)
     if spans:
         out.duration_ns = sum(last - first for first, last in spans.values())

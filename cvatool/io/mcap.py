@@ -1,29 +1,44 @@
 """The MCAP form of a log (``docs/contract.md`` section 2): its layout, and writing it.
 
-Writing: one JSON message per channel and time step (``/cmd``, ``/obs/<agent>``,
-``/reward``), each with an ``episode`` field and the step's ``log_time``
-(``timestamp``, or ``step * 100 ms`` when the log has none), in zstd chunks;
-``sequence`` is the row number.  Two Metadata records come first: ``cvatool``
-holds :attr:`Log.metadata` (with ``cvatool.contract``, as in Parquet),
-``cvatool.mcap`` the column order and whether the timestamps were
-synthesized, so that reading gives back exactly the table.
+Writing: JSON messages on one channel per stream (``/cmd``, ``/obs/<agent>``,
+``/reward``, ``/truth/<object>``), each with an ``episode`` field and the
+step's ``log_time`` (``timestamp``, or ``step * 100 ms`` when the log has
+none), ``sequence`` the row number.  A step writes no message on a channel
+whose fields are all not observed (NaN) at that step, except that every step
+keeps at least one message, so that the row exists; a reader fills the
+missing fields with "not observed", which is what they were.
 
-Reading (streamed, with salvage) is in :mod:`cvatool.io._mcap_reader`: a row
-is the run of consecutive messages sharing ``log_time`` and ``episode`` in
-which no topic repeats, so files from other writers that follow the contract
-read too.
+Two Metadata records come first: ``cvatool`` holds :attr:`Log.metadata`
+(with ``cvatool.contract``, as in Parquet), ``cvatool.mcap`` the column order
+and whether the timestamps were synthesized, so that reading gives back
+exactly the table.  The file is indexed (see :mod:`cvatool.io._mcap_writer`):
+chunks of at most :data:`CHUNK_STEPS` steps, each with its message indexes,
+and a full summary, so that Foxglove (``@mcap/core``) and the ``mcap``
+package's seeking reader read every message.
+
+Other channels (camera images, scene annotations, transforms) are added with
+:class:`ExtraChannel`: their own schema, encoding and one optional message per
+step.  cvatool's reader lists them and ignores them.
+
+Reading (streamed, ordered by log time, with salvage) is in
+:mod:`cvatool.io._mcap_reader`.
 """
 
 from __future__ import annotations
 
+import functools
 import json
-from collections.abc import Sequence
-from typing import IO, TYPE_CHECKING, Any
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import IO, Any
 
 import numpy as np
+import pyarrow as pa
 
+from .. import __version__
 from ..contract import (
     CONTRACT_VERSION,
+    FLAG_COLUMNS,
     NAME_RE,
     TRUTH_RE,
     Log,
@@ -32,10 +47,10 @@ from ..contract import (
     input_columns,
 )
 from ..errors import LogError
-from ._mcap_writer import BlockWriter
-
-if TYPE_CHECKING:
-    import pandas as pd
+from . import _mcap_build as build
+from ._mcap_build import Plan
+from ._mcap_writer import CHUNK_BYTES, CHUNK_STEPS, BlockWriter
+from ._threads import pool
 
 META_NAME = "cvatool"
 """Name of the Metadata record holding :attr:`Log.metadata`."""
@@ -46,18 +61,36 @@ SALVAGED_KEY = "cvatool.salvaged_messages"
 STEP_NS = 100_000_000
 """Synthesized log_time step (ns) for a log without timestamps."""
 JSON_SCHEMA = "https://json-schema.org/draft/2020-12/schema"
-CHUNK_ROWS = 4096
-"""Rows per MCAP chunk (a cut loses at most the chunk it falls in)."""
+BLOCK_ROWS = 64 * CHUNK_STEPS
+"""Rows turned into messages at a time (memory stays bounded by a block)."""
+REWARD_FIELDS = ("reward", "done", "truncated")
+"""The fields of ``/reward``, in column order."""
+
+__all__ = [
+    "CHUNK_BYTES",
+    "CHUNK_STEPS",
+    "LAYOUT_NAME",
+    "META_NAME",
+    "SALVAGED_KEY",
+    "ExtraChannel",
+    "channel_schema",
+    "topic_prefix",
+    "write",
+]
 
 
 def topic_prefix(topic: str) -> str | None:
-    """The column prefix of a contract topic (``/cmd`` -> ``u.``), ``""`` for ``/reward``."""
+    """The column prefix of a contract topic (``/cmd`` -> ``u.``), ``""`` for ``/reward``.
+
+    None for a topic that is not part of the contract (the reader ignores it).
+    """
     if topic == "/cmd":
         return "u."
     if topic == "/reward":
         return ""
-    if topic.startswith("/obs/") and NAME_RE.match(topic[5:]):
-        return f"y.{topic[5:]}."
+    for head, prefix in (("/obs/", "y."), ("/truth/", "truth.")):
+        if topic.startswith(head) and NAME_RE.match(topic[len(head) :]):
+            return f"{prefix}{topic[len(head):]}."
     return None
 
 
@@ -65,23 +98,83 @@ def channel_schema(topic: str, fields: Sequence[str]) -> dict[str, Any]:
     """The JSON Schema of one channel's messages, listing its fields in column order."""
     props: dict[str, Any] = {"episode": {"type": "integer"}}
     for f in fields:
-        if f == "done":
+        if topic == "/reward" and f in FLAG_COLUMNS:
             props[f] = {"type": "boolean"}
         else:
             props[f] = {"type": ["number", "null"]}
+    flags = [f for f in fields if topic == "/reward" and f in FLAG_COLUMNS]
     return {
         "$schema": JSON_SCHEMA,
         "title": f"cvatool {topic}",
         "type": "object",
         "properties": props,
-        "required": ["episode", *(["done"] if "done" in fields else [])],
+        "required": ["episode", *flags],
         "additionalProperties": False,
     }
 
 
-def _channels(table: pd.DataFrame) -> list[tuple[str, str, list[tuple[str, str]]]]:
-    """(topic, schema name, [(field, column)]) for every channel of ``table``."""
-    cols = list(table.columns)
+@dataclass(frozen=True)
+class ExtraChannel:
+    """A channel beyond the contract's, written beside a log's own (e.g. Foxglove topics).
+
+    Each step (row) of the log gets at most one message on the channel, at the
+    step's log time.  cvatool's reader lists such topics and ignores them.
+
+    Attributes
+    ----------
+    topic : str
+        E.g. ``/camera/learner``, ``/scene``, ``/tf``; not a contract topic
+        (``/cmd``, ``/reward``, ``/obs/*``, ``/truth/*``).
+    schema_name : str
+        E.g. ``foxglove.CompressedImage``, the name Foxglove recognises.
+    schema_data : bytes
+        The schema itself (for ``jsonschema``, the JSON Schema document).
+    messages : sequence of (bytes or None), or callable
+        One entry per row, ``None`` for no message at that step; or a function
+        ``messages(start, stop)`` returning the entries of rows
+        ``start .. stop - 1`` (called block by block, in order, so messages
+        can be rendered as they are written).
+    schema_encoding : str, default "jsonschema"
+    message_encoding : str, default "json"
+
+    Examples
+    --------
+    >>> import json
+    >>> def scene(start, stop):
+    ...     return [json.dumps({"step": i}).encode() for i in range(start, stop)]
+    >>> extra = ExtraChannel("/scene", "foxglove.SceneUpdate", b"{}", messages=scene)
+    >>> extra.block(0, 2, "x").to_pylist()
+    [b'{"step": 0}', b'{"step": 1}']
+    """
+
+    topic: str
+    schema_name: str
+    schema_data: bytes
+    messages: Sequence[bytes | None] | Callable[[int, int], Sequence[bytes | None]]
+    schema_encoding: str = "jsonschema"
+    message_encoding: str = "json"
+
+    def block(self, start: int, stop: int, path: str) -> pa.Array:
+        """The messages of rows ``start .. stop - 1`` as a binary array (null = none)."""
+        if callable(self.messages):
+            got = self.messages(start, stop)
+        else:
+            got = self.messages[start:stop]
+        entries = list(got)
+        if not all(m is None or isinstance(m, bytes | bytearray | memoryview) for m in entries):
+            raise ValueError(f"{self.topic}: messages must be bytes or None")
+        arr = pa.array(entries, type=pa.binary())
+        if len(arr) != stop - start:
+            raise ValueError(
+                f"{self.topic}: got {len(arr)} messages for rows {start}..{stop - 1}, "
+                "expected one entry (bytes or None) per row"
+            )
+        return arr
+
+
+def _channels(columns: Sequence[str]) -> list[tuple[str, str, list[tuple[str, str]]]]:
+    """(topic, schema name, [(field, column)]) for every contract channel of a table."""
+    cols = list(columns)
     out = []
     inputs = input_columns(cols)
     if inputs:
@@ -89,60 +182,67 @@ def _channels(table: pd.DataFrame) -> list[tuple[str, str, list[tuple[str, str]]
     for agent in agent_names(cols):
         fields = [(c.split(".", 2)[2], c) for c in agent_columns(cols, agent)]
         out.append((f"/obs/{agent}", f"cvatool.Observation.{agent}", fields))
-    rew: list[tuple[str, str]] = [(c, c) for c in ("reward", "done") if c in cols]
+    rew = [(c, c) for c in REWARD_FIELDS if c in cols]
     if rew:
         out.append(("/reward", "cvatool.Reward", rew))
+    objects: dict[str, list[tuple[str, str]]] = {}
+    for c in cols:
+        m = TRUTH_RE.match(c)
+        if m:
+            objects.setdefault(m.group(1), []).append((m.group(2), c))
+    for obj, fields in objects.items():
+        out.append((f"/truth/{obj}", f"cvatool.Truth.{obj}", fields))
     return out
 
 
-def _text(path: str, name: str, values: np.ndarray) -> np.ndarray:
-    """JSON text of a column's values as an object array of str.
+def write(
+    log: Log,
+    stream: IO[bytes],
+    path: str = "<stream>",
+    extra_channels: Sequence[ExtraChannel] = (),
+    *,
+    chunk_steps: int = CHUNK_STEPS,
+    chunk_bytes: int = CHUNK_BYTES,
+) -> None:
+    """Write ``log`` (already conformed) as an indexed MCAP file to a binary stream.
 
-    Shortest round-trip floats (``repr``), NaN as ``null``, bools as
-    ``true``/``false``.
-    """
-    out = np.empty(len(values), dtype=object)
-    if values.dtype == bool:
-        out[:] = np.where(values, "true", "false").tolist()
-        return out
-    if values.dtype.kind in "iu":
-        out[:] = list(map(str, values.tolist()))
-        return out
-    if np.isinf(values).any():
-        raise LogError(path, f"column {name!r} has infinite values (JSON has no infinity)")
-    out[:] = list(map(float.__repr__, values.tolist()))
-    out[np.isnan(values)] = "null"
-    return out
-
-
-def _messages(parts: list[str], texts: list[np.ndarray]) -> list[bytes]:
-    """Join ``parts[0] + texts[0] + parts[1] + ... + parts[-1]`` row by row, as UTF-8."""
-    acc = parts[0] + texts[0]
-    for part, text in zip(parts[1:-1], texts[1:], strict=True):
-        acc = acc + part + text
-    acc = acc + parts[-1]
-    return "\n".join(acc.tolist()).encode().split(b"\n")
-
-
-def write(log: Log, stream: IO[bytes], path: str = "<stream>") -> None:
-    """Write ``log`` (already conformed) as MCAP to a binary stream.
+    Parameters
+    ----------
+    log : Log
+        A conformed contract log.
+    stream : binary file object
+        Where to write (need not be seekable).
+    path : str
+        The target, for messages.
+    extra_channels : sequence of ExtraChannel
+        Channels written beside the contract's, e.g. Foxglove topics.
+    chunk_steps, chunk_bytes : int
+        Chunk limits: a cut at any byte loses at most ``chunk_steps`` steps
+        (or ``chunk_bytes`` of records) of what was written before it.
 
     Raises
     ------
     LogError
-        Negative timestamps, infinite values, a ``u.episode`` column
-        (which would clash with the messages' ``episode`` field), or
-        ``truth.*`` / ``truncated`` columns, which this form does not carry yet
-        (refused rather than dropped, so that a conversion never loses data).
+        Negative timestamps, infinite values, or a column named ``episode``
+        inside a channel (it would clash with the messages' ``episode`` field).
+    ValueError
+        An extra channel on a contract topic, two channels on one topic, or
+        messages that are not one ``bytes``/``None`` entry per row.
     """
     table = log.table
-    extra = [c for c in table.columns if c == "truncated" or TRUTH_RE.match(c)]
-    if extra:
-        shown = ", ".join(extra[:3]) + (", ..." if len(extra) > 3 else "")
-        raise LogError(path, f"the MCAP form does not carry columns {shown} yet; "
-                             "write Parquet (.parquet) to keep them")
-    if "u.episode" in table.columns:
-        raise LogError(path, "column 'u.episode' clashes with the MCAP 'episode' field")
+    columns = [str(c) for c in table.columns]
+    plan_spec = _channels(columns)
+    for _, _, fields in plan_spec:
+        for field, col in fields:
+            if field == "episode":
+                raise LogError(path, f"column {col!r} clashes with the MCAP 'episode' field")
+    topics = {t for t, _, _ in plan_spec}
+    for extra in extra_channels:
+        if topic_prefix(extra.topic) is not None:
+            raise ValueError(f"extra channel {extra.topic!r} is a contract topic")
+        if extra.topic in topics:
+            raise ValueError(f"two channels on topic {extra.topic!r}")
+        topics.add(extra.topic)
     n = len(table)
     synthesized = "timestamp" not in table.columns
     if synthesized:
@@ -152,28 +252,48 @@ def write(log: Log, stream: IO[bytes], path: str = "<stream>") -> None:
         if n and times.min() < 0:
             raise LogError(path, "negative timestamps cannot be MCAP log times")
     episode = table["episode"].to_numpy(dtype=np.int64)
-    writer = BlockWriter(stream, library="cvatool")
+    writer = BlockWriter(
+        stream, library=f"cvatool {__version__}", chunk_steps=chunk_steps, chunk_bytes=chunk_bytes
+    )
     writer.add_metadata(META_NAME, {"cvatool.contract": CONTRACT_VERSION, **log.metadata})
     writer.add_metadata(
         LAYOUT_NAME,
         {
-            "columns": json.dumps(list(table.columns)),
+            "columns": json.dumps(columns),
             "timestamps": "synthesized" if synthesized else "log_time",
         },
     )
-    plan = []
-    for topic, schema_name, fields in _channels(table):
+    plans: list[Plan] = []
+    for topic, schema_name, fields in plan_spec:
         schema = channel_schema(topic, [f for f, _ in fields])
         cid = writer.add_channel(topic, schema_name, json.dumps(schema).encode())
-        parts = ['{"episode":'] + [f',"{f}":' for f, _ in fields] + ["}"]
-        names = [c for _, c in fields]
-        plan.append((cid, parts, names, [table[c].to_numpy() for c in names]))
-    for start in range(0, n, CHUNK_ROWS):
-        stop = min(start + CHUNK_ROWS, n)
-        ep_text = _text(path, "episode", episode[start:stop])
-        datas = []
-        for _, parts, names, arrays in plan:
-            texts = [_text(path, c, a[start:stop]) for c, a in zip(names, arrays, strict=True)]
-            datas.append(_messages(parts, [ep_text, *texts]))
-        writer.add_block([p[0] for p in plan], times[start:stop], start, datas)
+        plans.append(Plan(cid, fields))
+    extra_ids = [
+        writer.add_channel(
+            e.topic,
+            e.schema_name,
+            e.schema_data,
+            schema_encoding=e.schema_encoding,
+            message_encoding=e.message_encoding,
+        )
+        for e in extra_channels
+    ]
+    arrays = {c: table[c].to_numpy() for c in columns}
+    step = max(chunk_steps, 1) * 64
+    for start in range(0, n, step):
+        stop = min(start + step, n)
+        block = {c: a[start:stop] for c, a in arrays.items()}
+        present = build.present(plans, block, stop - start)
+        # channel by channel, two at a time (Arrow's casts and joins let go of the GIL)
+        make = functools.partial(build.payloads, path, block=block, episode=episode[start:stop])
+        runner = pool().map if len(plans) > 1 else map
+        payloads = list(runner(make, plans, present))
+        for extra in extra_channels:
+            arr = extra.block(start, stop, path)
+            keep = np.asarray(arr.is_valid())
+            payloads.append(arr if keep.all() else arr.filter(pa.array(keep)))
+            present.append(keep)
+        build.write_block(
+            writer, [p.cid for p in plans] + extra_ids, payloads, present, times, start, stop
+        )
     writer.finish()

@@ -135,7 +135,7 @@ def run(task: str = "explore", opponent: str | None = None, episodes: int = 1,
         ``progress(done, total)`` after each batch step.
     truth : bool
         Add the ground-truth columns and ``truncated`` (docs/contract.md, section 1); False
-        leaves them out (the MCAP form does not carry them yet).
+        leaves them out.
     opponent_policy : PolicyFactory, optional
         What makes the policy of a ``policy:PATH`` opponent.
 

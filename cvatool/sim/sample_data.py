@@ -9,9 +9,10 @@ Usage::
 (:data:`STRATEGIES`), :data:`EPISODES` episodes of :data:`STEPS` steps each
 (10 000 steps in all) with the default settings and seed :data:`SEED`, as
 ``explore_<strategy>.mcap``, plus ``explore_random.parquet`` (the same log as
-Parquet, with the ground-truth columns ``truth.*`` and ``truncated`` that the
-MCAP form does not carry yet).  The program prints, per log, the fraction of steps in which each
-object is in full view (every feature of it observed).
+Parquet, with the ground-truth columns ``truth.*`` and ``truncated``, which the
+MCAP samples leave out to stay small).  The program prints, per log, the
+fraction of steps in which each object is in full view (every feature of it
+observed).
 """
 
 from __future__ import annotations
@@ -38,7 +39,8 @@ def sample_log(strategy: str, truth: bool = False) -> Log:
     """The sample ``explore`` log of one opponent strategy.
 
     ``truth`` adds the ground-truth columns and ``truncated`` (the Parquet
-    sample has them; the MCAP form does not carry them yet).
+    sample has them; the MCAP samples leave them out, which keeps them a
+    third of the size).
     """
     return run("explore", strategy, episodes=EPISODES, steps=STEPS, seed=SEED, truth=truth)
 

@@ -1,0 +1,163 @@
+"""Building a block of rows' MCAP records with Arrow (the writer's inner loop).
+
+Per contract channel, the rows that get a message (some field observed),
+their JSON text (Arrow's shortest round-trip float cast, ``-0.0`` kept; small
+integers by table lookup) joined with the channel's key template; then every
+message's 31-byte record header with numpy, and the records in step order,
+handed to :class:`~cvatool.io._mcap_writer.BlockWriter`.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
+
+from ..contract import FLAG_COLUMNS
+from ..errors import LogError
+from ._mcap_records import MESSAGE, MESSAGE_FIXED
+from ._mcap_writer import BlockWriter
+
+
+@dataclass
+class Plan:
+    """One contract channel: its id and the (field, column) pairs it carries."""
+
+    cid: int
+    fields: list[tuple[str, str]]
+
+
+_SMALL = 1024
+
+
+@functools.cache
+def _small_text() -> pa.Array:
+    """The text of every integer in -1024..1024 (commands, rewards, episodes are mostly such)."""
+    return pa.array([str(i) for i in range(-_SMALL, _SMALL + 1)])
+
+
+def _int_text(values: np.ndarray) -> pa.Array:
+    """JSON text of int64 values (a table lookup when they are all small)."""
+    if len(values) and -_SMALL <= values.min() and values.max() <= _SMALL:
+        return _small_text().take(pa.array(values + _SMALL))
+    return pc.cast(pa.array(values), pa.string())
+
+
+def _float_text(path: str, name: str, values: np.ndarray) -> pa.Array:
+    """JSON numbers of a float column: shortest round trip, null where NaN."""
+    values = np.asarray(values, dtype=np.float64)
+    if np.isinf(values).any():
+        raise LogError(path, f"column {name!r} has infinite values (JSON has no infinity)")
+    small = np.abs(values) <= _SMALL
+    whole = small & (values == np.rint(values))
+    if whole.all():  # the same text as the cast ("1", "-1", "0"), by lookup
+        text = _small_text().take(pa.array(values.astype(np.int64) + _SMALL))
+    else:
+        text = pc.cast(pa.array(values, from_pandas=True), pa.string())
+    negzero = (values == 0) & np.signbit(values)
+    if negzero.any():  # Arrow writes -0.0 as "-0", which JSON readers take for the integer 0
+        text = pc.if_else(pa.array(negzero), pa.scalar("-0.0"), text)
+    return text
+
+
+def _messages(parts: list[str], texts: list[pa.Array]) -> pa.Array:
+    """``parts[0] + texts[0] + parts[1] + ... + parts[-1]`` row by row (null text = ``null``)."""
+    args: list[Any] = []
+    for part, text in zip(parts, texts, strict=False):
+        args += [pa.scalar(part), text]
+    args += [pa.scalar(parts[-1]), pa.scalar("")]
+    out = pc.binary_join_element_wise(*args, null_handling="replace", null_replacement="null")
+    return out.cast(pa.binary())  # a view: same layout
+
+
+def present(plans: list[Plan], block: dict[str, np.ndarray], rows: int) -> list[np.ndarray]:
+    """Per contract channel, the rows that get a message: those with some field observed.
+
+    A flag (``done``) is always observed.  A row with no message at all keeps
+    the first channel's, so that it exists in the file.
+    """
+    present = []
+    for plan in plans:
+        empty = np.ones(rows, dtype=bool)
+        for _, col in plan.fields:
+            if col in FLAG_COLUMNS:
+                empty[:] = False
+                break
+            empty &= np.isnan(block[col])
+        present.append(~empty)
+    if plans:
+        present[0] = present[0] | ~np.logical_or.reduce(present, axis=0)
+    return present
+
+
+def payloads(
+    path: str, plan: Plan, keep: np.ndarray, *, block: dict[str, np.ndarray], episode: np.ndarray
+) -> pa.Array:
+    """The JSON messages of one channel at the rows ``keep`` of a block."""
+    idx = None if keep.all() else np.flatnonzero(keep)
+
+    def pick(values: np.ndarray) -> np.ndarray:
+        return values if idx is None else values[idx]
+
+    texts = [_int_text(pick(episode))]
+    for _, col in plan.fields:
+        values = pick(block[col])
+        if col in FLAG_COLUMNS:
+            texts.append(pc.if_else(pa.array(values, type=pa.bool_()), "true", "false"))
+        else:
+            texts.append(_float_text(path, col, values))
+    parts = ['{"episode":'] + [f',"{f}":' for f, _ in plan.fields] + ["}"]
+    return _messages(parts, texts)
+
+
+def write_block(
+    writer: BlockWriter,
+    ids: list[int],
+    payloads: list[pa.Array],
+    present: list[np.ndarray],
+    times: np.ndarray,
+    start: int,
+    stop: int,
+) -> None:
+    """Turn a block's messages (channel by channel, present rows only) into records; write them."""
+    width = len(ids)
+    rows = [np.flatnonzero(p) for p in present]
+    keys = np.concatenate([r * width + j for j, r in enumerate(rows)])
+    order = np.argsort(keys, kind="stable")
+    if sum(p.nbytes for p in payloads) > 1 << 30:  # beyond 32-bit offsets: large_binary
+        payloads = [p.cast(pa.large_binary()) for p in payloads]
+    data = pa.concat_arrays(payloads).take(pa.array(order))
+    large = data.type == pa.large_binary()
+    width_t = np.int64 if large else np.int32
+    keys = keys[order]
+    row = keys // width
+    count = len(keys)
+    offsets = _offsets(data, width_t)
+    head = np.zeros(count, dtype=MESSAGE)
+    head["opcode"] = 5
+    head["length"] = np.diff(offsets) + MESSAGE_FIXED
+    channel = np.asarray(ids, dtype=np.uint16)[keys % width]
+    head["channel"] = channel
+    head["sequence"] = ((row + start) & 0xFFFFFFFF).astype(np.uint32)
+    log_time = times[start:stop][row].astype(np.uint64)
+    head["log_time"] = log_time
+    head["publish_time"] = log_time
+    head_offsets = pa.py_buffer(np.arange(count + 1, dtype=width_t) * MESSAGE.itemsize)
+    heads = pa.Array.from_buffers(data.type, count, [None, head_offsets, pa.py_buffer(head)])
+    recs = pc.binary_join_element_wise(heads, data, pa.scalar(b"", data.type))
+    rec_offsets = _offsets(recs, width_t)
+    step_starts = np.searchsorted(row, np.arange(stop - start + 1), side="left")
+    writer.add_steps(recs.buffers()[2], rec_offsets, channel, log_time, step_starts)
+
+
+def _offsets(arr: pa.Array, width: type) -> np.ndarray:
+    """The value offsets of a (large_)binary array, as numpy."""
+    raw: np.ndarray = np.frombuffer(arr.buffers()[1], dtype=width)
+    return raw[arr.offset : arr.offset + len(arr) + 1]
+
+
+__all__ = ["Plan", "payloads", "present", "write_block"]

@@ -1,0 +1,146 @@
+"""Foxglove's reader, ``@mcap/core`` (McapIndexedReader) under node, reads cvatool's MCAP files.
+
+The test installs ``@mcap/core`` and ``@mcap/support`` (its zstd decoder)
+with npm into a cache folder (pytest's cache, else a temporary folder) and
+skips when node or npm is missing or the registry cannot be reached.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from cvatool import io
+from cvatool.contract import Log
+
+PACKAGES = ["@mcap/core@2", "@mcap/support@1"]
+
+SCRIPT = r"""
+const fs = require("fs/promises");
+const { McapIndexedReader } = require("@mcap/core");
+const { loadDecompressHandlers } = require("@mcap/support");
+
+async function main() {
+  const [path, start, end] = process.argv.slice(2);
+  const fh = await fs.open(path, "r");
+  const size = (await fh.stat()).size;
+  const readable = {
+    size: async () => BigInt(size),
+    read: async (offset, length) => {
+      const buf = Buffer.alloc(Number(length));
+      await fh.read(buf, 0, Number(length), Number(offset));
+      return new Uint8Array(buf.buffer, buf.byteOffset, buf.byteLength);
+    },
+  };
+  const reader = await McapIndexedReader.Initialize({
+    readable,
+    decompressHandlers: await loadDecompressHandlers(),
+  });
+  const dump = async (args) => {
+    const out = [];
+    for await (const m of reader.readMessages(args)) {
+      const channel = reader.channelsById.get(m.channelId);
+      const schema = reader.schemasById.get(channel.schemaId);
+      out.push([channel.topic, schema.name, m.logTime.toString(), Buffer.from(m.data).toString()]);
+    }
+    return out;
+  };
+  const all = await dump({ validateCrcs: true });
+  const range = await dump({ startTime: BigInt(start), endTime: BigInt(end), validateCrcs: true });
+  const topics = await dump({ topics: ["/obs/ball"] });
+  process.stdout.write(JSON.stringify({ all, range, topics }));
+  await fh.close();
+}
+main().catch((err) => { console.error(String(err)); process.exit(1); });
+"""
+
+
+@pytest.fixture(scope="module")
+def node_modules(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A folder with @mcap/core installed (installed once, then cached)."""
+    if shutil.which("node") is None or shutil.which("npm") is None:
+        pytest.skip("node or npm is not installed")
+    cache = getattr(request.config, "cache", None)
+    folder = cache.mkdir("npm-mcap") if cache is not None else tmp_path_factory.mktemp("npm")
+    if not (folder / "node_modules" / "@mcap" / "core").is_dir():
+        try:
+            done = subprocess.run(
+                ["npm", "install", "--prefix", str(folder), "--no-audit", "--no-fund",
+                 "--no-save", "--loglevel=error", *PACKAGES],
+                capture_output=True, text=True, timeout=300,
+            )
+        except subprocess.TimeoutExpired:
+            pytest.skip("npm install timed out (registry unreachable?)")
+        if done.returncode != 0:
+            pytest.skip(f"npm install failed (registry unreachable?): {done.stderr.strip()[-200:]}")
+    (folder / "read.js").write_text(SCRIPT)
+    return folder
+
+
+def _node(folder: Path, path: Path, start: int, end: int) -> dict[str, list[list[str]]]:
+    done = subprocess.run(
+        ["node", str(folder / "read.js"), str(path), str(start), str(end)],
+        capture_output=True, text=True, timeout=120,
+        env={**os.environ, "NODE_PATH": str(folder / "node_modules")},
+        cwd=folder,
+    )
+    assert done.returncode == 0, done.stderr
+    out: dict[str, list[list[str]]] = json.loads(done.stdout)
+    return out
+
+
+def test_foxglove_reads_every_message_and_time_ranges(
+    tmp_path: Path, make_log, node_modules: Path
+) -> None:
+    log = make_log(rows=800, episodes=3)  # timestamps restart in each episode
+    t = log.table.copy()
+    t["truth.ball.x"] = np.linspace(0, 1, len(t))
+    log = Log(table=t, metadata=log.metadata)
+    scene = io.ExtraChannel(
+        "/scene", "foxglove.SceneUpdate", b'{"type": "object"}',
+        [json.dumps({"step": i}).encode() if i % 4 == 0 else None for i in range(len(t))],
+    )
+    path = tmp_path / "x.mcap"
+    io.write_log(log, path, extra_channels=[scene])
+    ts = t["timestamp"].to_numpy()
+    lo, hi = int(ts[50]), int(ts[150])  # inclusive in @mcap/core; times recur in each episode
+    got = _node(node_modules, path, lo, hi)
+
+    # what the table says the file holds, message by message
+    want: list[list[Any]] = []
+    for i in range(len(t)):
+        row, ep, lt = t.iloc[i], int(t["episode"].iloc[i]), str(int(ts[i]))
+        cmd = {"episode": ep, "v": float(row["u.v"]), "phi": float(row["u.phi"])}
+        want.append(["/cmd", "cvatool.Command", lt, cmd])
+        ball = {k: None if np.isnan(row[f"y.ball.{k}"]) else float(row[f"y.ball.{k}"])
+                for k in ("xc", "yc")}
+        if any(v is not None for v in ball.values()):
+            want.append(["/obs/ball", "cvatool.Observation.ball", lt, {"episode": ep, **ball}])
+        reward = {"episode": ep, "reward": float(row["reward"]), "done": bool(row["done"])}
+        want.append(["/reward", "cvatool.Reward", lt, reward])
+        truth = {"episode": ep, "x": float(row["truth.ball.x"])}
+        want.append(["/truth/ball", "cvatool.Truth.ball", lt, truth])
+        if i % 4 == 0:
+            want.append(["/scene", "foxglove.SceneUpdate", lt, {"step": float(i)}])
+
+    def decoded(rows: list[list[Any]]) -> list[tuple[str, str, int, str]]:
+        return sorted(
+            (topic, schema, int(lt), json.dumps(json.loads(data, parse_int=float), sort_keys=True))
+            for topic, schema, lt, data in rows
+        )
+
+    expect: list[list[Any]] = [[a, b, c, json.dumps(d)] for a, b, c, d in want]
+    assert decoded(got["all"]) == decoded(expect)
+    assert [int(m[2]) for m in got["all"]] == sorted(int(m[2]) for m in got["all"])
+    in_range = [m for m in expect if lo <= int(m[2]) <= hi]
+    assert len(in_range) > 0 and decoded(got["range"]) == decoded(in_range)
+    assert decoded(got["topics"]) == decoded([m for m in expect if m[0] == "/obs/ball"])
+    assert pd.Series([m[0] for m in got["all"]]).value_counts()["/cmd"] == len(t)
