@@ -19,12 +19,14 @@ __all__ = [
     "IdentificationError",
     "InvalidActionError",
     "LogError",
+    "MappingError",
     "ModelError",
     "NotFittedError",
     "OptionError",
     "PrototypeError",
     "SettingsError",
     "SingularCovarianceError",
+    "UnmappedLogError",
 ]
 
 
@@ -155,3 +157,11 @@ class PrototypeError(CvatoolError, ValueError):
 
 class InvalidActionError(CvatoolError, ValueError):
     """An action is not one of the 7 (for example the command ``(v, phi) = (0, 1)``)."""
+
+
+class UnmappedLogError(LogError):
+    """A foreign log (a ROS bag, another writer's MCAP) was read without a column mapping."""
+
+
+class MappingError(CvatoolError, ValueError):
+    """A column mapping (COLUMN=TOPIC:FIELD pairs, or a mapping file) or time option is invalid."""

@@ -158,11 +158,6 @@ BAD: dict[str, tuple[Callable[[Path, Callable[..., Log]], Path], str | Callable[
         lambda d, m: _parquet(d / "z.parquet", pa.table({"u.v": pa.array([], pa.float64())})),
         "empty log (no rows)",
     ),
-    "foreign_mcap": (
-        lambda d, m: shared_path("data", "mcap-conformance", "OneMessage",
-                                 "OneMessage-ch-chx-mx-pad-rch-rsh.mcap"),
-        NOT_CVATOOL + " (channels: example)",
-    ),
 }
 
 
@@ -227,10 +222,32 @@ def _conformance() -> list[Path]:
     return files
 
 
-def test_foreign_mcaps_are_refused_clearly() -> None:
-    ros2 = sorted(shared_path("data", "ros2").glob("*.mcap"))
-    for path in _conformance()[::13] + ros2:
-        result = runner.invoke(app, ["inspect", str(path)])
+def _one_message() -> Path:
+    return shared_path("data", "mcap-conformance", "OneMessage",
+                       "OneMessage-ch-chx-mx-pad-rch-rsh.mcap")  # fmt: skip
+
+
+def test_a_foreign_mcap_is_converted_only_through_a_mapping(tmp_path: Path) -> None:
+    one = _one_message()
+    out = tmp_path / "x.parquet"
+    result = runner.invoke(app, ["convert", str(one), str(out)])
+    problem = (
+        NOT_CVATOOL + " (channels: example): its topics need a mapping onto columns; give --map "
+        f"COLUMN=TOPIC:FIELD (list the fields: cvatool inspect --fields {one})"
+    )
+    _one_error_line(result, one, problem)
+    assert not out.exists()
+    result = runner.invoke(app, ["inspect", "--json", str(one)])  # its topics, instead
+    assert result.exit_code == 0, result.output
+    doc = json.loads(result.stdout)
+    assert [(t["topic"], t["count"]) for t in doc["topics"]] == [("example", 1)]
+
+
+def test_foreign_mcaps_are_refused_clearly(tmp_path: Path) -> None:
+    out = tmp_path / "out.parquet"
+    for path in _conformance()[::13]:
+        result = runner.invoke(app, ["convert", str(path), str(out)])
+        assert not out.exists()
         assert result.exit_code == 1, path
         assert result.stderr.startswith(f"cvatool: error: {path}: {NOT_CVATOOL} (channels: ")
         assert result.stderr.count("\n") == 1

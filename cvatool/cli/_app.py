@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING
 
 import typer
 
-from ..errors import CvatoolError, OptionError
+from ..errors import CvatoolError, OptionError, UnmappedLogError
 
 if TYPE_CHECKING:
     from rich.console import Console
@@ -106,6 +106,11 @@ def warning_line(message: str) -> None:
     sys.stderr.flush()
 
 
+def unmapped_hint(path: str) -> str:
+    """What to add to the error of a foreign log read without a mapping: the flags to give."""
+    return f"; give --map COLUMN=TOPIC:FIELD (list the fields: cvatool inspect --fields {path})"
+
+
 @contextmanager
 def reported_errors() -> Iterator[None]:
     """Turn a ``CvatoolError`` into one stderr line and exit 1 (traceback with ``--debug``).
@@ -121,7 +126,8 @@ def reported_errors() -> Iterator[None]:
     except CvatoolError as err:
         if debug_enabled():
             raise
-        error_line(str(err))
+        hint = unmapped_hint(err.path) if isinstance(err, UnmappedLogError) else ""
+        error_line(str(err) + hint)
         raise typer.Exit(1) from None
     except KeyboardInterrupt:
         error_line("interrupted")

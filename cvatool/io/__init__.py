@@ -39,6 +39,7 @@ from ._batches import batch_arrays, batch_matrix
 from ._detect import STDIN, format_for_output, open_log
 from ._json import SCHEMAS, json_safe, load_schema
 from ._model import model_from_dict, model_to_dict, read_model, write_model
+from ._routes import describe_topics, foreign_batches, is_foreign, route, stream_mapped
 from ._select import Selection, column_globs, select, split_globs
 from ._summary import ColumnSummary, LogSummary, summarize
 from ._validate import RowChecker, check_names, conform
@@ -48,6 +49,8 @@ if TYPE_CHECKING:
 
     from ._mcap_reader import McapLogReader
     from .mcap import ExtraChannel
+    from .foreign import LogTopics
+    from .mapping import Mapping
 
 __all__ = [
     "SALVAGED_KEY",
@@ -60,6 +63,8 @@ __all__ = [
     "batch_arrays",
     "batch_matrix",
     "column_globs",
+    "describe",
+    "is_foreign",
     "iter_batches",
     "iter_chunks",
     "json_safe",
@@ -76,6 +81,7 @@ __all__ = [
     "write_json_atomic",
     "write_log",
     "write_log_format",
+    "write_mapped",
     "write_model",
     "write_table",
 ]
@@ -109,7 +115,13 @@ def _salvage_metadata(reader: McapLogReader) -> dict[str, str]:
     return salvage_metadata(reader)
 
 
-def read_log(path: str | Path, columns: Sequence[str] | None = None, salvage: bool = False) -> Log:
+def read_log(
+    path: str | Path,
+    columns: Sequence[str] | None = None,
+    salvage: bool = False,
+    *,
+    mapping: Mapping | None = None,
+) -> Log:
     """Read a Parquet or MCAP log (chosen by content) into a validated :class:`Log`.
 
     Parameters
@@ -124,6 +136,12 @@ def read_log(path: str | Path, columns: Sequence[str] | None = None, salvage: bo
         For a truncated or corrupt MCAP, return what precedes the cut
         instead of raising; the metadata then has :data:`SALVAGED_KEY`
         (the number of messages recovered).  No effect on Parquet.
+    mapping : Mapping, optional
+        For a foreign log (a ROS bag, another writer's MCAP): which message
+        fields fill which columns, and the time grid
+        (:class:`~cvatool.io.mapping.Mapping`); the metadata then has
+        ``cvatool.mapping``.  A foreign log without one raises
+        :class:`~cvatool.errors.UnmappedLogError`.
 
     Returns
     -------
@@ -139,6 +157,12 @@ def read_log(path: str | Path, columns: Sequence[str] | None = None, salvage: bo
         within an episode, or no rows.
     """
     source = str(path)
+    if is_foreign(path, mapping):
+        assert mapping is not None
+        fr, batches = foreign_batches(path, mapping, columns, DEFAULT_CHUNK_ROWS)
+        table = concat_batches(batches)
+        return Log(table=parquet.to_frame(source, table), metadata=fr.metadata(),
+                   source=source)  # fmt: skip
     fmt, stream = open_log(path)
     with stream:
         if fmt == "parquet":
@@ -155,6 +179,8 @@ def iter_batches(
     columns: Sequence[str] | None = None,
     chunk_rows: int = DEFAULT_CHUNK_ROWS,
     salvage: bool = False,
+    *,
+    mapping: Mapping | None = None,
 ) -> Iterator[pa.RecordBatch]:
     """Stream a log as record batches of at most about ``chunk_rows`` rows, selected columns only.
 
@@ -167,7 +193,7 @@ def iter_batches(
 
     Parameters
     ----------
-    path, columns, salvage
+    path, columns, salvage, mapping
         As for :func:`read_log`.
     chunk_rows : int, default 65536
         Rows per batch (the last batch may be shorter).
@@ -184,6 +210,10 @@ def iter_batches(
     if chunk_rows < 1:
         raise OptionError("chunk_rows", chunk_rows, "a positive integer")
     source = str(path)
+    if is_foreign(path, mapping):
+        assert mapping is not None
+        yield from foreign_batches(path, mapping, columns, chunk_rows)[1]
+        return
     fmt, stream = open_log(path)
     with stream:
         if fmt == "parquet":
@@ -198,12 +228,14 @@ def iter_chunks(
     columns: Sequence[str] | None = None,
     chunk_rows: int = DEFAULT_CHUNK_ROWS,
     salvage: bool = False,
+    *,
+    mapping: Mapping | None = None,
 ) -> Iterator[pd.DataFrame]:
     """Stream a log as DataFrames: :func:`iter_batches`, each batch converted to pandas.
 
     Parameters
     ----------
-    path, columns, salvage
+    path, columns, salvage, mapping
         As for :func:`read_log`.
     chunk_rows : int, default 65536
         Rows per chunk (the last chunk may be shorter).
@@ -218,16 +250,20 @@ def iter_chunks(
         As for :func:`read_log`, possibly after some chunks were yielded.
     """
     source = str(path)
-    for batch in iter_batches(path, columns, chunk_rows, salvage):
+    for batch in iter_batches(path, columns, chunk_rows, salvage, mapping=mapping):
         yield parquet.to_frame(source, batch)
 
 
-def read_columns(path: str | Path) -> tuple[list[str], dict[str, str]]:
+def read_columns(
+    path: str | Path, *, mapping: Mapping | None = None
+) -> tuple[list[str], dict[str, str]]:
     """Return a log's column names and file metadata without reading its data.
 
     For Parquet only the footer is read; for MCAP, the records up to the
     first rows (the column list is in cvatool's layout record, or in the
     channels' schemas).  The names are as stored (``episode`` may be absent).
+    For a foreign log (``mapping``), the mapped columns, once the mapping is
+    checked against the file.
 
     Raises
     ------
@@ -235,6 +271,12 @@ def read_columns(path: str | Path) -> tuple[list[str], dict[str, str]]:
         As for :func:`read_log`.
     """
     source = str(path)
+    if is_foreign(path, mapping):
+        assert mapping is not None
+        from .foreign import ForeignReader
+
+        with ForeignReader(path, mapping) as reader:
+            return list(reader.columns), {"cvatool.contract": "1"}
     fmt, stream = open_log(path)
     with stream:
         if fmt == "parquet":
@@ -242,6 +284,57 @@ def read_columns(path: str | Path) -> tuple[list[str], dict[str, str]]:
         from ._mcap_reader import read_columns as mcap_columns
 
         return mcap_columns(source, stream)
+
+
+def describe(
+    path: str | Path,
+    columns: Sequence[str] | None = None,
+    *,
+    salvage: bool = False,
+    mapping: Mapping | None = None,
+    fields: bool = False,
+    stamp: str = "header",
+) -> LogSummary | LogTopics:
+    """What ``inspect`` shows: a log's summary, or the topics of a foreign log without a mapping.
+
+    Parameters
+    ----------
+    path, columns, salvage, mapping
+        As for :func:`summarize`.
+    fields : bool
+        For a foreign log without a mapping: list each topic's numeric fields too.
+    stamp : {"header", "log"}
+        For a foreign log without a mapping: which times the topic figures are of.
+
+    Raises
+    ------
+    LogError
+        As for :func:`read_log`.
+    """
+    if route(path, mapping)[0] == "unmapped":
+        return describe_topics(path, fields=fields, stamp=stamp)
+    return summarize(path, columns, salvage=salvage, mapping=mapping)
+
+
+def write_mapped(
+    src: str | Path, dst: str | Path, mapping: Mapping, columns: Sequence[str] | None = None
+) -> list[str]:
+    """Align a foreign log through ``mapping`` and write it as a contract log; return warnings.
+
+    To Parquet the rows stream (memory stays bounded, whatever the bag's
+    size), not-observed values as nulls; to MCAP (or stdout) the table is
+    built first.  The output appears only when complete; its metadata has
+    ``cvatool.mapping`` (where each column came from).
+
+    Raises
+    ------
+    LogError
+        As for :func:`read_log`, or an unwritable output.
+    """
+    if format_for_output(dst) != "parquet" or str(dst) == STDIN:
+        write_log(read_log(src, columns, mapping=mapping), dst)
+        return []
+    return stream_mapped(src, dst, mapping, columns)
 
 
 def write_log_format(path: str | Path) -> str:

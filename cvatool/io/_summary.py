@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pyarrow as pa
@@ -13,6 +13,10 @@ import pyarrow as pa
 from ..contract import INPUT_RE, OUTPUT_RE, TRUTH_RE
 from ._batches import batch_arrays
 from ._detect import open_log
+from ._timing import Timing, timing_of_intervals, uneven_warnings
+
+if TYPE_CHECKING:
+    from .mapping import Mapping
 
 
 @dataclass
@@ -112,6 +116,11 @@ class LogSummary:
         An MCAP's channels outside the contract (camera, scene, tf, ...), which
         analysis ignores: ``topic``, ``schema``, ``schema_encoding``,
         ``message_encoding``, ``messages`` (count).
+    timing : Timing or None
+        Intervals between timestamps within episodes: period, jitter, dropped ticks.
+    warnings : list of str
+        An uneven grid (jitter over 10 % of the period, dropped ticks) and, for a
+        log read through a mapping, stale values; with the numbers.
     """
 
     source: str
@@ -125,6 +134,8 @@ class LogSummary:
     metadata: dict[str, str] = field(default_factory=dict)
     salvaged: int | None = None
     other_topics: list[dict[str, Any]] = field(default_factory=list)
+    timing: Timing | None = None
+    warnings: list[str] = field(default_factory=list)
 
     @property
     def duration_s(self) -> float | None:
@@ -153,6 +164,8 @@ class LogSummary:
             "metadata": dict(self.metadata),
             "salvaged_messages": self.salvaged,
             "other_topics": [dict(t) for t in self.other_topics],
+            "timing": self.timing.to_dict() if self.timing is not None else None,
+            "warnings": list(self.warnings),
         }
 
 
@@ -162,6 +175,7 @@ def summarize(
     *,
     salvage: bool = False,
     chunk_rows: int = 65536,
+    mapping: Mapping | None = None,
 ) -> LogSummary:
     """Summarize a log in one streamed pass (memory bounded by ``chunk_rows``).
 
@@ -175,6 +189,8 @@ def summarize(
         Read a cut MCAP up to the cut.
     chunk_rows : int, default 65536
         Rows per chunk.
+    mapping : Mapping, optional
+        For a foreign log: the columns and grid to summarize.
 
     Returns
     -------
@@ -186,12 +202,24 @@ def summarize(
         As for :func:`cvatool.io.read_log`.
     """
     from . import _mcap_reader, parquet  # local: avoids an import cycle with __init__
+    from ._routes import foreign_batches, is_foreign
 
     source = str(path)
-    fmt, stream = open_log(path)
-    out = LogSummary(source=source, format=fmt)
     spans: dict[int, list[int]] = {}
     episodes: set[int] = set()
+    gaps: list[np.ndarray] = []
+    if is_foreign(path, mapping):
+        assert mapping is not None
+        fr, frames = foreign_batches(path, mapping, columns, chunk_rows)
+        out = LogSummary(source=source, format=fr.source.format)
+        for batch in frames:
+            _fold(out, batch, spans, episodes, gaps)
+        out.metadata = fr.metadata()
+        _finish(out, spans, episodes, gaps)
+        out.warnings = fr.warnings()  # the grid's own: clock jitter, dropped ticks, stale values
+        return out
+    fmt, stream = open_log(path)
+    out = LogSummary(source=source, format=fmt)
     with stream:
         reader = None
         if fmt == "parquet":
@@ -202,19 +230,30 @@ def summarize(
             reader = _mcap_reader.McapLogReader(source, stream, columns, salvage)
             batches = reader.checked_batches(chunk_rows)
         for batch in batches:
-            _fold(out, batch, spans, episodes)
+            _fold(out, batch, spans, episodes, gaps)
         if reader is not None:
             out.metadata = dict(reader.metadata)
             out.salvaged = reader.salvaged
             out.other_topics = reader.other_topics()
-    out.episodes = len(episodes)
-    if spans:
-        out.duration_ns = sum(last - first for first, last in spans.values())
+    _finish(out, spans, episodes, gaps)
     return out
 
 
+def _finish(
+    out: LogSummary, spans: dict[int, list[int]], episodes: set[int], gaps: list[np.ndarray]
+) -> None:
+    out.episodes = len(episodes)
+    if spans:
+        out.duration_ns = sum(last - first for first, last in spans.values())
+        d = np.concatenate(gaps) if gaps else np.empty(0, np.float32)
+        first = out.first_timestamp if out.first_timestamp is not None else 0
+        last = out.last_timestamp if out.last_timestamp is not None else 0
+        out.timing = timing_of_intervals(d, out.steps, first, last, out.duration_ns / 1e9)
+        out.warnings = uneven_warnings(out.source, out.timing)
+
+
 def _fold(out: LogSummary, batch: pa.RecordBatch, spans: dict[int, list[int]],
-          eps: set[int]) -> None:
+          eps: set[int], gaps: list[np.ndarray]) -> None:
     chunk = batch_arrays(batch)
     if not out.columns:
         out.columns = [
@@ -232,6 +271,15 @@ def _fold(out: LogSummary, batch: pa.RecordBatch, spans: dict[int, list[int]],
         ep, t = episode[order], ts[order]
         starts = np.flatnonzero(np.r_[True, ep[1:] != ep[:-1]])
         lows, highs = np.minimum.reduceat(t, starts), np.maximum.reduceat(t, starts)
+        # Intervals within an episode (rows are in time order within each): float32 keeps
+        # the memory at half a column; the figures need ns precision only to a few ns.
+        same = ep[1:] == ep[:-1]
+        d = np.diff(t)[same]
+        firsts = t[starts]
+        for e, lo in zip(ep[starts].tolist(), firsts.tolist(), strict=True):
+            if e in spans:  # the episode goes on from an earlier chunk
+                d = np.r_[d, lo - spans[e][1]]
+        gaps.append(d.astype(np.float32))
         for e, lo, hi in zip(ep[starts].tolist(), lows.tolist(), highs.tolist(), strict=True):
             span = spans.setdefault(e, [lo, hi])
             span[0], span[1] = min(span[0], lo), max(span[1], hi)
