@@ -326,3 +326,72 @@ def test_every_conformance_file_with_messages_lists_its_topic() -> None:
         assert [t.timing.count for t in got.topics] == [expected], path
         listed += 1
     assert listed > 300
+
+
+# -- every reading command takes the mapping ----------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def plant_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    rec = _synth.simulate(seconds=40.0, seed=5)
+    return _synth.write_rosbag2(rec, tmp_path_factory.mktemp("plant") / "bag")
+
+
+def _maps(*extra: str) -> list[str]:
+    return [a for pair in _synth.MAPPING for a in ("--map", pair)] + list(extra)
+
+
+def test_identify_classify_predict_read_a_bag(plant_bag: Path, tmp_path: Path) -> None:
+    converted = tmp_path / "log.parquet"
+    _ok(["convert", str(plant_bag), str(converted), *_maps("--rate", "10")])
+    from_bag = [json.loads(x) for x in _ok(
+        ["identify", "--json", str(plant_bag), *_maps("--rate", "10")]).splitlines()]  # fmt: skip
+    from_log = [json.loads(x) for x in _ok(["identify", "--json", str(converted)]).splitlines()]
+    assert len(from_bag) == 1 and from_bag[0]["n"] == _synth.TRUE_ORDER
+    for key in ("n", "l", "theta", "noise_covariance", "canonical_correlations"):
+        assert from_bag[0][key] == from_log[0][key], key
+    out = tmp_path / "models"
+    _ok(["identify", str(plant_bag), "-o", str(out), *_maps("--rate", "10")])
+    rows = [json.loads(x) for x in _ok(
+        ["classify", "--json", str(plant_bag), *_maps("--rate", "10")]).splitlines()]  # fmt: skip
+    assert [(r["agent"], r["n"]) for r in rows] == [("robot", _synth.TRUE_ORDER)]
+    table = tmp_path / "pred.parquet"
+    _ok(["predict", str(out / "robot.json"), str(plant_bag), "-o", str(table),
+         *_maps("--rate", "10")])  # fmt: skip
+    assert pq.read_table(table).num_rows == 800
+
+
+def test_identify_without_map_gives_the_hint_in_batch_mode_too(plant_bag: Path) -> None:
+    for jobs in ("1", "2"):
+        result = runner.invoke(app, ["identify", "--jobs", jobs, str(plant_bag), str(plant_bag)])
+        assert result.exit_code == 1
+        lines = result.stderr.splitlines()
+        assert len(lines) == 2 and all("give --map COLUMN=TOPIC:FIELD" in x for x in lines)
+
+
+def test_learn_offline_from_a_foreign_mcap(tmp_path: Path) -> None:
+    """Commands, discrete labels and rewards on their own topics, one tick per observation."""
+    rng = np.random.default_rng(0)
+    actions = [(1, 0), (1, 1), (1, -1), (0, 0), (-1, 0), (-1, 1), (-1, -1)]
+    cmd, obs, rew, s = [], [], [], 0
+    for i in range(300):
+        t = i * 100_000_000
+        v, phi = actions[int(rng.integers(7))]
+        obs.append((t, {"s": s}))
+        cmd.append((t, {"v": v, "phi": phi}))
+        s = (s + v + 1) % 3
+        rew.append((t + 50_000_000, {"r": float(s == 2), "d": i % 100 == 99}))
+    bag = tmp_path / "rl.mcap"
+    from test_ros_align import _json_mcap
+
+    _json_mcap(bag, {"/obs": obs, "/cmd": cmd, "/rew": rew})
+    q = tmp_path / "q.parquet"
+    out = _ok(["learn", "--offline", str(bag), "--state", "discrete", "--agents", "ball",
+               "--map", "u.v=/cmd:v", "--map", "u.phi=/cmd:phi", "--map", "y.ball.s=/obs:s",
+               "--map", "reward=/rew:r", "--map", "done=/rew:d", "--clock", "/obs",
+               "-o", str(q), "--json"])  # fmt: skip
+    doc = json.loads(out)
+    assert doc["mode"] == "offline" and doc["coverage"]["states"] == 3
+    assert doc["coverage"]["transitions"] > 250 and q.exists()
+    err = _error(["learn", "--task", "shoot", "--map", "u.v=/cmd:v", "-o", str(q)], 2)
+    assert "it goes with --offline" in err

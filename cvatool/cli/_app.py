@@ -111,6 +111,12 @@ def unmapped_hint(path: str) -> str:
     return f"; give --map COLUMN=TOPIC:FIELD (list the fields: cvatool inspect --fields {path})"
 
 
+def outcome_error(item: str, error: str | None, error_type: str | None) -> str:
+    """One failed item's message, with the flags to give when a foreign log had no mapping."""
+    message = error or f"{item}: failed"
+    return message + (unmapped_hint(item) if error_type == "UnmappedLogError" else "")
+
+
 @contextmanager
 def reported_errors() -> Iterator[None]:
     """Turn a ``CvatoolError`` into one stderr line and exit 1 (traceback with ``--debug``).

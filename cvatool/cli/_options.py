@@ -1,19 +1,26 @@
 """Options shared by the commands that read logs or identify agents.
 
 Declared once as ``Annotated`` types so that ``identify``, ``classify`` and
-the batch commands spell and document them the same way.
+the batch commands spell and document them the same way.  The mapping
+options (``--map``, ``--map-file``, ``--stamp``, ``--rate``, ``--clock``,
+``--max-age``, ``--gap``) are taken by every command that reads a log;
+:func:`mapping_from` builds the library's
+:class:`~cvatool.io.mapping.Mapping` from them.
 """
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import TYPE_CHECKING, Annotated, Literal
 
 import typer
 
-from ..errors import OptionError
+from ..errors import MappingError, OptionError
 from ..ident.options import SearchOptions
 from ..jobs.batch import default_jobs
 from ._app import usage_error
+
+if TYPE_CHECKING:
+    from ..io.mapping import Mapping
 
 Procedure = Literal["paper", "aic"]
 LRule = Literal["smallest-sufficient", "min-aic", "n-stable"]
@@ -25,7 +32,8 @@ LogsArg = Annotated[
     list[str],
     typer.Argument(
         metavar="LOG...",
-        help="Logs (Parquet or MCAP, by content), globs such as 'runs/*.mcap', or - (stdin).",
+        help="Logs (Parquet, MCAP, ROS bags; by content), globs such as 'runs/*.mcap', "
+        "or - (stdin).",
         show_default=False,
     ),
 ]
@@ -132,3 +140,111 @@ def search_options(
         )
     except OptionError as err:
         raise usage_error(err) from None
+
+
+MapOpt = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--map",
+        metavar="COLUMN=TOPIC:FIELD",
+        help="For a ROS bag or foreign MCAP: fill COLUMN (u.NAME, y.AGENT.NAME, truth.OBJ.NAME, "
+        "reward, done, truncated, episode) from a message field, e.g. "
+        "u.v=/cmd_vel:twist.linear.x; repeatable. inspect --fields lists the fields.",
+        show_default=False,
+    ),
+]
+MapFileOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--map-file",
+        metavar="FILE.toml",
+        help="The --map pairs ([map] table) and time options (stamp, rate, clock, max_age, gap) "
+        "in a TOML file; flags given too override it.",
+    ),
+]
+StampOpt = Annotated[
+    Literal["header", "log"] | None,
+    typer.Option(
+        "--stamp",
+        help="Message times: header (header.stamp where the type has one; the default) "
+        "or log (the recorder's log time).",
+        show_default=False,
+    ),
+]
+RateOpt = Annotated[
+    float | None,
+    typer.Option("--rate", metavar="HZ", help="Grid: one tick every 1/HZ s in each episode."),
+]
+ClockOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--clock",
+        metavar="TOPIC",
+        help="Grid: one tick per message of TOPIC (default without --rate: the first "
+        "output's topic).",
+    ),
+]
+MaxAgeOpt = Annotated[
+    float | None,
+    typer.Option(
+        "--max-age",
+        metavar="SECONDS",
+        help="A held value older than this is not observed (default 1.5 grid periods).",
+    ),
+]
+GapOpt = Annotated[
+    float | None,
+    typer.Option(
+        "--gap",
+        metavar="SECONDS",
+        help="No mapped message for this long starts a new episode "
+        "(default 10 grid periods, at least 1 s).",
+    ),
+]
+
+
+def mapping_from(
+    pairs: list[str] | None,
+    map_file: str | None,
+    *,
+    stamp: str | None = None,
+    rate: float | None = None,
+    clock: str | None = None,
+    max_age: float | None = None,
+    gap: float | None = None,
+) -> Mapping | None:
+    """Build the mapping from the flags, or None when none of them was given.
+
+    A bad ``--map`` pair or time value is a usage error (exit 2); a bad map
+    file is reported by the caller's ``reported_errors`` (exit 1, file named).
+    """
+    from ..io.mapping import Mapping  # here: --help imports no pyarrow
+
+    timing = {"--stamp": stamp, "--rate": rate, "--clock": clock, "--max-age": max_age,
+              "--gap": gap}  # fmt: skip
+    if not pairs and map_file is None:
+        given = [k for k, v in timing.items() if v is not None]
+        if given:
+            raise typer.BadParameter(f"{given[0]} needs --map or --map-file")
+        return None
+    base = Mapping.from_toml(map_file) if map_file is not None else None
+    try:
+        if base is None:
+            return Mapping.parse(
+                pairs or [],
+                stamp=stamp or "header",  # type: ignore[arg-type]
+                rate=rate,
+                clock=clock,
+                max_age=max_age,
+                gap=gap,
+            )
+        return base.merged(
+            pairs or [],
+            stamp=stamp,  # type: ignore[arg-type]
+            rate=rate,
+            clock=clock,
+            max_age=max_age,
+            gap=gap,
+        )
+    except MappingError as err:
+        raise typer.BadParameter(str(err)) from err

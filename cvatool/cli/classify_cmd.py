@@ -12,24 +12,32 @@ from typing import Annotated, Any
 import typer
 
 from ..classify.prototypes import MOVER_THRESHOLD_DB
-from ._app import app, error_line, reported_errors, stdout_console
+from ._app import app, error_line, outcome_error, reported_errors, stdout_console
 from ._options import (
     DEFAULT_JOBS,
     AgentOpt,
+    ClockOpt,
     ExecutorOpt,
     FutureInputsOpt,
+    GapOpt,
     InputsOpt,
     JobsOpt,
     KOpt,
     LMaxOpt,
     LOpt,
     LRuleOpt,
+    MapFileOpt,
+    MapOpt,
+    MaxAgeOpt,
     NOpt,
     OutputsOpt,
     ProcedureOpt,
+    RateOpt,
     SchedulerOpt,
+    StampOpt,
     ThresholdOpt,
     WindowsOpt,
+    mapping_from,
     search_options,
 )
 
@@ -114,7 +122,7 @@ def _rows_from_inputs(
             continue
         outcome = next(outcomes)
         if outcome.value is None:
-            failed.append((path, outcome.error or f"{path}: failed"))
+            failed.append((path, outcome_error(path, outcome.error, outcome.error_type)))
             continue
         for res in outcome.value.agents:
             if res.error is not None or res.model is None:
@@ -176,6 +184,13 @@ def classify_command(
     jobs: JobsOpt = DEFAULT_JOBS,
     executor: ExecutorOpt = "process",
     scheduler: SchedulerOpt = None,
+    maps: MapOpt = None,
+    map_file: MapFileOpt = None,
+    stamp: StampOpt = None,
+    rate: RateOpt = None,
+    clock: ClockOpt = None,
+    max_age: MaxAgeOpt = None,
+    gap: GapOpt = None,
 ) -> None:
     """Classify agents as stationary, passive or active by their model's (n/p, l).
 
@@ -211,7 +226,9 @@ def classify_command(
         threshold=threshold, windows=windows, future_inputs=future_inputs,
     )  # fmt: skip
     globs = io.column_globs(inputs=input_globs, agent=agent, outputs=outputs)
-    identify_kw = {"columns": globs, "agents": agent, "options": options}
+    mapping = mapping_from(maps, map_file, stamp=stamp, rate=rate, clock=clock,
+                           max_age=max_age, gap=gap)  # fmt: skip
+    identify_kw = {"columns": globs, "agents": agent, "options": options, "mapping": mapping}
     with reported_errors():
         protos = cl.load_prototypes(prototypes) if prototypes else cl.DEFAULT_PROTOTYPES
         kw = {"prototypes": protos, "mover_threshold_db": mover_threshold, "scale": scales}

@@ -5,7 +5,7 @@ from __future__ import annotations
 import typer
 
 from ._app import app, reported_errors, warning_line
-from ._mapping_opts import (
+from ._options import (
     ClockOpt,
     GapOpt,
     MapFileOpt,

@@ -11,12 +11,14 @@ from typing import TYPE_CHECKING, Annotated, Any
 import typer
 
 from ..jobs.batch import Outcome, expand_paths, run_ordered
-from ._app import app, error_line, reported_errors, stdout_console
+from ._app import app, error_line, outcome_error, reported_errors, stdout_console
 from ._options import (
     DEFAULT_JOBS,
     AgentOpt,
+    ClockOpt,
     ExecutorOpt,
     FutureInputsOpt,
+    GapOpt,
     InputsOpt,
     JobsOpt,
     JsonOpt,
@@ -25,12 +27,18 @@ from ._options import (
     LogsArg,
     LOpt,
     LRuleOpt,
+    MapFileOpt,
+    MapOpt,
+    MaxAgeOpt,
     NOpt,
     OutputsOpt,
     ProcedureOpt,
+    RateOpt,
     SchedulerOpt,
+    StampOpt,
     ThresholdOpt,
     WindowsOpt,
+    mapping_from,
     search_options,
 )
 from ._progress import progress_callback
@@ -84,7 +92,7 @@ def render_model(model: Model, log: str) -> None:
 def _emit(outcome: Outcome[LogResult], as_json: bool) -> bool:
     """Print one log's results; return whether everything in it succeeded."""
     if outcome.error is not None or outcome.value is None:
-        error_line(outcome.error or f"{outcome.item}: failed")
+        error_line(outcome_error(outcome.item, outcome.error, outcome.error_type))
         if as_json:
             typer.echo(json.dumps({"log": outcome.item, "agent": None, "error": outcome.error}))
         return False
@@ -122,9 +130,10 @@ def _split_one(
         value = identify_split(
             path, parts, columns=kw["columns"], agents=kw["agents"], options=kw["options"],
             executor=executor, scheduler=scheduler, jobs=jobs, out_dir=kw["out_dir"],
+            mapping=kw["mapping"],
         )  # fmt: skip
     except CvatoolError as err:
-        return Outcome(path, error=str(err))
+        return Outcome(path, error=str(err), error_type=type(err).__name__)
     return Outcome(path, value=value)
 
 
@@ -166,6 +175,13 @@ def identify(
             "(for a log too big for one machine; equal to one pass).",
         ),
     ] = None,
+    maps: MapOpt = None,
+    map_file: MapFileOpt = None,
+    stamp: StampOpt = None,
+    rate: RateOpt = None,
+    clock: ClockOpt = None,
+    max_age: MaxAgeOpt = None,
+    gap: GapOpt = None,
 ) -> None:
     """Identify each agent of each log with CVA and AIC (paper Eqs. 1-7).
 
@@ -174,8 +190,11 @@ def identify(
     Theta = (A, B, C, D), its noise covariance, the state estimator and the
     whole search table go to DIR/<agent>.json with -o, or to stdout as JSON
     lines with --json.  One bad log or agent never stops the others; the exit
-    code is 1 when any failed.
+    code is 1 when any failed.  A ROS bag or foreign MCAP is read through
+    --map (see inspect --fields).
     """
+    mapping = mapping_from(maps, map_file, stamp=stamp, rate=rate, clock=clock,
+                           max_age=max_age, gap=gap)  # fmt: skip
     with reported_errors():
         options = search_options(
             l_max=l_max, k=k, l=l, n=n, procedure=procedure, l_rule=l_rule,
@@ -192,6 +211,7 @@ def identify(
             options=options,
             out_dir=out_dir,
             nested=len(paths) > 1,
+            mapping=mapping,
         )
         all_ok = True
         if split is not None:

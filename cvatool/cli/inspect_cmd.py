@@ -9,10 +9,20 @@ from typing import TYPE_CHECKING
 import typer
 
 from ..jobs.batch import expand_paths, run_ordered
-from ._app import app, error_line, reported_errors, stdout_console, warning_line
-from ._mapping_opts import (
+from ._app import (
+    app,
+    error_line,
+    outcome_error,
+    reported_errors,
+    stdout_console,
+    warning_line,
+)
+from ._options import (
+    DEFAULT_JOBS,
     ClockOpt,
     GapOpt,
+    JobsOpt,
+    LogsArg,
     MapFileOpt,
     MapOpt,
     MaxAgeOpt,
@@ -20,7 +30,6 @@ from ._mapping_opts import (
     StampOpt,
     mapping_from,
 )
-from ._options import DEFAULT_JOBS, JobsOpt, LogsArg
 from ._progress import progress_callback
 
 if TYPE_CHECKING:
@@ -174,7 +183,7 @@ def inspect(
                 summary = outcome.value
                 if summary is None:
                     failed = True
-                    error_line(outcome.error or f"{outcome.item}: failed")
+                    error_line(outcome_error(outcome.item, outcome.error, outcome.error_type))
                     if as_json:
                         typer.echo(json.dumps({"log": outcome.item, "error": outcome.error}))
                     continue

@@ -10,6 +10,16 @@ import typer
 
 from ..rl.config import LearnConfig
 from ._app import app, reported_errors, stderr_console
+from ._options import (
+    ClockOpt,
+    GapOpt,
+    MapFileOpt,
+    MapOpt,
+    MaxAgeOpt,
+    RateOpt,
+    StampOpt,
+    mapping_from,
+)
 
 _D = LearnConfig()
 """The library's defaults, shown by --help (the one place that holds them)."""
@@ -101,11 +111,19 @@ def learn_command(
         help="Greedy action in an unseen state: nearest, random or scripted.")] = _D.fallback,
     json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")]
     = False,
+    maps: MapOpt = None,
+    map_file: MapFileOpt = None,
+    stamp: StampOpt = None,
+    rate: RateOpt = None,
+    clock: ClockOpt = None,
+    max_age: MaxAgeOpt = None,
+    gap: GapOpt = None,
 ) -> None:
     """Learn a behaviour with 1-step Q-learning on held actions (paper Eq. 9, Fig. 2).
 
     Online (default): `cvatool learn --task shoot --models DIR --episodes N --seed S -o q.parquet`.
-    Offline: `cvatool learn --offline LOG... --models DIR -o q.parquet` (needs `reward`).
+    Offline: `cvatool learn --offline LOG... --models DIR -o q.parquet` (needs `reward`);
+    a ROS bag or foreign MCAP through --map (reward, done and the u/y columns).
 
     The defaults are the library's (cvatool.rl.LearnConfig).  Where they differ from a
     literal reading of the paper, because the literal reading did not learn here (see
@@ -118,6 +136,10 @@ def learn_command(
     from ..rl.qtable import write_qtable
     from ..rl.task_models import task_agents
 
+    mapping = mapping_from(maps, map_file, stamp=stamp, rate=rate, clock=clock,
+                           max_age=max_age, gap=gap)  # fmt: skip
+    if mapping is not None and not offline:
+        raise typer.BadParameter("--map reads logs: it goes with --offline", param_hint="'--map'")
     if offline and not logs:
         raise typer.BadParameter("--offline needs at least one LOG", param_hint="LOG")
     if logs and not offline:
@@ -139,7 +161,7 @@ def learn_command(
         task_agents(task, subset)
         if offline:
             result, off = rl_learn.learn_offline([str(p) for p in logs or []], models,
-                                                 task=task, config=config)
+                                                 task=task, config=config, mapping=mapping)
             if not off.converged_:
                 err.print(f"cvatool: warning: not converged after {off.sweeps_} sweeps "
                           f"(largest change {off.delta_:.3g})")

@@ -9,9 +9,20 @@ import typer
 
 from ..errors import LogError
 from ._app import app, reported_errors, stdout_console
+from ._options import (
+    ClockOpt,
+    GapOpt,
+    MapFileOpt,
+    MapOpt,
+    MaxAgeOpt,
+    RateOpt,
+    StampOpt,
+    mapping_from,
+)
 
 if TYPE_CHECKING:
     from ..ident.model import Model
+    from ..io.mapping import Mapping
 
 
 @app.command()
@@ -40,16 +51,26 @@ def predict(
             "--plot", metavar="FILE", help="Draw predictions and errors (.png/.svg/.pdf)."
         ),
     ] = None,
+    maps: MapOpt = None,
+    map_file: MapFileOpt = None,
+    stamp: StampOpt = None,
+    rate: RateOpt = None,
+    clock: ClockOpt = None,
+    max_age: MaxAgeOpt = None,
+    gap: GapOpt = None,
 ) -> None:
     """Predict each step of each LOG one step ahead with MODEL and report the errors.
 
     Prints the RMS one-step error of each feature (pixels, for the sim), its
-    own standard deviation and the number of predicted steps.
+    own standard deviation and the number of predicted steps.  A ROS bag or
+    foreign MCAP is read through --map (see inspect --fields).
     """
     from .. import io
     from ..ident.predict_plot import PLOT_SUFFIXES
     from ..jobs.batch import expand_paths
 
+    mapping = mapping_from(maps, map_file, stamp=stamp, rate=rate, clock=clock,
+                           max_age=max_age, gap=gap)  # fmt: skip
     paths = expand_paths(logs)
     if len(paths) > 1 and (output is not None or plot is not None):
         raise typer.BadParameter("-o and --plot take one log", param_hint="LOG...")
@@ -61,19 +82,20 @@ def predict(
     for log in paths:
         try:
             with reported_errors():
-                _predict_one(model, log, output, plot)
+                _predict_one(model, log, output, plot, mapping)
         except typer.Exit:
             failed = True
     if failed:
         raise typer.Exit(1)
 
 
-def _predict_one(model: Model, log: str, output: Path | None, plot: Path | None) -> None:
+def _predict_one(model: Model, log: str, output: Path | None, plot: Path | None,
+                 mapping: Mapping | None = None) -> None:
     """Predict one log, write what was asked, print the error summary."""
     from .. import io
     from ..ident.predict import prediction_table, summarize_errors
 
-    data = io.read_log(log, columns=[*model.inputs, *model.outputs])
+    data = io.read_log(log, columns=[*model.inputs, *model.outputs], mapping=mapping)
     table = prediction_table(model, data)
     if output is not None:
         io.write_table(table, output)

@@ -37,11 +37,15 @@ class Outcome(Generic[T]):
         The function's return value when it succeeded.
     error : str or None
         The error message (already naming the file) when it failed.
+    error_type : str or None
+        The name of the error's class (``"UnmappedLogError"``...), for callers
+        that add advice to some kinds.
     """
 
     item: str
     value: T | None = None
     error: str | None = None
+    error_type: str | None = None
 
     @property
     def ok(self) -> bool:
@@ -89,7 +93,7 @@ def _guarded(func: Callable[[str], T], item: str) -> Outcome[T]:
     try:
         return Outcome(item, value=func(item))
     except CvatoolError as err:
-        return Outcome(item, error=str(err))
+        return Outcome(item, error=str(err), error_type=type(err).__name__)
     except MemoryError:
         return Outcome(item, error=f"{item}: out of memory")
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from .. import io
 from ..contract import Log, agent_names, input_columns
@@ -22,6 +23,9 @@ from ..errors import IdentificationError, LogError
 from ..ident.agents import Columns, Result, identify_chunks, log_chunks
 from ..ident.model import Model
 from ..ident.options import SearchOptions
+
+if TYPE_CHECKING:
+    from ..io.mapping import Mapping
 
 __all__ = ["AgentResult", "LogResult", "identify_path", "model_path"]
 
@@ -85,6 +89,7 @@ def identify_path(
     out_dir: str | Path | None = None,
     nested: bool = False,
     chunk_rows: int = 65536,
+    mapping: Mapping | None = None,
 ) -> LogResult:
     """Identify the agents of one log in one streaming pass.
 
@@ -106,6 +111,9 @@ def identify_path(
         Use one sub-folder per log (several logs in one command).
     chunk_rows : int
         Rows per streamed chunk.
+    mapping : Mapping, optional
+        For a foreign log (a ROS bag, another writer's MCAP): the columns
+        and the time grid (see :func:`cvatool.io.read_log`).
 
     Returns
     -------
@@ -122,7 +130,7 @@ def identify_path(
     else:
         source = str(log)
         chunks = map(io.batch_arrays, io.iter_batches(log, columns=columns,
-                                                      chunk_rows=chunk_rows))
+                                                      chunk_rows=chunk_rows, mapping=mapping))
     first = next(chunks, None)
     if first is None:
         raise LogError(source, "the log has no rows")

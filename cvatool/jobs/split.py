@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import functools
 from collections.abc import Iterator, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -28,6 +28,9 @@ from ..ident.options import SearchOptions
 from .batch import Executor, run_ordered
 from .pipeline import LogResult, result_of
 
+if TYPE_CHECKING:
+    from ..io.mapping import Mapping
+
 __all__ = ["accumulate_range", "anchor_ranges", "identify_split"]
 
 Shifts = dict[str, np.ndarray]
@@ -39,10 +42,11 @@ def anchor_ranges(n_rows: int, parts: int) -> list[tuple[int, int]]:
     return [(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:], strict=True) if b > a]
 
 
-def _rows(log: str, columns: Sequence[str] | None, lo: int, hi: int) -> Iterator[Columns]:
+def _rows(log: str, columns: Sequence[str] | None, lo: int, hi: int,
+          mapping: Mapping | None = None) -> Iterator[Columns]:
     """The rows ``[lo, hi)`` of a log, streamed in chunks (earlier rows are skipped)."""
     row = 0
-    for batch in io.iter_batches(log, columns=columns, chunk_rows=65536):
+    for batch in io.iter_batches(log, columns=columns, chunk_rows=65536, mapping=mapping):
         a, b = max(lo - row, 0), min(hi - row, batch.num_rows)
         row += batch.num_rows
         if b > a:
@@ -60,6 +64,7 @@ def accumulate_range(
     l_max: int,
     k_max: int,
     shifts: Shifts | None = None,
+    mapping: Mapping | None = None,
 ) -> AgentStats:
     """Accumulate every agent's windows anchored in ``anchors`` (one worker's part).
 
@@ -76,18 +81,23 @@ def accumulate_range(
     shifts : dict, optional
         Per-agent channel shifts shared by all parts (merging re-shifts
         exactly otherwise, at the cost of rounding).
+    mapping : Mapping, optional
+        For a foreign log: every part aligns the log up to its rows (the
+        alignment is deterministic, so the parts see the same rows).
     """
     start, stop = anchors
     lo, hi = cva.rows_needed(start, stop, l_max, k_max, 2**62)
     return accumulate_agents(
-        _rows(log, columns, lo, hi), agents, None, l_max, k_max, shifts=shifts,
+        _rows(log, columns, lo, hi, mapping), agents, None, l_max, k_max, shifts=shifts,
         row_offset=lo, anchor_start=start, anchor_stop=stop,
     )  # fmt: skip
 
 
-def _shifts(log: str, columns: Sequence[str] | None, agents: Sequence[str] | None) -> Shifts:
+def _shifts(log: str, columns: Sequence[str] | None, agents: Sequence[str] | None,
+            mapping: Mapping | None = None) -> Shifts:
     """Channel shifts shared by every part: the first chunk's finite means, as one pass uses."""
-    batch = next(iter(io.iter_batches(log, columns=columns, chunk_rows=65536)), None)
+    batches = io.iter_batches(log, columns=columns, chunk_rows=65536, mapping=mapping)
+    batch = next(iter(batches), None)
     if batch is None:
         raise LogError(log, "the log has no rows")
     names = list(batch.schema.names)
@@ -98,8 +108,9 @@ def _shifts(log: str, columns: Sequence[str] | None, agents: Sequence[str] | Non
     return shifts
 
 
-def _count_rows(log: str, columns: Sequence[str] | None) -> int:
-    return sum(b.num_rows for b in io.iter_batches(log, columns=columns, chunk_rows=262144))
+def _count_rows(log: str, columns: Sequence[str] | None, mapping: Mapping | None = None) -> int:
+    batches = io.iter_batches(log, columns=columns, chunk_rows=262144, mapping=mapping)
+    return sum(b.num_rows for b in batches)
 
 
 def identify_split(
@@ -113,11 +124,14 @@ def identify_split(
     scheduler: str | None = None,
     jobs: int = 1,
     out_dir: Any = None,
+    mapping: Mapping | None = None,
 ) -> LogResult:
     """Identify the agents of one log from ``parts`` row ranges reduced on workers.
 
     Results equal :func:`cvatool.jobs.pipeline.identify_path` on the same log
-    (to rounding, ~1e-12 relative).
+    (to rounding, ~1e-12 relative).  With a ``mapping`` (a foreign log), each
+    part aligns the log from its start up to its rows: correct, but a bag is
+    better converted once and the Parquet log split.
 
     Raises
     ------
@@ -130,11 +144,11 @@ def identify_split(
         raise LogError(log, "standard input cannot be split by row ranges; use a file")
     opts = options or SearchOptions()
     l_max, k_max = opts.horizons()
-    shifts = _shifts(log, columns, agents)
-    ranges = anchor_ranges(_count_rows(log, columns), parts)
+    shifts = _shifts(log, columns, agents, mapping)
+    ranges = anchor_ranges(_count_rows(log, columns, mapping), parts)
     job = functools.partial(
         _accumulate_part, log, columns=columns, agents=agents, l_max=l_max, k_max=k_max,
-        shifts=shifts,
+        shifts=shifts, mapping=mapping,
     )  # fmt: skip
     keys = [f"{a}:{b}" for a, b in ranges]
     merged: AgentStats | None = None

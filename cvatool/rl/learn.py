@@ -17,7 +17,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -25,6 +25,9 @@ from numpy.typing import NDArray
 from ..errors import LogError, ModelError, OptionError
 from ..ident.model import Model
 from .config import STATE_KINDS, LearnConfig
+
+if TYPE_CHECKING:
+    from ..io.mapping import Mapping
 from .macro import MacroTransitions, macro_transitions
 from .offline import OfflineQ
 from .online import SIM_ACTIONS, OnlineQLearning
@@ -211,12 +214,14 @@ def learn_offline(
     *,
     task: str = "shoot",
     config: LearnConfig | None = None,
+    mapping: Mapping | None = None,
 ) -> tuple[LearnResult, OfflineQ]:
     """Offline Q from logs with ``u.*``, ``y.*``, ``reward``, ``done`` and ``episode``.
 
     ``config.state`` may also be ``discrete`` (integer labels already in the
     logs' ``y.*`` columns); ``current`` without models standardizes with the
-    logs themselves.
+    logs themselves.  ``mapping`` reads foreign logs (ROS bags, other MCAPs;
+    see :func:`cvatool.io.read_log`).
 
     Raises
     ------
@@ -230,7 +235,7 @@ def learn_offline(
     kind, agents, n_actions = cfg.state, cfg.agents, cfg.n_actions
     tables = []
     for path in logs:
-        log = cio.read_log(path)
+        log = cio.read_log(path, mapping=mapping)
         if "reward" not in log.table.columns:
             raise LogError(path, "no 'reward' column: offline learning needs rewards")
         if log.table["reward"].isna().any():
