@@ -8,12 +8,12 @@ log times by about 7.7 ms and 0.6 ms.
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
+from conftest import shared_path
 from typer.testing import CliRunner
 
 from cvatool.cli import app
@@ -307,17 +307,12 @@ def test_an_uneven_contract_log_is_no_longer_silent(tmp_path: Path) -> None:
     )
 
 
-SHARED = Path(os.environ.get("CVATOOL_SHARED", Path(__file__).resolve().parents[2] / "shared"))
-CONFORMANCE = sorted((SHARED / "data" / "mcap-conformance").glob("*/*.mcap"))
-
-
-@pytest.mark.skipif(not CONFORMANCE, reason="no ../shared/data/mcap-conformance")
 def test_every_conformance_file_with_messages_lists_its_topic() -> None:
     from cvatool import io
     from cvatool.io.foreign import LogTopics
 
     listed = 0
-    for path in CONFORMANCE:
+    for path in sorted(shared_path("data", "mcap-conformance").glob("*/*.mcap")):
         expected = 10 if path.parent.name == "TenMessages" else 1
         if path.parent.name not in ("OneMessage", "TenMessages", "OneSchemalessMessage"):
             continue
