@@ -36,10 +36,11 @@ from ..errors import LogError, OptionError
 from . import parquet
 from ._atomic import atomic_output, save_figure, write_json_atomic, write_table
 from ._batches import batch_arrays, batch_matrix
+from ._describe import describe
 from ._detect import STDIN, format_for_output, open_log
 from ._json import SCHEMAS, json_safe, load_schema
 from ._model import model_from_dict, model_to_dict, read_model, write_model
-from ._routes import describe_topics, foreign_batches, is_foreign, route, stream_mapped
+from ._routes import foreign_batches, foreign_columns, is_foreign, read_foreign, stream_mapped
 from ._select import Selection, column_globs, select, split_globs
 from ._summary import ColumnSummary, LogSummary, summarize
 from ._validate import RowChecker, check_names, conform
@@ -48,9 +49,8 @@ if TYPE_CHECKING:
     import pandas as pd
 
     from ._mcap_reader import McapLogReader
-    from .mcap import ExtraChannel
-    from .foreign import LogTopics
     from .mapping import Mapping
+    from .mcap import ExtraChannel
 
 __all__ = [
     "SALVAGED_KEY",
@@ -159,10 +159,8 @@ def read_log(
     source = str(path)
     if is_foreign(path, mapping):
         assert mapping is not None
-        fr, batches = foreign_batches(path, mapping, columns, DEFAULT_CHUNK_ROWS)
-        table = concat_batches(batches)
-        return Log(table=parquet.to_frame(source, table), metadata=fr.metadata(),
-                   source=source)  # fmt: skip
+        table, metadata = read_foreign(path, mapping, columns, DEFAULT_CHUNK_ROWS)
+        return Log(table=parquet.to_frame(source, table), metadata=metadata, source=source)
     fmt, stream = open_log(path)
     with stream:
         if fmt == "parquet":
@@ -273,10 +271,7 @@ def read_columns(
     source = str(path)
     if is_foreign(path, mapping):
         assert mapping is not None
-        from .foreign import ForeignReader
-
-        with ForeignReader(path, mapping) as reader:
-            return list(reader.columns), {"cvatool.contract": "1"}
+        return foreign_columns(path, mapping)
     fmt, stream = open_log(path)
     with stream:
         if fmt == "parquet":
@@ -284,36 +279,6 @@ def read_columns(
         from ._mcap_reader import read_columns as mcap_columns
 
         return mcap_columns(source, stream)
-
-
-def describe(
-    path: str | Path,
-    columns: Sequence[str] | None = None,
-    *,
-    salvage: bool = False,
-    mapping: Mapping | None = None,
-    fields: bool = False,
-    stamp: str = "header",
-) -> LogSummary | LogTopics:
-    """What ``inspect`` shows: a log's summary, or the topics of a foreign log without a mapping.
-
-    Parameters
-    ----------
-    path, columns, salvage, mapping
-        As for :func:`summarize`.
-    fields : bool
-        For a foreign log without a mapping: list each topic's numeric fields too.
-    stamp : {"header", "log"}
-        For a foreign log without a mapping: which times the topic figures are of.
-
-    Raises
-    ------
-    LogError
-        As for :func:`read_log`.
-    """
-    if route(path, mapping)[0] == "unmapped":
-        return describe_topics(path, fields=fields, stamp=stamp)
-    return summarize(path, columns, salvage=salvage, mapping=mapping)
 
 
 def write_mapped(

@@ -110,6 +110,25 @@ def foreign_batches(
     return reader, batches()
 
 
+def read_foreign(
+    path: str | Path, mapping: Mapping, columns: Sequence[str] | None, chunk_rows: int
+) -> tuple[pa.Table, dict[str, str]]:
+    """The whole aligned table of a foreign log and its metadata (``cvatool.mapping``)."""
+    from ._batches import concat_batches
+
+    reader, batches = foreign_batches(path, mapping, columns, chunk_rows)
+    table = concat_batches(batches)
+    return table, reader.metadata()
+
+
+def foreign_columns(path: str | Path, mapping: Mapping) -> tuple[list[str], dict[str, str]]:
+    """The mapped columns of a foreign log, once the mapping is checked against the file."""
+    from . import foreign
+
+    with foreign.ForeignReader(path, mapping) as reader:
+        return list(reader.columns), {"cvatool.contract": "1"}
+
+
 def describe_topics(path: str | Path, *, fields: bool, stamp: str) -> LogTopics:
     """The topics of a foreign log (see :func:`cvatool.io.foreign.summarize_topics`)."""
     from . import foreign

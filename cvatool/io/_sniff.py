@@ -92,14 +92,15 @@ def mcap_channels(stream: IO[bytes]) -> list[tuple[str, str]] | None:
 def is_contract_mcap(stream: IO[bytes]) -> bool:
     """Whether an MCAP (not profile ``ros2``) is in cvatool's contract form.
 
-    True when a JSON channel ``/cmd``, ``/obs/<agent>`` or ``/reward`` exists
-    (see :func:`mcap_channels`), and when that cannot be told (the contract
-    reader then reports what is wrong).
+    True when a channel ``/cmd``, ``/obs/<agent>`` or ``/reward`` exists (see
+    :func:`mcap_channels`), whatever its encoding (the contract reader says
+    when it is not JSON), and when that cannot be told (the contract reader
+    then reports what is wrong).
     """
     channels = mcap_channels(stream)
     if channels is None:
         return True
     return any(
-        enc == "json" and (topic in ("/cmd", "/reward") or topic.startswith(CONTRACT_TOPIC_PREFIX))
-        for topic, enc in channels
+        topic in ("/cmd", "/reward") or topic.startswith(CONTRACT_TOPIC_PREFIX)
+        for topic, _ in channels
     )
