@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import io as stdio
 import json
+import re
 
 import pandas as pd
 import pytest
@@ -53,7 +54,7 @@ def test_sim_parquet_carries_truth_and_inspect_shows_it(tmp_path):
     assert cols["truth.agent.theta"]["agent"] == "agent"
     assert cols["truncated"]["observed"] == 5
     r = invoke("inspect", str(out))
-    assert "agent (truth)" in r.stdout and "5 true" in r.stdout
+    assert re.search(r"truth\.agent\.theta +│ truth ", r.stdout) and "5 true" in r.stdout
     # and so does its MCAP form
     r = invoke("convert", str(out), str(tmp_path / "x.mcap"))
     assert r.exit_code == 0, r.stderr

@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING
 import typer
 
 from ..errors import CvatoolError, OptionError
+from ._help import CvatoolGroup
 
 if TYPE_CHECKING:
     from rich.console import Console
@@ -29,7 +30,7 @@ app = typer.Typer(
         "classify them in the space (n/p, l), and learn behaviours on the identified state."
     ),
     no_args_is_help=True,
-    add_completion=False,
+    cls=CvatoolGroup,
     pretty_exceptions_enable=False,
 )
 

@@ -3,16 +3,14 @@
 from __future__ import annotations
 
 import functools
-import json
 import math
-import sys
 from pathlib import Path
 from typing import Annotated, Any
 
 import typer
 
 from ..classify.prototypes import MOVER_THRESHOLD_DB
-from ._app import app, error_line, reported_errors, stdout_console
+from ._app import app, error_line, reported_errors
 from ._options import (
     DEFAULT_JOBS,
     AgentOpt,
@@ -32,31 +30,38 @@ from ._options import (
     WindowsOpt,
     search_options,
 )
+from ._output import Col, FormatOpt, JsonFlag, cell, output_format, table, write_rows
 
 TABLE_FORMATS = (".csv", ".parquet", ".pq", ".jsonl")
 DEFAULT_PLOT_NAME = "classification.png"
 
 
-def _show_table(rows: list[dict[str, Any]]) -> None:
-    from rich.table import Table
+CLASS_COLUMNS = (
+    Col("agent", "agent", right=False),
+    Col("l", "l"), Col("n", "n"), Col("p", "p"),
+    Col("n_over_p", "n/p", fmt=lambda v: cell(v, 3)),
+    Col("class", "class", right=False),
+    Col("mover", "mover", right=False, fmt=lambda v: v or ""),
+    Col("log_det_R", "log|R|", fmt=lambda v: cell(v, 3)),
+    Col("predictability", "pred dB", fmt=lambda v: "-" if v is None else f"{v:.1f}"),
+)
+ERROR_COLUMNS = (
+    Col("feature", "feature", right=False),
+    Col("rms", "RMS error (y units)", fmt=lambda v: cell(v, 3)),
+)
 
-    table = Table(title="Classification in (n/p, l)")
-    for name, justify in (
-        ("agent", "left"), ("l", "right"), ("n", "right"), ("p", "right"), ("n/p", "right"),
-        ("class", "left"), ("mover", "left"), ("log|R|", "right"),
-        ("pred. dB", "right"), ("RMS error (y units)", "right"),
-    ):
-        table.add_column(name, justify=justify)  # type: ignore[arg-type]
-    for r in rows:
-        errors = [v for k, v in r.items() if k.startswith("prediction_error.")]
-        pred = r["predictability"]
-        table.add_row(
-            r["agent"], str(r["l"]), str(r["n"]), str(r["p"]), f"{r['n_over_p']:.3g}",
-            r["class"], r["mover"] or "", f"{r['log_det_R']:.3g}",
-            "" if pred is None else f"{pred:.1f}",
-            " ".join(f"{e:.3g}" for e in errors),
-        )
-    stdout_console().print(table)
+
+def _show_table(rows: list[dict[str, Any]], origins: list[str]) -> None:
+    """One table per log the agents come from, then their per-feature errors."""
+    groups: dict[str, list[dict[str, Any]]] = {}
+    for r, origin in zip(rows, origins, strict=True):
+        groups.setdefault(origin, []).append(r)
+    for origin, group in groups.items():
+        table(group, CLASS_COLUMNS, title=f"Classification in (n/p, l): {origin}")
+        errors = [{"feature": k.removeprefix("prediction_error."), "rms": v}
+                  for r in group for k, v in r.items() if k.startswith("prediction_error.")]
+        if errors:
+            table(errors, ERROR_COLUMNS)
 
 
 def _parse_scale(text: str) -> tuple[float, float]:
@@ -84,9 +89,12 @@ def _labelled(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
 def _rows_from_inputs(
     inputs: list[str], classify_kw: dict[str, Any], identify_kw: dict[str, Any],
-    batch_kw: dict[str, Any],
+    batch_kw: dict[str, Any], origins: list[str] | None = None,
 ) -> tuple[list[dict[str, Any]], list[tuple[str, str]]]:
     """Classification rows of model files and logs (in argument order), and the failures.
+
+    ``origins``, when given, receives for each row the log its agent was
+    identified from (a model file's recorded source, or the log itself).
 
     Logs are identified through the batch runner (``--jobs``, ``--executor``);
     a failure is ``(item, message)`` and never stops the other items.
@@ -111,6 +119,8 @@ def _rows_from_inputs(
                 failed.append((path, str(err)))
                 continue
             rows.append({"log": path, **cl.classify_model(model, source=path, **classify_kw)})
+            if origins is not None:
+                origins.append(model.source or path)
             continue
         outcome = next(outcomes)
         if outcome.value is None:
@@ -122,6 +132,8 @@ def _rows_from_inputs(
                 continue
             row = cl.classify_model(res.model, source=path, **classify_kw)
             rows.append({"log": path, **row})
+            if origins is not None:
+                origins.append(path)
     return rows, failed
 
 
@@ -145,9 +157,8 @@ def classify_command(
         "--mover-threshold", metavar="DB",
         help="Predictability (dB) at or above which an active agent is a predictable mover.",
     )] = MOVER_THRESHOLD_DB,
-    json_lines: Annotated[bool, typer.Option(
-        "--json", help="Write JSON lines (one per agent) instead of the table.",
-    )] = False,
+    fmt: FormatOpt = None,
+    json_lines: JsonFlag = False,
     output: Annotated[Path | None, typer.Option(
         "-o", "--output", metavar="FILE",
         help="Write the rows to FILE: .csv, .parquet or .jsonl (by extension).",
@@ -188,6 +199,7 @@ def classify_command(
     (predictability = mean over features of 10 log10(variance / error
     variance) at or above --mover-threshold).  A LOG (anything not ending in
     .json) is identified first, with the same options as `cvatool identify`.
+    --format json, csv or tsv prints one row per agent instead of the tables.
     """
     from .. import classify as cl
     from .. import io
@@ -201,6 +213,7 @@ def classify_command(
         raise typer.BadParameter(
             f"{plot_file}: plot must be .png, .svg or .pdf", param_hint="'--plot-file'"
         )
+    form = output_format(fmt, json_lines)
     scales = _parse_scale(scale)
     plot_path: Path | None = plot_file
     if plot and plot_path is None:
@@ -216,7 +229,8 @@ def classify_command(
         protos = cl.load_prototypes(prototypes) if prototypes else cl.DEFAULT_PROTOTYPES
         kw = {"prototypes": protos, "mover_threshold_db": mover_threshold, "scale": scales}
         batch_kw = {"jobs": jobs, "executor": executor, "scheduler": scheduler}
-        rows, failed = _rows_from_inputs(inputs, kw, identify_kw, batch_kw)
+        origins: list[str] = []
+        rows, failed = _rows_from_inputs(inputs, kw, identify_kw, batch_kw, origins)
         for _, problem in failed:
             error_line(problem)
         if not rows and failed:
@@ -232,12 +246,11 @@ def classify_command(
 
             plot_classification(_labelled(rows), plot_path, protos, scale=scales)
 
-    if json_lines:
-        for r in rows:
-            sys.stdout.write(json.dumps(io.json_safe(r)) + "\n")
-        for item, problem in failed:
-            sys.stdout.write(json.dumps({"log": item, "error": problem}) + "\n")
+    if form == "json":
+        write_rows(form, [*rows, *({"log": item, "error": problem} for item, problem in failed)])
+    elif form in ("csv", "tsv"):
+        write_rows(form, rows)
     else:
-        _show_table(rows)
+        _show_table(rows, origins)
     if failed:
         raise typer.Exit(1)

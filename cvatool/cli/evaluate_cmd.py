@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from dataclasses import asdict
 from pathlib import Path
 from typing import Annotated
@@ -10,6 +9,7 @@ from typing import Annotated
 import typer
 
 from ._app import app, reported_errors
+from ._output import FormatOpt, JsonFlag, output_format, write_rows
 
 
 @app.command("evaluate")
@@ -25,7 +25,8 @@ def evaluate_command(
         help="Unseen state: nearest, random or scripted (default: the table's).")] = None,
     max_hold: Annotated[int | None, typer.Option(
         min=1, help="Cap on a held action (default: the table's).")] = None,
-    json_out: Annotated[bool, typer.Option("--json", help="Print the result as JSON.")] = False,
+    fmt: FormatOpt = None,
+    json_out: JsonFlag = False,
 ) -> None:
     """Success rate (95 % Wilson interval) and mean steps of a greedy policy.
 
@@ -35,6 +36,7 @@ def evaluate_command(
     """
     from ..rl.config import FALLBACKS
 
+    form = output_format(fmt, json_out)
     if fallback is not None and fallback not in FALLBACKS:
         raise typer.BadParameter(f"{fallback!r} is not one of {', '.join(FALLBACKS)}",
                                  param_hint="'--fallback'")
@@ -45,8 +47,8 @@ def evaluate_command(
             str(policy), task=task, episodes=episodes, seed=seed, num_envs=num_envs,
             fallback=fallback, max_hold=max_hold)
     doc = {"policy": str(policy), "task": used_task, "seed": seed, **asdict(result)}
-    if json_out:
-        typer.echo(json.dumps(doc))
+    if form != "table":
+        write_rows(form, [doc])
         return
     typer.echo(f"{policy} on {used_task}, {result.episodes} episodes (seed {seed}):")
     typer.echo(f"success rate {100 * result.success_rate:.1f} % "

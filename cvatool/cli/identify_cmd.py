@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, Annotated, Any
 import typer
 
 from ..jobs.batch import Outcome, expand_paths, run_ordered
-from ._app import app, error_line, reported_errors, stdout_console
+from ._app import app, error_line, reported_errors
 from ._options import (
     DEFAULT_JOBS,
     AgentOpt,
@@ -19,7 +19,6 @@ from ._options import (
     FutureInputsOpt,
     InputsOpt,
     JobsOpt,
-    JsonOpt,
     KOpt,
     LMaxOpt,
     LogsArg,
@@ -33,6 +32,7 @@ from ._options import (
     WindowsOpt,
     search_options,
 )
+from ._output import Col, FormatOpt, JsonFlag, RowWriter, note, output_format, table
 from ._progress import progress_callback
 
 if TYPE_CHECKING:
@@ -46,43 +46,50 @@ def _fmt(x: Any) -> str:
     return f"{x:.4g}"
 
 
+SEARCH_COLUMNS = (
+    Col("l", "l", fmt=lambda v: "" if v is None else str(v)),
+    Col("k", "k", fmt=lambda v: "" if v is None else str(v)),
+    Col("n", "n"),
+    Col("log_det_R", "log|R|", fmt=_fmt),
+    Col("aic", "AIC", fmt=_fmt),
+    Col("windows_text", "windows", right=False),
+    Col("selected", "", right=False, fmt=lambda v: "*" if v else ""),
+)
+
+
+def search_rows(model: Model, log: str) -> list[dict[str, Any]]:
+    """The search table of one agent as rows (the paper's Tables 1-2), in search order."""
+    return [{"log": log, "agent": model.agent, "l": row.l, "k": row.k, "n": row.n,
+             "log_det_R": row.log_det_R, "aic": row.aic,
+             "n_windows": row.n_windows, "windows": row.windows,
+             "selected": bool(row.selected)} for row in model.search]
+
+
 def render_model(model: Model, log: str) -> None:
     """Print one agent's search table (the paper's Tables 1-2) and its selection."""
-    console = stdout_console()
-    from rich.table import Table
-
-    table = Table(
-        title=f"{log}: {model.agent}  (m={model.m}, p={model.p})", title_justify="left"
-    )
-    for name in ("l", "k", "n", "log|R|", "AIC", "windows", ""):
-        table.add_column(name, justify="right" if name not in ("windows", "") else "left")
-    last_l = None
-    for row in model.search:
-        if last_l is not None and row.l < last_l:
+    rows = search_rows(model, log)
+    shown, sections, last_l = [], [], None
+    for i, row in enumerate(rows):
+        if last_l is not None and row["l"] < last_l:
             # The search is over; what follows is the chosen l refitted on all its windows.
-            table.add_section()
-        table.add_row(
-            str(row.l) if row.l != last_l else "",
-            str(row.k) if row.l != last_l else "",
-            str(row.n),
-            _fmt(row.log_det_R),
-            _fmt(row.aic),
-            " ".join(str(v) for v in (row.n_windows, row.windows) if v is not None),
-            "*" if row.selected else "",
-        )
-        last_l = row.l
-    console.print(table)
-    console.print(
-        f"selected l={model.l} n={model.n} n/p={model.n_over_p:.3g} "
-        f"log|R|={_fmt(model.log_det_R)} on {model.n_samples} windows "
-        f"({model.skipped_windows} skipped for NaN)"
-    )
-    for note in model.notes:
-        console.print(f"  {note}", style="dim")
+            sections.append(i)
+        same = row["l"] == last_l
+        text = " ".join(str(v) for v in (row["n_windows"], row["windows"]) if v is not None)
+        shown.append({**row, "l": None if same else row["l"], "k": None if same else row["k"],
+                      "windows_text": text})
+        last_l = row["l"]
+    table(shown, SEARCH_COLUMNS, title=f"{log}: {model.agent}  (m={model.m}, p={model.p})",
+          sections=sections)
+    note(f"selected l={model.l} n={model.n} n/p={model.n_over_p:.3g} "
+         f"log|R|={_fmt(model.log_det_R)} on {model.n_samples} windows "
+         f"({model.skipped_windows} skipped for NaN)")
+    for text in model.notes:
+        note(f"  {text}", dim=True)
 
 
-def _emit(outcome: Outcome[LogResult], as_json: bool) -> bool:
+def _emit(outcome: Outcome[LogResult], form: str, rows_out: RowWriter | None) -> bool:
     """Print one log's results; return whether everything in it succeeded."""
+    as_json = form == "json"
     if outcome.error is not None or outcome.value is None:
         error_line(outcome.error or f"{outcome.item}: failed")
         if as_json:
@@ -106,6 +113,8 @@ def _emit(outcome: Outcome[LogResult], as_json: bool) -> bool:
             if res.path is not None:
                 line["model_file"] = res.path
             typer.echo(json.dumps(line))
+        elif rows_out is not None:
+            rows_out.write(search_rows(res.model, outcome.item))
         else:
             render_model(res.model, outcome.item)
     return ok
@@ -152,7 +161,8 @@ def identify(
             help="Write DIR/<agent>.json per agent (DIR/<log>/<agent>.json for several logs).",
         ),
     ] = None,
-    as_json: JsonOpt = False,
+    fmt: FormatOpt = None,
+    as_json: JsonFlag = False,
     jobs: JobsOpt = DEFAULT_JOBS,
     executor: ExecutorOpt = "process",
     scheduler: SchedulerOpt = None,
@@ -173,9 +183,11 @@ def identify(
     order n are searched as in the paper's procedure; the selected model
     Theta = (A, B, C, D), its noise covariance, the state estimator and the
     whole search table go to DIR/<agent>.json with -o, or to stdout as JSON
-    lines with --json.  One bad log or agent never stops the others; the exit
-    code is 1 when any failed.
+    lines with --json (csv and tsv: the search tables' rows).  One bad log or
+    agent never stops the others; the exit code is 1 when any failed.
     """
+    form = output_format(fmt, as_json)
+    rows_out = RowWriter(form) if form in ("csv", "tsv") else None
     with reported_errors():
         options = search_options(
             l_max=l_max, k=k, l=l, n=n, procedure=procedure, l_rule=l_rule,
@@ -197,12 +209,12 @@ def identify(
         if split is not None:
             for path in paths:
                 outcome = _split_one(path, split, job.keywords, executor, scheduler, jobs)
-                all_ok &= _emit(outcome, as_json)
+                all_ok &= _emit(outcome, form, rows_out)
             paths = []
         with progress_callback(len(paths)) as tick:
             for outcome in run_ordered(
                 job, paths, jobs=jobs, executor=executor, scheduler=scheduler, on_done=tick
             ):
-                all_ok &= _emit(outcome, as_json)
+                all_ok &= _emit(outcome, form, rows_out)
     if not all_ok:
         raise typer.Exit(1)

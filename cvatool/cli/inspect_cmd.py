@@ -9,8 +9,9 @@ from typing import TYPE_CHECKING
 import typer
 
 from ..jobs.batch import expand_paths, run_ordered
-from ._app import app, error_line, reported_errors, stdout_console, warning_line
+from ._app import app, error_line, reported_errors, warning_line
 from ._options import DEFAULT_JOBS, JobsOpt, LogsArg
+from ._output import Col, FormatOpt, JsonFlag, RowWriter, output_format, table
 from ._progress import progress_callback
 
 if TYPE_CHECKING:
@@ -27,56 +28,65 @@ def _num(x: float | None) -> str:
     return "-" if x is None else f"{x:.6g}"
 
 
-def render(summary: LogSummary) -> None:
-    """Print a summary as rich tables on stdout."""
-    console = stdout_console()
-    from rich.table import Table
-
-    head = Table(title=f"{summary.source} ({summary.format})", show_header=False)
-    head.add_column("what")
-    head.add_column("value", justify="right")
-    head.add_row("steps", str(summary.steps))
-    head.add_row("episodes", str(summary.episodes))
+def head_rows(summary: LogSummary) -> list[dict[str, str]]:
+    """The log's figures as (what, value) rows."""
+    rows = [{"what": "steps", "value": str(summary.steps)},
+            {"what": "episodes", "value": str(summary.episodes)}]
     if summary.duration_s is not None:
-        head.add_row("duration", f"{summary.duration_s:.6g} s")
-        head.add_row("rate", f"{_num(summary.rate_hz)} Hz")
-        head.add_row("timestamps", f"{summary.first_timestamp} .. {summary.last_timestamp} ns")
+        rows += [{"what": "duration", "value": f"{summary.duration_s:.6g} s"},
+                 {"what": "rate", "value": f"{_num(summary.rate_hz)} Hz"},
+                 {"what": "timestamps",
+                  "value": f"{summary.first_timestamp} .. {summary.last_timestamp} ns"}]
     else:
-        head.add_row("timestamps", "none")
-    console.print(head)
-    cols = Table(title="columns")
-    for name, justify in [
-        ("column", "left"),
-        ("agent", "left"),
-        ("observed", "right"),
-        ("min", "right"),
-        ("max", "right"),
-    ]:
-        cols.add_column(name, justify=justify)  # type: ignore[arg-type]
-    for c in summary.columns:
-        agent = c.agent or ("(input)" if c.kind == "input" else "")
-        if c.kind == "truth":
-            agent = f"{c.agent} (truth)"
-        seen = (f"{c.observed} true" if c.kind in ("done", "truncated")
-                else f"{c.percent_observed:.1f}%")
-        cols.add_row(c.name, agent, seen, _num(c.minimum), _num(c.maximum))
-    console.print(cols)
+        rows.append({"what": "timestamps", "value": "none"})
+    return rows
+
+
+def column_rows(summary: LogSummary, log: str) -> list[dict[str, object]]:
+    """One row per column: its kind, agent, observed count and share, min, max."""
+    return [{"log": log, "column": c.name, "kind": c.kind, "agent": c.agent,
+             "count": c.count, "observed": c.observed,
+             "percent_observed": round(c.percent_observed, 3),
+             "min": c.minimum, "max": c.maximum} for c in summary.columns]
+
+
+def _seen(row: dict[str, object]) -> str:
+    if row["kind"] in ("done", "truncated"):
+        return f"{row['observed']} true"
+    return f"{row['percent_observed']:.1f}%"
+
+
+COLUMNS = (
+    Col("column", "column", right=False),
+    Col("kind", "kind", right=False),
+    Col("percent_observed", "observed"),
+    Col("min", "min", fmt=_num),
+    Col("max", "max", fmt=_num),
+)
+
+
+def render(summary: LogSummary) -> None:
+    """Print a summary as tables on stdout: the file name, its figures, its columns."""
+    table(head_rows(summary), (Col("what", "what", right=False), Col("value", "value")),
+          title=f"{summary.source} ({summary.format})", show_header=False)
+    rows = column_rows(summary, summary.source)
+    for r in rows:
+        r["percent_observed"] = _seen(r)
+    table(rows, COLUMNS)
     if summary.other_topics:
-        other = Table(title="other topics (not read by analysis)")
-        for name, justify in [("topic", "left"), ("schema", "left"), ("messages", "right")]:
-            other.add_column(name, justify=justify)  # type: ignore[arg-type]
-        for t in summary.other_topics:
-            schema = t["schema"] or "(none)"
-            other.add_row(t["topic"], f"{schema} ({t['message_encoding']})", str(t["messages"]))
-        console.print(other)
+        other = [{"topic": t["topic"],
+                  "schema": f"{t['schema'] or '(none)'} ({t['message_encoding']})",
+                  "messages": t["messages"]} for t in summary.other_topics]
+        table(other, (Col("topic", "topic", right=False), Col("schema", "schema", right=False),
+                      Col("messages", "messages")),
+              title="other topics (not read by analysis)")
 
 
 @app.command()
 def inspect(
     logs: LogsArg,
-    as_json: bool = typer.Option(
-        False, "--json", help="Print one JSON document per log (a line each) instead."
-    ),
+    fmt: FormatOpt = None,
+    as_json: JsonFlag = False,
     agent: str | None = typer.Option(None, "--agent", help=AGENT_HELP),
     inputs: str | None = typer.Option(None, "--inputs", help=INPUTS_HELP),
     outputs: str | None = typer.Option(None, "--outputs", help=OUTPUTS_HELP),
@@ -85,10 +95,14 @@ def inspect(
 ) -> None:
     """Show each log's steps, episodes, duration, rate and per-column figures.
 
-    For every column: its agent, % observed, min and max.  The log is
-    streamed, so any size fits in memory.
+    For every column: its kind (input, output, truth...), % observed, min and
+    max.  The log is streamed, so any size fits in memory.  --format json
+    prints one document per log; csv and tsv one row per column of each log.
     """
     from .. import io
+
+    form = output_format(fmt, as_json)
+    rows_out = RowWriter(form) if form in ("csv", "tsv") else None
 
     with reported_errors():
         globs = io.column_globs(inputs=inputs, agent=agent, outputs=outputs)
@@ -101,15 +115,17 @@ def inspect(
                 if summary is None:
                     failed = True
                     error_line(outcome.error or f"{outcome.item}: failed")
-                    if as_json:
+                    if form == "json":
                         typer.echo(json.dumps({"log": outcome.item, "error": outcome.error}))
                     continue
                 if summary.salvaged is not None:
                     warning_line(
                         f"{outcome.item}: salvaged {summary.salvaged} messages before the cut"
                     )
-                if as_json:
+                if form == "json":
                     typer.echo(json.dumps({"log": outcome.item, **summary.to_dict()}))
+                elif rows_out is not None:
+                    rows_out.write(column_rows(summary, outcome.item))
                 else:
                     render(summary)
     if failed:

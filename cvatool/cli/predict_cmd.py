@@ -8,7 +8,8 @@ from typing import TYPE_CHECKING, Annotated
 import typer
 
 from ..errors import LogError
-from ._app import app, reported_errors, stdout_console
+from ._app import app, reported_errors
+from ._output import Col, FormatOpt, JsonFlag, RowWriter, cell, output_format, table
 
 if TYPE_CHECKING:
     from ..ident.model import Model
@@ -40,16 +41,22 @@ def predict(
             "--plot", metavar="FILE", help="Draw predictions and errors (.png/.svg/.pdf)."
         ),
     ] = None,
+    fmt: FormatOpt = None,
+    as_json: JsonFlag = False,
 ) -> None:
     """Predict each step of each LOG one step ahead with MODEL and report the errors.
 
-    Prints the RMS one-step error of each feature (pixels, for the sim), its
-    own standard deviation and the number of predicted steps.
+    Prints, per feature, the number of predicted steps, the RMS one-step
+    error (pixels, for the sim), the feature's own standard deviation and
+    the ratio error variance / variance; --format json, csv or tsv prints
+    them as rows (log, agent, feature, steps, rms, std, ratio).
     """
     from .. import io
     from ..ident.predict_plot import PLOT_SUFFIXES
     from ..jobs.batch import expand_paths
 
+    form = output_format(fmt, as_json)
+    rows_out = None if form == "table" else RowWriter(form, FEATURE_KEYS)
     paths = expand_paths(logs)
     if len(paths) > 1 and (output is not None or plot is not None):
         raise typer.BadParameter("-o and --plot take one log", param_hint="LOG...")
@@ -61,34 +68,42 @@ def predict(
     for log in paths:
         try:
             with reported_errors():
-                _predict_one(model, log, output, plot)
+                _predict_one(model, log, output, plot, rows_out)
         except typer.Exit:
             failed = True
     if failed:
         raise typer.Exit(1)
 
 
-def _predict_one(model: Model, log: str, output: Path | None, plot: Path | None) -> None:
+FEATURE_KEYS = ("log", "agent", "feature", "steps", "rms", "std", "ratio")
+FEATURE_COLUMNS = (
+    Col("feature", "feature", right=False),
+    Col("steps", "steps"),
+    Col("rms", "RMS error"),
+    Col("std", "std"),
+    Col("ratio", "err var/var", fmt=lambda v: cell(v, 3)),
+)
+
+
+def _predict_one(model: Model, log: str, output: Path | None, plot: Path | None,
+                 rows_out: RowWriter | None) -> None:
     """Predict one log, write what was asked, print the error summary."""
     from .. import io
     from ..ident.predict import prediction_table, summarize_errors
 
     data = io.read_log(log, columns=[*model.inputs, *model.outputs])
-    table = prediction_table(model, data)
+    table_ = prediction_table(model, data)
     if output is not None:
-        io.write_table(table, output)
+        io.write_table(table_, output)
     if plot is not None:
         from ..ident.predict_plot import prediction_figure
 
-        io.save_figure(prediction_figure(table, list(model.outputs)), plot)
-    errors = summarize_errors(model, table)
-    from rich.table import Table
-
-    view = Table(title=f"{model.agent}: one-step prediction (l={model.l}, n={model.n}) on {log}")
-    for name in ("feature", "predicted steps", "RMS error", "std of feature", "error var / var"):
-        view.add_column(name, justify="left" if name == "feature" else "right")
-    for e in errors:
-        view.add_row(
-            e.feature, str(e.predicted), f"{e.rms:.4g}", f"{e.variance**0.5:.4g}", f"{e.ratio:.3g}"
-        )
-    stdout_console().print(view)
+        io.save_figure(prediction_figure(table_, list(model.outputs)), plot)
+    rows = [{"log": log, "agent": model.agent, "feature": e.feature, "steps": e.predicted,
+             "rms": e.rms, "std": e.variance**0.5, "ratio": e.ratio}
+            for e in summarize_errors(model, table_)]
+    if rows_out is not None:
+        rows_out.write(rows)
+        return
+    table(rows, FEATURE_COLUMNS,
+          title=f"{log}: {model.agent}, one-step prediction (l={model.l}, n={model.n})")

@@ -10,12 +10,14 @@ from typing import TYPE_CHECKING, Annotated, Any
 import typer
 
 from ._app import app, reported_errors, stderr_console, stdout_console
+from ._help import CvatoolGroup
 
 if TYPE_CHECKING:
     from ..reproduce.tables import Reproduction
 
 reproduce_app = typer.Typer(
-    help="Reproduce the paper's results on simulated data.", no_args_is_help=True
+    help="Reproduce the paper's results on simulated data.", no_args_is_help=True,
+    cls=CvatoolGroup,
 )
 app.add_typer(reproduce_app, name="reproduce")
 
@@ -73,16 +75,25 @@ def to_markdown(rep: Reproduction) -> str:
     return "\n".join(parts) + "\n"
 
 
+TERMINAL_TABLE12 = (("log_det_R", "log|R|"), ("aic", "AIC"), ("selected", "*"),
+                    ("n_windows", "windows"), ("paper_log_det_R", "p.log|R|"),
+                    ("paper_aic", "p.AIC"), ("paper_selected", "p.*"))
+"""Tables 1-2 on a terminal: short headers so that they fit 80 columns (p. = the paper's)."""
+TERMINAL_TABLE3 = ((("strategy", "strategy"), ("l", "l"), ("n", "n"), ("n_over_p", "n/p"),
+                    ("paper_l", "p.l"), ("paper_n", "p.n")),
+                   (("strategy", "strategy"), ("predictability", "pred dB"),
+                    ("rms_m1x", "m1x RMS"), ("class", "class"), ("mover", "mover")))
+"""Table 3 on a terminal, in two parts (identification, classification) to fit 80 columns."""
+_TEXT_KEYS = ("agent", "strategy", "class", "mover", "selected", "paper_selected", "policy",
+              "task")
+
+
 def _print_table(title: str, rows: Sequence[Mapping[str, Any]],
                  columns: Sequence[tuple[str, str]]) -> None:
-    from rich.table import Table
+    from ._output import Col, table
 
-    table = Table(title=title)
-    for _, header in columns:
-        table.add_column(header.replace("\\|", "|"))
-    for r in rows:
-        table.add_row(*(format_cell(r.get(k)) for k, _ in columns))
-    stdout_console().print(table)
+    table(rows, [Col(k, h.replace("\\|", "|"), right=k not in _TEXT_KEYS, fmt=format_cell)
+                 for k, h in columns], title=title)
 
 
 @reproduce_app.command("tables")
@@ -139,13 +150,15 @@ def tables_command(
                "plot": str(plot_file)}
         typer.echo(json.dumps(doc, default=str))
     else:
-        cols12 = TABLE12_COLUMNS
-        _print_table("Table 1: stationary agents (l = 1, and our selected l when it differs)",
-                     rt.table1_beside_paper(rep),
+        cols12 = TERMINAL_TABLE12
+        _print_table("Table 1: stationary agents (l = 1, and our selected l when it differs; "
+                     "p. = the paper's)", rt.table1_beside_paper(rep),
                      (("agent", "agent"), ("l", "l"), ("n", "n"), *cols12))
         _print_table("Table 2: ball", rt.table2_beside_paper(rep),
                      (("l", "l"), ("n", "n"), *cols12))
-        _print_table("Table 3: opponent", rt.table3_beside_paper(rep), TABLE3_COLUMNS)
+        table3 = rt.table3_beside_paper(rep)
+        _print_table("Table 3: opponent, identification", table3, TERMINAL_TABLE3[0])
+        _print_table("Table 3: opponent, classification", table3, TERMINAL_TABLE3[1])
         console = stdout_console()
         for e in rep.expectations:
             mark = "[green]met[/green]" if e.met else "[red]NOT met[/red]"
@@ -174,8 +187,6 @@ def learning_command(
     learns online, evaluates the greedy policies (evaluation seed = seed + 1000), and
     shows them beside the simulator's random and scripted baselines and the paper.
     """
-    from rich.table import Table
-
     from ..reproduce.learning import reproduce_learning
 
     err = stderr_console()
@@ -187,13 +198,13 @@ def learning_command(
     if json_out:
         typer.echo(json.dumps({"settings": rep.settings, "rows": rep.rows}, default=str))
         return
-    table = Table(title=f"Table 4: success rates ({eval_episodes} evaluation episodes, "
-                        f"{episodes} learning episodes, seed {seed})")
-    for col in ("task", "policy", "paper %", "ours %", "95 % CI", "mean steps", "states"):
-        table.add_column(col)
-    for r in rep.rows:
-        paper = "" if r["paper"] is None else f"{100 * r['paper']:.1f}"
-        table.add_row(r["task"], r["policy"], paper, f"{100 * r['success_rate']:.1f}",
-                      f"{100 * r['ci_low']:.1f}-{100 * r['ci_high']:.1f}",
-                      f"{r['mean_steps']:.0f}", str(r.get("states", "")))
-    stdout_console().print(table)
+    rows = [{"task": r["task"], "policy": r["policy"],
+             "paper": "" if r["paper"] is None else f"{100 * r['paper']:.1f}",
+             "ours": f"{100 * r['success_rate']:.1f}",
+             "ci": f"{100 * r['ci_low']:.1f}-{100 * r['ci_high']:.1f}",
+             "steps": f"{r['mean_steps']:.0f}", "states": str(r.get("states", ""))}
+            for r in rep.rows]
+    _print_table(f"Table 4: success rates ({eval_episodes} evaluation episodes, "
+                 f"{episodes} learning episodes, seed {seed})", rows,
+                 (("task", "task"), ("policy", "policy"), ("paper", "paper %"), ("ours", "ours %"),
+                  ("ci", "95 % CI"), ("steps", "mean steps"), ("states", "states")))

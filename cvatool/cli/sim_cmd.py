@@ -10,16 +10,36 @@ import typer
 from ._app import app, reported_errors, stderr_console
 
 
+def _complete_task(incomplete: str) -> list[str]:
+    from ..sim.tasks import TASKS
+
+    return [t for t in TASKS if t.startswith(incomplete)]
+
+
+def _complete_opponent(incomplete: str) -> list[str]:
+    from ..sim.agents import STRATEGIES
+
+    return [s for s in (*STRATEGIES, "policy:") if s.startswith(incomplete)]
+
+
+def _complete_setting(incomplete: str) -> list[str]:
+    from ..sim.settings import valid_keys
+
+    return [k for k in valid_keys() if k.startswith(incomplete)]
+
+
 @app.command("sim")
 def sim_command(
     output: Annotated[str, typer.Option(
         "-o", "--output",
         help="Output log: .mcap or .parquet/.pq (by extension); '-' = Parquet on stdout. "
              "Both carry the ground truth (truth.*) and truncated.")],
-    task: Annotated[str, typer.Option(help="explore, shoot or pass.")] = "explore",
+    task: Annotated[str, typer.Option(help="explore, shoot or pass.",
+                                      autocompletion=_complete_task)] = "explore",
     opponent: Annotated[str | None, typer.Option(
         help="none, stationary, random, forward-left, forward-right, chaser or policy:PATH "
-             "(default: explore random, shoot none, pass chaser).")] = None,
+             "(default: explore random, shoot none, pass chaser).",
+        autocompletion=_complete_opponent)] = None,
     episodes: Annotated[int, typer.Option(min=1, help="Number of episodes.")] = 1,
     steps: Annotated[int | None, typer.Option(
         min=1, help="Steps per episode (default: explore 2000, shoot and pass 300).")] = None,
@@ -30,7 +50,8 @@ def sim_command(
     ] = None,
     set_: Annotated[list[str] | None, typer.Option(
         "--set", metavar="KEY=VALUE",
-        help="Override a setting, e.g. --set ball.friction=0.2 (repeatable).")] = None,
+        help="Override a setting, e.g. --set ball.friction=0.2 (repeatable).",
+        autocompletion=_complete_setting)] = None,
 ) -> None:
     """Simulate the soccer world (ball, goal, line, opponent) and write the log."""
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
