@@ -85,6 +85,8 @@ def test_completion_of_commands_options_and_values() -> None:
 def test_show_and_install_completion_are_offered() -> None:
     text = runner.invoke(app, ["--help"]).stdout
     assert "--install-completion" in text and "--show-completion" in text
-    out = subprocess.run([str(console_script()), "--show-completion", "bash"],
+    # typer detects the user's shell; the test names it (typer's switch for that)
+    env = {**os.environ, "_TYPER_COMPLETE_TEST_DISABLE_SHELL_DETECTION": "1"}
+    out = subprocess.run([str(console_script()), "--show-completion", "bash"], env=env,
                          capture_output=True, text=True, check=True, timeout=60)
     assert "_cvatool_completion" in out.stdout and "complete " in out.stdout

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -227,3 +228,17 @@ def test_stateful_policy_protocol():
     assert pol.resets == 1 and pol.steps == 9
     t = log.table
     assert t["u.v"].tolist() == ([1.0] + [0.0] * 9) * 2
+
+
+@pytest.mark.parametrize(("task", "opponent", "policy"), [
+    ("explore", "random", None), ("explore", "chaser", "random"), ("shoot", "none", "scripted"),
+    ("pass", "chaser", None), ("explore", "none", "explore"),
+])
+def test_one_episode_on_the_scalar_world_is_the_batched_log(monkeypatch, task, opponent, policy):
+    # a batch of one runs on SoccerEnv's scalar world: the same log as VecSoccerEnv(1)
+    module = sys.modules["cvatool.sim.run"]
+    fast = run(task, opponent, episodes=1, steps=250, seed=7, policy=policy)
+    monkeypatch.setattr(module, "SCALAR_SINGLE", False)
+    slow = run(task, opponent, episodes=1, steps=250, seed=7, policy=policy)
+    assert fast.metadata == slow.metadata
+    pd.testing.assert_frame_equal(fast.table, slow.table, rtol=0, atol=1e-9)

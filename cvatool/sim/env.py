@@ -171,12 +171,12 @@ class SoccerEnv:
         if core.opponent.needs_camera:
             f.store()
             return int(core.opponent.act(core.opponent_view())[0])
-        # "random": HeldRandomPolicy's draws, on Python ints
+        # "random": HeldRandomPolicy's draws, on Python ints (a scalar draw takes the
+        # same bits as a draw of size 1, at a quarter of its cost)
         if self._opp_left <= 0:
             o = self.settings.opponent
-            self._opp_action = int(core.rng.integers(0, 7, size=1)[0])
-            self._opp_left = int(core.rng.integers(o.random_hold_min, o.random_hold_max + 1,
-                                                   size=1)[0])
+            self._opp_action = int(core.rng.integers(0, 7))
+            self._opp_left = int(core.rng.integers(o.random_hold_min, o.random_hold_max + 1))
         self._opp_left -= 1
         return self._opp_action
 
@@ -189,7 +189,7 @@ class SoccerEnv:
         collision = f.move_robots(acts)
         rng = core.rng
         if self.task == "explore" and s.explore.roll_interval > 0:
-            if rng.random(1)[0] < s.dt / s.explore.roll_interval:
+            if rng.random() < s.dt / s.explore.roll_interval:
                 ang = rng.uniform(-math.pi, math.pi, 1)
                 sp = (1.0 - rng.random(1)) * s.explore.roll_speed_max
                 f.bvx = float((sp * np.cos(ang))[0])

@@ -5,7 +5,10 @@ command, the command ``u(t)`` chosen on it, the reward received after it and
 ``done`` (the episode ended after it): so ``y(t)`` depends on ``u(t-1)`` and
 earlier, as the CVA past/future split expects.  Episodes are simulated side
 by side in batches of :data:`BATCH` environments; the content depends only on
-the arguments, never on the machine.
+the arguments, never on the machine.  A batch of one episode (``episodes=1``,
+or the last of 257) runs on the scalar world of :class:`~cvatool.sim.SoccerEnv`,
+which follows the batched code to the last bits of ``math`` versus numpy, about
+ten times faster, its rows filled into preallocated blocks.
 """
 
 from __future__ import annotations
@@ -37,6 +40,9 @@ from .world import ACTIONS
 
 BATCH = 256
 """Episodes simulated together (fixed, so that the content never depends on it)."""
+
+SCALAR_SINGLE = True
+"""A batch of one episode runs on the scalar world (the batched code when False: tests)."""
 
 ProgressFn = Callable[[int, int], None]
 """Called with (steps simulated so far, total steps), for a progress bar."""
@@ -179,6 +185,13 @@ def run(task: str = "explore", opponent: str | None = None, episodes: int = 1,
     done_steps = 0
     for b, bseed in enumerate(batch_seeds.tolist()):
         n = min(BATCH, episodes - b * BATCH)
+        if n == 1 and SCALAR_SINGLE and not opp.startswith("policy:"):
+            # one environment: the scalar world, rows built in blocks
+            frame = _one_episode(task, opp, s, int(bseed), steps, policy, b * BATCH, truth,
+                                 progress, done_steps, total)
+            done_steps += len(frame)
+            frames.append(frame)
+            continue
         env = VecSoccerEnv(n, task=task, opponent=opp, settings=s, seed=int(bseed),
                            max_steps=steps, opponent_policy=opponent_policy)
         pol_rng = np.random.default_rng([int(bseed), 1])
@@ -252,24 +265,121 @@ def _frame(names: list[str], ys: list[NDArray[np.float64]], acts: list[NDArray[n
     """Rows of the first episode of each environment of one batch, time-major."""
     keep = np.stack(alive)  # (T, n)
     t_idx, e_idx = np.nonzero(keep)
-    y = np.stack(ys)[t_idx, e_idx]
-    a = np.stack(acts)[t_idx, e_idx]
+    return _columns(names, (e_idx + first_episode).astype(np.int64), t_idx.astype(np.int64),
+                    np.stack(ys)[t_idx, e_idx], np.stack(acts)[t_idx, e_idx],
+                    np.stack(rews)[t_idx, e_idx], np.stack(dones)[t_idx, e_idx],
+                    None if truncs is None else np.stack(truncs)[t_idx, e_idx],
+                    None if truths is None else np.stack(truths)[t_idx, e_idx])
+
+
+def _columns(names: list[str], episode: NDArray[np.int64], t: NDArray[np.int64],
+             y: NDArray[np.float64], a: NDArray[np.int64], reward: NDArray[np.float64],
+             done: NDArray[np.bool_], truncated: NDArray[np.bool_] | None,
+             truth: NDArray[np.float64] | None) -> pd.DataFrame:
+    """The log's columns from flat per-row arrays (``_t``: the step within the episode)."""
     cols: dict[str, object] = {
-        "episode": (e_idx + first_episode).astype(np.int64),
-        "_t": t_idx.astype(np.int64),
+        "episode": episode,
+        "_t": t,
         "u.v": ACTIONS[a, 0].astype(np.float64),
         "u.phi": ACTIONS[a, 1].astype(np.float64),
     }
     for j, name in enumerate(names):
         cols[name] = y[:, j]
-    cols["reward"] = np.stack(rews)[t_idx, e_idx].astype(np.float64)
-    cols["done"] = np.stack(dones)[t_idx, e_idx].astype(bool)
-    if truncs is not None:
-        cols["truncated"] = np.stack(truncs)[t_idx, e_idx].astype(bool)
-    if truths is not None:
-        tv = np.stack(truths)[t_idx, e_idx]
+    cols["reward"] = reward.astype(np.float64)
+    cols["done"] = done.astype(bool)
+    if truncated is not None:
+        cols["truncated"] = truncated.astype(bool)
+    if truth is not None:
         names_kept = [k for k in TRUTH_NAMES
-                      if tv.shape[1] == len(TRUTH_NAMES) or not k.startswith("agent.")]
+                      if truth.shape[1] == len(TRUTH_NAMES) or not k.startswith("agent.")]
         for j, k in enumerate(names_kept):
-            cols[f"truth.{k}"] = tv[:, j]
+            cols[f"truth.{k}"] = truth[:, j]
     return pd.DataFrame(cols)
+
+
+BLOCK = 8192
+"""Rows of a single-environment episode filled in place before the next block is allocated."""
+
+
+def _one_episode(task: str, opp: str, s: Settings, seed: int, steps: int | None,
+                 policy: Policy, episode: int, truth: bool, progress: ProgressFn | None,
+                 done_before: int, total: int) -> pd.DataFrame:
+    """One episode of a batch of one, on :class:`SoccerEnv`'s scalar world.
+
+    A ``VecSoccerEnv(1)`` pays numpy's per-call cost for every operation of a
+    step; the scalar twin (``SoccerEnv``) draws the same random numbers in
+    the same order (it equals the batched code to the last bits of ``math``
+    versus numpy), so the log is the one the batched path gives, built about
+    ten times faster.  Rows go into preallocated blocks of :data:`BLOCK`.
+    """
+    from .env import SoccerEnv
+
+    env = SoccerEnv(task=task, opponent=opp, settings=s, max_steps=steps)
+    obs, _ = env.reset(seed=seed)
+    names = env.feature_names
+    f = env._fast  # the scalar world's state: the ground truth of each row
+    two = f.nr == 2
+    pol_rng = np.random.default_rng([seed, 1])
+    name = policy if isinstance(policy, str) else None
+    held = name == "explore" or (policy is None and task == "explore")
+    hold_min, hold_max = s.explore.hold_min, s.explore.hold_max
+    act, left = 0, 0
+    pol: BatchPolicy | None = None
+    if held:
+        # HeldRandomPolicy's draws for one environment, on Python ints (a scalar
+        # draw takes the same bits as a draw of size 1)
+        act = int(pol_rng.integers(0, len(ACTIONS)))
+        left = int(pol_rng.integers(hold_min, hold_max + 1)) - 1
+        a = act
+    else:
+        pol = _make_policy(policy, task, 1, s, pol_rng, seed % 2**32)
+        a = int(np.asarray(pol.reset(obs[None], names), dtype=np.int64)[0])
+    width = len(TRUTH_NAMES) if two else len(TRUTH_NAMES) - 3
+    blocks: list[tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.float64],
+                       NDArray[np.float64]]] = []
+    ys, acts = np.empty((BLOCK, len(names))), np.empty(BLOCK, dtype=np.int64)
+    rews, truths = np.empty(BLOCK), np.empty((BLOCK, width))
+    i, rows, ended, cut = 0, 0, False, False
+    no_end = np.zeros(1, dtype=bool)
+    while True:
+        ys[i] = obs
+        if truth:
+            if two:
+                truths[i] = (f.rx[0], f.ry[0], f.th[0], f.rx[1], f.ry[1], f.th[1],
+                             f.bx, f.by, f.bvx, f.bvy)
+            else:
+                truths[i] = (f.rx[0], f.ry[0], f.th[0], f.bx, f.by, f.bvx, f.bvy)
+        acts[i] = a
+        # the held draws are valid ids: skip step()'s checks; a given policy's are checked
+        obs, r, te, tr, _ = env._step(a) if held else env.step(a)
+        rews[i] = r
+        i += 1
+        if te or tr:
+            ended, cut = True, tr
+        if ended or i == BLOCK:
+            blocks.append((ys[:i].copy(), acts[:i].copy(), rews[:i].copy(), truths[:i].copy()))
+            rows += i
+            i = 0
+            if progress is not None:
+                progress(min(done_before + rows, total), total)
+        if ended:
+            break
+        if held:
+            if left <= 0:
+                act = int(pol_rng.integers(0, len(ACTIONS)))
+                left = int(pol_rng.integers(hold_min, hold_max + 1))
+            left -= 1
+            a = act
+        else:
+            assert pol is not None
+            a = int(np.asarray(pol.step(obs[None], no_end, obs[None]), dtype=np.int64)[0])
+    y = np.concatenate([b[0] for b in blocks])
+    done = np.zeros(rows, dtype=bool)
+    done[-1] = True
+    trunc = np.zeros(rows, dtype=bool)
+    trunc[-1] = cut
+    return _columns(names, np.full(rows, episode, dtype=np.int64), np.arange(rows),
+                    y, np.concatenate([b[1] for b in blocks]),
+                    np.concatenate([b[2] for b in blocks]), done,
+                    trunc if truth else None,
+                    np.concatenate([b[3] for b in blocks]) if truth else None)
