@@ -107,8 +107,29 @@ class OptionError(CvatoolError, ValueError):
         return (type(self), (self.name, self.value, self.allowed, self.problem))
 
 
-class SettingsError(CvatoolError, ValueError):
-    """A simulator setting key or value (``key=value``) is invalid."""
+class SettingsError(OptionError):
+    """A simulator setting key or value (``key=value``) is invalid.
+
+    A bad value of the option ``overrides`` (the settings given as
+    ``key=value``), so the CLI reports it as a usage error of ``--set``; its
+    message is the problem alone.
+
+    Examples
+    --------
+    >>> err = SettingsError("setting dt must be > 0, got -1.0")
+    >>> str(err), err.name
+    ('setting dt must be > 0, got -1.0', 'overrides')
+    """
+
+    def __init__(self, problem: str) -> None:
+        super().__init__("overrides", None, "a valid key=value setting", problem)
+        self.args = (problem,)
+
+    def __str__(self) -> str:
+        return self.problem
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (type(self), (self.problem,))
 
 
 class NotFittedError(CvatoolError, ValueError, AttributeError):

@@ -29,7 +29,7 @@ def test_sim_writes_an_mcap_log(tmp_path):
     r = invoke("sim", "--task", "explore", "--opponent", "random", "--episodes", "2",
                "--steps", "50", "--seed", "0", "-o", str(out))
     assert r.exit_code == 0, r.stderr
-    assert r.stdout == ""
+    assert r.stdout.startswith(f"{out}: 100 rows, 2 episodes (mcap) in ")  # the summary
     log = io.read_log(out)
     assert len(log.table) == 100 and log.metadata["cvatool.sim.opponent"] == "random"
     # the MCAP form carries the ground truth and truncated, as Parquet does
@@ -78,12 +78,16 @@ def test_sim_set_and_parquet_on_stdout():
     assert len(table) <= 20 and "y.agent.m1x" not in table
 
 
-def test_sim_bad_set_key_is_one_error_line(tmp_path):
+def _flat(text):
+    """An error message with typer's box and line breaks taken out."""
+    return " ".join(re.sub("[│╭╮╰╯─]", " ", text).split())
+
+
+def test_sim_bad_set_key_is_a_usage_error(tmp_path):
     r = invoke("sim", "--set", "ball.frction=0.2", "-o", str(tmp_path / "x.mcap"))
-    assert r.exit_code == 1
-    assert r.stderr.startswith("cvatool: error: unknown setting 'ball.frction' "
-                               "(did you mean ball.friction?)")
-    assert r.stderr.count("\n") == 1
+    assert r.exit_code == 2
+    assert ("Invalid value for '--set': unknown setting 'ball.frction' "
+            "(did you mean ball.friction?)") in _flat(r.stderr)
     assert not (tmp_path / "x.mcap").exists()
 
 
@@ -95,15 +99,16 @@ def test_sim_bad_set_key_is_one_error_line(tmp_path):
 ])
 def test_sim_bad_set_values(tmp_path, arg, message):
     r = invoke("sim", "--set", arg, "-o", str(tmp_path / "x.parquet"))
-    assert r.exit_code == 1
-    assert message in r.stderr
+    assert r.exit_code == 2
+    assert f"'--set': {message}" in _flat(r.stderr)
 
 
 def test_sim_bad_opponent_and_task(tmp_path):
     r = invoke("sim", "--opponent", "sleepy", "-o", str(tmp_path / "x.parquet"))
-    assert r.exit_code == 1 and "unknown opponent strategy 'sleepy'" in r.stderr
+    assert r.exit_code == 2
+    assert "'--opponent': unknown opponent strategy 'sleepy'" in _flat(r.stderr)
     r = invoke("sim", "--task", "dribble", "-o", str(tmp_path / "x.parquet"))
-    assert r.exit_code == 1 and "unknown task 'dribble'" in r.stderr
+    assert r.exit_code == 2 and "'--task': unknown task 'dribble'" in _flat(r.stderr)
 
 
 def test_sim_help():

@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from cvatool.errors import SettingsError
+from cvatool.errors import OptionError
 from cvatool.sim import InvalidActionError, Settings, SoccerEnv, VecSoccerEnv
 
 
@@ -37,9 +37,9 @@ def test_no_opponent_means_no_agent_features():
 
 
 def test_bad_task_and_opponent():
-    with pytest.raises(SettingsError, match="unknown task"):
+    with pytest.raises(OptionError, match="unknown task"):
         VecSoccerEnv(2, task="dribble")
-    with pytest.raises(SettingsError, match="unknown opponent"):
+    with pytest.raises(OptionError, match="unknown opponent"):
         VecSoccerEnv(2, opponent="sleepy")
 
 

@@ -38,13 +38,19 @@ _state = {"debug": False}
 
 OPTION_FLAGS: dict[str, str] = {
     "agents": "--agents",
+    "alpha": "--alpha",
+    "alpha_floor": "--alpha-floor",
+    "alpha_power": "--alpha-power",
     "bins": "--bins",
     "chunk_rows": "--chunk-rows",
     "dims": "--dims",
     "episodes": "--episodes",
+    "epsilon_end": "--epsilon-end",
     "executor": "--executor",
     "fallback": "--fallback",
+    "format": "--to",
     "future_inputs": "--future-inputs",
+    "gamma": "--gamma",
     "k": "--k",
     "l": "--l",
     "l_max": "--l-max",
@@ -54,6 +60,8 @@ OPTION_FLAGS: dict[str, str] = {
     "models": "--models",
     "n": "--n",
     "num_envs": "--num-envs",
+    "opponent": "--opponent",
+    "overrides": "--set",
     "plot_path": "--plot-file",
     "policy": "--policy",
     "procedure": "--procedure",
@@ -62,7 +70,9 @@ OPTION_FLAGS: dict[str, str] = {
     "state": "--state",
     "steps": "--steps",
     "task": "--task",
+    "tasks": "--tasks",
     "threshold": "--threshold",
+    "tol": "--tol",
     "windows": "--windows",
 }
 """The one table from the library's option names (:class:`OptionError`'s ``name``) to flags."""

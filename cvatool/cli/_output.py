@@ -21,6 +21,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import os
 import sys
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
@@ -192,3 +193,62 @@ def write_rows(fmt: str, rows: Iterable[Mapping[str, Any]],
                columns: Sequence[str] | None = None) -> None:
     """Write all ``rows`` at once in a machine format (``json``, ``csv``, ``tsv``)."""
     RowWriter(fmt, columns).write(rows)
+
+
+# --- binary outputs (logs) and the summary of a command that writes one ----------------
+
+LogFormat = Literal["parquet", "mcap"]
+ToOpt = Annotated[
+    LogFormat | None,
+    typer.Option(
+        "--to", help="The log's format, whatever the name (default: by extension; "
+        "Parquet for - or /dev/stdout).", show_default=False,
+    ),
+]
+STDOUT_NAMES = ("-", "/dev/stdout", "/dev/fd/1", "/proc/self/fd/1")
+
+
+def stdout_is_terminal() -> bool:
+    """Whether standard output is a terminal (where binary data must not go)."""
+    try:
+        return os.isatty(sys.stdout.fileno())
+    except (AttributeError, OSError, ValueError):  # replaced by a test runner, or closed
+        return False
+
+
+def log_output(output: str, to: str | None, param_hint: str = "'-o'") -> tuple[str, str]:
+    """Where and in which form a log goes: ``("-", fmt)`` for standard output.
+
+    ``-o -`` and ``-o /dev/stdout`` (or ``/dev/fd/1``) both mean standard
+    output, Parquet unless ``--to mcap``.  Binary data is never written to a
+    terminal (the mcap CLI's rule): a usage error says how to redirect it.
+
+    Raises
+    ------
+    LogError
+        An unknown extension without ``--to``.
+    """
+    from .. import io
+
+    if output in STDOUT_NAMES:
+        if stdout_is_terminal():
+            raise typer.BadParameter(
+                "binary output would go to the terminal; redirect it (> log.parquet), "
+                "pipe it (| cvatool inspect -), or give a file name", param_hint=param_hint)
+        return "-", to or "parquet"
+    if to is not None:
+        return output, to
+    return output, io.write_log_format(output)  # a LogError for an unknown extension
+
+
+def summary(doc: Mapping[str, Any], as_json: bool, to_stderr: bool, text: str) -> None:
+    """Print a command's summary: one JSON line, or ``text`` (on stderr when stdout has data)."""
+    if as_json:
+        from ..io._json import json_safe
+
+        sys.stdout.write(json.dumps(json_safe(dict(doc))) + "\n")
+        sys.stdout.flush()
+        return
+    stream = sys.stderr if to_stderr else sys.stdout
+    stream.write(text + "\n")
+    stream.flush()

@@ -31,6 +31,7 @@ from ._options import (
     search_options,
 )
 from ._output import Col, FormatOpt, JsonFlag, cell, output_format, table, write_rows
+from ._progress import reading_bar
 
 TABLE_FORMATS = (".csv", ".parquet", ".pq", ".jsonl")
 DEFAULT_PLOT_NAME = "classification.png"
@@ -230,7 +231,8 @@ def classify_command(
         kw = {"prototypes": protos, "mover_threshold_db": mover_threshold, "scale": scales}
         batch_kw = {"jobs": jobs, "executor": executor, "scheduler": scheduler}
         origins: list[str] = []
-        rows, failed = _rows_from_inputs(inputs, kw, identify_kw, batch_kw, origins)
+        with reading_bar(len(inputs) == 1):
+            rows, failed = _rows_from_inputs(inputs, kw, identify_kw, batch_kw, origins)
         for _, problem in failed:
             error_line(problem)
         if not rows and failed:

@@ -10,6 +10,7 @@ import typer
 
 from ._app import app, reported_errors
 from ._output import FormatOpt, JsonFlag, output_format, write_rows
+from ._progress import count_bar
 
 
 @app.command("evaluate")
@@ -43,9 +44,10 @@ def evaluate_command(
     with reported_errors():
         from ..rl.evaluate import evaluate_named_policy
 
-        result, used_task = evaluate_named_policy(
-            str(policy), task=task, episodes=episodes, seed=seed, num_envs=num_envs,
-            fallback=fallback, max_hold=max_hold)
+        with count_bar("evaluating (episodes)", episodes) as tick:
+            result, used_task = evaluate_named_policy(
+                str(policy), task=task, episodes=episodes, seed=seed, num_envs=num_envs,
+                fallback=fallback, max_hold=max_hold, progress=tick)
     doc = {"policy": str(policy), "task": used_task, "seed": seed, **asdict(result)}
     if form != "table":
         write_rows(form, [doc])

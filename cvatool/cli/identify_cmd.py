@@ -33,7 +33,7 @@ from ._options import (
     search_options,
 )
 from ._output import Col, FormatOpt, JsonFlag, RowWriter, note, output_format, table
-from ._progress import progress_callback
+from ._progress import progress_callback, reading_bar
 
 if TYPE_CHECKING:
     from ..ident.model import Model
@@ -211,7 +211,7 @@ def identify(
                 outcome = _split_one(path, split, job.keywords, executor, scheduler, jobs)
                 all_ok &= _emit(outcome, form, rows_out)
             paths = []
-        with progress_callback(len(paths)) as tick:
+        with progress_callback(len(paths)) as tick, reading_bar(len(paths) == 1):
             for outcome in run_ordered(
                 job, paths, jobs=jobs, executor=executor, scheduler=scheduler, on_done=tick
             ):

@@ -12,7 +12,7 @@ from ..jobs.batch import expand_paths, run_ordered
 from ._app import app, error_line, reported_errors, warning_line
 from ._options import DEFAULT_JOBS, JobsOpt, LogsArg
 from ._output import Col, FormatOpt, JsonFlag, RowWriter, output_format, table
-from ._progress import progress_callback
+from ._progress import progress_callback, reading_bar
 
 if TYPE_CHECKING:
     from ..io import LogSummary
@@ -109,7 +109,7 @@ def inspect(
         paths = expand_paths(logs)
         job = functools.partial(io.summarize, columns=globs, salvage=salvage)
         failed = False
-        with progress_callback(len(paths)) as tick:
+        with progress_callback(len(paths)) as tick, reading_bar(len(paths) == 1):
             for outcome in run_ordered(job, paths, jobs=jobs, on_done=tick):
                 summary = outcome.value
                 if summary is None:

@@ -10,6 +10,7 @@ import typer
 from ..errors import LogError
 from ._app import app, reported_errors
 from ._output import Col, FormatOpt, JsonFlag, RowWriter, cell, output_format, table
+from ._progress import reading_bar
 
 if TYPE_CHECKING:
     from ..ident.model import Model
@@ -67,7 +68,7 @@ def predict(
     failed = False
     for log in paths:
         try:
-            with reported_errors():
+            with reported_errors(), reading_bar():
                 _predict_one(model, log, output, plot, rows_out)
         except typer.Exit:
             failed = True

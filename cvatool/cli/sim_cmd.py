@@ -8,6 +8,7 @@ from typing import Annotated
 import typer
 
 from ._app import app, reported_errors, stderr_console
+from ._output import ToOpt, log_output, summary
 
 
 def _complete_task(incomplete: str) -> list[str]:
@@ -31,9 +32,10 @@ def _complete_setting(incomplete: str) -> list[str]:
 @app.command("sim")
 def sim_command(
     output: Annotated[str, typer.Option(
-        "-o", "--output",
-        help="Output log: .mcap or .parquet/.pq (by extension); '-' = Parquet on stdout. "
-             "Both carry the ground truth (truth.*) and truncated.")],
+        "-o", "--output", metavar="FILE",
+        help="Output log: .mcap or .parquet/.pq (by extension, or --to); - or /dev/stdout = "
+             "standard output (Parquet unless --to mcap; never a terminal). Both forms carry "
+             "the ground truth (truth.*) and truncated.")],
     task: Annotated[str, typer.Option(help="explore, shoot or pass.",
                                       autocompletion=_complete_task)] = "explore",
     opponent: Annotated[str | None, typer.Option(
@@ -52,11 +54,26 @@ def sim_command(
         "--set", metavar="KEY=VALUE",
         help="Override a setting, e.g. --set ball.friction=0.2 (repeatable).",
         autocompletion=_complete_setting)] = None,
+    to: ToOpt = None,
+    as_json: Annotated[bool, typer.Option(
+        "--json", help="Print the summary (output, format, rows, episodes, seconds) as JSON.")]
+    = False,
 ) -> None:
-    """Simulate the soccer world (ball, goal, line, opponent) and write the log."""
+    """Simulate the soccer world (ball, goal, line, opponent) and write the log.
+
+    Ends with a summary: the output, its rows and episodes, and the seconds
+    taken (on stderr when the log itself goes to standard output).
+    """
+    import time
+
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
+    start = time.perf_counter()
     with reported_errors():
+        target, fmt = log_output(output, to)  # before the imports: a refusal is immediate
+        if as_json and target == "-":
+            raise typer.BadParameter("--json needs the log in a file: the summary and the "
+                                     "log would share standard output", param_hint="'--json'")
         from .. import io
         from ..rl.policy import sim_policies
         from ..sim import Settings, run
@@ -64,8 +81,6 @@ def sim_command(
         from ..sim.tasks import check_task
 
         settings = Settings().with_overrides(set_ or [])
-        if output != "-":
-            io.write_log_format(output)  # a bad extension fails before the simulation
         check_task(task)
         if opponent is not None:
             check_strategy(opponent)
@@ -73,7 +88,7 @@ def sim_command(
         console = stderr_console()
         with Progress(TextColumn("sim"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
                       TimeRemainingColumn(), console=console,
-                      disable=not console.is_terminal) as bar:
+                      disable=not console.is_terminal, transient=True) as bar:
             job = bar.add_task("sim", total=None)
 
             def progress(done: int, total: int) -> None:
@@ -82,4 +97,10 @@ def sim_command(
             log = run(task, opponent, episodes=episodes, steps=steps, seed=seed,
                       settings=settings, policy=learner, progress=progress,
                       opponent_policy=rival)
-        io.write_log(log, output if output == "-" else Path(output))
+        io.write_log(log, target if target == "-" else Path(target), format=fmt)
+    rows, seconds = len(log.table), time.perf_counter() - start
+    where = "standard output" if target == "-" else target
+    summary({"output": target, "format": fmt, "rows": rows, "episodes": episodes,
+             "seconds": round(seconds, 3)}, as_json, to_stderr=target == "-",
+            text=f"{where}: {rows} rows, {episodes} episode{'s' * (episodes != 1)} "
+                 f"({fmt}) in {seconds:.2f} s")

@@ -33,12 +33,13 @@ import pyarrow as pa
 
 from ..contract import Log
 from ..errors import LogError, OptionError
-from . import parquet
+from . import _progress, parquet
 from ._atomic import atomic_output, save_figure, write_json_atomic, write_table
 from ._batches import batch_arrays, batch_matrix
 from ._detect import STDIN, format_for_output, open_log
 from ._json import SCHEMAS, json_safe, load_schema
 from ._model import model_from_dict, model_to_dict, read_model, write_model
+from ._progress import reading_progress
 from ._select import Selection, column_globs, select, split_globs
 from ._summary import ColumnSummary, LogSummary, summarize
 from ._validate import RowChecker, check_names, conform
@@ -50,6 +51,7 @@ if TYPE_CHECKING:
     from .mcap import ExtraChannel
 
 __all__ = [
+    "LOG_FORMATS",
     "SALVAGED_KEY",
     "SCHEMAS",
     "ColumnSummary",
@@ -69,6 +71,7 @@ __all__ = [
     "read_columns",
     "read_log",
     "read_model",
+    "reading_progress",
     "save_figure",
     "select",
     "split_globs",
@@ -140,12 +143,21 @@ def read_log(path: str | Path, columns: Sequence[str] | None = None, salvage: bo
     """
     source = str(path)
     fmt, stream = open_log(path)
+    hook = _progress.current()
     with stream:
         if fmt == "parquet":
             table, metadata = parquet.read_table(source, stream, columns)
+            if hook is not None:
+                hook(source, table.num_rows, table.num_rows)
         else:
             reader = _open_mcap(source, stream, columns, salvage)
-            table = reader.read_table()
+            if hook is None:
+                table = reader.read_table()
+            else:
+                from ._mcap_rows import unify
+
+                table = unify(list(_progress.reported(reader.checked_batches(), source,
+                                                      stream)))
             metadata = _salvage_metadata(reader)
     return Log(table=parquet.to_frame(source, table), metadata=metadata, source=source)
 
@@ -187,10 +199,12 @@ def iter_batches(
     fmt, stream = open_log(path)
     with stream:
         if fmt == "parquet":
-            yield from parquet.iter_batches(source, stream, columns, chunk_rows)
+            rows = parquet.row_count(stream) if _progress.current() is not None else None
+            yield from _progress.reported(
+                parquet.iter_batches(source, stream, columns, chunk_rows), source, stream, rows)
         else:
             reader = _open_mcap(source, stream, columns, salvage)
-            yield from reader.checked_batches(chunk_rows)
+            yield from _progress.reported(reader.checked_batches(chunk_rows), source, stream)
 
 
 def iter_chunks(
@@ -255,10 +269,15 @@ def write_log_format(path: str | Path) -> str:
     return format_for_output(path)
 
 
+LOG_FORMATS = ("parquet", "mcap")
+"""The forms :func:`write_log` writes."""
+
+
 def write_log(
-    log: Log, path: str | Path, extra_channels: Sequence[ExtraChannel] = ()
+    log: Log, path: str | Path, extra_channels: Sequence[ExtraChannel] = (),
+    format: str | None = None,
 ) -> None:
-    """Write a log by extension (``.mcap``, ``.parquet``/``.pq``; ``-`` = Parquet on stdout).
+    """Write a log by extension (``.mcap``, ``.parquet``/``.pq``; ``-`` = stdout).
 
     The table is validated (contract names and dtypes, increasing timestamps,
     at least one row) before anything is written; the file appears only when
@@ -269,18 +288,26 @@ def write_log(
     ----------
     log : Log
     path : str or pathlib.Path
+        The file, or ``-`` for standard output.
     extra_channels : sequence of ExtraChannel
         MCAP only: channels written beside the contract's (e.g. Foxglove's
         ``/camera/*``, ``/scene``, ``/tf``), one optional message per row.
+    format : {"parquet", "mcap"}, optional
+        The form to write, whatever the extension; default by extension
+        (Parquet for ``-``).
 
     Raises
     ------
     LogError
         An unknown extension, a table that breaks the contract, extra
         channels for a Parquet output, or a write failure.
+    OptionError
+        An unknown ``format``.
     """
     target = str(path)
-    fmt = format_for_output(path)
+    if format is not None and format not in LOG_FORMATS:
+        raise OptionError("format", format, LOG_FORMATS)
+    fmt = format_for_output(path) if format is None else format
     if extra_channels and fmt != "mcap":
         topics = ", ".join(e.topic for e in extra_channels)
         raise LogError(target, f"extra channels ({topics}) need an .mcap output")
@@ -299,7 +326,10 @@ def write_log(
     clean = Log(table=table, metadata=meta, source=log.source)
     if target == STDIN:
         buf = _stdio.BytesIO()
-        parquet.write(clean, buf)
+        if fmt == "parquet":
+            parquet.write(clean, buf)
+        else:
+            mcap.write(clean, buf, target, extra_channels)
         sys.stdout.buffer.write(buf.getvalue())
         sys.stdout.buffer.flush()
         return

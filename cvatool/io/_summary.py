@@ -185,7 +185,7 @@ def summarize(
     LogError
         As for :func:`cvatool.io.read_log`.
     """
-    from . import _mcap_reader, parquet  # local: avoids an import cycle with __init__
+    from . import _mcap_reader, _progress, parquet  # local: avoids an import cycle
 
     source = str(path)
     fmt, stream = open_log(path)
@@ -197,10 +197,12 @@ def summarize(
         if fmt == "parquet":
             _, out.metadata = parquet.read_columns(source, stream)
             stream.seek(0)
-            batches = parquet.iter_batches(source, stream, columns, chunk_rows)
+            rows = parquet.row_count(stream) if _progress.current() is not None else None
+            batches = _progress.reported(
+                parquet.iter_batches(source, stream, columns, chunk_rows), source, stream, rows)
         else:
             reader = _mcap_reader.McapLogReader(source, stream, columns, salvage)
-            batches = reader.checked_batches(chunk_rows)
+            batches = _progress.reported(reader.checked_batches(chunk_rows), source, stream)
         for batch in batches:
             _fold(out, batch, spans, episodes)
         if reader is not None:

@@ -77,6 +77,17 @@ def read_columns(path: str, stream: IO[bytes]) -> tuple[list[str], dict[str, str
     return names, _metadata(pf)
 
 
+def row_count(stream: IO[bytes]) -> int | None:
+    """The rows of the Parquet file ``stream``, from its footer (None if unreadable)."""
+    try:
+        pos = stream.tell()
+        rows = pq.ParquetFile(stream).metadata.num_rows
+        stream.seek(pos)
+        return int(rows)
+    except (pa.ArrowException, OSError, ValueError):
+        return None
+
+
 def to_frame(path: str, data: pa.Table | pa.RecordBatch) -> pd.DataFrame:
     """A conformed batch or table as a DataFrame (nulls in data columns become NaN)."""
     try:

@@ -15,6 +15,7 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+from ..errors import OptionError
 from ..rl.config import LearnConfig
 from ..rl.evaluate import Evaluation, evaluate_named_policy
 from ..rl.learn import learn_online, make_encoder
@@ -115,7 +116,15 @@ def reproduce_learning(
         Where models and Q-tables go (a temporary folder by default).
     progress : callable, optional
         Called with a line of text before each step.
+
+    Raises
+    ------
+    OptionError
+        A task that is not one of the learning tasks.
     """
+    unknown = [t for t in tasks if t not in TASK_AGENTS]
+    if unknown:
+        raise OptionError("tasks", unknown[0], tuple(TASK_AGENTS))
     say = progress or (lambda _msg: None)
     root = Path(work_dir) if work_dir is not None else Path(tempfile.mkdtemp(prefix="cvarl-"))
     root.mkdir(parents=True, exist_ok=True)

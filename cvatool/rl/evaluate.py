@@ -11,6 +11,7 @@ is what ``cvatool evaluate`` runs: a Q-table file's greedy policy
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -70,8 +71,12 @@ class Evaluation:
     fallback_decisions: int = 0
 
 
-def evaluate_policy(env: VecEnv, policy: Policy, episodes: int) -> Evaluation:
-    """Run ``policy`` in ``env`` for exactly ``episodes`` episodes (a quota per environment)."""
+def evaluate_policy(env: VecEnv, policy: Policy, episodes: int,
+                    progress: Callable[[int, int], None] | None = None) -> Evaluation:
+    """Run ``policy`` in ``env`` for exactly ``episodes`` episodes (a quota per environment).
+
+    ``progress(done, episodes)`` is called as episodes end.
+    """
     obs, _ = env.reset()
     b = obs.shape[0]
     quota = np.full(b, episodes // b) + (np.arange(b) < episodes % b)
@@ -94,6 +99,8 @@ def evaluate_policy(env: VecEnv, policy: Policy, episodes: int) -> Evaluation:
             total_steps += int(steps[count].sum())
             total_ret += float(ret[count].sum())
             n_ep += int(count.sum())
+            if progress is not None:
+                progress(n_ep, episodes)
         finished += ended
         steps[ended] = 0
         ret[ended] = 0.0
@@ -126,10 +133,12 @@ def evaluate_named_policy(
     num_envs: int = 100,
     fallback: str | None = None,
     max_hold: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
 ) -> tuple[Evaluation, str]:
     """Evaluate a Q-table file, or the baseline ``scripted`` / ``random``, in the simulator.
 
-    Returns the evaluation and the task used (default: the table's own task).
+    Returns the evaluation and the task used (default: the table's own task);
+    ``progress(done, episodes)`` is called as episodes end.
     """
     from .. import sim
 
@@ -154,4 +163,4 @@ def evaluate_named_policy(
         pol = GreedyQPolicy.from_file(qf, seed=seed, scripted=sim.scripted_policy,
                                       max_hold=max_hold, fallback=fallback)
     env = sim.VecSoccerEnv(min(num_envs, episodes), task=task, seed=seed)
-    return evaluate_policy(env, pol, episodes), task
+    return evaluate_policy(env, pol, episodes, progress), task

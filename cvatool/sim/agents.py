@@ -29,7 +29,7 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from ..errors import ModelError, SettingsError
+from ..errors import ModelError, OptionError
 from .world import ACTIONS, STOP, World, action_id
 
 FloatArray = NDArray[np.float64]
@@ -52,14 +52,14 @@ def check_strategy(name: str) -> str:
 
     Raises
     ------
-    SettingsError
+    OptionError
         Naming the valid strategies.
     """
     if name in STRATEGIES or (name.startswith("policy:") and len(name) > len("policy:")):
         return name
-    raise SettingsError(
-        f"unknown opponent strategy {name!r}; use one of {', '.join(STRATEGIES)} or policy:PATH"
-    )
+    raise OptionError("opponent", name, (*STRATEGIES, "policy:PATH"),
+                      f"unknown opponent strategy {name!r}; use one of {', '.join(STRATEGIES)} "
+                      "or policy:PATH")
 
 
 def scripted_policy(obs: FloatArray, *, image_width: float = 256.0,

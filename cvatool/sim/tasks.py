@@ -39,7 +39,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from ..errors import SettingsError
+from ..errors import OptionError, SettingsError
 from .settings import Settings
 from .world import World
 
@@ -61,11 +61,12 @@ def check_task(task: str) -> str:
 
     Raises
     ------
-    SettingsError
+    OptionError
         Naming the valid tasks.
     """
     if task not in TASKS:
-        raise SettingsError(f"unknown task {task!r}; use one of {', '.join(TASKS)}")
+        raise OptionError("task", task, TASKS, f"unknown task {task!r}; use one of "
+                          f"{', '.join(TASKS)}")
     return task
 
 
