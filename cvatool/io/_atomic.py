@@ -112,7 +112,10 @@ def write_table(
         if suffix == ".csv":
             table.to_csv(tmp, index=False)
         elif suffix == ".jsonl":
-            table.to_json(tmp, orient="records", lines=True)
+            from ._jsonl import write_jsonl
+
+            with open(tmp, "w", encoding="utf-8") as f:
+                write_jsonl(table, f)
         else:
             import pyarrow as pa
             import pyarrow.parquet as pq

@@ -166,16 +166,30 @@ def read(path: str, stream: IO[bytes], globs: Sequence[str] | None) -> Log:
 
 
 def to_arrow(log: Log) -> pa.Table:
-    """The contract's Arrow table for ``log``: typed columns, units, file metadata."""
+    """The contract's Arrow table for ``log``: typed columns, units, file metadata.
+
+    A NaN in a data column (``u.*``, ``y.*``, ``reward``, ``truth.*``: the
+    float64 columns) is written as a null, the Arrow convention for "not
+    observed" that duckdb, polars and pandas aggregate correctly
+    (docs/contract.md, section 1); ``timestamp``, ``episode`` and the flags
+    are never null.
+    """
     table = log.table
     fields, arrays = [], []
     for name in table.columns:
         typ = arrow_type(name)
         unit = unit_of(name)
         meta = {"unit": unit} if unit else None
-        fields.append(pa.field(name, typ, nullable=False, metadata=meta))
+        data = typ == pa.float64()
+        fields.append(pa.field(name, typ, nullable=data, metadata=meta))
         dtype = np.int64 if typ == pa.int64() else bool if typ == pa.bool_() else np.float64
-        arrays.append(pa.array(table[name].to_numpy(dtype=dtype), type=typ))
+        values = table[name].to_numpy(dtype=dtype)
+        if data:
+            missing = np.isnan(values)
+            arrays.append(pa.array(values, type=typ, mask=missing) if missing.any()
+                          else pa.array(values, type=typ))
+        else:
+            arrays.append(pa.array(values, type=typ))
     metadata = {"cvatool.contract": CONTRACT_VERSION, **log.metadata}
     return pa.Table.from_arrays(arrays, schema=pa.schema(fields, metadata=metadata))
 
