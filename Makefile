@@ -12,7 +12,7 @@ venv install: $(STAMP)
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[dev,bench,dask,gym]'
+	$(BIN)/python -m pip install --quiet -e '.[dev,bench,dask,gym,minari]'
 	touch $(STAMP)
 
 DEMO_LOG := sample_data/explore_random.mcap

@@ -1,7 +1,7 @@
 """Real data: identify the four DaISy sets, fit on the first half, predict the second.
 
-For each set in ``data/daisy`` of the shared folder (``$CVATOOL_SHARED``, else
-``../shared``; see ``bench/_shared.py``) prints the
+For each set shipped in ``tests/data`` (``tests/data/README.md``: the four
+DaISy sets, converted to the log contract) prints the
 selected (l, n) and the one-step prediction error on the held-out second half
 (RMS error / std of each output, averaged over outputs) for three searches:
 ``--procedure aic``, the paper's procedure with the threshold off
@@ -18,7 +18,6 @@ from pathlib import Path
 
 import numpy as np
 
-from bench._shared import HINT, shared_dir
 from cvatool import io
 from cvatool.contract import Log
 from cvatool.errors import CvatoolError
@@ -33,10 +32,8 @@ SEARCHES = {
 }
 
 
-def folder() -> Path | None:
-    """Where the DaISy logs are (None without the shared folder)."""
-    base = shared_dir()
-    return None if base is None else base / "data" / "daisy"
+DATA = Path(__file__).resolve().parents[1] / "tests" / "data"
+"""The DaISy logs, in the repository."""
 
 
 def held_out_error(log: Log, options: SearchOptions) -> tuple[int, int, float]:
@@ -60,10 +57,7 @@ def held_out_error(log: Log, options: SearchOptions) -> tuple[int, int, float]:
 
 def main() -> None:
     """Print the real-data table (the README's)."""
-    base = folder()
-    if base is None or not base.is_dir():
-        print(f"DaISy data not found ({HINT}); skipped")
-        return
+    base = DATA
     head = "| set | N | m | q | literature n |" + "".join(f" {k} (l, n, err) |" for k in SEARCHES)
     print(head)
     print("|" + "---|" * (5 + len(SEARCHES)))

@@ -132,6 +132,24 @@ class SettingsError(OptionError):
         return (type(self), (self.problem,))
 
 
+class DependencyError(CvatoolError, ImportError):
+    """An optional dependency (a package extra) is not installed.
+
+    Examples
+    --------
+    >>> str(DependencyError("minari", "cvatool[minari]"))
+    "minari is not installed (pip install 'cvatool[minari]')"
+    """
+
+    def __init__(self, package: str, extra: str) -> None:
+        self.package = package
+        self.extra = extra
+        super().__init__(f"{package} is not installed (pip install '{extra}')")
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (type(self), (self.package, self.extra))
+
+
 class NotFittedError(CvatoolError, ValueError, AttributeError):
     """An estimator was used before ``fit``."""
 

@@ -106,7 +106,7 @@ def test_jsonl_floats_stay_floats_at_full_precision(tmp_path: Path) -> None:
     path = tmp_path / "t.jsonl"
     io.write_table(table, path)
     lines = path.read_text().splitlines()
-    assert lines[0] == ('{"episode": 0, "x": 1.0, "third": 0.3333333333333333, "ok": true}')
+    assert lines[0] == '{"episode":0,"x":1.0,"third":0.3333333333333333,"ok":true}'
     frame = pl.read_ndjson(path)  # values in the first rows: the default inference is right
     assert frame.schema == pl.Schema({"episode": pl.Int64, "x": pl.Float64,
                                       "third": pl.Float64, "ok": pl.Boolean})

@@ -59,7 +59,7 @@ def assert_fits(text: str, *, captions: tuple[str, ...] = (), values: tuple[str,
 
 def cells(text: str) -> set[str]:
     """Every cell of the tables in ``text``."""
-    out = set()
+    out: set[str] = set()
     for line in text.splitlines():
         for sep in ("│", "┃"):
             if sep in line:

@@ -15,6 +15,7 @@ import pytest
 from cvatool import io
 from cvatool.errors import ModelError, OptionError
 from cvatool.sim import Settings, load_policy, run, scripted_policy
+from cvatool.sim.final_obs import FINAL_OBS_KEY, final_observations
 from cvatool.sim.sample_data import STRATEGIES, sample_log, view_fractions
 
 SAMPLE = Path(__file__).resolve().parents[1] / "sample_data"
@@ -240,5 +241,10 @@ def test_one_episode_on_the_scalar_world_is_the_batched_log(monkeypatch, task, o
     fast = run(task, opponent, episodes=1, steps=250, seed=7, policy=policy)
     monkeypatch.setattr(module, "SCALAR_SINGLE", False)
     slow = run(task, opponent, episodes=1, steps=250, seed=7, policy=policy)
-    assert fast.metadata == slow.metadata
+    final_fast, final_slow = (final_observations(x.metadata) for x in (fast, slow))
+    assert final_fast[0] == final_slow[0]
+    np.testing.assert_allclose(final_fast[1], final_slow[1], rtol=0, atol=1e-9)
+    key = FINAL_OBS_KEY
+    assert {k: v for k, v in fast.metadata.items() if k != key} == \
+        {k: v for k, v in slow.metadata.items() if k != key}
     pd.testing.assert_frame_equal(fast.table, slow.table, rtol=0, atol=1e-9)

@@ -43,6 +43,7 @@ OPTION_FLAGS: dict[str, str] = {
     "alpha_power": "--alpha-power",
     "bins": "--bins",
     "chunk_rows": "--chunk-rows",
+    "dataset_id": "--id",
     "dims": "--dims",
     "episodes": "--episodes",
     "epsilon_end": "--epsilon-end",

@@ -10,6 +10,7 @@ from . import (  # noqa: F401
     identify_cmd,
     inspect_cmd,
     learn_cmd,
+    minari_cmd,
     predict_cmd,
     reproduce_cmd,
     sim_cmd,

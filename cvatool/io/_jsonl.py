@@ -31,7 +31,7 @@ def _column(values: Any) -> list[Any]:
         return [bool(v) for v in arr.tolist()]
     from ._json import json_safe
 
-    out = []
+    out: list[Any] = []
     for v in arr.tolist():
         if isinstance(v, float) and not math.isfinite(v):
             out.append(None)
@@ -44,6 +44,6 @@ def write_jsonl(table: pd.DataFrame, stream: IO[str]) -> None:
     """Write ``table`` (without its index) as JSON lines, one object per row, typed by column."""
     names = [str(c) for c in table.columns]
     columns = [_column(table[c].to_numpy()) for c in table.columns]
-    dumps = json.JSONEncoder(allow_nan=False, ensure_ascii=False).encode
+    dumps = json.JSONEncoder(allow_nan=False, ensure_ascii=False, separators=(",", ":")).encode
     for row in zip(*columns, strict=True):
         stream.write(dumps(dict(zip(names, row, strict=True))) + "\n")

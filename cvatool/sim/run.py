@@ -33,6 +33,7 @@ from .agents import (
     random_policy,
     scripted_policy,
 )
+from .final_obs import FINAL_OBS_KEY, final_observations_json
 from .settings import UNITS, Settings
 from .tasks import DEFAULT_OPPONENT, check_task
 from .vec import VecSoccerEnv
@@ -183,14 +184,16 @@ def run(task: str = "explore", opponent: str | None = None, episodes: int = 1,
     frames: list[pd.DataFrame] = []
     total = episodes * (steps if steps is not None else _default_steps(task, s))
     done_steps = 0
+    finals: list[NDArray[np.float64]] = []  # each episode's observation after its last step
     for b, bseed in enumerate(batch_seeds.tolist()):
         n = min(BATCH, episodes - b * BATCH)
         if n == 1 and SCALAR_SINGLE and not opp.startswith("policy:"):
             # one environment: the scalar world, rows built in blocks
-            frame = _one_episode(task, opp, s, int(bseed), steps, policy, b * BATCH, truth,
-                                 progress, done_steps, total)
+            frame, final = _one_episode(task, opp, s, int(bseed), steps, policy, b * BATCH,
+                                        truth, progress, done_steps, total)
             done_steps += len(frame)
             frames.append(frame)
+            finals.append(final[None])
             continue
         env = VecSoccerEnv(n, task=task, opponent=opp, settings=s, seed=int(bseed),
                            max_steps=steps, opponent_policy=opponent_policy)
@@ -199,6 +202,7 @@ def run(task: str = "explore", opponent: str | None = None, episodes: int = 1,
         obs, _ = env.reset()
         a = np.asarray(pol.reset(obs, env.feature_names), dtype=np.int64)
         live = np.ones(n, dtype=bool)
+        final_obs = np.full_like(obs, np.nan)
         ys, acts, rews, dones, truncs, alive, truths = [], [], [], [], [], [], []
         while True:
             ys.append(obs)
@@ -211,6 +215,8 @@ def run(task: str = "explore", opponent: str | None = None, episodes: int = 1,
             rews.append(r)
             dones.append(ended)
             truncs.append(tr)
+            first_end = ended & live  # the end of an environment's first (logged) episode
+            final_obs[first_end] = info["final_obs"][first_end]
             live &= ~ended
             if not live.any():
                 break
@@ -220,6 +226,7 @@ def run(task: str = "explore", opponent: str | None = None, episodes: int = 1,
                 progress(min(done_steps, total), total)
         frames.append(_frame(env.feature_names, ys, acts, rews, dones, alive, b * BATCH,
                              truncs if truth else None, truths if truth else None))
+        finals.append(final_obs)
     table = pd.concat(frames, ignore_index=True).sort_values(
         ["episode", "_t"], kind="stable").drop(columns="_t").reset_index(drop=True)
     table.insert(0, "timestamp", (np.arange(len(table), dtype=np.int64)
@@ -232,6 +239,8 @@ def run(task: str = "explore", opponent: str | None = None, episodes: int = 1,
         "cvatool.sim.opponent": opp,
         "cvatool.sim.policy": policy_name(policy, task),
         "cvatool.sim.seed": "" if seed is None else str(seed),
+        FINAL_OBS_KEY: final_observations_json(
+            [c for c in table.columns if c.startswith("y.")], np.concatenate(finals)),
     }
     return Log(table=table, metadata=metadata, source="<sim>")
 
@@ -303,7 +312,7 @@ BLOCK = 8192
 
 def _one_episode(task: str, opp: str, s: Settings, seed: int, steps: int | None,
                  policy: Policy, episode: int, truth: bool, progress: ProgressFn | None,
-                 done_before: int, total: int) -> pd.DataFrame:
+                 done_before: int, total: int) -> tuple[pd.DataFrame, NDArray[np.float64]]:
     """One episode of a batch of one, on :class:`SoccerEnv`'s scalar world.
 
     A ``VecSoccerEnv(1)`` pays numpy's per-call cost for every operation of a
@@ -311,6 +320,7 @@ def _one_episode(task: str, opp: str, s: Settings, seed: int, steps: int | None,
     the same order (it equals the batched code to the last bits of ``math``
     versus numpy), so the log is the one the batched path gives, built about
     ten times faster.  Rows go into preallocated blocks of :data:`BLOCK`.
+    Returns the rows and the observation after the last step.
     """
     from .env import SoccerEnv
 
@@ -382,4 +392,4 @@ def _one_episode(task: str, opp: str, s: Settings, seed: int, steps: int | None,
                     y, np.concatenate([b[1] for b in blocks]),
                     np.concatenate([b[2] for b in blocks]), done,
                     trunc if truth else None,
-                    np.concatenate([b[3] for b in blocks]) if truth else None)
+                    np.concatenate([b[3] for b in blocks]) if truth else None), obs
