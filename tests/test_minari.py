@@ -37,7 +37,9 @@ def test_export_holds_the_transitions_and_the_final_observations(shoot_log, tmp_
     path, log = shoot_log
     done = cm.export_logs([path], "cvatool/shoot-v0", root=tmp_path)
     assert (done.episodes, done.steps, done.cut_episodes) == (8, len(log.table), [])
-    names, finals = final_observations(log.metadata)
+    recorded = final_observations(log.metadata)
+    assert recorded is not None
+    names, finals = recorded
     with cm.datasets_root(tmp_path):
         data = minari.load_dataset("cvatool/shoot-v0")
         assert (data.total_episodes, data.total_steps) == (8, len(log.table))

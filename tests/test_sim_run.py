@@ -242,6 +242,7 @@ def test_one_episode_on_the_scalar_world_is_the_batched_log(monkeypatch, task, o
     monkeypatch.setattr(module, "SCALAR_SINGLE", False)
     slow = run(task, opponent, episodes=1, steps=250, seed=7, policy=policy)
     final_fast, final_slow = (final_observations(x.metadata) for x in (fast, slow))
+    assert final_fast is not None and final_slow is not None
     assert final_fast[0] == final_slow[0]
     np.testing.assert_allclose(final_fast[1], final_slow[1], rtol=0, atol=1e-9)
     key = FINAL_OBS_KEY
