@@ -87,10 +87,6 @@ def import_command(
         from ..rl.minari import import_dataset
 
         log = import_dataset(dataset_id, root=root)
-        if fmt == "mcap":
-            keep = [c for c in log.table.columns
-                    if c != "truncated" and not str(c).startswith("truth.")]
-            log = type(log)(table=log.table[keep], metadata=log.metadata, source=log.source)
         io.write_log(log, target, format=fmt)
     rows, episodes = len(log.table), int(log.table["episode"].nunique())
     summary({"id": dataset_id, "output": target, "format": fmt, "rows": rows,
