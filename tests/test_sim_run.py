@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -14,6 +15,7 @@ import pytest
 from cvatool import io
 from cvatool.errors import ModelError, OptionError
 from cvatool.sim import Settings, load_policy, run, scripted_policy
+from cvatool.sim.final_obs import FINAL_OBS_KEY, final_observations
 from cvatool.sim.sample_data import STRATEGIES, sample_log, view_fractions
 
 SAMPLE = Path(__file__).resolve().parents[1] / "sample_data"
@@ -227,3 +229,23 @@ def test_stateful_policy_protocol():
     assert pol.resets == 1 and pol.steps == 9
     t = log.table
     assert t["u.v"].tolist() == ([1.0] + [0.0] * 9) * 2
+
+
+@pytest.mark.parametrize(("task", "opponent", "policy"), [
+    ("explore", "random", None), ("explore", "chaser", "random"), ("shoot", "none", "scripted"),
+    ("pass", "chaser", None), ("explore", "none", "explore"),
+])
+def test_one_episode_on_the_scalar_world_is_the_batched_log(monkeypatch, task, opponent, policy):
+    # a batch of one runs on SoccerEnv's scalar world: the same log as VecSoccerEnv(1)
+    module = sys.modules["cvatool.sim.run"]
+    fast = run(task, opponent, episodes=1, steps=250, seed=7, policy=policy)
+    monkeypatch.setattr(module, "SCALAR_SINGLE", False)
+    slow = run(task, opponent, episodes=1, steps=250, seed=7, policy=policy)
+    final_fast, final_slow = (final_observations(x.metadata) for x in (fast, slow))
+    assert final_fast is not None and final_slow is not None
+    assert final_fast[0] == final_slow[0]
+    np.testing.assert_allclose(final_fast[1], final_slow[1], rtol=0, atol=1e-9)
+    key = FINAL_OBS_KEY
+    assert {k: v for k, v in fast.metadata.items() if k != key} == \
+        {k: v for k, v in slow.metadata.items() if k != key}
+    pd.testing.assert_frame_equal(fast.table, slow.table, rtol=0, atol=1e-9)

@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING
 import typer
 
 from ..errors import CvatoolError, OptionError, UnmappedLogError
+from ._help import CvatoolGroup
 
 if TYPE_CHECKING:
     from rich.console import Console
@@ -29,7 +30,7 @@ app = typer.Typer(
         "classify them in the space (n/p, l), and learn behaviours on the identified state."
     ),
     no_args_is_help=True,
-    add_completion=False,
+    cls=CvatoolGroup,
     pretty_exceptions_enable=False,
 )
 
@@ -37,13 +38,20 @@ _state = {"debug": False}
 
 OPTION_FLAGS: dict[str, str] = {
     "agents": "--agents",
+    "alpha": "--alpha",
+    "alpha_floor": "--alpha-floor",
+    "alpha_power": "--alpha-power",
     "bins": "--bins",
     "chunk_rows": "--chunk-rows",
+    "dataset_id": "--id",
     "dims": "--dims",
     "episodes": "--episodes",
+    "epsilon_end": "--epsilon-end",
     "executor": "--executor",
     "fallback": "--fallback",
+    "format": "--to",
     "future_inputs": "--future-inputs",
+    "gamma": "--gamma",
     "k": "--k",
     "l": "--l",
     "l_max": "--l-max",
@@ -53,6 +61,8 @@ OPTION_FLAGS: dict[str, str] = {
     "models": "--models",
     "n": "--n",
     "num_envs": "--num-envs",
+    "opponent": "--opponent",
+    "overrides": "--set",
     "plot_path": "--plot-file",
     "policy": "--policy",
     "procedure": "--procedure",
@@ -61,7 +71,9 @@ OPTION_FLAGS: dict[str, str] = {
     "state": "--state",
     "steps": "--steps",
     "task": "--task",
+    "tasks": "--tasks",
     "threshold": "--threshold",
+    "tol": "--tol",
     "windows": "--windows",
 }
 """The one table from the library's option names (:class:`OptionError`'s ``name``) to flags."""

@@ -1,6 +1,8 @@
-"""``cvatool convert IN OUT``: Parquet <-> MCAP, lossless, atomic."""
+"""``cvatool convert IN OUT``: Parquet <-> MCAP, lossless, atomic; a foreign log through --map."""
 
 from __future__ import annotations
+
+from typing import Annotated
 
 import typer
 
@@ -15,16 +17,26 @@ from ._options import (
     StampOpt,
     mapping_from,
 )
+from ._output import ToOpt, log_output, summary
+from ._progress import reading_bar
 from .inspect_cmd import SALVAGE_HELP
 
 
 @app.command()
 def convert(
-    src: str = typer.Argument(..., metavar="IN", help="Log to read (Parquet or MCAP, or -)."),
+    src: str = typer.Argument(
+        ..., metavar="IN", help="Log to read (Parquet or MCAP, or -; a ROS bag or MCAP with --map)."
+    ),
     dst: str = typer.Argument(
-        ..., metavar="OUT", help="Log to write: .mcap, .parquet or .pq (- = Parquet on stdout)."
+        ..., metavar="OUT",
+        help="Log to write: .mcap, .parquet or .pq (or --to); - or /dev/stdout = standard "
+             "output (Parquet unless --to mcap; never a terminal).",
     ),
     salvage: bool = typer.Option(False, "--salvage", help=SALVAGE_HELP),
+    to: ToOpt = None,
+    as_json: Annotated[bool, typer.Option(
+        "--json", help="Print the summary (output, format, rows, episodes, seconds) as JSON.")]
+    = False,
     maps: MapOpt = None,
     map_file: MapFileOpt = None,
     stamp: StampOpt = None,
@@ -38,21 +50,55 @@ def convert(
     A ROS bag or foreign MCAP becomes a cvatool log through --map (see
     inspect --fields): the mapped fields aligned on one grid, with where
     each column came from in the metadata (cvatool.mapping).  OUT appears
-    only when complete: nothing is left behind on failure.
+    only when complete: nothing is left behind on failure.  Ends with a
+    summary: rows, episodes and seconds (on stderr when OUT is standard
+    output).
     """
+    import time
+
     from .. import io
 
+    start = time.perf_counter()
     mapping = mapping_from(maps, map_file, stamp=stamp, rate=rate, clock=clock,
                            max_age=max_age, gap=gap)  # fmt: skip
     with reported_errors():
-        io.write_log_format(dst)
+        target, fmt = log_output(dst, to, param_hint="OUT")
+        if as_json and target == "-":
+            raise typer.BadParameter("--json needs OUT to be a file: the summary and the "
+                                     "log would share standard output", param_hint="'--json'")
         if io.is_foreign(src, mapping):
             assert mapping is not None
-            for w in io.write_mapped(src, dst, mapping):
-                warning_line(w)
-            return
-        log = io.read_log(src, salvage=salvage)
+            if fmt == "parquet" and target != "-" and io.write_log_format(target) == "parquet":
+                # Rows stream to Parquet: memory stays bounded whatever the bag's size.
+                for w in io.write_mapped(src, target, mapping):
+                    warning_line(w)
+                rows, episodes = _parquet_counts(target)
+                _report(src, target, fmt, rows, episodes, time.perf_counter() - start, as_json)
+                return
+        with reading_bar():
+            log = io.read_log(src, salvage=salvage, mapping=mapping)
         salvaged = log.metadata.get(io.SALVAGED_KEY)
-        io.write_log(log, dst)
+        io.write_log(log, target, format=fmt)
     if salvaged is not None:
         warning_line(f"{src}: salvaged {salvaged} messages before the cut")
+    episodes = int(log.table["episode"].nunique())
+    _report(src, target, fmt, len(log.table), episodes, time.perf_counter() - start, as_json)
+
+
+def _parquet_counts(path: str) -> tuple[int, int]:
+    """Rows and episodes of a Parquet log just written (its episode column only)."""
+    import pyarrow.compute as pc
+    import pyarrow.parquet as pq
+
+    episode = pq.read_table(path, columns=["episode"]).column("episode")
+    return len(episode), len(pc.unique(episode))
+
+
+def _report(src: str, target: str, fmt: str, rows: int, episodes: int, seconds: float,
+            as_json: bool) -> None:
+    where = "standard output" if target == "-" else target
+    summary({"input": src, "output": target, "format": fmt, "rows": rows,
+             "episodes": episodes, "seconds": round(seconds, 3)}, as_json,
+            to_stderr=target == "-",
+            text=f"{where}: {rows} rows, {episodes} episode{'s' * (episodes != 1)} "
+                 f"({fmt}) in {seconds:.2f} s")

@@ -9,14 +9,7 @@ from typing import TYPE_CHECKING
 import typer
 
 from ..jobs.batch import expand_paths, run_ordered
-from ._app import (
-    app,
-    error_line,
-    outcome_error,
-    reported_errors,
-    stdout_console,
-    warning_line,
-)
+from ._app import app, error_line, outcome_error, reported_errors, warning_line
 from ._options import (
     DEFAULT_JOBS,
     ClockOpt,
@@ -30,7 +23,8 @@ from ._options import (
     StampOpt,
     mapping_from,
 )
-from ._progress import progress_callback
+from ._output import Col, FormatOpt, JsonFlag, RowWriter, output_format, table
+from ._progress import progress_callback, reading_bar
 
 if TYPE_CHECKING:
     from ..io import LogSummary
@@ -52,96 +46,120 @@ def _ms(seconds: float | None) -> str:
     return "-" if seconds is None else f"{seconds * 1e3:.3g}"
 
 
+TOPIC_COLUMNS = (
+    Col("topic", "topic", right=False),
+    Col("type", "type", right=False),
+    Col("encoding", "encoding", right=False),
+    Col("count", "count"),
+)
+TIMING_COLUMNS = (
+    Col("topic", "topic", right=False),
+    Col("times", "times", right=False),
+    Col("hz", "Hz"),
+    Col("period", "period"),
+    Col("jitter", "jitter"),
+    Col("p99", "p99"),
+    Col("span", "span s"),
+    Col("lag", "lag"),
+)
+
+
+def topic_rows(topics: LogTopics) -> list[dict[str, object]]:
+    """One row per topic of a foreign log, its timing in seconds (for csv and tsv)."""
+    return [{"log": topics.source, "topic": t.topic, "type": t.msgtype, "encoding": t.encoding,
+             "count": t.timing.count, "times": t.stamp, "rate_hz": t.timing.rate_hz,
+             "period_s": t.timing.period_s, "jitter_median_s": t.timing.jitter_median_s,
+             "jitter_p99_s": t.timing.jitter_p99_s, "span_s": t.timing.span_s,
+             "lag_median_s": t.lag_median_s} for t in topics.topics]
+
+
 def render_topics(topics: LogTopics, fields: bool) -> None:
     """Print a foreign log's topics as ``ros2 bag info`` would, plus timing figures."""
-    from rich.table import Table
-
-    console = stdout_console()
     count = sum(t.timing.count for t in topics.topics)
     n = len(topics.topics)
-    table = Table(title=f"{topics.source} ({topics.format}): {n} topic{'s' if n != 1 else ''}, "
-                  f"{count} messages")  # fmt: skip
-    for name, justify in [("topic", "left"), ("type", "left"), ("encoding", "left"),
-                          ("count", "right")]:  # fmt: skip
-        table.add_column(name, justify=justify)  # type: ignore[arg-type]
-    for t in topics.topics:
-        table.add_row(t.topic, t.msgtype, t.encoding, str(t.timing.count))
-    console.print(table)
-    timing = Table(title="timing, ms: jitter |interval - period| median and p99; lag log - header")
-    for name in ("topic", "times", "Hz", "period", "jitter", "p99", "span s", "lag"):
-        timing.add_column(name, justify="left" if name in ("topic", "times") else "right")
+    table([{"topic": t.topic, "type": t.msgtype, "encoding": t.encoding,
+            "count": t.timing.count} for t in topics.topics], TOPIC_COLUMNS,
+          title=f"{topics.source} ({topics.format}): {n} topic{'s' if n != 1 else ''}, "
+                f"{count} messages")  # fmt: skip
+    rows = []
     for t in topics.topics:
         tm = t.timing
-        timing.add_row(
-            t.topic, "header" if t.stamp == "header.stamp" else "log",
-            "-" if tm.rate_hz is None else f"{tm.rate_hz:.4g}",
-            _ms(tm.period_s), _ms(tm.jitter_median_s), _ms(tm.jitter_p99_s),
-            f"{tm.span_s:.4g}", _ms(t.lag_median_s),
-        )  # fmt: skip
-    console.print(timing)
+        rows.append({"topic": t.topic, "times": "header" if t.stamp == "header.stamp" else "log",
+                     "hz": "-" if tm.rate_hz is None else f"{tm.rate_hz:.4g}",
+                     "period": _ms(tm.period_s), "jitter": _ms(tm.jitter_median_s),
+                     "p99": _ms(tm.jitter_p99_s), "span": f"{tm.span_s:.4g}",
+                     "lag": _ms(t.lag_median_s)})  # fmt: skip
+    table(rows, TIMING_COLUMNS,
+          title="timing, ms: jitter |interval - period| median and p99; lag log - header")
     if not fields:
         return
     for t in topics.topics:
-        ft = Table(title=f"{t.topic} ({t.msgtype})")
-        ft.add_column("field (--map TOPIC:FIELD)")
-        ft.add_column("type")
-        for path, kind in t.fields or []:
-            ft.add_row(path, kind)
+        frows = [{"field": path, "type": kind} for path, kind in t.fields or []]
         if t.error:
-            ft.add_row(f"({t.error})", "")
-        console.print(ft)
+            frows.append({"field": f"({t.error})", "type": ""})
+        table(frows, (Col("field", "field (--map TOPIC:FIELD)", right=False),
+                      Col("type", "type", right=False)), title=f"{t.topic} ({t.msgtype})")
+
+
+def head_rows(summary: LogSummary) -> list[dict[str, str]]:
+    """The log's figures as (what, value) rows."""
+    rows = [{"what": "steps", "value": str(summary.steps)},
+            {"what": "episodes", "value": str(summary.episodes)}]
+    if summary.duration_s is not None:
+        rows += [{"what": "duration", "value": f"{summary.duration_s:.6g} s"},
+                 {"what": "rate", "value": f"{_num(summary.rate_hz)} Hz"},
+                 {"what": "timestamps",
+                  "value": f"{summary.first_timestamp} .. {summary.last_timestamp} ns"}]
+    else:
+        rows.append({"what": "timestamps", "value": "none"})
+    return rows
+
+
+def column_rows(summary: LogSummary, log: str) -> list[dict[str, object]]:
+    """One row per column: its kind, agent, observed count and share, min, max."""
+    return [{"log": log, "column": c.name, "kind": c.kind, "agent": c.agent,
+             "count": c.count, "observed": c.observed,
+             "percent_observed": round(c.percent_observed, 3),
+             "min": c.minimum, "max": c.maximum} for c in summary.columns]
+
+
+def _seen(row: dict[str, object]) -> str:
+    if row["kind"] in ("done", "truncated"):
+        return f"{row['observed']} true"
+    return f"{row['percent_observed']:.1f}%"
+
+
+COLUMNS = (
+    Col("column", "column", right=False),
+    Col("kind", "kind", right=False),
+    Col("percent_observed", "observed"),
+    Col("min", "min", fmt=_num),
+    Col("max", "max", fmt=_num),
+)
 
 
 def render(summary: LogSummary) -> None:
-    """Print a summary as rich tables on stdout."""
-    console = stdout_console()
-    from rich.table import Table
-
-    head = Table(title=f"{summary.source} ({summary.format})", show_header=False)
-    head.add_column("what")
-    head.add_column("value", justify="right")
-    head.add_row("steps", str(summary.steps))
-    head.add_row("episodes", str(summary.episodes))
-    if summary.duration_s is not None:
-        head.add_row("duration", f"{summary.duration_s:.6g} s")
-        head.add_row("rate", f"{_num(summary.rate_hz)} Hz")
-        head.add_row("timestamps", f"{summary.first_timestamp} .. {summary.last_timestamp} ns")
-    else:
-        head.add_row("timestamps", "none")
-    console.print(head)
-    cols = Table(title="columns")
-    for name, justify in [
-        ("column", "left"),
-        ("agent", "left"),
-        ("observed", "right"),
-        ("min", "right"),
-        ("max", "right"),
-    ]:
-        cols.add_column(name, justify=justify)  # type: ignore[arg-type]
-    for c in summary.columns:
-        agent = c.agent or ("(input)" if c.kind == "input" else "")
-        if c.kind == "truth":
-            agent = f"{c.agent} (truth)"
-        seen = (f"{c.observed} true" if c.kind in ("done", "truncated")
-                else f"{c.percent_observed:.1f}%")
-        cols.add_row(c.name, agent, seen, _num(c.minimum), _num(c.maximum))
-    console.print(cols)
+    """Print a summary as tables on stdout: the file name, its figures, its columns."""
+    table(head_rows(summary), (Col("what", "what", right=False), Col("value", "value")),
+          title=f"{summary.source} ({summary.format})", show_header=False)
+    rows = column_rows(summary, summary.source)
+    for r in rows:
+        r["percent_observed"] = _seen(r)
+    table(rows, COLUMNS)
     if summary.other_topics:
-        other = Table(title="other topics (not read by analysis)")
-        for name, justify in [("topic", "left"), ("schema", "left"), ("messages", "right")]:
-            other.add_column(name, justify=justify)  # type: ignore[arg-type]
-        for t in summary.other_topics:
-            schema = t["schema"] or "(none)"
-            other.add_row(t["topic"], f"{schema} ({t['message_encoding']})", str(t["messages"]))
-        console.print(other)
+        other = [{"topic": t["topic"],
+                  "schema": f"{t['schema'] or '(none)'} ({t['message_encoding']})",
+                  "messages": t["messages"]} for t in summary.other_topics]
+        table(other, (Col("topic", "topic", right=False), Col("schema", "schema", right=False),
+                      Col("messages", "messages")),
+              title="other topics (not read by analysis)")
 
 
 @app.command()
 def inspect(
     logs: LogsArg,
-    as_json: bool = typer.Option(
-        False, "--json", help="Print one JSON document per log (a line each) instead."
-    ),
+    fmt: FormatOpt = None,
+    as_json: JsonFlag = False,
     agent: str | None = typer.Option(None, "--agent", help=AGENT_HELP),
     inputs: str | None = typer.Option(None, "--inputs", help=INPUTS_HELP),
     outputs: str | None = typer.Option(None, "--outputs", help=OUTPUTS_HELP),
@@ -158,14 +176,17 @@ def inspect(
 ) -> None:
     """Show each log's steps, episodes, duration, rate and per-column figures.
 
-    For every column: its agent, % observed, min and max.  The log is
-    streamed, so any size fits in memory.  A ROS bag or foreign MCAP
-    without --map: its topics (type, encoding, count, rate, interval
-    jitter, span); with --fields, the numeric fields --map can name.
-    Uneven timing gets a warning on stderr.
+    For every column: its kind (input, output, truth...), % observed, min and
+    max.  The log is streamed, so any size fits in memory.  --format json
+    prints one document per log; csv and tsv one row per column of each log.
+    A ROS bag or foreign MCAP without --map: its topics (type, encoding,
+    count, rate, interval jitter, span); with --fields, the numeric fields
+    --map can name.  Uneven timing gets a warning on stderr.
     """
     from .. import io
 
+    form = output_format(fmt, as_json)
+    rows_out = RowWriter(form) if form in ("csv", "tsv") else None
     mapping = None
     if maps or map_file is not None or rate is not None or clock is not None or max_age or gap:
         mapping = mapping_from(maps, map_file, stamp=stamp, rate=rate, clock=clock,
@@ -178,20 +199,22 @@ def inspect(
             stamp=stamp or "header",
         )  # fmt: skip
         failed = False
-        with progress_callback(len(paths)) as tick:
+        with progress_callback(len(paths)) as tick, reading_bar(len(paths) == 1):
             for outcome in run_ordered(job, paths, jobs=jobs, on_done=tick):
                 summary = outcome.value
                 if summary is None:
                     failed = True
                     error_line(outcome_error(outcome.item, outcome.error, outcome.error_type))
-                    if as_json:
+                    if form == "json":
                         typer.echo(json.dumps({"log": outcome.item, "error": outcome.error}))
                     continue
                 if not isinstance(summary, io.LogSummary):  # a foreign log's topics
                     for w in summary.warnings():
                         warning_line(w)
-                    if as_json:
+                    if form == "json":
                         typer.echo(json.dumps(summary.to_dict()))
+                    elif rows_out is not None:
+                        rows_out.write(topic_rows(summary))
                     else:
                         render_topics(summary, fields)
                     continue
@@ -201,8 +224,10 @@ def inspect(
                     )
                 for w in summary.warnings:
                     warning_line(w)
-                if as_json:
+                if form == "json":
                     typer.echo(json.dumps({"log": outcome.item, **summary.to_dict()}))
+                elif rows_out is not None:
+                    rows_out.write(column_rows(summary, outcome.item))
                 else:
                     render(summary)
     if failed:
