@@ -19,7 +19,7 @@ from cvatool.cli._app import OPTION_FLAGS
 
 PACKAGE = Path(cvatool.__file__).parent
 LIBRARY_ONLY = {"agent_class", "prototype", "points", "chunks", "options", "action_inputs",
-                "inputs", "schema"}
+                "inputs", "schema", "weights"}
 """OptionError names no command can reach (their values never come from a flag)."""
 
 

@@ -22,7 +22,8 @@ from ..errors import OptionError
 from .prototypes import CLASSES, DEFAULT_PROTOTYPES, Prototype
 from .space import classify_points
 
-__all__ = ["CLASS_COLOURS", "PLOT_FORMATS", "PlotData", "PlottedPoint", "plot_classification"]
+__all__ = ["CLASS_COLOURS", "PLOT_FORMATS", "PlotData", "PlottedCloud", "PlottedPoint",
+           "plot_classification"]
 
 PLOT_FORMATS: tuple[str, ...] = (".png", ".svg", ".pdf")
 """File extensions a plot can be written as."""
@@ -49,6 +50,57 @@ class PlottedPoint:
 
 
 @dataclass(frozen=True)
+class PlottedCloud:
+    """One agent's bootstrap replicates on the figure (:mod:`cvatool.classify.bootstrap`).
+
+    Attributes
+    ----------
+    label : str
+        The agent's label (as its point's).
+    points : tuple of (n/p, l, share)
+        The distinct replicate points and their share of the replicates.
+    ellipse : (x, y, width, height, angle_deg) or None
+        The one-standard-deviation ellipse of (n/p, l) (Mahalanobis radius 1
+        around the replicates' mean), None when the replicates do not spread
+        in both coordinates.
+    """
+
+    label: str
+    points: tuple[tuple[float, float, float], ...]
+    ellipse: tuple[float, float, float, float, float] | None
+
+
+ELLIPSE_RADIUS = 1.0
+"""Mahalanobis radius of the clouds' ellipses (one standard deviation)."""
+CLOUD_COLOURS = ("#1b9e77", "#d95f02", "#7570b3", "#e7298a", "#66a61e", "#e6ab02", "#a6761d",
+                 "#666666")
+"""Colours of the agents' clouds (they are told apart from each other, not by class)."""
+
+
+def _ellipse(mean: tuple[float, float],
+             cov: np.ndarray[Any, Any]) -> tuple[float, float, float, float, float] | None:
+    c = np.asarray(cov, dtype=np.float64)
+    if c.shape != (2, 2) or not np.all(np.isfinite(c)):
+        return None
+    vals, vecs = np.linalg.eigh(c)
+    if vals[0] <= 1e-12 * max(vals[1], 1e-300):
+        return None
+    angle = float(np.degrees(np.arctan2(vecs[1, 1], vecs[0, 1])))
+    w, h = 2 * ELLIPSE_RADIUS * np.sqrt(vals[::-1])
+    return float(mean[0]), float(mean[1]), float(w), float(h), angle
+
+
+def cloud_of(label: str, summary: Any) -> PlottedCloud:
+    """The cloud of a :class:`cvatool.classify.bootstrap.BootstrapSummary`."""
+    b = max(int(summary.replicates), 1)
+    pts = tuple((float(x), float(y), c / b) for x, y, c in summary.points)
+    ell = None
+    if pts:
+        ell = _ellipse((summary.n_over_p_mean, summary.l_mean), summary.cov)
+    return PlottedCloud(label, pts, ell)
+
+
+@dataclass(frozen=True)
 class PlotData:
     """What a figure shows, for tests and callers (points, not pixels).
 
@@ -66,6 +118,8 @@ class PlotData:
         bottom left).
     path : Path
         The file written.
+    clouds : tuple of PlottedCloud
+        The bootstrap clouds drawn (empty without).
     """
 
     agents: tuple[PlottedPoint, ...]
@@ -75,6 +129,7 @@ class PlotData:
     labels: tuple[str, ...]
     regions: np.ndarray[Any, np.dtype[np.str_]]
     path: Path
+    clouds: tuple[PlottedCloud, ...] = ()
 
 
 def _merged_labels(agents: Sequence[PlottedPoint]) -> dict[tuple[float, float], str]:
@@ -102,6 +157,7 @@ def plot_classification(
     *,
     scale: tuple[float, float] = (1.0, 1.0),
     title: str = "Classification space (n/p, l)",
+    clouds: Sequence[tuple[str, Any]] | None = None,
 ) -> PlotData:
     """Draw the classification space with the agents of ``rows`` and write it to ``path``.
 
@@ -117,6 +173,11 @@ def plot_classification(
         The rule used for the rows (the regions are shaded with it).
     title : str
         Figure title.
+    clouds : sequence of (label, BootstrapSummary), optional
+        Bootstrap replicates to draw per agent: a bubble at each distinct
+        replicate point (area proportional to its share; the agents' bubbles
+        are set slightly apart along n/p where they share a point) and the
+        one-standard-deviation ellipse of (n/p, l).
 
     Returns
     -------
@@ -149,8 +210,12 @@ def plot_classification(
         for r in rows
     )
     protos = tuple(PlottedPoint(p.name, p.n_over_p, p.l, p.agent_class) for p in prototypes)
+    drawn = tuple(cloud_of(label, sm) for label, sm in clouds or ())
     xs = [a.n_over_p for a in agents] + [p.n_over_p for p in protos]
     ys = [a.l for a in agents] + [p.l for p in protos]
+    for c in drawn:
+        xs += [x for x, _, _ in c.points]
+        ys += [y for _, y, _ in c.points]
     xlim = _limits(xs, 0.0, 2.5, 0.3)
     xlim = (max(0.0, xlim[0]), xlim[1])
     ylim = _limits(ys, 0.5, 3.5, 0.5)
@@ -164,7 +229,7 @@ def plot_classification(
     regions = cls_of_proto[index].reshape(GRID_SIZE, GRID_SIZE)
     codes = np.vectorize(CLASSES.index)(regions)
 
-    fig = Figure(figsize=(8.0, 5.5))
+    fig = Figure(figsize=(10.0, 5.5) if drawn else (8.0, 5.5))
     ax = fig.add_subplot()
     cmap = ListedColormap([CLASS_COLOURS[c] for c in CLASSES])
     ax.imshow(
@@ -189,6 +254,7 @@ def plot_classification(
             [a.n_over_p], [a.l], marker="o", s=45, color=CLASS_COLOURS.get(a.agent_class, "k"),
             edgecolors="k", zorder=3,
         )
+    _draw_clouds(ax, drawn)
     texts = _merged_labels(agents)
     for (x, y), text in texts.items():
         # Neighbours on one lag row alternate above and below so that their labels do not meet.
@@ -203,10 +269,38 @@ def plot_classification(
     ax.set_xlabel("n/p (state dimension per output feature)")
     ax.set_ylabel("l (lag)")
     ax.set_title(title)
-    handles = [Patch(color=CLASS_COLOURS[c], alpha=0.5, label=c) for c in CLASSES]
-    ax.legend(handles=handles, loc="upper left", fontsize=8, title="class (shaded)")
+    handles: list[Any] = [Patch(color=CLASS_COLOURS[c], alpha=0.5, label=c) for c in CLASSES]
+    if drawn:
+        from matplotlib.lines import Line2D
+
+        handles += [Line2D([], [], marker="o", linestyle="--", color=CLOUD_COLOURS[
+            i % len(CLOUD_COLOURS)], alpha=0.7, label=f"{c.label} (bootstrap)")
+            for i, c in enumerate(drawn)]
+    if drawn:  # beside the plane: the clouds may fill any corner
+        ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8,
+                  title="class (shaded);\nbootstrap: bubble\narea = share, 1-sd\nellipse",
+                  title_fontsize=8)
+    else:
+        ax.legend(handles=handles, loc="upper left", fontsize=8, title="class (shaded)")
     fig.tight_layout()
     # SVG keeps its text as text (searchable, editable) rather than glyph paths.
     with matplotlib.rc_context({"svg.fonttype": "none"}), cio.atomic_output(out) as tmp:
         fig.savefig(tmp, format=out.suffix.lower().lstrip("."))
-    return PlotData(agents, protos, xlim, ylim, tuple(texts.values()), regions, out)
+    return PlotData(agents, protos, xlim, ylim, tuple(texts.values()), regions, out, drawn)
+
+
+def _draw_clouds(ax: Any, clouds: Sequence[PlottedCloud]) -> None:
+    """Bubbles (area = share) and one-sd ellipses, one colour per agent."""
+    from matplotlib.patches import Ellipse
+
+    k = len(clouds)
+    for i, c in enumerate(clouds):
+        colour = CLOUD_COLOURS[i % len(CLOUD_COLOURS)]
+        off = 0.03 * (i - (k - 1) / 2) if k > 1 else 0.0
+        ax.scatter([x + off for x, _, _ in c.points], [y for _, y, _ in c.points],
+                   s=[400 * share for _, _, share in c.points], color=colour, alpha=0.35,
+                   edgecolors="none", zorder=2, gid="bootstrap-cloud")
+        if c.ellipse is not None:
+            x, y, w, h, angle = c.ellipse
+            ax.add_patch(Ellipse((x, y), w, h, angle=angle, fill=False, edgecolor=colour,
+                                 linestyle="--", linewidth=1.2, zorder=2, gid="bootstrap-ellipse"))

@@ -16,7 +16,7 @@ from ..jobs.batch import default_jobs
 from ._app import usage_error
 
 Procedure = Literal["paper", "aic"]
-LRule = Literal["smallest-sufficient", "min-aic", "n-stable"]
+LRule = Literal["smallest-sufficient", "min-aic", "n-stable", "cv-1se"]
 Windows = Literal["paired", "per-l"]
 FutureInputs = Literal["project", "keep"]
 ExecutorName = Literal["process", "dask"]
@@ -60,7 +60,8 @@ LRuleOpt = Annotated[
     typer.Option(
         "--l-rule",
         help="Step 2(b) when no n passes the threshold (docs/notes.md, note 12; "
-        "min-aic = the literal reading).",
+        "min-aic = the literal reading; cv-1se = cross-validation by episodes instead of "
+        "step 2, no threshold).",
     ),
 ]
 ThresholdOpt = Annotated[

@@ -6,8 +6,9 @@ import functools
 import json
 import math
 import sys
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
@@ -32,6 +33,10 @@ from ._options import (
     WindowsOpt,
     search_options,
 )
+
+if TYPE_CHECKING:
+    from ..jobs.batch import Outcome
+    from ..jobs.pipeline import LogResult
 
 TABLE_FORMATS = (".csv", ".parquet", ".pq", ".jsonl")
 DEFAULT_PLOT_NAME = "classification.png"
@@ -59,6 +64,35 @@ def _show_table(rows: list[dict[str, Any]]) -> None:
     stdout_console().print(table)
 
 
+def _show_bootstrap(rows: list[dict[str, Any]], summaries: dict[int, Any]) -> None:
+    """Per agent: the share of resamples in each class and the spread of (l, n)."""
+    from rich.table import Table
+
+    first = rows[next(iter(summaries))]
+    table = Table(title=f"Bootstrap: {first['bootstrap.replicates']} resamples of the episodes")
+    for name, justify in (("agent", "left"), ("eps", "right"), ("stat.", "right"),
+                          ("pass.", "right"), ("act.", "right"), ("fail", "right"),
+                          ("l", "right"), ("n", "right"), ("l,n most", "right")):
+        table.add_column(name, justify=justify)  # type: ignore[arg-type]
+
+    def pct(v: float) -> str:
+        return f"{100 * v:.0f}%"
+
+    def spread(mean: float, sd: float) -> str:
+        if mean != mean:  # NaN: no replicate succeeded
+            return "-"
+        return f"{mean:.1f}" + ("" if sd != sd else f"±{sd:.1f}")  # NaN sd: one replicate
+
+    for i, sm in summaries.items():
+        r = rows[i]
+        mode = "-" if sm.mode is None else f"{sm.mode[0]},{sm.mode[1]} {pct(sm.mode_share)}"
+        table.add_row(r["agent"], str(r["bootstrap.episodes"]), pct(sm.shares["stationary"]),
+                      pct(sm.shares["passive"]), pct(sm.shares["active"]),
+                      pct(sm.failed / sm.replicates), spread(sm.l_mean, sm.l_sd),
+                      spread(sm.n_mean, sm.n_sd), mode)
+    stdout_console().print(table)
+
+
 def _parse_scale(text: str) -> tuple[float, float]:
     """``"SX,SY"`` as two positive finite numbers (usage error otherwise)."""
     try:
@@ -82,14 +116,52 @@ def _labelled(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return out
 
 
+class _BootstrapJob:
+    """Picklable work for the batch runner: log ``i`` (an item ``"i"``) with its own seed.
+
+    Log ``i`` of the command (from 0) resamples with ``SeedSequence(seed, spawn_key=(i,))``.
+    """
+
+    def __init__(self, logs: list[str], replicates: int, seed: int, kw: dict[str, Any]) -> None:
+        self.logs, self.replicates, self.seed, self.kw = logs, replicates, seed, kw
+
+    def __call__(self, item: str) -> Any:
+        import numpy as np
+
+        from ..jobs.pipeline import bootstrap_path
+
+        i = int(item)
+        seq = np.random.SeedSequence(self.seed, spawn_key=(i,))
+        return bootstrap_path(self.logs[i], replicates=self.replicates, seed=seq, **self.kw)
+
+
+def _bootstrap_fields(res: Any, agent: str, classify_kw: dict[str, Any]) -> tuple[
+        dict[str, Any], Any]:
+    """The ``bootstrap.*`` fields of one agent of a :class:`BootstrapResult`, and its summary."""
+    from ..classify.bootstrap import summarize_bootstrap
+
+    boot = res.bootstrap
+    summary = summarize_bootstrap(
+        boot.agents[agent], classify_kw["prototypes"], scale=classify_kw["scale"],
+        mover_threshold_db=classify_kw["mover_threshold_db"])
+    fields = summary.fields()
+    fields.update({"bootstrap.episodes": int(boot.episodes.shape[0]),
+                   "bootstrap.seed_entropy": boot.entropy,
+                   "bootstrap.seed_spawn_key": ",".join(str(k) for k in boot.spawn_key)})
+    return fields, summary
+
+
 def _rows_from_inputs(
     inputs: list[str], classify_kw: dict[str, Any], identify_kw: dict[str, Any],
-    batch_kw: dict[str, Any],
-) -> tuple[list[dict[str, Any]], list[tuple[str, str]]]:
-    """Classification rows of model files and logs (in argument order), and the failures.
+    batch_kw: dict[str, Any], bootstrap: tuple[int, int] | None = None,
+) -> tuple[list[dict[str, Any]], list[tuple[str, str]], dict[int, Any]]:
+    """Classification rows of model files and logs (in argument order), the failures, the clouds.
 
     Logs are identified through the batch runner (``--jobs``, ``--executor``);
-    a failure is ``(item, message)`` and never stops the other items.
+    a failure is ``(item, message)`` and never stops the other items.  With
+    ``bootstrap = (B, seed)`` each log's episodes are also resampled B times:
+    the rows get ``bootstrap.*`` fields and the third value maps each row's
+    index to its :class:`~cvatool.classify.bootstrap.BootstrapSummary`.
     """
     from .. import classify as cl
     from .. import io
@@ -99,8 +171,14 @@ def _rows_from_inputs(
 
     paths = expand_paths(inputs)
     logs = [p for p in paths if not p.lower().endswith(".json")]
-    outcomes = iter(run_ordered(functools.partial(identify_path, **identify_kw), logs,
-                                **batch_kw))
+    summaries: dict[int, Any] = {}
+    outcomes: Iterator[Outcome[Any]]
+    if bootstrap is None:
+        outcomes = iter(run_ordered(functools.partial(identify_path, **identify_kw), logs,
+                                    **batch_kw))
+    else:
+        job = _BootstrapJob(logs, bootstrap[0], bootstrap[1], identify_kw)
+        outcomes = iter(run_ordered(job, [str(i) for i in range(len(logs))], **batch_kw))
     rows: list[dict[str, Any]] = []
     failed: list[tuple[str, str]] = []
     for path in paths:
@@ -116,13 +194,18 @@ def _rows_from_inputs(
         if outcome.value is None:
             failed.append((path, outcome.error or f"{path}: failed"))
             continue
-        for res in outcome.value.agents:
+        log_result: LogResult = outcome.value if bootstrap is None else outcome.value.log
+        for res in log_result.agents:
             if res.error is not None or res.model is None:
                 failed.append((path, res.error or f"{path}: {res.agent}: not identified"))
                 continue
-            row = cl.classify_model(res.model, source=path, **classify_kw)
-            rows.append({"log": path, **row})
-    return rows, failed
+            row = {"log": path, **cl.classify_model(res.model, source=path, **classify_kw)}
+            if bootstrap is not None:
+                fields, summaries[len(rows)] = _bootstrap_fields(outcome.value, res.agent,
+                                                                 classify_kw)
+                row.update(fields)
+            rows.append(row)
+    return rows, failed, summaries
 
 
 @app.command("classify")
@@ -173,6 +256,16 @@ def classify_command(
     threshold: ThresholdOpt = 0.0,
     windows: WindowsOpt = "paired",
     future_inputs: FutureInputsOpt = "project",
+    bootstrap: Annotated[int, typer.Option(
+        "--bootstrap", metavar="B", min=0,
+        help="Also resample each log's episodes B times and report, per agent, the share of "
+        "resamples in each class and the spread of (l, n); 0 = off. Logs only.",
+    )] = 0,
+    seed: Annotated[int, typer.Option(
+        "--seed", min=0,
+        help="Seed of the resampling (--bootstrap): log i of the command (from 0) uses "
+        "SeedSequence(SEED, spawn_key=(i,)).",
+    )] = 0,
     jobs: JobsOpt = DEFAULT_JOBS,
     executor: ExecutorOpt = "process",
     scheduler: SchedulerOpt = None,
@@ -202,6 +295,14 @@ def classify_command(
             f"{plot_file}: plot must be .png, .svg or .pdf", param_hint="'--plot-file'"
         )
     scales = _parse_scale(scale)
+    if bootstrap:
+        from ..jobs.batch import expand_paths
+
+        models = [p for p in expand_paths(inputs) if p.lower().endswith(".json")]
+        if models:
+            raise typer.BadParameter(
+                f"{models[0]}: a model file has no episodes to resample; give the log it was "
+                "identified from", param_hint="'--bootstrap'")
     plot_path: Path | None = plot_file
     if plot and plot_path is None:
         plot_path = (output.parent if output is not None else Path()) / DEFAULT_PLOT_NAME
@@ -216,7 +317,8 @@ def classify_command(
         protos = cl.load_prototypes(prototypes) if prototypes else cl.DEFAULT_PROTOTYPES
         kw = {"prototypes": protos, "mover_threshold_db": mover_threshold, "scale": scales}
         batch_kw = {"jobs": jobs, "executor": executor, "scheduler": scheduler}
-        rows, failed = _rows_from_inputs(inputs, kw, identify_kw, batch_kw)
+        rows, failed, summaries = _rows_from_inputs(
+            inputs, kw, identify_kw, batch_kw, (bootstrap, seed) if bootstrap else None)
         for _, problem in failed:
             error_line(problem)
         if not rows and failed:
@@ -230,7 +332,9 @@ def classify_command(
         if plot_path is not None:
             from ..classify.plot import plot_classification
 
-            plot_classification(_labelled(rows), plot_path, protos, scale=scales)
+            labelled = _labelled(rows)
+            clouds = [(labelled[i]["label"], summary) for i, summary in summaries.items()]
+            plot_classification(labelled, plot_path, protos, scale=scales, clouds=clouds or None)
 
     if json_lines:
         for r in rows:
@@ -239,5 +343,7 @@ def classify_command(
             sys.stdout.write(json.dumps({"log": item, "error": problem}) + "\n")
     else:
         _show_table(rows)
+        if summaries:
+            _show_bootstrap(rows, summaries)
     if failed:
         raise typer.Exit(1)

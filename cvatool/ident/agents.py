@@ -9,9 +9,8 @@ not observed), so no table library is needed here.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass, field
-from typing import Any
+from collections.abc import Iterable, Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -22,10 +21,15 @@ from . import cva
 from .model import Identification
 from .options import SearchOptions
 from .procedure import search
+from .windows import AgentStats, Columns
+
+if TYPE_CHECKING:
+    from .episodes import EpisodeStats
+
+__all__ = ["AgentStats", "Columns", "Result", "accumulate_agents", "identify_chunks",
+           "identify_log", "log_chunks", "search_agents"]
 
 Result = dict[str, Identification | IdentificationError]
-Columns = Mapping[str, NDArray[Any]]
-"""One chunk of rows: column name -> array (T,), every column of the same length."""
 
 
 def identify_log(log: Log, agents: Sequence[str] | None = None,
@@ -80,32 +84,13 @@ def identify_chunks(chunks: Iterable[Columns], agents: Sequence[str] | None = No
     dict of str to Identification or IdentificationError
     """
     opts = options or SearchOptions()
+    if opts.l_rule == "cv-1se":  # cross-validation by episodes needs them apart
+        from .episodes import accumulate_episodes
+
+        ep = accumulate_episodes(chunks, agents, inputs, opts)
+        return search_agents(ep.total(), opts, ep)
     big_l, big_k = opts.horizons()
     return search_agents(accumulate_agents(chunks, agents, inputs, big_l, big_k), opts)
-
-
-@dataclass
-class AgentStats:
-    """Per-agent window statistics of one pass (or one row range) over a log.
-
-    Attributes
-    ----------
-    inputs : list of str
-        The input columns (shared by every agent).
-    outputs : dict of str to list of str
-        Each requested agent's output columns (empty: not in the log).
-    stats : dict of str to WindowStats
-        The accumulated statistics of each agent that has columns.
-    """
-
-    inputs: list[str] = field(default_factory=list)
-    outputs: dict[str, list[str]] = field(default_factory=dict)
-    stats: dict[str, cva.WindowStats] = field(default_factory=dict)
-
-    def merge(self, other: AgentStats) -> AgentStats:
-        """Combine two row ranges' statistics (exact; see :meth:`WindowStats.merge`)."""
-        merged = {a: st.merge(other.stats[a]) for a, st in self.stats.items()}
-        return AgentStats(self.inputs, self.outputs, merged)
 
 
 def _rows(chunk: Columns) -> int:
@@ -153,8 +138,12 @@ def accumulate_agents(chunks: Iterable[Columns], agents: Sequence[str] | None,
     return out
 
 
-def search_agents(acc: AgentStats, options: SearchOptions) -> Result:
-    """Run the l/n search for every agent of ``acc``; a failed agent holds its error."""
+def search_agents(acc: AgentStats, options: SearchOptions,
+                  episodes: EpisodeStats | None = None) -> Result:
+    """Run the l/n search for every agent of ``acc``; a failed agent holds its error.
+
+    ``episodes`` (the same windows, episode by episode) is needed by ``l_rule="cv-1se"``.
+    """
     result: Result = {}
     for a, cols in acc.outputs.items():
         if a not in acc.stats:
@@ -162,7 +151,8 @@ def search_agents(acc: AgentStats, options: SearchOptions) -> Result:
             continue
         try:
             result[a] = search(acc.stats[a], options, agent=a, inputs=acc.inputs,
-                                     outputs=cols)
+                               outputs=cols,
+                               episodes=None if episodes is None else episodes.agents[a])
         except IdentificationError as err:
             result[a] = err
     return result

@@ -17,13 +17,16 @@ class SearchOptions:
     procedure : {"paper", "aic"}
         ``paper``: the paper's step 2 for l = 1, 2, ...; ``aic``: argmin AIC
         over the whole (l, n) grid.
-    l_rule : {"smallest-sufficient", "min-aic", "n-stable"}
+    l_rule : {"smallest-sufficient", "min-aic", "n-stable", "cv-1se"}
         Step 2(b) of the paper procedure.  ``smallest-sufficient`` (note 12):
         go on while the AIC-best n sits at the top of its range, then take the
         smallest l whose range holds that n, with its AIC-best n.  ``min-aic``
         (literal): go on while the minimum AIC over n falls, then keep the
         previous l.  ``n-stable`` (ours): stop at the first l whose AIC-best n
-        equals that of l + 1.
+        equals that of l + 1.  ``cv-1se`` replaces step 2 (no threshold): the
+        held-out one-step error of leave-one-episode-out cross-validation,
+        with the one-standard-error rule (:mod:`cvatool.ident.crossval`; it
+        needs at least 2 episodes).
     threshold : float
         Step 2(a): stop at the first l where some n has log|R| below it, taking
         the smallest such n (note 4).  In the units of y.
@@ -42,7 +45,8 @@ class SearchOptions:
     """
 
     procedure: Literal["paper", "aic"] = "paper"
-    l_rule: Literal["smallest-sufficient", "min-aic", "n-stable"] = "smallest-sufficient"
+    l_rule: Literal["smallest-sufficient", "min-aic", "n-stable", "cv-1se"] = (
+        "smallest-sufficient")
     threshold: float = 0.0
     windows: Literal["paired", "per-l"] = "paired"
     future_inputs: Literal["project", "keep"] = "project"
@@ -54,7 +58,7 @@ class SearchOptions:
     def __post_init__(self) -> None:
         """Check the option values (:class:`~cvatool.errors.OptionError` on a bad one)."""
         allowed = {"procedure": ("paper", "aic"),
-                   "l_rule": ("smallest-sufficient", "min-aic", "n-stable"),
+                   "l_rule": ("smallest-sufficient", "min-aic", "n-stable", "cv-1se"),
                    "windows": ("paired", "per-l"), "future_inputs": ("project", "keep")}
         for key, values in allowed.items():
             if getattr(self, key) not in values:

@@ -9,6 +9,7 @@ arrays in memory; both return an :class:`~cvatool.ident.model.Identification`.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -19,6 +20,9 @@ from .aic import log_det_table, n_params, n_range, order_fit
 from .linalg import single_blas_thread
 from .model import Identification
 from .options import SearchOptions, SearchRow
+
+if TYPE_CHECKING:
+    from .episodes import EpisodeArrays
 
 Table = list[SearchRow]
 
@@ -192,7 +196,8 @@ def _aic(e: _Engine, lags: list[int]) -> tuple[int, int, list[str]]:
 
 
 def run_search(stats: cva.WindowStats, opts: SearchOptions, agent: str,
-               names_u: list[str], names_y: list[str]) -> Identification:
+               names_u: list[str], names_y: list[str],
+               episodes: EpisodeArrays | None = None) -> Identification:
     """The search of :func:`search` on checked arguments."""
     e = _Engine(stats, opts, agent, names_u, names_y)
     lags = _check_data(e, opts.lags())
@@ -203,7 +208,17 @@ def run_search(stats: cva.WindowStats, opts: SearchOptions, agent: str,
         raise e.fail(f"n={opts.n} exceeds min(l(m+q), kq) = {e.top(lags[-1])} for l={lags[-1]}")
     if opts.n is not None:
         lags = [x for x in lags if e.top(x) >= opts.n]
-    l_sel, n_sel, why = _aic(e, lags) if opts.procedure == "aic" else _paper(e, lags)
+    if opts.procedure == "paper" and opts.l_rule == "cv-1se":
+        from .crossval import cv_select
+
+        if episodes is None:
+            raise OptionError("l_rule", opts.l_rule, "a rule other than cv-1se",
+                              "l_rule cv-1se needs the statistics episode by episode "
+                              "(cvatool.ident.episodes)")
+        l_sel, n_sel, why = cv_select(episodes, agent, opts, lags,
+                                      lambda lag: _best(e.table(lag, lag)))
+    else:
+        l_sel, n_sel, why = _aic(e, lags) if opts.procedure == "aic" else _paper(e, lags)
     notes += why
     notes += e.notes
     final = e.table(l_sel, l_sel)  # refit on all windows valid at the chosen l
@@ -266,7 +281,8 @@ def identify(u: ArrayLike, y: ArrayLike, episode: ArrayLike | None = None,
 
 def search(stats: cva.WindowStats, options: SearchOptions | None = None, *,
            agent: str = "agent", inputs: Sequence[str] | None = None,
-           outputs: Sequence[str] | None = None) -> Identification:
+           outputs: Sequence[str] | None = None,
+           episodes: EpisodeArrays | None = None) -> Identification:
     """Run the l/n search on accumulated window statistics.
 
     Parameters
@@ -278,6 +294,9 @@ def search(stats: cva.WindowStats, options: SearchOptions | None = None, *,
     agent, inputs, outputs
         The names the model carries and error messages use (defaults ``agent``,
         ``u.0``, ..., ``y.<agent>.0``, ...).
+    episodes : EpisodeArrays, optional
+        The same windows episode by episode (:mod:`cvatool.ident.episodes`);
+        needed by ``l_rule="cv-1se"`` (:mod:`cvatool.ident.crossval`).
 
     Returns
     -------
@@ -302,4 +321,4 @@ def search(stats: cva.WindowStats, options: SearchOptions | None = None, *,
                           f"{len(names_u)} inputs and {len(names_y)} outputs named for "
                           f"m={stats.m}, p={stats.q}")
     with single_blas_thread():  # small matrices only: BLAS threads cost, never help
-        return run_search(stats, opts, agent, names_u, names_y)
+        return run_search(stats, opts, agent, names_u, names_y, episodes)

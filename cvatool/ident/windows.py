@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 Array = NDArray[np.float64]
+Columns = Mapping[str, NDArray[Any]]
+"""One chunk of rows: column name -> array (T,), every column of the same length."""
 
 
 @dataclass(frozen=True)
@@ -185,3 +189,27 @@ class Layout:
     def y_now(self) -> list[int]:
         """``y(t)``."""
         return self._y(0)
+
+
+@dataclass
+class AgentStats:
+    """Per-agent window statistics of one pass (or one row range) over a log.
+
+    Attributes
+    ----------
+    inputs : list of str
+        The input columns (shared by every agent).
+    outputs : dict of str to list of str
+        Each requested agent's output columns (empty: not in the log).
+    stats : dict of str to WindowStats
+        The accumulated statistics of each agent that has columns.
+    """
+
+    inputs: list[str] = field(default_factory=list)
+    outputs: dict[str, list[str]] = field(default_factory=dict)
+    stats: dict[str, WindowStats] = field(default_factory=dict)
+
+    def merge(self, other: AgentStats) -> AgentStats:
+        """Combine two row ranges' statistics (exact; see :meth:`WindowStats.merge`)."""
+        merged = {a: st.merge(other.stats[a]) for a, st in self.stats.items()}
+        return AgentStats(self.inputs, self.outputs, merged)

@@ -15,15 +15,22 @@ from __future__ import annotations
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from .. import io
 from ..contract import Log, agent_names, input_columns
 from ..errors import IdentificationError, LogError
-from ..ident.agents import Columns, Result, identify_chunks, log_chunks
+from ..ident.agents import Columns, Result, identify_chunks, log_chunks, search_agents
 from ..ident.model import Model
 from ..ident.options import SearchOptions
 
-__all__ = ["AgentResult", "LogResult", "identify_path", "model_path"]
+if TYPE_CHECKING:
+    import numpy as np
+
+    from ..ident.bootstrap import Bootstrap
+
+__all__ = ["AgentResult", "BootstrapResult", "LogResult", "bootstrap_path", "identify_path",
+           "model_path"]
 
 
 @dataclass(frozen=True)
@@ -116,6 +123,14 @@ def identify_path(
     LogError
         The log cannot be read, or has no inputs or no agents to identify.
     """
+    source, chunks = _chunks(log, columns, agents, chunk_rows)
+    results = identify_chunks(chunks, agents=agents, options=options)
+    return result_of(source, results, out_dir, nested)
+
+
+def _chunks(log: str | Path | Log, columns: Sequence[str] | None,
+            agents: Sequence[str] | None, chunk_rows: int) -> tuple[str, Iterable[Columns]]:
+    """The log's name and its rows as column chunks, its columns checked on the first."""
     if isinstance(log, Log):
         source = log.source
         chunks: Iterator[Columns] = iter(log_chunks(log, chunk_rows))
@@ -132,8 +147,65 @@ def identify_path(
         yield first
         yield from chunks
 
-    results = identify_chunks(all_chunks(), agents=agents, options=options)
-    return result_of(source, results, out_dir, nested)
+    return source, all_chunks()
+
+
+@dataclass(frozen=True)
+class BootstrapResult:
+    """One log's full fit and its episode bootstrap (:func:`bootstrap_path`)."""
+
+    log: LogResult
+    bootstrap: Bootstrap
+
+
+def bootstrap_path(
+    log: str | Path | Log,
+    *,
+    replicates: int,
+    seed: int | np.random.SeedSequence | None = None,
+    columns: Sequence[str] | None = None,
+    agents: Sequence[str] | None = None,
+    options: SearchOptions | None = None,
+    out_dir: str | Path | None = None,
+    nested: bool = False,
+    chunk_rows: int = 65536,
+) -> BootstrapResult:
+    """Identify the agents of one log and bootstrap their search over its episodes.
+
+    One streaming pass accumulates every agent's statistics per episode
+    (:func:`cvatool.ident.episodes.accumulate_episodes`); the full fit is
+    their sum (equal to :func:`identify_path` to rounding), and each of the
+    ``replicates`` resamples is one weighted sum and one search
+    (:func:`cvatool.ident.bootstrap.bootstrap`).
+
+    Parameters
+    ----------
+    log, columns, agents, options, out_dir, nested, chunk_rows
+        As in :func:`identify_path`.
+    replicates : int
+        B, the number of resamples.
+    seed : int or SeedSequence, optional
+        The resampling's seed (None: fresh entropy, kept in the result).
+
+    Raises
+    ------
+    LogError
+        The log cannot be read, or has no inputs or no agents to identify.
+        Or it has fewer than 2 episodes (the bootstrap's resampling units).
+    OptionError
+        B < 1.
+    """
+    from ..ident.bootstrap import bootstrap
+    from ..ident.episodes import accumulate_episodes
+
+    opts = options or SearchOptions()
+    source, chunks = _chunks(log, columns, agents, chunk_rows)
+    ep = accumulate_episodes(chunks, agents=agents, options=opts)
+    if ep.n_episodes < 2:
+        raise LogError(source, f"the bootstrap resamples episodes and the log has "
+                               f"{ep.n_episodes}; it needs at least 2")
+    full = result_of(source, search_agents(ep.total(), opts), out_dir, nested)
+    return BootstrapResult(full, bootstrap(ep, opts, replicates=replicates, seed=seed))
 
 
 def result_of(

@@ -20,7 +20,7 @@ import numpy as np
 
 from .. import io
 from ..contract import agent_columns, agent_names, input_columns
-from ..errors import CvatoolError, LogError
+from ..errors import CvatoolError, LogError, OptionError
 from ..ident import cva
 from ..ident.accumulate import finite_means
 from ..ident.agents import AgentStats, Columns, accumulate_agents, search_agents
@@ -129,6 +129,10 @@ def identify_split(
     if log == "-":
         raise LogError(log, "standard input cannot be split by row ranges; use a file")
     opts = options or SearchOptions()
+    if opts.l_rule == "cv-1se":
+        raise OptionError("l_rule", opts.l_rule, "a rule other than cv-1se",
+                          "l_rule cv-1se cross-validates whole episodes: identify the log "
+                          "without splitting it by rows")
     l_max, k_max = opts.horizons()
     shifts = _shifts(log, columns, agents)
     ranges = anchor_ranges(_count_rows(log, columns), parts)
