@@ -33,11 +33,16 @@ import time
 from collections.abc import Callable, Sequence
 from typing import Any
 
-from cvatool import _search, order, sim
+from cvatool import sim
 from cvatool.classify import DEFAULT_PROTOTYPES, classify_model
 from cvatool.errors import IdentificationError
-from cvatool.identify import accumulate_agents, search_agents
-from cvatool.model import Model
+from cvatool.ident import crossval
+from cvatool.ident import options as order
+from cvatool.ident import procedure as _search
+from cvatool.ident.agents import log_chunks, search_agents
+from cvatool.ident.episodes import accumulate_episodes
+from cvatool.ident.model import Model
+from cvatool.reproduce.expectations import check_expectations
 
 STRATEGIES = ("stationary", "random", "forward-left", "forward-right")
 SHORT = {"stationary": "st", "random": "rw", "forward-left": "fl", "forward-right": "fr"}
@@ -86,7 +91,29 @@ def _log_drop(e: Any, lags: list[int]) -> tuple[int, int, list[str]]:
         PER_FEATURE = True
 
 
-PROTOTYPES: dict[str, Rule] = {"first-drop": _first_drop, "log-drop": _log_drop}
+EPISODES: Any = None
+
+
+def _cv(e: Any, lags: list[int]) -> tuple[int, int, list[str]]:
+    """``cv-1se`` (cvatool.ident.crossval) on the episodes of the log being searched."""
+    return crossval.cv_select(EPISODES.agents[e.agent], e.agent, e.opts, lags,
+                              lambda lag: _search._best(e.table(lag, lag)))
+
+
+def _cv_2a(e: Any, lags: list[int]) -> tuple[int, int, list[str]]:
+    """Step 2(a) (threshold, docs/notes.md, note 4) first, then ``cv-1se``."""
+    opts = e.opts
+    last = lags[-1]
+    for l in lags:
+        t = e.table(l, min(l + 1, last))
+        hits = [r.n for r in t if r.log_det_R < opts.threshold]
+        if hits:
+            return l, hits[0], [f"log|R| < {opts.threshold:g} at l={l}"]
+    return _cv(e, lags)
+
+
+PROTOTYPES: dict[str, Rule] = {"first-drop": _first_drop, "log-drop": _log_drop,
+                               "cv-1se": _cv, "cv-1se+2a": _cv_2a}
 
 
 def run_rule(stats: Any, rule: str) -> Any:
@@ -130,13 +157,14 @@ def l_profiles(stats: Any) -> dict[str, dict[int, tuple[float, int]]]:
 def one_seed(seed: int, overrides: Sequence[str], rules: Sequence[str], steps: int,
              episodes: int) -> dict[str, list[dict[str, Any]]]:
     """Classification rows of the seed's four logs, per rule."""
+    global EPISODES
     settings = sim.Settings().with_overrides(list(overrides))
     out: dict[str, list[dict[str, Any]]] = {r: [] for r in rules}
     for strategy in STRATEGIES:
         log = sim.run("explore", strategy, episodes=episodes, steps=steps // episodes,
                       seed=seed, settings=settings)
-        chunks = [log.table]
-        stats = accumulate_agents(chunks, None, None, 6, 6)
+        EPISODES = accumulate_episodes(log_chunks(log))
+        stats = EPISODES.total()
         profiles = l_profiles(stats) if PROFILE else {}
         for rule in rules:
             for agent, ident in run_rule(stats, rule).items():
@@ -144,11 +172,11 @@ def one_seed(seed: int, overrides: Sequence[str], rules: Sequence[str], steps: i
                     out[rule].append({"strategy": strategy, "agent": agent,
                                       "error": ident.problem})
                     continue
-                model = Model.from_identification(ident, agent, log.inputs, log.outputs(agent))
+                model = Model.of(ident, source=strategy)
                 row = classify_model(model, DEFAULT_PROTOTYPES)
                 row["strategy"] = strategy
                 row["profile"] = profiles.get(agent, {})
-                row["n_windows"] = ident.n_windows
+                row["n_windows"] = ident.n_samples
                 out[rule].append(row)
     return out
 
@@ -161,39 +189,10 @@ def _get(rows: list[dict[str, Any]], strategy: str, agent: str) -> dict[str, Any
 
 
 def checks(rows: list[dict[str, Any]]) -> dict[str, tuple[bool, str]]:
-    """Issue 16's four checks on one seed's rows: name -> (met, why not)."""
-    res: dict[str, tuple[bool, str]] = {}
-    bad = []
-    for s in STRATEGIES:
-        for a in ("goal", "line"):
-            r = _get(rows, s, a)
-            if r is None or r["l"] != 1 or r["class"] != "stationary":
-                bad.append(f"{a}/{SHORT[s]}" + ("" if r is None else f" l={r['l']}"))
-    st = _get(rows, "stationary", "agent")
-    if st is None or st["l"] != 1 or st["class"] != "stationary":
-        bad.append("opp/st" + ("" if st is None else f" l={st['l']}"))
-    res["C1"] = (not bad, ", ".join(bad))
-    bad = []
-    for s in STRATEGIES:
-        r = _get(rows, "stationary" if s is None else s, "ball")
-        if r is None or r["l"] != 2 or r["class"] != "passive":
-            bad.append(f"ball/{SHORT[s]}" + ("" if r is None else f" ({r['l']},{r['n']})"))
-    res["C2"] = (not bad, ", ".join(bad))
-    bad = []
-    for s in STRATEGIES[1:]:
-        r = _get(rows, s, "agent")
-        if r is None or st is None or r["l"] < 3 or r["n_over_p"] <= st["n_over_p"] or \
-                r["class"] != "active":
-            bad.append(f"{SHORT[s]}" + ("" if r is None else f" ({r['l']},{r['n']})"))
-    res["C3"] = (not bad, ", ".join(bad))
-    rw = _get(rows, "random", "agent")
-    fl = [_get(rows, s, "agent") for s in ("forward-left", "forward-right")]
-    if rw is None or any(r is None for r in fl) or rw["predictability"] is None:
-        res["C4"] = (False, "missing")
-    else:
-        gap = min(float(r["predictability"]) for r in fl if r is not None) - rw["predictability"]
-        res["C4"] = (gap >= GAP_DB, f"gap {gap:.1f} dB")
-    return res
+    """Issue 16's four checks (cvatool.reproduce.expectations) on one seed's rows."""
+    ok_rows = [r for r in rows if "error" not in r]
+    return {f"C{i + 1}": (e.met, "" if e.met else e.detail)
+            for i, e in enumerate(check_expectations(ok_rows))}
 
 
 def gap_db(rows: list[dict[str, Any]]) -> float:

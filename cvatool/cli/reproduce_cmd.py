@@ -12,7 +12,7 @@ import typer
 from ._app import app, reported_errors, stderr_console, stdout_console
 
 if TYPE_CHECKING:
-    from ..reproduce.tables import Reproduction
+    from ..reproduce.seeds import SeedsReproduction
 
 reproduce_app = typer.Typer(
     help="Reproduce the paper's results on simulated data.", no_args_is_help=True
@@ -39,37 +39,69 @@ def markdown_table(rows: Sequence[Mapping[str, Any]], columns: Sequence[tuple[st
     return "\n".join(lines)
 
 
-TABLE12_COLUMNS = (("log_det_R", "log\\|R\\| (ours)"), ("aic", "AIC (ours)"), ("selected", "*"),
-                   ("n_windows", "windows (ours)"),
-                   ("paper_log_det_R", "log\\|R\\| (paper)"), ("paper_aic", "AIC (paper)"),
-                   ("paper_selected", "* (paper)"))
-TABLE3_COLUMNS = (("strategy", "strategy"), ("l", "l"), ("n", "n"), ("n_over_p", "n/p"),
-                  ("predictability", "predictability dB"), ("rms_m1x", "m1x RMS error"),
-                  ("class", "class"), ("mover", "mover"),
-                  ("paper_l", "l (paper)"), ("paper_n", "n (paper)"))
+def _seed_columns(rep: SeedsReproduction) -> tuple[tuple[str, str], ...]:
+    return tuple((f"seed {s}", f"seed {s}") for s in rep.seeds)
 
 
-def to_markdown(rep: Reproduction) -> str:
+def _tables(rep: SeedsReproduction) -> list[tuple[str, list[dict[str, Any]],
+                                                   tuple[tuple[str, str], ...]]]:
+    """The three tables: title, rows, columns (key, header)."""
+    from ..reproduce import seeds as rs
+
+    seeds = _seed_columns(rep)
+    return [
+        ("Table 1: stationary agents, log|R| (* selected; ours at l = 1 and at our l)",
+         rs.table1_seeds(rep), (("agent", "agent"), ("l", "l"), ("n", "n"),
+                                ("paper", "paper"), *seeds)),
+        ("Table 2: ball, log|R| (* selected)", rs.table2_seeds(rep),
+         (("l", "l"), ("n", "n"), ("paper", "paper"), *seeds)),
+        ("Table 3: opponent, l,n class (s/p/a) predictability", rs.table3_seeds(rep),
+         (("strategy", "strategy"), ("paper", "paper"), *seeds)),
+    ]
+
+
+def _check_rows(rep: SeedsReproduction, short: bool = False) -> list[dict[str, Any]]:
+    from ..reproduce.expectations import SHORT_NAMES
+    from ..reproduce.seeds import needed
+
+    out = []
+    for i, (name, met, total) in enumerate(rep.counts):
+        row: dict[str, Any] = {"check": SHORT_NAMES[i] if short else f"C{i + 1} {name}"}
+        for seed, run in zip(rep.seeds, rep.runs, strict=True):
+            row[f"seed {seed}"] = "met" if run.expectations[i].met else "NOT"
+        row["count"] = f"{met}/{total}" + (" ok" if met >= needed(total) else "")
+        out.append(row)
+    return out
+
+
+def _misses(rep: SeedsReproduction) -> list[str]:
+    """One line per check missed in a seed, with the numbers that decide it."""
+    return [f"seed {seed}, C{i + 1}: {e.detail}"
+            for seed, run in zip(rep.seeds, rep.runs, strict=True)
+            for i, e in enumerate(run.expectations) if not e.met]
+
+
+def to_markdown(rep: SeedsReproduction) -> str:
     """The whole reproduction as Markdown (for the README)."""
-    from ..reproduce import tables as rt
-
     s = rep.settings
     parts = [
         f"Simulated `explore` logs, {s.get('steps')} steps each in {s.get('episodes')} episodes, "
-        f"seed {s.get('seed')}; Tables 1-2 from the `{s.get('log_tables_from')}` log"
+        f"seeds {', '.join(str(x) for x in rep.seeds)}; Tables 1-2 from the "
+        f"`{s.get('log_tables_from')}` log"
         + (f"; simulator settings `{' '.join(s['set'])}`." if s.get("set") else "."),
-        "", "**Table 1** (stationary agents: l = 1, and our selected l when it differs)", "",
-        markdown_table(rt.table1_beside_paper(rep),
-                       (("agent", "agent"), ("l", "l"), ("n", "n"), *TABLE12_COLUMNS)),
-        "", "**Table 2** (ball)", "",
-        markdown_table(rt.table2_beside_paper(rep), (("l", "l"), ("n", "n"), *TABLE12_COLUMNS)),
-        "", "**Table 3** (opponent)", "",
-        markdown_table(rt.table3_beside_paper(rep), TABLE3_COLUMNS),
-        "", "**Expectations (docs/notes.md, note 14)**", "",
     ]
-    parts += [f"- {'met' if e.met else 'NOT met'}: {e.name}. {e.detail}" for e in rep.expectations]
-    if rep.failures:
-        parts += ["", "**Not identified**", ""] + [f"- {f}" for f in rep.failures]
+    for title, rows, cols in _tables(rep):
+        parts += ["", f"**{title.replace('|', chr(92) + '|')}**", "",
+                  markdown_table(rows, cols)]
+    seeds = _seed_columns(rep)
+    parts += ["", "**The checks** (docs/notes.md, note 14; each to hold in 3 of 4 seeds)", "",
+              markdown_table(_check_rows(rep), (("check", "check"), *seeds, ("count", "count"))),
+              "", "**Why a check is missed**", ""]
+    parts += [f"- {m}" for m in _misses(rep)] or ["- (none)"]
+    failures = [f"seed {seed}: {f}" for seed, run in zip(rep.seeds, rep.runs, strict=True)
+                for f in run.failures]
+    if failures:
+        parts += ["", "**Not identified**", ""] + [f"- {f}" for f in failures]
     return "\n".join(parts) + "\n"
 
 
@@ -85,12 +117,29 @@ def _print_table(title: str, rows: Sequence[Mapping[str, Any]],
     stdout_console().print(table)
 
 
+def _parse_seeds(text: str) -> list[int]:
+    """``0,1,2,3`` or ``0-3`` (or both, comma-separated) as a list of seeds."""
+    out: list[int] = []
+    try:
+        for part in text.split(","):
+            lo, _, hi = part.strip().partition("-")
+            out += list(range(int(lo), int(hi) + 1)) if hi else [int(lo)]
+    except ValueError:
+        raise typer.BadParameter(f"{text!r}: expected seeds like 0,1,2,3 or 0-3",
+                                 param_hint="'--seeds'") from None
+    if not out or min(out) < 0:
+        raise typer.BadParameter(f"{text!r}: expected non-negative seeds", param_hint="'--seeds'")
+    return out
+
+
 @reproduce_app.command("tables")
 def tables_command(
     steps: Annotated[int, typer.Option(min=100, help="Steps of each simulated explore log.")]
     = 10_000,
-    seed: Annotated[int, typer.Option(help="Seed of every log (sample_data uses 0).")]
-    = 0,
+    seeds: Annotated[str, typer.Option(
+        "--seeds", metavar="LIST",
+        help="Seeds, each giving one log per strategy (0,1,2,3 or 0-3; sample_data uses 0).",
+    )] = "0-3",
     plot_file: Annotated[Path, typer.Option(
         "--plot-file", metavar="FILE",
         help="Where to draw the classification space (.png, .svg or .pdf).",
@@ -102,30 +151,32 @@ def tables_command(
         "--json", help="Print one JSON document instead of tables.",
     )] = False,
     strict: Annotated[bool, typer.Option(
-        "--strict", help="Exit 1 when an expectation (docs/notes.md, note 14) is not met.",
+        "--strict", help="Exit 1 when a check holds in fewer than 3 of 4 seeds.",
     )] = False,
     overrides: Annotated[list[str] | None, typer.Option(
         "--set", metavar="KEY=VALUE",
         help="Simulator setting for every log, as `cvatool sim --set` (repeatable).",
     )] = None,
 ) -> None:
-    """Simulate, identify and classify; show our Tables 1-3 beside the paper's.
+    """Simulate, identify and classify; show our Tables 1-3 beside the paper's, per seed.
 
-    One explore log per opponent strategy (stationary, random, forward-left,
-    forward-right); ball, goal, line and opponent identified with the default
-    options of `cvatool identify`; each expectation (docs/notes.md, note 14) shown as met
-    or not, with the numbers that decide it.
+    For each seed, one explore log per opponent strategy (stationary, random,
+    forward-left, forward-right); ball, goal, line and opponent identified with
+    the default options of `cvatool identify`.  The four checks of the
+    pattern (docs/notes.md, note 14) are shown per seed, met or not, with how many
+    seeds meet each (at least 3 of 4 asked) and the numbers behind every miss.
     """
     from ..classify.plot import PLOT_FORMATS
 
     if plot_file.suffix.lower() not in PLOT_FORMATS:
         raise typer.BadParameter(f"{plot_file}: plot must be .png, .svg or .pdf",
                                  param_hint="'--plot-file'")
-    from ..reproduce import tables as rt
+    seed_list = _parse_seeds(seeds)
+    from ..reproduce import seeds as rs
 
     with reported_errors():
-        rep = rt.reproduce_tables(steps=steps, seed=seed, plot_path=plot_file,
-                                  overrides=overrides or ())
+        rep = rs.reproduce_seeds(seed_list, steps=steps, plot_path=plot_file,
+                                 overrides=overrides or ())
         if markdown is not None:
             from .. import io as cio
 
@@ -133,27 +184,35 @@ def tables_command(
                 tmp.write_text(to_markdown(rep), encoding="utf-8")
     if json_out:
         doc = {"settings": rep.settings,
-               "table1": rt.table1_beside_paper(rep), "table2": rt.table2_beside_paper(rep),
-               "table3": rt.table3_beside_paper(rep), "classification": rep.classification,
-               "expectations": [vars(e) for e in rep.expectations], "failures": rep.failures,
+               "tables": {t: rows for t, (_, rows, _) in zip(
+                   ("table1", "table2", "table3"), _tables(rep), strict=True)},
+               "checks": [{"check": name, "met": met, "seeds": total,
+                           "per_seed": {str(seed): {"met": run.expectations[i].met,
+                                                    "detail": run.expectations[i].detail}
+                                        for seed, run in zip(rep.seeds, rep.runs,
+                                                             strict=True)}}
+                          for i, (name, met, total) in enumerate(rep.counts)],
+               "classification": [{"seed": seed, **r} for seed, run in zip(
+                   rep.seeds, rep.runs, strict=True) for r in run.classification],
+               "failures": [f for run in rep.runs for f in run.failures],
                "plot": str(plot_file)}
         typer.echo(json.dumps(doc, default=str))
     else:
-        cols12 = TABLE12_COLUMNS
-        _print_table("Table 1: stationary agents (l = 1, and our selected l when it differs)",
-                     rt.table1_beside_paper(rep),
-                     (("agent", "agent"), ("l", "l"), ("n", "n"), *cols12))
-        _print_table("Table 2: ball", rt.table2_beside_paper(rep),
-                     (("l", "l"), ("n", "n"), *cols12))
-        _print_table("Table 3: opponent", rt.table3_beside_paper(rep), TABLE3_COLUMNS)
+        for title, rows, cols in _tables(rep):
+            _print_table(title, rows, cols)
+        _print_table("Checks (docs/notes.md, note 14; each to hold in 3 of 4 seeds)",
+                     _check_rows(rep, short=True), (("check", "check"), *_seed_columns(rep),
+                                                    ("count", "count")))
+        from rich.markup import escape
+
         console = stdout_console()
-        for e in rep.expectations:
-            mark = "[green]met[/green]" if e.met else "[red]NOT met[/red]"
-            console.print(f"{mark}: {e.name}. {e.detail}")
-        for f in rep.failures:
-            console.print(f"[yellow]not identified[/yellow]: {f}")
+        for m in _misses(rep):
+            console.print(f"[red]missed[/red]: {escape(m)}", soft_wrap=True)
+        for run, seed in zip(rep.runs, rep.seeds, strict=True):
+            for f in run.failures:
+                console.print(f"[yellow]not identified[/yellow] (seed {seed}): {f}")
         console.print(f"plot: {plot_file}")
-    if strict and not all(e.met for e in rep.expectations):
+    if strict and not all(rep.passed):
         raise typer.Exit(1)
 
 

@@ -13,9 +13,15 @@ holds, beside the paper's published numbers (:data:`PAPER_TABLE1`,
 * Table 3: the selected (l, n) of the opponent for each strategy, with its
   predictability, so that the paper's remark (random walk far less
   predictable than forward left/right, at the same dimension) can be checked;
-* the classification rows of every agent of every log, and the checks of
-  the reproduction's expectations (docs/notes.md, note 14), each met or not
-  with the numbers that decide it.
+* the classification rows of every agent of every log, and the four checks
+  of the pattern (:mod:`cvatool.reproduce.expectations`,
+  docs/notes.md, note 14), each met or not with the numbers that decide it
+  (for an l missed, what the search saw: :func:`cvatool.ident.profile.l_profile`).
+
+:func:`reproduce_tables` runs one seed; :func:`reproduce_seeds` runs several
+(by default 0-3, as the issue counts the checks) and counts, per check, the
+seeds that meet it; ``table*_seeds`` put every seed's numbers beside the
+paper's.
 """
 
 from __future__ import annotations
@@ -28,7 +34,7 @@ from typing import Any
 
 from ..classify import DEFAULT_PROTOTYPES, MOVER_THRESHOLD_DB, classify_model
 from ..ident.model import Identification
-from .expectations import Expectation, check_expectations, row_of
+from .expectations import CHECKS, SEEDS_NEEDED, Expectation, check_expectations, row_of
 from .paper import (
     FAR_LESS_PREDICTABLE_DB,
     PAPER_TABLE1,
@@ -39,10 +45,12 @@ from .paper import (
 )
 
 __all__ = [
+    "CHECKS",
     "FAR_LESS_PREDICTABLE_DB",
     "PAPER_TABLE1",
     "PAPER_TABLE2",
     "PAPER_TABLE3",
+    "SEEDS_NEEDED",
     "STRATEGIES",
     "Expectation",
     "Reproduction",
@@ -65,7 +73,9 @@ class Reproduction:
     classification : list of dict
         Classification rows of every agent of every log, with ``strategy``.
     expectations : list of Expectation
-        Issue 5's expectations, met or not.
+        The four checks (docs/notes.md, note 14) on this seed, met or not.
+    profiles : dict
+        ``(strategy, agent) -> l_profile rows`` (empty with a replaced identify).
     failures : list of str
         Agents that could not be identified, with the reason.
     settings : dict
@@ -82,6 +92,7 @@ class Reproduction:
     failures: list[str] = field(default_factory=list)
     settings: dict[str, Any] = field(default_factory=dict)
     plot: Any = None
+    profiles: dict[tuple[str, str], list[dict[str, Any]]] = field(default_factory=dict)
     paper_table1: tuple[dict[str, Any], ...] = PAPER_TABLE1
     paper_table2: tuple[dict[str, Any], ...] = PAPER_TABLE2
     paper_table3: tuple[dict[str, Any], ...] = PAPER_TABLE3
@@ -89,6 +100,8 @@ class Reproduction:
 
 Identifier = Callable[[Any], Mapping[str, Identification | str]]
 """A function from a log to ``{agent: its model, or the failure reason}``."""
+Profiler = Callable[[Any], Mapping[str, list[dict[str, Any]]]]
+"""A function from a log to ``{agent: its l profile}`` (:func:`cvatool.ident.profile.l_profile`)."""
 
 
 def _search_rows(model: Identification) -> list[dict[str, Any]]:
@@ -132,6 +145,7 @@ def reproduce_tables(
     simulate: Callable[[str, int, int, int], Any] | None = None,
     identify: Identifier | None = None,
     overrides: Sequence[str] = (),
+    profile: Profiler | None = None,
 ) -> Reproduction:
     """Simulate, identify and classify; return our Tables 1-3 beside the paper's.
 
@@ -159,18 +173,26 @@ def reproduce_tables(
     simulate, identify : callable, optional
         Replace the simulator ``(strategy, steps, seed, episodes) -> Log`` or the
         identification ``log -> {agent: model | failure reason}`` (tests).
+    profile : callable, optional
+        ``log -> {agent: l profile}`` for the checks' reasons; by default the
+        search's own (:func:`cvatool.ident.profile.l_profile`) when ``identify``
+        is not replaced, else none.
 
     Returns
     -------
     Reproduction
     """
     simulate = simulate or functools.partial(_simulate, overrides=tuple(overrides))
-    identify = identify or _identify
+    if identify is None:
+        identify, profile = _identify, profile or _profile
+    profiles: dict[tuple[str, str], list[dict[str, Any]]] = {}
     classification: list[dict[str, Any]] = []
     models: dict[tuple[str, str], Identification] = {}
     failures: list[str] = []
     for strategy in strategies:
         log = simulate(strategy, steps, seed, episodes)
+        if profile is not None:
+            profiles.update({(strategy, a): rows for a, rows in profile(log).items()})
         for agent, model in identify(log).items():
             if isinstance(model, str):
                 failures.append(f"{agent} ({strategy} log): {model}")
@@ -206,11 +228,11 @@ def reproduce_tables(
                                    title="Classification space (n/p, l): simulated explore logs")
     return Reproduction(
         table1=table1, table2=table2, table3=table3, classification=classification,
-        expectations=check_expectations(classification, models), failures=failures,
+        expectations=check_expectations(classification, profiles), failures=failures,
         settings={"steps": steps, "episodes": episodes, "seed": seed, "set": list(overrides),
                   "strategies": list(strategies),
                   "log_tables_from": first, "mover_threshold_db": mover_threshold_db},
-        plot=plot,
+        plot=plot, profiles=profiles,
     )
 
 
@@ -228,6 +250,17 @@ def _simulate(strategy: str, steps: int, seed: int, episodes: int,
     settings = sim.Settings().with_overrides(list(overrides))
     return sim.run(task="explore", opponent=strategy, episodes=episodes, steps=per_episode,
                    seed=seed, settings=settings)
+
+
+def _profile(log: Any) -> dict[str, list[dict[str, Any]]]:
+    from ..ident.agents import accumulate_agents, log_chunks
+    from ..ident.options import SearchOptions
+    from ..ident.profile import l_profile
+
+    opts = SearchOptions()
+    acc = accumulate_agents(log_chunks(log), None, None, *opts.horizons())
+    return {a: l_profile(st, opts, agent=a, inputs=acc.inputs, outputs=acc.outputs[a])
+            for a, st in acc.stats.items()}
 
 
 def _identify(log: Any) -> dict[str, Identification | str]:
