@@ -19,8 +19,9 @@ DEMO_LOG := sample_data/explore_random.mcap
 
 demo: $(STAMP)
 	$(BIN)/cvatool identify $(DEMO_LOG) -o out/demo
-	$(BIN)/cvatool classify out/demo/*.json --plot-file out/demo/classification.png
-	@echo "models in out/demo/, classification plot: out/demo/classification.png"
+	# The log again, to resample its episodes: how sure each class is (README, classify).
+	$(BIN)/cvatool classify $(DEMO_LOG) --bootstrap 200 --plot-file out/demo/classification.png
+	@echo "models in out/demo/, classification plot (with the bootstrap): out/demo/classification.png"
 
 test: $(STAMP)
 	$(BIN)/cvatool --help > /dev/null
