@@ -145,10 +145,12 @@ def test_a_table_too_wide_for_the_terminal_is_shown_as_records(tmp_path) -> None
 
 
 def test_reproduce_tables_fit(tmp_path) -> None:
-    r = invoke("reproduce", "tables", "--steps", "2000", "--plot-file", str(tmp_path / "p.png"))
+    r = invoke("reproduce", "tables", "--steps", "2000", "--seeds", "0",
+               "--plot-file", str(tmp_path / "p.png"))
     assert r.exit_code == 0, r.stderr
-    assert_fits(r.stdout, captions=("Table 1: ",),
-                values=("stationary", "forward right", "p.log|R|"))
+    assert "Table 3" in r.stdout and "missed" in r.stdout  # 2000 steps miss checks: prose lines
+    assert_fits(r.stdout, captions=("Table 1: ", "Table 2: ", "Table 3: ", "Checks "),
+                values=("stationary", "forward right"))
 
 
 def test_reproduce_learning_table_fits() -> None:

@@ -209,10 +209,10 @@ def tables_command(
 
         console = stdout_console()
         for m in _misses(rep):
-            console.print(f"[red]missed[/red]: {escape(m)}", soft_wrap=True)
+            console.print(f"[red]missed[/red]: {escape(m)}")  # prose: wraps at words
         for run, seed in zip(rep.runs, rep.seeds, strict=True):
             for f in run.failures:
-                console.print(f"[yellow]not identified[/yellow] (seed {seed}): {f}")
+                console.print(f"[yellow]not identified[/yellow] (seed {seed}): {escape(f)}")
         console.print(f"plot: {plot_file}")
     if strict and not all(rep.passed):
         raise typer.Exit(1)
