@@ -125,48 +125,26 @@ def measure(frames: int = FRAMES) -> dict[str, float]:
 
 
 def encoder_costs(steps: int = 20_000) -> dict[str, float]:
-    """Seconds per row: simulating a log, writing it as MCAP, encoding its Foxglove topics.
+    """Seconds per row: simulating a log, writing it as MCAP plain, with Foxglove topics, rendered.
 
-    The truth columns are filled with random poses when the log has none (the
-    encoder's cost does not depend on the values).
+    ``sim -o log.mcap`` is ``sim`` + ``write``; ``--foxglove`` adds its topics to the
+    write (``foxglove``), ``--render`` also the PNG camera view (``render``),
+    both through :func:`cvatool.sim.foxglove_mcap.foxglove_channels`.
     """
     from cvatool.io import mcap as mcap_io
     from cvatool.sim import run
-    from cvatool.sim.foxglove_log import TRUTH, LogEncoder
+    from cvatool.sim.foxglove_mcap import foxglove_channels
 
     t0 = CLOCK()
     log = run("explore", "random", episodes=4, steps=steps // 4, seed=0)
-    sim = CLOCK() - t0
-    table = log.table
-    rng = np.random.default_rng(0)
-    for obj, names in TRUTH.items():
-        for k in names:
-            col = f"truth.{obj}.{k}"
-            if col not in table.columns:
-                table[col] = rng.uniform(-1, 1, len(table))
-    base = log.table.drop(columns=[c for c in table.columns if c.startswith("truth.")])
-    t0 = CLOCK()
-    mcap_io.write(type(log)(table=base, metadata=log.metadata, source=log.source), io.BytesIO())
-    write = CLOCK() - t0
-    cols = {c: table[c].to_numpy() for c in table.columns}
-    out = {"sim": sim, "write": write}
-    for name, truth in (("foxglove", True), ("foxglove-no-truth", False)):
-        enc = LogEncoder(list(table.columns), log_settings(log), truth=truth)
+    out = {"sim": CLOCK() - t0}
+    for name, extra in (("write", None), ("foxglove", ()), ("render", ("camera",))):
         t0 = CLOCK()
-        for start in range(0, len(table), 8192):
-            enc.encode(cols, start, min(start + 8192, len(table)))
+        channels = [] if extra is None else foxglove_channels(log, render=extra)
+        mcap_io.write(log, io.BytesIO(), extra_channels=channels)
         out[name] = CLOCK() - t0
-    n = len(table)
+    n = len(log.table)
     return {k: v / n for k, v in out.items()}
-
-
-def log_settings(log: Any) -> Any:
-    """The simulator settings of a sim log."""
-    import json
-
-    from cvatool.sim.settings import Settings
-
-    return Settings.from_dict(json.loads(log.metadata["cvatool.sim.settings"]))
 
 
 def whole_process(frames: int) -> tuple[float, float]:
@@ -201,10 +179,13 @@ def main() -> None:
           f"{r['before']:,.0f} steps/s: {100 * slow:+.1f} % time (target <= +10 %)")
     c = encoder_costs()
     us = {k: 1e6 * v for k, v in c.items()}
-    print(f"Foxglove topics of a 20,000-row explore log (LogEncoder, no image): "
-          f"{us['foxglove']:.1f} us/row ({us['foxglove-no-truth']:.1f} without /truth/*), "
-          f"vs simulating {us['sim']:.1f} us/row and writing its MCAP {us['write']:.1f} us/row: "
-          f"+{100 * c['foxglove-no-truth'] / (c['sim'] + c['write']):.0f} % of sim -o log.mcap")
+    plain = c["sim"] + c["write"]
+    print(f"sim -o log.mcap, 20,000-row explore log: simulating {us['sim']:.1f} us/row, "
+          f"writing {us['write']:.1f} us/row")
+    print(f"  --foxglove: writing {us['foxglove']:.1f} us/row, "
+          f"{(c['sim'] + c['foxglove']) / plain:.2f} x the plain run")
+    print(f"  --render: writing {us['render']:.1f} us/row = {1 / (c['sim'] + c['render']):,.0f} "
+          f"frames/s whole run (target 1,000), {(c['sim'] + c['render']) / plain:.2f} x plain")
     n = 10_000
     start = min(whole_process(0) for _ in range(2))
     total = whole_process(n)

@@ -144,3 +144,37 @@ def test_foxglove_reads_every_message_and_time_ranges(
     assert len(in_range) > 0 and decoded(got["range"]) == decoded(in_range)
     assert decoded(got["topics"]) == decoded([m for m in expect if m[0] == "/obs/ball"])
     assert pd.Series([m[0] for m in got["all"]]).value_counts()["/cmd"] == len(t)
+
+
+def test_foxglove_reads_a_sim_log_with_its_foxglove_topics(
+    tmp_path: Path, node_modules: Path
+) -> None:
+    """A sim log with Foxglove topics and pictures: @mcap/core finds every topic, each message
+    under its Foxglove schema name at its step's time, and the bytes cvatool wrote."""
+    from cvatool.sim import run
+    from cvatool.sim.foxglove_mcap import foxglove_channels
+
+    log = run("explore", "random", episodes=2, steps=25, seed=1)
+    path = tmp_path / "sim.mcap"
+    io.write_log(log, path, extra_channels=foxglove_channels(log, render=["camera"]))
+    ts = log.table["timestamp"].to_numpy()
+    got = _node(node_modules, path, int(ts[0]), int(ts[-1]))
+    by_topic: dict[str, list[list[str]]] = {}
+    for m in got["all"]:
+        by_topic.setdefault(m[0], []).append(m)
+    schemas = {t: {m[1] for m in ms} for t, ms in by_topic.items()}
+    assert schemas["/camera/calibration"] == {"foxglove.CameraCalibration"}
+    assert schemas["/camera/annotations"] == {"foxglove.ImageAnnotations"}
+    assert schemas["/camera/image"] == {"foxglove.CompressedImage"}
+    assert schemas["/scene"] == {"foxglove.SceneUpdate"}
+    assert schemas["/tf"] == {"foxglove.FrameTransforms"}
+    assert schemas["/truth/ball"] == {"cvatool.Truth.ball"}
+    for topic in ("/camera/annotations", "/camera/image", "/tf"):
+        assert [int(m[2]) for m in by_topic[topic]] == ts.tolist()
+    assert len(by_topic["/scene"]) == len(by_topic["/camera/calibration"]) == 2
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as f:
+        ours = sorted((c.topic, m.log_time, m.data.decode())
+                      for _, c, m in make_reader(f).iter_messages())
+    assert sorted((m[0], int(m[2]), m[3]) for m in got["all"]) == ours

@@ -6,18 +6,17 @@ import base64
 import io
 import json
 import math
-import shutil
-import subprocess
 from pathlib import Path
 from typing import Any
 
 import jsonschema
 import numpy as np
 import pytest
+from npm_helpers import foxglove_schemas
 
 from cvatool.sim import foxglove as fx
 from cvatool.sim.camera import CameraGeometry, project
-from cvatool.sim.render import Renderer, Snapshot
+from cvatool.sim.render import PALETTE, Renderer, Snapshot
 from cvatool.sim.settings import Settings
 
 S = Settings()
@@ -32,11 +31,15 @@ T_NS = 12_345_678_901
 
 def all_messages() -> list[tuple[str, dict[str, Any]]]:
     """(schema name, message) of every kind the module builds, in several variants."""
-    img = Renderer(S).camera(SNAP)
-    msgs = fx.step_messages(SNAP, FEATURES, T_NS, S, img, (0.1, -0.2))  # type: ignore[arg-type]
+    r = Renderer(S)
+    img = r.camera(SNAP)
+    msgs = fx.step_messages(SNAP, FEATURES, T_NS, S, img)  # type: ignore[arg-type]
     msgs.update(fx.episode_messages(S, T_NS))
+    msgs["/top/image"] = fx.image(r.top(SNAP), T_NS, frame_id=fx.TOP_VIEW)
     assert set(msgs) == set(fx.TOPICS)
     out = [(fx.TOPICS[t], m) for t, m in msgs.items()]
+    out.append(("foxglove.CompressedImage", fx.compressed_image(
+        fx.png_indexed(r.camera_labels(SNAP), PALETTE), T_NS)))
     alone = Snapshot((0.0, 0.0, 0.0), (1.0, 0.0))
     out += [("foxglove.SceneUpdate", fx.scene(S, 0, agent=False)),
             ("foxglove.FrameTransforms", fx.transforms(alone, S, 0)),
@@ -48,31 +51,7 @@ def all_messages() -> list[tuple[str, dict[str, Any]]]:
 @pytest.fixture(scope="session")
 def npm_schemas(tmp_path_factory, pytestconfig) -> dict[str, dict[str, Any]]:
     """The JSON Schemas of @foxglove/schemas, installed by npm into a cached folder."""
-    npm, node = shutil.which("npm"), shutil.which("node")
-    if npm is None or node is None:
-        pytest.skip("npm or node is not installed")
-    try:
-        folder = pytestconfig.cache.mkdir(f"npm-foxglove-schemas-{fx.SCHEMAS_VERSION}")
-    except AttributeError:  # the cache plugin is disabled
-        folder = tmp_path_factory.mktemp("npm")
-    package = Path(folder) / "node_modules" / "@foxglove" / "schemas"
-    if not (package / "package.json").is_file():
-        try:
-            # few, short retries: without a registry the test skips within seconds
-            subprocess.run([npm, "install", "--prefix", str(folder), "--no-audit", "--no-fund",
-                            "--no-save", "--prefer-offline", "--fetch-retries=1",
-                            "--fetch-retry-mintimeout=1000", "--fetch-retry-maxtimeout=3000",
-                            "--fetch-timeout=30000", f"@foxglove/schemas@{fx.SCHEMAS_VERSION}"],
-                           check=True, capture_output=True, timeout=120)
-        except (subprocess.SubprocessError, OSError) as err:
-            pytest.skip(f"npm could not install @foxglove/schemas (no registry?): {err}")
-    script = ("const s = require(process.argv[1]); const o = {};"
-              "for (const k of Object.keys(s)) if (s[k] && s[k].title) o[s[k].title] = s[k];"
-              "process.stdout.write(JSON.stringify(o));")
-    done = subprocess.run([node, "-e", script, str(package / "jsonschema")], check=True,
-                          capture_output=True, timeout=60)
-    schemas: dict[str, dict[str, Any]] = json.loads(done.stdout)
-    return schemas
+    return foxglove_schemas(pytestconfig, tmp_path_factory)
 
 
 def test_messages_follow_foxglove_schemas(npm_schemas):
@@ -186,16 +165,6 @@ def test_scene_holds_every_object():
     assert "agent" not in {e["id"] for e in fx.scene(S, 0, agent=False)["entities"]}
 
 
-def test_truth_poses_carry_the_contract_fields():
-    t = fx.truth(SNAP, T_NS, (0.1, -0.2), S.ball.radius)
-    assert set(t) == {"/truth/learner", "/truth/agent", "/truth/ball"}
-    learner = t["/truth/learner"]
-    assert (learner["x"], learner["y"], learner["theta"]) == SNAP.learner
-    rot = quaternion_matrix(learner["pose"]["orientation"])
-    assert np.allclose(rot @ [1, 0, 0], [math.cos(0.15), math.sin(0.15), 0])
-    assert (t["/truth/ball"]["vx"], t["/truth/ball"]["vy"]) == (0.1, -0.2)
-
-
 def test_images_decode_to_the_rendered_frame():
     import matplotlib.image as mpimg
 
@@ -212,6 +181,26 @@ def test_images_decode_to_the_rendered_frame():
     assert np.array_equal(np.rint(back[..., :3] * 255).astype(np.uint8), noise)
     with pytest.raises(ValueError, match="uint8"):
         fx.png(img.astype(np.float64))
+
+
+def test_indexed_png_decodes_to_the_palette_colours():
+    """png_indexed(labels, palette) decodes (Pillow, through matplotlib) to palette[labels]."""
+    import matplotlib.image as mpimg
+
+    r = Renderer(S)
+    labels = r.camera_labels(SNAP).copy()
+    assert len(np.unique(labels)) >= 4  # the staged scene shows several things
+    back = mpimg.imread(io.BytesIO(fx.png_indexed(labels, PALETTE)), format="png")
+    assert np.array_equal(np.rint(back[..., :3] * 255).astype(np.uint8), r.camera(SNAP))
+    rng = np.random.default_rng(1)
+    noise = rng.integers(0, 256, (5, 7), dtype=np.uint8)
+    palette = rng.integers(0, 256, (256, 3), dtype=np.uint8)
+    back = mpimg.imread(io.BytesIO(fx.png_indexed(noise, palette, level=9)), format="png")
+    assert np.array_equal(np.rint(back[..., :3] * 255).astype(np.uint8), palette[noise])
+    with pytest.raises(ValueError, match="label image"):
+        fx.png_indexed(labels.astype(np.int64), PALETTE)
+    with pytest.raises(ValueError, match="palette"):
+        fx.png_indexed(labels, np.zeros((300, 3), np.uint8))
 
 
 def test_stamps():
@@ -255,7 +244,8 @@ def test_layout_opens_the_sim_topics():
             assert [fx.TOPICS[t] for t in mode["annotations"]] == ["foxglove.ImageAnnotations"]
         elif kind == "3D":
             assert cfg["followTf"] == fx.WORLD
-            assert {t for t, v in cfg["topics"].items() if v["visible"]} == {"/scene"}
+            shown = {t for t, v in cfg["topics"].items() if v["visible"]}
+            assert shown == {"/scene", "/camera/calibration"}  # the field and the camera's view
         else:
             assert cfg["xAxisVal"] == "timestamp"
             for path in cfg["paths"]:

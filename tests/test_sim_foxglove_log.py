@@ -10,6 +10,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from cvatool.errors import OptionError
 from cvatool.sim import foxglove as fx
 from cvatool.sim.foxglove_log import TRUTH, LogEncoder
 from cvatool.sim.render import Renderer, Snapshot
@@ -40,17 +41,15 @@ def reference(row: pd.Series, features: list[str], agent: bool) -> dict[str, dic
                     (row["truth.ball.x"], row["truth.ball.y"]),
                     (row["truth.agent.x"], row["truth.agent.y"], row["truth.agent.theta"])
                     if agent else None)
-    return fx.step_messages(snap, {c: row[c] for c in features}, int(row["timestamp"]), S,
-                            None, (row["truth.ball.vx"], row["truth.ball.vy"]))
+    return fx.step_messages(snap, {c: row[c] for c in features}, int(row["timestamp"]), S)
 
 
 @pytest.mark.parametrize("opponent", ["random", "none"])
 def test_every_message_equals_the_dict_builders(opponent):
     t = sim_table(opponent)
     enc = LogEncoder(list(t.columns), S)
-    assert set(enc.topics) == {"/camera/calibration", "/camera/annotations", "/scene", "/tf",
-                               "/truth/learner", "/truth/ball"} | (
-        {"/truth/agent"} if opponent != "none" else set())
+    # the poses are the /tf frames; /truth/<object> is the contract's (the MCAP writer's)
+    assert set(enc.topics) == {"/camera/calibration", "/camera/annotations", "/scene", "/tf"}
     cols = {c: t[c].to_numpy() for c in t.columns}
     out: dict[str, list[Any]] = {}
     for start in range(0, len(t), 70):  # blocks that cut episodes
@@ -80,14 +79,16 @@ def test_without_truth_only_calibration_and_annotations():
     blocks = enc.encode({c: t[c].to_numpy() for c in t.columns})
     assert len(blocks["/camera/annotations"].messages) == 20
     with pytest.raises(ValueError, match="truth"):
-        LogEncoder(list(t.columns), S, render=True)
+        LogEncoder(list(t.columns), S, render=["camera"])
+    with pytest.raises(OptionError, match="'film' is not one of camera, top"):
+        LogEncoder(list(t.columns), S, render=["film"])
 
 
 def test_rendered_images_and_skipped_rows():
     t = sim_table(episodes=1, steps=6)
     t.loc[2, "truth.ball.x"] = np.nan  # no truth, no pose, no picture at that step
-    enc = LogEncoder(list(t.columns), S, render=True, truth=False)
-    assert "/truth/ball" not in enc.topics
+    enc = LogEncoder(list(t.columns), S, render=["top", "camera", "camera"])
+    assert enc.render == ("camera", "top")
     blocks = enc.encode({c: t[c].to_numpy() for c in t.columns})
     assert blocks["/camera/image"].rows.tolist() == [0, 1, 3, 4, 5]
     assert blocks["/tf"].rows.tolist() == [0, 1, 3, 4, 5]
@@ -103,6 +104,41 @@ def test_rendered_images_and_skipped_rows():
                     (row["truth.ball.x"], row["truth.ball.y"]),
                     (row["truth.agent.x"], row["truth.agent.y"], row["truth.agent.theta"]))
     assert np.array_equal(np.rint(got[..., :3] * 255).astype(np.uint8), Renderer(S).camera(snap))
+    # the top view: the ball's trail is its seen positions of this episode, oldest first
+    assert blocks["/top/image"].rows.tolist() == [0, 1, 3, 4, 5]
+    msg = json.loads(blocks["/top/image"].messages[3])
+    assert msg["frame_id"] == fx.TOP_VIEW and msg["timestamp"] == fx.stamp(int(t["timestamp"][4]))
+    got = mpimg.imread(io.BytesIO(base64.b64decode(msg["data"])), format="png")
+    trail = [(t["truth.ball.x"][i], t["truth.ball.y"][i]) for i in (0, 1, 3, 4)]
+    assert np.array_equal(np.rint(got[..., :3] * 255).astype(np.uint8),
+                          Renderer(S).top(snap, trail))
     t.loc[0, "timestamp"] = -1
     with pytest.raises(ValueError, match="negative"):
         enc.encode({c: t[c].to_numpy() for c in t.columns})
+
+
+def test_top_view_trail_stays_in_its_episode_and_window():
+    """Across blocks, the trail is the last TRAIL_SECONDS of the row's own episode."""
+    import io
+
+    import matplotlib.image as mpimg
+
+    from cvatool.sim.render import TRAIL_SECONDS
+
+    t = sim_table(episodes=2, steps=40)
+    enc = LogEncoder(list(t.columns), S, render=["top"])
+    cols = {c: t[c].to_numpy() for c in t.columns}
+    k = round(TRAIL_SECONDS / S.dt)
+    assert 1 < k < 40
+    for row in (k + 5, 40, 41):  # a full window, an episode's first row, its second
+        block = enc.encode(cols, row, row + 1)["/top/image"]
+        got = mpimg.imread(io.BytesIO(base64.b64decode(json.loads(block.messages[0])["data"])),
+                           format="png")
+        first = max(row - k + 1, 40 if row >= 40 else 0)
+        trail = [(t["truth.ball.x"][i], t["truth.ball.y"][i]) for i in range(first, row + 1)]
+        r = t.iloc[row]
+        snap = Snapshot((r["truth.learner.x"], r["truth.learner.y"], r["truth.learner.theta"]),
+                        (r["truth.ball.x"], r["truth.ball.y"]),
+                        (r["truth.agent.x"], r["truth.agent.y"], r["truth.agent.theta"]))
+        assert np.array_equal(np.rint(got[..., :3] * 255).astype(np.uint8),
+                              Renderer(S).top(snap, trail)), row

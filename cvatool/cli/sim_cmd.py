@@ -58,6 +58,19 @@ def sim_command(
     as_json: Annotated[bool, typer.Option(
         "--json", help="Print the summary (output, format, rows, episodes, seconds) as JSON.")]
     = False,
+    foxglove: Annotated[bool | None, typer.Option(
+        "--foxglove/--no-foxglove",
+        help="MCAP: add Foxglove's topics (camera calibration and feature annotations, "
+             "3D scene, /tf poses) to view the log in Foxglove with docs/foxglove-layout.json. "
+             "Off by default: they take longer than simulating (see the README).")] = None,
+    render: Annotated[bool, typer.Option(
+        "--render", help="MCAP: also draw the learner's camera view at every step "
+                         "(/camera/image, PNG); implies --foxglove.")] = False,
+    render_mode: Annotated[list[str] | None, typer.Option(
+        "--render-mode", metavar="MODE",
+        help="What --render draws: camera (/camera/image, the default) or top (/top/image, "
+             "the field from above with the ball's trail); repeatable; implies --render.")
+    ] = None,
 ) -> None:
     """Simulate the soccer world (ball, goal, line, opponent) and write the log.
 
@@ -78,9 +91,12 @@ def sim_command(
         from ..rl.policy import sim_policies
         from ..sim import Settings, run
         from ..sim.agents import check_strategy
+        from ..sim.foxglove_mcap import check_output, foxglove_channels
         from ..sim.tasks import check_task
 
         settings = Settings().with_overrides(set_ or [])
+        modes = render_mode or (["camera"] if render else [])
+        with_foxglove = check_output(fmt, foxglove=foxglove, render=modes)
         check_task(task)
         if opponent is not None:
             check_strategy(opponent)
@@ -97,7 +113,9 @@ def sim_command(
             log = run(task, opponent, episodes=episodes, steps=steps, seed=seed,
                       settings=settings, policy=learner, progress=progress,
                       opponent_policy=rival)
-        io.write_log(log, target if target == "-" else Path(target), format=fmt)
+        extra = foxglove_channels(log, render=modes) if with_foxglove else []
+        io.write_log(log, target if target == "-" else Path(target), format=fmt,
+                     extra_channels=extra)
     rows, seconds = len(log.table), time.perf_counter() - start
     where = "standard output" if target == "-" else target
     summary({"output": target, "format": fmt, "rows": rows, "episodes": episodes,

@@ -14,10 +14,14 @@ topic                     schema                       content
 ``/camera/calibration``   foxglove.CameraCalibration   the learner's camera (:func:`calibration`)
 ``/camera/annotations``   foxglove.ImageAnnotations    each agent's feature points and outline
 ``/camera/image``         foxglove.CompressedImage     the rendered camera view, PNG (or RawImage)
+``/top/image``            foxglove.CompressedImage     the rendered top view, PNG
 ``/scene``                foxglove.SceneUpdate         field, walls, goal, line, ball, robots
 ``/tf``                   foxglove.FrameTransforms     the frames below, as they move
-``/truth/<object>``       foxglove.PoseInFrame         the pose, plus the ``truth.*`` fields flat
 ========================  ===========================  ===================================
+
+The poses are the ``/tf`` frames; a log's ``/truth/<object>`` topics are its
+contract's (the ``truth.*`` numbers, schema ``cvatool.Truth.<object>``, written
+by the MCAP writer), which a Plot panel graphs (``/truth/ball.vx``).
 
 Frames: ``world`` (the field's frame of :mod:`cvatool.sim.settings`: origin at
 the centre, x towards the goal, z up), ``learner`` and ``agent`` (each robot's
@@ -43,8 +47,6 @@ from __future__ import annotations
 import base64
 import json
 import math
-import struct
-import zlib
 from collections.abc import Mapping
 from functools import cache
 from importlib import resources
@@ -53,6 +55,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ._png import png as png
+from ._png import png_indexed as png_indexed
 from .camera import MARKER_LIFT, CameraGeometry
 from .render import COLOURS, LINE_WIDTH, MARKER_RADIUS, WALL_HEIGHT, Snapshot
 from .settings import FieldSettings, Settings
@@ -67,13 +71,13 @@ TOPICS: dict[str, str] = {
     "/camera/image": "foxglove.CompressedImage",
     "/scene": "foxglove.SceneUpdate",
     "/tf": "foxglove.FrameTransforms",
-    "/truth/learner": "foxglove.PoseInFrame",
-    "/truth/agent": "foxglove.PoseInFrame",
-    "/truth/ball": "foxglove.PoseInFrame",
+    "/top/image": "foxglove.CompressedImage",
 }
 """Schema name of each topic (``/camera/image`` is foxglove.RawImage with ``png=False``)."""
 WORLD, LEARNER, AGENT, BALL, CAMERA = "world", "learner", "agent", "ball", "learner_camera"
 """Frame ids."""
+TOP_VIEW = "top_view"
+"""Frame id of the top view's image (a picture of ``world`` from above, not a camera)."""
 
 ANNOTATION_COLOURS: dict[str, tuple[float, float, float]] = {
     "ball": (1.0, 0.55, 0.0),
@@ -312,38 +316,6 @@ def _robot(t_ns: int, frame: str, length: float, width: float, height: float,
         spheres=markers)
 
 
-def truth(snap: Snapshot, t_ns: int, ball_velocity: tuple[float, float] | None = None,
-          radius: float = 0.0) -> dict[str, Message]:
-    """``/truth/<object>`` messages: foxglove.PoseInFrame plus the ``truth.*`` fields.
-
-    Each message is a PoseInFrame in ``world`` (so a 3D panel can draw it) and
-    also carries the contract's fields flat (``x``, ``y``, ``theta``; the ball's
-    ``x``, ``y`` and, when given, ``vx``, ``vy``), which a Plot panel graphs as
-    ``/truth/ball.vx`` and which map one to one to the ``truth.<object>.<name>``
-    columns.  The schema allows the extra fields (it sets no
-    ``additionalProperties``).
-    """
-    ts = stamp(t_ns)
-    out: dict[str, Message] = {}
-    for name, pose in (("learner", snap.learner), ("agent", snap.agent)):
-        if pose is not None:
-            x, y, th = pose
-            out[f"/truth/{name}"] = _truth(ts, x, y, 0.0, math.sin(th / 2), math.cos(th / 2),
-                                           {"x": x, "y": y, "theta": th})
-    bx, by = snap.ball
-    fields = {"x": bx, "y": by}
-    if ball_velocity is not None:
-        fields["vx"], fields["vy"] = ball_velocity
-    out["/truth/ball"] = _truth(ts, bx, by, radius, 0.0, 1.0, fields)
-    return out
-
-
-def _truth(ts: dict[str, int], x: float, y: float, z: float, qz: float, qw: float,
-           fields: dict[str, float]) -> Message:
-    return {"timestamp": ts, "frame_id": WORLD,
-            "pose": _pose(x, y, z, {"x": 0.0, "y": 0.0, "z": qz, "w": qw}), **fields}
-
-
 def image_annotations(features: Mapping[str, float], t_ns: int) -> Message:
     """foxglove.ImageAnnotations of one step's observed features.
 
@@ -434,43 +406,25 @@ def _shape(agent: str, f: dict[str, float]
     return pts, [], False
 
 
-def png(rgb: NDArray[np.uint8], level: int = 1) -> bytes:
-    """Encode an RGB image (H, W, 3) uint8 as PNG (zlib from the standard library).
-
-    Every row uses PNG's ``Sub`` filter (each byte minus the same channel of
-    the pixel to its left), which turns the flat colours of rendered views into
-    runs of zeros: at zlib level 1 a camera frame takes about 0.3 ms and 3 KB.
-    """
-    if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
-        raise ValueError(f"expected an (H, W, 3) uint8 image, got {rgb.shape} {rgb.dtype}")
-    h, w = rgb.shape[:2]
-    flat = rgb.reshape(h, 3 * w)
-    rows = np.empty((h, 1 + 3 * w), dtype=np.uint8)
-    rows[:, 0] = 1  # filter type Sub
-    rows[:, 1:4] = flat[:, :3]
-    np.subtract(flat[:, 3:], flat[:, :-3], out=rows[:, 4:])  # modulo 256, as PNG wants
-
-    def chunk(kind: bytes, data: bytes) -> bytes:
-        return (struct.pack(">I", len(data)) + kind + data
-                + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF))
-
-    header = struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0)
-    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header)
-            + chunk(b"IDAT", zlib.compress(rows.tobytes(), level)) + chunk(b"IEND", b""))
-
-
-def image(rgb: NDArray[np.uint8], t_ns: int, *, compressed: bool = True) -> Message:
-    """The camera image: foxglove.CompressedImage (PNG) or, with ``compressed=False``, RawImage.
+def image(rgb: NDArray[np.uint8], t_ns: int, *, compressed: bool = True,
+          frame_id: str = CAMERA) -> Message:
+    """An image: foxglove.CompressedImage (PNG) or, with ``compressed=False``, RawImage.
 
     Bytes are base64 text, as Foxglove's JSON encoding of ``bytes`` fields expects.
     """
     if compressed:
-        return {"timestamp": stamp(t_ns), "frame_id": CAMERA,
-                "data": base64.b64encode(png(rgb)).decode("ascii"), "format": "png"}
+        return compressed_image(png(rgb), t_ns, frame_id)
     h, w = rgb.shape[:2]
-    return {"timestamp": stamp(t_ns), "frame_id": CAMERA, "width": int(w), "height": int(h),
+    return {"timestamp": stamp(t_ns), "frame_id": frame_id, "width": int(w), "height": int(h),
             "encoding": "rgb8", "step": int(3 * w),
             "data": base64.b64encode(np.ascontiguousarray(rgb).tobytes()).decode("ascii")}
+
+
+def compressed_image(data: bytes, t_ns: int, frame_id: str = CAMERA,
+                     image_format: str = "png") -> Message:
+    """foxglove.CompressedImage of an encoded picture (``data``, e.g. :func:`png_indexed`'s)."""
+    return {"timestamp": stamp(t_ns), "frame_id": frame_id,
+            "data": base64.b64encode(data).decode("ascii"), "format": image_format}
 
 
 def episode_messages(settings: Settings, t_ns: int, agent: bool = True) -> dict[str, Message]:
@@ -480,21 +434,18 @@ def episode_messages(settings: Settings, t_ns: int, agent: bool = True) -> dict[
 
 
 def step_messages(snap: Snapshot, features: Mapping[str, float], t_ns: int, settings: Settings,
-                  rgb: NDArray[np.uint8] | None = None,
-                  ball_velocity: tuple[float, float] | None = None) -> dict[str, Message]:
+                  rgb: NDArray[np.uint8] | None = None) -> dict[str, Message]:
     """The topics that change at every step (``/camera/image`` only when ``rgb`` is given).
 
     Returns
     -------
     dict of topic to message
-        ``/tf``, ``/camera/annotations``, ``/truth/*`` (``/truth/agent`` only with
-        an opponent) and maybe ``/camera/image``.
+        ``/tf``, ``/camera/annotations`` and maybe ``/camera/image``.
     """
     out: dict[str, Message] = {
         "/camera/annotations": image_annotations(features, t_ns),
         "/tf": transforms(snap, settings, t_ns),
     }
-    out.update(truth(snap, t_ns, ball_velocity, settings.ball.radius))
     if rgb is not None:
         out["/camera/image"] = image(rgb, t_ns)
     return out

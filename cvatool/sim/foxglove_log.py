@@ -12,7 +12,12 @@ of the dict builder's message for that row (tested).
 Inputs are the log's contract columns: ``timestamp`` (ns), ``episode``, the
 ``y.<agent>.<name>`` features and the simulator's ``truth.*`` columns
 (:data:`TRUTH`).  Without the truth columns only the calibration and the
-annotations can be made.
+annotations can be made.  The poses are the ``/tf`` frames (the numbers
+themselves are the log's own ``/truth/<object>`` topics).
+
+:func:`cvatool.sim.foxglove_mcap.foxglove_channels` gives a sim log's topics as
+MCAP extra channels, encoded with this module block by block while the file is
+written.
 """
 
 from __future__ import annotations
@@ -27,8 +32,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ..errors import OptionError
 from . import foxglove as fx
-from .render import Renderer, Snapshot
+from .render import PALETTE, TRAIL_SECONDS, Renderer, Snapshot
 from .settings import Settings
 
 FloatArray = NDArray[np.float64]
@@ -38,6 +44,8 @@ TRUTH: dict[str, tuple[str, ...]] = {
     "ball": ("x", "y", "vx", "vy"),
 }
 """The ``truth.<object>.<name>`` columns the simulator writes (docs/contract.md, section 1)."""
+RENDER_MODES: dict[str, str] = {"camera": "/camera/image", "top": "/top/image"}
+"""What can be rendered into a log, and its topic: the learner's camera view, the top view."""
 
 _SEC, _NSEC = 987_654_321, 123_456_789
 _T_SENTINEL = _SEC * 1_000_000_000 + _NSEC
@@ -106,39 +114,44 @@ class LogEncoder:
         The log's columns.
     settings : Settings
         The simulator's settings (the log's ``cvatool.sim.settings``).
-    render : bool
-        Also ``/camera/image``: the rendered camera view (PNG), from the truth.
-    truth : bool
-        Also the ``/truth/<object>`` PoseInFrame topics.
+    render : sequence of str
+        Pictures to draw from the truth, among :data:`RENDER_MODES`: ``camera``
+        (``/camera/image``, the learner's camera view) and ``top``
+        (``/top/image``, the top view with the ball's trail over the last
+        :data:`~cvatool.sim.render.TRAIL_SECONDS`), each a PNG CompressedImage.
 
     Attributes
     ----------
     topics : dict of str to str
         The topics this log gets, with their schema names.
+
+    Raises
+    ------
+    OptionError
+        An unknown render mode (option ``render_mode``).
+    ValueError
+        Rendering without the ``truth.learner.*`` and ``truth.ball.*`` columns.
     """
 
-    def __init__(self, columns: Sequence[str], settings: Settings, *, render: bool = False,
-                 truth: bool = True) -> None:
+    def __init__(self, columns: Sequence[str], settings: Settings, *,
+                 render: Sequence[str] = ()) -> None:
         self.settings = settings
+        self.render = check_render(render)
         cols = set(columns)
         self.features = [c for c in columns if c.startswith("y.") and c.count(".") == 2]
         self.objects = [o for o, names in TRUTH.items()
                         if all(f"truth.{o}.{n}" in cols for n in names)]
         self.has_truth = "learner" in self.objects and "ball" in self.objects
         self.agent = "agent" in self.objects
-        if render and not self.has_truth:
+        if self.render and not self.has_truth:
             raise ValueError("rendering needs the truth.learner.* and truth.ball.* columns")
-        self.render = render
-        self.with_truth = truth and self.has_truth
         topics = ["/camera/calibration", "/camera/annotations"]
         if self.has_truth:
             topics += ["/scene", "/tf"]
-        if self.with_truth:
-            topics += [f"/truth/{o}" for o in self.objects]
-        if render:
-            topics.append("/camera/image")
+        topics += [RENDER_MODES[m] for m in self.render]
         self.topics = {t: fx.TOPICS[t] for t in topics}
-        self._renderer = Renderer(settings) if render else None
+        self._renderer = Renderer(settings) if self.render else None
+        self._trail_rows = max(1, round(TRAIL_SECONDS / settings.dt))
         self._patterns: dict[bytes, _Template] = {}
         self._build_templates()
 
@@ -149,28 +162,18 @@ class LogEncoder:
         self._calibration = _Template(fx.calibration(s, _T_SENTINEL), stamps)
         self._scene = _Template(fx.scene(s, _T_SENTINEL, agent=self.agent), stamps)
         v = {name: _sentinel(k) for k, name in enumerate(
-            ("lx", "ly", "lqz", "lqw", "ax", "ay", "aqz", "aqw", "bx", "by", "lth", "ath",
-             "bvx", "bvy"))}
+            ("lx", "ly", "lqz", "lqw", "ax", "ay", "aqz", "aqw", "bx", "by"))}
         slots = {**stamps, **{repr(val): name for name, val in v.items()}}
         agent = (v["ax"], v["ay"], v["aqz"], v["aqw"]) if self.agent else None
         self._tf = _Template(fx._transforms(ts, (v["lx"], v["ly"], v["lqz"], v["lqw"]), agent,
                                             (v["bx"], v["by"]), s), slots)
-        r = s.ball.radius
-        self._truth = {
-            "learner": _Template(fx._truth(ts, v["lx"], v["ly"], 0.0, v["lqz"], v["lqw"],
-                                           {"x": v["lx"], "y": v["ly"], "theta": v["lth"]}),
-                                 slots),
-            "agent": _Template(fx._truth(ts, v["ax"], v["ay"], 0.0, v["aqz"], v["aqw"],
-                                         {"x": v["ax"], "y": v["ay"], "theta": v["ath"]}),
-                               slots),
-            "ball": _Template(fx._truth(ts, v["bx"], v["by"], r, 0.0, 1.0,
-                                        {"x": v["bx"], "y": v["by"], "vx": v["bvx"],
-                                         "vy": v["bvy"]}), slots),
-        }
-        image = fx.image(np.zeros((1, 1, 3), np.uint8), _T_SENTINEL)
-        image["data"] = "@DATA@"
-        head, tail = json.dumps(image).split('"@DATA@"')
-        self._image = (_Template(None, stamps, text=head), tail)
+        self._image: dict[str, tuple[_Template, str]] = {}
+        for mode in self.render:
+            frame = fx.CAMERA if mode == "camera" else fx.TOP_VIEW
+            message = fx.compressed_image(b"", _T_SENTINEL, frame)
+            message["data"] = "@DATA@"
+            head, tail = json.dumps(message).split('"@DATA@"')
+            self._image[mode] = (_Template(None, stamps, text=head), tail)
 
     def encode(self, table: Mapping[str, Any], start: int = 0, stop: int | None = None
                ) -> dict[str, Block]:
@@ -179,7 +182,8 @@ class LogEncoder:
         ``/camera/calibration`` and ``/scene`` come at each episode's first row
         (a row whose ``episode`` differs from the previous row's, and the
         table's first row); the other topics at every row, except rows whose
-        truth is not finite (no ``/tf``, ``/truth``, image then).
+        truth is not finite (no ``/tf``, no picture then).  ``table`` holds
+        whole columns (the top view's trail reaches back before ``start``).
 
         Raises
         ------
@@ -213,8 +217,7 @@ class LogEncoder:
             need += ["agent.x", "agent.y", "agent.theta"]
         ok = np.flatnonzero(np.all([np.isfinite(cols[c]) for c in need], axis=0))
         values = {"lx": cols["learner.x"], "ly": cols["learner.y"], "lth": cols["learner.theta"],
-                  "bx": cols["ball.x"], "by": cols["ball.y"],
-                  "bvx": cols["ball.vx"], "bvy": cols["ball.vy"]}
+                  "bx": cols["ball.x"], "by": cols["ball.y"]}
         values["lqz"], values["lqw"] = np.sin(values["lth"] / 2), np.cos(values["lth"] / 2)
         if self.agent:
             values.update(ax=cols["agent.x"], ay=cols["agent.y"], ath=cols["agent.theta"])
@@ -222,11 +225,9 @@ class LogEncoder:
         rows = {k: v[ok].tolist() for k, v in values.items()}
         rows.update({k: t[ok].tolist() for k, t in stamps.items()})
         out["/tf"] = Block(ok, self._tf.fill(rows, len(ok)))
-        if self.with_truth:
-            for o in self.objects:
-                out[f"/truth/{o}"] = Block(ok, self._truth[o].fill(rows, len(ok)))
-        if self.render:
-            out["/camera/image"] = Block(ok, self._images(values, ok, stamps))
+        for mode in self.render:
+            out[RENDER_MODES[mode]] = Block(ok, self._images(mode, table, episode, start,
+                                                             values, ok, stamps))
         return out
 
     def _annotations(self, table: Mapping[str, Any], start: int, stop: int,
@@ -262,11 +263,21 @@ class LogEncoder:
                                                    slots)
         return tmpl
 
-    def _images(self, values: Mapping[str, FloatArray], ok: NDArray[np.int64],
+    def _images(self, mode: str, table: Mapping[str, Any], episode: NDArray[np.int64],
+                start: int, values: Mapping[str, FloatArray], ok: NDArray[np.int64],
                 stamps: Mapping[str, NDArray[np.int64]]) -> list[bytes]:
-        assert self._renderer is not None
-        head, tail = self._image
+        """The PNG pictures of rows ``start + ok`` (camera: indexed colour; top: RGB)."""
+        renderer = self._renderer
+        assert renderer is not None
+        head, tail = self._image[mode]
         sec, nsec = stamps["sec"].tolist(), stamps["nsec"].tolist()
+        if mode == "top":
+            k = self._trail_rows
+            lo = max(0, start - k + 1)
+            bx = np.asarray(table["truth.ball.x"][lo:start + len(sec)], dtype=np.float64)
+            by = np.asarray(table["truth.ball.y"][lo:start + len(sec)], dtype=np.float64)
+            seen = np.isfinite(bx) & np.isfinite(by)
+            ep = episode[lo:start + len(sec)]
         out = []
         for i in ok.tolist():
             agent = ((float(values["ax"][i]), float(values["ay"][i]), float(values["ath"][i]))
@@ -274,7 +285,29 @@ class LogEncoder:
             snap = Snapshot((float(values["lx"][i]), float(values["ly"][i]),
                              float(values["lth"][i])),
                             (float(values["bx"][i]), float(values["by"][i])), agent)
-            data = base64.b64encode(fx.png(self._renderer.camera(snap))).decode("ascii")
+            if mode == "camera":
+                png = fx.png_indexed(renderer.camera_labels(snap), PALETTE)
+            else:
+                # the ball's positions over the trail's rows of this row's episode, oldest first
+                j = start + i - lo
+                w = slice(max(0, j - k + 1), j + 1)
+                keep = seen[w] & (ep[w] == ep[j])
+                trail = list(zip(bx[w][keep].tolist(), by[w][keep].tolist(), strict=True))
+                png = fx.png(renderer.top(snap, trail))
+            data = base64.b64encode(png).decode("ascii")
             out.append((head.format % (sec[i], nsec[i]) + f'"{data}"' + tail).encode())
         return out
 
+
+def check_render(render: Sequence[str]) -> tuple[str, ...]:
+    """The render modes asked for, in :data:`RENDER_MODES` order, each once.
+
+    Raises
+    ------
+    OptionError
+        An unknown mode (option ``render_mode``).
+    """
+    for mode in render:
+        if mode not in RENDER_MODES:
+            raise OptionError("render_mode", mode, tuple(RENDER_MODES))
+    return tuple(m for m in RENDER_MODES if m in render)

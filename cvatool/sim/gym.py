@@ -30,14 +30,12 @@ from numpy.typing import NDArray
 
 from ..errors import SettingsError
 from .env import SoccerEnv
-from .render import Renderer
+from .render import TRAIL_SECONDS, Renderer
 from .settings import Settings
 
 ENV_ID = "cvatool/Soccer-v0"
 RENDER_MODES = ("rgb_array", "top")
 """``rgb_array``: the learner's camera image; ``top``: the field from above."""
-TRAIL_SECONDS = 3.0
-"""The top view shows the ball's positions over this many seconds."""
 
 
 class NanBox(spaces.Box):

@@ -94,6 +94,7 @@ MARKER_RADIUS = 0.02
 """Radius of the opponent's marker spheres in the pictures (m)."""
 NEAR = 1e-3
 """Near clipping depth (m)."""
+TRAIL_SECONDS = 3.0  # the top view shows the ball's positions over this many seconds
 
 
 @dataclass(frozen=True)
