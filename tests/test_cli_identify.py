@@ -151,3 +151,58 @@ def test_predict_several_logs_isolates_a_missing_one(
     assert res.stdout.count("one-step prediction") == 2
     res = runner.invoke(app, ["predict", model, str(logs[0]), str(logs[1]), "-o", "x.parquet"])
     assert res.exit_code == 2 and not Path("x.parquet").exists()
+
+
+def test_predict_to_mcap_gives_plot_panel_topics_at_the_log_times(
+    runner: CliRunner, logs: list[Path], tmp_path: Path
+) -> None:
+    """`predict -o pred.mcap`: /obs, /pred, /err per agent, the same numbers as the table."""
+    from mcap.reader import make_reader
+
+    out = tmp_path / "m"
+    args = ["identify", str(logs[1]), "--agent", "obj", "-o", str(out), "--procedure", "aic"]
+    assert runner.invoke(app, args).exit_code == 0
+    model = str(out / "obj.json")
+    for name in ("pred.mcap", "pred.parquet"):
+        res = runner.invoke(app, ["predict", model, str(logs[1]), "-o", str(tmp_path / name)])
+        assert res.exit_code == 0, res.stderr
+    table = pd.read_parquet(tmp_path / "pred.parquet")
+    got: dict[str, dict[int, dict[str, float]]] = {}
+    schemas: dict[str, str] = {}
+    with open(tmp_path / "pred.mcap", "rb") as f:
+        for s, c, m in make_reader(f).iter_messages():
+            got.setdefault(c.topic, {})[m.log_time] = json.loads(m.data)
+            schemas[c.topic] = s.name if s is not None else ""
+    assert schemas == {"/obs/obj": "cvatool.Observation.obj", "/pred/obj": "cvatool.Prediction.obj",
+                       "/err/obj": "cvatool.PredictionError.obj"}
+    t = table["timestamp"].to_numpy()
+    for kind, topic in (("y", "/obs/obj"), ("pred", "/pred/obj"), ("err", "/err/obj")):
+        # a message at each step with a defined value, at the step's log time, fields f0 and f1
+        f0, f1 = table[f"{kind}.obj.f0"].to_numpy(), table[f"{kind}.obj.f1"].to_numpy()
+        defined = ~(np.isnan(f0) & np.isnan(f1))
+        assert sorted(got[topic]) == t[defined].tolist(), topic
+        for i in np.flatnonzero(defined)[::97]:
+            msg = got[topic][int(t[i])]
+            for field, col in (("f0", f0), ("f1", f1)):
+                if np.isnan(col[i]):
+                    assert msg.get(field) is None
+                else:
+                    assert msg[field] == col[i]
+    # the errors are observation minus prediction, message by message
+    for when, e in got["/err/obj"].items():
+        if e.get("f0") is not None:
+            obs, pred = got["/obs/obj"][when]["f0"], got["/pred/obj"][when]["f0"]
+            assert e["f0"] == pytest.approx(obs - pred)
+    # the file reads back as a log of the observed features
+    back = io.read_log(tmp_path / "pred.mcap").table
+    np.testing.assert_array_equal(back["y.obj.f0"].to_numpy(), table["y.obj.f0"].to_numpy())
+
+
+def test_prediction_log_refuses_a_table_without_its_triples(tmp_path: Path) -> None:
+    from cvatool.errors import LogError
+    from cvatool.io.predictions import prediction_log
+
+    table = pd.DataFrame({"episode": [0, 0], "timestamp": [0, 1], "y.a.f": [1.0, 2.0],
+                          "pred.a.f": [np.nan, 1.5]})
+    with pytest.raises(LogError, match="no err.a.f beside y.a.f"):
+        prediction_log(table, tmp_path / "p.mcap")

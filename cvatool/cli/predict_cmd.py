@@ -44,7 +44,8 @@ def predict(
             "-o",
             "--output",
             metavar="FILE",
-            help="Write y, pred and err columns per step (.parquet, .csv or .jsonl).",
+            help="Write y, pred and err columns per step (.parquet, .csv or .jsonl), or "
+                 "topics /obs, /pred and /err per agent for Foxglove's Plot panel (.mcap).",
         ),
     ] = None,
     plot: Annotated[
@@ -116,7 +117,14 @@ def _predict_one(model: Model, log: str, output: Path | None, plot: Path | None,
     data = io.read_log(log, columns=[*model.inputs, *model.outputs], mapping=mapping)
     table_ = prediction_table(model, data)
     if output is not None:
-        io.write_table(table_, output)
+        meta = {"cvatool.predict.model": str(model.file), "cvatool.predict.log": log}
+        if output.suffix.lower() == ".mcap":
+            from ..io.predictions import prediction_log
+
+            pred_log, channels = prediction_log(table_, output, meta)
+            io.write_log(pred_log, output, extra_channels=channels)
+        else:
+            io.write_table(table_, output, meta)
     if plot is not None:
         from ..ident.predict_plot import prediction_figure
 

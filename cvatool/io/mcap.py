@@ -133,7 +133,8 @@ class ExtraChannel:
         One entry per row, ``None`` for no message at that step; or a function
         ``messages(start, stop)`` returning the entries of rows
         ``start .. stop - 1`` (called block by block, in order, so messages
-        can be rendered as they are written).
+        can be rendered as they are written), as a sequence or as a binary
+        ``pyarrow.Array`` (null = none).
     schema_encoding : str, default "jsonschema"
     message_encoding : str, default "json"
 
@@ -150,7 +151,8 @@ class ExtraChannel:
     topic: str
     schema_name: str
     schema_data: bytes
-    messages: Sequence[bytes | None] | Callable[[int, int], Sequence[bytes | None]]
+    messages: (Sequence[bytes | None]
+               | Callable[[int, int], Sequence[bytes | None] | pa.Array])
     schema_encoding: str = "jsonschema"
     message_encoding: str = "json"
 
@@ -160,10 +162,16 @@ class ExtraChannel:
             got = self.messages(start, stop)
         else:
             got = self.messages[start:stop]
-        entries = list(got)
-        if not all(m is None or isinstance(m, bytes | bytearray | memoryview) for m in entries):
-            raise ValueError(f"{self.topic}: messages must be bytes or None")
-        arr = pa.array(entries, type=pa.binary())
+        if isinstance(got, pa.Array):
+            if not (pa.types.is_binary(got.type) or pa.types.is_string(got.type)):
+                raise ValueError(f"{self.topic}: messages must be binary, got {got.type}")
+            arr = got.cast(pa.binary())
+        else:
+            entries = list(got)
+            if not all(m is None or isinstance(m, bytes | bytearray | memoryview)
+                       for m in entries):
+                raise ValueError(f"{self.topic}: messages must be bytes or None")
+            arr = pa.array(entries, type=pa.binary())
         if len(arr) != stop - start:
             raise ValueError(
                 f"{self.topic}: got {len(arr)} messages for rows {start}..{stop - 1}, "
