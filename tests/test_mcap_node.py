@@ -178,3 +178,33 @@ def test_foxglove_reads_a_sim_log_with_its_foxglove_topics(
         ours = sorted((c.topic, m.log_time, m.data.decode())
                       for _, c, m in make_reader(f).iter_messages())
     assert sorted((m[0], int(m[2]), m[3]) for m in got["all"]) == ours
+
+
+def test_foxglove_reads_a_prediction_file(tmp_path: Path, make_log, node_modules: Path) -> None:
+    """`predict -o pred.mcap`'s form: @mcap/core finds /obs, /pred and /err, the bytes we wrote."""
+    from mcap.reader import make_reader
+
+    from cvatool.io.predictions import prediction_log
+
+    log = make_log(rows=300, episodes=2)
+    t = log.table
+    y = t[["y.ball.xc", "y.ball.yc"]].to_numpy()
+    table = t[["timestamp", "episode"]].copy()
+    for k, name in enumerate(("xc", "yc")):
+        pred = np.r_[np.nan, y[:-1, k]]  # a made-up one-step prediction
+        table[f"y.ball.{name}"], table[f"pred.ball.{name}"] = y[:, k], pred
+        table[f"err.ball.{name}"] = y[:, k] - pred
+    path = tmp_path / "pred.mcap"
+    pred_log, channels = prediction_log(table, path)
+    io.write_log(pred_log, path, extra_channels=channels)
+    ts = table["timestamp"].to_numpy()
+    got = _node(node_modules, path, int(ts[0]), int(ts[-1]))
+    assert {m[0]: m[1] for m in got["all"]} == {"/obs/ball": "cvatool.Observation.ball",
+                                                "/pred/ball": "cvatool.Prediction.ball",
+                                                "/err/ball": "cvatool.PredictionError.ball"}
+    with open(path, "rb") as f:
+        ours = sorted((c.topic, m.log_time, m.data.decode())
+                      for _, c, m in make_reader(f).iter_messages())
+    assert sorted((m[0], int(m[2]), m[3]) for m in got["all"]) == ours
+    assert sum(m[0] == "/pred/ball" for m in got["all"]) == int(
+        (~np.isnan(table[["pred.ball.xc", "pred.ball.yc"]].to_numpy())).any(axis=1).sum())
