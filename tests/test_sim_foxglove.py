@@ -257,3 +257,35 @@ def test_layout_opens_the_sim_topics():
                 assert column in columns
                 plotted.add(column)
     assert plotted == columns  # u and every feature
+
+
+def test_predict_layout_plots_the_prediction_topics():
+    """docs/foxglove-predict-layout.json: Plot panels over the topics `predict -o pred.mcap`
+    writes for the ball (observed, predicted, error of each feature)."""
+    from cvatool.io.predictions import prediction_topics
+    from cvatool.sim import feature_names
+
+    root = Path(__file__).resolve().parents[1]
+    layout = json.loads((root / "docs" / "foxglove-predict-layout.json").read_text())
+    leaves: list[str] = []
+
+    def walk(node):
+        if isinstance(node, str):
+            leaves.append(node)
+            return
+        assert node["direction"] in ("row", "column") and 0 < node["splitPercentage"] < 100
+        walk(node["first"])
+        walk(node["second"])
+
+    walk(layout["layout"])
+    assert sorted(leaves) == sorted(layout["configById"])
+    ball = [c for c in feature_names(True) if c.startswith("y.ball.")]
+    topics = prediction_topics(ball)
+    plotted = set()
+    for pid, cfg in layout["configById"].items():
+        assert pid.startswith("Plot!") and cfg["xAxisVal"] == "timestamp"
+        for path in cfg["paths"]:
+            topic, field = path["value"].rsplit(".", 1)
+            assert path["enabled"] and field in topics[topic], path["value"]
+            plotted.add(path["value"])
+    assert plotted == {f"{t}.{f}" for t, fields in topics.items() for f in fields}
