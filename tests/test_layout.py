@@ -14,8 +14,7 @@ import cvatool
 
 PACKAGE = Path(cvatool.__file__).parent
 MAX_LINES = 400
-OVER_LIMIT = {"cvatool.sim.settings": 500, "cvatool.sim.world": 460, "cvatool.sim.render": 500,
-              "cvatool.sim.foxglove": 500}
+OVER_LIMIT = {"cvatool.sim.settings": 500, "cvatool.sim.world": 460}
 """Modules other work is changing at the same time (their split is left to it)."""
 
 

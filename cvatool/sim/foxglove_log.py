@@ -34,6 +34,7 @@ from numpy.typing import NDArray
 
 from ..errors import OptionError
 from . import foxglove as fx
+from ._foxglove_scene import yaw_transforms
 from .render import PALETTE, TRAIL_SECONDS, Renderer, Snapshot
 from .settings import Settings
 
@@ -165,7 +166,7 @@ class LogEncoder:
             ("lx", "ly", "lqz", "lqw", "ax", "ay", "aqz", "aqw", "bx", "by"))}
         slots = {**stamps, **{repr(val): name for name, val in v.items()}}
         agent = (v["ax"], v["ay"], v["aqz"], v["aqw"]) if self.agent else None
-        self._tf = _Template(fx._transforms(ts, (v["lx"], v["ly"], v["lqz"], v["lqw"]), agent,
+        self._tf = _Template(yaw_transforms(ts, (v["lx"], v["ly"], v["lqz"], v["lqw"]), agent,
                                             (v["bx"], v["by"]), s), slots)
         self._image: dict[str, tuple[_Template, str]] = {}
         for mode in self.render:

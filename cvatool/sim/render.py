@@ -52,49 +52,34 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from ._raster import Point, clip_plane, disc_mask, fill_polygon, span_mask, spans
+from ._raster import Point, clip_plane, fill_polygon
+from ._scene import AGENT as AGENT
+from ._scene import AGENT_FRONT as AGENT_FRONT
+from ._scene import AGENT_TOP as AGENT_TOP
+from ._scene import BACKGROUND as BACKGROUND
+from ._scene import BALL as BALL
+from ._scene import COLOURS as COLOURS
+from ._scene import FIELD as FIELD
+from ._scene import GOAL as GOAL
+from ._scene import LABELS as LABELS
+from ._scene import LINE as LINE
+from ._scene import LINE_WIDTH as LINE_WIDTH
+from ._scene import MARKER as MARKER
+from ._scene import MARKER_RADIUS as MARKER_RADIUS
+from ._scene import NEAR as NEAR
+from ._scene import PALETTE as PALETTE
+from ._scene import TRAIL_SECONDS as TRAIL_SECONDS
+from ._scene import WALL as WALL
+from ._scene import WALL_HEIGHT as WALL_HEIGHT
+from ._scene import FloatArray, Image, Pose, on_body
+from ._scene import camera_rotation as camera_rotation
+from ._topview import TopView
 from .camera import MARKER_LIFT, CameraGeometry
 from .settings import Settings
 from .world import World
 
-FloatArray = NDArray[np.float64]
-Image = NDArray[np.uint8]
-
-LABELS: tuple[str, ...] = ("background", "wall", "field", "goal", "line", "ball", "agent",
-                           "agent_top", "agent_front", "marker")
-"""What a camera pixel shows (:meth:`Renderer.camera_labels`), by label index."""
-BACKGROUND, WALL, FIELD, GOAL, LINE, BALL, AGENT, AGENT_TOP, AGENT_FRONT, MARKER = range(10)
-
-COLOURS: dict[str, tuple[int, int, int]] = {
-    "background": (92, 96, 110),
-    "wall": (232, 232, 228),
-    "field": (46, 139, 67),
-    "goal": (30, 70, 225),
-    "line": (255, 255, 255),
-    "ball": (225, 30, 25),
-    "agent": (235, 200, 20),
-    "agent_top": (252, 228, 90),
-    "agent_front": (190, 150, 10),
-    "marker": (20, 20, 20),
-    "learner": (70, 175, 240),
-    "learner_front": (25, 95, 160),
-    "fov": (255, 255, 255),
-}
-"""RGB colours, by label name (plus the top view's learner and field of view)."""
-PALETTE: Image = np.array([COLOURS[name] for name in LABELS], dtype=np.uint8)
-"""RGB of each camera label, row = label index."""
 _RGB = np.dtype("V3")
 _PALETTE_V3 = np.frombuffer(PALETTE.tobytes(), dtype=_RGB)
-
-WALL_HEIGHT = 0.2
-"""Height of the walls in the pictures (m); the physics has no wall height."""
-LINE_WIDTH = 0.05
-"""Width of the painted white line (m); its features are the ends of its centre line."""
-MARKER_RADIUS = 0.02
-"""Radius of the opponent's marker spheres in the pictures (m)."""
-NEAR = 1e-3
-"""Near clipping depth (m)."""
-TRAIL_SECONDS = 3.0  # the top view shows the ball's positions over this many seconds
 
 
 @dataclass(frozen=True)
@@ -137,41 +122,6 @@ class Snapshot:
         if "truth.agent.x" in row and not math.isnan(float(row["truth.agent.x"])):
             agent = tuple(float(row[f"truth.agent.{k}"]) for k in ("x", "y", "theta"))
         return cls(learner, ball, agent)  # type: ignore[arg-type]
-
-
-def camera_rotation(geom: CameraGeometry, heading: float) -> FloatArray:
-    """The rotation ``R`` with ``(Xc, Yc, Zc) = R (p - camera)`` for a robot's heading.
-
-    The rows are :func:`cvatool.sim.camera.project`'s formulas: ``Xc = -left``,
-    ``Yc = ahead sin(tilt) - up cos(tilt)``, ``Zc = ahead cos(tilt) + up sin(tilt)``.
-    """
-    c, s = math.cos(heading), math.sin(heading)
-    ca, sa = geom.cos_tilt, geom.sin_tilt
-    return np.array([[s, -c, 0.0], [sa * c, sa * s, -ca], [ca * c, ca * s, sa]])
-
-
-class _Pose:
-    """One camera's world-to-camera transform, in plain Python (a few points per call)."""
-
-    __slots__ = ("c", "ca", "s", "sa", "x", "y", "z")
-
-    def __init__(self, geom: CameraGeometry, x: float, y: float, heading: float) -> None:
-        self.x, self.y, self.z = x, y, geom.cam_z
-        self.c, self.s = math.cos(heading), math.sin(heading)
-        self.ca, self.sa = geom.cos_tilt, geom.sin_tilt
-
-    def to_camera(self, p: Point) -> Point:
-        """:func:`camera_rotation` applied to ``p - camera``."""
-        dx, dy, dz = p[0] - self.x, p[1] - self.y, p[2] - self.z
-        a = self.c * dx + self.s * dy
-        return (self.s * dx - self.c * dy, self.sa * a - self.ca * dz, self.ca * a + self.sa * dz)
-
-
-def _on_body(pose: tuple[float, float, float], pts: Sequence[Point]) -> list[Point]:
-    """Points given in a robot's frame (ahead, left, up), in world coordinates."""
-    x, y, th = pose
-    c, s = math.cos(th), math.sin(th)
-    return [(x + c * a - s * b, y + s * a + c * b, z) for a, b, z in pts]
 
 
 class Renderer:
@@ -220,7 +170,7 @@ class Renderer:
         self._dyn = (np.arange(self.height) + 0.5 - g.cy) / g.fy
         self._dd = self._dxn[None, :] ** 2 + self._dyn[:, None] ** 2 + 1.0
         self._lab = np.empty((self.height, self.width), dtype=np.uint8)
-        self._top = _TopView(self, top_scale, top_margin, lw)
+        self._top = TopView(self, top_scale, top_margin, lw)
 
     # -- camera view ---------------------------------------------------------------------
 
@@ -241,7 +191,7 @@ class Renderer:
 
         The array is reused by the next call; copy it to keep it.
         """
-        cam = _Pose(self.geom, *snap.learner)
+        cam = Pose(self.geom, *snap.learner)
         lab = self._lab
         lab.fill(self._base)
         for label, poly in self._static:
@@ -263,7 +213,7 @@ class Renderer:
             self._sphere(lab, ball, radius, cam, BALL)
         return lab
 
-    def _ball_in_front(self, ball: Point, pose: tuple[float, float, float], cam: _Pose) -> bool:
+    def _ball_in_front(self, ball: Point, pose: tuple[float, float, float], cam: Pose) -> bool:
         g = self.geom
         ox, oy, oth = pose
         c, s = math.cos(oth), math.sin(oth)
@@ -281,7 +231,7 @@ class Renderer:
         return sum((eye[k] - near[k]) * normal[k] for k in range(3)) >= 0
 
     def _robot(self, lab: NDArray[np.uint8], pose: tuple[float, float, float],
-               cam: _Pose) -> None:
+               cam: Pose) -> None:
         """The opponent: the faces of its box that face the camera, then its markers."""
         g = self.geom
         hl, hw, h = g.half_length, g.half_width, g.body_height
@@ -301,12 +251,12 @@ class Renderer:
         if cam.z > h:
             faces.append((AGENT_TOP, [(hl, hw, h), (-hl, hw, h), (-hl, -hw, h), (hl, -hw, h)]))
         for label, corners in faces:
-            self._polygon(lab, _on_body(pose, corners), cam, label)
+            self._polygon(lab, on_body(pose, corners), cam, label)
         m, mz = g.marker_offset, h + MARKER_LIFT
-        for centre in _on_body(pose, [(m, 0.0, mz), (-m, 0.0, mz)]):
+        for centre in on_body(pose, [(m, 0.0, mz), (-m, 0.0, mz)]):
             self._sphere(lab, centre, self.marker_radius, cam, MARKER)
 
-    def _polygon(self, lab: NDArray[np.uint8], poly: list[Point], cam: _Pose,
+    def _polygon(self, lab: NDArray[np.uint8], poly: list[Point], cam: Pose,
                  label: int) -> None:
         pc = clip_plane([cam.to_camera(p) for p in poly], (0.0, 0.0, 1.0), NEAR)
         if len(pc) < 3:
@@ -315,7 +265,7 @@ class Renderer:
         fill_polygon(lab, [g.cx + g.fx * x / z for x, _, z in pc],
                      [g.cy + g.fy * y / z for _, y, z in pc], label, self._cols)
 
-    def _segment(self, lab: NDArray[np.uint8], ends: tuple[Point, Point], cam: _Pose,
+    def _segment(self, lab: NDArray[np.uint8], ends: tuple[Point, Point], cam: Pose,
                  label: int) -> None:
         """A one-pixel line between two points (so that a far, thin line stays unbroken)."""
         pc = clip_plane([cam.to_camera(p) for p in ends], (0.0, 0.0, 1.0), NEAR)
@@ -332,7 +282,7 @@ class Renderer:
         ok = (cols >= 0) & (cols < self.width) & (rows >= 0) & (rows < self.height)
         lab[rows[ok], cols[ok]] = label
 
-    def _sphere(self, lab: NDArray[np.uint8], centre: Point, radius: float, cam: _Pose,
+    def _sphere(self, lab: NDArray[np.uint8], centre: Point, radius: float, cam: Pose,
                 label: int) -> None:
         """Ray-cast a sphere: the pixels whose ray meets it in front of the camera."""
         cx, cy, cz = cam.to_camera(centre)
@@ -400,101 +350,3 @@ class Renderer:
         world = np.array(down) @ rot  # R^T d, as rows
         t = g.cam_z / -world[:, 2]
         return np.column_stack([x + t * world[:, 0], y + t * world[:, 1]])
-
-
-class _TopView:
-    """The top view's static background and drawing, for :meth:`Renderer.top`."""
-
-    def __init__(self, r: Renderer, scale: float, margin: float, half_line: float) -> None:
-        f = r.settings.field
-        self.r, self.scale = r, scale
-        self.x0, self.y0 = f.length / 2 + margin, f.width / 2 + margin
-        self.w = int(round((f.length + 2 * margin) * scale))
-        self.h = int(round((f.width + 2 * margin) * scale))
-        self.cols = np.arange(self.w + 1, dtype=np.int16)
-        hx, hy, wt = f.length / 2, f.width / 2, min(0.05, margin)
-        img = np.empty((self.h, self.w, 3), dtype=np.uint8)
-        img[:] = COLOURS["background"]
-        self.rect(img, -hx - wt, hx + wt, -hy - wt, hy + wt, COLOURS["wall"])
-        self.rect(img, -hx, hx, -hy, hy, COLOURS["field"])
-        self.rect(img, hx, hx + wt, -f.goal_width / 2, f.goal_width / 2, COLOURS["goal"])
-        lx = hx - f.line_distance
-        self.rect(img, lx - half_line, lx + half_line, -f.line_length / 2, f.line_length / 2,
-                  COLOURS["line"])
-        self.base = img
-        # the field lightened where the camera sees it, blended once
-        lit = img.astype(np.float64)
-        lit += 0.3 * (np.array(COLOURS["fov"], dtype=np.float64) - lit)
-        self.lit = np.rint(lit).astype(np.uint8)
-        inside = np.zeros((self.h, self.w), dtype=bool)
-        self.rect(inside, -hx, hx, -hy, hy, True)
-        self.lit[~inside] = img[~inside]
-
-    def px(self, x: float, y: float) -> tuple[float, float]:
-        """Pixel coordinates (column, row) of a world point."""
-        return (x + self.x0) * self.scale, (self.y0 - y) * self.scale
-
-    def rect(self, img: NDArray[np.generic], x0: float, x1: float, y0: float, y1: float,
-             colour: object) -> None:
-        u0, v0 = self.px(x0, y0)
-        u1, v1 = self.px(x1, y1)
-        fill_polygon(img, [u0, u1, u1, u0], [v0, v0, v1, v1], colour, self.cols)
-
-    def poly(self, img: Image, pts: Sequence[tuple[float, float]],
-             colour: tuple[int, int, int] | None) -> None:
-        """Fill a convex polygon with ``colour``, or with the lightened field when None."""
-        uv = [self.px(x, y) for x, y in pts]
-        sp = spans([u for u, _ in uv], [v for _, v in uv], self.h, self.w)
-        if sp is None:
-            return
-        rows, cols, mask = span_mask(sp, self.cols)
-        if mask.size == 0:
-            return
-        if colour is None:
-            np.copyto(img[rows, cols], self.lit[rows, cols], where=mask[:, :, None])
-        else:
-            img[rows, cols][mask] = colour
-
-    def disc(self, img: Image, x: float, y: float, radius: float,
-             colour: tuple[int, int, int], alpha: float = 1.0) -> None:
-        u, v = self.px(x, y)
-        found = disc_mask(u, v, radius * self.scale, self.h, self.w)
-        if found is not None:
-            rows, cols, mask = found
-            _paint(img[rows, cols], mask, colour, alpha)
-
-    def robot(self, img: Image, pose: tuple[float, float, float], body: tuple[int, int, int],
-              front: tuple[int, int, int]) -> None:
-        g = self.r.geom
-        hl, hw = g.half_length, g.half_width
-        for pts, colour in (([(hl, hw), (-hl, hw), (-hl, -hw), (hl, -hw)], body),
-                            ([(hl, 0.0), (0.1 * hl, 0.75 * hw), (0.1 * hl, -0.75 * hw)], front)):
-            world = _on_body(pose, [(a, b, 0.0) for a, b in pts])
-            self.poly(img, [(p[0], p[1]) for p in world], colour)
-
-    def draw(self, snap: Snapshot, trail: Sequence[tuple[float, float]]) -> Image:
-        img = self.base.copy()
-        fov = self.r.fov_floor(snap.learner)
-        if len(fov) >= 3:
-            self.poly(img, fov.tolist(), None)
-        n = len(trail)
-        radius = self.r.settings.ball.radius
-        for i, (tx, ty) in enumerate(trail):
-            self.disc(img, tx, ty, 0.3 * radius, COLOURS["ball"], 0.15 + 0.5 * (i + 1) / n)
-        if snap.agent is not None:
-            self.robot(img, snap.agent, COLOURS["agent"], COLOURS["agent_front"])
-            m = self.r.geom.marker_offset
-            for p in _on_body(snap.agent, [(m, 0.0, 0.0), (-m, 0.0, 0.0)]):
-                self.disc(img, p[0], p[1], self.r.marker_radius, COLOURS["marker"])
-        self.robot(img, snap.learner, COLOURS["learner"], COLOURS["learner_front"])
-        self.disc(img, snap.ball[0], snap.ball[1], radius, COLOURS["ball"])
-        return img
-
-
-def _paint(view: Image, mask: NDArray[np.bool_], colour: tuple[int, int, int],
-           alpha: float) -> None:
-    if alpha >= 1.0:
-        view[mask] = colour
-        return
-    old = view[mask].astype(np.float64)
-    view[mask] = np.rint(old + alpha * (np.asarray(colour, np.float64) - old)).astype(np.uint8)
