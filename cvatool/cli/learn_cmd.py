@@ -152,6 +152,9 @@ def learn_command(
     edges, keep = _bins(bins), _dims(dims)
     err = stderr_console()
     with reported_errors():
+        from .. import io
+
+        io.check_output_path(output)  # before the learning, not after it
         config = LearnConfig(
             state=state, agents=subset, bins=edges, use_current_frame=current_frame,
             inputs_at_mean=inputs_at_mean, remember_lost=remember_lost, dims=tuple(keep.items()),

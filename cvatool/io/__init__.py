@@ -34,7 +34,13 @@ import pyarrow as pa
 from ..contract import Log
 from ..errors import LogError, OptionError
 from . import _progress, parquet
-from ._atomic import atomic_output, save_figure, write_json_atomic, write_table
+from ._atomic import (
+    atomic_output,
+    check_output_path,
+    save_figure,
+    write_json_atomic,
+    write_table,
+)
 from ._batches import batch_arrays, batch_matrix
 from ._describe import describe
 from ._detect import STDIN, format_for_output, open_log
@@ -64,6 +70,7 @@ __all__ = [
     "atomic_output",
     "batch_arrays",
     "batch_matrix",
+    "check_output_path",
     "column_globs",
     "describe",
     "is_foreign",

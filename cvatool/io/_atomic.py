@@ -1,9 +1,25 @@
-"""Atomic outputs: write a temporary file next to the target, rename on success only."""
+"""Atomic outputs: write a temporary file next to the target, rename on success only.
+
+The temporary file is ``.<name>.<pid>@<host>.<random>.tmp`` in the target's
+folder.  It is flushed to disk (``fsync``) before the rename, and the folder
+after it, so that a crash leaves either the old file or the whole new one.
+A process killed outright (``kill -9``, power loss) cannot remove its
+temporary file; the next write to the same target removes the temporary
+files of that target whose process is gone (same host, pid not running).
+
+An output path that exists and is not a regular file (a device such as
+``/dev/full``, a FIFO, a socket, a folder) is refused and left as it was:
+renaming onto it would replace it.
+"""
 
 from __future__ import annotations
 
+import errno
 import json
 import os
+import re
+import socket
+import stat
 import tempfile
 from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
@@ -16,18 +32,132 @@ from ._json import json_safe
 if TYPE_CHECKING:
     import pandas as pd
 
+_KINDS = (
+    (stat.S_ISDIR, "a folder"),
+    (stat.S_ISCHR, "a character device"),
+    (stat.S_ISBLK, "a block device"),
+    (stat.S_ISFIFO, "a FIFO"),
+    (stat.S_ISSOCK, "a socket"),
+)
+
+
+def _host() -> str:
+    """The host name as it goes into temporary file names ([A-Za-z0-9-] only)."""
+    return re.sub(r"[^A-Za-z0-9-]", "-", socket.gethostname())[:40] or "host"
+
+
+def check_output_path(path: str | Path) -> None:
+    """Refuse an output path whose folder is missing, or that exists and is not a regular file.
+
+    Commands call it before their work, so that a bad output fails at once;
+    :func:`atomic_output` calls it again before writing and before renaming.
+
+    Raises
+    ------
+    LogError
+        The folder does not exist, or the path is a folder, a device, a FIFO
+        or a socket (which a rename would replace).
+    """
+    target = Path(path)
+    try:
+        mode = os.stat(target).st_mode
+    except FileNotFoundError:
+        mode = None
+    except OSError as err:
+        raise LogError(path, f"cannot write: {err.strerror or err}") from err
+    if mode is not None and not stat.S_ISREG(mode):
+        kind = next((name for test, name in _KINDS if test(mode)), "not a regular file")
+        raise LogError(path, f"is {kind}, not a regular file: refusing to replace it")
+    folder = target.parent
+    if mode is None and not folder.is_dir():
+        raise LogError(path, f"folder {str(folder)!r} does not exist")
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process
+        return True
+    return True
+
+
+def remove_stale_temporaries(path: str | Path) -> list[Path]:
+    """Remove the temporary files of ``path`` left by processes that are gone.
+
+    Only files named as :func:`atomic_output` names them, for this target, made
+    on this host by a process id that no longer runs, are removed (a temporary
+    file of a live writer, or of another host sharing the folder, is kept).
+
+    Returns
+    -------
+    list of pathlib.Path
+        The files removed.
+    """
+    target = Path(path)
+    pattern = re.compile(r"^\." + re.escape(target.name)
+                         + r"\.(\d+)@([A-Za-z0-9-]+)\.[A-Za-z0-9_]+\.tmp$")
+    host = _host()
+    removed: list[Path] = []
+    try:
+        names = os.listdir(target.parent)
+    except OSError:
+        return removed
+    for name in names:
+        match = pattern.match(name)
+        if match is None or match.group(2) != host:
+            continue
+        pid = int(match.group(1))
+        if pid == os.getpid() or _alive(pid):
+            continue
+        stale = target.parent / name
+        try:
+            if stat.S_ISREG(os.lstat(stale).st_mode):
+                stale.unlink()
+                removed.append(stale)
+        except OSError:
+            continue
+    return removed
+
+
+def _fsync_file(path: Path) -> None:
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _fsync_dir(folder: Path) -> None:
+    """Flush a folder to disk (the rename in it); filesystems that cannot are let be."""
+    try:
+        fd = os.open(folder, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError as err:
+        if err.errno not in (errno.EINVAL, errno.ENOTSUP, errno.EBADF, errno.EACCES):
+            raise
+    finally:
+        os.close(fd)
+
 
 @contextmanager
 def atomic_output(path: str | Path) -> Iterator[Path]:
     """Yield a temporary path next to ``path``; move it onto ``path`` on success only.
 
-    On any exception the temporary file is removed and ``path`` is left as it
-    was (absent, or its previous content).
+    On any exception (Ctrl-C included) the temporary file is removed and
+    ``path`` is left as it was (absent, or its previous content).  On success
+    the file is fsynced, renamed onto ``path``, and the folder fsynced.
+    Temporary files of ``path`` left by killed processes are removed first.
 
     Parameters
     ----------
     path : str or pathlib.Path
-        The final file.  Its folder must exist.
+        The final file.  Its folder must exist; if it exists it must be a
+        regular file.
 
     Yields
     ------
@@ -37,31 +167,35 @@ def atomic_output(path: str | Path) -> Iterator[Path]:
     Raises
     ------
     LogError
-        The folder does not exist or cannot be written.
+        The folder does not exist or cannot be written, ``path`` is not a
+        regular file, or a write, fsync or rename fails (a full disk, an I/O
+        error).
     """
     target = Path(path)
+    check_output_path(path)
     folder = target.parent
-    if not folder.is_dir():
-        raise LogError(path, f"folder {str(folder)!r} does not exist")
+    remove_stale_temporaries(target)
+    tmp: Path | None = None
     try:
-        fd, name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=folder)
-    except OSError as err:
-        raise LogError(path, f"cannot write: {err.strerror or err}") from err
-    os.close(fd)
-    tmp = Path(name)
-    try:
+        fd, name = tempfile.mkstemp(prefix=f".{target.name}.{os.getpid()}@{_host()}.",
+                                    suffix=".tmp", dir=folder)
+        tmp = Path(name)
+        os.close(fd)
         yield tmp
         # mkstemp makes the file private (0600); outputs get the usual umask mode.
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)
+        _fsync_file(tmp)
+        check_output_path(path)  # still not a device or FIFO (it may have appeared meanwhile)
         os.replace(tmp, target)
+        tmp = None
+        _fsync_dir(folder)
     except OSError as err:
-        tmp.unlink(missing_ok=True)
         raise LogError(path, f"cannot write: {err.strerror or err}") from err
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    finally:
+        if tmp is not None:
+            tmp.unlink(missing_ok=True)
 
 
 def write_json_atomic(path: str | Path, obj: Any) -> None:

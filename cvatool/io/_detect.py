@@ -105,13 +105,21 @@ def format_for_output(path: str | Path) -> Format:
     Raises
     ------
     LogError
-        Any other extension.
+        Any other extension, or a path that exists and is not a regular file
+        (:func:`~cvatool.io._atomic.check_output_path`).
     """
     if str(path) == STDIN:
         return "parquet"
     suffix = Path(path).suffix.lower()
+    fmt: Format
     if suffix == ".mcap":
-        return "mcap"
-    if suffix in (".parquet", ".pq"):
-        return "parquet"
-    raise LogError(path, f"unknown output extension {suffix or '(none)'!r} (use .parquet or .mcap)")
+        fmt = "mcap"
+    elif suffix in (".parquet", ".pq"):
+        fmt = "parquet"
+    else:
+        raise LogError(
+            path, f"unknown output extension {suffix or '(none)'!r} (use .parquet or .mcap)")
+    from ._atomic import check_output_path
+
+    check_output_path(path)
+    return fmt
