@@ -158,7 +158,7 @@ def reproduce_learning(
             row["state"] = cfg.state
             row["config"] = cfg.to_dict()
             row.update(states=res.table.n_states, agents=",".join(res.info["agents"]),
-                       learn_seconds=round(res.info["seconds"], 1), qtable=str(path))
+                       learn_seconds=round(res.seconds, 1), qtable=str(path))
             report.rows.append(row)
     return report
 

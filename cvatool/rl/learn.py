@@ -42,11 +42,16 @@ __all__ = ["STATE_KINDS", "LearnResult", "learn_offline", "learn_online", "log_a
 
 @dataclass
 class LearnResult:
-    """A learned table, its state encoder and the facts for the file's metadata."""
+    """A learned table, its state encoder and the facts for the file's metadata.
+
+    ``seconds`` (the wall-clock time of online learning) is kept out of
+    ``info``, so that the same seed writes the same bytes.
+    """
 
     table: QTable
     encoder: StateEncoder
     info: dict[str, Any] = field(default_factory=dict)
+    seconds: float = 0.0
 
 
 def spawn_seeds(seed: int | None, names: Sequence[str]) -> dict[str, int]:
@@ -182,12 +187,12 @@ def learn_online(
         epsilon={"start": cfg.epsilon_start, "end": cfg.epsilon_end,
                  "decay": cfg.epsilon_decay},
         seeds={"learn": seed, **seeds}, episodes=st.episodes, num_envs=cfg.num_envs,
-        env_steps=st.env_steps, updates=st.updates, seconds=st.seconds,
+        env_steps=st.env_steps, updates=st.updates,
         coverage={"states": learner.table_.n_states,
                   "state_actions": int((learner.table_.visits > 0).sum()),
                   "transitions": st.updates},
     )
-    return LearnResult(learner.table_, encoder, info)
+    return LearnResult(learner.table_, encoder, info, seconds=st.seconds)
 
 
 def log_actions(u: NDArray[np.float64], names: Sequence[str], source: str) -> NDArray[np.int64]:
