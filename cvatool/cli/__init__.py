@@ -1,29 +1,32 @@
 """cvatool's command line: ``cvatool <command> ...``.
 
 Each command lives in its own module of this package and registers itself on
-:data:`app`; this module only imports them and provides :func:`main`.
+:data:`app`.  Importing this package is light: :data:`app` is built (typer
+and every command module imported) on first use, and :func:`main`, the
+console script, installs the Ctrl-C handling before it imports them
+(:mod:`cvatool.cli._main`), so an interrupt during start-up ends with exit
+code 130 and one line, like any other.
 """
 
 from __future__ import annotations
 
-import os
-import sys
+from typing import TYPE_CHECKING, Any
 
-from . import _commands  # noqa: F401  (registers every command on app)
-from ._app import app, error_line
+from ._main import main
+
+if TYPE_CHECKING:
+    import typer
+
+    app: typer.Typer
 
 __all__ = ["app", "main"]
 
 
-def main() -> None:
-    """Console-script entry point: run the app, exit 130 on Ctrl-C, quietly on a closed pipe."""
-    try:
-        app()
-    except KeyboardInterrupt:
-        error_line("interrupted")
-        sys.exit(130)
-    except BrokenPipeError:
-        # `cvatool ... | head`: stdout closed early; end quietly.
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
-        sys.exit(1)
+def __getattr__(name: str) -> Any:
+    """``app``: the typer application with every command registered."""
+    if name == "app":
+        from . import _commands  # noqa: F401  (registers every command on app)
+        from ._app import app
+
+        return app
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

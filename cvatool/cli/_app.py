@@ -109,8 +109,14 @@ def debug_enabled() -> bool:
     return _state["debug"] or os.environ.get("CVATOOL_DEBUG") == "1"
 
 
-def error_line(message: str) -> None:
-    """Print ``cvatool: error: <message>`` as one line on stderr."""
+def error_line(message: str, trace: str | None = None) -> None:
+    """Print ``cvatool: error: <message>`` as one line on stderr.
+
+    With ``--debug`` the error's ``trace`` (a traceback as text, kept by the
+    batch runner for each failed item) is printed first.
+    """
+    if trace and debug_enabled():
+        sys.stderr.write(trace)
     text = " ".join(str(message).split())
     sys.stderr.write(f"cvatool: error: {text}\n")
     sys.stderr.flush()
@@ -139,6 +145,7 @@ def reported_errors() -> Iterator[None]:
     """Turn a ``CvatoolError`` into one stderr line and exit 1 (traceback with ``--debug``).
 
     An ``OptionError`` becomes a usage error (exit 2) naming the option's flag.
+    Ctrl-C passes through: :func:`cvatool.cli._main.main` reports it (exit 130).
     """
     try:
         yield
@@ -152,9 +159,6 @@ def reported_errors() -> Iterator[None]:
         hint = unmapped_hint(err.path) if isinstance(err, UnmappedLogError) else ""
         error_line(str(err) + hint)
         raise typer.Exit(1) from None
-    except KeyboardInterrupt:
-        error_line("interrupted")
-        raise typer.Exit(130) from None
 
 
 def _print_version(value: bool) -> None:

@@ -167,14 +167,14 @@ def _rows_from_inputs(
     inputs: list[str], classify_kw: dict[str, Any], identify_kw: dict[str, Any],
     batch_kw: dict[str, Any], bootstrap: tuple[int, int] | None = None,
     origins: list[str] | None = None,
-) -> tuple[list[dict[str, Any]], list[tuple[str, str]], dict[int, Any]]:
+) -> tuple[list[dict[str, Any]], list[tuple[str, str, str | None]], dict[int, Any]]:
     """Classification rows of model files and logs (in argument order), the failures, the clouds.
 
     ``origins``, when given, receives for each row the log its agent was
     identified from (a model file's recorded source, or the log itself).
 
     Logs are identified through the batch runner (``--jobs``, ``--executor``);
-    a failure is ``(item, message)`` and never stops the other items.  With
+    a failure is ``(item, message, traceback text)`` and never stops the other items.  With
     ``bootstrap = (B, seed)`` each log's episodes are also resampled B times:
     the rows get ``bootstrap.*`` fields and the third value maps each row's
     index to its :class:`~cvatool.classify.bootstrap.BootstrapSummary`.
@@ -182,7 +182,7 @@ def _rows_from_inputs(
     from .. import classify as cl
     from .. import io
     from ..errors import CvatoolError
-    from ..jobs.batch import expand_paths, run_ordered
+    from ..jobs.batch import expand_paths, format_trace, run_ordered
     from ..jobs.pipeline import identify_path
 
     paths = expand_paths(inputs)
@@ -196,13 +196,13 @@ def _rows_from_inputs(
         job = _BootstrapJob(logs, bootstrap[0], bootstrap[1], identify_kw)
         outcomes = iter(run_ordered(job, [str(i) for i in range(len(logs))], **batch_kw))
     rows: list[dict[str, Any]] = []
-    failed: list[tuple[str, str]] = []
+    failed: list[tuple[str, str, str | None]] = []
     for path in paths:
         if path.lower().endswith(".json"):
             try:
                 model = io.read_model(path)
             except CvatoolError as err:
-                failed.append((path, str(err)))
+                failed.append((path, str(err), format_trace(err)))
                 continue
             rows.append({"log": path, **cl.classify_model(model, source=path, **classify_kw)})
             if origins is not None:
@@ -210,12 +210,14 @@ def _rows_from_inputs(
             continue
         outcome = next(outcomes)
         if outcome.value is None:
-            failed.append((path, outcome_error(path, outcome.error, outcome.error_type)))
+            failed.append((path, outcome_error(path, outcome.error, outcome.error_type),
+                           outcome.trace))
             continue
         log_result: LogResult = outcome.value if bootstrap is None else outcome.value.log
         for res in log_result.agents:
             if res.error is not None or res.model is None:
-                failed.append((path, res.error or f"{path}: {res.agent}: not identified"))
+                failed.append((path, res.error or f"{path}: {res.agent}: not identified",
+                               res.trace))
                 continue
             row = {"log": path, **cl.classify_model(res.model, source=path, **classify_kw)}
             if bootstrap is not None:
@@ -352,8 +354,8 @@ def classify_command(
             rows, failed, summaries = _rows_from_inputs(
                 inputs, kw, identify_kw, batch_kw, (bootstrap, seed) if bootstrap else None,
                 origins)
-        for _, problem in failed:
-            error_line(problem)
+        for _, problem, trace in failed:
+            error_line(problem, trace)
         if not rows and failed:
             raise typer.Exit(1)
         if output is not None:
@@ -370,7 +372,7 @@ def classify_command(
             plot_classification(labelled, plot_path, protos, scale=scales, clouds=clouds or None)
 
     if form == "json":
-        write_rows(form, [*rows, *({"log": item, "error": problem} for item, problem in failed)])
+        write_rows(form, [*rows, *({"log": item, "error": problem} for item, problem, _ in failed)])
     elif form in ("csv", "tsv"):
         write_rows(form, rows)
     else:

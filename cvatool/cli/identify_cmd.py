@@ -99,7 +99,8 @@ def _emit(outcome: Outcome[LogResult], form: str, rows_out: RowWriter | None) ->
     """Print one log's results; return whether everything in it succeeded."""
     as_json = form == "json"
     if outcome.error is not None or outcome.value is None:
-        error_line(outcome_error(outcome.item, outcome.error, outcome.error_type))
+        error_line(outcome_error(outcome.item, outcome.error, outcome.error_type),
+                   outcome.trace)
         if as_json:
             typer.echo(json.dumps({"log": outcome.item, "agent": None, "error": outcome.error}))
         return False
@@ -107,7 +108,7 @@ def _emit(outcome: Outcome[LogResult], form: str, rows_out: RowWriter | None) ->
     for res in outcome.value.agents:
         if res.error is not None:
             ok = False
-            error_line(res.error)
+            error_line(res.error, res.trace)
             if as_json:
                 typer.echo(
                     json.dumps({"log": outcome.item, "agent": res.agent, "error": res.error})

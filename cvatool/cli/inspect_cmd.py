@@ -204,7 +204,8 @@ def inspect(
                 summary = outcome.value
                 if summary is None:
                     failed = True
-                    error_line(outcome_error(outcome.item, outcome.error, outcome.error_type))
+                    error_line(outcome_error(outcome.item, outcome.error, outcome.error_type),
+                               outcome.trace)
                     if form == "json":
                         typer.echo(json.dumps({"log": outcome.item, "error": outcome.error}))
                     continue

@@ -14,7 +14,7 @@ import glob
 import os
 import signal
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Generic, Literal, TypeVar
 
 from ..errors import CvatoolError
@@ -22,7 +22,7 @@ from ..errors import CvatoolError
 T = TypeVar("T")
 Executor = Literal["process", "dask"]
 
-__all__ = ["Outcome", "default_jobs", "expand_paths", "run_ordered"]
+__all__ = ["Outcome", "default_jobs", "expand_paths", "format_trace", "run_ordered"]
 
 
 @dataclass(frozen=True)
@@ -40,12 +40,15 @@ class Outcome(Generic[T]):
     error_type : str or None
         The name of the error's class (``"UnmappedLogError"``...), for callers
         that add advice to some kinds.
+    trace : str or None
+        The traceback of that error, as text (shown by ``cvatool --debug``).
     """
 
     item: str
     value: T | None = None
     error: str | None = None
     error_type: str | None = None
+    trace: str | None = field(default=None, repr=False, compare=False)
 
     @property
     def ok(self) -> bool:
@@ -93,9 +96,17 @@ def _guarded(func: Callable[[str], T], item: str) -> Outcome[T]:
     try:
         return Outcome(item, value=func(item))
     except CvatoolError as err:
-        return Outcome(item, error=str(err), error_type=type(err).__name__)
-    except MemoryError:
-        return Outcome(item, error=f"{item}: out of memory")
+        return Outcome(item, error=str(err), error_type=type(err).__name__,
+                       trace=format_trace(err))
+    except MemoryError as err:
+        return Outcome(item, error=f"{item}: out of memory", trace=format_trace(err))
+
+
+def format_trace(err: BaseException) -> str:
+    """The traceback of ``err`` as text (kept with an error outcome, for ``--debug``)."""
+    import traceback
+
+    return "".join(traceback.format_exception(err))
 
 
 def run_ordered(

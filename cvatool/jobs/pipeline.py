@@ -23,6 +23,7 @@ from ..errors import IdentificationError, LogError
 from ..ident.agents import Columns, Result, identify_chunks, log_chunks, search_agents
 from ..ident.model import Model
 from ..ident.options import SearchOptions
+from .batch import format_trace
 
 if TYPE_CHECKING:
     import numpy as np
@@ -49,6 +50,8 @@ class AgentResult:
         The model file written (with ``out_dir``).
     problem : str or None
         The reason alone (``error`` without the log and the agent).
+    trace : str or None
+        The traceback of the error, as text (shown by ``cvatool --debug``).
     """
 
     agent: str
@@ -56,6 +59,7 @@ class AgentResult:
     error: str | None = None
     path: str | None = None
     problem: str | None = None
+    trace: str | None = field(default=None, repr=False, compare=False)
 
 
 @dataclass(frozen=True)
@@ -225,7 +229,8 @@ def result_of(
     out: list[AgentResult] = []
     for agent, res in results.items():
         if isinstance(res, IdentificationError):
-            out.append(AgentResult(agent, error=f"{log}: {res}", problem=res.problem))
+            out.append(AgentResult(agent, error=f"{log}: {res}", problem=res.problem,
+                                   trace=format_trace(res)))
             continue
         model = Model.of(res, source=log)
         target = None
