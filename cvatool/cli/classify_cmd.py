@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, Annotated, Any
 import typer
 
 from ..classify.prototypes import MOVER_THRESHOLD_DB
-from ._app import app, error_line, outcome_error, reported_errors
+from ._app import app, error_line, outcome_error, reported_errors, warning_line
 from ._options import (
     DEFAULT_JOBS,
     AgentOpt,
@@ -219,6 +219,8 @@ def _rows_from_inputs(
                 failed.append((path, res.error or f"{path}: {res.agent}: not identified",
                                res.trace))
                 continue
+            for warning in res.model.warnings:
+                warning_line(f"{path}: agent {res.agent!r}: {warning}")
             row = {"log": path, **cl.classify_model(res.model, source=path, **classify_kw)}
             if bootstrap is not None:
                 fields, summaries[len(rows)] = _bootstrap_fields(outcome.value, res.agent,

@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, Annotated, Any
 import typer
 
 from ..jobs.batch import Outcome, expand_paths, run_ordered
-from ._app import app, error_line, outcome_error, reported_errors
+from ._app import app, error_line, outcome_error, reported_errors, warning_line
 from ._options import (
     DEFAULT_JOBS,
     AgentOpt,
@@ -115,6 +115,8 @@ def _emit(outcome: Outcome[LogResult], form: str, rows_out: RowWriter | None) ->
                 )
             continue
         assert res.model is not None
+        for warning in res.model.warnings:
+            warning_line(f"{outcome.item}: agent {res.agent!r}: {warning}")
         if as_json:
             from .. import io
 

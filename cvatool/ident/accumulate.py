@@ -96,6 +96,7 @@ class Accumulator:
         self._start = row_offset - l_max  # global index of carry row 0
         self._pending: list[tuple[Array, NDArray[np.bool_], NDArray[np.bool_],
                                   NDArray[np.int64]]] = []
+        self._low, self._high = np.full(d, np.inf), np.full(d, -np.inf)
         self._n_pending = 0
 
     def update(self, episode: ArrayLike, u: ArrayLike, y: ArrayLike) -> None:
@@ -116,6 +117,9 @@ class Accumulator:
         finite = np.isfinite(x)
         if self._shift is None:
             self._shift = finite_means(x)
+        if x.shape[0]:
+            self._low = np.minimum(self._low, np.where(finite, x, np.inf).min(axis=0))
+            self._high = np.maximum(self._high, np.where(finite, x, -np.inf).max(axis=0))
         xs = np.where(finite, x - self._shift, 0.0)
         self._push(xs, finite.all(axis=1), np.ones(ep.shape[0], bool), ep)
 
@@ -130,6 +134,7 @@ class Accumulator:
             self._stats = WindowStats.empty(self.l_max, self.k_max, self.m, self.q,
                                             np.zeros(self.m + self.q) if self._shift is None
                                             else self._shift)
+        self._stats.see_range(self._low, self._high)
         return self._stats
 
     def _push(self, xs: Array, clean: NDArray[np.bool_], real: NDArray[np.bool_],
@@ -153,7 +158,9 @@ class Accumulator:
         # One BLAS thread: the syrk calls here are a sixth of Z^T Z's flops, and
         # waking BLAS workers between calls stalled the pass 5x on a busy machine
         # (bench/bench_identify.py).  Scale out by row ranges instead (merge).
-        with single_blas_thread():
+        # Values too large for float64 moments overflow here: the search reports
+        # them (WindowStats.low/high), so numpy's warnings are not printed.
+        with single_blas_thread(), np.errstate(over="ignore", invalid="ignore"):
             for lo in range(0, xs.shape[0], step):
                 self._push_block(xs[lo:lo + step], clean[lo:lo + step], real[lo:lo + step],
                                  ep[lo:lo + step])

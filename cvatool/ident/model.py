@@ -97,6 +97,11 @@ class Identification:
     notes: tuple[str, ...] = ()
 
     @property
+    def warnings(self) -> tuple[str, ...]:
+        """What the search had to leave out, and why (its rows with a note): worth a warning."""
+        return tuple(r.note for r in self.search if r.note)
+
+    @property
     def m(self) -> int:
         """Input dimension."""
         return len(self.inputs)

@@ -102,6 +102,9 @@ class SearchRow:
         Which window set (``valid@l=<l'>``; None: not recorded).
     selected : bool
         The chosen model (the paper's ``*``).
+    note : str or None
+        Why this horizon has no figures (``log_det_R`` and ``aic`` NaN): a
+        covariance singular at this l ended the search there.
     """
 
     l: int
@@ -112,3 +115,4 @@ class SearchRow:
     n_windows: int | None = None
     windows: str | None = None
     selected: bool = False
+    note: str | None = None

@@ -15,6 +15,7 @@ import pandas as pd
 from ..contract import Log
 from ..errors import LogError
 from .model import Model, predict
+from .windows import SPREAD_LIMIT
 
 __all__ = ["FeatureError", "prediction_table", "summarize_errors"]
 
@@ -55,8 +56,14 @@ def prediction_table(model: Model, log: Log) -> pd.DataFrame:
         raise LogError(log.source, f"missing column {missing[0]!r} needed by model {model.agent!r}")
     u = table[list(model.inputs)].to_numpy(np.float64)
     y = table[list(model.outputs)].to_numpy(np.float64)
+    for names, values in ((model.inputs, u), (model.outputs, y)):
+        _check_magnitude(log.source, names, values)
     episode = table["episode"].to_numpy(np.int64)
     y_hat = predict(model, u, y, episode)
+    if not np.isfinite(y[model.l:] - y_hat[model.l:]).any():
+        raise LogError(log.source, f"no step to predict with model {model.agent!r}: no "
+                       f"{model.l + 1} consecutive rows with {', '.join(model.inputs)} and "
+                       f"{', '.join(model.outputs)} all finite in one episode")
     out = {"episode": episode}
     if "timestamp" in table.columns:
         out["timestamp"] = table["timestamp"].to_numpy(np.int64)
@@ -66,6 +73,17 @@ def prediction_table(model: Model, log: Log) -> pd.DataFrame:
         out[f"pred.{tail}"] = y_hat[:, j]
         out[f"err.{tail}"] = y[:, j] - y_hat[:, j]
     return pd.DataFrame(out)
+
+
+def _check_magnitude(source: str, names: tuple[str, ...], values: np.ndarray) -> None:
+    """Values whose squares overflow float64 give inf errors: refuse them, naming the column."""
+    with np.errstate(invalid="ignore"):
+        big = np.abs(values) > SPREAD_LIMIT
+    if big.any():
+        row, col = (int(i[0]) for i in np.nonzero(big))
+        raise LogError(source, f"column {names[col]!r} holds {values[row, col]:.3g} (row {row}): "
+                       f"too large for float64 errors (|values| up to {SPREAD_LIMIT:.0e} are "
+                       "supported): rescale it, e.g. change its units")
 
 
 def summarize_errors(model: Model, table: pd.DataFrame) -> list[FeatureError]:

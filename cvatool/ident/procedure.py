@@ -16,15 +16,24 @@ from numpy.typing import ArrayLike
 
 from ..errors import IdentificationError, OptionError, SingularCovarianceError
 from . import cva
-from .aic import log_det_table, n_params, n_range, order_fit
+from .aic import OrderFit, log_det_table, n_params, n_range, order_fit
 from .linalg import single_blas_thread
 from .model import Identification
 from .options import SearchOptions, SearchRow
+from .windows import SPREAD_LIMIT
 
 if TYPE_CHECKING:
     from .episodes import EpisodeArrays
 
 Table = list[SearchRow]
+
+
+class _HorizonFailed(Exception):
+    """A covariance is singular at horizon ``l``: the search must end below it (private)."""
+
+    def __init__(self, l: int, k: int, problem: str, windows: cva.WindowSet | None) -> None:
+        super().__init__(problem)
+        self.l, self.k, self.problem, self.windows = l, k, problem, windows
 
 
 def _need(l: int, k: int, m: int, q: int) -> int:
@@ -64,8 +73,12 @@ class _Engine:
                     self.wset(lw), self.layout, l, self.opts.k_of(l),
                     project=self.opts.future_inputs == "project" and self.m > 0)
             except SingularCovarianceError as err:
-                raise self.fail(f"{err} on the windows valid at l={lw}") from err
+                raise self.horizon_failed(l, lw, err) from err
         return self.fits[key]
+
+    def horizon_failed(self, l: int, lw: int, err: SingularCovarianceError) -> _HorizonFailed:
+        ws = self.wset(lw) if self.stats.n_windows(lw, self.opts.k_of(lw)) else None
+        return _HorizonFailed(l, self.opts.k_of(l), f"{err} on the windows valid at l={lw}", ws)
 
     def table(self, l: int, lw: int) -> Table:
         """Rows of every allowed n for model l on the windows valid at lw."""
@@ -79,7 +92,7 @@ class _Engine:
             try:
                 found, bad = log_det_table(cf, ns, self.m, self.q)
             except SingularCovarianceError as err:
-                raise self.fail(f"{err} on the windows valid at l={lw}") from err
+                raise self.horizon_failed(l, lw, err) from err
             if bad is not None:
                 self.notes.append(f"n >= {bad} left out at l={l} on the windows valid at "
                                   f"l={lw}: mu_{bad}(t) is collinear with u(t) and the "
@@ -117,7 +130,8 @@ def _check_data(e: _Engine, lags: list[int]) -> list[int]:
     var = np.diag(ws.cov)
     for names, idx, kind in ((e.names_y, e.layout.y_now(), "feature"),
                              (e.names_u, e.layout.u_now(), "input")):
-        for name, i in zip(names, idx, strict=True):
+        for channel, (name, i) in enumerate(zip(names, idx, strict=True)):
+            _check_scale(e, kind, name, channel + (e.m if kind == "feature" else 0), var[i])
             if var[i] <= (1e-10 * abs(ws.mean[i])) ** 2:
                 raise e.fail(f"{kind} {name} is constant over the usable windows")
         _check_collinear(e, names, idx, ws, "inputs" if kind == "input" else "features")
@@ -131,6 +145,27 @@ def _check_data(e: _Engine, lags: list[int]) -> list[int]:
             break
         usable.append(l)
     return usable
+
+
+def _check_scale(e: _Engine, kind: str, name: str, channel: int, var: float) -> None:
+    """A channel whose spread overflows or underflows float64 moments is an error, not a model.
+
+    CVA is scale-free in exact arithmetic (the canonical correlations do not
+    change when a channel is rescaled); in float64 the covariances hold
+    squares of the spread, so spreads outside ``[1/SPREAD_LIMIT,
+    SPREAD_LIMIT]`` cannot be computed with (docs/contract.md, section 1).
+    """
+    low, high = float(e.stats.low[channel]), float(e.stats.high[channel])
+    with np.errstate(over="ignore", invalid="ignore"):
+        spread = high - low
+    if not np.isfinite(var) or not spread <= SPREAD_LIMIT:
+        raise e.fail(f"{kind} {name} spans {low:.3g} to {high:.3g}: too large for float64 "
+                     f"moments (squares overflow; a spread up to {SPREAD_LIMIT:.0e} is "
+                     "supported): rescale it, e.g. change its units")
+    if 0.0 < spread < 1.0 / SPREAD_LIMIT:
+        raise e.fail(f"{kind} {name} varies by only {spread:.3g}: too little for float64 "
+                     f"moments (squares underflow; a spread of at least {1 / SPREAD_LIMIT:.0e} "
+                     "is needed): rescale it, e.g. change its units")
 
 
 def _check_collinear(e: _Engine, names: list[str], idx: list[int], ws: cva.WindowSet,
@@ -208,33 +243,32 @@ def run_search(stats: cva.WindowStats, opts: SearchOptions, agent: str,
         raise e.fail(f"n={opts.n} exceeds min(l(m+q), kq) = {e.top(lags[-1])} for l={lags[-1]}")
     if opts.n is not None:
         lags = [x for x in lags if e.top(x) >= opts.n]
-    if opts.procedure == "paper" and opts.l_rule == "cv-1se":
-        from .crossval import cv_select
-
-        if episodes is None:
-            raise OptionError("l_rule", opts.l_rule, "a rule other than cv-1se",
-                              "l_rule cv-1se needs the statistics episode by episode "
-                              "(cvatool.ident.episodes)")
-        l_sel, n_sel, why = cv_select(episodes, agent, opts, lags,
-                                      lambda lag: _best(e.table(lag, lag)))
-    else:
-        l_sel, n_sel, why = _aic(e, lags) if opts.procedure == "aic" else _paper(e, lags)
+    left_out: list[SearchRow] = []
+    while True:  # a horizon whose covariance is singular ends the search below it
+        e.recorded, e.notes = [], []
+        try:
+            l_sel, n_sel, why, fit, row, cf, searched = _select(e, lags, episodes, agent)
+            break
+        except _HorizonFailed as failed:
+            lags = [x for x in lags if x < failed.l]
+            if not lags:
+                raise e.fail(failed.problem) from failed
+            ws = failed.windows
+            note = (f"l >= {failed.l} left out: {failed.problem}; the search ends at "
+                    f"l={lags[-1]}")
+            left_out.append(SearchRow(failed.l, failed.k, 1, float("nan"), float("nan"),
+                                     None if ws is None else ws.count,
+                                     None if ws is None else ws.label, note=note))
     notes += why
     notes += e.notes
-    final = e.table(l_sel, l_sel)  # refit on all windows valid at the chosen l
-    row = next((r for r in final if r.n == n_sel), None)
-    if row is None:
-        raise e.fail(f"the selected n={n_sel} is not computable on all windows valid at l={l_sel}")
-    cf = e.canonical(l_sel, l_sel)
-    try:
-        fit = order_fit(cf, n_sel, e.m, e.q)
-    except SingularCovarianceError as err:
-        raise e.fail(f"{err} on the windows valid at l={l_sel}") from err
+    notes += [r.note for r in left_out if r.note is not None]
     rows: list[SearchRow] = []
     for key in e.recorded:
         for r in e.tables[key]:
             rows.append(SearchRow(r.l, r.k, r.n, r.log_det_R, r.aic, r.n_windows, r.windows,
                                   key == (l_sel, l_sel) and r.n == n_sel))
+    at = sum(len(e.tables[key]) for key in e.recorded[:searched])
+    rows[at:at] = left_out[::-1]  # the horizons left out after the search, before the refit
     ws = cf.windows
     ui, yi = e.layout.u_now(), e.layout.y_now()
     k_sel = opts.k_of(l_sel)
@@ -248,6 +282,43 @@ def run_search(stats: cva.WindowStats, opts: SearchOptions, agent: str,
         input_mean=ws.mean[ui].copy(), output_mean=ws.mean[yi].copy(),
         output_variance=np.diag(ws.cov)[yi].copy(), skipped_windows=int(skipped),
         search=tuple(rows), options=opts, notes=tuple(notes))
+
+
+def _select(e: _Engine, lags: list[int], episodes: EpisodeArrays | None,
+            agent: str) -> tuple[int, int, list[str], OrderFit, SearchRow, cva.CanonicalFit, int]:
+    """The procedure's (l, n) on ``lags`` and its refit on all windows valid at that l.
+
+    The last value is the number of tables the search itself recorded (the
+    refit's table follows them in ``e.recorded`` when it is a new one).
+
+    Raises
+    ------
+    _HorizonFailed
+        A covariance the search needed is singular at some horizon.
+    """
+    opts = e.opts
+    if opts.procedure == "paper" and opts.l_rule == "cv-1se":
+        from .crossval import cv_select
+
+        if episodes is None:
+            raise OptionError("l_rule", opts.l_rule, "a rule other than cv-1se",
+                              "l_rule cv-1se needs the statistics episode by episode "
+                              "(cvatool.ident.episodes)")
+        l_sel, n_sel, why = cv_select(episodes, agent, opts, lags,
+                                      lambda lag: _best(e.table(lag, lag)))
+    else:
+        l_sel, n_sel, why = _aic(e, lags) if opts.procedure == "aic" else _paper(e, lags)
+    searched = len(e.recorded)
+    final = e.table(l_sel, l_sel)  # refit on all windows valid at the chosen l
+    row = next((r for r in final if r.n == n_sel), None)
+    if row is None:
+        raise e.fail(f"the selected n={n_sel} is not computable on all windows valid at l={l_sel}")
+    cf = e.canonical(l_sel, l_sel)
+    try:
+        fit = order_fit(cf, n_sel, e.m, e.q)
+    except SingularCovarianceError as err:
+        raise e.horizon_failed(l_sel, l_sel, err) from err
+    return l_sel, n_sel, why, fit, row, cf, searched
 
 
 def identify(u: ArrayLike, y: ArrayLike, episode: ArrayLike | None = None,

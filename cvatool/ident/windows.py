@@ -13,6 +13,11 @@ Array = NDArray[np.float64]
 Columns = Mapping[str, NDArray[Any]]
 """One chunk of rows: column name -> array (T,), every column of the same length."""
 
+SPREAD_LIMIT = 1e140
+"""Largest spread (max - min) of a channel, and the inverse of the smallest, that cvatool
+computes with: the covariances hold squares of these spreads, and sums of them over the
+windows, which must neither overflow nor underflow float64 (about 1e+-308)."""
+
 
 @dataclass(frozen=True)
 class WindowSet:
@@ -57,6 +62,10 @@ class WindowStats:
     episode_counts : ndarray of int64, shape (L+1, K+1)
         Windows per class when only episodes, not finiteness, are considered
         (to report windows skipped because of missing values).
+    low, high : ndarray, shape (m+q,)
+        Smallest and largest finite value of each channel over the rows given
+        (``+inf``/``-inf`` for a channel never finite): the search checks
+        that each channel's spread fits float64 moments (:data:`SPREAD_LIMIT`).
     """
 
     l_max: int
@@ -69,6 +78,17 @@ class WindowStats:
     cross: Array
     episode_counts: NDArray[np.int64]
     _cache: dict[tuple[int, int], WindowSet] = field(default_factory=dict, repr=False)
+    low: Array = field(default_factory=lambda: np.zeros(0))
+    high: Array = field(default_factory=lambda: np.zeros(0))
+
+    def __post_init__(self) -> None:
+        if self.low.shape != (self.d,):
+            self.low, self.high = np.full(self.d, np.inf), np.full(self.d, -np.inf)
+
+    def see_range(self, low: Array, high: Array) -> None:
+        """Widen the channels' value range by a block's ``low`` and ``high``."""
+        np.minimum(self.low, low, out=self.low)
+        np.maximum(self.high, high, out=self.high)
 
     @property
     def d(self) -> int:
@@ -102,7 +122,8 @@ class WindowStats:
         cross = (self.cross + outer + np.swapaxes(outer, -1, -2)
                  + n[..., None] * np.outer(delta, delta))
         return WindowStats(self.l_max, self.k_max, self.m, self.q, new.copy(), self.counts.copy(),
-                           sums, cross, self.episode_counts.copy())
+                           sums, cross, self.episode_counts.copy(), low=self.low.copy(),
+                           high=self.high.copy())
 
     def merge(self, other: WindowStats) -> WindowStats:
         """Combine the statistics of two disjoint sets of windows (e.g. row ranges).
@@ -120,6 +141,7 @@ class WindowStats:
             self.l_max, self.k_max, self.m, self.q, self.shift.copy(),
             self.counts + other.counts, self.sums + other.sums, self.cross + other.cross,
             self.episode_counts + other.episode_counts,
+            low=np.minimum(self.low, other.low), high=np.maximum(self.high, other.high),
         )
 
     def n_windows(self, l: int, k: int) -> int:
@@ -143,10 +165,11 @@ class WindowStats:
             n = self.n_windows(l, k)
             if n == 0:
                 raise ValueError(f"no window is valid for l={l}, k={k}")
-            s1 = self.sums[l:, k:].sum(axis=(0, 1))
-            s2 = self.cross[l:, k:].sum(axis=(0, 1))
-            mean_shifted = s1 / n
-            cov = s2 / n - np.outer(mean_shifted, mean_shifted)
+            with np.errstate(over="ignore", invalid="ignore"):  # checked by the search
+                s1 = self.sums[l:, k:].sum(axis=(0, 1))
+                s2 = self.cross[l:, k:].sum(axis=(0, 1))
+                mean_shifted = s1 / n
+                cov = s2 / n - np.outer(mean_shifted, mean_shifted)
             cov = 0.5 * (cov + cov.T)
             mean = mean_shifted + np.tile(self.shift, self.l_max + self.k_max)
             self._cache[key] = WindowSet(f"valid@l={l}", n, mean, cov)

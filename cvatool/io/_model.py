@@ -50,7 +50,7 @@ def model_to_dict(model: Identification) -> dict[str, Any]:
         "estimator": {"matrix": model.estimator, "past_mean": model.past_mean,
                       "layout": LAYOUT},
         "canonical_correlations": model.canonical_correlations,
-        "search": [dataclasses.asdict(r) for r in model.search],
+        "search": [_row_dict(r) for r in model.search],
         "log_det_R": model.log_det_R, "aic": model.aic,
         "input_mean": model.input_mean, "output_mean": model.output_mean,
         "output_variance": model.output_variance, "windows": model.windows,
@@ -72,6 +72,14 @@ def _arr(v: Any, shape: tuple[int, ...]) -> np.ndarray | None:
     return a if a.shape == shape else None
 
 
+def _row_dict(r: SearchRow) -> dict[str, Any]:
+    """A search row as JSON; ``note`` only where there is one."""
+    d = dataclasses.asdict(r)
+    if d["note"] is None:
+        del d["note"]
+    return d
+
+
 def _num(v: Any) -> float:
     return math.nan if v is None else float(v)
 
@@ -82,7 +90,8 @@ def _row(r: Mapping[str, Any]) -> SearchRow:
                      log_det_R=_num(r["log_det_R"]), aic=_num(r["aic"]),
                      n_windows=None if count is None else int(count),
                      windows=None if label is None else str(label),
-                     selected=bool(r.get("selected", False)))
+                     selected=bool(r.get("selected", False)),
+                     note=None if r.get("note") is None else str(r["note"]))
 
 
 def _rows(source: str, rows: Any) -> tuple[SearchRow, ...]:

@@ -86,9 +86,18 @@ def expand_paths(args: Sequence[str]) -> list[str]:
     return out
 
 
-def _ignore_sigint() -> None:
-    """Worker initializer: Ctrl-C is the parent's to handle (workers finish their item)."""
+_SIGNALS = {signal.SIGINT, signal.SIGTERM}
+
+
+def _worker_signals() -> None:
+    """Worker initializer: Ctrl-C is the parent's to handle (workers finish their item).
+
+    SIGTERM gets its default action back (the parent's handler raises), and
+    the signals the parent blocked while it started the pool are unblocked.
+    """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, _SIGNALS)
 
 
 def _guarded(func: Callable[[str], T], item: str) -> Outcome[T]:
@@ -163,19 +172,28 @@ def run_ordered(
         return
     # On Ctrl-C the parent cancels what has not started and waits for the items
     # in progress, whose outputs are written atomically: nothing partial is left.
+    # While the workers are forked, SIGINT and SIGTERM are blocked: a worker must
+    # not run the parent's handler before its initializer, and the parent gets a
+    # signal that came meanwhile when they are unblocked, inside the try.
     from concurrent.futures import Future, ProcessPoolExecutor
 
-    pool = ProcessPoolExecutor(max_workers=min(jobs, total), initializer=_ignore_sigint)
+    pool: ProcessPoolExecutor | None = None
     try:
-        futures: list[Future[Outcome[T]]] = []
-        for item in items:
-            fut = pool.submit(_guarded, func, item)
-            fut.add_done_callback(tick)
-            futures.append(fut)
+        blocked = signal.pthread_sigmask(signal.SIG_BLOCK, _SIGNALS)
+        try:
+            pool = ProcessPoolExecutor(max_workers=min(jobs, total), initializer=_worker_signals)
+            futures: list[Future[Outcome[T]]] = []
+            for item in items:
+                fut = pool.submit(_guarded, func, item)
+                fut.add_done_callback(tick)
+                futures.append(fut)
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
         for fut in futures:
             yield fut.result()
     except BaseException:
-        pool.shutdown(wait=True, cancel_futures=True)
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
         raise
     else:
         pool.shutdown(wait=True)
