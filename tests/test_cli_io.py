@@ -152,7 +152,7 @@ BAD: dict[str, tuple[Callable[[Path, Callable[..., Log]], Path], str | Callable[
     ),
     "missing_done": (
         lambda d, m: _parquet(d / "m.parquet", pa.table({"u.v": [1.0, 2.0], "done": [True, None]})),
-        "column 'done' has missing values",
+        "column 'done' has missing values (row 1)",
     ),
     "empty_log": (
         lambda d, m: _parquet(d / "z.parquet", pa.table({"u.v": pa.array([], pa.float64())})),

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import io as stdio
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -107,34 +108,55 @@ def test_metadata_must_be_strings(tmp_path: Path) -> None:
         io.write_log(log, tmp_path / "x.parquet")
 
 
+def _unchecked(tmp_path: Path, table: pa.Table, suffix: str) -> Path:
+    """``table`` as a Parquet or MCAP file written without cvatool's checks."""
+    pq.write_table(table, tmp_path / "x.parquet")
+    if suffix == ".parquet":
+        return tmp_path / "x.parquet"
+    # write_log would refuse it, so build the MCAP from an unchecked table
+    from cvatool.io import mcap
+
+    with open(tmp_path / "x.mcap", "wb") as f:
+        mcap.write(Log(table=table.to_pandas()), f)
+    return tmp_path / "x.mcap"
+
+
 @pytest.mark.parametrize("suffix", [".parquet", ".mcap"])
 def test_timestamps_are_checked_across_chunks(tmp_path: Path, suffix: str) -> None:
-    # episode 0 comes back after episode 1 with an older timestamp: row 4, in the third chunk
-    table = pa.table(
-        {
-            "timestamp": [10, 20, 5, 6, 15, 30],
-            "episode": [0, 0, 1, 1, 0, 0],
-            "u.v": [0.0] * 6,
-        }
-    )
-    pq.write_table(table, tmp_path / "x.parquet")
-    path = tmp_path / "x.parquet"
-    if suffix == ".mcap":
-        # write_log would refuse it, so build the MCAP from an unchecked table
-        from cvatool.io import mcap
-
-        with open(tmp_path / "x.mcap", "wb") as f:
-            mcap.write(Log(table=table.to_pandas()), f)
-        path = tmp_path / "x.mcap"
-    chunks = io.iter_chunks(path, chunk_rows=2)
+    # row 4 (third chunk) repeats the timestamp of row 3 (second chunk) in episode 1
+    table = pa.table({"timestamp": [10, 20, 30, 40, 40, 50], "episode": [0, 0, 0, 1, 1, 1],
+                      "u.v": [0.0] * 6})
+    chunks = io.iter_chunks(_unchecked(tmp_path, table, suffix), chunk_rows=2)
     assert len(next(chunks)) == 2 and len(next(chunks)) == 2
     with pytest.raises(
-        LogError, match=r"timestamps not strictly increasing in episode 0 \(row 4\)"
+        LogError, match=r"timestamps not strictly increasing in episode 1 \(row 4\)"
     ):
         next(chunks)
-    ok = table.set_column(0, "timestamp", pa.array([10, 20, 5, 6, 25, 30]))
+    ok = table.set_column(0, "timestamp", pa.array([10, 20, 30, 40, 50, 60]))
     pq.write_table(ok, tmp_path / "ok.parquet")
     assert len(io.read_log(tmp_path / "ok.parquet").table) == 6
+
+
+@pytest.mark.parametrize("suffix", [".parquet", ".mcap"])
+@pytest.mark.parametrize(("episodes", "problem"), [
+    ([0, 0, 1, 1, 0, 0], "episode 0 appears again at row 4, after episode 1: each episode must "
+                         "be one block of consecutive rows"),
+    ([0, 1, 0, 1, 0, 1], "episode 0 appears again at row 2, after episode 1: the episodes "
+                         "alternate every row"),
+])
+def test_episodes_must_be_blocks_of_rows(tmp_path: Path, suffix: str, episodes: list[int],
+                                         problem: str) -> None:
+    table = pa.table({"timestamp": [10, 20, 30, 40, 50, 60], "episode": episodes,
+                      "u.v": [0.0] * 6})
+    path = _unchecked(tmp_path, table, suffix)
+    with pytest.raises(LogError, match=re.escape(problem)):
+        io.read_log(path)
+    # across chunks too, and on the way out
+    with pytest.raises(LogError, match=re.escape(problem)):
+        list(io.iter_chunks(path, chunk_rows=1))
+    with pytest.raises(LogError, match=re.escape(problem)):
+        io.write_log(Log(table=table.to_pandas()), tmp_path / "out.parquet")
+    assert not (tmp_path / "out.parquet").exists()
 
 
 def _foreign_mcap(messages: dict[str, list[tuple[int, dict[str, object]]]]) -> bytes:

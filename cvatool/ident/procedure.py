@@ -123,6 +123,10 @@ def _check_data(e: _Engine, lags: list[int]) -> list[int]:
     """Degenerate-data checks on the windows valid at l = min(lags); the usable lags."""
     st, opts, m, q = e.stats, e.opts, e.m, e.q
     l0 = lags[0]
+    for names, offset, kind in ((e.names_u, 0, "input"), (e.names_y, m, "feature")):
+        for j, name in enumerate(names):
+            if not np.isfinite(st.low[offset + j]):
+                raise e.fail(f"{kind} {name} is never finite (every value is NaN or missing)")
     if st.n_windows(l0, opts.k_of(l0)) == 0:
         raise e.fail("agent never observed in a complete window "
                      f"(no {l0 + opts.k_of(l0)} consecutive finite rows in one episode)")

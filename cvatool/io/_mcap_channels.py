@@ -19,6 +19,7 @@ from mcap.opcode import Opcode
 from ..errors import LogError
 from ._mcap_json import ChannelDecoder, Topic
 from ._mcap_records import parse_channel, parse_metadata, parse_schema
+from ._validate import check_contract
 from .mcap import LAYOUT_NAME, META_NAME, topic_prefix
 
 FOXGLOVE = "foxglove."
@@ -105,6 +106,7 @@ class Registry:
     def take_metadata(self, name: str, data: dict[str, str]) -> None:
         """Take a Metadata record (cvatool's two; others are ignored)."""
         if name == META_NAME:
+            check_contract(self.path, data)
             self.metadata.update(data)
         elif name == LAYOUT_NAME:
             try:

@@ -300,7 +300,7 @@ class McapLogReader:
         """
         checker = RowChecker(self.path)
         for batch in self.batches(chunk_rows):
-            batch = conform_arrow(self.path, batch)
+            batch = conform_arrow(self.path, batch, checker.rows)
             checker.check(batch)
             yield batch
         checker.finish()

@@ -30,7 +30,10 @@ from ..errors import ModelError, OptionError
 from ..ident.model import LAYOUT, Identification, Model
 from ..ident.options import SearchOptions, SearchRow
 from ._atomic import write_json_atomic
+from ._detect import format_of
 from ._json import json_safe
+
+LOG_KINDS = {"parquet": "Parquet", "mcap": "MCAP"}
 
 REQUIRED = ("contract", "agent", "inputs", "outputs", "m", "p", "l", "k", "n", "n_over_p",
             "n_samples", "theta", "noise_covariance", "estimator", "canonical_correlations",
@@ -205,12 +208,21 @@ def read_model(path: str | Path) -> Model:
     if p.is_dir():
         raise ModelError(p, "is a folder, not a model file")
     try:
-        raw = p.read_bytes()
+        with open(p, "rb") as f:
+            kind = format_of(f.read(8))
+            if kind is not None:  # say what it is rather than decode a log as text
+                raise ModelError(p, f"is a {LOG_KINDS[kind]} log, not a model file (a model "
+                                    "file is the JSON document that identification writes)")
+            f.seek(0)
+            raw = f.read()
     except OSError as err:
         raise ModelError(p, f"cannot read: {err.strerror or err}") from err
     try:
         doc = json.loads(raw)
-    except (UnicodeDecodeError, json.JSONDecodeError) as err:
+    except UnicodeDecodeError:
+        raise ModelError(p, "not a model file (not text: a model file is the JSON document "
+                            "that identification writes)") from None
+    except json.JSONDecodeError as err:
         raise ModelError(p, f"not JSON: {err}") from err
     return model_from_dict(doc, str(p), file=str(p), sha256=hashlib.sha256(raw).hexdigest())
 

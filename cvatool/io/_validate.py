@@ -20,7 +20,14 @@ from typing import TYPE_CHECKING, Any, TypeVar
 import numpy as np
 import pyarrow as pa
 
-from ..contract import FLAG_COLUMNS, INPUT_RE, OUTPUT_RE, SPECIAL_COLUMNS, TRUTH_RE
+from ..contract import (
+    CONTRACT_VERSION,
+    FLAG_COLUMNS,
+    INPUT_RE,
+    OUTPUT_RE,
+    SPECIAL_COLUMNS,
+    TRUTH_RE,
+)
 from ..errors import LogError
 from ._batches import to_numpy
 
@@ -31,6 +38,25 @@ ArrowData = TypeVar("ArrowData", pa.RecordBatch, pa.Table)
 
 INTEGER_COLUMNS = ("timestamp", "episode")
 INT64_MAX = np.iinfo(np.int64).max
+EXACT_INTEGER = 2**53
+"""Integers up to this magnitude convert to float64 exactly; larger ones in a data column are
+refused (docs/contract.md, section 1: integer and float32 data columns are read as float64)."""
+CONTRACT_KEY = "cvatool.contract"
+
+
+def check_contract(path: str, metadata: dict[str, str]) -> None:
+    """Refuse a log whose ``cvatool.contract`` names a version this cvatool does not read.
+
+    A log without the key (a user's own file) is read as contract 1.
+    """
+    version = metadata.get(CONTRACT_KEY)
+    if version is not None and version != CONTRACT_VERSION:
+        raise LogError(path, f"contract version {version!r} is not supported (this cvatool "
+                             f"reads contract {CONTRACT_VERSION!r}; a newer cvatool may)")
+
+
+def _first(mask: np.ndarray) -> int:
+    return int(np.flatnonzero(mask)[0])
 
 
 def is_data_column(name: str) -> bool:
@@ -70,11 +96,12 @@ def check_names(path: str, names: Sequence[str]) -> None:
         raise LogError(path, "no u.<name> or y.<agent>.<name> columns")
 
 
-def _integer(path: str, name: str, s: pd.Series) -> np.ndarray:
+def _integer(path: str, name: str, s: pd.Series, offset: int = 0) -> np.ndarray:
     import pandas as pd
 
     if s.hasnans:
-        raise LogError(path, f"column {name!r} has missing values")
+        row = offset + _first(s.isna().to_numpy())
+        raise LogError(path, f"column {name!r} has missing values (row {row})")
     if pd.api.types.is_datetime64_any_dtype(s.dtype):  # ns since the epoch (UTC)
         return np.asarray(pd.DatetimeIndex(s).as_unit("ns").asi8, dtype=np.int64)
     if pd.api.types.is_integer_dtype(s.dtype) and not pd.api.types.is_bool_dtype(s.dtype):
@@ -84,25 +111,55 @@ def _integer(path: str, name: str, s: pd.Series) -> np.ndarray:
     raise LogError(path, f"column {name!r} is not integer ({s.dtype})")
 
 
-def _number(path: str, name: str, s: pd.Series) -> np.ndarray:
+def _number(path: str, name: str, s: pd.Series, offset: int = 0) -> np.ndarray:
     import pandas as pd
 
-    if pd.api.types.is_numeric_dtype(s.dtype) and not pd.api.types.is_complex_dtype(s.dtype):
+    if (pd.api.types.is_numeric_dtype(s.dtype) and not pd.api.types.is_complex_dtype(s.dtype)
+            and not pd.api.types.is_bool_dtype(s.dtype)):
+        if pd.api.types.is_integer_dtype(s.dtype):
+            _check_exact(path, name, s.to_numpy(dtype=np.float64, na_value=0.0)
+                         if s.hasnans else s.to_numpy(), offset)
         return s.to_numpy(dtype=np.float64, na_value=np.nan)
     raise LogError(path, f"column {name!r} is not numeric ({s.dtype})")
 
 
-def _flag(path: str, name: str, s: pd.Series) -> np.ndarray:
+def _check_exact(path: str, name: str, values: np.ndarray, offset: int) -> None:
+    """Integers beyond 2**53 in a data column would be rounded by float64: refuse them."""
+    if values.dtype.kind in "iu":
+        big = (values > EXACT_INTEGER) | (values < -EXACT_INTEGER)
+    else:
+        with np.errstate(invalid="ignore"):
+            big = np.abs(values) > EXACT_INTEGER
+    if big.any():
+        row = _first(big)
+        raise LogError(path, f"column {name!r} holds the integer {int(values[row])} (row "
+                             f"{offset + row}), beyond 2**53: float64 cannot hold it exactly")
+
+
+def _flag(path: str, name: str, s: pd.Series, offset: int = 0) -> np.ndarray:
     import pandas as pd
 
     if s.hasnans:
-        raise LogError(path, f"column {name!r} has missing values")
+        row = offset + _first(s.isna().to_numpy())
+        raise LogError(path, f"column {name!r} has missing values (row {row})")
     if pd.api.types.is_bool_dtype(s.dtype):
         return s.to_numpy(dtype=bool)
-    raise LogError(path, f"column {name!r} is not bool ({s.dtype})")
+    where = _not_flag(s.to_numpy(), offset)
+    raise LogError(path, f"column {name!r} is not bool ({s.dtype}{where})")
 
 
-def conform(path: str, table: pd.DataFrame) -> pd.DataFrame:
+def _not_flag(values: np.ndarray, offset: int) -> str:
+    """``"; row 3 holds 0.5"`` for the first value that is neither 0 nor 1 (if numeric)."""
+    if values.dtype.kind not in "iuf":
+        return ""
+    bad = (values != 0) & (values != 1)
+    if not bad.any():
+        return ""
+    row = _first(bad)
+    return f"; row {offset + row} holds {values[row]!r}"
+
+
+def conform(path: str, table: pd.DataFrame, first_row: int = 0) -> pd.DataFrame:
     """Return ``table`` with the contract's dtypes and an ``episode`` column.
 
     ``timestamp`` and ``episode`` become int64, ``u.*``, ``y.*.*`` and
@@ -111,10 +168,14 @@ def conform(path: str, table: pd.DataFrame) -> pd.DataFrame:
     ``episode`` is added (all 0) after ``timestamp``, or first.  The index is
     reset to 0..n-1.
 
+    ``first_row`` is the row number of the table's first row in the log (for
+    messages that name a row).
+
     Raises
     ------
     LogError
-        A column of the wrong kind, or missing values in ``timestamp``,
+        A column of the wrong kind (a bool data column included), integers
+        beyond 2**53 in a data column, or missing values in ``timestamp``,
         ``episode`` or ``done``.
     """
     import pandas as pd
@@ -127,11 +188,11 @@ def conform(path: str, table: pd.DataFrame) -> pd.DataFrame:
         s = table[name]
         try:
             if name in INTEGER_COLUMNS:
-                columns[name] = _integer(path, name, s)
+                columns[name] = _integer(path, name, s, first_row)
             elif name in FLAG_COLUMNS:
-                columns[name] = _flag(path, name, s)
+                columns[name] = _flag(path, name, s, first_row)
             else:
-                columns[name] = _number(path, name, s)
+                columns[name] = _number(path, name, s, first_row)
         except (TypeError, ValueError, OverflowError) as err:
             if isinstance(err, LogError):
                 raise
@@ -163,18 +224,21 @@ def int64_array(values: np.ndarray) -> pa.Array:
     return pa.Array.from_buffers(pa.int64(), len(data), [None, pa.py_buffer(data)])
 
 
-def _has_nan(col: pa.Array | pa.ChunkedArray) -> bool:
-    """Missing values: nulls, or NaN in a floating-point column."""
-    if col.null_count:
-        return True
-    if pa.types.is_floating(col.type):
-        return bool(np.isnan(np.asarray(to_numpy(col), dtype=np.float64)).any())
-    return False
+def _missing_row(col: pa.Array | pa.ChunkedArray) -> int | None:
+    """The first missing value (a null, or NaN in a floating-point column), or None."""
+    if not col.null_count and not pa.types.is_floating(col.type):
+        return None
+    values = to_numpy(col)
+    if values.dtype.kind != "f":
+        values = np.asarray(values, dtype=np.float64)
+    missing = np.isnan(values)
+    return _first(missing) if missing.any() else None
 
 
-def _arrow_integer(path: str, name: str, col: Any) -> Any:
-    if _has_nan(col):
-        raise LogError(path, f"column {name!r} has missing values")
+def _arrow_integer(path: str, name: str, col: Any, offset: int = 0) -> Any:
+    row = _missing_row(col)
+    if row is not None:
+        raise LogError(path, f"column {name!r} has missing values (row {offset + row})")
     t = col.type
     if pa.types.is_timestamp(t):  # ns since the epoch (UTC)
         return col.cast(pa.timestamp("ns", t.tz)).cast(pa.int64())
@@ -185,32 +249,40 @@ def _arrow_integer(path: str, name: str, col: Any) -> Any:
     raise LogError(path, f"column {name!r} is not integer ({type_name(t)})")
 
 
-def _arrow_number(path: str, name: str, col: Any) -> Any:
+def _arrow_number(path: str, name: str, col: Any, offset: int = 0) -> Any:
     t = col.type
     if pa.types.is_null(t):  # a column never observed
         return pa.nulls(len(col), pa.float64())
     if t == pa.float64():  # already the contract's type (casting would load pyarrow.compute)
         return col
-    if pa.types.is_integer(t) or pa.types.is_floating(t) or pa.types.is_boolean(t):
+    if pa.types.is_integer(t):  # exact up to 2**53 (docs/contract.md, section 1)
+        _check_exact(path, name, to_numpy(col), offset)
+        return col.cast(pa.float64(), safe=False)
+    if pa.types.is_floating(t):  # float16/float32 widen exactly
         return col.cast(pa.float64(), safe=False)
     raise LogError(path, f"column {name!r} is not numeric ({type_name(t)})")
 
 
-def _arrow_flag(path: str, name: str, col: Any) -> Any:
-    if _has_nan(col):
-        raise LogError(path, f"column {name!r} has missing values")
+def _arrow_flag(path: str, name: str, col: Any, offset: int = 0) -> Any:
+    row = _missing_row(col)
+    if row is not None:
+        raise LogError(path, f"column {name!r} has missing values (row {offset + row})")
     if pa.types.is_boolean(col.type):
         return col
-    raise LogError(path, f"column {name!r} is not bool ({type_name(col.type)})")
+    where = _not_flag(to_numpy(col), offset) if pa.types.is_integer(col.type) or \
+        pa.types.is_floating(col.type) else ""
+    raise LogError(path, f"column {name!r} is not bool ({type_name(col.type)}{where})")
 
 
-def conform_arrow(path: str, data: ArrowData) -> ArrowData:
+def conform_arrow(path: str, data: ArrowData, first_row: int = 0) -> ArrowData:
     """Return a batch (or table) with the contract's types and an ``episode`` column.
 
     The Arrow form of :func:`conform`: ``timestamp`` and ``episode`` become
     int64, ``u.*``, ``y.*.*``, ``reward`` and ``truth.*`` float64 (a null
     stays a null: not observed, like NaN), ``done`` and ``truncated`` bool.
     A missing ``episode`` is added (all 0) after ``timestamp``, or first.
+
+    ``first_row`` is the row number of the batch's first row in the log.
 
     Raises
     ------
@@ -228,11 +300,11 @@ def conform_arrow(path: str, data: ArrowData) -> ArrowData:
         col = data.column(i)
         try:
             if name in INTEGER_COLUMNS:
-                col = _arrow_integer(path, name, col)
+                col = _arrow_integer(path, name, col, first_row)
             elif name in FLAG_COLUMNS:
-                col = _arrow_flag(path, name, col)
+                col = _arrow_flag(path, name, col, first_row)
             else:
-                col = _arrow_number(path, name, col)
+                col = _arrow_number(path, name, col, first_row)
         except pa.ArrowException as err:
             raise LogError(path, f"column {name!r} cannot be converted ({type_name(col.type)})"
                            ) from err
@@ -266,6 +338,9 @@ def _rows(chunk: Any) -> int:
 class RowChecker:
     """Check, chunk by chunk, that timestamps increase strictly within each episode.
 
+    Each episode must also be one block of consecutive rows: an episode that
+    comes back after another one started is refused, naming the row.
+
     Parameters
     ----------
     path : str
@@ -276,6 +351,9 @@ class RowChecker:
         self.path = path
         self.rows = 0
         self._last: dict[int, int] = {}
+        self._episodes: set[int] = set()
+        self._current: int | None = None
+        self._run = self._longest_run = 0
 
     def check(self, chunk: pa.RecordBatch | pa.Table | pd.DataFrame) -> None:
         """Check the next chunk (already conformed); raise LogError on a violation.
@@ -300,6 +378,8 @@ class RowChecker:
                 if bad.size:
                     row = self.rows + int(bad[0])
                     raise LogError(self.path, f"column '{name}' has an infinite value (row {row})")
+        if "episode" in names and rows:
+            self._check_blocks(_values(chunk, "episode"))
         if "timestamp" in names and rows:
             episode = _values(chunk, "episode")
             stamp = _values(chunk, "timestamp")
@@ -319,6 +399,25 @@ class RowChecker:
                     self._fail(key, int(order[s]))
                 self._last[key] = int(ts[e])
         self.rows += rows
+
+    def _check_blocks(self, episode: np.ndarray) -> None:
+        """Episodes are contiguous blocks: one that comes back after another is refused."""
+        starts = np.flatnonzero(np.r_[True, episode[1:] != episode[:-1]])
+        lengths = np.diff(np.r_[starts, len(episode)])
+        for start, length in zip(starts.tolist(), lengths.tolist(), strict=True):
+            value = int(episode[start])
+            if value == self._current:  # the episode goes on from the previous chunk
+                self._run += length
+            elif value in self._episodes:
+                hint = ("the episodes alternate every row" if self._longest_run <= 1
+                        else "each episode must be one block of consecutive rows")
+                raise LogError(self.path, f"episode {value} appears again at row "
+                                          f"{self.rows + start}, after episode {self._current}: "
+                                          f"{hint}")
+            else:
+                self._episodes.add(value)
+                self._current, self._run = value, length
+            self._longest_run = max(self._longest_run, self._run)
 
     def _fail(self, episode: int, row: int) -> None:
         raise LogError(

@@ -17,7 +17,7 @@ import pyarrow.parquet as pq
 from ..contract import CONTRACT_VERSION, FLAG_COLUMNS, INPUT_RE, OUTPUT_RE, TRUTH_RE, Log
 from ..errors import LogError
 from ._select import resolve_globs
-from ._validate import RowChecker, check_names, conform_arrow
+from ._validate import RowChecker, check_contract, check_names, conform_arrow
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -52,11 +52,49 @@ def arrow_type(name: str) -> pa.DataType:
     return pa.float64()
 
 
-def _open(path: str, stream: IO[bytes]) -> pq.ParquetFile:
+FOOTER_LIMIT = 64 * 2**20
+"""Largest Parquet footer read (a log's footer takes kilobytes; one of many row groups, MBs)."""
+NO_FOOTER = "truncated or corrupt Parquet file (no valid footer)"
+
+
+def check_footer(path: str, stream: IO[bytes]) -> None:
+    """Check the footer's length against the file size before anything reads it.
+
+    A Parquet file ends with its footer (Thrift ``FileMetaData``), the
+    footer's length (4 bytes, little endian) and ``PAR1``.  A length larger
+    than the file, or than :data:`FOOTER_LIMIT`, or a footer that does not
+    start as ``FileMetaData`` does (field 1, ``version``, an i32: byte 0x15),
+    is refused without reading it (a fake footer would cost its claimed size
+    in memory).
+    """
     try:
-        return pq.ParquetFile(stream, page_checksum_verification=True)
+        size = stream.seek(0, 2)
+        if size < 12:
+            raise LogError(path, NO_FOOTER)
+        stream.seek(size - 8)
+        tail = stream.read(8)
+        length = int.from_bytes(tail[:4], "little")
+        if tail[4:] != b"PAR1" or length > size - 12:
+            raise LogError(path, NO_FOOTER)
+        if length > FOOTER_LIMIT:
+            raise LogError(path, f"corrupt Parquet file (a footer of {length / 2**20:.0f} MiB; "
+                                 f"cvatool reads footers up to {FOOTER_LIMIT // 2**20} MiB)")
+        stream.seek(size - 8 - length)
+        if stream.read(1) != b"\x15":
+            raise LogError(path, NO_FOOTER)
+        stream.seek(0)
+    except OSError as err:
+        raise LogError(path, f"cannot read: {err.strerror or err}") from err
+
+
+def _open(path: str, stream: IO[bytes]) -> pq.ParquetFile:
+    check_footer(path, stream)
+    try:
+        pf = pq.ParquetFile(stream, page_checksum_verification=True)
     except (pa.ArrowException, OSError, ValueError) as err:
-        raise LogError(path, "truncated or corrupt Parquet file (no valid footer)") from err
+        raise LogError(path, NO_FOOTER) from err
+    check_contract(path, _metadata(pf))
+    return pf
 
 
 def _metadata(pf: pq.ParquetFile) -> dict[str, str]:
@@ -120,7 +158,7 @@ def iter_batches(
             break
         except (pa.ArrowException, OSError, ValueError) as err:
             raise LogError(path, "corrupt Parquet data") from err
-        batch = conform_arrow(path, raw)
+        batch = conform_arrow(path, raw, checker.rows)
         checker.check(batch)
         yield batch
     checker.finish()

@@ -201,14 +201,24 @@ def log_actions(u: NDArray[np.float64], names: Sequence[str], source: str) -> ND
         match = (u[:, None, :] == SIM_ACTIONS[None]).all(axis=2)
         ok = match.any(axis=1)
         if not ok.all():
-            bad = u[np.flatnonzero(~ok)[0]].tolist()
-            raise LogError(source, f"input {bad} is not one of the 7 actions (v, phi)")
+            row = int(np.flatnonzero(~ok)[0])
+            bad = u[row].tolist()
+            lost = [n for n, v in zip(names, bad, strict=True) if not np.isfinite(v)]
+            if lost:
+                raise LogError(source, f"input {', '.join(lost)} is not finite at row {row}: "
+                                       "learning from a log needs every command")
+            raise LogError(source, f"input {bad} at row {row} is not one of the 7 actions "
+                                   "(v, phi)")
         ids: NDArray[np.int64] = np.argmax(match, axis=1).astype(np.int64)
         return ids
     if len(names) == 1:
         col = u[:, 0]
-        if np.any(~np.isfinite(col)) or np.any(col != np.round(col)) or np.any(col < 0):
-            raise LogError(source, f"column {names[0]} must hold action ids 0, 1, ...")
+        with np.errstate(invalid="ignore"):
+            wrong = ~np.isfinite(col) | (col != np.round(col)) | (col < 0)
+        if np.any(wrong):
+            row = int(np.flatnonzero(wrong)[0])
+            raise LogError(source, f"column {names[0]} must hold action ids 0, 1, ... (row {row} "
+                                   f"holds {col[row]!r})")
         return col.astype(np.int64)
     raise LogError(source, f"cannot map inputs {list(names)} to actions (need u.v, u.phi)")
 
@@ -244,7 +254,9 @@ def learn_offline(
         if "reward" not in log.table.columns:
             raise LogError(path, "no 'reward' column: offline learning needs rewards")
         if log.table["reward"].isna().any():
-            raise LogError(path, "'reward' has missing values: offline learning needs rewards")
+            row = int(np.flatnonzero(log.table["reward"].isna().to_numpy())[0])
+            raise LogError(path, f"'reward' has missing values (row {row}): offline learning "
+                                 "needs rewards")
         tables.append((str(path), log))
     ests: list[Model] = []
     if kind == "discrete":
@@ -285,6 +297,11 @@ def learn_offline(
                                        gamma=cfg.gamma, max_hold=cfg.max_hold,
                                        truncated=trunc))
     tr = _concat(parts)
+    if tr.state.shape[0] == 0:
+        rows = sum(len(log.table) for _, log in tables)
+        where = tables[0][0] if len(tables) == 1 else f"{len(tables)} logs"
+        raise LogError(where, f"no transition to learn from in {rows} row(s): a transition "
+                              "needs two consecutive rows of one episode with a known state")
     off = OfflineQ(n_actions, tol=cfg.tol).fit(tr, len(index))
     table = off.to_table(index)
     info = _common_info(
