@@ -109,8 +109,9 @@ def test_plot_file_holds_the_points(tmp_path: Path) -> None:
     result = run("classify", *map(str, write_models(tmp_path)), "--plot-file", str(plot))
     assert result.exit_code == 0, result.stderr
     svg = plot.read_text()
+    # svg.fonttype "none": each label is one text element of its own
     for label in ("ball", "goal", "agent", "moving opponent", "stationary opponent"):
-        assert f">{label}<" in svg or label in svg
+        assert f">{label}<" in svg, label
 
 
 def test_plot_flag_writes_beside_the_output(tmp_path: Path) -> None:

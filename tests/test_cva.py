@@ -97,11 +97,11 @@ def test_large_means_do_not_lose_digits():
 def test_skipped_windows_are_counted():
     ep, u, y = _log(4)
     stats = cva.accumulate([(ep, u, y)], L, K)
-    clean = np.ones(len(ep), bool)
-    inside = ref.valid_windows(ep, np.zeros_like(u), np.zeros_like(y), 2, 2)
-    assert clean.all()
+    inside = ref.valid_windows(ep, np.zeros_like(u), np.zeros_like(y), 2, 2)  # episodes only
+    valid = ref.valid_windows(ep, u, y, 2, 2)  # episodes and finite values
+    assert len(inside) > len(valid) > 0  # _log's NaNs do cost windows
     assert stats.n_episode_windows(2, 2) == len(inside)
-    assert stats.n_windows(2, 2) == len(ref.valid_windows(ep, u, y, 2, 2))
+    assert stats.n_windows(2, 2) == len(valid)
 
 
 def test_canonical_correlations_in_unit_interval_and_scale_free():
@@ -111,7 +111,11 @@ def test_canonical_correlations_in_unit_interval_and_scale_free():
     scale = np.array([3.0, 0.2])
     b = cva.canonical_fit(cva.accumulate([(ep, u * scale, y * 5.0)], L, K).window_set(2, 2),
                           layout, 2, 2)
-    assert np.all((a.correlations >= 0) & (a.correlations <= 1))
+    # cvatool clips to [0, 1]: check the reference's unclipped singular values instead,
+    # and that cvatool's equal them (a value pushed past 1 and clipped would differ).
+    plain = ref.fit(u, y, ref.valid_windows(ep, u, y, 2, 2), 2, 2).correlations
+    assert np.all((plain > 0) & (plain < 1))
+    np.testing.assert_allclose(a.correlations, plain, rtol=1e-8)
     np.testing.assert_allclose(a.correlations, b.correlations, atol=1e-10)
 
 
@@ -141,5 +145,8 @@ def test_canonical_correlations_ignore_channel_scales(scales, project):
                           project=project)
     b = cva.canonical_fit(cva.accumulate([(ep, u * s[:2], y * s[2:])], 2, 2).window_set(2, 2),
                           layout, 2, 2, project=project)
-    assert np.all((a.correlations >= 0) & (a.correlations <= 1))
+    # Unclipped: the largest singular value itself, from the reference, is below 1.
+    plain = ref.fit(u, y, ref.valid_windows(ep, u, y, 2, 2), 2, 2, project=project)
+    assert 0 < plain.correlations[-1] and plain.correlations[0] < 1
+    np.testing.assert_allclose(a.correlations, plain.correlations, rtol=1e-7)
     np.testing.assert_allclose(a.correlations, b.correlations, atol=1e-8)

@@ -216,6 +216,11 @@ def test_smoke_on_short_sim_logs(tmp_path: Path) -> None:
                 rep.failures)
     assert [r["strategy"] for r in rep.table3] == [
         s for s in ("stationary", "random") if (s, "agent") in done]
+    assert rep.table3, "no opponent was identified in either log"  # else the line above is []==[]
+    by_strategy = {r["strategy"]: r for r in rep.classification if r["agent"] == "agent"}
+    for row in rep.table3:  # Table 3 shows the opponent's own model of that log
+        assert (row["l"], row["n"]) == (by_strategy[row["strategy"]]["l"],
+                                        by_strategy[row["strategy"]]["n"])
     assert rep.table2 and all(r["agent"] == "ball" for r in rep.table2)
     assert len(rep.expectations) == 4
     # forward-left/right were not run: the checks that need them say so
