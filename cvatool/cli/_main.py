@@ -172,8 +172,12 @@ def main(args: Sequence[str] | None = None) -> None:
     Exit codes: 0 ok, 1 a data or runtime error, 2 a usage error, 130 Ctrl-C,
     143 SIGTERM; a closed stdout pipe ends by SIGPIPE (141 in the shell).
     """
+    _signals.clear()
+    _stdout_failures.clear()
+    _armed[0] = _working[0] = True
     install_signal_handlers()
-    sys.stdout = _Guarded(sys.stdout)  # type: ignore[assignment]
+    stdout = sys.stdout
+    sys.stdout = _Guarded(stdout)  # type: ignore[assignment]
     code = 1
     try:
         try:
@@ -182,6 +186,8 @@ def main(args: Sequence[str] | None = None) -> None:
             _armed[0] = _working[0] = False  # from here on a signal is only recorded
     except KeyboardInterrupt:
         code = 130
+    finally:
+        sys.stdout = stdout
     late = signal_exit_code()
     if late is not None:
         code = late

@@ -156,7 +156,7 @@ def _not_flag(values: np.ndarray, offset: int) -> str:
     if not bad.any():
         return ""
     row = _first(bad)
-    return f"; row {offset + row} holds {values[row]!r}"
+    return f"; row {offset + row} holds {values[row].item()!r}"
 
 
 def conform(path: str, table: pd.DataFrame, first_row: int = 0) -> pd.DataFrame:

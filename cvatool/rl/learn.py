@@ -269,6 +269,13 @@ def learn_offline(
             if models is not None else [c for a in task_agents(task, agents)
                                         for c in tables[0][1].outputs(a)]
         data = np.vstack([_columns(log, cols, src) for src, log in tables])
+        seen = np.isfinite(data).sum(axis=0)
+        if np.any(seen < 2):
+            where = tables[0][0] if len(tables) == 1 else f"{len(tables)} logs"
+            few = [c for c, k in zip(cols, seen, strict=True) if k < 2]
+            raise LogError(where, f"no transition to learn from: {', '.join(few)} observed in "
+                                  f"fewer than 2 of {data.shape[0]} row(s) (the current state "
+                                  "standardizes each feature over the logs)")
         encoder, ests = (make_encoder(task, models, cfg, current_data=data)
                          if models is not None else
                          (CurrentEncoder(cols, Standardizer().fit(data), cfg.bins,
