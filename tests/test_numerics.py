@@ -10,6 +10,8 @@ error naming the channel, never a warning, a LinAlgError or a false
 
 from __future__ import annotations
 
+from typing import Literal
+
 import numpy as np
 import pytest
 from typer.testing import CliRunner
@@ -142,7 +144,8 @@ def _coloured(steps: int = 512, seed: int = 1) -> tuple[np.ndarray, np.ndarray]:
 
 
 @pytest.mark.parametrize("procedure", ["aic", "paper"])
-def test_a_singular_horizon_ends_the_search_with_the_reason(procedure: str) -> None:
+def test_a_singular_horizon_ends_the_search_with_the_reason(
+        procedure: Literal["aic", "paper"]) -> None:
     u, y = _coloured()
     opts = SearchOptions(procedure=procedure, l_max=6, threshold=-100.0)
     model = identify(u, y, options=opts)
@@ -151,6 +154,7 @@ def test_a_singular_horizon_ends_the_search_with_the_reason(procedure: str) -> N
     assert len(left_out) == 1
     row = left_out[0]
     assert row.l == 3 and np.isnan(row.log_det_R) and np.isnan(row.aic)
+    assert row.note is not None
     assert "is singular" in row.note and "the search ends at l=2" in row.note
     assert model.warnings == (row.note,)
     assert all(r.l <= 2 for r in model.search if r.note is None)
