@@ -90,7 +90,15 @@ class _Guarded:
             raise failure from err
 
     def write(self, data: Any) -> Any:
-        return self._call("write", data)
+        n = self._call("write", data)
+        if isinstance(data, bytes | bytearray | memoryview) and isinstance(n, int):
+            view = memoryview(data).cast("B")
+            while 0 < n < len(view):  # a short write (a signal during a pipe write)
+                more = self._call("write", view[n:])
+                if not more:
+                    break
+                n += more
+        return n
 
     def writelines(self, lines: Any) -> Any:
         return self._call("writelines", lines)
@@ -107,12 +115,18 @@ class _Guarded:
 
 
 def _quiet_stdout() -> None:
-    """Point fd 1 at /dev/null, so that the interpreter's last flush cannot fail again."""
+    """Point stdout's file descriptor at /dev/null: the interpreter's last flush cannot fail again.
+
+    The buffered text that failed to go out is then written there, and lost
+    (it is lost anyway).
+    """
+    stream = sys.stdout._stream if isinstance(sys.stdout, _Guarded) else sys.stdout
     try:
+        fd = stream.fileno()
         devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, 1)
+        os.dup2(devnull, fd)
         os.close(devnull)
-    except OSError:
+    except (OSError, ValueError, AttributeError):
         pass
 
 

@@ -323,6 +323,23 @@ def write_mapped(
     return stream_mapped(src, dst, mapping, columns)
 
 
+def write_all(stream: IO[bytes], data: bytes | memoryview) -> None:
+    """Write every byte of ``data``: a large write to a pipe can return short (a signal).
+
+    Raises
+    ------
+    OSError
+        The write failed (a closed pipe: ``BrokenPipeError``).
+    """
+    view = memoryview(data).cast("B")
+    done = 0
+    while done < len(view):
+        n = stream.write(view[done:])
+        if n is None or n <= 0:  # a non-blocking stream that took nothing: no way to wait
+            raise BlockingIOError(0, "standard output would block", done)
+        done += n
+
+
 def write_log_format(path: str | Path) -> str:
     """Return ``"parquet"`` or ``"mcap"``: the format :func:`write_log` gives ``path``.
 
@@ -395,7 +412,7 @@ def write_log(
             parquet.write(clean, buf)
         else:
             mcap.write(clean, buf, target, extra_channels)
-        sys.stdout.buffer.write(buf.getvalue())
+        write_all(sys.stdout.buffer, buf.getbuffer())
         sys.stdout.buffer.flush()
         return
     with atomic_output(path) as tmp:

@@ -192,10 +192,24 @@ def atomic_output(path: str | Path) -> Iterator[Path]:
         tmp = None
         _fsync_dir(folder)
     except OSError as err:
-        raise LogError(path, f"cannot write: {err.strerror or err}") from err
+        raise LogError(path, f"cannot write: {os_reason(err)}") from err
     finally:
         if tmp is not None:
             tmp.unlink(missing_ok=True)
+
+
+def os_reason(err: OSError) -> str:
+    """The system's words for an OSError, also when a library (pyarrow) kept only the text.
+
+    pyarrow raises ``OSError(28, "Error writing bytes to file. Detail: [errno 28] No space
+    left on device")``; this gives ``"No space left on device"``.
+    """
+    if err.errno is not None:
+        return os.strerror(err.errno)
+    found = re.search(r"\[errno (\d+)\]", str(err))
+    if found:
+        return os.strerror(int(found.group(1)))
+    return " ".join(str(err).split()) or type(err).__name__
 
 
 def write_json_atomic(path: str | Path, obj: Any) -> None:

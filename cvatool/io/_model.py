@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from ..contract import CONTRACT_VERSION
-from ..errors import ModelError, OptionError
+from ..errors import LogError, ModelError, OptionError
 from ..ident.model import LAYOUT, Identification, Model
 from ..ident.options import SearchOptions, SearchRow
 from ._atomic import write_json_atomic
@@ -236,5 +236,8 @@ def write_model(model: Identification, path: str | Path) -> None:
         The file cannot be written.
     """
     target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise LogError(target.parent, f"cannot create the folder: {err.strerror or err}") from err
     write_json_atomic(target, model_to_dict(model))

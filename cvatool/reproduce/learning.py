@@ -15,7 +15,7 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from ..errors import OptionError
+from ..errors import LogError, OptionError
 from ..rl.config import LearnConfig
 from ..rl.evaluate import Evaluation, evaluate_named_policy
 from ..rl.learn import learn_online, make_encoder
@@ -127,7 +127,10 @@ def reproduce_learning(
         raise OptionError("tasks", unknown[0], tuple(TASK_AGENTS))
     say = progress or (lambda _msg: None)
     root = Path(work_dir) if work_dir is not None else Path(tempfile.mkdtemp(prefix="cvarl-"))
-    root.mkdir(parents=True, exist_ok=True)
+    try:
+        root.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise LogError(root, f"cannot create the folder: {err.strerror or err}") from err
     report = LearningReport(settings={
         "episodes": episodes, "eval_episodes": eval_episodes, "seed": seed,
         "eval_seed": seed + 1000, "num_envs": num_envs, "explore_steps": explore_steps,
