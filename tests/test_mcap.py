@@ -430,7 +430,7 @@ def test_only_real_contract_breaks_are_refused(tmp_path: Path) -> None:
     with pytest.raises(LogError) as info:
         io.read_log(path)
     assert str(info.value) == f"{path}: timestamps not strictly increasing in episode 0 (row 1)"
-    # two episodes recorded side by side on one clock: rows interleave by time, each increasing
+    # two episodes recorded side by side on one clock: one block of rows each (issue 17)
     side = [
         ("/cmd", t, json.dumps({"episode": e, "v": float(t + e)}).encode())
         for e in (0, 1)
@@ -438,9 +438,9 @@ def test_only_real_contract_breaks_are_refused(tmp_path: Path) -> None:
     ]
     path.write_bytes(_writer_file(side, schemas))
     table = io.read_log(path).table
-    assert table["timestamp"].tolist() == [10, 10, 20, 20, 30, 30]
-    assert table["episode"].tolist() == [0, 1, 0, 1, 0, 1]
-    assert table["u.v"].tolist() == [10.0, 11.0, 20.0, 21.0, 30.0, 31.0]
+    assert table["timestamp"].tolist() == [10, 20, 30, 10, 20, 30]
+    assert table["episode"].tolist() == [0, 0, 0, 1, 1, 1]
+    assert table["u.v"].tolist() == [10.0, 20.0, 30.0, 11.0, 21.0, 31.0]
 
 
 def test_a_foxglove_type_is_never_a_contract_stream(tmp_path: Path) -> None:

@@ -136,10 +136,13 @@ def rows(d: Decoded, prefixes: Sequence[str], by_time: bool) -> dict[str, np.nda
 
     ``prefixes[c]`` is the column prefix of contract channel ``c`` (``u.``,
     ``y.<agent>.``, ``truth.<object>.``, or ``""`` for ``/reward``).  Fields a
-    row lacks are NaN (flags False).
+    row lacks are NaN (flags False).  ``by_time``: rows in log-time order
+    within each episode, episodes one block each, in episode order (two
+    episodes recorded side by side on one clock become two blocks of rows, as
+    the contract wants them).
     """
     n = len(d)
-    order = np.lexsort((np.arange(n), d.e, d.t)) if by_time else np.arange(n)
+    order = np.lexsort((np.arange(n), d.t, d.e)) if by_time else np.arange(n)
     t, e, ch = d.t[order], d.e[order], d.ch[order]
     new = np.ones(n, dtype=bool)
     new[1:] = (t[1:] != t[:-1]) | (e[1:] != e[:-1])
