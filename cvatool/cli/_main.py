@@ -204,9 +204,26 @@ def main(args: Sequence[str] | None = None) -> None:
         sys.stdout = stdout
     late = signal_exit_code()
     if late is not None:
-        code = late
         _line("error", "terminated" if late == 143 else "interrupted")
+        _exit_now(late)
     sys.exit(code)
+
+
+def _exit_now(code: int) -> None:
+    """End an interrupted process without the interpreter's shutdown.
+
+    The exception raised by the signal may have left a library lock held
+    (``concurrent.futures`` interrupted inside ``submit`` keeps its shutdown
+    lock, and the interpreter's exit then waits on it for ever).  The work's
+    own cleanup (temporary files, the pool's workers) has run as the
+    exception unwound; only the standard streams need flushing.
+    """
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(code)
 
 
 def _body(args: Sequence[str] | None) -> int:
