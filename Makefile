@@ -5,7 +5,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 export TTY_COMPATIBLE ?= 0
 
-.PHONY: install venv demo test test-all lint bench bench-quick sample-data docs-images reproduce reproduce-tables reproduce-learning clean
+.PHONY: install venv demo test test-all test-signals fuzz lint bench bench-quick sample-data docs-images reproduce reproduce-tables reproduce-learning clean
 
 venv install: $(STAMP)
 
@@ -29,6 +29,17 @@ test: $(STAMP)
 
 test-all: $(STAMP)
 	$(BIN)/python -m pytest -q
+
+# Ctrl-C, SIGTERM and kill -9 at seeded random points (a few minutes; one point of each kind is in make test).
+test-signals: $(STAMP)
+	$(BIN)/python -m pytest -q tests/test_signals.py
+
+# Mutation fuzzing of every reading command (tests/fuzz_logs.py); FUZZ_RUNS mutated files, seeded.
+# It fails on any traceback or hang.  A short version (3 files) runs in make test (tests/test_fuzz.py).
+FUZZ_RUNS ?= 300
+FUZZ_SEED ?= 0
+fuzz: $(STAMP)
+	$(BIN)/python tests/fuzz_logs.py --runs $(FUZZ_RUNS) --seed $(FUZZ_SEED) --jobs 2
 
 lint: $(STAMP)
 	$(BIN)/ruff check cvatool tests bench
