@@ -45,7 +45,7 @@ from ._mcap_rows import Decoded, combine, concat, rows, tail, tail_start, to_bat
 from ._mcap_source import INT64_MAX, Piece, Source, _Cut
 from ._mcap_split import split
 from ._select import resolve_globs
-from ._threads import pool
+from ._threads import map_all
 from ._validate import RowChecker, check_names, conform_arrow
 from .mcap import SALVAGED_KEY
 
@@ -133,7 +133,7 @@ class McapLogReader:
             return self.reg.contract[c].decoder.decode(batch.payloads(sel))
 
         # channel by channel, two at a time (Arrow lets go of the GIL); errors in channel order
-        done = pool().map(decode, chans, sels) if len(chans) > 1 else map(decode, chans, sels)
+        done = map_all(decode, chans, sels) if len(chans) > 1 else map(decode, chans, sels)
         for c, sel, (ep, fields) in zip(chans, sels, list(done), strict=True):
             episode[sel] = ep
             values[c] = fields

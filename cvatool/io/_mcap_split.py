@@ -19,7 +19,7 @@ from mcap.opcode import Opcode
 
 from ._mcap_records import INDEX_ENTRY, MESSAGE, MESSAGE_FIXED, RECORD, _CorruptChunk, decompress
 from ._mcap_source import OnRecord, Piece, _Cut, scan
-from ._threads import pool
+from ._threads import map_all
 
 SCAN_BELOW = 256
 """Batches of fewer messages are split record by record (numpy's fixed cost is higher)."""
@@ -164,7 +164,7 @@ def unpack(pieces: list[Piece]) -> _Cut | None:
     todo = [p for p in pieces if p.packed is not None]
     if not todo:
         return None
-    results = pool().map(_unpack_one, todo) if len(todo) > 1 else map(_unpack_one, todo)
+    results = map_all(_unpack_one, todo) if len(todo) > 1 else map(_unpack_one, todo)
     for p, out in zip(todo, list(results), strict=True):
         if isinstance(out, _CorruptChunk):
             del pieces[pieces.index(p) :]

@@ -40,7 +40,7 @@ from ._mcap_records import (
     record,
     string,
 )
-from ._threads import pool
+from ._threads import map_all
 
 CHUNK_STEPS = 256
 """Most steps in one chunk (the salvage bound: a cut loses at most this many steps)."""
@@ -217,7 +217,7 @@ class BlockWriter:
             for k in range(len(bounds) - 1)
         ]
         if len(bodies) > 1:  # zstd and crc32 let go of the GIL: chunks compress side by side
-            packed = list(pool().map(self._compress, bodies))
+            packed = map_all(self._compress, bodies)
         else:
             packed = [self._compress(b) for b in bodies]
         for k, (data, crc) in enumerate(packed):

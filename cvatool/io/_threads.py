@@ -8,7 +8,11 @@ from __future__ import annotations
 
 import os
 import threading
-from concurrent.futures import ThreadPoolExecutor
+from collections.abc import Callable, Iterable
+from concurrent.futures import ThreadPoolExecutor, wait
+from typing import Any, TypeVar
+
+T = TypeVar("T")
 
 WORKERS = min(2, os.cpu_count() or 1)
 """Threads: two at most (the work is a few large calls; more would only contend)."""
@@ -36,4 +40,19 @@ def pool() -> ThreadPoolExecutor:
         return found
 
 
-__all__ = ["WORKERS", "pool"]
+def map_all(fn: Callable[..., T], *iterables: Iterable[Any]) -> list[T]:
+    """``pool().map`` whose tasks have all ended when it returns or raises.
+
+    ``Executor.map`` raises at the first failed task while the others still
+    run (in Arrow or zstd, without the GIL); the process may then reach its
+    exit with a thread inside native code, which aborts it ("terminate called
+    without an active exception").  Here the first error is raised only once
+    every task is over.
+    """
+    executor = pool()
+    futures = [executor.submit(fn, *args) for args in zip(*iterables, strict=True)]
+    wait(futures)
+    return [f.result() for f in futures]
+
+
+__all__ = ["WORKERS", "map_all", "pool"]

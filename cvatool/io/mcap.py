@@ -50,7 +50,7 @@ from ..errors import LogError
 from . import _mcap_build as build
 from ._mcap_build import Plan
 from ._mcap_writer import CHUNK_BYTES, CHUNK_STEPS, BlockWriter
-from ._threads import pool
+from ._threads import map_all
 
 META_NAME = "cvatool"
 """Name of the Metadata record holding :attr:`Log.metadata`."""
@@ -294,7 +294,7 @@ def write(
         present = build.present(plans, block, stop - start)
         # channel by channel, two at a time (Arrow's casts and joins let go of the GIL)
         make = functools.partial(build.payloads, path, block=block, episode=episode[start:stop])
-        runner = pool().map if len(plans) > 1 else map
+        runner = map_all if len(plans) > 1 else map
         payloads = list(runner(make, plans, present))
         for extra in extra_channels:
             arr = extra.block(start, stop, path)
