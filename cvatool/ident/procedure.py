@@ -125,7 +125,7 @@ def _check_data(e: _Engine, lags: list[int]) -> list[int]:
     l0 = lags[0]
     for names, offset, kind in ((e.names_u, 0, "input"), (e.names_y, m, "feature")):
         for j, name in enumerate(names):
-            if not np.isfinite(st.low[offset + j]):
+            if st.low[offset + j] == np.inf:  # (NaN: the range was not recorded)
                 raise e.fail(f"{kind} {name} is never finite (every value is NaN or missing)")
     if st.n_windows(l0, opts.k_of(l0)) == 0:
         raise e.fail("agent never observed in a complete window "
@@ -162,6 +162,7 @@ def _check_scale(e: _Engine, kind: str, name: str, channel: int, var: float) -> 
     low, high = float(e.stats.low[channel]), float(e.stats.high[channel])
     with np.errstate(over="ignore", invalid="ignore"):
         spread = high - low
+    spread = 0.0 if np.isnan(spread) else spread  # the range was not recorded: the variance only
     if not np.isfinite(var) or not spread <= SPREAD_LIMIT:
         raise e.fail(f"{kind} {name} spans {low:.3g} to {high:.3g}: too large for float64 "
                      f"moments (squares overflow; a spread up to {SPREAD_LIMIT:.0e} is "

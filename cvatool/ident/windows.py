@@ -64,8 +64,10 @@ class WindowStats:
         (to report windows skipped because of missing values).
     low, high : ndarray, shape (m+q,)
         Smallest and largest finite value of each channel over the rows given
-        (``+inf``/``-inf`` for a channel never finite): the search checks
-        that each channel's spread fits float64 moments (:data:`SPREAD_LIMIT`).
+        (``+inf``/``-inf`` for a channel never finite; NaN when the range
+        was not recorded, as for statistics summed from per-episode arrays):
+        the search checks that each channel's spread fits float64 moments
+        (:data:`SPREAD_LIMIT`), where the range is known.
     """
 
     l_max: int
@@ -83,12 +85,12 @@ class WindowStats:
 
     def __post_init__(self) -> None:
         if self.low.shape != (self.d,):
-            self.low, self.high = np.full(self.d, np.inf), np.full(self.d, -np.inf)
+            self.low, self.high = np.full(self.d, np.nan), np.full(self.d, np.nan)
 
     def see_range(self, low: Array, high: Array) -> None:
-        """Widen the channels' value range by a block's ``low`` and ``high``."""
-        np.minimum(self.low, low, out=self.low)
-        np.maximum(self.high, high, out=self.high)
+        """Widen the channels' value range by a block's (an unknown range becomes the block's)."""
+        np.fmin(self.low, low, out=self.low)
+        np.fmax(self.high, high, out=self.high)
 
     @property
     def d(self) -> int:

@@ -33,14 +33,8 @@ import pyarrow as pa
 
 from ..contract import Log
 from ..errors import LogError, OptionError
-from . import _progress, parquet
-from ._atomic import (
-    atomic_output,
-    check_output_path,
-    save_figure,
-    write_json_atomic,
-    write_table,
-)
+from . import _atomic, _progress, parquet
+from ._atomic import atomic_output, check_output_path, save_figure, write_json_atomic, write_table
 from ._batches import batch_arrays, batch_matrix
 from ._describe import describe
 from ._detect import STDIN, format_for_output, open_log
@@ -323,23 +317,6 @@ def write_mapped(
     return stream_mapped(src, dst, mapping, columns)
 
 
-def write_all(stream: IO[bytes], data: bytes | memoryview) -> None:
-    """Write every byte of ``data``: a large write to a pipe can return short (a signal).
-
-    Raises
-    ------
-    OSError
-        The write failed (a closed pipe: ``BrokenPipeError``).
-    """
-    view = memoryview(data).cast("B")
-    done = 0
-    while done < len(view):
-        n = stream.write(view[done:])
-        if n is None or n <= 0:  # a non-blocking stream that took nothing: no way to wait
-            raise BlockingIOError(0, "standard output would block", done)
-        done += n
-
-
 def write_log_format(path: str | Path) -> str:
     """Return ``"parquet"`` or ``"mcap"``: the format :func:`write_log` gives ``path``.
 
@@ -412,7 +389,7 @@ def write_log(
             parquet.write(clean, buf)
         else:
             mcap.write(clean, buf, target, extra_channels)
-        write_all(sys.stdout.buffer, buf.getbuffer())
+        _atomic.write_all(sys.stdout.buffer, buf.getbuffer())
         sys.stdout.buffer.flush()
         return
     with atomic_output(path) as tmp:

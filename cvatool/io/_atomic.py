@@ -24,7 +24,7 @@ import tempfile
 from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import IO, TYPE_CHECKING, Any
 
 from ..errors import LogError
 from ._json import json_safe
@@ -289,3 +289,20 @@ def save_figure(fig: Any, path: str | Path) -> None:
             fig.savefig(tmp, format=Path(path).suffix.lower().lstrip("."))
     finally:
         plt.close(fig)
+
+
+def write_all(stream: IO[bytes], data: bytes | memoryview) -> None:
+    """Write every byte of ``data``: a large write to a pipe can return short (a signal).
+
+    Raises
+    ------
+    OSError
+        The write failed (a closed pipe: ``BrokenPipeError``).
+    """
+    view = memoryview(data).cast("B")
+    done = 0
+    while done < len(view):
+        n = stream.write(view[done:])
+        if n is None or n <= 0:  # a non-blocking stream that took nothing: no way to wait
+            raise BlockingIOError(0, "standard output would block", done)
+        done += n
