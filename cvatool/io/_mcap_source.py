@@ -198,8 +198,11 @@ class Source:
         finally:
             self.stream.seek(0)
         if summary is not None and summary.channels:
-            for body in bodies:
-                metadata(body)
+            try:
+                for body in bodies:
+                    metadata(body)
+            except _BAD_RECORD:  # a damaged Metadata record: read on without the summary
+                return  # (the pass meets the record and says where it is corrupt)
             self.summary = summary
 
     def _summary(self) -> tuple[Summary | None, list[bytes]]:
