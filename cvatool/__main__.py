@@ -1,5 +1,5 @@
 """``python -m cvatool``."""
 
-from cvatool.cli import main
+from cvatool.cli._main import script
 
-main()
+script()

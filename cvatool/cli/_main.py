@@ -26,7 +26,7 @@ from collections.abc import Sequence
 from types import FrameType
 from typing import Any
 
-__all__ = ["main"]
+__all__ = ["main", "script"]
 
 _signals: list[int] = []
 """The SIGINT / SIGTERM numbers received, in order (set by the handler)."""
@@ -209,14 +209,30 @@ def main(args: Sequence[str] | None = None) -> None:
     sys.exit(code)
 
 
-def _exit_now(code: int) -> None:
-    """End an interrupted process without the interpreter's shutdown.
+def script() -> None:
+    """The console script (and ``python -m cvatool``): :func:`main`, then :func:`_exit_now`.
 
-    The exception raised by the signal may have left a library lock held
-    (``concurrent.futures`` interrupted inside ``submit`` keeps its shutdown
-    lock, and the interpreter's exit then waits on it for ever).  The work's
-    own cleanup (temporary files, the pool's workers) has run as the
-    exception unwound; only the standard streams need flushing.
+    In-process callers of :func:`main` get its ``SystemExit`` instead.
+    """
+    try:
+        main()
+    except SystemExit as done:
+        code = done.code
+        _exit_now(code if isinstance(code, int) else (0 if code is None else 1))
+
+
+def _exit_now(code: int) -> None:
+    """End the process without the interpreter's shutdown, once the command is over.
+
+    Two failures of that shutdown, not of the command, are avoided: after a
+    signal, a library lock the exception left held (``concurrent.futures``
+    interrupted inside ``submit`` keeps its shutdown lock, and the exit then
+    waits on it for ever); after an error, Arrow's native threads torn down
+    while still alive (the process aborts with "terminate called without an
+    active exception", apache/arrow#34314; ``make fuzz`` met it in 7 of 904
+    runs on a loaded machine).  The command's own cleanup (temporary
+    files, the pools' workers, a Dask cluster) has run by then; only the
+    standard streams need flushing.
     """
     for stream in (sys.stdout, sys.stderr):
         try:
