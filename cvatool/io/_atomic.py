@@ -18,9 +18,9 @@ import errno
 import json
 import os
 import re
+import secrets
 import socket
 import stat
-import tempfile
 from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 from pathlib import Path
@@ -177,15 +177,18 @@ def atomic_output(path: str | Path) -> Iterator[Path]:
     remove_stale_temporaries(target)
     tmp: Path | None = None
     try:
-        fd, name = tempfile.mkstemp(prefix=f".{target.name}.{os.getpid()}@{_host()}.",
-                                    suffix=".tmp", dir=folder)
-        tmp = Path(name)
-        os.close(fd)
+        # The name is known before the file exists, so that an interrupt at any point
+        # after its creation still removes it (mkstemp returns the name only after).
+        for _attempt in range(100):
+            tmp = folder / f".{target.name}.{os.getpid()}@{_host()}.{secrets.token_hex(4)}.tmp"
+            try:
+                os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
+                break
+            except FileExistsError:
+                tmp = None
+        if tmp is None:
+            raise FileExistsError(errno.EEXIST, "no free temporary file name", str(folder))
         yield tmp
-        # mkstemp makes the file private (0600); outputs get the usual umask mode.
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
         _fsync_file(tmp)
         check_output_path(path)  # still not a device or FIFO (it may have appeared meanwhile)
         os.replace(tmp, target)
