@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, Annotated, Any
 import typer
 
 from ..jobs.batch import Outcome, expand_paths, run_ordered
-from ._app import app, error_line, outcome_error, reported_errors
+from ._app import app, error_line, outcome_error, reported_errors, warning_line
 from ._options import (
     DEFAULT_JOBS,
     AgentOpt,
@@ -99,7 +99,8 @@ def _emit(outcome: Outcome[LogResult], form: str, rows_out: RowWriter | None) ->
     """Print one log's results; return whether everything in it succeeded."""
     as_json = form == "json"
     if outcome.error is not None or outcome.value is None:
-        error_line(outcome_error(outcome.item, outcome.error, outcome.error_type))
+        error_line(outcome_error(outcome.item, outcome.error, outcome.error_type),
+                   outcome.trace)
         if as_json:
             typer.echo(json.dumps({"log": outcome.item, "agent": None, "error": outcome.error}))
         return False
@@ -107,13 +108,15 @@ def _emit(outcome: Outcome[LogResult], form: str, rows_out: RowWriter | None) ->
     for res in outcome.value.agents:
         if res.error is not None:
             ok = False
-            error_line(res.error)
+            error_line(res.error, res.trace)
             if as_json:
                 typer.echo(
                     json.dumps({"log": outcome.item, "agent": res.agent, "error": res.error})
                 )
             continue
         assert res.model is not None
+        for warning in res.model.warnings:
+            warning_line(f"{outcome.item}: agent {res.agent!r}: {warning}")
         if as_json:
             from .. import io
 

@@ -26,11 +26,14 @@ from typing import Any
 import numpy as np
 
 from ..contract import CONTRACT_VERSION
-from ..errors import ModelError, OptionError
+from ..errors import LogError, ModelError, OptionError
 from ..ident.model import LAYOUT, Identification, Model
 from ..ident.options import SearchOptions, SearchRow
 from ._atomic import write_json_atomic
+from ._detect import format_of
 from ._json import json_safe
+
+LOG_KINDS = {"parquet": "Parquet", "mcap": "MCAP"}
 
 REQUIRED = ("contract", "agent", "inputs", "outputs", "m", "p", "l", "k", "n", "n_over_p",
             "n_samples", "theta", "noise_covariance", "estimator", "canonical_correlations",
@@ -50,7 +53,7 @@ def model_to_dict(model: Identification) -> dict[str, Any]:
         "estimator": {"matrix": model.estimator, "past_mean": model.past_mean,
                       "layout": LAYOUT},
         "canonical_correlations": model.canonical_correlations,
-        "search": [dataclasses.asdict(r) for r in model.search],
+        "search": [_row_dict(r) for r in model.search],
         "log_det_R": model.log_det_R, "aic": model.aic,
         "input_mean": model.input_mean, "output_mean": model.output_mean,
         "output_variance": model.output_variance, "windows": model.windows,
@@ -72,6 +75,14 @@ def _arr(v: Any, shape: tuple[int, ...]) -> np.ndarray | None:
     return a if a.shape == shape else None
 
 
+def _row_dict(r: SearchRow) -> dict[str, Any]:
+    """A search row as JSON; ``note`` only where there is one."""
+    d = dataclasses.asdict(r)
+    if d["note"] is None:
+        del d["note"]
+    return d
+
+
 def _num(v: Any) -> float:
     return math.nan if v is None else float(v)
 
@@ -82,7 +93,8 @@ def _row(r: Mapping[str, Any]) -> SearchRow:
                      log_det_R=_num(r["log_det_R"]), aic=_num(r["aic"]),
                      n_windows=None if count is None else int(count),
                      windows=None if label is None else str(label),
-                     selected=bool(r.get("selected", False)))
+                     selected=bool(r.get("selected", False)),
+                     note=None if r.get("note") is None else str(r["note"]))
 
 
 def _rows(source: str, rows: Any) -> tuple[SearchRow, ...]:
@@ -196,12 +208,21 @@ def read_model(path: str | Path) -> Model:
     if p.is_dir():
         raise ModelError(p, "is a folder, not a model file")
     try:
-        raw = p.read_bytes()
+        with open(p, "rb") as f:
+            kind = format_of(f.read(8))
+            if kind is not None:  # say what it is rather than decode a log as text
+                raise ModelError(p, f"is a {LOG_KINDS[kind]} log, not a model file (a model "
+                                    "file is the JSON document that identification writes)")
+            f.seek(0)
+            raw = f.read()
     except OSError as err:
         raise ModelError(p, f"cannot read: {err.strerror or err}") from err
     try:
         doc = json.loads(raw)
-    except (UnicodeDecodeError, json.JSONDecodeError) as err:
+    except UnicodeDecodeError:
+        raise ModelError(p, "not a model file (not text: a model file is the JSON document "
+                            "that identification writes)") from None
+    except json.JSONDecodeError as err:
         raise ModelError(p, f"not JSON: {err}") from err
     return model_from_dict(doc, str(p), file=str(p), sha256=hashlib.sha256(raw).hexdigest())
 
@@ -215,5 +236,8 @@ def write_model(model: Identification, path: str | Path) -> None:
         The file cannot be written.
     """
     target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise LogError(target.parent, f"cannot create the folder: {err.strerror or err}") from err
     write_json_atomic(target, model_to_dict(model))

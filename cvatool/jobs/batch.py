@@ -14,7 +14,7 @@ import glob
 import os
 import signal
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Generic, Literal, TypeVar
 
 from ..errors import CvatoolError
@@ -22,7 +22,7 @@ from ..errors import CvatoolError
 T = TypeVar("T")
 Executor = Literal["process", "dask"]
 
-__all__ = ["Outcome", "default_jobs", "expand_paths", "run_ordered"]
+__all__ = ["Outcome", "default_jobs", "expand_paths", "format_trace", "run_ordered"]
 
 
 @dataclass(frozen=True)
@@ -40,12 +40,15 @@ class Outcome(Generic[T]):
     error_type : str or None
         The name of the error's class (``"UnmappedLogError"``...), for callers
         that add advice to some kinds.
+    trace : str or None
+        The traceback of that error, as text (shown by ``cvatool --debug``).
     """
 
     item: str
     value: T | None = None
     error: str | None = None
     error_type: str | None = None
+    trace: str | None = field(default=None, repr=False, compare=False)
 
     @property
     def ok(self) -> bool:
@@ -83,9 +86,18 @@ def expand_paths(args: Sequence[str]) -> list[str]:
     return out
 
 
-def _ignore_sigint() -> None:
-    """Worker initializer: Ctrl-C is the parent's to handle (workers finish their item)."""
+_SIGNALS = {signal.SIGINT, signal.SIGTERM}
+
+
+def _worker_signals() -> None:
+    """Worker initializer: Ctrl-C is the parent's to handle (workers finish their item).
+
+    SIGTERM gets its default action back (the parent's handler raises), and
+    the signals the parent blocked while it started the pool are unblocked.
+    """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, _SIGNALS)
 
 
 def _guarded(func: Callable[[str], T], item: str) -> Outcome[T]:
@@ -93,9 +105,17 @@ def _guarded(func: Callable[[str], T], item: str) -> Outcome[T]:
     try:
         return Outcome(item, value=func(item))
     except CvatoolError as err:
-        return Outcome(item, error=str(err), error_type=type(err).__name__)
-    except MemoryError:
-        return Outcome(item, error=f"{item}: out of memory")
+        return Outcome(item, error=str(err), error_type=type(err).__name__,
+                       trace=format_trace(err))
+    except MemoryError as err:
+        return Outcome(item, error=f"{item}: out of memory", trace=format_trace(err))
+
+
+def format_trace(err: BaseException) -> str:
+    """The traceback of ``err`` as text (kept with an error outcome, for ``--debug``)."""
+    import traceback
+
+    return "".join(traceback.format_exception(err))
 
 
 def run_ordered(
@@ -152,19 +172,28 @@ def run_ordered(
         return
     # On Ctrl-C the parent cancels what has not started and waits for the items
     # in progress, whose outputs are written atomically: nothing partial is left.
+    # While the workers are forked, SIGINT and SIGTERM are blocked: a worker must
+    # not run the parent's handler before its initializer, and the parent gets a
+    # signal that came meanwhile when they are unblocked, inside the try.
     from concurrent.futures import Future, ProcessPoolExecutor
 
-    pool = ProcessPoolExecutor(max_workers=min(jobs, total), initializer=_ignore_sigint)
+    pool: ProcessPoolExecutor | None = None
     try:
-        futures: list[Future[Outcome[T]]] = []
-        for item in items:
-            fut = pool.submit(_guarded, func, item)
-            fut.add_done_callback(tick)
-            futures.append(fut)
+        blocked = signal.pthread_sigmask(signal.SIG_BLOCK, _SIGNALS)
+        try:
+            pool = ProcessPoolExecutor(max_workers=min(jobs, total), initializer=_worker_signals)
+            futures: list[Future[Outcome[T]]] = []
+            for item in items:
+                fut = pool.submit(_guarded, func, item)
+                fut.add_done_callback(tick)
+                futures.append(fut)
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
         for fut in futures:
             yield fut.result()
     except BaseException:
-        pool.shutdown(wait=True, cancel_futures=True)
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
         raise
     else:
         pool.shutdown(wait=True)
