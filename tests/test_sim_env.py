@@ -115,16 +115,18 @@ def test_shoot_start_geometry():
     env.reset()
     w = env.world
     d = np.hypot(2.0 - w.rx[:, 0], w.ry[:, 0])
-    assert d.min() >= 1.0 and d.max() <= 2.0
+    assert d.min() >= 1.4 and d.max() <= 2.0
     assert np.abs(w.ry[:, 0]).max() <= 1.3 - 0.25
     facing = np.arctan2(-w.ry[:, 0], 2.0 - w.rx[:, 0])
     err = np.remainder(w.th[:, 0] - facing + math.pi, 2 * math.pi) - math.pi
     assert np.abs(err).max() <= math.radians(20) + 1e-9
-    # the ball's line passes 0.4-0.8 m beside the learner's start
+    # within 25 degrees of the goal's axis, seen from the goal
+    assert np.abs(np.arctan2(w.ry[:, 0], 2.0 - w.rx[:, 0])).max() <= math.radians(25) + 1e-9
+    # the ball's line passes 0.3-0.6 m beside the learner's start
     px, py = w.rx[:, 0] - w.bx, w.ry[:, 0] - w.by
     sp = np.hypot(w.bvx, w.bvy)
     cross = np.abs(px * w.bvy - py * w.bvx) / sp
-    assert cross.min() >= 0.4 - 1e-9 and cross.max() <= 0.8 + 1e-9
+    assert cross.min() >= 0.3 - 1e-9 and cross.max() <= 0.6 + 1e-9
     assert (w.bx == 1.7).all()
     # its speed stops it 0.3-0.8 m past the point beside the learner
     along = (px * w.bvx + py * w.bvy) / sp

@@ -16,7 +16,8 @@ from ._progress import count_bar
 @app.command("evaluate")
 def evaluate_command(
     policy: Annotated[Path, typer.Option(
-        metavar="FILE", help="Q-table from `cvatool learn`, or 'scripted' / 'random'.")],
+        metavar="FILE", help="Q-table from `cvatool learn`, or 'scripted', 'random' or "
+                             "'oracle' (the planner on the true world state: the ceiling).")],
     task: Annotated[str | None, typer.Option(
         help="shoot or pass (default: the Q-table's task).")] = None,
     episodes: Annotated[int, typer.Option(min=1, help="Episodes to run.")] = 1000,
@@ -26,6 +27,9 @@ def evaluate_command(
         help="Unseen state: nearest, random or scripted (default: the table's).")] = None,
     max_hold: Annotated[int | None, typer.Option(
         min=1, help="Cap on a held action (default: the table's).")] = None,
+    set_: Annotated[list[str] | None, typer.Option(
+        "--set", metavar="KEY=VALUE",
+        help="Override a simulator setting, as in `cvatool sim` (repeatable).")] = None,
     fmt: FormatOpt = None,
     json_out: JsonFlag = False,
 ) -> None:
@@ -43,11 +47,13 @@ def evaluate_command(
                                  param_hint="'--fallback'")
     with reported_errors():
         from ..rl.evaluate import evaluate_named_policy
+        from ..sim import Settings
 
+        settings = Settings().with_overrides(set_ or [])
         with count_bar("evaluating (episodes)", episodes) as tick:
             result, used_task = evaluate_named_policy(
                 str(policy), task=task, episodes=episodes, seed=seed, num_envs=num_envs,
-                fallback=fallback, max_hold=max_hold, progress=tick)
+                fallback=fallback, max_hold=max_hold, settings=settings, progress=tick)
     doc = {"policy": str(policy), "task": used_task, "seed": seed, **asdict(result)}
     if form != "table":
         write_rows(form, [doc])

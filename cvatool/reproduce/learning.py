@@ -28,14 +28,19 @@ EXPLORE_OPPONENT = {"shoot": "none", "pass": "chaser"}
 
 
 def identify_models(task: str, folder: Path, *, steps: int = 10_000, episodes: int = 4,
-                    seed: int = 0) -> Path:
-    """Simulate an explore log and write the task's agents' models to ``folder``."""
+                    seed: int = 0, settings_overrides: Sequence[str] = ()) -> Path:
+    """Simulate an explore log and write the task's agents' models to ``folder``.
+
+    The default pipeline: ``cvatool sim --task explore`` (the identification
+    gait unless ``settings_overrides`` say otherwise), then ``cvatool identify``.
+    """
     from .. import sim
     from ..errors import IdentificationError
     from ..jobs.pipeline import identify_path
 
     log = sim.run(task="explore", opponent=EXPLORE_OPPONENT[task], episodes=episodes,
-                  steps=steps, seed=seed)
+                  steps=steps, seed=seed,
+                  settings=sim.Settings().with_overrides(list(settings_overrides)))
     log = replace(log, source=f"sim explore seed {seed}")
     result = identify_path(log, agents=list(TASK_AGENTS[task]), out_dir=folder)
     for res in result.agents:

@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -20,7 +21,7 @@ from ..errors import ModelError, OptionError
 from .online import VecEnv
 from .policy import FunctionPolicy, GreedyQPolicy, Policy
 
-__all__ = ["Evaluation", "evaluate_named_policy", "evaluate_policy", "wilson_interval"]
+__all__ = ["BASELINES", "Evaluation", "evaluate_named_policy", "evaluate_policy", "wilson_interval"]
 
 
 def wilson_interval(successes: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
@@ -115,9 +116,17 @@ def evaluate_policy(env: VecEnv, policy: Policy, episodes: int,
     )
 
 
-def _baseline(name: str, seed: int | None) -> Policy:
+BASELINES = ("scripted", "random", "oracle")
+"""The simulator's own policies ``cvatool evaluate --policy`` accepts beside a Q-table."""
+
+
+def _baseline(name: str, seed: int | None, env: object) -> Policy:
     from .. import sim
 
+    if name == "oracle":
+        from ..sim.oracle import OraclePolicy
+
+        return OraclePolicy(env)
     if name == "scripted":
         return FunctionPolicy(sim.scripted_policy)
     rng = np.random.default_rng(seed)
@@ -134,19 +143,24 @@ def evaluate_named_policy(
     fallback: str | None = None,
     max_hold: int | None = None,
     progress: Callable[[int, int], None] | None = None,
+    settings: Any = None,
 ) -> tuple[Evaluation, str]:
-    """Evaluate a Q-table file, or the baseline ``scripted`` / ``random``, in the simulator.
+    """Evaluate a Q-table file, or a baseline (``scripted``, ``random``, ``oracle``), in the sim.
 
+    ``settings`` (a :class:`cvatool.sim.Settings`) default to the simulator's.
     Returns the evaluation and the task used (default: the table's own task);
     ``progress(done, episodes)`` is called as episodes end.
+    The ``oracle`` is the planner on the true world state
+    (:mod:`cvatool.sim.oracle`): the task's ceiling, not a learner.
     """
     from .. import sim
 
-    if policy in ("scripted", "random"):
+    if policy in BASELINES:
         if task is None:
             raise OptionError("task", None, ("shoot", "pass"),
                               f"the {policy} baseline needs a task")
-        pol: Policy = _baseline(policy, seed)
+        env = sim.VecSoccerEnv(min(num_envs, episodes), task=task, seed=seed, settings=settings)
+        return evaluate_policy(env, _baseline(policy, seed, env), episodes), task
     else:
         from .qtable import read_qtable
 
@@ -160,7 +174,7 @@ def evaluate_named_policy(
         missing = [c for c in qf.encoder.obs_columns if c not in names]
         if missing:
             raise ModelError(policy, f"the {task!r} task does not observe {missing}")
-        pol = GreedyQPolicy.from_file(qf, seed=seed, scripted=sim.scripted_policy,
+        pol: Policy = GreedyQPolicy.from_file(qf, seed=seed, scripted=sim.scripted_policy,
                                       max_hold=max_hold, fallback=fallback)
-    env = sim.VecSoccerEnv(min(num_envs, episodes), task=task, seed=seed)
+    env = sim.VecSoccerEnv(min(num_envs, episodes), task=task, seed=seed, settings=settings)
     return evaluate_policy(env, pol, episodes, progress), task

@@ -69,8 +69,9 @@ class _Stateless:
 
 
 def _make_policy(policy: Policy, task: str, n: int, settings: Settings,
-                 rng: np.random.Generator, seed: int) -> BatchPolicy:
-    """The learner's policy over a batch of ``n`` environments."""
+                 rng: np.random.Generator, seed: int, env: VecSoccerEnv | None = None
+                 ) -> BatchPolicy:
+    """The learner's policy over a batch of ``n`` environments (``env``: for the oracle)."""
     if policy is None:
         policy = "explore" if task == "explore" else "random"
     if hasattr(policy, "make"):  # a PolicyFactory: a fresh policy for each batch
@@ -89,9 +90,17 @@ def _make_policy(policy: Policy, task: str, n: int, settings: Settings,
     if name == "scripted":
         w = float(settings.camera.width_px)
         return _Stateless(lambda obs: scripted_policy(obs, image_width=w))
+    if name == "oracle":
+        if task == "explore" or env is None:
+            raise OptionError("policy", name, "a policy of the shoot or pass task",
+                              "the oracle plans for the shoot and pass tasks only")
+        from .oracle import OraclePolicy
+
+        return OraclePolicy(env)
     if not Path(name).is_file():
-        raise OptionError("policy", name, "'explore', 'random', 'scripted' or a Q-table file",
-                          f"{name!r}: not 'explore', 'random', 'scripted' nor an "
+        raise OptionError("policy", name,
+                          "'explore', 'random', 'scripted', 'oracle' or a Q-table file",
+                          f"{name!r}: not 'explore', 'random', 'scripted', 'oracle' nor an "
                           "existing Q-table file")
     return _Stateless(load_policy(name))
 
@@ -124,7 +133,7 @@ def run(task: str = "explore", opponent: str | None = None, episodes: int = 1,
     steps : int, optional
         Maximum steps per episode (truncation); default the task's
         (``explore.max_steps`` 2000, ``shoot.max_steps`` and
-        ``passing.max_steps`` 300).  ``explore`` episodes always run this long.
+        ``passing.max_steps`` 150).  ``explore`` episodes always run this long.
     seed : int, optional
         Seed of all randomness; the same seed and arguments give the same log.
     settings : Settings, optional
@@ -132,7 +141,9 @@ def run(task: str = "explore", opponent: str | None = None, episodes: int = 1,
         The learner: ``"explore"`` (random actions held ``explore.hold_min``..
         ``hold_max`` steps; default for explore), ``"random"`` (a random action
         each step; default otherwise), ``"scripted"`` (drive at the ball's
-        image position), a Q-table path (read in the minimal form of
+        image position), ``"oracle"`` (shoot and pass: the planner on the true
+        world state of :mod:`cvatool.sim.oracle`, a ceiling), a Q-table path
+        (read in the minimal form of
         :func:`~cvatool.sim.load_policy`), a :class:`~cvatool.sim.agents.PolicyFactory`
         (a fresh policy per batch; ``cvatool.rl.greedy_policy_factory(path)``
         for a ``cvatool learn`` table of any state kind), a function
@@ -198,7 +209,7 @@ def run(task: str = "explore", opponent: str | None = None, episodes: int = 1,
         env = VecSoccerEnv(n, task=task, opponent=opp, settings=s, seed=int(bseed),
                            max_steps=steps, opponent_policy=opponent_policy)
         pol_rng = np.random.default_rng([int(bseed), 1])
-        pol = _make_policy(policy, task, n, s, pol_rng, int(bseed) % 2**32)
+        pol = _make_policy(policy, task, n, s, pol_rng, int(bseed) % 2**32, env)
         obs, _ = env.reset()
         a = np.asarray(pol.reset(obs, env.feature_names), dtype=np.int64)
         live = np.ones(n, dtype=bool)

@@ -163,22 +163,23 @@ class ShootSettings:
 
     max_steps: int = 300
     """Truncation (steps)."""
-    distance_min: float = 1.0
-    """The learner starts at least this far from the goal's centre (m)."""
+    distance_min: float = 1.4
+    """The learner starts at least this far from the goal's centre (m) (formerly 1.0)."""
     distance_max: float = 2.0
     """... and at most this far (m)."""
-    bearing_max_deg: float = 40.0
-    """The start lies within this angle of the goal's axis, seen from the goal (degrees)."""
+    bearing_max_deg: float = 25.0
+    """The start lies within this angle of the goal's axis, seen from the goal (degrees)
+    (formerly 40)."""
     heading_spread_deg: float = 20.0
     """The start heading is towards the goal +- this (degrees, uniform)."""
     ball_start: float = 0.3
     """The ball starts this far in front of the goal line (m)..."""
     ball_start_spread: float = 0.3
     """... at a lateral position uniform in +- this (m)."""
-    offset_min: float = 0.4
-    """The ball passes at least this far beside the learner's start (m)..."""
-    offset_max: float = 0.8
-    """... and at most this far, on a random side (m)."""
+    offset_min: float = 0.3
+    """The ball passes at least this far beside the learner's start (m) (formerly 0.4)..."""
+    offset_max: float = 0.6
+    """... and at most this far, on a random side (m) (formerly 0.8)."""
     overshoot_min: float = 0.3
     """Its speed would stop it at least this far behind that point (m)..."""
     overshoot_max: float = 0.8
@@ -189,12 +190,16 @@ class ShootSettings:
 class PassSettings:
     """Task ``pass``: kick the ball into the partner, do not hit it."""
 
-    max_steps: int = 300
-    """Truncation (steps)."""
+    max_steps: int = 150
+    """Truncation (steps): 30 s at dt = 0.2 s (formerly 300)."""
     hit_reward: float = 1.0
     """Reward when the ball, last kicked by the learner, hits the partner."""
     collision_reward: float = -0.8
     """Reward when the learner collides with the partner."""
+    ball_distance_min: float = 1.0
+    """The ball starts at least this far from the learner (m), and 0.35 m from the partner
+    (formerly 0.35: the partner, chasing the ball, then brought it to a random
+    learner in 12 % of the episodes)."""
 
 
 @dataclass(frozen=True)

@@ -23,7 +23,8 @@
     task).  Reward 1 and terminated when the ball enters the goal; truncated
     after ``shoot.max_steps``.
 ``pass``
-    Placed as ``explore`` (the partner is the opponent, default ``chaser``).
+    Placed as ``explore`` (the partner is the opponent, default ``chaser``), with
+    the ball at least ``passing.ball_distance_min`` from the learner.
     Reward ``passing.hit_reward`` when the ball, last touched by the learner,
     touches the partner; ``passing.collision_reward`` when the learner and
     the partner collide (this wins if both happen in one step); terminated on
@@ -44,6 +45,12 @@ from .settings import Settings
 from .world import World
 
 TASKS = ("explore", "shoot", "pass")
+FORMER_TASKS: dict[str, tuple[str, ...]] = {
+    "shoot": ("shoot.distance_min=1.0", "shoot.distance_max=2.0", "shoot.bearing_max_deg=40",
+              "shoot.offset_min=0.4", "shoot.offset_max=0.8"),
+    "pass": ("passing.ball_distance_min=0.35", "passing.max_steps=300"),
+}
+"""``--set`` overrides that give back the former tasks (docs/learning-experiments.md)."""
 DEFAULT_OPPONENT = {"explore": "random", "shoot": "none", "pass": "chaser"}
 """The opponent each task has when none is given."""
 
@@ -84,15 +91,19 @@ def _uniform_xy(rng: np.random.Generator, k: int, s: Settings,
 
 
 def _far_from(rng: np.random.Generator, s: Settings, margin: float,
-              others: list[tuple[FloatArray, FloatArray]], gap: float
-              ) -> tuple[FloatArray, FloatArray]:
-    """Uniform positions at least ``gap`` from every point of ``others`` (rejection)."""
+              others: list[tuple[FloatArray, FloatArray]], gap: float,
+              first_gap: float | None = None) -> tuple[FloatArray, FloatArray]:
+    """Uniform positions at least ``gap`` from every point of ``others`` (rejection).
+
+    ``first_gap``, when given, replaces ``gap`` for the first of ``others``.
+    """
     k = others[0][0].shape[0] if others else 0
     x, y = _uniform_xy(rng, k, s, margin)
     for _ in range(1000):
         bad = np.zeros(k, dtype=bool)
-        for ox, oy in others:
-            bad |= (x - ox) ** 2 + (y - oy) ** 2 < gap * gap
+        for i, (ox, oy) in enumerate(others):
+            g = first_gap if (i == 0 and first_gap is not None) else gap
+            bad |= (x - ox) ** 2 + (y - oy) ** 2 < g * g
         nb = int(bad.sum())
         if not nb:
             return x, y
@@ -100,11 +111,16 @@ def _far_from(rng: np.random.Generator, s: Settings, margin: float,
     raise SettingsError("cannot place the robots and the ball apart: the field is too small")
 
 
-def place_ball(world: World, idx: IntArray, rng: np.random.Generator) -> None:
-    """Put the ball at rest at random places away from the robots, in ``idx``."""
+def place_ball(world: World, idx: IntArray, rng: np.random.Generator,
+               learner_gap: float = BALL_GAP) -> None:
+    """Put the ball at rest at random places away from the robots, in ``idx``.
+
+    At least :data:`BALL_GAP` from each robot, and ``learner_gap`` from the learner.
+    """
     s = world.settings
     others = [(world.rx[idx, r], world.ry[idx, r]) for r in range(world.n_robots)]
-    x, y = _far_from(rng, s, s.ball.radius + 0.1, others, BALL_GAP)
+    x, y = _far_from(rng, s, s.ball.radius + 0.1, others, BALL_GAP,
+                     first_gap=max(learner_gap, BALL_GAP))
     z = np.zeros(len(idx))
     world.set_ball(idx, x, y, z, z)
 
@@ -123,7 +139,7 @@ def reset(task: str, world: World, idx: IntArray, rng: np.random.Generator) -> N
     if world.n_robots == 2:
         ox, oy = _far_from(rng, s, WALL_MARGIN, [(x, y)], ROBOT_GAP)
         world.set_robot(idx, 1, ox, oy, rng.uniform(-math.pi, math.pi, k))
-    place_ball(world, idx, rng)
+    place_ball(world, idx, rng, s.passing.ball_distance_min if task == "pass" else BALL_GAP)
 
 
 def _reset_shoot(world: World, idx: IntArray, rng: np.random.Generator) -> None:
