@@ -76,3 +76,18 @@ def test_oracle_is_a_policy_of_sim_run_and_evaluate():
     assert task == "shoot" and ev.successes >= 15
     with pytest.raises(OptionError, match="shoot and pass"):
         sim.run("explore", episodes=1, steps=5, policy="oracle")
+
+
+def test_mixed_policy_plays_script_and_random_segments():
+    from cvatool.sim.agents import MixedPolicy, scripted_policy
+
+    rng = np.random.default_rng(0)
+    pol = MixedPolicy(64, 2, 8, rng)
+    obs = np.full((64, 12), np.nan)
+    obs[:, 0] = np.linspace(0, 256, 64)
+    acts = np.stack([pol(obs) for _ in range(40)])
+    script = scripted_policy(obs)
+    same = (acts == script[None]).mean()
+    assert 0.5 < same < 0.75  # half the segments scripted, a random action matches 1/7
+    log = sim.run("shoot", episodes=2, seed=0, policy="mixed")
+    assert log.metadata["cvatool.sim.policy"] == "mixed" and len(log.table) > 10

@@ -59,6 +59,7 @@ OPTION_FLAGS: dict[str, str] = {
     "l_rule": "--l-rule",
     "max_hold": "--max-hold",
     "min_hold": "--min-hold",
+    "n_step": "--n-step",
     "models": "--models",
     "n": "--n",
     "num_envs": "--num-envs",

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
@@ -50,6 +50,7 @@ def _dims(text: str | None) -> dict[str, int]:
 
 @app.command("learn")
 def learn_command(
+    ctx: typer.Context,
     logs: Annotated[list[Path] | None, typer.Argument(
         metavar="[LOG]...", help="Logs to learn from (with --offline).")] = None,
     output: Annotated[Path, typer.Option("-o", "--output", help="Q-table file (.parquet).")]
@@ -109,6 +110,15 @@ def learn_command(
     = _D.refit,
     fallback: Annotated[str, typer.Option(
         help="Greedy action in an unseen state: nearest, random or scripted.")] = _D.fallback,
+    n_step: Annotated[int, typer.Option(
+        min=1, help="Targets of the refit / offline sweeps: n-step returns of the holds taken.")]
+    = _D.n_step,
+    paper: Annotated[bool, typer.Option(
+        "--paper", help="Start from the paper's literal reading (LearnConfig.paper()) instead "
+                        "of the tuned defaults; the flags given still apply.")] = False,
+    set_: Annotated[list[str] | None, typer.Option(
+        "--set", metavar="KEY=VALUE",
+        help="Online: override a simulator setting, as in `cvatool sim` (repeatable).")] = None,
     json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")]
     = False,
     maps: MapOpt = None,
@@ -130,7 +140,7 @@ def learn_command(
     the README): the cva window uses the newest frame and sets its inputs to their
     means, a hold lasts at least 5 ticks, and online learning ends with the offline
     fixed point of its experience.  The paper's reading (LearnConfig.paper()):
-    --past-frames --inputs-in-state --min-hold 1 --no-refit.
+    --paper.
     """
     from ..rl import learn as rl_learn
     from ..rl.qtable import write_qtable
@@ -155,12 +165,23 @@ def learn_command(
         from .. import io
 
         io.check_output_path(output)  # before the learning, not after it
-        config = LearnConfig(
+        values: dict[str, Any] = dict(
             state=state, agents=subset, bins=edges, use_current_frame=current_frame,
             inputs_at_mean=inputs_at_mean, remember_lost=remember_lost, dims=tuple(keep.items()),
             episodes=episodes, num_envs=num_envs, gamma=gamma, max_hold=max_hold,
             min_hold=min_hold, alpha=alpha, alpha_power=alpha_power, alpha_floor=alpha_floor,
-            epsilon_end=epsilon_end, refit=refit, tol=tol, fallback=fallback)
+            epsilon_end=epsilon_end, refit=refit, tol=tol, fallback=fallback, n_step=n_step)
+        if paper:  # the paper's reading, with the flags given on the command line over it
+            from dataclasses import replace
+
+            flag = {"use_current_frame": "current_frame", "dims": "dims", "bins": "bins",
+                    "agents": "agents"}
+            sources = {k: getattr(ctx.get_parameter_source(flag.get(k, k)), "name", "DEFAULT")
+                       for k in values}
+            given = {k: v for k, v in values.items() if sources[k] != "DEFAULT"}
+            config = replace(LearnConfig.paper(), **given)
+        else:
+            config = LearnConfig(**values)
         task_agents(task, subset)
         if offline:
             result, off = rl_learn.learn_offline([str(p) for p in logs or []], models,
@@ -174,8 +195,11 @@ def learn_command(
             encoder, ests = rl_learn.make_encoder(task, models, config)
             with Progress(console=err, disable=not err.is_terminal, transient=True) as bar:
                 job = bar.add_task("learning", total=episodes)
+                from ..sim import Settings
+
                 result = rl_learn.learn_online(
                     task, encoder, ests, seed=seed, config=config,
+                    settings=Settings().with_overrides(set_ or []),
                     progress=lambda done, total: bar.update(job, completed=done))
         meta = write_qtable(output, result.table, result.encoder, result.info)
     summary = {k: meta.get(k) for k in ("mode", "task", "state_kind", "agents", "gamma",

@@ -220,10 +220,12 @@ def tables_command(
 
 @reproduce_app.command("learning")
 def learning_command(
-    episodes: Annotated[int, typer.Option(min=1, help="Learning episodes per run.")]
-    = 20_000,
-    eval_episodes: Annotated[int, typer.Option(min=1, help="Evaluation episodes.")] = 1000,
-    seed: Annotated[int, typer.Option(help="Seed of identification and learning.")] = 0,
+    episodes: Annotated[int | None, typer.Option(
+        min=1, help="Learning episodes per run (default: the library's, LearnConfig).")] = None,
+    eval_episodes: Annotated[int, typer.Option(min=1, help="Evaluation episodes per seed.")]
+    = 1000,
+    seeds: Annotated[str, typer.Option(help="Comma-separated seeds (identification, "
+                                            "learning; evaluation at seed + 1000).")] = "0,1,2,3",
     tasks: Annotated[str, typer.Option(help="Comma-separated tasks.")] = "shoot,pass",
     work_dir: Annotated[Path | None, typer.Option(
         metavar="DIR", help="Keep the models and Q-tables here.")] = None,
@@ -231,28 +233,37 @@ def learning_command(
 ) -> None:
     """Table 4: shooting and passing with the current position and the CVA state.
 
-    Identifies ball, goal, line (shoot) and ball, partner (pass) from explore logs,
-    learns online, evaluates the greedy policies (evaluation seed = seed + 1000), and
-    shows them beside the simulator's random and scripted baselines and the paper.
+    Per seed: identifies ball, goal, line (shoot) and ball, partner (pass) from an
+    explore log, learns online (the paper's reading and our defaults), evaluates the
+    greedy policies (evaluation seed = seed + 1000), and pools the seeds beside the
+    simulator's oracle (planner on the true state: the ceiling), scripted and random
+    policies and the paper.
     """
     from ..reproduce.learning import reproduce_learning
 
     err = stderr_console()
+    try:
+        run_seeds = [int(x) for x in seeds.split(",")]
+    except ValueError:
+        raise typer.BadParameter(f"{seeds!r} is not a comma-separated list of integers",
+                                 param_hint="'--seeds'") from None
     with reported_errors():
         rep = reproduce_learning(
             tasks=[t.strip() for t in tasks.split(",")], episodes=episodes,
-            eval_episodes=eval_episodes, seed=seed, work_dir=work_dir,
+            eval_episodes=eval_episodes, seeds=run_seeds, work_dir=work_dir,
             progress=lambda msg: err.print(msg) if err.is_terminal else None)
     if json_out:
-        typer.echo(json.dumps({"settings": rep.settings, "rows": rep.rows}, default=str))
+        typer.echo(json.dumps({"settings": rep.settings, "rows": rep.rows,
+                               "pooled": rep.pooled}, default=str))
         return
     rows = [{"task": r["task"], "policy": r["policy"],
              "paper": "" if r["paper"] is None else f"{100 * r['paper']:.1f}",
              "ours": f"{100 * r['success_rate']:.1f}",
              "ci": f"{100 * r['ci_low']:.1f}-{100 * r['ci_high']:.1f}",
-             "steps": f"{r['mean_steps']:.0f}", "states": str(r.get("states", ""))}
-            for r in rep.rows]
-    _print_table(f"Table 4: success rates ({eval_episodes} evaluation episodes, "
-                 f"{episodes} learning episodes, seed {seed})", rows,
+             "per_seed": f"{100 * r['seed_min']:.1f}-{100 * r['seed_max']:.1f}",
+             "states": f"{min(r['states'])}-{max(r['states'])}" if r["states"] else ""}
+            for r in rep.pooled]
+    _print_table(f"Table 4: success rates, seeds {seeds} pooled "
+                 f"({eval_episodes} evaluation episodes each)", rows,
                  (("task", "task"), ("policy", "policy"), ("paper", "paper %"), ("ours", "ours %"),
-                  ("ci", "95 % CI"), ("steps", "mean steps"), ("states", "states")))
+                  ("ci", "95 % CI"), ("per_seed", "per seed %"), ("states", "states")))

@@ -48,7 +48,8 @@ def sim_command(
     seed: Annotated[int, typer.Option(help="Seed of all randomness.")] = 0,
     policy: Annotated[str | None, typer.Option(
         help="The learner: explore (random actions held 2-8 steps; default for explore), "
-             "random (default otherwise), scripted (drive at the ball), oracle (shoot, pass: "
+             "random (default otherwise), scripted (drive at the ball), mixed (segments of "
+             "scripted and random held actions: logs for offline learning), oracle (shoot, pass: "
              "a planner on the true world state, the task's ceiling), or a Q-table PATH.")
     ] = None,
     set_: Annotated[list[str] | None, typer.Option(

@@ -75,6 +75,9 @@ class LearnConfig:
         Online: end with the offline fixed point of every transition experienced.
     refit_tol, tol : float
         Tolerance of that refit, and of offline learning's sweeps.
+    n_step : int
+        The targets of the refit and of offline learning are n-step returns
+        of the holds taken (:func:`cvatool.rl.macro.n_step`; 1: Eq. 9's one step).
     fallback : {"nearest", "random", "scripted"}
         The greedy action in a state never seen in learning.
     n_actions : int
@@ -101,6 +104,7 @@ class LearnConfig:
     epsilon_decay: float = 0.8
     refit: bool = True
     refit_tol: float = 1e-7
+    n_step: int = 1
     tol: float = 1e-6
     fallback: str = "nearest"
     n_actions: int = 7
@@ -131,7 +135,7 @@ class LearnConfig:
         for a, k in self.dims:
             if k < 1:
                 raise OptionError("dims", f"{a}={k}", "AGENT=K with K >= 1")
-        for name in ("episodes", "num_envs", "max_hold", "min_hold", "n_actions"):
+        for name in ("episodes", "num_envs", "max_hold", "min_hold", "n_actions", "n_step"):
             _positive_int(name, getattr(self, name))
         if self.min_hold > self.max_hold:
             raise OptionError("min_hold", self.min_hold, f"at most max_hold ({self.max_hold})")

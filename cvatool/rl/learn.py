@@ -28,7 +28,7 @@ from .config import STATE_KINDS, LearnConfig
 
 if TYPE_CHECKING:
     from ..io.mapping import Mapping
-from .macro import MacroTransitions, macro_transitions
+from .macro import MacroTransitions, macro_transitions, n_step
 from .offline import OfflineQ
 from .online import SIM_ACTIONS, OnlineQLearning
 from .qlearning import QTable
@@ -149,6 +149,7 @@ def learn_online(
     seed: int | None,
     config: LearnConfig | None = None,
     progress: Callable[[int, int], None] | None = None,
+    settings: Any = None,
 ) -> LearnResult:
     """Learn ``task`` online in ``config.num_envs`` simulated environments.
 
@@ -165,19 +166,21 @@ def learn_online(
         Default: ``LearnConfig()``, the tuned configuration.
     progress : callable, optional
         ``progress(done, total)`` episodes after each tick.
+    settings : cvatool.sim.Settings, optional
+        The simulator's settings (default its defaults: the task as specified).
     """
     from ..sim import VecSoccerEnv
 
     cfg = config or LearnConfig()
     seeds = spawn_seeds(seed, ["env", "explore"])
-    env = VecSoccerEnv(cfg.num_envs, task=task, seed=seeds["env"])
+    env = VecSoccerEnv(cfg.num_envs, task=task, seed=seeds["env"], settings=settings)
     learner = OnlineQLearning(
         encoder, episodes=cfg.episodes, gamma=cfg.gamma, alpha=cfg.alpha,
         alpha_power=cfg.alpha_power, alpha_floor=cfg.alpha_floor,
         epsilon_start=cfg.epsilon_start, epsilon_end=cfg.epsilon_end,
         epsilon_decay=cfg.epsilon_decay, max_hold=cfg.max_hold, min_hold=cfg.min_hold,
         n_actions=cfg.n_actions, seed=seeds["explore"], refit=cfg.refit,
-        refit_tol=cfg.refit_tol,
+        refit_tol=cfg.refit_tol, n_step=cfg.n_step,
     ).fit(env, progress)
     st = learner.stats_
     info = _common_info(
@@ -309,6 +312,7 @@ def learn_offline(
         where = tables[0][0] if len(tables) == 1 else f"{len(tables)} logs"
         raise LogError(where, f"no transition to learn from in {rows} row(s): a transition "
                               "needs two consecutive rows of one episode with a known state")
+    tr = n_step(tr, cfg.n_step)
     off = OfflineQ(n_actions, tol=cfg.tol).fit(tr, len(index))
     table = off.to_table(index)
     info = _common_info(
@@ -332,6 +336,10 @@ def _concat(parts: Sequence[MacroTransitions]) -> MacroTransitions:
     def cat(name: str) -> Any:
         return np.concatenate([getattr(p, name) for p in parts])
 
+    offsets = np.cumsum([0] + [len(p) for p in parts[:-1]])
+    following = np.concatenate([
+        np.where(p.following >= 0, p.following + off, -1) if p.following is not None
+        else np.full(len(p), -1) for p, off in zip(parts, offsets, strict=True)])
     return MacroTransitions(cat("state"), cat("action"), cat("reward"), cat("discount"),
                             cat("next_state"), cat("terminated"), cat("ticks"),
-                            sum(p.dropped_tails for p in parts))
+                            sum(p.dropped_tails for p in parts), following.astype(np.int64))

@@ -48,6 +48,10 @@ class MacroTransitions:
     dropped_tails : int
         Holds at the end of an episode without a successor state (the log
         ends, or the episode was cut without ``done``): not usable, left out.
+    following : numpy.ndarray of int64, (N,), optional
+        Index of the hold that came next in the same episode, -1 where none
+        (the episode ended, or the next hold was left out); what
+        :func:`n_step` follows.
     """
 
     state: NDArray[np.int64]
@@ -58,17 +62,61 @@ class MacroTransitions:
     terminated: NDArray[np.bool_]
     ticks: NDArray[np.int64]
     dropped_tails: int = 0
+    following: NDArray[np.int64] | None = None
 
     def __len__(self) -> int:
         return int(self.state.size)
 
     def take(self, idx: ArrayLike) -> MacroTransitions:
-        """The transitions at ``idx`` (a permutation or a subset)."""
+        """The transitions at ``idx`` (a permutation or a subset; the links are dropped)."""
         i = np.asarray(idx)
         return MacroTransitions(
             self.state[i], self.action[i], self.reward[i], self.discount[i],
             self.next_state[i], self.terminated[i], self.ticks[i], self.dropped_tails,
         )
+
+
+def n_step(tr: MacroTransitions, n: int) -> MacroTransitions:
+    """n-step macro transitions: each hold followed by up to ``n - 1`` holds of its episode.
+
+    The target of a hold becomes the n-step semi-MDP return of the holds
+    actually taken after it (Sutton & Barto 2018, sec. 7.1, with each step a
+    hold: Bradtke & Duff 1995)::
+
+        r_1^(k1) + gamma^k1 r_2^(k2) + ... + gamma^(k1+...+k_{n-1}) r_n^(kn)
+            + gamma^(k1+...+kn) (1 - terminated) max_a Q(s_n, a)
+
+    stopping early where the episode ends (terminated: no bootstrap;
+    truncated or the log's end: bootstrap from the last state).  The holds
+    in between are the behaviour's (uncorrected n-step Q-learning); ``n = 1``
+    returns ``tr`` itself.
+
+    Raises
+    ------
+    OptionError
+        ``n`` below 1, or ``tr`` without the links (``following``) and ``n > 1``.
+    """
+    if n < 1:
+        raise OptionError("n_step", n, "an integer >= 1")
+    if n == 1:
+        return tr
+    if tr.following is None:
+        raise OptionError("n_step", n, "1 for transitions without their episode's order")
+    nxt = tr.following
+    reward, disc = tr.reward.copy(), tr.discount.copy()
+    s2, term, ticks = tr.next_state.copy(), tr.terminated.copy(), tr.ticks.copy()
+    cur = nxt.copy()
+    for _ in range(n - 1):
+        go = (cur >= 0) & ~term
+        if not go.any():
+            break
+        i = cur[go]
+        reward[go] += disc[go] * tr.reward[i]
+        disc[go] *= tr.discount[i]
+        s2[go], term[go], ticks[go] = tr.next_state[i], tr.terminated[i], ticks[go] + tr.ticks[i]
+        cur = np.where(go, nxt[np.maximum(cur, 0)], -1)
+    return MacroTransitions(tr.state, tr.action, reward, disc, s2, term, ticks,
+                            tr.dropped_tails, tr.following)
 
 
 def macro_transitions(
@@ -149,6 +197,11 @@ def macro_transitions(
     has_next[has_next] &= ep[nxt[has_next]] == ep[last[has_next]]
     keep = term | has_next
     next_state = np.where(has_next, s[np.minimum(nxt, n - 1)], s[first])
+    # the hold after each kept one, in the kept numbering (-1: none, or it was left out)
+    kept_pos = np.cumsum(keep) - 1
+    succ_ok = has_next & np.r_[keep[1:], False]
+    following = np.where(succ_ok, kept_pos[np.minimum(np.arange(first.size) + 1,
+                                                      first.size - 1)], -1)
     return MacroTransitions(
         state=s[first][keep],
         action=a[first][keep],
@@ -158,6 +211,7 @@ def macro_transitions(
         terminated=term[keep],
         ticks=ticks[keep],
         dropped_tails=int((~keep).sum()),
+        following=following[keep].astype(np.int64),
     )
 
 

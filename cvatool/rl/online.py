@@ -22,7 +22,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..errors import NotFittedError, OptionError
 from .config import PAPER
-from .macro import MacroBatch, MacroTransitions
+from .macro import MacroBatch, MacroTransitions, n_step
 from .offline import OfflineQ
 from .qlearning import QLearner, QTable
 from .states import StateEncoder
@@ -127,6 +127,9 @@ class OnlineQLearning:
         equivalence; Bradtke & Duff 1995).  Default False.
     refit_tol : float
         Tolerance of that fixed point.
+    n_step : int
+        The refit's targets are n-step returns of the holds taken
+        (:func:`~.macro.n_step`; 1: one-step).
 
     Attributes
     ----------
@@ -154,6 +157,7 @@ class OnlineQLearning:
         seed: int | None = None,
         refit: bool = PAPER.refit,
         refit_tol: float = PAPER.refit_tol,
+        n_step: int = PAPER.n_step,
     ) -> None:
         self.encoder = encoder
         self.episodes = episodes
@@ -171,6 +175,7 @@ class OnlineQLearning:
         self.seed = seed
         self.refit = refit
         self.refit_tol = refit_tol
+        self.n_step = n_step
 
     def fit(
         self, env: VecEnv, progress: Callable[[int, int], None] | None = None
@@ -196,6 +201,10 @@ class OnlineQLearning:
         ep_success = np.zeros(b, dtype=bool)
         history: list[bool] = []
         seen: list[MacroTransitions] = []
+        # the order of each environment's holds, for n-step targets in the refit
+        last_of = np.full(b, -1, dtype=np.int64)
+        links = np.full(1024, -1, dtype=np.int64)
+        count = 0
         t0 = time.perf_counter()
         while done < self.episodes:
             obs, reward, term, trunc, info = env.step(a)
@@ -213,6 +222,15 @@ class OnlineQLearning:
                 tr = macro.transitions(dec, s_end, term)
                 if self.refit:
                     seen.append(tr)
+                    envs = np.flatnonzero(dec)
+                    new = count + np.arange(envs.size)
+                    count += envs.size
+                    if count > links.size:
+                        links = np.concatenate([links, np.full(max(count, links.size), -1,
+                                                               dtype=np.int64)])
+                    prev = last_of[envs]
+                    links[prev[prev >= 0]] = new[prev >= 0]
+                    last_of[envs] = np.where(ended[envs], -1, new)
                 learner.update(tr.state, tr.action, tr.reward, tr.discount, tr.next_state,
                                tr.terminated)
                 eps = learner.epsilon(done / max(self.episodes, 1))
@@ -230,7 +248,7 @@ class OnlineQLearning:
             if progress is not None:
                 progress(min(done, self.episodes), self.episodes)
         if self.refit and seen:
-            self._refit(table, seen)
+            self._refit(table, seen, links[:count])
         tail = history[-max(1, len(history) // 10):]
         self.learner_ = learner
         self.table_ = table
@@ -241,12 +259,16 @@ class OnlineQLearning:
         )
         return self
 
-    def _refit(self, table: QTable, seen: list[MacroTransitions]) -> None:
+    def _refit(self, table: QTable, seen: list[MacroTransitions],
+               links: NDArray[np.int64]) -> None:
         def cat(name: str) -> Any:
             return np.concatenate([getattr(p, name) for p in seen])
 
         tr = MacroTransitions(cat("state"), cat("action"), cat("reward"), cat("discount"),
-                              cat("next_state"), cat("terminated"), cat("ticks"))
+                              cat("next_state"), cat("terminated"), cat("ticks"),
+                              following=links)
+        self.transitions_ = tr
+        tr = n_step(tr, self.n_step)
         off = OfflineQ(self.n_actions, tol=self.refit_tol).fit(tr, table.n_states)
         n = table.n_states
         table.q[:n] = off.q_[:n]

@@ -274,7 +274,7 @@ def sim_policies(opponent: str | None, policy: str | None) -> tuple[Any, Any]:
     :class:`GreedyPolicyFactory` objects; everything else is passed on as is.
     """
     learner: Any = policy
-    if policy is not None and policy not in ("explore", "random", "scripted") \
+    if policy is not None and policy not in ("explore", "random", "scripted", "mixed", "oracle") \
             and Path(policy).is_file():
         learner = greedy_policy_factory(policy) or policy
     rival = None

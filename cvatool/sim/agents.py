@@ -129,6 +129,47 @@ class HeldRandomPolicy:
         return self.action.copy()
 
 
+class MixedPolicy:
+    """Scripted play interrupted by random held actions: logs for offline learning.
+
+    Each environment plays in segments: with probability ``p_random`` a
+    uniform random action held ``hold_min``..``hold_max`` steps, else
+    :func:`scripted_policy` for as many steps; a segment is drawn at every
+    episode's start and whenever the last one ends.  ``cvatool sim --policy mixed``.
+
+    Parameters
+    ----------
+    n : int
+        Batch size.
+    hold_min, hold_max : int
+        Length of a segment (steps, inclusive).
+    rng : numpy.random.Generator
+    p_random : float
+        Share of the segments that are random.
+    image_width : float
+        For the script.
+    """
+
+    def __init__(self, n: int, hold_min: int, hold_max: int, rng: np.random.Generator,
+                 p_random: float = 0.5, image_width: float = 256.0) -> None:
+        self.held = HeldRandomPolicy(n, hold_min, hold_max, rng)
+        self.rng, self.p_random, self.image_width = rng, p_random, image_width
+        self.scripted = np.zeros(n, dtype=bool)
+
+    def reset(self, idx: IntArray | BoolArray) -> None:
+        """Start a fresh segment in the environments ``idx`` at their next call."""
+        self.held.reset(idx)
+
+    def __call__(self, obs: FloatArray) -> IntArray:
+        """The actions: held random ones or the script's, by segment."""
+        new = self.held.left <= 0
+        if new.any():
+            self.scripted[new] = self.rng.random(int(new.sum())) >= self.p_random
+        a = self.held(obs)
+        script = scripted_policy(obs, image_width=self.image_width)
+        return np.where(self.scripted, script, a).astype(np.int64)
+
+
 class Opponent:
     """The opponent's (or partner's) fixed strategy over a batch.
 

@@ -27,6 +27,7 @@ from ..errors import OptionError
 from .agents import (
     BatchPolicy,
     HeldRandomPolicy,
+    MixedPolicy,
     PolicyFactory,
     PolicyFn,
     load_policy,
@@ -90,6 +91,11 @@ def _make_policy(policy: Policy, task: str, n: int, settings: Settings,
     if name == "scripted":
         w = float(settings.camera.width_px)
         return _Stateless(lambda obs: scripted_policy(obs, image_width=w))
+    if name == "mixed":
+        e = settings.explore
+        mixed = MixedPolicy(n, e.hold_min, e.hold_max, rng,
+                            image_width=float(settings.camera.width_px))
+        return _Stateless(mixed, mixed.reset)
     if name == "oracle":
         if task == "explore" or env is None:
             raise OptionError("policy", name, "a policy of the shoot or pass task",
@@ -99,9 +105,9 @@ def _make_policy(policy: Policy, task: str, n: int, settings: Settings,
         return OraclePolicy(env)
     if not Path(name).is_file():
         raise OptionError("policy", name,
-                          "'explore', 'random', 'scripted', 'oracle' or a Q-table file",
-                          f"{name!r}: not 'explore', 'random', 'scripted', 'oracle' nor an "
-                          "existing Q-table file")
+                          "'explore', 'random', 'scripted', 'mixed', 'oracle' or a Q-table "
+                          "file", f"{name!r}: not 'explore', 'random', 'scripted', 'mixed', "
+                          "'oracle' nor an existing Q-table file")
     return _Stateless(load_policy(name))
 
 
@@ -141,7 +147,9 @@ def run(task: str = "explore", opponent: str | None = None, episodes: int = 1,
         The learner: ``"explore"`` (random actions held ``explore.hold_min``..
         ``hold_max`` steps; default for explore), ``"random"`` (a random action
         each step; default otherwise), ``"scripted"`` (drive at the ball's
-        image position), ``"oracle"`` (shoot and pass: the planner on the true
+        image position), ``"mixed"`` (segments of the script and of random
+        held actions, :class:`~cvatool.sim.agents.MixedPolicy`: logs for offline
+        learning), ``"oracle"`` (shoot and pass: the planner on the true
         world state of :mod:`cvatool.sim.oracle`, a ceiling), a Q-table path
         (read in the minimal form of
         :func:`~cvatool.sim.load_policy`), a :class:`~cvatool.sim.agents.PolicyFactory`
