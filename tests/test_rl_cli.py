@@ -72,7 +72,7 @@ def test_models_of_another_agent_set_are_a_one_line_error(tmp_path: Path) -> Non
     _write_model(tmp_path, "ball", ["y.ball.xc", "y.ball.yc"])
     _write_model(tmp_path, "agent", ["y.agent.m1x", "y.agent.m1y"])
     res = _run(["learn", "--task", "shoot", "--models", str(tmp_path), "--episodes", "1",
-                "-o", str(tmp_path / "q.parquet")])
+                "--agents", "ball,goal,line", "-o", str(tmp_path / "q.parquet")])
     assert res.exit_code == 1
     assert res.stderr.startswith(f"cvatool: error: {tmp_path}: no model for goal, line: task "
                                  f"'shoot' needs models of ball, goal, line")
@@ -84,7 +84,7 @@ def test_a_model_file_of_another_agent_is_a_one_line_error(tmp_path: Path) -> No
         _write_model(tmp_path, agent, [f"y.{agent}.a", f"y.{agent}.b"])
     _write_model(tmp_path, "goal", ["y.goal.a", "y.goal.b"], file_agent="line")
     res = _run(["learn", "--task", "shoot", "--models", str(tmp_path), "--episodes", "1",
-                "-o", str(tmp_path / "q.parquet")])
+                "--agents", "ball,goal,line", "-o", str(tmp_path / "q.parquet")])
     assert res.exit_code == 1
     assert res.stderr == (f"cvatool: error: {tmp_path / 'line.json'}: is the model of agent "
                           f"'goal', expected 'line'\n")

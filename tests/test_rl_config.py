@@ -23,8 +23,20 @@ def test_default_is_the_tuned_configuration_and_paper_the_literal_reading() -> N
     # Everything else is shared: only those four choices separate the two readings.
     differ = {f.name for f in dataclasses.fields(LearnConfig)
               if getattr(tuned, f.name) != getattr(paper, f.name)}
-    assert differ == {"min_hold", "refit", "use_current_frame", "inputs_at_mean"}
+    # and the state's agents: the ball alone for shooting by default, every agent in the paper
+    assert differ == {"min_hold", "refit", "use_current_frame", "inputs_at_mean",
+                      "default_agents"}
     assert LearnConfig.paper(state="current").state == "current"
+
+
+def test_the_state_agents_default_per_task_and_an_explicit_subset_wins() -> None:
+    tuned, paper = LearnConfig(), LearnConfig.paper()
+    assert tuned.agents_for("shoot") == ("ball",)
+    assert tuned.agents_for("pass") == ("ball", "agent")
+    assert paper.agents_for("shoot") is None and paper.agents_for("pass") is None
+    assert LearnConfig(agents=("goal",)).agents_for("shoot") == ("goal",)
+    assert LearnConfig(default_agents={"pass": ["ball"]}).agents_for("pass") == ("ball",)  # type: ignore[arg-type]
+    assert LearnConfig(default_agents={"pass": ["ball"]}).agents_for("shoot") is None  # type: ignore[arg-type]
 
 
 def test_frozen_and_normalized() -> None:

@@ -57,3 +57,17 @@ def test_log_holds_are_linked_within_episodes():
     assert tr.following is not None and tr.following.tolist() == [1, -1]
     two = n_step(tr, 2)
     assert two.reward[0] == pytest.approx(G**2 * G * 1.0) and two.terminated[0]
+
+
+def test_prior_visits_shrink_a_lucky_rare_action():
+    # one state: action 0 tried once (reward 1), action 1 ten times (reward 0.5); both end
+    tr = MacroTransitions(
+        state=np.zeros(11, dtype=np.int64), action=np.array([0] + [1] * 10),
+        reward=np.array([1.0] + [0.5] * 10), discount=np.full(11, G),
+        next_state=np.zeros(11, dtype=np.int64), terminated=np.ones(11, dtype=bool),
+        ticks=np.ones(11, dtype=np.int64))
+    plain = OfflineQ(2).fit(tr, 1).q_[0]
+    np.testing.assert_allclose(plain, [1.0, 0.5])
+    # by hand: 1 / (1 + 3) = 0.25 against 5 / (10 + 3) = 0.385: the tried action wins
+    shrunk = OfflineQ(2, prior_visits=3.0).fit(tr, 1).q_[0]
+    np.testing.assert_allclose(shrunk, [0.25, 5 / 13])

@@ -225,10 +225,13 @@ def learning_command(
     eval_episodes: Annotated[int, typer.Option(min=1, help="Evaluation episodes per seed.")]
     = 1000,
     seeds: Annotated[str, typer.Option(help="Comma-separated seeds (identification, "
-                                            "learning; evaluation at seed + 1000).")] = "0,1,2,3",
+                                            "learning; evaluation at seed + 1000).")] = "1,2,3,4",
     tasks: Annotated[str, typer.Option(help="Comma-separated tasks.")] = "shoot,pass",
     work_dir: Annotated[Path | None, typer.Option(
         metavar="DIR", help="Keep the models and Q-tables here.")] = None,
+    paper_rows: Annotated[bool, typer.Option(
+        "--paper-rows", help="Also learn with the paper's literal reading (twice the time).")]
+    = False,
     json_out: Annotated[bool, typer.Option("--json", help="Print JSON rows.")] = False,
 ) -> None:
     """Table 4: shooting and passing with the current position and the CVA state.
@@ -239,7 +242,7 @@ def learning_command(
     simulator's oracle (planner on the true state: the ceiling), scripted and random
     policies and the paper.
     """
-    from ..reproduce.learning import reproduce_learning
+    from ..reproduce.learning import DEFAULT_SETUPS, PAPER_SETUPS, reproduce_learning
 
     err = stderr_console()
     try:
@@ -251,6 +254,8 @@ def learning_command(
         rep = reproduce_learning(
             tasks=[t.strip() for t in tasks.split(",")], episodes=episodes,
             eval_episodes=eval_episodes, seeds=run_seeds, work_dir=work_dir,
+            setups={t: PAPER_SETUPS[t] + DEFAULT_SETUPS[t] for t in DEFAULT_SETUPS}
+            if paper_rows else None,
             progress=lambda msg: err.print(msg) if err.is_terminal else None)
     if json_out:
         typer.echo(json.dumps({"settings": rep.settings, "rows": rep.rows,

@@ -60,17 +60,25 @@ class Setup:
 
 DEFAULT_SETUPS: dict[str, tuple[Setup, ...]] = {
     task: (
-        Setup("current position, paper's reading", LearnConfig.paper(state="current")),
-        Setup("CVA, paper's reading", LearnConfig.paper(state="cva")),
         Setup("current position, our defaults", replace(LearnConfig(), state="current")),
         Setup("CVA, our defaults", LearnConfig()),
     )
     for task in ("shoot", "pass")
 }
-"""What ``reproduce learning`` runs per task: each state in the paper's literal
-reading (``LearnConfig.paper()``) and with the library's defaults
-(``LearnConfig()``, the best configuration measured, docs/learning-experiments.md);
-the current position with the defaults' agents and bins."""
+"""What ``reproduce learning`` runs per task: the CVA state with the library's
+defaults (``LearnConfig()``, the best configuration measured,
+docs/learning-experiments.md) and the current position with the same agents,
+bins and rules."""
+
+PAPER_SETUPS: dict[str, tuple[Setup, ...]] = {
+    task: (
+        Setup("current position, paper's reading", LearnConfig.paper(state="current")),
+        Setup("CVA, paper's reading", LearnConfig.paper(state="cva")),
+    )
+    for task in ("shoot", "pass")
+}
+"""The paper's literal reading (``LearnConfig.paper()``) of both states, added by
+``reproduce learning --paper-rows``."""
 
 BASELINES = ("oracle", "scripted", "random")
 """The simulator's own policies evaluated beside the learners (the oracle: the ceiling)."""
@@ -90,7 +98,7 @@ def reproduce_learning(
     tasks: Sequence[str] = ("shoot", "pass"),
     episodes: int | None = None,
     eval_episodes: int = 1000,
-    seeds: Sequence[int] = (0, 1, 2, 3),
+    seeds: Sequence[int] = (1, 2, 3, 4),
     seed: int | None = None,
     num_envs: int | None = None,
     models: dict[str, Path] | None = None,
@@ -116,7 +124,8 @@ def reproduce_learning(
     eval_episodes : int
         Evaluation episodes per policy and seed.
     seeds : sequence of int
-        The seeds (default 0-3); ``seed`` gives a single one.
+        The seeds (default 1-4: seed 0 was the screening seed of
+        docs/learning-experiments.md); ``seed`` gives a single one.
     num_envs : int, optional
         Environments of the learning batch (default: each setup's own).
     models : dict of task to Path, optional

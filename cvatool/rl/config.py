@@ -42,7 +42,11 @@ class LearnConfig:
     state : {"cva", "current", "discrete"}
         The state kind (``discrete``: offline only).
     agents : tuple of str or None
-        The subset of the task's agents in the state (None: all of them).
+        The subset of the task's agents in the state (None: the task's entry of
+        ``default_agents``, else all of them).
+    default_agents : tuple of (str, tuple of str)
+        Per task, the agents of the state when ``agents`` is None (a mapping
+        is accepted); a task without an entry uses all its agents.
     bins : tuple of float
         Cell edges of every (standardized) state element; the paper's -2, -1, 1, 2.
     use_current_frame : bool
@@ -54,7 +58,8 @@ class LearnConfig:
     remember_lost : bool
         A lost agent keeps the cells where it was last seen.
     dims : tuple of (str, int)
-        cva: keep the first k states of an agent (a mapping is accepted).
+        cva: keep the first k states of an agent (a mapping is accepted); with
+        ``agents`` None, entries of agents not in the task's state are ignored.
     episodes : int
         Online: episodes to learn.
     num_envs : int
@@ -78,6 +83,9 @@ class LearnConfig:
     n_step : int
         The targets of the refit and of offline learning are n-step returns
         of the holds taken (:func:`cvatool.rl.macro.n_step`; 1: Eq. 9's one step).
+    prior_visits : float
+        The refit and offline learning average each state-action's targets with
+        this many pseudo-targets of 0 (:class:`cvatool.rl.offline.OfflineQ`; 0: none).
     fallback : {"nearest", "random", "scripted"}
         The greedy action in a state never seen in learning.
     n_actions : int
@@ -86,6 +94,8 @@ class LearnConfig:
 
     state: str = "cva"
     agents: tuple[str, ...] | None = None
+    default_agents: tuple[tuple[str, tuple[str, ...]], ...] = (
+        ("shoot", ("ball",)), ("pass", ("ball", "agent")))
     bins: tuple[float, ...] = PAPER_BINS
     use_current_frame: bool = True
     inputs_at_mean: bool = True
@@ -105,6 +115,7 @@ class LearnConfig:
     refit: bool = True
     refit_tol: float = 1e-7
     n_step: int = 1
+    prior_visits: float = 0.0
     tol: float = 1e-6
     fallback: str = "nearest"
     n_actions: int = 7
@@ -118,13 +129,18 @@ class LearnConfig:
         updates left (no refit).  The rest as the default (the paper gives
         no gamma beyond "slightly less than 1", nor rates or a hold cap).
         """
-        base = cls(use_current_frame=False, inputs_at_mean=False, min_hold=1, refit=False)
+        base = cls(use_current_frame=False, inputs_at_mean=False, min_hold=1, refit=False,
+                   default_agents=(), dims=(), bins=PAPER_BINS, n_step=1, prior_visits=0.0)
         return replace(base, **changes)
 
     def __post_init__(self) -> None:
         """Normalize the containers and check every value (``OptionError`` on a bad one)."""
         dims = self.dims.items() if isinstance(self.dims, Mapping) else self.dims
         object.__setattr__(self, "dims", tuple((str(a), int(k)) for a, k in dims))
+        da = (self.default_agents.items() if isinstance(self.default_agents, Mapping)
+              else self.default_agents)
+        object.__setattr__(self, "default_agents",
+                           tuple((str(t), tuple(str(a) for a in ags)) for t, ags in da))
         object.__setattr__(self, "bins", tuple(float(b) for b in self.bins))
         if self.agents is not None:
             object.__setattr__(self, "agents", tuple(str(a) for a in self.agents))
@@ -149,6 +165,13 @@ class LearnConfig:
         _within("epsilon_decay", self.epsilon_decay, 0.0, math.inf)
         _within("refit_tol", self.refit_tol, 0.0, math.inf, low_open=True)
         _within("tol", self.tol, 0.0, math.inf, low_open=True)
+        _within("prior_visits", self.prior_visits, 0.0, math.inf)
+
+    def agents_for(self, task: str) -> tuple[str, ...] | None:
+        """The agents of ``task``'s state: ``agents``, else its default (None: all of them)."""
+        if self.agents is not None:
+            return self.agents
+        return dict(self.default_agents).get(task)
 
     @property
     def dims_map(self) -> dict[str, int]:
@@ -161,6 +184,7 @@ class LearnConfig:
         d["dims"] = self.dims_map
         d["bins"] = list(self.bins)
         d["agents"] = None if self.agents is None else list(self.agents)
+        d["default_agents"] = {t: list(a) for t, a in self.default_agents}
         return d
 
 

@@ -101,9 +101,12 @@ def make_encoder(
     if models is None:
         raise OptionError("models", None, "a models folder",
                           f"the {kind!r} state needs a models folder")
-    ests = load_task_models(models, task, cfg.agents)
+    ests = load_task_models(models, task, cfg.agents_for(task))
     dims = cfg.dims_map
     unknown = sorted(set(dims) - {e.agent for e in ests})
+    if cfg.agents is None:  # the default state: dims of other agents do not apply
+        dims = {a: k for a, k in dims.items() if a not in unknown}
+        unknown = []
     if unknown:
         raise OptionError("dims", unknown, [e.agent for e in ests],
                           f"names agents {unknown} that are not in the state")
@@ -180,7 +183,7 @@ def learn_online(
         epsilon_start=cfg.epsilon_start, epsilon_end=cfg.epsilon_end,
         epsilon_decay=cfg.epsilon_decay, max_hold=cfg.max_hold, min_hold=cfg.min_hold,
         n_actions=cfg.n_actions, seed=seeds["explore"], refit=cfg.refit,
-        refit_tol=cfg.refit_tol, n_step=cfg.n_step,
+        refit_tol=cfg.refit_tol, n_step=cfg.n_step, prior_visits=cfg.prior_visits,
     ).fit(env, progress)
     st = learner.stats_
     info = _common_info(
@@ -250,7 +253,9 @@ def learn_offline(
     from .. import io as cio
 
     cfg = config or LearnConfig()
-    kind, agents, n_actions = cfg.state, cfg.agents, cfg.n_actions
+    kind, n_actions = cfg.state, cfg.n_actions
+    # a discrete log names its own agents: the tasks' default states do not apply
+    agents = cfg.agents if kind == "discrete" else cfg.agents_for(task)
     tables = []
     for path in logs:
         log = cio.read_log(path, mapping=mapping)
@@ -313,7 +318,7 @@ def learn_offline(
         raise LogError(where, f"no transition to learn from in {rows} row(s): a transition "
                               "needs two consecutive rows of one episode with a known state")
     tr = n_step(tr, cfg.n_step)
-    off = OfflineQ(n_actions, tol=cfg.tol).fit(tr, len(index))
+    off = OfflineQ(n_actions, tol=cfg.tol, prior_visits=cfg.prior_visits).fit(tr, len(index))
     table = off.to_table(index)
     info = _common_info(
         encoder, ests, cfg, mode="offline", task=task if kind != "discrete" else None,

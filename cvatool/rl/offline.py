@@ -66,6 +66,10 @@ class OfflineQ:
         Stop when the largest change of Q in a sweep is below this.
     max_sweeps : int
         Give up after this many sweeps (``converged_`` is then False).
+    prior_visits : float
+        Pseudo-transitions of value 0 added to every state-action's mean:
+        ``Q = sum of targets / (visits + prior_visits)``, so that a rarely tried
+        action cannot win a state on a lucky sample (0: the plain mean).
 
     Attributes
     ----------
@@ -83,10 +87,11 @@ class OfflineQ:
     """
 
     def __init__(self, n_actions: int = PAPER.n_actions, *, tol: float = PAPER.tol,
-                 max_sweeps: int = 100_000) -> None:
+                 max_sweeps: int = 100_000, prior_visits: float = 0.0) -> None:
         self.n_actions = n_actions
         self.tol = tol
         self.max_sweeps = max_sweeps
+        self.prior_visits = prior_visits
 
     def fit(self, tr: MacroTransitions, n_states: int | None = None) -> OfflineQ:
         """Sweep to the fixed point on ``tr``; ``n_states`` defaults to the largest id + 1."""
@@ -105,8 +110,9 @@ class OfflineQ:
             np.zeros(0, dtype=np.int64)
         acting = sa_state[st_first]
         # mean reward per state-action, and bootstrap weights grouped by (sa, s')
-        r_bar = np.bincount(sa_idx, weights=tr.reward, minlength=n_sa) / np.maximum(counts, 1)
-        w = np.where(tr.terminated, 0.0, tr.discount) / counts[sa_idx]
+        denom = np.maximum(counts, 1) + self.prior_visits
+        r_bar = np.bincount(sa_idx, weights=tr.reward, minlength=n_sa) / denom
+        w = np.where(tr.terminated, 0.0, tr.discount) / denom[sa_idx]
         keep = w != 0
         grp, g_idx = np.unique(sa_idx[keep].astype(np.int64) * max(ns, 1) + s2[keep],
                                return_inverse=True)

@@ -130,6 +130,8 @@ class OnlineQLearning:
     n_step : int
         The refit's targets are n-step returns of the holds taken
         (:func:`~.macro.n_step`; 1: one-step).
+    prior_visits : float
+        The refit's pseudo-visits of value 0 per state-action (:class:`~.offline.OfflineQ`).
 
     Attributes
     ----------
@@ -158,6 +160,7 @@ class OnlineQLearning:
         refit: bool = PAPER.refit,
         refit_tol: float = PAPER.refit_tol,
         n_step: int = PAPER.n_step,
+        prior_visits: float = PAPER.prior_visits,
     ) -> None:
         self.encoder = encoder
         self.episodes = episodes
@@ -176,6 +179,7 @@ class OnlineQLearning:
         self.refit = refit
         self.refit_tol = refit_tol
         self.n_step = n_step
+        self.prior_visits = prior_visits
 
     def fit(
         self, env: VecEnv, progress: Callable[[int, int], None] | None = None
@@ -269,7 +273,8 @@ class OnlineQLearning:
                               following=links)
         self.transitions_ = tr
         tr = n_step(tr, self.n_step)
-        off = OfflineQ(self.n_actions, tol=self.refit_tol).fit(tr, table.n_states)
+        off = OfflineQ(self.n_actions, tol=self.refit_tol,
+                       prior_visits=self.prior_visits).fit(tr, table.n_states)
         n = table.n_states
         table.q[:n] = off.q_[:n]
         self.refit_ = off
