@@ -44,7 +44,7 @@ def sim_command(
         autocompletion=_complete_opponent)] = None,
     episodes: Annotated[int, typer.Option(min=1, help="Number of episodes.")] = 1,
     steps: Annotated[int | None, typer.Option(
-        min=1, help="Steps per episode (default: explore 2000, shoot and pass 300).")] = None,
+        min=1, help="Steps per episode (default: explore 2000, shoot 300, pass 150).")] = None,
     seed: Annotated[int, typer.Option(help="Seed of all randomness.")] = 0,
     policy: Annotated[str | None, typer.Option(
         help="The learner: explore (random actions held 2-8 steps; default for explore), "

@@ -160,7 +160,7 @@ def evaluate_named_policy(
             raise OptionError("task", None, ("shoot", "pass"),
                               f"the {policy} baseline needs a task")
         env = sim.VecSoccerEnv(min(num_envs, episodes), task=task, seed=seed, settings=settings)
-        return evaluate_policy(env, _baseline(policy, seed, env), episodes), task
+        return evaluate_policy(env, _baseline(policy, seed, env), episodes, progress), task
     else:
         from .qtable import read_qtable
 
@@ -175,6 +175,6 @@ def evaluate_named_policy(
         if missing:
             raise ModelError(policy, f"the {task!r} task does not observe {missing}")
         pol: Policy = GreedyQPolicy.from_file(qf, seed=seed, scripted=sim.scripted_policy,
-                                      max_hold=max_hold, fallback=fallback)
+                                              max_hold=max_hold, fallback=fallback)
     env = sim.VecSoccerEnv(min(num_envs, episodes), task=task, seed=seed, settings=settings)
     return evaluate_policy(env, pol, episodes, progress), task
