@@ -210,3 +210,17 @@ def test_sim_is_given_a_cva_tables_greedy_policy_for_both_robots(tmp_path: Path)
     meta = io.read_log(log).metadata
     assert meta["cvatool.sim.policy"] == str(q)
     assert meta["cvatool.sim.opponent"] == f"policy:{q}"
+
+
+def test_default_dims_skip_a_state_without_the_ball_but_given_dims_do_not(
+        tmp_path: Path) -> None:
+    from cvatool.errors import OptionError
+    from cvatool.rl.config import LearnConfig
+    from cvatool.rl.learn import make_encoder
+
+    _write_model(tmp_path, "goal", ["y.goal.a", "y.goal.b"])
+    enc, ests = make_encoder("shoot", tmp_path, LearnConfig(agents=("goal",)))
+    assert [e.agent for e in ests] == ["goal"] and enc.state_columns
+    with pytest.raises(OptionError) as info:
+        make_encoder("shoot", tmp_path, LearnConfig(agents=("goal",), dims=(("ball", 1),)))
+    assert info.value.name == "dims"

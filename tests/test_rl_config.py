@@ -25,7 +25,8 @@ def test_default_is_the_tuned_configuration_and_paper_the_literal_reading() -> N
               if getattr(tuned, f.name) != getattr(paper, f.name)}
     # and the state's agents: the ball alone for shooting by default, every agent in the paper
     assert differ == {"min_hold", "refit", "use_current_frame", "inputs_at_mean",
-                      "default_agents"}
+                      "default_agents", "dims"}
+    assert tuned.dims_map == {"ball": 2} and paper.dims == ()
     assert LearnConfig.paper(state="current").state == "current"
 
 
@@ -69,6 +70,7 @@ def test_the_cli_defaults_are_the_librarys() -> None:
                  "remember_lost", "inputs_at_mean"):
         assert flags[name] == getattr(cfg, name), name
     assert flags["current_frame"] == cfg.use_current_frame
+    assert flags["dims"] is None and cfg.dims == (("ball", 2),)  # None: the library's dims
 
 
 def test_spawned_seeds_are_reproducible_and_independent() -> None:

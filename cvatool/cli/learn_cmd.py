@@ -95,7 +95,8 @@ def learn_command(
         help="A lost agent keeps the cells where it was last seen (else one 'lost' code).")]
     = _D.remember_lost,
     dims: Annotated[str | None, typer.Option(
-        help="cva: keep the first k elements of an agent's mu, e.g. ball=4,goal=1.")] = None,
+        help="cva: keep the first k elements of an agent's mu, e.g. ball=4,goal=1 "
+             "(default: the library's, ball=2).")] = None,
     alpha: Annotated[float | None, typer.Option(
         help="Constant learning rate (default: visits^-alpha-power, floored).")] = _D.alpha,
     alpha_power: Annotated[float, typer.Option(help="Exponent of the decaying rate.")]
@@ -167,7 +168,8 @@ def learn_command(
         io.check_output_path(output)  # before the learning, not after it
         values: dict[str, Any] = dict(
             state=state, agents=subset, bins=edges, use_current_frame=current_frame,
-            inputs_at_mean=inputs_at_mean, remember_lost=remember_lost, dims=tuple(keep.items()),
+            inputs_at_mean=inputs_at_mean, remember_lost=remember_lost,
+            dims=tuple(keep.items()) if dims is not None else _D.dims,
             episodes=episodes, num_envs=num_envs, gamma=gamma, max_hold=max_hold,
             min_hold=min_hold, alpha=alpha, alpha_power=alpha_power, alpha_floor=alpha_floor,
             epsilon_end=epsilon_end, refit=refit, tol=tol, fallback=fallback, n_step=n_step)

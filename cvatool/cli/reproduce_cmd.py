@@ -237,10 +237,10 @@ def learning_command(
     """Table 4: shooting and passing with the current position and the CVA state.
 
     Per seed: identifies ball, goal, line (shoot) and ball, partner (pass) from an
-    explore log, learns online (the paper's reading and our defaults), evaluates the
-    greedy policies (evaluation seed = seed + 1000), and pools the seeds beside the
-    simulator's oracle (planner on the true state: the ceiling), scripted and random
-    policies and the paper.
+    explore log, learns online (our defaults; --paper-rows adds the paper's literal
+    reading), evaluates the greedy policies (evaluation seed = seed + 1000), and
+    pools the seeds beside the simulator's oracle (planner on the true state: the
+    ceiling), scripted and random policies and the paper.
     """
     from ..reproduce.learning import DEFAULT_SETUPS, PAPER_SETUPS, reproduce_learning
 

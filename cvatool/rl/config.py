@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, replace
 from typing import Any
 
 from ..errors import OptionError
@@ -58,8 +58,10 @@ class LearnConfig:
     remember_lost : bool
         A lost agent keeps the cells where it was last seen.
     dims : tuple of (str, int)
-        cva: keep the first k states of an agent (a mapping is accepted); with
-        ``agents`` None, entries of agents not in the task's state are ignored.
+        cva: keep the first k states of an agent (a mapping is accepted; default
+        the ball's first 2, the best of docs/learning-experiments.md); with
+        ``agents`` None or these default dims, entries of agents not in the
+        state are ignored.
     episodes : int
         Online: episodes to learn.
     num_envs : int
@@ -100,7 +102,7 @@ class LearnConfig:
     use_current_frame: bool = True
     inputs_at_mean: bool = True
     remember_lost: bool = False
-    dims: tuple[tuple[str, int], ...] = field(default=())
+    dims: tuple[tuple[str, int], ...] = (("ball", 2),)
     episodes: int = 20_000
     num_envs: int = 128
     gamma: float = 0.99

@@ -104,7 +104,9 @@ def make_encoder(
     ests = load_task_models(models, task, cfg.agents_for(task))
     dims = cfg.dims_map
     unknown = sorted(set(dims) - {e.agent for e in ests})
-    if cfg.agents is None:  # the default state: dims of other agents do not apply
+    default_dims = LearnConfig.__dataclass_fields__["dims"].default
+    if cfg.agents is None or cfg.dims == default_dims:
+        # the default state or the default dims: dims of agents not in the state do not apply
         dims = {a: k for a, k in dims.items() if a not in unknown}
         unknown = []
     if unknown:
