@@ -72,7 +72,7 @@ def test_models_of_another_agent_set_are_a_one_line_error(tmp_path: Path) -> Non
     _write_model(tmp_path, "ball", ["y.ball.xc", "y.ball.yc"])
     _write_model(tmp_path, "agent", ["y.agent.m1x", "y.agent.m1y"])
     res = _run(["learn", "--task", "shoot", "--models", str(tmp_path), "--episodes", "1",
-                "-o", str(tmp_path / "q.parquet")])
+                "--agents", "ball,goal,line", "-o", str(tmp_path / "q.parquet")])
     assert res.exit_code == 1
     assert res.stderr.startswith(f"cvatool: error: {tmp_path}: no model for goal, line: task "
                                  f"'shoot' needs models of ball, goal, line")
@@ -84,7 +84,7 @@ def test_a_model_file_of_another_agent_is_a_one_line_error(tmp_path: Path) -> No
         _write_model(tmp_path, agent, [f"y.{agent}.a", f"y.{agent}.b"])
     _write_model(tmp_path, "goal", ["y.goal.a", "y.goal.b"], file_agent="line")
     res = _run(["learn", "--task", "shoot", "--models", str(tmp_path), "--episodes", "1",
-                "-o", str(tmp_path / "q.parquet")])
+                "--agents", "ball,goal,line", "-o", str(tmp_path / "q.parquet")])
     assert res.exit_code == 1
     assert res.stderr == (f"cvatool: error: {tmp_path / 'line.json'}: is the model of agent "
                           f"'goal', expected 'line'\n")
@@ -210,3 +210,17 @@ def test_sim_is_given_a_cva_tables_greedy_policy_for_both_robots(tmp_path: Path)
     meta = io.read_log(log).metadata
     assert meta["cvatool.sim.policy"] == str(q)
     assert meta["cvatool.sim.opponent"] == f"policy:{q}"
+
+
+def test_default_dims_skip_a_state_without_the_ball_but_given_dims_do_not(
+        tmp_path: Path) -> None:
+    from cvatool.errors import OptionError
+    from cvatool.rl.config import LearnConfig
+    from cvatool.rl.learn import make_encoder
+
+    _write_model(tmp_path, "goal", ["y.goal.a", "y.goal.b"])
+    enc, ests = make_encoder("shoot", tmp_path, LearnConfig(agents=("goal",)))
+    assert [e.agent for e in ests] == ["goal"] and enc.state_columns
+    with pytest.raises(OptionError) as info:
+        make_encoder("shoot", tmp_path, LearnConfig(agents=("goal",), dims=(("ball", 1),)))
+    assert info.value.name == "dims"

@@ -23,8 +23,21 @@ def test_default_is_the_tuned_configuration_and_paper_the_literal_reading() -> N
     # Everything else is shared: only those four choices separate the two readings.
     differ = {f.name for f in dataclasses.fields(LearnConfig)
               if getattr(tuned, f.name) != getattr(paper, f.name)}
-    assert differ == {"min_hold", "refit", "use_current_frame", "inputs_at_mean"}
+    # and the state's agents: the ball alone for shooting by default, every agent in the paper
+    assert differ == {"min_hold", "refit", "use_current_frame", "inputs_at_mean",
+                      "default_agents", "dims"}
+    assert tuned.dims_map == {"ball": 2} and paper.dims == ()
     assert LearnConfig.paper(state="current").state == "current"
+
+
+def test_the_state_agents_default_per_task_and_an_explicit_subset_wins() -> None:
+    tuned, paper = LearnConfig(), LearnConfig.paper()
+    assert tuned.agents_for("shoot") == ("ball",)
+    assert tuned.agents_for("pass") == ("ball", "agent")
+    assert paper.agents_for("shoot") is None and paper.agents_for("pass") is None
+    assert LearnConfig(agents=("goal",)).agents_for("shoot") == ("goal",)
+    assert LearnConfig(default_agents={"pass": ["ball"]}).agents_for("pass") == ("ball",)  # type: ignore[arg-type]
+    assert LearnConfig(default_agents={"pass": ["ball"]}).agents_for("shoot") is None  # type: ignore[arg-type]
 
 
 def test_frozen_and_normalized() -> None:
@@ -57,6 +70,7 @@ def test_the_cli_defaults_are_the_librarys() -> None:
                  "remember_lost", "inputs_at_mean"):
         assert flags[name] == getattr(cfg, name), name
     assert flags["current_frame"] == cfg.use_current_frame
+    assert flags["dims"] is None and cfg.dims == (("ball", 2),)  # None: the library's dims
 
 
 def test_spawned_seeds_are_reproducible_and_independent() -> None:

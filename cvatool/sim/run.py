@@ -14,9 +14,7 @@ ten times faster, its rows filled into preallocated blocks.
 from __future__ import annotations
 
 import json
-from collections.abc import Callable, Sequence
-from pathlib import Path
-from typing import Any, cast
+from collections.abc import Callable
 
 import numpy as np
 import pandas as pd
@@ -24,16 +22,9 @@ from numpy.typing import NDArray
 
 from ..contract import CONTRACT_VERSION, Log
 from ..errors import OptionError
-from .agents import (
-    BatchPolicy,
-    HeldRandomPolicy,
-    PolicyFactory,
-    PolicyFn,
-    load_policy,
-    random_policy,
-    scripted_policy,
-)
+from .agents import BatchPolicy, PolicyFactory
 from .final_obs import FINAL_OBS_KEY, final_observations_json
+from .learners import Policy, _make_policy
 from .settings import UNITS, Settings
 from .tasks import DEFAULT_OPPONENT, check_task
 from .vec import VecSoccerEnv
@@ -48,52 +39,8 @@ SCALAR_SINGLE = True
 ProgressFn = Callable[[int, int], None]
 """Called with (steps simulated so far, total steps), for a progress bar."""
 
-Policy = str | Path | Callable[[NDArray[np.float64]], NDArray[np.int64]] | Any | None
 
 
-class _Stateless:
-    """A function ``obs -> actions`` (with an optional per-episode reset) as a BatchPolicy."""
-
-    def __init__(self, fn: PolicyFn, on_end: Callable[[NDArray[np.bool_]], None] | None = None
-                 ) -> None:
-        self.fn, self.on_end = fn, on_end
-
-    def reset(self, obs: NDArray[np.float64], feature_names: Sequence[str]) -> NDArray[np.int64]:
-        return np.asarray(self.fn(obs), dtype=np.int64)
-
-    def step(self, obs: NDArray[np.float64], ended: NDArray[np.bool_],
-             final_obs: NDArray[np.float64] | None) -> NDArray[np.int64]:
-        if self.on_end is not None:
-            self.on_end(ended)
-        return np.asarray(self.fn(obs), dtype=np.int64)
-
-
-def _make_policy(policy: Policy, task: str, n: int, settings: Settings,
-                 rng: np.random.Generator, seed: int) -> BatchPolicy:
-    """The learner's policy over a batch of ``n`` environments."""
-    if policy is None:
-        policy = "explore" if task == "explore" else "random"
-    if hasattr(policy, "make"):  # a PolicyFactory: a fresh policy for each batch
-        return cast(PolicyFactory, policy).make(seed)
-    if hasattr(policy, "reset") and hasattr(policy, "step"):
-        return cast(BatchPolicy, policy)
-    if callable(policy):
-        return _Stateless(policy)
-    name = str(policy)
-    if name == "explore":
-        e = settings.explore
-        held = HeldRandomPolicy(n, e.hold_min, e.hold_max, rng)
-        return _Stateless(held, held.reset)
-    if name == "random":
-        return _Stateless(lambda obs: random_policy(obs, rng))
-    if name == "scripted":
-        w = float(settings.camera.width_px)
-        return _Stateless(lambda obs: scripted_policy(obs, image_width=w))
-    if not Path(name).is_file():
-        raise OptionError("policy", name, "'explore', 'random', 'scripted' or a Q-table file",
-                          f"{name!r}: not 'explore', 'random', 'scripted' nor an "
-                          "existing Q-table file")
-    return _Stateless(load_policy(name))
 
 
 def policy_name(policy: Policy, task: str) -> str:
@@ -124,7 +71,7 @@ def run(task: str = "explore", opponent: str | None = None, episodes: int = 1,
     steps : int, optional
         Maximum steps per episode (truncation); default the task's
         (``explore.max_steps`` 2000, ``shoot.max_steps`` and
-        ``passing.max_steps`` 300).  ``explore`` episodes always run this long.
+        ``passing.max_steps`` 150).  ``explore`` episodes always run this long.
     seed : int, optional
         Seed of all randomness; the same seed and arguments give the same log.
     settings : Settings, optional
@@ -132,7 +79,11 @@ def run(task: str = "explore", opponent: str | None = None, episodes: int = 1,
         The learner: ``"explore"`` (random actions held ``explore.hold_min``..
         ``hold_max`` steps; default for explore), ``"random"`` (a random action
         each step; default otherwise), ``"scripted"`` (drive at the ball's
-        image position), a Q-table path (read in the minimal form of
+        image position), ``"mixed"`` (segments of the script and of random
+        held actions, :class:`~cvatool.sim.agents.MixedPolicy`: logs for offline
+        learning), ``"oracle"`` (shoot and pass: the planner on the true
+        world state of :mod:`cvatool.sim.oracle`, a ceiling), a Q-table path
+        (read in the minimal form of
         :func:`~cvatool.sim.load_policy`), a :class:`~cvatool.sim.agents.PolicyFactory`
         (a fresh policy per batch; ``cvatool.rl.greedy_policy_factory(path)``
         for a ``cvatool learn`` table of any state kind), a function
@@ -198,7 +149,7 @@ def run(task: str = "explore", opponent: str | None = None, episodes: int = 1,
         env = VecSoccerEnv(n, task=task, opponent=opp, settings=s, seed=int(bseed),
                            max_steps=steps, opponent_policy=opponent_policy)
         pol_rng = np.random.default_rng([int(bseed), 1])
-        pol = _make_policy(policy, task, n, s, pol_rng, int(bseed) % 2**32)
+        pol = _make_policy(policy, task, n, s, pol_rng, int(bseed) % 2**32, env)
         obs, _ = env.reset()
         a = np.asarray(pol.reset(obs, env.feature_names), dtype=np.int64)
         live = np.ones(n, dtype=bool)
