@@ -43,6 +43,7 @@ fuzz: $(STAMP)
 
 lint: $(STAMP)
 	$(BIN)/ruff check cvatool tests bench
+	$(BIN)/ruff format --check cvatool tests bench
 	$(BIN)/mypy
 	# The tests too, bodies included, without annotating every test function.
 	$(BIN)/mypy --allow-untyped-defs --allow-incomplete-defs tests

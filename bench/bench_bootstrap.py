@@ -78,17 +78,25 @@ def main() -> None:
     t_direct = best_of(refits, repeat=1) / direct
     per_rep = (t_boot - t_one) / b
     print(f"one identification (anchor):      {t_one * 1e3:8.1f} ms")
-    print(f"bootstrap B={b}:                  {t_boot * 1e3:8.1f} ms "
-          f"({t_boot / t_one:.1f}x the anchor)")
-    print(f"  per replicate:                  {per_rep * 1e3:8.2f} ms "
-          f"({per_rep / t_one:.3f}x the anchor)")
-    print(f"direct refit of a resampled log:  {t_direct * 1e3:8.1f} ms per replicate "
-          f"({t_direct / t_one:.2f}x the anchor; {t_direct / max(per_rep, 1e-9):.1f}x a "
-          "bootstrap replicate)")
+    print(
+        f"bootstrap B={b}:                  {t_boot * 1e3:8.1f} ms "
+        f"({t_boot / t_one:.1f}x the anchor)"
+    )
+    print(
+        f"  per replicate:                  {per_rep * 1e3:8.2f} ms "
+        f"({per_rep / t_one:.3f}x the anchor)"
+    )
+    print(
+        f"direct refit of a resampled log:  {t_direct * 1e3:8.1f} ms per replicate "
+        f"({t_direct / t_one:.2f}x the anchor; {t_direct / max(per_rep, 1e-9):.1f}x a "
+        "bootstrap replicate)"
+    )
     t_cli = timed_cli(["classify", str(LOG), "--json"])
     t_cli_b = timed_cli(["classify", str(LOG), "--bootstrap", str(b), "--json"])
-    print(f"whole process: classify {t_cli:.2f} s, classify --bootstrap {b} {t_cli_b:.2f} s "
-          f"({t_cli_b / t_cli:.1f}x)")
+    print(
+        f"whole process: classify {t_cli:.2f} s, classify --bootstrap {b} {t_cli_b:.2f} s "
+        f"({t_cli_b / t_cli:.1f}x)"
+    )
 
 
 if __name__ == "__main__":

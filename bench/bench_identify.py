@@ -48,8 +48,9 @@ from cvatool.ident import cva
 from cvatool.ident.linalg import single_blas_thread
 
 
-def simulate(steps: int, seed: int = 0, m: int = 2, q: int = 6, n: int = 4) -> tuple[
-        np.ndarray, np.ndarray]:
+def simulate(
+    steps: int, seed: int = 0, m: int = 2, q: int = 6, n: int = 4
+) -> tuple[np.ndarray, np.ndarray]:
     """Innovation-form system with diagonal A (each state one first-order filter)."""
     rng = np.random.default_rng(seed)
     lam = np.linspace(0.5, 0.95, n)
@@ -77,8 +78,9 @@ def ours(u: np.ndarray, y: np.ndarray, options: ident.SearchOptions) -> ident.Id
     """The whole search from arrays: one accumulation pass, then the search."""
     big_l, big_k = options.horizons()
     ep = np.zeros(len(y), np.int64)
-    chunks = ((ep[i:i + 65536], u[i:i + 65536], y[i:i + 65536])
-              for i in range(0, len(y), 65536))
+    chunks = (
+        (ep[i : i + 65536], u[i : i + 65536], y[i : i + 65536]) for i in range(0, len(y), 65536)
+    )
     return ident.search(cva.accumulate(chunks, big_l, big_k), options)
 
 
@@ -86,8 +88,11 @@ def floor(u: np.ndarray, y: np.ndarray, l_max: int = 6, k_max: int = 6) -> Calla
     """``Z^T Z`` for the stacked window matrix ``Z`` (built here, outside the timing)."""
     x = np.ascontiguousarray(np.concatenate([u, y], axis=1))
     w = l_max + k_max
-    z = np.lib.stride_tricks.sliding_window_view(x, (w, x.shape[1]))[:, 0].reshape(
-        x.shape[0] - w + 1, -1).copy()
+    z = (
+        np.lib.stride_tricks.sliding_window_view(x, (w, x.shape[1]))[:, 0]
+        .reshape(x.shape[0] - w + 1, -1)
+        .copy()
+    )
     return lambda: z.T @ z
 
 
@@ -116,8 +121,13 @@ def whole_process(path: Path) -> tuple[int, int]:
     """``cvatool identify LOG --procedure aic --json`` in a new process; the selected (l, n)."""
     import json
 
-    out = subprocess.run([*cvatool_command(), "identify", str(path), "--procedure", "aic",
-                          "--json"], capture_output=True, text=True, check=True, env=child_env())
+    out = subprocess.run(
+        [*cvatool_command(), "identify", str(path), "--procedure", "aic", "--json"],
+        capture_output=True,
+        text=True,
+        check=True,
+        env=child_env(),
+    )
     doc = json.loads(out.stdout.splitlines()[0])
     return int(doc["l"]), int(doc["n"])
 
@@ -153,25 +163,38 @@ def main(argv: list[str] | None = None) -> None:
         size = log.stat().st_size / 1e6
     print(f"identify bench: N = {steps}, m = 2, q = 6, l_max = 6 (true order 4)")
     print(f"  (load average {load0:.2f} on {os.cpu_count()} cores; best of {repeats})")
-    print(f"  floor: numpy Z^T Z once (96 columns):   {t_floor:.3f} s "
-          f"(one BLAS thread, as ours runs: {t_floor1:.3f} s)")
-    print(f"  ours, the one accumulation pass:        {t_acc:.3f} s  "
-          f"({t_acc / t_floor:.2f}x the floor)")
-    print(f"  ours, default search (paper, paired):   {t_default:.3f} s  "
-          f"({t_default / t_floor:.2f}x)  -> l={a.l}, n={a.n}")
-    print(f"  ours, full AIC grid:                    {t_grid:.3f} s  "
-          f"({t_grid / t_floor:.2f}x, target <= 2x)  -> l={g.l}, n={g.n}")
-    print(f"  ours in process, Parquet log ({size:.0f} MB): {t_path:.3f} s  "
-          f"({t_path / t_floor:.2f}x)")
-    print(f"  whole process, cvatool identify --procedure aic: {t_whole:.3f} s  "
-          f"({t_whole / t_floor:.2f}x the floor, target <= 3x)  -> l={lw}, n={nw}")
+    print(
+        f"  floor: numpy Z^T Z once (96 columns):   {t_floor:.3f} s "
+        f"(one BLAS thread, as ours runs: {t_floor1:.3f} s)"
+    )
+    print(
+        f"  ours, the one accumulation pass:        {t_acc:.3f} s  "
+        f"({t_acc / t_floor:.2f}x the floor)"
+    )
+    print(
+        f"  ours, default search (paper, paired):   {t_default:.3f} s  "
+        f"({t_default / t_floor:.2f}x)  -> l={a.l}, n={a.n}"
+    )
+    print(
+        f"  ours, full AIC grid:                    {t_grid:.3f} s  "
+        f"({t_grid / t_floor:.2f}x, target <= 2x)  -> l={g.l}, n={g.n}"
+    )
+    print(
+        f"  ours in process, Parquet log ({size:.0f} MB): {t_path:.3f} s  ({t_path / t_floor:.2f}x)"
+    )
+    print(
+        f"  whole process, cvatool identify --procedure aic: {t_whole:.3f} s  "
+        f"({t_whole / t_floor:.2f}x the floor, target <= 3x)  -> l={lw}, n={nw}"
+    )
     if not args.no_sippy:
         t0 = time.perf_counter()
         n_sippy = sippy(u, y)
         t_sippy = time.perf_counter() - t0
-        print(f"  SIPPY CVA + AIC, horizon 6, the same N: {t_sippy:.1f} s -> n={n_sippy}; "
-              f"ours {t_sippy / t_grid:.0f}x faster in process, {t_sippy / t_whole:.0f}x "
-              "as a whole process (target >= 20x)")
+        print(
+            f"  SIPPY CVA + AIC, horizon 6, the same N: {t_sippy:.1f} s -> n={n_sippy}; "
+            f"ours {t_sippy / t_grid:.0f}x faster in process, {t_sippy / t_whole:.0f}x "
+            "as a whole process (target >= 20x)"
+        )
     print(f"  (load average {os.getloadavg()[0]:.2f} after)")
 
 

@@ -50,8 +50,12 @@ def write_log(path: Path, steps: int, rng: np.random.Generator) -> int:
                 x = a @ x + b @ u[t] + w[t]
             y = xs @ c.T + rng.normal(scale=0.5, size=(rows, Q)) + 100.0
             y[rng.random(rows) < 0.001] = np.nan
-            cols = [np.full(rows, start // (steps // 4 or 1), np.int64), u[:, 0], u[:, 1],
-                    *[y[:, j] for j in range(Q)]]
+            cols = [
+                np.full(rows, start // (steps // 4 or 1), np.int64),
+                u[:, 0],
+                u[:, 1],
+                *[y[:, j] for j in range(Q)],
+            ]
             writer.write_table(pa.Table.from_arrays(cols, schema=schema))
     return steps * 8 * len(names)
 

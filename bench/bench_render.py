@@ -55,8 +55,9 @@ def _best(runs: dict[str, Callable[[], float]], repeats: int = 5) -> dict[str, f
     return best
 
 
-def _step_before_rendering(self: GymSoccerEnv, action: Any
-                           ) -> tuple[NDArray[np.float64], float, bool, bool, dict[str, Any]]:
+def _step_before_rendering(
+    self: GymSoccerEnv, action: Any
+) -> tuple[NDArray[np.float64], float, bool, bool, dict[str, Any]]:
     """``GymSoccerEnv.step`` as it was before issue 13 (no trail bookkeeping)."""
     obs, reward, terminated, truncated, info = self.env.step(int(action))
     return self._fill(obs), reward, terminated, truncated, info
@@ -81,6 +82,7 @@ def measure(frames: int = FRAMES) -> dict[str, float]:
             t0 = CLOCK()
             body()
             return frames / (CLOCK() - t0)
+
         return run
 
     old_step = types.MethodType(_step_before_rendering, plain)
@@ -118,8 +120,17 @@ def measure(frames: int = FRAMES) -> dict[str, float]:
     # the two no-render loops take ~50 ms each: many interleaved repeats beat the load
     # the two no-render loops are short: many interleaved repeats beat the machine's load
     rates = _best({"before": timed(before, plain), "after": timed(after, plain)}, repeats=15)
-    rates.update(_best({"sim+camera": timed(with_camera, rgb), "camera": timed(camera_only),
-                        "sim+top": timed(with_top, top), "top": timed(top_only)}, repeats=3))
+    rates.update(
+        _best(
+            {
+                "sim+camera": timed(with_camera, rgb),
+                "camera": timed(camera_only),
+                "sim+top": timed(with_top, top),
+                "top": timed(top_only),
+            },
+            repeats=3,
+        )
+    )
     rates["png"] = _best({"png": timed(png_only)}, repeats=3)["png"] / 5
     return rates
 
@@ -149,14 +160,16 @@ def encoder_costs(steps: int = 20_000) -> dict[str, float]:
 
 def whole_process(frames: int) -> tuple[float, float]:
     """Wall and CPU seconds of a fresh interpreter that steps and renders ``frames`` frames."""
-    code = ("import numpy as np\n"
-            "from cvatool.sim.gym import GymSoccerEnv\n"
-            "env = GymSoccerEnv(task='explore', opponent='random', render_mode='rgb_array',"
-            " max_steps=10**9)\n"
-            "env.reset(seed=0)\n"
-            f"for a in np.random.default_rng(1).integers(0, 7, {frames}).tolist():\n"
-            "    env.step(a)\n"
-            "    env.render()\n")
+    code = (
+        "import numpy as np\n"
+        "from cvatool.sim.gym import GymSoccerEnv\n"
+        "env = GymSoccerEnv(task='explore', opponent='random', render_mode='rgb_array',"
+        " max_steps=10**9)\n"
+        "env.reset(seed=0)\n"
+        f"for a in np.random.default_rng(1).integers(0, 7, {frames}).tolist():\n"
+        "    env.step(a)\n"
+        "    env.render()\n"
+    )
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     subprocess.run([sys.executable, "-c", code], check=True)
@@ -169,30 +182,44 @@ def main() -> None:
     """Print the figures and the two ratios the issue sets targets on."""
     r = measure()
     print("in-process figures per CPU second (time.process_time)")
-    print(f"render camera view 256x240, sim step included: {r['sim+camera']:,.0f} frames/s "
-          f"(target 1,000); renderer alone {r['camera']:,.0f} frames/s")
-    print(f"render top view 440x300, sim step included: {r['sim+top']:,.0f} frames/s; "
-          f"renderer alone {r['top']:,.0f} frames/s")
+    print(
+        f"render camera view 256x240, sim step included: {r['sim+camera']:,.0f} frames/s "
+        f"(target 1,000); renderer alone {r['camera']:,.0f} frames/s"
+    )
+    print(
+        f"render top view 440x300, sim step included: {r['sim+top']:,.0f} frames/s; "
+        f"renderer alone {r['top']:,.0f} frames/s"
+    )
     print(f"PNG encoding of a camera frame: {r['png']:,.0f} frames/s")
     slow = r["before"] / r["after"] - 1
-    print(f"gym step without rendering: {r['after']:,.0f} steps/s, before the rendering hooks "
-          f"{r['before']:,.0f} steps/s: {100 * slow:+.1f} % time (target <= +10 %)")
+    print(
+        f"gym step without rendering: {r['after']:,.0f} steps/s, before the rendering hooks "
+        f"{r['before']:,.0f} steps/s: {100 * slow:+.1f} % time (target <= +10 %)"
+    )
     c = encoder_costs()
     us = {k: 1e6 * v for k, v in c.items()}
     plain = c["sim"] + c["write"]
-    print(f"sim -o log.mcap, 20,000-row explore log: simulating {us['sim']:.1f} us/row, "
-          f"writing {us['write']:.1f} us/row")
-    print(f"  --foxglove: writing {us['foxglove']:.1f} us/row, "
-          f"{(c['sim'] + c['foxglove']) / plain:.2f} x the plain run")
-    print(f"  --render: writing {us['render']:.1f} us/row = {1 / (c['sim'] + c['render']):,.0f} "
-          f"frames/s whole run (target 1,000), {(c['sim'] + c['render']) / plain:.2f} x plain")
+    print(
+        f"sim -o log.mcap, 20,000-row explore log: simulating {us['sim']:.1f} us/row, "
+        f"writing {us['write']:.1f} us/row"
+    )
+    print(
+        f"  --foxglove: writing {us['foxglove']:.1f} us/row, "
+        f"{(c['sim'] + c['foxglove']) / plain:.2f} x the plain run"
+    )
+    print(
+        f"  --render: writing {us['render']:.1f} us/row = {1 / (c['sim'] + c['render']):,.0f} "
+        f"frames/s whole run (target 1,000), {(c['sim'] + c['render']) / plain:.2f} x plain"
+    )
     n = 10_000
     start = min(whole_process(0) for _ in range(2))
     total = whole_process(n)
     for k, what in enumerate(("wall", "CPU")):
-        print(f"whole process, sim step + camera view, {n:,} frames, {what} time: "
-              f"{total[k]:.2f} s = {n / total[k]:,.0f} frames/s with start-up "
-              f"({start[k]:.2f} s), {n / (total[k] - start[k]):,.0f} frames/s without")
+        print(
+            f"whole process, sim step + camera view, {n:,} frames, {what} time: "
+            f"{total[k]:.2f} s = {n / total[k]:,.0f} frames/s with start-up "
+            f"({start[k]:.2f} s), {n / (total[k] - start[k]):,.0f} frames/s without"
+        )
 
 
 if __name__ == "__main__":

@@ -31,8 +31,9 @@ def bench_single(steps: int = 20_000, opponent: str = "random", repeats: int = 3
     return best
 
 
-def bench_batch(num_envs: int = 1024, steps: int = 300, opponent: str = "random",
-                repeats: int = 3) -> float:
+def bench_batch(
+    num_envs: int = 1024, steps: int = 300, opponent: str = "random", repeats: int = 3
+) -> float:
     """Env-steps per second of a :class:`VecSoccerEnv` of ``num_envs`` (best of ``repeats``)."""
     env = VecSoccerEnv(num_envs, task="explore", opponent=opponent, seed=0, max_steps=10**9)
     env.reset()
@@ -50,10 +51,10 @@ def main() -> None:
     """Print the single and batched figures and their ratio."""
     single = bench_single()
     batch = bench_batch()
-    print(f"sim single env (explore, random opponent): {single:,.0f} steps/s "
-          f"(target 20,000)")
-    print(f"sim batch of 1024 (explore, random opponent): {batch:,.0f} env-steps/s "
-          f"(target 500,000)")
+    print(f"sim single env (explore, random opponent): {single:,.0f} steps/s (target 20,000)")
+    print(
+        f"sim batch of 1024 (explore, random opponent): {batch:,.0f} env-steps/s (target 500,000)"
+    )
     print(f"sim batch / single: {batch / single:.1f}x")
 
 

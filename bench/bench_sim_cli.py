@@ -81,21 +81,31 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--repeats", type=int, default=2)
     args, _ = parser.parse_known_args(argv)
     n = args.steps
-    print(f"cvatool sim, one explore episode of {n} steps (load average "
-          f"{os.getloadavg()[0]:.2f} on {os.cpu_count()} cores)")
+    print(
+        f"cvatool sim, one explore episode of {n} steps (load average "
+        f"{os.getloadavg()[0]:.2f} on {os.cpu_count()} cores)"
+    )
     whole = whole_process(n, args.repeats)
     mark = "ok" if n / whole >= TARGET else f"UNDER the {TARGET:,} target"
-    print(f"  whole process `cvatool sim --steps {n} -o x.parquet`: {whole:.2f} s, "
-          f"{n / whole:,.0f} steps/s  {mark}")
+    print(
+        f"  whole process `cvatool sim --steps {n} -o x.parquet`: {whole:.2f} s, "
+        f"{n / whole:,.0f} steps/s  {mark}"
+    )
     inner = in_process(n, args.repeats)
-    print(f"  in process, sim.run: {inner:.2f} s, {n / inner:,.0f} steps/s "
-          f"(start-up and writing: {whole - inner:.2f} s)")
+    print(
+        f"  in process, sim.run: {inner:.2f} s, {n / inner:,.0f} steps/s "
+        f"(start-up and writing: {whole - inner:.2f} s)"
+    )
     floor = env_alone(n)
-    print(f"  SoccerEnv.step alone (the floor): {floor:.2f} s, {n / floor:,.0f} steps/s; "
-          f"sim.run = {inner / floor:.2f}x the floor")
+    print(
+        f"  SoccerEnv.step alone (the floor): {floor:.2f} s, {n / floor:,.0f} steps/s; "
+        f"sim.run = {inner / floor:.2f}x the floor"
+    )
     former = in_process(n, 1, scalar=False)
-    print(f"  former path, VecSoccerEnv(1) with per-step rows, in process: {former:.2f} s, "
-          f"{n / former:,.0f} steps/s; now {former / inner:.1f}x faster")
+    print(
+        f"  former path, VecSoccerEnv(1) with per-step rows, in process: {former:.2f} s, "
+        f"{n / former:,.0f} steps/s; now {former / inner:.1f}x faster"
+    )
     print(f"  (load average {os.getloadavg()[0]:.2f} after)")
 
 

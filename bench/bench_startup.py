@@ -48,14 +48,16 @@ def child_env() -> dict[str, str]:
 def timed(argv: list[str], repeats: int) -> tuple[float, float, float]:
     """Best and median wall time, and the median CPU time (user + sys), of ``argv``."""
     env = child_env()
-    subprocess.run(argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, check=True,
-                   env=env)  # warm-up: the bytecode caches are written
+    subprocess.run(
+        argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, check=True, env=env
+    )  # warm-up: the bytecode caches are written
     walls, cpus = [], []
     for _ in range(repeats):
         before = resource.getrusage(resource.RUSAGE_CHILDREN)
         t0 = time.perf_counter()
-        subprocess.run(argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, check=True,
-                       env=env)
+        subprocess.run(
+            argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, check=True, env=env
+        )
         walls.append(time.perf_counter() - t0)
         after = resource.getrusage(resource.RUSAGE_CHILDREN)
         cpus.append(after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime)
@@ -79,8 +81,11 @@ def main(argv: list[str] | None = None) -> None:
     print(f"  (load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores)")
     for name, cmd in cases:
         best, median, cpu = timed(cmd, args.repeats)
-        mark = "" if not name.startswith("cvatool") else (
-            "  ok" if best < TARGET_S else f"  OVER the {TARGET_S} s target")
+        mark = (
+            ""
+            if not name.startswith("cvatool")
+            else ("  ok" if best < TARGET_S else f"  OVER the {TARGET_S} s target")
+        )
         print(f"  {name:32s} {best:.3f} s / {median:.3f} s wall, {cpu:.3f} s CPU{mark}")
     print(f"  (load average {os.getloadavg()[0]:.2f} after)")
 

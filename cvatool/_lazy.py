@@ -12,8 +12,9 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 
-def lazy_exports(package: str, exports: Mapping[str, str]) -> tuple[
-        Callable[[str], Any], Callable[[], list[str]]]:
+def lazy_exports(
+    package: str, exports: Mapping[str, str]
+) -> tuple[Callable[[str], Any], Callable[[], list[str]]]:
     """``(__getattr__, __dir__)`` for a package whose names live in its submodules.
 
     Parameters
@@ -23,6 +24,7 @@ def lazy_exports(package: str, exports: Mapping[str, str]) -> tuple[
     exports : mapping of str to str
         Each exported name -> the relative module that defines it (``".model"``).
     """
+
     def __getattr__(name: str) -> Any:
         module = exports.get(name)
         if module is None:

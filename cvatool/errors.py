@@ -92,8 +92,9 @@ class OptionError(CvatoolError, ValueError):
     "task: 'dribble' is not one of shoot, pass"
     """
 
-    def __init__(self, name: str, value: Any, allowed: Collection[Any] | str,
-                 problem: str | None = None) -> None:
+    def __init__(
+        self, name: str, value: Any, allowed: Collection[Any] | str, problem: str | None = None
+    ) -> None:
         self.name = name
         self.value = value
         self.allowed = allowed

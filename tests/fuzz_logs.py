@@ -95,9 +95,16 @@ def classify_run(code: int | None, err: str) -> str:
 
 def run(args: Sequence[str], cwd: Path, timeout: float) -> tuple[int | None, str]:
     """Run ``cvatool ARGS``; (exit code or None if it hung, stderr)."""
-    proc = subprocess.Popen([*ENTRY, *args], cwd=cwd, stdin=subprocess.DEVNULL,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True, env={**os.environ, "TTY_COMPATIBLE": "0"})
+    proc = subprocess.Popen(
+        [*ENTRY, *args],
+        cwd=cwd,
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+        env={**os.environ, "TTY_COMPATIBLE": "0"},
+    )
     try:
         _, err = proc.communicate(timeout=timeout)
     except subprocess.TimeoutExpired:
@@ -108,8 +115,13 @@ def run(args: Sequence[str], cwd: Path, timeout: float) -> tuple[int | None, str
 
 
 def log_commands(name: str, model: Path) -> list[list[str]]:
-    return [["inspect", name], ["convert", name, "out.parquet"], ["convert", name, "out.mcap"],
-            ["identify", name, "-o", "models"], ["predict", str(model), name]]
+    return [
+        ["inspect", name],
+        ["convert", name, "out.parquet"],
+        ["convert", name, "out.mcap"],
+        ["identify", name, "-o", "models"],
+        ["predict", str(model), name],
+    ]
 
 
 def model_commands(name: str, log: Path) -> list[list[str]]:
@@ -119,15 +131,21 @@ def model_commands(name: str, log: Path) -> list[list[str]]:
 def reference_model(work: Path) -> Path:
     """A model identified from the sample log (the input of the model mutations)."""
     out = work / "reference"
-    code, err = run(["identify", str(SAMPLES / "explore_random.mcap"), "-o", str(out)], work,
-                    600.0)
+    code, err = run(["identify", str(SAMPLES / "explore_random.mcap"), "-o", str(out)], work, 600.0)
     if code != 0:
         raise SystemExit(f"fuzz: cannot identify the reference model: {err.strip()}")
     return out / "ball.json"
 
 
-def one(i: int, seed: int, inputs: list[Path], model: Path, work: Path, timeout: float,
-        keep: Path | None) -> list[Result]:
+def one(
+    i: int,
+    seed: int,
+    inputs: list[Path],
+    model: Path,
+    work: Path,
+    timeout: float,
+    keep: Path | None,
+) -> list[Result]:
     """Mutation ``i``: its input, kind and bytes are drawn from ``(seed, i)``."""
     rng = np.random.default_rng([seed, i])
     source = inputs[int(rng.integers(0, len(inputs)))]
@@ -136,8 +154,11 @@ def one(i: int, seed: int, inputs: list[Path], model: Path, work: Path, timeout:
     case.mkdir()
     name = f"fuzz{i}{source.suffix}"
     (case / name).write_bytes(mutate(source.read_bytes(), rng, kind))
-    commands = model_commands(name, SAMPLES / "explore_random.mcap") if source.suffix == ".json" \
+    commands = (
+        model_commands(name, SAMPLES / "explore_random.mcap")
+        if source.suffix == ".json"
         else log_commands(name, model)
+    )
     results = []
     for args in commands:
         code, err = run(args, case, timeout)
@@ -151,16 +172,16 @@ def one(i: int, seed: int, inputs: list[Path], model: Path, work: Path, timeout:
     return results
 
 
-def fuzz(runs: int, seed: int, jobs: int = 2, timeout: float = 120.0,
-         keep: Path | None = None) -> list[Result]:
+def fuzz(
+    runs: int, seed: int, jobs: int = 2, timeout: float = 120.0, keep: Path | None = None
+) -> list[Result]:
     """Run ``runs`` mutations; every command run's :class:`Result`."""
     with tempfile.TemporaryDirectory(prefix="cvatool-fuzz-") as tmp:
         work = Path(tmp)
         model = reference_model(work)
         inputs = [*sorted(SAMPLES.glob("*.mcap")), *sorted(SAMPLES.glob("*.parquet")), model]
         with ThreadPoolExecutor(max_workers=jobs) as pool:
-            done = pool.map(lambda i: one(i, seed, inputs, model, work, timeout, keep),
-                            range(runs))
+            done = pool.map(lambda i: one(i, seed, inputs, model, work, timeout, keep), range(runs))
             return [r for batch in done for r in batch]
 
 
@@ -179,10 +200,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--runs", type=int, default=300, help="mutated files (default 300)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--jobs", type=int, default=2, help="commands at once (default 2)")
-    parser.add_argument("--timeout", type=float, default=120.0,
-                        help="seconds before a run counts as a hang (default 120)")
-    parser.add_argument("--keep", type=Path, default=REPO / "out" / "fuzz",
-                        help="where the inputs of tracebacks and hangs are kept")
+    parser.add_argument(
+        "--timeout",
+        type=float,
+        default=120.0,
+        help="seconds before a run counts as a hang (default 120)",
+    )
+    parser.add_argument(
+        "--keep",
+        type=Path,
+        default=REPO / "out" / "fuzz",
+        help="where the inputs of tracebacks and hangs are kept",
+    )
     args = parser.parse_args(argv)
     results = fuzz(args.runs, args.seed, args.jobs, args.timeout, args.keep)
     print(report(results))

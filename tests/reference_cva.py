@@ -15,8 +15,16 @@ from typing import Any
 import numpy as np
 
 
-def simulate(rng: np.random.Generator, n: int, m: int, q: int, steps: int, *,
-             noise: float = 0.1, offset: float = 0.0) -> dict[str, np.ndarray]:
+def simulate(
+    rng: np.random.Generator,
+    n: int,
+    m: int,
+    q: int,
+    steps: int,
+    *,
+    noise: float = 0.1,
+    offset: float = 0.0,
+) -> dict[str, np.ndarray]:
     """A random stable innovation-form system x+ = Ax + Bu + Ke, y = Cx + Du + e.
 
     Eigenvalues of A are real, spread in magnitude over [0.3, 0.9] with random signs.
@@ -68,7 +76,7 @@ def _centre(a: np.ndarray) -> np.ndarray:
 
 def _inv_sqrt(s: np.ndarray) -> np.ndarray:
     uu, sv, _ = np.linalg.svd(s)
-    out: np.ndarray = uu @ np.diag(sv ** -0.5) @ uu.T
+    out: np.ndarray = uu @ np.diag(sv**-0.5) @ uu.T
     return out
 
 
@@ -86,8 +94,16 @@ class RefFit:
     count: int
 
 
-def fit(u: np.ndarray, y: np.ndarray, ts: list[int], l: int, k: int, *,
-        project: bool = True, ns: list[int] | None = None) -> RefFit:
+def fit(
+    u: np.ndarray,
+    y: np.ndarray,
+    ts: list[int],
+    l: int,
+    k: int,
+    *,
+    project: bool = True,
+    ns: list[int] | None = None,
+) -> RefFit:
     """CVA of p and f on the windows ``ts`` and Theta/R/AIC for each n."""
     m, q = u.shape[1], y.shape[1]
     pm = np.array([past(u, y, t, l) for t in ts])
@@ -125,10 +141,18 @@ def fit(u: np.ndarray, y: np.ndarray, ts: list[int], l: int, k: int, *,
     return out
 
 
-def search(u: np.ndarray, y: np.ndarray, episode: np.ndarray, *, procedure: str = "paper",
-           l_rule: str = "smallest-sufficient", windows: str = "paired", project: bool = True,
-           l_max: int = 6, threshold: float = 0.0) -> tuple[list[tuple[Any, ...]],
-                                                            tuple[int, int]]:
+def search(
+    u: np.ndarray,
+    y: np.ndarray,
+    episode: np.ndarray,
+    *,
+    procedure: str = "paper",
+    l_rule: str = "smallest-sufficient",
+    windows: str = "paired",
+    project: bool = True,
+    l_max: int = 6,
+    threshold: float = 0.0,
+) -> tuple[list[tuple[Any, ...]], tuple[int, int]]:
     """The whole search, plainly.  Returns (rows, (l, n)).
 
     rows: (l, n, windows_l, log_det_R, aic, count) for every table the search used,
@@ -153,8 +177,11 @@ def search(u: np.ndarray, y: np.ndarray, episode: np.ndarray, *, procedure: str 
     paired = windows == "paired"
     sel: tuple[int, int] | None = None
     if procedure == "aic":
-        grid = [(tab(l, l_max if paired else l).aic[n], l, n)
-                for l in range(1, l_max + 1) for n in range(1, top[l] + 1)]
+        grid = [
+            (tab(l, l_max if paired else l).aic[n], l, n)
+            for l in range(1, l_max + 1)
+            for n in range(1, top[l] + 1)
+        ]
         _, sel_l, sel_n = min(grid)
         sel = (sel_l, sel_n)
     else:
@@ -184,6 +211,10 @@ def search(u: np.ndarray, y: np.ndarray, episode: np.ndarray, *, procedure: str 
                 break
     assert sel is not None
     tab(sel[0], sel[0])
-    rows = [(l, n, lw, c.log_det_R[n], c.aic[n], c.count)
-            for (l, lw) in used for c in [cache[(l, lw)]] for n in sorted(c.aic)]
+    rows = [
+        (l, n, lw, c.log_det_R[n], c.aic[n], c.count)
+        for (l, lw) in used
+        for c in [cache[(l, lw)]]
+        for n in sorted(c.aic)
+    ]
     return rows, sel

@@ -52,7 +52,7 @@ def test_duckdb_and_polars_aggregate_the_sim_log_like_nan_aware_numpy(sim_parque
     log = io.read_log(sim_parquet)
     x = log.table["y.ball.xc"].to_numpy()
     seen = x[np.isfinite(x)]
-    q = f"SELECT avg(\"y.ball.xc\"), count(\"y.ball.xc\"), count(*) FROM '{sim_parquet}'"
+    q = f'SELECT avg("y.ball.xc"), count("y.ball.xc"), count(*) FROM \'{sim_parquet}\''
     ((mean, count, rows),) = duckdb.sql(q).fetchall()
     assert (count, rows) == (len(seen), len(x)) and mean == pytest.approx(seen.mean(), rel=1e-12)
     frame = pl.read_parquet(sim_parquet)
@@ -65,11 +65,14 @@ def test_duckdb_and_polars_aggregate_the_sim_log_like_nan_aware_numpy(sim_parque
 def test_a_log_with_nan_and_one_with_nulls_are_the_same_log(tmp_path: Path) -> None:
     values = [1.0, math.nan, 3.0, math.nan]
     with_nan = tmp_path / "nan.parquet"
-    pq.write_table(pa.table({"u.v": [0.0, 1.0, 0.0, 1.0],
-                             "y.a.x": pa.array(values, type=pa.float64())}), with_nan)
+    pq.write_table(
+        pa.table({"u.v": [0.0, 1.0, 0.0, 1.0], "y.a.x": pa.array(values, type=pa.float64())}),
+        with_nan,
+    )
     with_null = tmp_path / "null.parquet"
     pl.DataFrame({"u.v": [0.0, 1.0, 0.0, 1.0], "y.a.x": [1.0, None, 3.0, None]}).write_parquet(
-        with_null)
+        with_null
+    )
     a, b = io.read_log(with_nan), io.read_log(with_null)
     pd.testing.assert_frame_equal(a.table, b.table)
     assert np.isnan(a.table["y.a.x"]).sum() == 2
@@ -79,17 +82,23 @@ def test_predict_jsonl_keeps_its_types_for_duckdb_and_polars(tmp_path: Path) -> 
     models = tmp_path / "models"
     log = SAMPLE / "explore_random.parquet"
     runner = CliRunner()
-    assert runner.invoke(app, ["identify", str(log), "--agent", "ball", "-o", str(models)]
-                         ).exit_code == 0
+    assert (
+        runner.invoke(app, ["identify", str(log), "--agent", "ball", "-o", str(models)]).exit_code
+        == 0
+    )
     out = tmp_path / "pred.jsonl"
     r = runner.invoke(app, ["predict", str(models / "ball.json"), str(log), "-o", str(out)])
     assert r.exit_code == 0, r.stderr
     reference = pd.read_json(out, lines=True)
     err = reference["err.ball.xc"].to_numpy(dtype=float)
     assert np.isnan(err[:100]).all() and np.isfinite(err).any()  # polars' inference window
-    types = dict(zip(duckdb.sql(f"SELECT * FROM read_json_auto('{out}')").columns,
-                     map(str, duckdb.sql(f"SELECT * FROM read_json_auto('{out}')").types),
-                     strict=True))
+    types = dict(
+        zip(
+            duckdb.sql(f"SELECT * FROM read_json_auto('{out}')").columns,
+            map(str, duckdb.sql(f"SELECT * FROM read_json_auto('{out}')").types),
+            strict=True,
+        )
+    )
     assert types["timestamp"] == types["episode"] == "BIGINT"
     assert {types[c] for c in types if "." in c} == {"DOUBLE"}
     ((mean,),) = duckdb.sql(f"SELECT avg(\"err.ball.xc\") FROM read_json_auto('{out}')").fetchall()
@@ -101,15 +110,22 @@ def test_predict_jsonl_keeps_its_types_for_duckdb_and_polars(tmp_path: Path) -> 
 
 
 def test_jsonl_floats_stay_floats_at_full_precision(tmp_path: Path) -> None:
-    table = pd.DataFrame({"episode": np.arange(3, dtype=np.int64), "x": [1.0, 2.0, np.nan],
-                          "third": [1 / 3, 0.1 + 0.2, 2.5e-300], "ok": [True, False, True]})
+    table = pd.DataFrame(
+        {
+            "episode": np.arange(3, dtype=np.int64),
+            "x": [1.0, 2.0, np.nan],
+            "third": [1 / 3, 0.1 + 0.2, 2.5e-300],
+            "ok": [True, False, True],
+        }
+    )
     path = tmp_path / "t.jsonl"
     io.write_table(table, path)
     lines = path.read_text().splitlines()
     assert lines[0] == '{"episode":0,"x":1.0,"third":0.3333333333333333,"ok":true}'
     frame = pl.read_ndjson(path)  # values in the first rows: the default inference is right
-    assert frame.schema == pl.Schema({"episode": pl.Int64, "x": pl.Float64,
-                                      "third": pl.Float64, "ok": pl.Boolean})
+    assert frame.schema == pl.Schema(
+        {"episode": pl.Int64, "x": pl.Float64, "third": pl.Float64, "ok": pl.Boolean}
+    )
     assert frame["third"].to_list() == table["third"].tolist()  # not rounded
     got = duckdb.sql(f"SELECT x, third FROM read_json_auto('{path}')").fetchall()
     assert got[2][0] is None and got[1][1] == 0.1 + 0.2
@@ -118,12 +134,18 @@ def test_jsonl_floats_stay_floats_at_full_precision(tmp_path: Path) -> None:
 def test_classify_rows_as_jsonl_and_parquet_agree(tmp_path: Path) -> None:
     runner = CliRunner()
     models = tmp_path / "m"
-    assert runner.invoke(app, ["identify", str(SAMPLE / "explore_random.parquet"), "-o",
-                               str(models)]).exit_code == 0
+    assert (
+        runner.invoke(
+            app, ["identify", str(SAMPLE / "explore_random.parquet"), "-o", str(models)]
+        ).exit_code
+        == 0
+    )
     files = sorted(str(p) for p in models.glob("*.json"))
     for suffix in (".jsonl", ".parquet"):
-        assert runner.invoke(app, ["classify", *files, "-o", str(tmp_path / f"c{suffix}")]
-                             ).exit_code == 0
+        assert (
+            runner.invoke(app, ["classify", *files, "-o", str(tmp_path / f"c{suffix}")]).exit_code
+            == 0
+        )
     a = pl.read_ndjson(tmp_path / "c.jsonl", infer_schema_length=None)
     b = pl.read_parquet(tmp_path / "c.parquet")
     assert a.schema["n_over_p"] == b.schema["n_over_p"] == pl.Float64

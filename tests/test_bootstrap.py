@@ -44,10 +44,18 @@ def _log(seed: int = 0, episodes: Sequence[int] = (0, 1, 2, 3, 4), steps: int = 
         for j in range(t):
             y[j] = c @ x + 0.1 * rng.standard_normal(3) + 50.0
             x = a @ x + u[j] + 0.1 * rng.standard_normal(2)
-        y[rng.integers(0, t - 10):][:4, i % 3] = np.nan
-        parts.append(pd.DataFrame({"episode": e, "u.a": u[:, 0], "u.b": u[:, 1],
-                                   **{f"y.obj.f{k}": y[:, k] for k in range(3)},
-                                   "y.two.g": y[:, 0] - y[:, 2]}))
+        y[rng.integers(0, t - 10) :][:4, i % 3] = np.nan
+        parts.append(
+            pd.DataFrame(
+                {
+                    "episode": e,
+                    "u.a": u[:, 0],
+                    "u.b": u[:, 1],
+                    **{f"y.obj.f{k}": y[:, k] for k in range(3)},
+                    "y.two.g": y[:, 0] - y[:, 2],
+                }
+            )
+        )
     return Log(table=pd.concat(parts, ignore_index=True), metadata={"cvatool.contract": "1"})
 
 
@@ -74,7 +82,11 @@ def _close(got: Any, want: Any, lag: int, d: int) -> None:
 
 def _same(got: Any, want: Any) -> None:
     assert (got.l, got.n, got.n_samples, got.skipped_windows) == (
-        want.l, want.n, want.n_samples, want.skipped_windows)
+        want.l,
+        want.n,
+        want.n_samples,
+        want.skipped_windows,
+    )
     np.testing.assert_allclose(got.log_det_R, want.log_det_R, **REL)
     np.testing.assert_allclose(got.canonical_correlations, want.canonical_correlations, **REL)
     np.testing.assert_allclose(got.noise_covariance, want.noise_covariance, **REL)
@@ -102,8 +114,10 @@ def test_every_episode_once_is_the_full_fit(log: Log) -> None:
 
 def test_merging_is_exact_and_associative(log: Log) -> None:
     t = log.table
-    parts = [Log(t[t["episode"].isin(ids)].reset_index(drop=True), log.metadata)
-             for ids in ([0, 1], [2], [3, 4])]
+    parts = [
+        Log(t[t["episode"].isin(ids)].reset_index(drop=True), log.metadata)
+        for ids in ([0, 1], [2], [3, 4])
+    ]
     a, b, c = (accumulate_episodes(log_chunks(p), options=OPTS) for p in parts)
     left, right = a.merge(b).merge(c), a.merge(b.merge(c))
     whole = accumulate_episodes(log_chunks(log), options=OPTS)
@@ -113,9 +127,12 @@ def test_merging_is_exact_and_associative(log: Log) -> None:
             # The parts have other shifts (their own first rows): merged, they agree to rounding.
             np.testing.assert_array_equal(x.agents[agent].counts, whole.agents[agent].counts)
             for lag in (1, 2, 3):
-                _close(x.total().stats[agent].window_set(lag, lag),
-                       whole.total().stats[agent].window_set(lag, lag), lag, x.agents[agent].m
-                       + x.agents[agent].q)
+                _close(
+                    x.total().stats[agent].window_set(lag, lag),
+                    whole.total().stats[agent].window_set(lag, lag),
+                    lag,
+                    x.agents[agent].m + x.agents[agent].q,
+                )
     # The same episode id in two parts is one resampling unit: its sums add up.
     twice = a.merge(a)
     assert twice.episodes.tolist() == [0, 1]
@@ -156,11 +173,16 @@ def test_resampling_is_multinomial_seeded_and_reproducible(log: Log) -> None:
     assert not np.array_equal(w, resample_weights(5, 2000, 8)[0])
     ep = accumulate_episodes(log_chunks(log), options=OPTS)
     first = bootstrap(ep, OPTS, replicates=12, seed=np.random.SeedSequence(3, spawn_key=(1,)))
-    again = bootstrap(ep, OPTS, replicates=12, seed=np.random.SeedSequence(
-        first.entropy, spawn_key=first.spawn_key))
+    again = bootstrap(
+        ep,
+        OPTS,
+        replicates=12,
+        seed=np.random.SeedSequence(first.entropy, spawn_key=first.spawn_key),
+    )
     np.testing.assert_array_equal(first.weights, again.weights)
     assert [f and (f.l, f.n, f.log_det_R) for f in first.agents["obj"].fits] == [
-        f and (f.l, f.n, f.log_det_R) for f in again.agents["obj"].fits]
+        f and (f.l, f.n, f.log_det_R) for f in again.agents["obj"].fits
+    ]
     fresh = bootstrap(ep, OPTS, replicates=3)  # no seed: fresh entropy, kept
     assert fresh.entropy > 0 and fresh.spawn_key == ()
     with pytest.raises(OptionError):
@@ -189,8 +211,9 @@ def test_summary_counts_classes_and_spread() -> None:
     fits = [_fit(1, 3), _fit(1, 3), _fit(2, 8), _fit(3, 6, db=5.0), None]
     boot = AgentBootstrap("agent", tuple(fits), (None, None, None, None, "too few windows"))
     sm = summarize_bootstrap(boot, DEFAULT_PROTOTYPES, mover_threshold_db=10.0)
-    want = [classify_point(n / 4, lag)[0].agent_class for lag, n in ((1, 3), (1, 3), (2, 8),
-                                                                     (3, 6))]
+    want = [
+        classify_point(n / 4, lag)[0].agent_class for lag, n in ((1, 3), (1, 3), (2, 8), (3, 6))
+    ]
     assert want == ["stationary", "stationary", "passive", "active"]
     assert sm.shares == {"stationary": 0.4, "passive": 0.2, "active": 0.2}
     assert sm.failed == 1 and sm.replicates == 5
@@ -213,8 +236,10 @@ def test_plot_draws_one_cloud_per_agent(tmp_path: Path) -> None:
     fits = (_fit(1, 3), _fit(1, 3), _fit(2, 8), _fit(3, 6))
     sm = summarize_bootstrap(AgentBootstrap("agent", fits, (None,) * 4))
     flat = summarize_bootstrap(AgentBootstrap("ball", (_fit(2, 8, q=2),) * 3, (None,) * 3))
-    rows = [{"agent": "agent", "n_over_p": 0.75, "l": 1, "class": "stationary"},
-            {"agent": "ball", "n_over_p": 4.0, "l": 2, "class": "passive"}]
+    rows = [
+        {"agent": "agent", "n_over_p": 0.75, "l": 1, "class": "stationary"},
+        {"agent": "ball", "n_over_p": 4.0, "l": 2, "class": "passive"},
+    ]
     data = plot_classification(rows, tmp_path / "c.svg", clouds=[("agent", sm), ("ball", flat)])
     agent, ball = data.clouds
     assert [(x, y) for x, y, _ in agent.points] == [(0.75, 1.0), (1.5, 3.0), (2.0, 2.0)]
@@ -256,8 +281,12 @@ def test_cli_bootstrap_rows_and_seed(log_file: Path, tmp_path: Path) -> None:
     other = runner.invoke(app, [*args, "--seed", "5"])
     assert other.exit_code == 0 and other.stdout != first.stdout
     # The library with log 0's seed gives the same replicates.
-    res = bootstrap_path(log_file, replicates=15, seed=np.random.SeedSequence(0, spawn_key=(0,)),
-                         options=SearchOptions(l_max=3))
+    res = bootstrap_path(
+        log_file,
+        replicates=15,
+        seed=np.random.SeedSequence(0, spawn_key=(0,)),
+        options=SearchOptions(l_max=3),
+    )
     sm = summarize_bootstrap(res.bootstrap.agents["obj"])
     assert rows[0]["bootstrap.l_mean"] == sm.l_mean
     table = runner.invoke(app, args[:-1])
@@ -266,8 +295,12 @@ def test_cli_bootstrap_rows_and_seed(log_file: Path, tmp_path: Path) -> None:
 
 def test_cli_bootstrap_needs_logs_with_episodes(log_file: Path, tmp_path: Path) -> None:
     model = tmp_path / "m" / "obj.json"
-    assert runner.invoke(app, ["identify", str(log_file), "-o", str(model.parent),
-                               "--l-max", "3"]).exit_code == 0
+    assert (
+        runner.invoke(
+            app, ["identify", str(log_file), "-o", str(model.parent), "--l-max", "3"]
+        ).exit_code
+        == 0
+    )
     res = runner.invoke(app, ["classify", str(model), "--bootstrap", "5"])
     assert res.exit_code == 2 and "no episodes to resample" in res.output
     one = tmp_path / "one.parquet"
@@ -275,5 +308,6 @@ def test_cli_bootstrap_needs_logs_with_episodes(log_file: Path, tmp_path: Path) 
     res = runner.invoke(app, ["classify", str(one), "--bootstrap", "5", "--l-max", "3"])
     assert res.exit_code == 1
     assert f"cvatool: error: {one}: the bootstrap resamples episodes and the log has 1" in (
-        res.stderr)
+        res.stderr
+    )
     assert "Traceback" not in res.output

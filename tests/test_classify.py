@@ -59,8 +59,10 @@ def make_model(
             "D": np.zeros((p, m)).tolist(),
         },
         "noise_covariance": np.diag(r_diag).tolist(),
-        "estimator": {"matrix": np.zeros((n, l * (m + p))).tolist(),
-                      "past_mean": [0.0] * (l * (m + p))},
+        "estimator": {
+            "matrix": np.zeros((n, l * (m + p))).tolist(),
+            "past_mean": [0.0] * (l * (m + p)),
+        },
         "canonical_correlations": [0.5] * n,
         "search": [{"l": l, "k": l, "n": n, "log_det_R": 0.0, "aic": 0.0, "selected": True}],
     }
@@ -70,6 +72,7 @@ def make_model(
 
 
 # --- the rule on hand-made points ------------------------------------------------------------
+
 
 @pytest.mark.parametrize(
     ("x", "y", "name", "cls", "dist"),
@@ -155,14 +158,16 @@ def test_prototype_validates_its_class_and_coordinates() -> None:
 
 # --- rows of one model ------------------------------------------------------------------------
 
+
 def test_predictability_in_db() -> None:
     # 10 log10(100 / 1) = 20 dB, 10 log10(4 / 4) = 0 dB
     assert predictability_db([100.0, 4.0], np.diag([1.0, 4.0])).tolist() == [20.0, 0.0]
 
 
 def test_classify_model_row() -> None:
-    row = classify_model(make_model("ball", n=4, p=2, l=2, r_diag=[4.0, 0.25],
-                                    variance=[400.0, 25.0]))
+    row = classify_model(
+        make_model("ball", n=4, p=2, l=2, r_diag=[4.0, 0.25], variance=[400.0, 25.0])
+    )
     assert row["agent"] == "ball"
     assert (row["l"], row["n"], row["p"], row["n_over_p"]) == (2, 4, 2, 2.0)
     assert row["class"] == "passive"
@@ -228,16 +233,23 @@ def test_classify_accepts_a_model_object() -> None:
 
 # --- prototype files --------------------------------------------------------------------------
 
+
 def test_load_prototypes_csv_and_json(tmp_path: Path) -> None:
     csv_file = tmp_path / "p.csv"
     csv_file.write_text("name,class,n_over_p,l\ngoal,stationary,0.33,1\nball,passive,2,2\n")
     expected = (Prototype("goal", "stationary", 0.33, 1.0), Prototype("ball", "passive", 2.0, 2.0))
     assert load_prototypes(csv_file) == expected
     json_file = tmp_path / "p.json"
-    json_file.write_text(json.dumps({"prototypes": [
-        {"name": "goal", "class": "stationary", "n_over_p": 0.33, "l": 1},
-        {"name": "ball", "class": "passive", "n_over_p": 2, "l": 2},
-    ]}))
+    json_file.write_text(
+        json.dumps(
+            {
+                "prototypes": [
+                    {"name": "goal", "class": "stationary", "n_over_p": 0.33, "l": 1},
+                    {"name": "ball", "class": "passive", "n_over_p": 2, "l": 2},
+                ]
+            }
+        )
+    )
     assert load_prototypes(json_file) == expected
     # name is optional: defaults to the class
     bare = tmp_path / "bare.csv"

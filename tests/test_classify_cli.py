@@ -94,8 +94,9 @@ def test_custom_prototypes_file(tmp_path: Path) -> None:
     protos = tmp_path / "protos.csv"
     # Everything with l <= 2 is 'stationary' unless n/p is large.
     protos.write_text("name,class,n_over_p,l\nlow,stationary,1,1.5\nhigh,active,1,4\n")
-    result = run("classify", *map(str, write_models(tmp_path)), "--prototypes", str(protos),
-                 "--json")
+    result = run(
+        "classify", *map(str, write_models(tmp_path)), "--prototypes", str(protos), "--json"
+    )
     assert result.exit_code == 0, result.stderr
     rows = [json.loads(line) for line in result.stdout.splitlines()]
     # ball (2, 2): low sqrt(1 + 0.25) = 1.118, high sqrt(1 + 4) = 2.236 -> stationary
@@ -134,7 +135,7 @@ def _bad(folder: Path, kind: str) -> tuple[Path, str]:
         path.write_text(json.dumps(model))
         return path, "missing key 'n'"
     if kind == "not-json":
-        path.write_text("{\"contract\": ")
+        path.write_text('{"contract": ')
         return path, "not JSON: Expecting value"
     path = folder / "absent.json"
     return path, "no such file"
@@ -177,6 +178,7 @@ def test_bad_extensions_are_usage_errors(tmp_path: Path) -> None:
 
 
 # --- end to end on a short simulated log -----------------------------------------------------
+
 
 def test_classify_a_sim_log_end_to_end(tmp_path: Path) -> None:
     from cvatool.classify import classify_point

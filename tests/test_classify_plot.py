@@ -58,8 +58,15 @@ def test_svg_holds_the_labels(tmp_path: Path) -> None:
     out = tmp_path / "space.svg"
     plot_classification(ROWS, out)
     svg = out.read_text()
-    for label in ("ball", "goal", "agent (random)", "goal and line", "stationary opponent",
-                  "moving opponent", "n/p (state dimension per output feature)"):
+    for label in (
+        "ball",
+        "goal",
+        "agent (random)",
+        "goal and line",
+        "stationary opponent",
+        "moving opponent",
+        "n/p (state dimension per output feature)",
+    ):
         assert f">{label}</text>" in svg, label
 
 

@@ -67,10 +67,15 @@ def console_script() -> Path:
 
 def complete(words: str) -> list[str]:
     """What bash completion offers for ``words`` (the last one being completed)."""
-    env = {**os.environ, "_CVATOOL_COMPLETE": "complete_bash", "COMP_WORDS": words,
-           "COMP_CWORD": str(len(words.split()) - (0 if words.endswith(" ") else 1))}
-    out = subprocess.run([str(console_script())], env=env, capture_output=True, text=True,
-                         check=True, timeout=60)
+    env = {
+        **os.environ,
+        "_CVATOOL_COMPLETE": "complete_bash",
+        "COMP_WORDS": words,
+        "COMP_CWORD": str(len(words.split()) - (0 if words.endswith(" ") else 1)),
+    }
+    out = subprocess.run(
+        [str(console_script())], env=env, capture_output=True, text=True, check=True, timeout=60
+    )
     return out.stdout.split()
 
 
@@ -87,6 +92,12 @@ def test_show_and_install_completion_are_offered() -> None:
     assert "--install-completion" in text and "--show-completion" in text
     # typer detects the user's shell; the test names it (typer's switch for that)
     env = {**os.environ, "_TYPER_COMPLETE_TEST_DISABLE_SHELL_DETECTION": "1"}
-    out = subprocess.run([str(console_script()), "--show-completion", "bash"], env=env,
-                         capture_output=True, text=True, check=True, timeout=60)
+    out = subprocess.run(
+        [str(console_script()), "--show-completion", "bash"],
+        env=env,
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=60,
+    )
     assert "_cvatool_completion" in out.stdout and "complete " in out.stdout

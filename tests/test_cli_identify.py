@@ -173,8 +173,11 @@ def test_predict_to_mcap_gives_plot_panel_topics_at_the_log_times(
         for s, c, m in make_reader(f).iter_messages():
             got.setdefault(c.topic, {})[m.log_time] = json.loads(m.data)
             schemas[c.topic] = s.name if s is not None else ""
-    assert schemas == {"/obs/obj": "cvatool.Observation.obj", "/pred/obj": "cvatool.Prediction.obj",
-                       "/err/obj": "cvatool.PredictionError.obj"}
+    assert schemas == {
+        "/obs/obj": "cvatool.Observation.obj",
+        "/pred/obj": "cvatool.Prediction.obj",
+        "/err/obj": "cvatool.PredictionError.obj",
+    }
     t = table["timestamp"].to_numpy()
     for kind, topic in (("y", "/obs/obj"), ("pred", "/pred/obj"), ("err", "/err/obj")):
         # a message at each step with a defined value, at the step's log time, fields f0 and f1
@@ -202,7 +205,8 @@ def test_prediction_log_refuses_a_table_without_its_triples(tmp_path: Path) -> N
     from cvatool.errors import LogError
     from cvatool.io.predictions import prediction_log
 
-    table = pd.DataFrame({"episode": [0, 0], "timestamp": [0, 1], "y.a.f": [1.0, 2.0],
-                          "pred.a.f": [np.nan, 1.5]})
+    table = pd.DataFrame(
+        {"episode": [0, 0], "timestamp": [0, 1], "y.a.f": [1.0, 2.0], "pred.a.f": [np.nan, 1.5]}
+    )
     with pytest.raises(LogError, match="no err.a.f beside y.a.f"):
         prediction_log(table, tmp_path / "p.mcap")

@@ -252,7 +252,8 @@ def test_generated_conformance_files_are_what_the_script_writes() -> None:
     import importlib.util
 
     spec = importlib.util.spec_from_file_location(
-        "make_mcap_conformance", CONFORMANCE.parent / "make_mcap_conformance.py")
+        "make_mcap_conformance", CONFORMANCE.parent / "make_mcap_conformance.py"
+    )
     assert spec is not None and spec.loader is not None
     gen = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(gen)

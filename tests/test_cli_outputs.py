@@ -41,10 +41,17 @@ def test_sim_and_convert_summaries(tmp_path: Path) -> None:
     assert r.exit_code == 0, r.stderr
     doc = json.loads(r.stdout)
     assert (doc["input"], doc["output"], doc["rows"], doc["episodes"]) == (
-        str(mcap), str(tmp_path / "c.parquet"), 120, 3)
+        str(mcap),
+        str(tmp_path / "c.parquet"),
+        120,
+        3,
+    )
     r = invoke("convert", str(mcap), str(tmp_path / "d.parquet"))
-    assert re.fullmatch(rf"{re.escape(str(tmp_path))}/d\.parquet: 120 rows, 3 episodes "
-                        r"\(parquet\) in \d+\.\d\d s\n", r.stdout)
+    assert re.fullmatch(
+        rf"{re.escape(str(tmp_path))}/d\.parquet: 120 rows, 3 episodes "
+        r"\(parquet\) in \d+\.\d\d s\n",
+        r.stdout,
+    )
 
 
 @pytest.mark.parametrize("target", ["-", "/dev/stdout"])
@@ -81,13 +88,20 @@ def _console_script() -> str:
 
 
 @pytest.mark.skipif(not hasattr(os, "openpty"), reason="needs a pseudo-terminal")
-@pytest.mark.parametrize("args", [["sim", "--steps", "10", "-o", "-"],
-                                  ["sim", "--steps", "10", "-o", "/dev/stdout"]])
+@pytest.mark.parametrize(
+    "args", [["sim", "--steps", "10", "-o", "-"], ["sim", "--steps", "10", "-o", "/dev/stdout"]]
+)
 def test_binary_output_is_never_written_to_a_terminal(args: list[str]) -> None:
     primary, secondary = os.openpty()
     try:
-        proc = subprocess.run([_console_script(), *args], stdout=secondary,
-                              stderr=subprocess.PIPE, text=True, timeout=120, check=False)
+        proc = subprocess.run(
+            [_console_script(), *args],
+            stdout=secondary,
+            stderr=subprocess.PIPE,
+            text=True,
+            timeout=120,
+            check=False,
+        )
         os.close(secondary)
         secondary = -1
         written = b""
@@ -108,16 +122,20 @@ def test_binary_output_is_never_written_to_a_terminal(args: list[str]) -> None:
     assert b"PAR1" not in written
 
 
-@pytest.mark.parametrize(("args", "flag"), [
-    (["sim", "--task", "dribble", "-o", "x.parquet"], "--task"),
-    (["sim", "--opponent", "sleepy", "-o", "x.parquet"], "--opponent"),
-    (["sim", "--set", "dt=-1", "-o", "x.parquet"], "--set"),
-    (["evaluate", "--policy", "scripted", "--task", "dribble", "--episodes", "2"], "--task"),
-    (["reproduce", "learning", "--tasks", "shoot,dribble", "--episodes", "1"], "--tasks"),
-    (["reproduce", "tables", "--set", "ball.radius=0", "--steps", "100"], "--set"),
-])
-def test_bad_option_values_are_usage_errors_naming_the_flag(tmp_path: Path, monkeypatch,
-                                                            args: list[str], flag: str) -> None:
+@pytest.mark.parametrize(
+    ("args", "flag"),
+    [
+        (["sim", "--task", "dribble", "-o", "x.parquet"], "--task"),
+        (["sim", "--opponent", "sleepy", "-o", "x.parquet"], "--opponent"),
+        (["sim", "--set", "dt=-1", "-o", "x.parquet"], "--set"),
+        (["evaluate", "--policy", "scripted", "--task", "dribble", "--episodes", "2"], "--task"),
+        (["reproduce", "learning", "--tasks", "shoot,dribble", "--episodes", "1"], "--tasks"),
+        (["reproduce", "tables", "--set", "ball.radius=0", "--steps", "100"], "--set"),
+    ],
+)
+def test_bad_option_values_are_usage_errors_naming_the_flag(
+    tmp_path: Path, monkeypatch, args: list[str], flag: str
+) -> None:
     monkeypatch.chdir(tmp_path)
     r = invoke(*args)
     assert r.exit_code == 2, r.output
@@ -127,6 +145,15 @@ def test_bad_option_values_are_usage_errors_naming_the_flag(tmp_path: Path, monk
 
 
 def test_learn_config_values_name_their_flags(tmp_path: Path) -> None:
-    r = invoke("learn", "--task", "shoot", "--state", "current", "--offline", "--gamma", "2",
-               str(tmp_path / "x.parquet"))
+    r = invoke(
+        "learn",
+        "--task",
+        "shoot",
+        "--state",
+        "current",
+        "--offline",
+        "--gamma",
+        "2",
+        str(tmp_path / "x.parquet"),
+    )
     assert r.exit_code == 2 and "Invalid value for '--gamma'" in flat(r.stderr)

@@ -34,16 +34,20 @@ def sim_models(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
     folder = tmp_path_factory.mktemp("tables") / ("a-folder-with-a-long-name-" * 3)
     folder.mkdir()
     log = folder / "explore_random_opponent_for_the_eighty_column_tables.parquet"
-    shutil.copy(Path(__file__).resolve().parents[1] / "sample_data" / "explore_random.parquet",
-                log)
+    shutil.copy(Path(__file__).resolve().parents[1] / "sample_data" / "explore_random.parquet", log)
     models = folder / "models"
     r = invoke("identify", str(log), "-o", str(models), "--json")
     assert r.exit_code == 0, r.stderr
     return log, models
 
 
-def assert_fits(text: str, *, captions: tuple[str, ...] = (), values: tuple[str, ...] = (),
-                whole: tuple[str, ...] = ()) -> None:
+def assert_fits(
+    text: str,
+    *,
+    captions: tuple[str, ...] = (),
+    values: tuple[str, ...] = (),
+    whole: tuple[str, ...] = (),
+) -> None:
     """No line over 80 columns but the captions and ``whole`` values (printed on one line),
     no ellipsis, every value intact."""
     assert "…" not in text
@@ -73,8 +77,11 @@ def test_inspect_table_fits_and_its_caption_is_whole(sim_models) -> None:
     assert r.exit_code == 0, r.stderr
     caption = f"{log} (parquet)"
     assert caption in r.stdout.splitlines()  # one line, never split by rich
-    assert_fits(r.stdout, captions=(caption,),
-                values=("truth.learner.theta", "y.agent.m2y", "truncated", "5 true"))
+    assert_fits(
+        r.stdout,
+        captions=(caption,),
+        values=("truth.learner.theta", "y.agent.m2y", "truncated", "5 true"),
+    )
     doc = json.loads(invoke("inspect", str(log), "--json").stdout)
     shown = cells(r.stdout)
     for c in doc["columns"]:
@@ -90,8 +97,10 @@ def test_identify_table_fits(sim_models) -> None:
     caption = f"{log}: ball  (m=2, p=2)"
     assert caption in r.stdout.splitlines()
     assert_fits(r.stdout, captions=(caption,))
-    (model,) = [json.loads(x) for x in invoke("identify", str(log), "--agent", "ball",
-                                              "--json").stdout.splitlines()]
+    (model,) = [
+        json.loads(x)
+        for x in invoke("identify", str(log), "--agent", "ball", "--json").stdout.splitlines()
+    ]
     shown = cells(r.stdout)
     for row in model["search"]:
         assert f"{row['aic']:.4g}" in shown and f"{row['log_det_R']:.4g}" in shown
@@ -103,8 +112,12 @@ def test_classify_table_fits_with_errors_in_a_table_of_their_own(sim_models) -> 
     assert r.exit_code == 0, r.stderr
     caption = f"Classification in (n/p, l): {log}"
     assert caption in r.stdout.splitlines()  # grouped by the log the models came from
-    rows = [json.loads(x) for x in invoke(
-        "classify", *sorted(str(p) for p in models.glob("*.json")), "--json").stdout.splitlines()]
+    rows = [
+        json.loads(x)
+        for x in invoke(
+            "classify", *sorted(str(p) for p in models.glob("*.json")), "--json"
+        ).stdout.splitlines()
+    ]
     assert_fits(r.stdout, captions=(caption,), values=tuple(r["class"] for r in rows))
     shown = cells(r.stdout)
     for row in rows:
@@ -121,10 +134,15 @@ def test_predict_table_fits(sim_models) -> None:
     assert r.exit_code == 0, r.stderr
     caption = next(line for line in r.stdout.splitlines() if line.startswith(str(log)))
     assert_fits(r.stdout, captions=(caption,))
-    rows = [json.loads(x) for x in
-            invoke("predict", str(models / "goal.json"), str(log), "--json").stdout.splitlines()]
-    assert [r["feature"] for r in rows] == [f"y.goal.{f}" for f in
-                                            ("xl", "xr", "yul", "yur", "ybl", "ybr")]
+    rows = [
+        json.loads(x)
+        for x in invoke(
+            "predict", str(models / "goal.json"), str(log), "--json"
+        ).stdout.splitlines()
+    ]
+    assert [r["feature"] for r in rows] == [
+        f"y.goal.{f}" for f in ("xl", "xr", "yul", "yur", "ybl", "ybr")
+    ]
     shown = cells(r.stdout)
     for row in rows:
         assert row["feature"] in shown and str(row["steps"]) in shown
@@ -139,28 +157,56 @@ def test_a_table_too_wide_for_the_terminal_is_shown_as_records(tmp_path) -> None
     io.write_log(Log(table=table, metadata={}), path)
     r = invoke("inspect", str(path))
     assert r.exit_code == 0, r.stderr
-    assert_fits(r.stdout, captions=(f"{path} (parquet)",), whole=(long,),
-                values=(long, "75.0%", "3.5"))
+    assert_fits(
+        r.stdout, captions=(f"{path} (parquet)",), whole=(long,), values=(long, "75.0%", "3.5")
+    )
     assert "-[ row 2 ]" in r.stdout
 
 
 def test_reproduce_tables_fit(tmp_path) -> None:
-    r = invoke("reproduce", "tables", "--steps", "2000", "--seeds", "0",
-               "--plot-file", str(tmp_path / "p.png"))
+    r = invoke(
+        "reproduce",
+        "tables",
+        "--steps",
+        "2000",
+        "--seeds",
+        "0",
+        "--plot-file",
+        str(tmp_path / "p.png"),
+    )
     assert r.exit_code == 0, r.stderr
     assert "Table 3" in r.stdout and "missed" in r.stdout  # 2000 steps miss checks: prose lines
-    assert_fits(r.stdout, captions=("Table 1: ", "Table 2: ", "Table 3: ", "Checks "),
-                values=("stationary", "forward right"))
+    assert_fits(
+        r.stdout,
+        captions=("Table 1: ", "Table 2: ", "Table 3: ", "Checks "),
+        values=("stationary", "forward right"),
+    )
 
 
 def test_reproduce_learning_table_fits() -> None:
     from cvatool.cli.reproduce_cmd import _print_table
 
     runner = CliRunner()
-    rows = [{"task": "shoot", "policy": "cva (ball, goal, line), tuned", "paper": "61.5",
-             "ours": "13.0", "ci": "11.1-15.2", "steps": "283", "states": "1234"}]
-    cols = (("task", "task"), ("policy", "policy"), ("paper", "paper %"), ("ours", "ours %"),
-            ("ci", "95 % CI"), ("steps", "mean steps"), ("states", "states"))
+    rows = [
+        {
+            "task": "shoot",
+            "policy": "cva (ball, goal, line), tuned",
+            "paper": "61.5",
+            "ours": "13.0",
+            "ci": "11.1-15.2",
+            "steps": "283",
+            "states": "1234",
+        }
+    ]
+    cols = (
+        ("task", "task"),
+        ("policy", "policy"),
+        ("paper", "paper %"),
+        ("ours", "ours %"),
+        ("ci", "95 % CI"),
+        ("steps", "mean steps"),
+        ("states", "states"),
+    )
     import typer
 
     probe = typer.Typer()
@@ -173,9 +219,12 @@ def test_reproduce_learning_table_fits() -> None:
 @pytest.mark.parametrize("fmt", ["csv", "tsv"])
 def test_csv_and_tsv_hold_the_json_rows(sim_models, fmt: str) -> None:
     log, models = sim_models
-    cases = [("inspect", str(log)), ("identify", str(log), "--agent", "ball"),
-             ("predict", str(models / "ball.json"), str(log)),
-             ("classify", str(models / "ball.json"))]
+    cases = [
+        ("inspect", str(log)),
+        ("identify", str(log), "--agent", "ball"),
+        ("predict", str(models / "ball.json"), str(log)),
+        ("classify", str(models / "ball.json")),
+    ]
     for args in cases:
         text = invoke(*args, "--format", fmt).stdout
         rows = list(csv.DictReader(stdio.StringIO(text), delimiter="\t" if fmt == "tsv" else ","))
@@ -195,8 +244,10 @@ def test_csv_and_tsv_hold_the_json_rows(sim_models, fmt: str) -> None:
 
 def test_json_is_an_alias_and_disagreeing_formats_are_a_usage_error(sim_models) -> None:
     log, _ = sim_models
-    assert invoke("inspect", str(log), "--json").stdout == \
-        invoke("inspect", str(log), "--format", "json").stdout
+    assert (
+        invoke("inspect", str(log), "--json").stdout
+        == invoke("inspect", str(log), "--format", "json").stdout
+    )
     r = invoke("inspect", str(log), "--json", "--format", "csv")
     assert r.exit_code == 2 and "--json" in r.stderr
     r = invoke("inspect", str(log), "--format", "xml")

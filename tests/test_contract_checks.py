@@ -27,8 +27,11 @@ from cvatool.errors import LogError, ModelError
 runner = CliRunner()
 
 
-def _parquet(path: Path, columns: dict[str, object], metadata: dict[str, str] | None = None,
-             ) -> Path:
+def _parquet(
+    path: Path,
+    columns: dict[str, object],
+    metadata: dict[str, str] | None = None,
+) -> Path:
     table = pa.table(columns)
     if metadata is not None:
         table = table.replace_schema_metadata(metadata)
@@ -44,8 +47,10 @@ def _one_line(args: list[str], path: Path, problem: str) -> None:
 
 def test_an_unknown_contract_version_is_refused_naming_it(tmp_path: Path) -> None:
     path = _parquet(tmp_path / "v2.parquet", {"u.v": [1.0, 0.0]}, {"cvatool.contract": "2"})
-    problem = ("contract version '2' is not supported (this cvatool reads contract '1'; a newer "
-               "cvatool may)")
+    problem = (
+        "contract version '2' is not supported (this cvatool reads contract '1'; a newer "
+        "cvatool may)"
+    )
     _one_line(["inspect", str(path)], path, problem)
     with pytest.raises(LogError, match="contract version '2'"):
         list(io.iter_batches(path))
@@ -56,7 +61,7 @@ def test_an_unknown_contract_version_in_mcap_is_refused(tmp_path: Path, make_log
     io.write_log(make_log(), path)
     data = path.read_bytes()
     # cvatool's metadata record holds "cvatool.contract" = "1"; the same length, another value
-    old = b'\x10\x00\x00\x00cvatool.contract\x01\x00\x00\x001'
+    old = b"\x10\x00\x00\x00cvatool.contract\x01\x00\x00\x001"
     assert data.count(old) == 1
     path.write_bytes(data.replace(old, old[:-1] + b"7"))
     with pytest.raises(LogError, match="contract version '7' is not supported"):
@@ -66,7 +71,8 @@ def test_an_unknown_contract_version_in_mcap_is_refused(tmp_path: Path, make_log
 def test_a_foreign_parquet_without_the_marker_is_read(tmp_path: Path) -> None:
     path = _parquet(tmp_path / "mine.parquet", {"u.v": [1.0, 0.0], "y.a.b": [2.0, 3.0]})
     assert pq.read_schema(path).metadata is None or b"cvatool.contract" not in (
-        pq.read_schema(path).metadata or {})
+        pq.read_schema(path).metadata or {}
+    )
     assert len(io.read_log(path).table) == 2
 
 
@@ -74,18 +80,22 @@ def test_bool_data_columns_are_refused(tmp_path: Path) -> None:
     path = _parquet(tmp_path / "b.parquet", {"u.v": [1.0, 0.0], "y.a.b": [True, False]})
     _one_line(["inspect", str(path)], path, "column 'y.a.b' is not numeric (bool)")
     with pytest.raises(LogError, match=r"column 'y\.a\.b' is not numeric \(bool\)"):
-        io.write_log(Log(table=pd.DataFrame({"u.v": [1.0], "y.a.b": [True]})),
-                     tmp_path / "out.parquet")
+        io.write_log(
+            Log(table=pd.DataFrame({"u.v": [1.0], "y.a.b": [True]})), tmp_path / "out.parquet"
+        )
 
 
-@pytest.mark.parametrize("arrow_type", [pa.int64(), pa.int32(), pa.uint16(), pa.float32(),
-                                        pa.float16()])
-def test_integer_and_float32_data_columns_are_read_as_float64(tmp_path: Path,
-                                                              arrow_type: pa.DataType) -> None:
-    values = [1, -2, None, 40] if not pa.types.is_unsigned_integer(arrow_type) else [1, 2, None,
-                                                                                     40]
-    path = _parquet(tmp_path / "i.parquet", {
-        "u.v": pa.array([0.0, 1.0, 0.0, 1.0]), "y.a.b": pa.array(values, arrow_type)})
+@pytest.mark.parametrize(
+    "arrow_type", [pa.int64(), pa.int32(), pa.uint16(), pa.float32(), pa.float16()]
+)
+def test_integer_and_float32_data_columns_are_read_as_float64(
+    tmp_path: Path, arrow_type: pa.DataType
+) -> None:
+    values = [1, -2, None, 40] if not pa.types.is_unsigned_integer(arrow_type) else [1, 2, None, 40]
+    path = _parquet(
+        tmp_path / "i.parquet",
+        {"u.v": pa.array([0.0, 1.0, 0.0, 1.0]), "y.a.b": pa.array(values, arrow_type)},
+    )
     table = io.read_log(path).table
     assert table["y.a.b"].dtype == np.float64
     expected = np.array([np.nan if v is None else v for v in values], np.float64)
@@ -96,13 +106,18 @@ def test_integer_and_float32_data_columns_are_read_as_float64(tmp_path: Path,
 
 def test_integers_beyond_two_to_the_53_are_refused_naming_the_row(tmp_path: Path) -> None:
     big = 2**53 + 1  # float64 would round it to 2**53
-    path = _parquet(tmp_path / "big.parquet",
-                    {"u.v": [0.0, 1.0, 0.0], "y.a.b": pa.array([1, 2, big], pa.int64())})
-    problem = (f"column 'y.a.b' holds the integer {big} (row 2), beyond 2**53: float64 cannot "
-               "hold it exactly")
+    path = _parquet(
+        tmp_path / "big.parquet",
+        {"u.v": [0.0, 1.0, 0.0], "y.a.b": pa.array([1, 2, big], pa.int64())},
+    )
+    problem = (
+        f"column 'y.a.b' holds the integer {big} (row 2), beyond 2**53: float64 cannot "
+        "hold it exactly"
+    )
     _one_line(["inspect", str(path)], path, problem)
-    ok = _parquet(tmp_path / "ok.parquet",
-                  {"u.v": [0.0, 1.0], "y.a.b": pa.array([1, 2**53], pa.int64())})
+    ok = _parquet(
+        tmp_path / "ok.parquet", {"u.v": [0.0, 1.0], "y.a.b": pa.array([1, 2**53], pa.int64())}
+    )
     assert io.read_log(ok).table["y.a.b"].iloc[1] == 2.0**53
 
 
@@ -110,8 +125,7 @@ def test_a_row_is_named_for_missing_episode_and_done_not_bool(tmp_path: Path) ->
     rows = 70000  # beyond one batch: the row is counted from the log's start
     ep = pa.array([0] * (rows - 3) + [None, 0, 0], pa.int64())
     path = _parquet(tmp_path / "e.parquet", {"episode": ep, "u.v": np.zeros(rows)})
-    _one_line(["inspect", str(path)], path,
-              f"column 'episode' has missing values (row {rows - 3})")
+    _one_line(["inspect", str(path)], path, f"column 'episode' has missing values (row {rows - 3})")
     done = np.zeros(10)
     done[7] = 0.5
     path = _parquet(tmp_path / "d.parquet", {"u.v": np.zeros(10), "done": done})
@@ -127,8 +141,9 @@ def _mcap_with_bool(path: Path) -> Path:
         obs = w.register_channel("/obs/a", "json", schema)
         for t in range(3):
             w.add_message(cmd, log_time=t, publish_time=t, data=json.dumps({"v": 1.0}).encode())
-            w.add_message(obs, log_time=t, publish_time=t,
-                          data=json.dumps({"b": t % 2 == 0}).encode())
+            w.add_message(
+                obs, log_time=t, publish_time=t, data=json.dumps({"b": t % 2 == 0}).encode()
+            )
         w.finish()
     return path
 
@@ -151,13 +166,11 @@ def test_a_fake_footer_is_refused_before_it_is_read(tmp_path: Path) -> None:
     body[-8:-4] = length.to_bytes(4, "little")
     body[size - 8 - length] = 0x00
     path.write_bytes(bytes(body))
-    _one_line(["inspect", str(path)], path,
-              "truncated or corrupt Parquet file (no valid footer)")
+    _one_line(["inspect", str(path)], path, "truncated or corrupt Parquet file (no valid footer)")
     # a length beyond the file
     body[-8:-4] = (size * 2).to_bytes(4, "little")
     path.write_bytes(bytes(body))
-    _one_line(["inspect", str(path)], path,
-              "truncated or corrupt Parquet file (no valid footer)")
+    _one_line(["inspect", str(path)], path, "truncated or corrupt Parquet file (no valid footer)")
 
 
 @pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="needs Linux /proc")
@@ -171,15 +184,21 @@ def test_a_fake_footer_costs_no_memory(tmp_path: Path) -> None:
     with open(path, "wb") as f:  # PAR1, 60 MiB of random bytes claimed as the footer, PAR1
         f.write(b"PAR1" + b"\x00" + noise[1:] + claimed.to_bytes(4, "little") + b"PAR1")
     # VmHWM, not ru_maxrss: a child's ru_maxrss starts at its parent's (pytest's) size
-    probe = ("import sys\nfrom cvatool import LogError, io\n"
-             "if sys.argv[2] == 'read':\n"
-             "    try:\n        io.read_log(sys.argv[1])\n    except LogError:\n        pass\n"
-             "print(next(line.split()[1] for line in open('/proc/self/status')\n"
-             "           if line.startswith('VmHWM')))")
+    probe = (
+        "import sys\nfrom cvatool import LogError, io\n"
+        "if sys.argv[2] == 'read':\n"
+        "    try:\n        io.read_log(sys.argv[1])\n    except LogError:\n        pass\n"
+        "print(next(line.split()[1] for line in open('/proc/self/status')\n"
+        "           if line.startswith('VmHWM')))"
+    )
     peak = {}
     for what in ("import", "read"):
-        out = subprocess.run([sys.executable, "-c", probe, str(path), what],
-                             capture_output=True, text=True, check=True)
+        out = subprocess.run(
+            [sys.executable, "-c", probe, str(path), what],
+            capture_output=True,
+            text=True,
+            check=True,
+        )
         peak[what] = int(out.stdout)  # KiB
     grown = peak["read"] - peak["import"]
     assert grown < 30 * 1024, f"refusing a fake footer grew the process by {grown} KiB"
@@ -192,8 +211,10 @@ def test_a_log_given_as_the_model_says_so(tmp_path: Path, make_log) -> None:
         io.read_model(log)
     res = runner.invoke(app, ["predict", str(log), str(log)])
     assert res.exit_code == 1
-    assert res.stderr == (f"cvatool: error: {log}: is a Parquet log, not a model file (a model "
-                          "file is the JSON document that identification writes)\n")
+    assert res.stderr == (
+        f"cvatool: error: {log}: is a Parquet log, not a model file (a model "
+        "file is the JSON document that identification writes)\n"
+    )
     binary = tmp_path / "x.json"
     binary.write_bytes(b"\x89\xff\x00binary")
     with pytest.raises(ModelError, match="not a model file"):
@@ -203,8 +224,12 @@ def test_a_log_given_as_the_model_says_so(tmp_path: Path, make_log) -> None:
 def _model(tmp_path: Path, make_log) -> Path:
     log = tmp_path / "train.parquet"
     io.write_log(make_log(rows=3000, episodes=1), log)
-    assert runner.invoke(app, ["identify", str(log), "--procedure", "aic", "-o",
-                               str(tmp_path / "m")]).exit_code == 0
+    assert (
+        runner.invoke(
+            app, ["identify", str(log), "--procedure", "aic", "-o", str(tmp_path / "m")]
+        ).exit_code
+        == 0
+    )
     return tmp_path / "m" / "ball.json"
 
 
@@ -242,15 +267,18 @@ def test_learn_on_a_missing_command_names_the_row(tmp_path: Path, make_log) -> N
     table.loc[17, "u.v"] = np.nan
     log = tmp_path / "nan.parquet"
     io.write_log(Log(table=table), log)
-    res = runner.invoke(app, ["learn", "--offline", str(log), "--state", "current", "-o",
-                              str(tmp_path / "q.parquet")])
+    res = runner.invoke(
+        app,
+        ["learn", "--offline", str(log), "--state", "current", "-o", str(tmp_path / "q.parquet")],
+    )
     assert res.exit_code == 1
-    assert res.stderr == (f"cvatool: error: {log}: input u.v is not finite at row 17: learning "
-                          "from a log needs every command\n")
+    assert res.stderr == (
+        f"cvatool: error: {log}: input u.v is not finite at row 17: learning "
+        "from a log needs every command\n"
+    )
 
 
-def test_online_learning_writes_the_same_bytes_for_the_same_seed(tmp_path: Path,
-                                                                 make_log) -> None:
+def test_online_learning_writes_the_same_bytes_for_the_same_seed(tmp_path: Path, make_log) -> None:
     model = _model(tmp_path, make_log)
     models = model.parent
     for agent in ("goal", "line"):  # the shoot task's other agents: the ball's model renamed
@@ -261,9 +289,24 @@ def test_online_learning_writes_the_same_bytes_for_the_same_seed(tmp_path: Path,
     outs = []
     for i in range(2):
         out = tmp_path / f"q{i}.parquet"
-        res = runner.invoke(app, ["learn", "--task", "shoot", "--models", str(models),
-                                  "--agents", "ball", "--episodes", "2", "--seed", "3",
-                                  "-o", str(out)])
+        res = runner.invoke(
+            app,
+            [
+                "learn",
+                "--task",
+                "shoot",
+                "--models",
+                str(models),
+                "--agents",
+                "ball",
+                "--episodes",
+                "2",
+                "--seed",
+                "3",
+                "-o",
+                str(out),
+            ],
+        )
         assert res.exit_code == 0, res.output
         outs.append(out.read_bytes())
     assert outs[0] == outs[1]

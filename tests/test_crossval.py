@@ -108,6 +108,7 @@ def test_cv_1se_needs_episodes_and_is_not_split_by_rows(tmp_path: object) -> Non
     # The bootstrap folds over the episodes each replicate drew.
     boot = bootstrap(ep, opts, replicates=4, seed=0)
     assert all(f is not None for f in boot.agents["s"].fits)
-    res = CliRunner().invoke(app, ["identify", path, "--l-rule", "cv-1se", "--l-max", "2",
-                                   "--json"])
+    res = CliRunner().invoke(
+        app, ["identify", path, "--l-rule", "cv-1se", "--l-max", "2", "--json"]
+    )
     assert res.exit_code == 0, res.output

@@ -28,7 +28,7 @@ def _plain_moments(ep, u, y, l, k):
     ts = ref.valid_windows(ep, u, y, l, k)
     x = np.concatenate([u, y], axis=1)
     x = np.concatenate([np.zeros((L, 5)), x, np.zeros((K, 5))])  # rows outside a window unused
-    z = np.array([x[t:t + L + K].ravel() for t in ts])
+    z = np.array([x[t : t + L + K].ravel() for t in ts])
     zc = z - z.mean(axis=0)
     return len(ts), z.mean(axis=0), zc.T @ zc / len(ts)
 
@@ -44,12 +44,14 @@ def test_window_set_moments_match_direct_computation(l, k, gappy):
     count, mean, cov = _plain_moments(ep, u, y, l, k)
     assert ws.count == count
     layout = cva.Layout(L, 2, 3)
-    used = sorted(set(layout.past(l, 1) + layout.past(l) + layout.future(k)
-                      + layout.future_inputs(k)))
+    used = sorted(
+        set(layout.past(l, 1) + layout.past(l) + layout.future(k) + layout.future_inputs(k))
+    )
     np.testing.assert_allclose(ws.mean[used], mean[used], rtol=1e-12)
     want = cov[np.ix_(used, used)]
-    np.testing.assert_allclose(ws.cov[np.ix_(used, used)], want, rtol=1e-9,
-                               atol=1e-11 * np.abs(want).max())
+    np.testing.assert_allclose(
+        ws.cov[np.ix_(used, used)], want, rtol=1e-9, atol=1e-11 * np.abs(want).max()
+    )
 
 
 @pytest.mark.parametrize("block_rows", [7, 50, 262144])
@@ -70,8 +72,16 @@ def test_merge_of_row_ranges_equals_one_pass(cut):
     parts = []
     for a, b in ((0, cut), (cut, len(ep))):
         lo, hi = cva.rows_needed(a, b, L, K, len(ep))
-        parts.append(cva.accumulate([(ep[lo:hi], u[lo:hi], y[lo:hi])], L, K, row_offset=lo,
-                                    anchor_start=a, anchor_stop=b))
+        parts.append(
+            cva.accumulate(
+                [(ep[lo:hi], u[lo:hi], y[lo:hi])],
+                L,
+                K,
+                row_offset=lo,
+                anchor_start=a,
+                anchor_stop=b,
+            )
+        )
     merged = parts[0].merge(parts[1])  # different shifts: merge re-shifts exactly
     np.testing.assert_array_equal(merged.counts, whole.counts)
     np.testing.assert_array_equal(merged.episode_counts, whole.episode_counts)
@@ -80,8 +90,9 @@ def test_merge_of_row_ranges_equals_one_pass(cut):
         used = np.arange((L - l) * 5, (L + k) * 5)  # rows t-l .. t+k-1 (others are unused)
         np.testing.assert_allclose(a.mean[used], b.mean[used], rtol=1e-12)
         want = b.cov[np.ix_(used, used)]
-        np.testing.assert_allclose(a.cov[np.ix_(used, used)], want, rtol=1e-10,
-                                   atol=1e-10 * np.abs(want).max())
+        np.testing.assert_allclose(
+            a.cov[np.ix_(used, used)], want, rtol=1e-10, atol=1e-10 * np.abs(want).max()
+        )
 
 
 def test_large_means_do_not_lose_digits():
@@ -109,8 +120,9 @@ def test_canonical_correlations_in_unit_interval_and_scale_free():
     layout = cva.Layout(L, 2, 3)
     a = cva.canonical_fit(cva.accumulate([(ep, u, y)], L, K).window_set(2, 2), layout, 2, 2)
     scale = np.array([3.0, 0.2])
-    b = cva.canonical_fit(cva.accumulate([(ep, u * scale, y * 5.0)], L, K).window_set(2, 2),
-                          layout, 2, 2)
+    b = cva.canonical_fit(
+        cva.accumulate([(ep, u * scale, y * 5.0)], L, K).window_set(2, 2), layout, 2, 2
+    )
     # cvatool clips to [0, 1]: check the reference's unclipped singular values instead,
     # and that cvatool's equal them (a value pushed past 1 and clipped would differ).
     plain = ref.fit(u, y, ref.valid_windows(ep, u, y, 2, 2), 2, 2).correlations
@@ -126,25 +138,30 @@ def test_block_toeplitz_gram_equals_window_product(n):
     rng = np.random.default_rng(n)
     w, d = 7, 3
     x = rng.normal(size=(n + 2 * w, d)) + 5.0
-    x[n + w - 1:] = 0.0  # rows past the last window are padding
-    z = np.array([x[s:s + w].ravel() for s in range(n)])
+    x[n + w - 1 :] = 0.0  # rows past the last window are padding
+    z = np.array([x[s : s + w].ravel() for s in range(n)])
     sums, gram = window_gram(x, n, w)
     np.testing.assert_allclose(gram, z.T @ z, rtol=1e-12)
     np.testing.assert_allclose(sums, z.sum(axis=0), rtol=1e-12)
 
 
 @settings(max_examples=15, deadline=None)
-@given(scales=st.lists(st.floats(1e-3, 1e3), min_size=5, max_size=5),
-       project=st.booleans())
+@given(scales=st.lists(st.floats(1e-3, 1e3), min_size=5, max_size=5), project=st.booleans())
 def test_canonical_correlations_ignore_channel_scales(scales, project):
     ep, u, y = _log(6)
     ep, u, y = ep[:400], u[:400], y[:400]
     layout = cva.Layout(2, 2, 3)
     s = np.asarray(scales)
-    a = cva.canonical_fit(cva.accumulate([(ep, u, y)], 2, 2).window_set(2, 2), layout, 2, 2,
-                          project=project)
-    b = cva.canonical_fit(cva.accumulate([(ep, u * s[:2], y * s[2:])], 2, 2).window_set(2, 2),
-                          layout, 2, 2, project=project)
+    a = cva.canonical_fit(
+        cva.accumulate([(ep, u, y)], 2, 2).window_set(2, 2), layout, 2, 2, project=project
+    )
+    b = cva.canonical_fit(
+        cva.accumulate([(ep, u * s[:2], y * s[2:])], 2, 2).window_set(2, 2),
+        layout,
+        2,
+        2,
+        project=project,
+    )
     # Unclipped: the largest singular value itself, from the reference, is below 1.
     plain = ref.fit(u, y, ref.valid_windows(ep, u, y, 2, 2), 2, 2, project=project)
     assert 0 < plain.correlations[-1] and plain.correlations[0] < 1

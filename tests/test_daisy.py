@@ -34,10 +34,15 @@ def test_fit_first_half_predicts_second_half(name: str, bound: float) -> None:
     assert np.sqrt(np.mean(err[ok] ** 2)) < bound * np.std(pred[col].to_numpy()[ok])
 
 
-@pytest.mark.parametrize(("name", "n", "m", "q"), [
-    ("dryer", 1000, 1, 1), ("ballbeam", 1000, 1, 1), ("cd_player_arm", 2048, 2, 2),
-    ("glassfurnace", 1247, 3, 6),
-])
+@pytest.mark.parametrize(
+    ("name", "n", "m", "q"),
+    [
+        ("dryer", 1000, 1, 1),
+        ("ballbeam", 1000, 1, 1),
+        ("cd_player_arm", 2048, 2, 2),
+        ("glassfurnace", 1247, 3, 6),
+    ],
+)
 def test_the_four_sets_ship_with_the_repository(name: str, n: int, m: int, q: int) -> None:
     # bench/bench_daisy.py (make bench) reads them from here: no shared folder needed
     log = io.read_log(DATA / f"{name}.parquet")

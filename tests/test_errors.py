@@ -18,8 +18,17 @@ from cvatool.cli import app
 from cvatool.cli._app import OPTION_FLAGS
 
 PACKAGE = Path(cvatool.__file__).parent
-LIBRARY_ONLY = {"agent_class", "prototype", "points", "chunks", "options", "action_inputs",
-                "inputs", "schema", "weights"}
+LIBRARY_ONLY = {
+    "agent_class",
+    "prototype",
+    "points",
+    "chunks",
+    "options",
+    "action_inputs",
+    "inputs",
+    "schema",
+    "weights",
+}
 """OptionError names no command can reach (their values never come from a flag)."""
 
 
@@ -50,11 +59,17 @@ def test_every_error_class_is_in_errors_and_under_cvatool_error() -> None:
             assert issubclass(cls, errors.CvatoolError), cls
 
 
-@pytest.mark.parametrize("err", [
-    errors.LogError("x.mcap", "cut"), errors.ModelError("m.json", "bad"),
-    errors.IdentificationError("ball", "constant"), errors.OptionError("task", "x", ("a", "b")),
-    errors.SingularCovarianceError("R", 1, 2), errors.PrototypeError("p.csv", "empty"),
-])
+@pytest.mark.parametrize(
+    "err",
+    [
+        errors.LogError("x.mcap", "cut"),
+        errors.ModelError("m.json", "bad"),
+        errors.IdentificationError("ball", "constant"),
+        errors.OptionError("task", "x", ("a", "b")),
+        errors.SingularCovarianceError("R", 1, 2),
+        errors.PrototypeError("p.csv", "empty"),
+    ],
+)
 def test_errors_survive_pickling(err: errors.CvatoolError) -> None:
     # Process pools and Dask send errors between processes.
     back = pickle.loads(pickle.dumps(err))
@@ -76,16 +91,32 @@ def test_every_option_name_raised_has_a_flag() -> None:
     for path in PACKAGE.rglob("*.py"):
         for node in _raises(path):
             call = node.exc
-            if (isinstance(call, ast.Call) and getattr(call.func, "id", None) == "OptionError"
-                    and call.args and isinstance(call.args[0], ast.Constant)):
+            if (
+                isinstance(call, ast.Call)
+                and getattr(call.func, "id", None) == "OptionError"
+                and call.args
+                and isinstance(call.args[0], ast.Constant)
+            ):
                 names.add(call.args[0].value)
     assert names, "no OptionError found: the scan is broken"
     assert names - LIBRARY_ONLY <= set(OPTION_FLAGS), names - LIBRARY_ONLY - set(OPTION_FLAGS)
 
 
 def test_an_option_error_is_a_usage_error_naming_the_flag(tmp_path: Path) -> None:
-    res = CliRunner().invoke(app, ["learn", "--task", "shoot", "--models", str(tmp_path),
-                                   "--agents", "cat", "-o", str(tmp_path / "q.parquet")])
+    res = CliRunner().invoke(
+        app,
+        [
+            "learn",
+            "--task",
+            "shoot",
+            "--models",
+            str(tmp_path),
+            "--agents",
+            "cat",
+            "-o",
+            str(tmp_path / "q.parquet"),
+        ],
+    )
     assert res.exit_code == 2
     assert "Invalid value for '--agents': agents ['cat'] are not in task 'shoot'" in res.stderr
     assert "Traceback" not in res.output

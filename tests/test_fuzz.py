@@ -22,8 +22,9 @@ def test_each_mutation_changes_the_bytes_and_is_seeded(kind: str) -> None:
 def test_the_outcomes_are_told_apart() -> None:
     assert classify_run(0, "") == "ok"
     assert classify_run(1, "cvatool: error: x.mcap: truncated\n") == "clean error"
-    assert classify_run(1, "Traceback (most recent call last):\n  ...\nValueError: x\n") \
-        == "traceback"
+    assert (
+        classify_run(1, "Traceback (most recent call last):\n  ...\nValueError: x\n") == "traceback"
+    )
     assert classify_run(1, "ValueError: x\n") == "traceback"  # not the one-line form
     assert classify_run(-11, "") == "traceback"
     assert classify_run(None, "") == "hang"

@@ -23,9 +23,14 @@ def test_batches_hold_the_contract_types(tmp_path: Path, make_log, suffix: str) 
     assert [b.num_rows for b in batches] == [16, 16, 8]
     types = {f.name: f.type for f in batches[0].schema}
     assert types == {
-        "timestamp": pa.int64(), "episode": pa.int64(), "u.v": pa.float64(),
-        "u.phi": pa.float64(), "y.ball.xc": pa.float64(), "y.ball.yc": pa.float64(),
-        "reward": pa.float64(), "done": pa.bool_(),
+        "timestamp": pa.int64(),
+        "episode": pa.int64(),
+        "u.v": pa.float64(),
+        "u.phi": pa.float64(),
+        "y.ball.xc": pa.float64(),
+        "y.ball.yc": pa.float64(),
+        "reward": pa.float64(),
+        "done": pa.bool_(),
     }
     got = np.vstack([io.batch_matrix(b, ["y.ball.xc", "u.v"]) for b in batches])
     want = log.table[["y.ball.xc", "u.v"]].to_numpy()
@@ -38,8 +43,12 @@ def test_batches_hold_the_contract_types(tmp_path: Path, make_log, suffix: str) 
 
 def test_a_null_is_not_observed_like_nan(tmp_path: Path) -> None:
     path = tmp_path / "n.parquet"
-    pq.write_table(pa.table({"u.v": [1.0, 2.0, 3.0], "y.a.x": [1.0, None, float("nan")],
-                             "y.a.y": pa.nulls(3)}), path)
+    pq.write_table(
+        pa.table(
+            {"u.v": [1.0, 2.0, 3.0], "y.a.x": [1.0, None, float("nan")], "y.a.y": pa.nulls(3)}
+        ),
+        path,
+    )
     (batch,) = io.iter_batches(path)
     assert batch.schema.names == ["episode", "u.v", "y.a.x", "y.a.y"]
     arrays = io.batch_arrays(batch)

@@ -119,10 +119,7 @@ def test_mcap_read_by_the_plain_mcap_reader(tmp_path: Path, make_log) -> None:
 
 def test_written_messages_follow_the_static_schemas(tmp_path: Path, make_log) -> None:
     io.write_log(make_log(), tmp_path / "x.mcap")
-    static = {
-        k: io.load_schema(f"log_{k}")
-        for k in ("cmd", "obs", "reward")
-    }
+    static = {k: io.load_schema(f"log_{k}") for k in ("cmd", "obs", "reward")}
     for schema in static.values():
         jsonschema.Draft202012Validator.check_schema(schema)
     seen = set()

@@ -85,10 +85,17 @@ def test_write_log_refuses(tmp_path: Path, log: Log, suffix: str, problem: str) 
 
 
 def test_truth_and_truncated_round_trip_through_parquet(tmp_path: Path) -> None:
-    table = pd.DataFrame({"episode": [0, 0, 1], "u.v": [1.0, 0.0, 1.0],
-                          "y.ball.xc": [np.nan, 3.0, 4.0], "done": [False, True, True],
-                          "truncated": [False, True, False],
-                          "truth.ball.x": [0.5, np.nan, -1.25], "truth.learner.theta": [0.1] * 3})
+    table = pd.DataFrame(
+        {
+            "episode": [0, 0, 1],
+            "u.v": [1.0, 0.0, 1.0],
+            "y.ball.xc": [np.nan, 3.0, 4.0],
+            "done": [False, True, True],
+            "truncated": [False, True, False],
+            "truth.ball.x": [0.5, np.nan, -1.25],
+            "truth.learner.theta": [0.1] * 3,
+        }
+    )
     io.write_log(Log(table=table), tmp_path / "x.parquet")
     back = io.read_log(tmp_path / "x.parquet")
     pd.testing.assert_frame_equal(back.table, table)
@@ -124,8 +131,9 @@ def _unchecked(tmp_path: Path, table: pa.Table, suffix: str) -> Path:
 @pytest.mark.parametrize("suffix", [".parquet", ".mcap"])
 def test_timestamps_are_checked_across_chunks(tmp_path: Path, suffix: str) -> None:
     # row 4 (third chunk) repeats the timestamp of row 3 (second chunk) in episode 1
-    table = pa.table({"timestamp": [10, 20, 30, 40, 40, 50], "episode": [0, 0, 0, 1, 1, 1],
-                      "u.v": [0.0] * 6})
+    table = pa.table(
+        {"timestamp": [10, 20, 30, 40, 40, 50], "episode": [0, 0, 0, 1, 1, 1], "u.v": [0.0] * 6}
+    )
     chunks = io.iter_chunks(_unchecked(tmp_path, table, suffix), chunk_rows=2)
     assert len(next(chunks)) == 2 and len(next(chunks)) == 2
     with pytest.raises(
@@ -138,16 +146,24 @@ def test_timestamps_are_checked_across_chunks(tmp_path: Path, suffix: str) -> No
 
 
 @pytest.mark.parametrize("suffix", [".parquet", ".mcap"])
-@pytest.mark.parametrize(("episodes", "problem"), [
-    ([0, 0, 1, 1, 0, 0], "episode 0 appears again at row 4, after episode 1: each episode must "
-                         "be one block of consecutive rows"),
-    ([0, 1, 0, 1, 0, 1], "episode 0 appears again at row 2, after episode 1: the episodes "
-                         "alternate every row"),
-])
-def test_episodes_must_be_blocks_of_rows(tmp_path: Path, suffix: str, episodes: list[int],
-                                         problem: str) -> None:
-    table = pa.table({"timestamp": [10, 20, 30, 40, 50, 60], "episode": episodes,
-                      "u.v": [0.0] * 6})
+@pytest.mark.parametrize(
+    ("episodes", "problem"),
+    [
+        (
+            [0, 0, 1, 1, 0, 0],
+            "episode 0 appears again at row 4, after episode 1: each episode must "
+            "be one block of consecutive rows",
+        ),
+        (
+            [0, 1, 0, 1, 0, 1],
+            "episode 0 appears again at row 2, after episode 1: the episodes alternate every row",
+        ),
+    ],
+)
+def test_episodes_must_be_blocks_of_rows(
+    tmp_path: Path, suffix: str, episodes: list[int], problem: str
+) -> None:
+    table = pa.table({"timestamp": [10, 20, 30, 40, 50, 60], "episode": episodes, "u.v": [0.0] * 6})
     path = _unchecked(tmp_path, table, suffix)
     with pytest.raises(LogError, match=re.escape(problem)):
         io.read_log(path)

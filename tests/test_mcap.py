@@ -202,9 +202,9 @@ def test_chunks_hold_whole_steps_at_most_256_or_1_mib(tmp_path: Path, make_log) 
     # big messages on an extra channel: chunks stop at 1 MiB of records, or one step
     log = make_log(rows=100)
     sizes = [30_000] * 60 + [1_500_000] + [30_000] * 39
-    camera = io.ExtraChannel("/camera/learner", "foxglove.CompressedImage", b"{}", [
-        b"x" * n for n in sizes
-    ])
+    camera = io.ExtraChannel(
+        "/camera/learner", "foxglove.CompressedImage", b"{}", [b"x" * n for n in sizes]
+    )
     io.write_log(log, tmp_path / "b.mcap", extra_channels=[camera])
     with open(tmp_path / "b.mcap", "rb") as f:
         summary = make_reader(f).get_summary()
@@ -537,8 +537,10 @@ def test_extra_channels_are_written_for_other_tools_and_ignored_here(tmp_path, m
     assert result.exit_code == 0, result.output
     doc = json.loads(result.stdout)
     assert [d["topic"] for d in doc["other_topics"]] == ["/camera/learner", "/scene", "/tf"]
-    assert all(c["name"].split(".")[0] in ("u", "y", "reward", "done", "truncated", "truth")
-               for c in doc["columns"])
+    assert all(
+        c["name"].split(".")[0] in ("u", "y", "reward", "done", "truncated", "truth")
+        for c in doc["columns"]
+    )
     text = CliRunner().invoke(app, ["inspect", str(path)]).stdout
     assert "other topics" in text and "foxglove.SceneUpdate" in text
 
@@ -581,10 +583,7 @@ def test_truth_and_truncated_are_carried_losslessly(tmp_path: Path, make_log) ->
     # analysis selections leave truth out, keep truncated beside done
     cols = list(io.read_log(tmp_path / "b.mcap", columns=["u.*", "y.*"]).table.columns)
     assert "truncated" in cols and not any(c.startswith("truth.") for c in cols)
-    static = {
-        k: io.load_schema(f"log_{k}")
-        for k in ("cmd", "obs", "reward", "truth")
-    }
+    static = {k: io.load_schema(f"log_{k}") for k in ("cmd", "obs", "reward", "truth")}
     checks = {k: jsonschema.Draft202012Validator(v) for k, v in static.items()}
     embedded: dict[int, jsonschema.Draft202012Validator] = {}
     seen = {}
@@ -658,9 +657,38 @@ def test_reading_an_mcap_log_loads_no_pandas(tmp_path: Path, make_log) -> None:
 
 TOKENS = st.one_of(
     st.sampled_from(
-        ["0", "-0", "1", "-1", "0.5", "-0.0", "1e400", "-1e400", "1e-400", "1E5", "2.5e+3",
-         "null", "NaN", "Infinity", "+1", ".5", "1.", "01", "-01", "1e", "true", "false",
-         '"1"', "[1]", "{}", "12345678901234567890123", "9" * 400, " 1", "1 ", "0x10"]
+        [
+            "0",
+            "-0",
+            "1",
+            "-1",
+            "0.5",
+            "-0.0",
+            "1e400",
+            "-1e400",
+            "1e-400",
+            "1E5",
+            "2.5e+3",
+            "null",
+            "NaN",
+            "Infinity",
+            "+1",
+            ".5",
+            "1.",
+            "01",
+            "-01",
+            "1e",
+            "true",
+            "false",
+            '"1"',
+            "[1]",
+            "{}",
+            "12345678901234567890123",
+            "9" * 400,
+            " 1",
+            "1 ",
+            "0x10",
+        ]
     ),
     st.floats(allow_nan=False, allow_infinity=False).map(repr),
     st.integers(-(2**70), 2**70).map(str),
@@ -693,9 +721,12 @@ def payload_batches(draw: st.DrawFn) -> tuple[str, list[bytes]]:
                 parts.append((k, draw(st.sampled_from(flags))))
             else:
                 parts.append((k, draw(VALID if clean else TOKENS)))
-        mutations = ["none"] if clean else ["none"] * 6 + [
-            "swap", "drop", "dup", "space", "escape", "bytes", "trailing", "badkey"
-        ]
+        mutations = (
+            ["none"]
+            if clean
+            else ["none"] * 6
+            + ["swap", "drop", "dup", "space", "escape", "bytes", "trailing", "badkey"]
+        )
         mutation = draw(st.sampled_from(mutations))
         if mutation == "swap" and len(parts) > 2:
             parts[1], parts[2] = parts[2], parts[1]
@@ -707,10 +738,14 @@ def payload_batches(draw: st.DrawFn) -> tuple[str, list[bytes]]:
             parts.append(("bad-name", "1"))
         sep = ", " if mutation == "space" else ","
         keyfmt = '"\\u0078{}"' if mutation == "escape" else '"{}"'
-        text = "{" + sep.join(
-            (keyfmt.format(k[1:]) if mutation == "escape" and k == "xc" else f'"{k}"') + ":" + v
-            for k, v in parts
-        ) + "}"
+        text = (
+            "{"
+            + sep.join(
+                (keyfmt.format(k[1:]) if mutation == "escape" and k == "xc" else f'"{k}"') + ":" + v
+                for k, v in parts
+            )
+            + "}"
+        )
         if mutation == "trailing":
             text += " x"
         raw = text.encode()

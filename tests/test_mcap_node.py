@@ -73,9 +73,20 @@ def node_modules(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPa
     if not (folder / "node_modules" / "@mcap" / "core").is_dir():
         try:
             done = subprocess.run(
-                ["npm", "install", "--prefix", str(folder), "--no-audit", "--no-fund",
-                 "--no-save", "--loglevel=error", *PACKAGES],
-                capture_output=True, text=True, timeout=300,
+                [
+                    "npm",
+                    "install",
+                    "--prefix",
+                    str(folder),
+                    "--no-audit",
+                    "--no-fund",
+                    "--no-save",
+                    "--loglevel=error",
+                    *PACKAGES,
+                ],
+                capture_output=True,
+                text=True,
+                timeout=300,
             )
         except subprocess.TimeoutExpired:
             pytest.skip("npm install timed out (registry unreachable?)")
@@ -88,7 +99,9 @@ def node_modules(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPa
 def _node(folder: Path, path: Path, start: int, end: int) -> dict[str, list[list[str]]]:
     done = subprocess.run(
         ["node", str(folder / "read.js"), str(path), str(start), str(end)],
-        capture_output=True, text=True, timeout=120,
+        capture_output=True,
+        text=True,
+        timeout=120,
         env={**os.environ, "NODE_PATH": str(folder / "node_modules")},
         cwd=folder,
     )
@@ -105,7 +118,9 @@ def test_foxglove_reads_every_message_and_time_ranges(
     t["truth.ball.x"] = np.linspace(0, 1, len(t))
     log = Log(table=t, metadata=log.metadata)
     scene = io.ExtraChannel(
-        "/scene", "foxglove.SceneUpdate", b'{"type": "object"}',
+        "/scene",
+        "foxglove.SceneUpdate",
+        b'{"type": "object"}',
         [json.dumps({"step": i}).encode() if i % 4 == 0 else None for i in range(len(t))],
     )
     path = tmp_path / "x.mcap"
@@ -120,8 +135,10 @@ def test_foxglove_reads_every_message_and_time_ranges(
         row, ep, lt = t.iloc[i], int(t["episode"].iloc[i]), str(int(ts[i]))
         cmd = {"episode": ep, "v": float(row["u.v"]), "phi": float(row["u.phi"])}
         want.append(["/cmd", "cvatool.Command", lt, cmd])
-        ball = {k: None if np.isnan(row[f"y.ball.{k}"]) else float(row[f"y.ball.{k}"])
-                for k in ("xc", "yc")}
+        ball = {
+            k: None if np.isnan(row[f"y.ball.{k}"]) else float(row[f"y.ball.{k}"])
+            for k in ("xc", "yc")
+        }
         if any(v is not None for v in ball.values()):
             want.append(["/obs/ball", "cvatool.Observation.ball", lt, {"episode": ep, **ball}])
         reward = {"episode": ep, "reward": float(row["reward"]), "done": bool(row["done"])}
@@ -175,8 +192,9 @@ def test_foxglove_reads_a_sim_log_with_its_foxglove_topics(
     from mcap.reader import make_reader
 
     with open(path, "rb") as f:
-        ours = sorted((c.topic, m.log_time, m.data.decode())
-                      for _, c, m in make_reader(f).iter_messages())
+        ours = sorted(
+            (c.topic, m.log_time, m.data.decode()) for _, c, m in make_reader(f).iter_messages()
+        )
     assert sorted((m[0], int(m[2]), m[3]) for m in got["all"]) == ours
 
 
@@ -199,12 +217,16 @@ def test_foxglove_reads_a_prediction_file(tmp_path: Path, make_log, node_modules
     io.write_log(pred_log, path, extra_channels=channels)
     ts = table["timestamp"].to_numpy()
     got = _node(node_modules, path, int(ts[0]), int(ts[-1]))
-    assert {m[0]: m[1] for m in got["all"]} == {"/obs/ball": "cvatool.Observation.ball",
-                                                "/pred/ball": "cvatool.Prediction.ball",
-                                                "/err/ball": "cvatool.PredictionError.ball"}
+    assert {m[0]: m[1] for m in got["all"]} == {
+        "/obs/ball": "cvatool.Observation.ball",
+        "/pred/ball": "cvatool.Prediction.ball",
+        "/err/ball": "cvatool.PredictionError.ball",
+    }
     with open(path, "rb") as f:
-        ours = sorted((c.topic, m.log_time, m.data.decode())
-                      for _, c, m in make_reader(f).iter_messages())
+        ours = sorted(
+            (c.topic, m.log_time, m.data.decode()) for _, c, m in make_reader(f).iter_messages()
+        )
     assert sorted((m[0], int(m[2]), m[3]) for m in got["all"]) == ours
     assert sum(m[0] == "/pred/ball" for m in got["all"]) == int(
-        (~np.isnan(table[["pred.ball.xc", "pred.ball.yc"]].to_numpy())).any(axis=1).sum())
+        (~np.isnan(table[["pred.ball.xc", "pred.ball.yc"]].to_numpy())).any(axis=1).sum()
+    )

@@ -50,8 +50,9 @@ def test_export_holds_the_transitions_and_the_final_observations(shoot_log, tmp_
             assert ep.observations.shape == (n + 1, len(names))
             np.testing.assert_array_equal(ep.observations[:n], rows[names].to_numpy())
             np.testing.assert_array_equal(ep.observations[n], finals[k])
-            np.testing.assert_array_equal(ACTIONS[ep.actions].astype(float),
-                                          rows[["u.v", "u.phi"]].to_numpy())
+            np.testing.assert_array_equal(
+                ACTIONS[ep.actions].astype(float), rows[["u.v", "u.phi"]].to_numpy()
+            )
             np.testing.assert_array_equal(ep.rewards, rows["reward"].to_numpy())
             trunc = rows["truncated"].to_numpy()
             np.testing.assert_array_equal(ep.truncations, trunc)
@@ -77,31 +78,46 @@ def test_recover_environment_builds_the_logged_world(shoot_log, tmp_path) -> Non
 
 def test_round_trip_gives_the_log_back(shoot_log, tmp_path) -> None:
     path, log = shoot_log
-    r = CliRunner().invoke(app, ["minari", "export", str(path), "--id", "cvatool/shoot-v0",
-                                 "--root", str(tmp_path), "--json"])
+    r = CliRunner().invoke(
+        app,
+        [
+            "minari",
+            "export",
+            str(path),
+            "--id",
+            "cvatool/shoot-v0",
+            "--root",
+            str(tmp_path),
+            "--json",
+        ],
+    )
     assert r.exit_code == 0, r.stderr
     doc = json.loads(r.stdout)
     assert (doc["id"], doc["episodes"], doc["steps"]) == ("cvatool/shoot-v0", 8, len(log.table))
     back_path = tmp_path / "back.parquet"
-    r = CliRunner().invoke(app, ["minari", "import", "cvatool/shoot-v0", "--root", str(tmp_path),
-                                 "-o", str(back_path)])
+    r = CliRunner().invoke(
+        app, ["minari", "import", "cvatool/shoot-v0", "--root", str(tmp_path), "-o", str(back_path)]
+    )
     assert r.exit_code == 0, r.stderr
     back = io.read_log(back_path)
     pd.testing.assert_frame_equal(back.table[list(log.table.columns)], log.table)
     assert back.metadata["cvatool.sim.final_obs"] == log.metadata["cvatool.sim.final_obs"]
     assert back.metadata["cvatool.sim.task"] == "shoot"
     # and again: the imported log exports to the same transitions
-    assert cm.export_logs([back_path], "cvatool/shoot-again-v0", root=tmp_path).steps == \
-        len(log.table)
+    assert cm.export_logs([back_path], "cvatool/shoot-again-v0", root=tmp_path).steps == len(
+        log.table
+    )
 
 
 def test_a_log_without_final_observations_ends_each_episode_one_row_early(
-        tmp_path, make_log) -> None:
+    tmp_path, make_log
+) -> None:
     log = make_log(rows=30, episodes=3)  # u.v, u.phi in {-1, 0, 1}: not all simulator actions
     path = tmp_path / "robot.parquet"
     io.write_log(log, path)
-    r = CliRunner().invoke(app, ["minari", "export", str(path), "--id", "lab/robot-v1",
-                                 "--root", str(tmp_path)])
+    r = CliRunner().invoke(
+        app, ["minari", "export", str(path), "--id", "lab/robot-v1", "--root", str(tmp_path)]
+    )
     assert r.exit_code == 0, r.stderr
     assert r.stderr.count("no final observation recorded") == 3
     with cm.datasets_root(tmp_path):
@@ -118,14 +134,30 @@ def test_a_log_without_final_observations_ends_each_episode_one_row_early(
 def test_usage_errors(tmp_path, shoot_log) -> None:
     path, _ = shoot_log
     runner = CliRunner()
-    r = runner.invoke(app, ["minari", "export", str(path), "--id", "no version",
-                            "--root", str(tmp_path)])
+    r = runner.invoke(
+        app, ["minari", "export", str(path), "--id", "no version", "--root", str(tmp_path)]
+    )
     assert r.exit_code == 2 and "--id" in r.stderr
-    r = runner.invoke(app, ["minari", "import", "cvatool/none-v0", "--root", str(tmp_path),
-                            "-o", str(tmp_path / "x.parquet")])
+    r = runner.invoke(
+        app,
+        [
+            "minari",
+            "import",
+            "cvatool/none-v0",
+            "--root",
+            str(tmp_path),
+            "-o",
+            str(tmp_path / "x.parquet"),
+        ],
+    )
     assert r.exit_code == 2 and not (tmp_path / "x.parquet").exists()
-    assert runner.invoke(app, ["minari", "export", str(path), "--id", "lab/shoot-v0", "--root",
-                               str(tmp_path)]).exit_code == 0
-    r = runner.invoke(app, ["minari", "export", str(path), "--id", "lab/shoot-v0", "--root",
-                            str(tmp_path)])
+    assert (
+        runner.invoke(
+            app, ["minari", "export", str(path), "--id", "lab/shoot-v0", "--root", str(tmp_path)]
+        ).exit_code
+        == 0
+    )
+    r = runner.invoke(
+        app, ["minari", "export", str(path), "--id", "lab/shoot-v0", "--root", str(tmp_path)]
+    )
     assert r.exit_code == 2 and "exists already" in r.stderr

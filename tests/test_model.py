@@ -28,8 +28,15 @@ def fitted():
     u, y = sim["u"], sim["y"].copy()
     y[300:302, 1] = np.nan
     ep = np.repeat([0, 1], 600)
-    fit = ident.identify(u, y, ep, ident.SearchOptions(procedure="aic", l_max=3), agent="ball",
-                         inputs=INPUTS, outputs=OUTPUTS)
+    fit = ident.identify(
+        u,
+        y,
+        ep,
+        ident.SearchOptions(procedure="aic", l_max=3),
+        agent="ball",
+        inputs=INPUTS,
+        outputs=OUTPUTS,
+    )
     mod = model.Model.of(fit, "mem.parquet")
     return u, y, ep, fit, mod
 
@@ -45,8 +52,19 @@ def test_json_round_trip_and_schema(fitted, tmp_path):
     path.write_text(text)
     back = io.read_model(path)
     assert back.file == str(path) and len(back.sha256) == 64 and back.source == "mem.parquet"
-    for name in ("A", "B", "C", "D", "noise_covariance", "estimator", "past_mean",
-                 "input_mean", "output_mean", "output_variance", "canonical_correlations"):
+    for name in (
+        "A",
+        "B",
+        "C",
+        "D",
+        "noise_covariance",
+        "estimator",
+        "past_mean",
+        "input_mean",
+        "output_mean",
+        "output_variance",
+        "canonical_correlations",
+    ):
         np.testing.assert_array_equal(getattr(back, name), getattr(mod, name))
     assert io.model_to_dict(back) == doc
     assert back.search == mod.search and back.options == mod.options
@@ -59,10 +77,13 @@ def test_nan_becomes_null(fitted):
     jsonschema.validate(doc, SCHEMA)
 
 
-@pytest.mark.parametrize(("change", "problem"), [
-    ({"contract": "2"}, "contract version '2' is not supported (expected '1')"),
-    ({"theta": None}, "missing key 'theta'"),
-])
+@pytest.mark.parametrize(
+    ("change", "problem"),
+    [
+        ({"contract": "2"}, "contract version '2' is not supported (expected '1')"),
+        ({"theta": None}, "missing key 'theta'"),
+    ],
+)
 def test_from_dict_errors(fitted, change, problem):
     *_, mod = fitted
     doc = io.model_to_dict(mod)
@@ -89,25 +110,37 @@ def test_states_and_predictions_match_reference(fitted):
     np.testing.assert_allclose(resid.T @ resid / len(ts), mod.noise_covariance, rtol=1e-8)
     assert np.linalg.slogdet(mod.noise_covariance)[1] == pytest.approx(mod.log_det_R, abs=1e-10)
     assert mod.log_det_R == pytest.approx(plain.log_det_R[mod.n], abs=1e-9)
-    assert np.isnan(mu[:mod.l]).all() and np.isnan(mu[600:600 + mod.l]).all()
-    assert np.isnan(mu[301:302 + mod.l]).all() and np.isfinite(mu[302 + mod.l]).all()
+    assert np.isnan(mu[: mod.l]).all() and np.isnan(mu[600 : 600 + mod.l]).all()
+    assert np.isnan(mu[301 : 302 + mod.l]).all() and np.isfinite(mu[302 + mod.l]).all()
 
 
 def test_identify_log_one_pass_over_agents():
     rng = np.random.default_rng(5)
     sim = ref.simulate(rng, 2, 2, 2, 800, noise=0.5)
     sim2 = ref.simulate(rng, 1, 2, 1, 800, noise=0.5)
-    frame = pd.DataFrame({"episode": np.repeat([0, 1], 400), "u.v": sim["u"][:, 0],
-                          "u.phi": sim["u"][:, 1], "y.ball.xc": sim["y"][:, 0],
-                          "y.ball.yc": sim["y"][:, 1], "y.goal.xl": 3.0,
-                          "y.line.xl": sim2["y"][:, 0]})
-    out = identify_log(Log(frame), options=ident.SearchOptions(procedure="aic", l_max=2),
-                       chunk_rows=97)
+    frame = pd.DataFrame(
+        {
+            "episode": np.repeat([0, 1], 400),
+            "u.v": sim["u"][:, 0],
+            "u.phi": sim["u"][:, 1],
+            "y.ball.xc": sim["y"][:, 0],
+            "y.ball.yc": sim["y"][:, 1],
+            "y.goal.xl": 3.0,
+            "y.line.xl": sim2["y"][:, 0],
+        }
+    )
+    out = identify_log(
+        Log(frame), options=ident.SearchOptions(procedure="aic", l_max=2), chunk_rows=97
+    )
     assert list(out) == ["ball", "goal", "line"]
     assert isinstance(out["goal"], IdentificationError)
     assert "y.goal.xl is constant" in str(out["goal"])
-    single = ident.identify(frame[["u.v", "u.phi"]], frame[OUTPUTS], frame["episode"],
-                            ident.SearchOptions(procedure="aic", l_max=2))
+    single = ident.identify(
+        frame[["u.v", "u.phi"]],
+        frame[OUTPUTS],
+        frame["episode"],
+        ident.SearchOptions(procedure="aic", l_max=2),
+    )
     ball = out["ball"]
     assert isinstance(ball, ident.Identification)
     assert (ball.l, ball.n) == (single.l, single.n)

@@ -47,25 +47,30 @@ def test_canonical_correlations_do_not_change_when_a_channel_is_rescaled(exponen
     with np.errstate(all="raise"):  # no overflow, underflow to subnormals or invalid value
         other = identify(u, scaled, options=OPTS)
     assert (other.l, other.n) == (base.l, base.n) == (3, 2)
-    np.testing.assert_allclose(other.canonical_correlations, base.canonical_correlations,
-                               rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(
+        other.canonical_correlations, base.canonical_correlations, rtol=1e-9, atol=1e-12
+    )
     # the model follows the units: C's row of the rescaled output scales with it
-    np.testing.assert_allclose(np.abs(other.C[0]), np.abs(base.C[0]) * 10.0**exponent,
-                               rtol=1e-6)
+    np.testing.assert_allclose(np.abs(other.C[0]), np.abs(base.C[0]) * 10.0**exponent, rtol=1e-6)
 
 
-@pytest.mark.parametrize(("factor", "problem"), [
-    (1e300, r"feature y\.agent\.0 spans .* too large for float64 moments"),
-    (1e150, r"feature y\.agent\.0 spans .* too large for float64 moments"),
-    (1e-150, r"feature y\.agent\.0 varies by only .* too little for float64 moments"),
-    (1e-300, r"feature y\.agent\.0 varies by only .* too little for float64 moments"),
-])
+@pytest.mark.parametrize(
+    ("factor", "problem"),
+    [
+        (1e300, r"feature y\.agent\.0 spans .* too large for float64 moments"),
+        (1e150, r"feature y\.agent\.0 spans .* too large for float64 moments"),
+        (1e-150, r"feature y\.agent\.0 varies by only .* too little for float64 moments"),
+        (1e-300, r"feature y\.agent\.0 varies by only .* too little for float64 moments"),
+    ],
+)
 def test_spreads_outside_float64_moments_are_clear_errors(factor: float, problem: str) -> None:
     u, y = _system(1000)
     y[:, 0] *= factor
     # numpy ignores underflow by default (never a warning); the rest would print one
-    with np.errstate(over="raise", divide="raise", invalid="raise"), \
-            pytest.raises(IdentificationError, match=problem):
+    with (
+        np.errstate(over="raise", divide="raise", invalid="raise"),
+        pytest.raises(IdentificationError, match=problem),
+    ):
         identify(u, y, options=OPTS)
 
 
@@ -104,7 +109,8 @@ def test_identify_classify_and_predict_on_extreme_logs_say_one_line(tmp_path, fa
         res = runner.invoke(app, args)
         assert res.exit_code == 1, res.output
         assert res.stderr.count("\n") == 1 and res.stderr.startswith(
-            f"cvatool: error: {bad}: agent 'ball': feature y.ball.f0 "), res.stderr
+            f"cvatool: error: {bad}: agent 'ball': feature y.ball.f0 "
+        ), res.stderr
         assert "Warning" not in res.stderr
     assert runner.invoke(app, ["identify", str(good), "-o", str(tmp_path / "m")]).exit_code == 0
     res = runner.invoke(app, ["predict", str(tmp_path / "m" / "ball.json"), str(bad)])
@@ -145,7 +151,8 @@ def _coloured(steps: int = 512, seed: int = 1) -> tuple[np.ndarray, np.ndarray]:
 
 @pytest.mark.parametrize("procedure", ["aic", "paper"])
 def test_a_singular_horizon_ends_the_search_with_the_reason(
-        procedure: Literal["aic", "paper"]) -> None:
+    procedure: Literal["aic", "paper"],
+) -> None:
     u, y = _coloured()
     opts = SearchOptions(procedure=procedure, l_max=6, threshold=-100.0)
     model = identify(u, y, options=opts)
@@ -159,8 +166,7 @@ def test_a_singular_horizon_ends_the_search_with_the_reason(
     assert model.warnings == (row.note,)
     assert all(r.l <= 2 for r in model.search if r.note is None)
     # the same l and n as a search limited to l_max=2 from the start
-    short = identify(u, y, options=SearchOptions(procedure=procedure, l_max=2,
-                                                 threshold=-100.0))
+    short = identify(u, y, options=SearchOptions(procedure=procedure, l_max=2, threshold=-100.0))
     assert (model.l, model.n) == (short.l, short.n)
     np.testing.assert_allclose(model.A, short.A)
 
@@ -174,8 +180,9 @@ def test_a_singular_horizon_is_in_the_model_file_and_a_warning(tmp_path) -> None
     log = Log(table=pd.DataFrame({"u.v": u[:, 0], "y.arm.x": y[:, 0]}))
     path = tmp_path / "arm.parquet"
     io.write_log(log, path)
-    res = runner.invoke(app, ["identify", str(path), "--procedure", "aic", "-o",
-                              str(tmp_path / "m")])
+    res = runner.invoke(
+        app, ["identify", str(path), "--procedure", "aic", "-o", str(tmp_path / "m")]
+    )
     assert res.exit_code == 0, res.stderr
     assert res.stderr.startswith(f"cvatool: warning: {path}: agent 'arm': l >= 3 left out: ")
     assert res.stderr.count("\n") == 1

@@ -27,8 +27,7 @@ def _gappy_log(seed: int, steps: int = 1500, noise: float = 2.0, q: int = 2):
     return u, y, episode
 
 
-def _engine_rows(
-        ident: ident.Identification) -> dict[tuple[int, int, str | None], ident.SearchRow]:
+def _engine_rows(ident: ident.Identification) -> dict[tuple[int, int, str | None], ident.SearchRow]:
     return {(r.l, r.n, r.windows): r for r in ident.search}
 
 
@@ -44,12 +43,20 @@ def _engine_rows(
 )
 def test_search_table_matches_plain_reference(procedure, l_rule, windows, future_inputs):
     u, y, ep = _gappy_log(1)
-    opts = ident.SearchOptions(procedure=procedure, l_rule=l_rule, windows=windows,
-                               future_inputs=future_inputs, l_max=4)
+    opts = ident.SearchOptions(
+        procedure=procedure, l_rule=l_rule, windows=windows, future_inputs=future_inputs, l_max=4
+    )
     got = ident.identify(u, y, ep, opts)
-    rows, (l_sel, n_sel) = ref.search(u, y, ep, procedure=procedure, l_rule=l_rule,
-                                      windows=windows, project=future_inputs == "project",
-                                      l_max=4)
+    rows, (l_sel, n_sel) = ref.search(
+        u,
+        y,
+        ep,
+        procedure=procedure,
+        l_rule=l_rule,
+        windows=windows,
+        project=future_inputs == "project",
+        l_max=4,
+    )
     mine = _engine_rows(got)
     assert {(l, n, f"valid@l={lw}") for l, n, lw, *_ in rows} == set(mine)
     for l, n, lw, logdet, aic, count in rows:
@@ -63,8 +70,9 @@ def test_search_table_matches_plain_reference(procedure, l_rule, windows, future
     assert (sel.l, sel.n, sel.windows) == (l_sel, n_sel, f"valid@l={l_sel}")
     wins = ref.valid_windows(ep, u, y, l_sel, l_sel)
     plain = ref.fit(u, y, wins, l_sel, l_sel, project=future_inputs == "project")
-    np.testing.assert_allclose(got.canonical_correlations, plain.correlations, rtol=1e-8,
-                               atol=1e-10)
+    np.testing.assert_allclose(
+        got.canonical_correlations, plain.correlations, rtol=1e-8, atol=1e-10
+    )
 
 
 def test_threshold_stop_takes_smallest_n_below():
@@ -151,8 +159,11 @@ def test_degenerate_too_few_windows():
     rng = np.random.default_rng(8)
     sim = ref.simulate(rng, 2, 2, 2, 16, noise=1.0)
     u, y, ep = sim["u"], sim["y"], np.zeros(16, np.int64)
-    with pytest.raises(IdentificationError, match=r"only \d+ usable windows, need at least \d+ "
-                                                  r"for l=1"):
+    with pytest.raises(
+        IdentificationError,
+        match=r"only \d+ usable windows, need at least \d+ "
+        r"for l=1",
+    ):
         ident.identify(u, y, ep)
 
 
@@ -175,15 +186,20 @@ class _TableStub:
     """The paper's Table 2 (ball, m = q = 2) as search tables, for the step-2(b) rules."""
 
     AIC = {1: [1964, 675], 2: [1725, 209, 163, 138], 3: [1709, 174, 112, 64, 75, 87]}
-    LOGDET = {1: [5.82, 1.91], 2: [5.13, 0.518, 0.342, 0.232],
-              3: [5.12, 0.414, 0.187, 5.08e-3, 3.98e-3, 2.00e-3]}
+    LOGDET = {
+        1: [5.82, 1.91],
+        2: [5.13, 0.518, 0.342, 0.232],
+        3: [5.12, 0.414, 0.187, 5.08e-3, 3.98e-3, 2.00e-3],
+    }
 
     def __init__(self, l_rule: Any) -> None:
         self.opts = ident.SearchOptions(l_rule=l_rule, l_max=3)
 
     def table(self, l: int, lw: int) -> list[ident.SearchRow]:
-        return [ident.SearchRow(l, l, n + 1, self.LOGDET[l][n], float(a), 330, f"valid@l={lw}")
-                for n, a in enumerate(self.AIC[l])]
+        return [
+            ident.SearchRow(l, l, n + 1, self.LOGDET[l][n], float(a), 330, f"valid@l={lw}")
+            for n, a in enumerate(self.AIC[l])
+        ]
 
     def top(self, l: int) -> int:
         return ident_aic.n_range(l, l, 2, 2)
@@ -210,27 +226,31 @@ def test_step_2b_rules_on_table_2():
 
 def test_fixed_k_other_than_l_matches_reference():
     u, y, ep = _gappy_log(12)
-    got = ident.identify(u, y, ep, ident.SearchOptions(procedure="aic", l=2, k=3,
-                                                       windows="per-l"))
+    got = ident.identify(u, y, ep, ident.SearchOptions(procedure="aic", l=2, k=3, windows="per-l"))
     ts = ref.valid_windows(ep, u, y, 2, 3)
     plain = ref.fit(u, y, ts, 2, 3)
     assert got.n_samples == len(ts)
     for r in got.search:
         assert r.log_det_R == pytest.approx(plain.log_det_R[r.n], rel=1e-8, abs=1e-9)
-    np.testing.assert_allclose(got.canonical_correlations, plain.correlations, rtol=1e-8,
-                               atol=1e-10)
+    np.testing.assert_allclose(
+        got.canonical_correlations, plain.correlations, rtol=1e-8, atol=1e-10
+    )
 
 
 def test_degenerate_collinear_features():
     u, y, ep = _gappy_log(13)
     y[:, 1] = 3.0 * y[:, 0] - 7.0
-    with pytest.raises(IdentificationError, match=r"features y\.goal\.xl and y\.goal\.xr are "
-                                                  "collinear"):
+    with pytest.raises(
+        IdentificationError,
+        match=r"features y\.goal\.xl and y\.goal\.xr are "
+        "collinear",
+    ):
         ident.identify(u, y, ep, agent="goal", outputs=["y.goal.xl", "y.goal.xr"])
 
 
-@pytest.mark.parametrize(("key", "value"), [("procedure", "best"), ("windows", "all"),
-                                            ("l_max", 0), ("n", -1)])
+@pytest.mark.parametrize(
+    ("key", "value"), [("procedure", "best"), ("windows", "all"), ("l_max", 0), ("n", -1)]
+)
 def test_bad_options_are_refused(key, value):
     with pytest.raises(ValueError, match=key):
         ident.SearchOptions(**{key: value})
@@ -247,8 +267,7 @@ def test_canonical_correlations_of_every_table_match_reference(project):
             got = cva.canonical_fit(stats.window_set(lw, lw), layout, l, l, project=project)
             plain = ref.fit(u, y, ts, l, l, project=project)
             assert got.windows.count == len(ts)
-            np.testing.assert_allclose(got.correlations, plain.correlations, rtol=1e-8,
-                                       atol=1e-10)
+            np.testing.assert_allclose(got.correlations, plain.correlations, rtol=1e-8, atol=1e-10)
             rows, _ = ident_aic.log_det_table(got, list(plain.log_det_R), 2, 2)
             for n, logdet, aic in rows:
                 assert logdet == pytest.approx(plain.log_det_R[n], rel=1e-8, abs=1e-9)

@@ -42,8 +42,10 @@ def inputs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     table["u.v"], table["u.phi"] = pick[:, 0], pick[:, 1]  # the sim's 7 actions
     log = folder / "run.parquet"
     io.write_log(Log(table=table), log)
-    res = runner.invoke(app, ["identify", str(log), "--procedure", "aic", "--l-max", "2",
-                              "-o", str(folder / "models")])
+    res = runner.invoke(
+        app,
+        ["identify", str(log), "--procedure", "aic", "--l-max", "2", "-o", str(folder / "models")],
+    )
     assert res.exit_code == 0, res.output
     return {"log": log, "model": folder / "models" / "ball.json", "models": folder / "models"}
 
@@ -55,24 +57,57 @@ CASES: dict[str, tuple[str, Case]] = {
     "convert-mcap": ("out.mcap", lambda i, o: ["convert", str(i["log"]), str(o)]),
     "sim-parquet": ("sim.parquet", lambda i, o: ["sim", "--steps", "60", "-o", str(o)]),
     "sim-mcap": ("sim.mcap", lambda i, o: ["sim", "--steps", "60", "-o", str(o)]),
-    "identify": ("ball.json", lambda i, o: ["identify", str(i["log"]), "--procedure", "aic",
-                                            "--l-max", "2", "-o", str(o.parent)]),
-    "learn-offline": ("q.parquet", lambda i, o: ["learn", "--offline", str(i["log"]),
-                                                 "--state", "current", "-o", str(o)]),
-    "learn-online": ("q.parquet", lambda i, o: ["learn", "--task", "pass", "--models",
-                                                str(i["models"]), "--agents", "ball",
-                                                "--episodes", "1", "-o", str(o)]),
-    "predict-csv": ("p.csv", lambda i, o: ["predict", str(i["model"]), str(i["log"]),
-                                           "-o", str(o)]),
-    "predict-parquet": ("p.parquet", lambda i, o: ["predict", str(i["model"]), str(i["log"]),
-                                                   "-o", str(o)]),
-    "predict-jsonl": ("p.jsonl", lambda i, o: ["predict", str(i["model"]), str(i["log"]),
-                                               "-o", str(o)]),
-    "predict-plot": ("p.png", lambda i, o: ["predict", str(i["model"]), str(i["log"]),
-                                            "--plot", str(o)]),
+    "identify": (
+        "ball.json",
+        lambda i, o: [
+            "identify",
+            str(i["log"]),
+            "--procedure",
+            "aic",
+            "--l-max",
+            "2",
+            "-o",
+            str(o.parent),
+        ],
+    ),
+    "learn-offline": (
+        "q.parquet",
+        lambda i, o: ["learn", "--offline", str(i["log"]), "--state", "current", "-o", str(o)],
+    ),
+    "learn-online": (
+        "q.parquet",
+        lambda i, o: [
+            "learn",
+            "--task",
+            "pass",
+            "--models",
+            str(i["models"]),
+            "--agents",
+            "ball",
+            "--episodes",
+            "1",
+            "-o",
+            str(o),
+        ],
+    ),
+    "predict-csv": (
+        "p.csv",
+        lambda i, o: ["predict", str(i["model"]), str(i["log"]), "-o", str(o)],
+    ),
+    "predict-parquet": (
+        "p.parquet",
+        lambda i, o: ["predict", str(i["model"]), str(i["log"]), "-o", str(o)],
+    ),
+    "predict-jsonl": (
+        "p.jsonl",
+        lambda i, o: ["predict", str(i["model"]), str(i["log"]), "-o", str(o)],
+    ),
+    "predict-plot": (
+        "p.png",
+        lambda i, o: ["predict", str(i["model"]), str(i["log"]), "--plot", str(o)],
+    ),
     "classify-table": ("c.csv", lambda i, o: ["classify", str(i["model"]), "-o", str(o)]),
-    "classify-plot": ("c.svg", lambda i, o: ["classify", str(i["model"]), "--plot-file",
-                                             str(o)]),
+    "classify-plot": ("c.svg", lambda i, o: ["classify", str(i["model"]), "--plot-file", str(o)]),
 }
 
 
@@ -107,10 +142,18 @@ def _special(path: Path, kind: str) -> Iterator[None]:
     yield
 
 
-KIND_NAMES = {"fifo": "a FIFO", "folder": "a folder", "device": "a character device",
-              "socket": "a socket"}
-KIND_TESTS = {"fifo": stat.S_ISFIFO, "folder": stat.S_ISDIR, "device": stat.S_ISCHR,
-              "socket": stat.S_ISSOCK}
+KIND_NAMES = {
+    "fifo": "a FIFO",
+    "folder": "a folder",
+    "device": "a character device",
+    "socket": "a socket",
+}
+KIND_TESTS = {
+    "fifo": stat.S_ISFIFO,
+    "folder": stat.S_ISDIR,
+    "device": stat.S_ISCHR,
+    "socket": stat.S_ISSOCK,
+}
 
 
 @pytest.mark.parametrize("case", sorted(CASES))
@@ -118,8 +161,9 @@ def test_an_output_that_is_a_fifo_is_refused_and_left_alone(tmp_path, inputs, ca
     name, build = CASES[case]
     out = tmp_path / name
     for _ in _special(out, "fifo"):
-        _fails_cleanly(build(inputs, out), out,
-                       "is a FIFO, not a regular file: refusing to replace it")
+        _fails_cleanly(
+            build(inputs, out), out, "is a FIFO, not a regular file: refusing to replace it"
+        )
     assert stat.S_ISFIFO(os.lstat(out).st_mode)
     assert _temporaries(tmp_path) == []
 
@@ -130,8 +174,11 @@ def test_an_output_that_is_not_a_regular_file_is_refused(tmp_path, inputs, case,
     name, build = CASES[case]
     out = tmp_path / name
     for _ in _special(out, kind):
-        _fails_cleanly(build(inputs, out), out,
-                       f"is {KIND_NAMES[kind]}, not a regular file: refusing to replace it")
+        _fails_cleanly(
+            build(inputs, out),
+            out,
+            f"is {KIND_NAMES[kind]}, not a regular file: refusing to replace it",
+        )
         assert KIND_TESTS[kind](os.lstat(out).st_mode)
     assert _temporaries(tmp_path) == []
 
@@ -209,8 +256,11 @@ def full_disk(tmp_path: Path) -> Iterator[Path]:
     mount.mkdir()
     if os.geteuid() != 0:
         pytest.skip("mounting a tmpfs needs root")
-    made = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", str(mount)],
-                          capture_output=True, check=False)
+    made = subprocess.run(
+        ["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", str(mount)],
+        capture_output=True,
+        check=False,
+    )
     if made.returncode != 0:
         pytest.skip(f"cannot mount a tmpfs here: {made.stderr.decode().strip()}")
     try:
@@ -248,8 +298,7 @@ def test_a_full_disk_fails_every_output_cleanly(full_disk, inputs, case) -> None
 
 @pytest.mark.parametrize("where", ["fsync", "replace"])
 @pytest.mark.parametrize("case", sorted(CASES))
-def test_an_io_error_fails_every_output_cleanly(tmp_path, inputs, monkeypatch, case,
-                                                where) -> None:
+def test_an_io_error_fails_every_output_cleanly(tmp_path, inputs, monkeypatch, case, where) -> None:
     name, build = CASES[case]
     out = tmp_path / name
     before = b"the previous content"
@@ -282,9 +331,14 @@ def test_a_file_size_limit_fails_the_output_cleanly(tmp_path, inputs, case) -> N
     args = build(inputs, out)
     if args[0] == "sim":
         args[2] = "1000"  # steps: a log larger than the limit
-    proc = subprocess.run([sys.executable, "-m", "cvatool", *args], capture_output=True,
-                          text=True, preexec_fn=_limited(16384), check=False,
-                          env={**os.environ, "TTY_COMPATIBLE": "0"})
+    proc = subprocess.run(
+        [sys.executable, "-m", "cvatool", *args],
+        capture_output=True,
+        text=True,
+        preexec_fn=_limited(16384),
+        check=False,
+        env={**os.environ, "TTY_COMPATIBLE": "0"},
+    )
     assert proc.returncode == 1, proc.stderr
     assert proc.stderr == f"cvatool: error: {out}: cannot write: File too large\n"
     assert not out.exists() and _temporaries(tmp_path) == []
@@ -306,26 +360,45 @@ def _in_process(args: list[str], monkeypatch: pytest.MonkeyPatch, stdout: object
 STDOUT_CASES: dict[str, Case] = {
     "inspect": lambda i, o: ["inspect", str(i["log"])],
     "inspect-json": lambda i, o: ["inspect", "--json", str(i["log"])],
-    "identify-json": lambda i, o: ["identify", str(i["log"]), "--procedure", "aic", "--l-max",
-                                   "2", "--json"],
-    "identify-table": lambda i, o: ["identify", str(i["log"]), "--procedure", "aic",
-                                    "--l-max", "2"],
+    "identify-json": lambda i, o: [
+        "identify",
+        str(i["log"]),
+        "--procedure",
+        "aic",
+        "--l-max",
+        "2",
+        "--json",
+    ],
+    "identify-table": lambda i, o: [
+        "identify",
+        str(i["log"]),
+        "--procedure",
+        "aic",
+        "--l-max",
+        "2",
+    ],
     "sim": lambda i, o: ["sim", "--steps", "60", "-o", "-"],
     "convert": lambda i, o: ["convert", str(i["log"]), "-"],
     "classify-json": lambda i, o: ["classify", str(i["model"]), "--json"],
     "predict": lambda i, o: ["predict", str(i["model"]), str(i["log"])],
-    "learn-json": lambda i, o: ["learn", "--offline", str(i["log"]), "--state", "current",
-                                "--json", "-o", str(o)],
+    "learn-json": lambda i, o: [
+        "learn",
+        "--offline",
+        str(i["log"]),
+        "--state",
+        "current",
+        "--json",
+        "-o",
+        str(o),
+    ],
 }
 
 
 @pytest.mark.skipif(not Path("/dev/full").exists(), reason="needs /dev/full")
 @pytest.mark.parametrize("case", sorted(STDOUT_CASES))
-def test_a_full_stdout_is_one_line_and_exit_1(tmp_path, inputs, monkeypatch, capsys,
-                                              case) -> None:
+def test_a_full_stdout_is_one_line_and_exit_1(tmp_path, inputs, monkeypatch, capsys, case) -> None:
     with open("/dev/full", "w") as full:
-        code = _in_process(STDOUT_CASES[case](inputs, tmp_path / "q.parquet"), monkeypatch,
-                           full)
+        code = _in_process(STDOUT_CASES[case](inputs, tmp_path / "q.parquet"), monkeypatch, full)
     err = capsys.readouterr().err
     assert code == 1
     assert err.splitlines()[-1] == "cvatool: error: <stdout>: cannot write: No space left on device"
@@ -360,8 +433,13 @@ def test_an_io_error_on_stdout_is_one_line(inputs, monkeypatch, capsys) -> None:
 @pytest.mark.skipif(not Path("/dev/full").exists(), reason="needs /dev/full")
 def test_a_full_stdout_in_a_real_process(inputs) -> None:
     with open("/dev/full", "wb") as full:
-        proc = subprocess.run([sys.executable, "-m", "cvatool", "inspect", str(inputs["log"])],
-                              stdout=full, stderr=subprocess.PIPE, text=True, check=False)
+        proc = subprocess.run(
+            [sys.executable, "-m", "cvatool", "inspect", str(inputs["log"])],
+            stdout=full,
+            stderr=subprocess.PIPE,
+            text=True,
+            check=False,
+        )
     assert proc.returncode == 1
     assert proc.stderr == "cvatool: error: <stdout>: cannot write: No space left on device\n"
 
@@ -370,8 +448,11 @@ def test_a_closed_pipe_ends_quietly_like_coreutils(tmp_path) -> None:
     import signal
 
     # 3000 steps: about 190 kB of Parquet, more than a pipe holds (64 kB)
-    proc = subprocess.Popen([sys.executable, "-m", "cvatool", "sim", "--steps", "3000",
-                             "-o", "-"], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "cvatool", "sim", "--steps", "3000", "-o", "-"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
     assert proc.stdout is not None and proc.stderr is not None
     assert proc.stdout.read(4) == b"PAR1"  # the output has begun: now `| head -c 4` closes
     proc.stdout.close()
@@ -382,15 +463,20 @@ def test_a_closed_pipe_ends_quietly_like_coreutils(tmp_path) -> None:
 # -- usage errors and --debug -----------------------------------------------------------------
 
 
-@pytest.mark.parametrize(("args", "message", "command"), [
-    (["identify", "--bogus"], "No such option: --bogus", "cvatool identify"),
-    (["identify", "x.parquet", "--l-max", "many"], "Invalid value for '--l-max'",
-     "cvatool identify"),
-    (["convert", "only-one"], "Missing argument 'OUT'.", "cvatool convert"),
-    (["no-such-command"], "No such command 'no-such-command'.", "cvatool"),
-])
-def test_a_usage_error_is_one_line_and_a_hint(monkeypatch, capsys, args, message,
-                                              command) -> None:
+@pytest.mark.parametrize(
+    ("args", "message", "command"),
+    [
+        (["identify", "--bogus"], "No such option: --bogus", "cvatool identify"),
+        (
+            ["identify", "x.parquet", "--l-max", "many"],
+            "Invalid value for '--l-max'",
+            "cvatool identify",
+        ),
+        (["convert", "only-one"], "Missing argument 'OUT'.", "cvatool convert"),
+        (["no-such-command"], "No such command 'no-such-command'.", "cvatool"),
+    ],
+)
+def test_a_usage_error_is_one_line_and_a_hint(monkeypatch, capsys, args, message, command) -> None:
     code = _in_process(args, monkeypatch, sys.stdout)
     out = capsys.readouterr()
     assert code == 2
@@ -416,8 +502,7 @@ DEBUG_CASES: list[list[str]] = [
 
 
 @pytest.mark.parametrize("args", DEBUG_CASES, ids=lambda a: " ".join(a[:2]))
-def test_debug_shows_a_traceback_for_every_command(tmp_path, monkeypatch, capsys,
-                                                   args) -> None:
+def test_debug_shows_a_traceback_for_every_command(tmp_path, monkeypatch, capsys, args) -> None:
     monkeypatch.chdir(tmp_path)
     (tmp_path / "a-file").write_text("not a folder")
     plain = _in_process(args, monkeypatch, sys.stdout)
@@ -436,9 +521,12 @@ def test_debug_shows_a_traceback_for_every_command(tmp_path, monkeypatch, capsys
 
 
 def test_debug_prints_the_traceback_in_a_real_process(tmp_path) -> None:
-    proc = subprocess.run([sys.executable, "-m", "cvatool", "--debug", "identify",
-                           str(tmp_path / "missing.parquet")], capture_output=True, text=True,
-                          check=False)
+    proc = subprocess.run(
+        [sys.executable, "-m", "cvatool", "--debug", "identify", str(tmp_path / "missing.parquet")],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
     assert proc.returncode == 1
     assert "Traceback (most recent call last)" in proc.stderr
     missing = tmp_path / "missing.parquet"

@@ -32,10 +32,15 @@ def test_steps_without_timestamps():
 
 def test_prediction_figure_uses_seconds():
     n = 20
-    table = pd.DataFrame({"timestamp": np.arange(n, dtype=np.int64) * 33_000_000,
-                          "episode": np.zeros(n, np.int64),
-                          "y.a.f": np.sin(np.arange(n)), "pred.a.f": np.sin(np.arange(n)) + 0.1,
-                          "err.a.f": np.full(n, -0.1)})
+    table = pd.DataFrame(
+        {
+            "timestamp": np.arange(n, dtype=np.int64) * 33_000_000,
+            "episode": np.zeros(n, np.int64),
+            "y.a.f": np.sin(np.arange(n)),
+            "pred.a.f": np.sin(np.arange(n)) + 0.1,
+            "err.a.f": np.full(n, -0.1),
+        }
+    )
     fig = prediction_figure(table, ["y.a.f"])
     ax = fig.axes[-1]
     assert ax.get_xlabel() == "time (s)"

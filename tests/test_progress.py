@@ -72,8 +72,9 @@ def _stderr_on_a_terminal(args: list[str]) -> tuple[int, bytes, bytes]:
     primary, secondary = os.openpty()
     fcntl.ioctl(secondary, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 80, 0, 0))
     env = {k: v for k, v in os.environ.items() if k not in ("TTY_COMPATIBLE", "FORCE_COLOR")}
-    proc = subprocess.Popen([_console_script(), *args], stdout=subprocess.PIPE, stderr=secondary,
-                            env=env)
+    proc = subprocess.Popen(
+        [_console_script(), *args], stdout=subprocess.PIPE, stderr=secondary, env=env
+    )
     os.close(secondary)
     err = b""
     try:
@@ -103,5 +104,6 @@ def test_one_log_shows_a_reading_bar_on_a_terminal(tmp_path, make_log) -> None:
     assert code == 0 and out.startswith(b'{"log"')
     assert f"reading {path.name}".encode() in err and b"100%" in err
     code, out, err = _stderr_on_a_terminal(
-        ["evaluate", "--policy", "scripted", "--task", "shoot", "--episodes", "40", "--json"])
+        ["evaluate", "--policy", "scripted", "--task", "shoot", "--episodes", "40", "--json"]
+    )
     assert code == 0 and b"evaluating (episodes)" in err and b"40/40" in err

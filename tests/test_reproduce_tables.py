@@ -18,12 +18,18 @@ def fake_models(strategy: str, *, ball_l: int = 2, random_db: float = 10.0) -> d
     """Models shaped like the paper's: variance 1e4 and error variance set by the dB wanted."""
 
     def model(agent: str, n: int, p: int, l: int, db: float) -> Any:
-        m = make_model(agent, n=n, p=p, l=l, r_diag=[1e4 / 10 ** (db / 10)] * p,
-                       variance=[1e4] * p)
+        m = make_model(agent, n=n, p=p, l=l, r_diag=[1e4 / 10 ** (db / 10)] * p, variance=[1e4] * p)
         m["search"] = [
-            {"l": lag, "k": lag, "n": k, "log_det_R": float(3 - 2 * k), "aic": float(100 - 10 * k),
-             "selected": (lag, k) == (l, n)}
-            for lag in range(1, l + 1) for k in range(1, 2 * lag + 1)
+            {
+                "l": lag,
+                "k": lag,
+                "n": k,
+                "log_det_R": float(3 - 2 * k),
+                "aic": float(100 - 10 * k),
+                "selected": (lag, k) == (l, n),
+            }
+            for lag in range(1, l + 1)
+            for k in range(1, 2 * lag + 1)
         ]
         return io.model_from_dict(m, f"{agent}.json")
 
@@ -32,8 +38,13 @@ def fake_models(strategy: str, *, ball_l: int = 2, random_db: float = 10.0) -> d
         "ball": model("ball", 4 if ball_l > 1 else 2, 2, ball_l, 25.0),
         "goal": model("goal", 2, 6, 1, 35.0),
         "line": model("line", 3, 4, 1, 35.0),
-        "agent": model("agent", 6 if moving else 3, 4, 3 if moving else 1,
-                       random_db if strategy == "random" else 35.0),
+        "agent": model(
+            "agent",
+            6 if moving else 3,
+            4,
+            3 if moving else 1,
+            random_db if strategy == "random" else 35.0,
+        ),
     }
 
 
@@ -93,19 +104,33 @@ def test_unmet_checks_say_why() -> None:
     assert c4.detail == ("gap 5.0 dB (random 30.0, forward-left 35.0, forward-right 35.0 dB)")
 
 
-def _row(strategy: str, agent: str, l: int, n: int, p: int, cls: str,
-         db: float | None = 20.0) -> dict[str, Any]:
-    return {"strategy": strategy, "agent": agent, "l": l, "n": n, "n_over_p": n / p,
-            "class": cls, "predictability": db}
+def _row(
+    strategy: str, agent: str, l: int, n: int, p: int, cls: str, db: float | None = 20.0
+) -> dict[str, Any]:
+    return {
+        "strategy": strategy,
+        "agent": agent,
+        "l": l,
+        "n": n,
+        "n_over_p": n / p,
+        "class": cls,
+        "predictability": db,
+    }
 
 
 def _paper_rows() -> list[dict[str, Any]]:
     rows = []
     for s in rt.STRATEGIES:
-        rows += [_row(s, "goal", 1, 2, 6, "stationary"), _row(s, "line", 1, 3, 4, "stationary"),
-                 _row(s, "ball", 2, 4, 2, "passive")]
-        rows.append(_row(s, "agent", 1, 3, 4, "stationary") if s == "stationary" else
-                    _row(s, "agent", 3, 6, 4, "active", 10.0 if s == "random" else 20.0))
+        rows += [
+            _row(s, "goal", 1, 2, 6, "stationary"),
+            _row(s, "line", 1, 3, 4, "stationary"),
+            _row(s, "ball", 2, 4, 2, "passive"),
+        ]
+        rows.append(
+            _row(s, "agent", 1, 3, 4, "stationary")
+            if s == "stationary"
+            else _row(s, "agent", 3, 6, 4, "active", 10.0 if s == "random" else 20.0)
+        )
     return rows
 
 
@@ -113,8 +138,10 @@ def test_checks_as_the_issue_states_them() -> None:
     assert [e.met for e in rt.check_expectations(_paper_rows())] == [True] * 4
 
     def change(strategy: str, agent: str, **kw: Any) -> list[bool]:
-        rows = [({**r, **kw} if (r["strategy"], r["agent"]) == (strategy, agent) else r)
-                for r in _paper_rows()]
+        rows = [
+            ({**r, **kw} if (r["strategy"], r["agent"]) == (strategy, agent) else r)
+            for r in _paper_rows()
+        ]
         return [e.met for e in rt.check_expectations(rows)]
 
     # C1: every log's goal and line, and the stationary opponent, at l = 1 and stationary
@@ -135,15 +162,20 @@ def test_checks_as_the_issue_states_them() -> None:
 def test_a_missed_l_says_what_the_search_saw() -> None:
     rows = [r for r in _paper_rows() if (r["strategy"], r["agent"]) != ("random", "agent")]
     rows.append(_row("random", "agent", 2, 6, 4, "passive", 10.0))
-    profiles: dict[tuple[str, str], list[dict[str, Any]]] = {("random", "agent"): [
-        {"l": 1, "lw": 2, "min_log_det_R": 6.64, "best_n": 4, "top": 4, "drop": 0.79},
-        {"l": 2, "lw": 3, "min_log_det_R": 5.67, "best_n": 6, "top": 8, "drop": 0.04},
-        {"l": 3, "lw": 3, "min_log_det_R": 5.59, "best_n": 6, "top": 12, "drop": None}]}
+    profiles: dict[tuple[str, str], list[dict[str, Any]]] = {
+        ("random", "agent"): [
+            {"l": 1, "lw": 2, "min_log_det_R": 6.64, "best_n": 4, "top": 4, "drop": 0.79},
+            {"l": 2, "lw": 3, "min_log_det_R": 5.67, "best_n": 6, "top": 8, "drop": 0.04},
+            {"l": 3, "lw": 3, "min_log_det_R": 5.59, "best_n": 6, "top": 12, "drop": None},
+        ]
+    }
     c3 = rt.check_expectations(rows, profiles)[2]
     assert not c3.met
-    assert c3.detail == ("agent/rw (l=2, n=6, passive) [min log|R| l=1: 6.64 (-0.79), "
-                         "l=2: 5.67 (-0.04), l=3: 5.59; never below 0] "
-                         "(stationary opponent n/p 0.75)")
+    assert c3.detail == (
+        "agent/rw (l=2, n=6, passive) [min log|R| l=1: 6.64 (-0.79), "
+        "l=2: 5.67 (-0.04), l=3: 5.59; never below 0] "
+        "(stationary opponent n/p 0.75)"
+    )
 
 
 def test_missing_agent_is_reported() -> None:
@@ -163,19 +195,32 @@ def test_missing_agent_is_reported() -> None:
 def test_seeds_are_counted_and_shown_beside_the_paper(tmp_path: Path) -> None:
     # Seed 1's random walk is only 5 dB below the circlers: C4 holds in 2 of 3 seeds.
     rep = rs.reproduce_seeds(
-        (0, 1, 2), steps=100, plot_path=tmp_path / "seeds.svg",
+        (0, 1, 2),
+        steps=100,
+        plot_path=tmp_path / "seeds.svg",
         simulate=lambda strategy, steps, seed, episodes: (strategy, seed),
-        identify=lambda log: fake_models(log[0], random_db=30.0 if log[1] == 1 else 10.0))
-    assert rep.counts == [(name, met, 3) for name, met in zip(rt.CHECKS, (3, 3, 3, 2),
-                                                               strict=True)]
+        identify=lambda log: fake_models(log[0], random_db=30.0 if log[1] == 1 else 10.0),
+    )
+    assert rep.counts == [(name, met, 3) for name, met in zip(rt.CHECKS, (3, 3, 3, 2), strict=True)]
     assert rep.passed == [True, True, True, False]  # 2 of 3 is below 3 of 4
     assert [rs.needed(n) for n in (1, 2, 3, 4, 8)] == [1, 2, 3, 3, 6]
     t3 = rs.table3_seeds(rep)
-    assert t3[1] == {"strategy": "random walk", "paper": "3,6", "seed 0": "3,6 a 10dB",
-                     "seed 1": "3,6 a 30dB", "seed 2": "3,6 a 10dB"}
+    assert t3[1] == {
+        "strategy": "random walk",
+        "paper": "3,6",
+        "seed 0": "3,6 a 10dB",
+        "seed 1": "3,6 a 30dB",
+        "seed 2": "3,6 a 10dB",
+    }
     t2 = rs.table2_seeds(rep)
-    assert t2[5] == {"l": 2, "n": 4, "paper": "0.232*", "seed 0": "-5.00*", "seed 1": "-5.00*",
-                     "seed 2": "-5.00*"}
+    assert t2[5] == {
+        "l": 2,
+        "n": 4,
+        "paper": "0.232*",
+        "seed 0": "-5.00*",
+        "seed 1": "-5.00*",
+        "seed 2": "-5.00*",
+    }
     assert rs.table2_seeds(rep)[6]["seed 0"] is None  # our search stopped at l = 2
     assert rep.plot is not None and len(rep.plot.agents) == 48
     md = to_markdown(rep)
@@ -185,42 +230,66 @@ def test_seeds_are_counted_and_shown_beside_the_paper(tmp_path: Path) -> None:
 
 def test_search_rows_keep_one_window_set_per_l() -> None:
     def row(lag: int, n: int, windows: str, selected: bool = False) -> dict[str, Any]:
-        return {"l": lag, "k": lag, "n": n, "log_det_R": float(10 * lag + n), "aic": 0.0,
-                "n_windows": 500 - 10 * int(windows[-1]), "windows": windows,
-                "selected": selected}
+        return {
+            "l": lag,
+            "k": lag,
+            "n": n,
+            "log_det_R": float(10 * lag + n),
+            "aic": 0.0,
+            "n_windows": 500 - 10 * int(windows[-1]),
+            "windows": windows,
+            "selected": selected,
+        }
 
-    model = {**make_model("ball", n=2, p=2, l=2), "search": [
-        row(1, 1, "valid@l=2"), row(1, 2, "valid@l=2"),
-        row(2, 1, "valid@l=3"), row(2, 2, "valid@l=3"),
-        row(2, 1, "valid@l=2"), row(2, 2, "valid@l=2", selected=True),
-        row(3, 1, "valid@l=3"), row(3, 1, "valid@l=4"),
-    ]}
+    model = {
+        **make_model("ball", n=2, p=2, l=2),
+        "search": [
+            row(1, 1, "valid@l=2"),
+            row(1, 2, "valid@l=2"),
+            row(2, 1, "valid@l=3"),
+            row(2, 2, "valid@l=3"),
+            row(2, 1, "valid@l=2"),
+            row(2, 2, "valid@l=2", selected=True),
+            row(3, 1, "valid@l=3"),
+            row(3, 1, "valid@l=4"),
+        ],
+    }
     rows = rt._search_rows(io.model_from_dict(model, "ball.json"))
     # l = 1: only one set; l = 2: the selected row's set; l = 3: its own windows
     assert [(r["l"], r["n"], r["n_windows"], r["selected"]) for r in rows] == [
-        (1, 1, 480, False), (1, 2, 480, False),
-        (2, 1, 480, False), (2, 2, 480, True),
+        (1, 1, 480, False),
+        (1, 2, 480, False),
+        (2, 1, 480, False),
+        (2, 2, 480, True),
         (3, 1, 470, False),
     ]
 
 
 def test_smoke_on_short_sim_logs(tmp_path: Path) -> None:
     """Real simulator and identification, two short logs: every part is produced."""
-    rep = rt.reproduce_tables(steps=2000, episodes=1, strategies=("stationary", "random"),
-                              plot_path=tmp_path / "space.png")
+    rep = rt.reproduce_tables(
+        steps=2000,
+        episodes=1,
+        strategies=("stationary", "random"),
+        plot_path=tmp_path / "space.png",
+    )
     # Every agent of both logs is either classified or listed as not identified.
     done = {(r["strategy"], r["agent"]) for r in rep.classification}
     for strategy in ("stationary", "random"):
         for agent in ("ball", "goal", "line", "agent"):
             assert (strategy, agent) in done or f"{agent} ({strategy} log): " in " ".join(
-                rep.failures)
+                rep.failures
+            )
     assert [r["strategy"] for r in rep.table3] == [
-        s for s in ("stationary", "random") if (s, "agent") in done]
+        s for s in ("stationary", "random") if (s, "agent") in done
+    ]
     assert rep.table3, "no opponent was identified in either log"  # else the line above is []==[]
     by_strategy = {r["strategy"]: r for r in rep.classification if r["agent"] == "agent"}
     for row in rep.table3:  # Table 3 shows the opponent's own model of that log
-        assert (row["l"], row["n"]) == (by_strategy[row["strategy"]]["l"],
-                                        by_strategy[row["strategy"]]["n"])
+        assert (row["l"], row["n"]) == (
+            by_strategy[row["strategy"]]["l"],
+            by_strategy[row["strategy"]]["n"],
+        )
     assert rep.table2 and all(r["agent"] == "ball" for r in rep.table2)
     assert len(rep.expectations) == 4
     # forward-left/right were not run: the checks that need them say so

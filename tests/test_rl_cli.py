@@ -22,22 +22,44 @@ def _run(args: list[str]):  # type: ignore[no-untyped-def]
 
 
 def _write_model(
-    folder: Path, agent: str, outputs: list[str], file_agent: str | None = None,
+    folder: Path,
+    agent: str,
+    outputs: list[str],
+    file_agent: str | None = None,
     contract: str = "1",
 ) -> None:
     """A CONTRACT 3 model file with a random estimator (what the learner uses)."""
     rng = np.random.default_rng(0)
     l_, m, p, n = 1, 2, len(outputs), 2
-    doc = {"contract": contract, "agent": agent, "inputs": ["u.v", "u.phi"], "outputs": outputs,
-           "l": l_, "k": 1, "n": n, "m": m, "p": p, "n_over_p": n / p, "n_samples": 100,
-           "theta": {"A": np.eye(n).tolist(), "B": np.zeros((n, m)).tolist(),
-                     "C": np.zeros((p, n)).tolist(), "D": np.zeros((p, m)).tolist()},
-           "noise_covariance": np.eye(p).tolist(), "canonical_correlations": [0.9, 0.5],
-           "search": [],
-           "estimator": {"matrix": rng.normal(size=(n, l_ * (m + p))).tolist(),
-                         "past_mean": np.zeros(l_ * (m + p)).tolist(),
-                         "layout": "u(t-1..t-l),y(t-1..t-l)"},
-           "output_mean": [0.0] * p, "output_variance": [1.0] * p}
+    doc = {
+        "contract": contract,
+        "agent": agent,
+        "inputs": ["u.v", "u.phi"],
+        "outputs": outputs,
+        "l": l_,
+        "k": 1,
+        "n": n,
+        "m": m,
+        "p": p,
+        "n_over_p": n / p,
+        "n_samples": 100,
+        "theta": {
+            "A": np.eye(n).tolist(),
+            "B": np.zeros((n, m)).tolist(),
+            "C": np.zeros((p, n)).tolist(),
+            "D": np.zeros((p, m)).tolist(),
+        },
+        "noise_covariance": np.eye(p).tolist(),
+        "canonical_correlations": [0.9, 0.5],
+        "search": [],
+        "estimator": {
+            "matrix": rng.normal(size=(n, l_ * (m + p))).tolist(),
+            "past_mean": np.zeros(l_ * (m + p)).tolist(),
+            "layout": "u(t-1..t-l),y(t-1..t-l)",
+        },
+        "output_mean": [0.0] * p,
+        "output_variance": [1.0] * p,
+    }
     (folder / f"{file_agent or agent}.json").write_text(json.dumps(doc))
 
 
@@ -46,9 +68,15 @@ def _ball_log(path: Path, with_reward: bool = True) -> None:
     t = 400
     acts = np.array([(1, 0), (1, 1), (1, -1), (0, 0), (-1, 0), (-1, 1), (-1, -1)], dtype=float)
     a = rng.integers(0, 7, size=t)
-    df = pd.DataFrame({"episode": np.repeat([0, 1], t // 2).astype(np.int64),
-                       "u.v": acts[a, 0], "u.phi": acts[a, 1],
-                       "y.ball.xc": rng.normal(size=t), "y.ball.yc": rng.normal(size=t)})
+    df = pd.DataFrame(
+        {
+            "episode": np.repeat([0, 1], t // 2).astype(np.int64),
+            "u.v": acts[a, 0],
+            "u.phi": acts[a, 1],
+            "y.ball.xc": rng.normal(size=t),
+            "y.ball.yc": rng.normal(size=t),
+        }
+    )
     if with_reward:
         df["reward"] = (rng.random(t) < 0.05).astype(float)
         df["done"] = np.zeros(t, dtype=bool)
@@ -60,22 +88,51 @@ def test_offline_log_without_reward_is_a_one_line_error(tmp_path: Path) -> None:
     log = tmp_path / "explore.parquet"
     _ball_log(log, with_reward=False)
     _write_model(tmp_path, "ball", ["y.ball.xc", "y.ball.yc"])
-    res = _run(["learn", "--offline", str(log), "--models", str(tmp_path), "--task", "pass",
-                "--agents", "ball", "-o", str(tmp_path / "q.parquet")])
+    res = _run(
+        [
+            "learn",
+            "--offline",
+            str(log),
+            "--models",
+            str(tmp_path),
+            "--task",
+            "pass",
+            "--agents",
+            "ball",
+            "-o",
+            str(tmp_path / "q.parquet"),
+        ]
+    )
     assert res.exit_code == 1
-    assert res.stderr == (f"cvatool: error: {log}: no 'reward' column: offline learning needs "
-                          f"rewards\n")
+    assert res.stderr == (
+        f"cvatool: error: {log}: no 'reward' column: offline learning needs rewards\n"
+    )
     assert not (tmp_path / "q.parquet").exists()
 
 
 def test_models_of_another_agent_set_are_a_one_line_error(tmp_path: Path) -> None:
     _write_model(tmp_path, "ball", ["y.ball.xc", "y.ball.yc"])
     _write_model(tmp_path, "agent", ["y.agent.m1x", "y.agent.m1y"])
-    res = _run(["learn", "--task", "shoot", "--models", str(tmp_path), "--episodes", "1",
-                "--agents", "ball,goal,line", "-o", str(tmp_path / "q.parquet")])
+    res = _run(
+        [
+            "learn",
+            "--task",
+            "shoot",
+            "--models",
+            str(tmp_path),
+            "--episodes",
+            "1",
+            "--agents",
+            "ball,goal,line",
+            "-o",
+            str(tmp_path / "q.parquet"),
+        ]
+    )
     assert res.exit_code == 1
-    assert res.stderr.startswith(f"cvatool: error: {tmp_path}: no model for goal, line: task "
-                                 f"'shoot' needs models of ball, goal, line")
+    assert res.stderr.startswith(
+        f"cvatool: error: {tmp_path}: no model for goal, line: task "
+        f"'shoot' needs models of ball, goal, line"
+    )
     assert res.stderr.count("\n") == 1
 
 
@@ -83,20 +140,46 @@ def test_a_model_file_of_another_agent_is_a_one_line_error(tmp_path: Path) -> No
     for agent in ("ball", "goal"):
         _write_model(tmp_path, agent, [f"y.{agent}.a", f"y.{agent}.b"])
     _write_model(tmp_path, "goal", ["y.goal.a", "y.goal.b"], file_agent="line")
-    res = _run(["learn", "--task", "shoot", "--models", str(tmp_path), "--episodes", "1",
-                "--agents", "ball,goal,line", "-o", str(tmp_path / "q.parquet")])
+    res = _run(
+        [
+            "learn",
+            "--task",
+            "shoot",
+            "--models",
+            str(tmp_path),
+            "--episodes",
+            "1",
+            "--agents",
+            "ball,goal,line",
+            "-o",
+            str(tmp_path / "q.parquet"),
+        ]
+    )
     assert res.exit_code == 1
-    assert res.stderr == (f"cvatool: error: {tmp_path / 'line.json'}: is the model of agent "
-                          f"'goal', expected 'line'\n")
+    assert res.stderr == (
+        f"cvatool: error: {tmp_path / 'line.json'}: is the model of agent 'goal', expected 'line'\n"
+    )
 
 
-def test_learn_refuses_a_model_of_another_contract_version_as_classify_does(
-        tmp_path: Path) -> None:
+def test_learn_refuses_a_model_of_another_contract_version_as_classify_does(tmp_path: Path) -> None:
     # One loader for every command: a "contract": "99" model is refused by both.
     _write_model(tmp_path, "ball", ["y.ball.xc", "y.ball.yc"], contract="99")
     problem = "contract version '99' is not supported (expected '1')"
-    res = _run(["learn", "--task", "shoot", "--agents", "ball", "--models", str(tmp_path),
-                "--episodes", "1", "-o", str(tmp_path / "q.parquet")])
+    res = _run(
+        [
+            "learn",
+            "--task",
+            "shoot",
+            "--agents",
+            "ball",
+            "--models",
+            str(tmp_path),
+            "--episodes",
+            "1",
+            "-o",
+            str(tmp_path / "q.parquet"),
+        ]
+    )
     assert res.exit_code == 1
     assert res.stderr == f"cvatool: error: {tmp_path / 'ball.json'}: {problem}\n"
     res = _run(["classify", str(tmp_path / "ball.json")])
@@ -120,15 +203,35 @@ def test_offline_cli_on_a_discrete_log_reaches_value_iteration(tmp_path: Path) -
     gamma = 0.9
     q_star = value_iteration(p, r, terminal, gamma)
     log = rollout_log(p, r, terminal, 300, rng)
-    df = pd.DataFrame({"episode": log["episode"].astype(np.int64),
-                       "u.a": log["a"].astype(float), "y.grid.s": log["s"].astype(float),
-                       "reward": log["reward"], "done": log["done"] & ~log["trunc"]})
+    df = pd.DataFrame(
+        {
+            "episode": log["episode"].astype(np.int64),
+            "u.a": log["a"].astype(float),
+            "y.grid.s": log["s"].astype(float),
+            "reward": log["reward"],
+            "done": log["done"] & ~log["trunc"],
+        }
+    )
     # a time-limit end is not `done` (the contract has no truncated flag): its tail is dropped
     path = tmp_path / "grid.parquet"
     df.to_parquet(path)
     out = tmp_path / "q.parquet"
-    res = _run(["learn", "--offline", str(path), "--state", "discrete", "--gamma", str(gamma),
-                "--tol", "1e-12", "-o", str(out), "--json"])
+    res = _run(
+        [
+            "learn",
+            "--offline",
+            str(path),
+            "--state",
+            "discrete",
+            "--gamma",
+            str(gamma),
+            "--tol",
+            "1e-12",
+            "-o",
+            str(out),
+            "--json",
+        ]
+    )
     assert res.exit_code == 0, res.stderr
     summary = json.loads(res.stdout)
     assert summary["converged"] is True
@@ -151,9 +254,28 @@ def test_online_learn_then_evaluate_in_the_simulator(tmp_path: Path, state: str)
     pytest.importorskip("cvatool.sim")
     _write_model(tmp_path, "ball", ["y.ball.xc", "y.ball.yc"])
     out = tmp_path / "q.parquet"
-    res = _run(["learn", "--task", "shoot", "--agents", "ball", "--state", state,
-                "--models", str(tmp_path), "--episodes", "16", "--num-envs", "8",
-                "--seed", "3", "-o", str(out), "--json"])
+    res = _run(
+        [
+            "learn",
+            "--task",
+            "shoot",
+            "--agents",
+            "ball",
+            "--state",
+            state,
+            "--models",
+            str(tmp_path),
+            "--episodes",
+            "16",
+            "--num-envs",
+            "8",
+            "--seed",
+            "3",
+            "-o",
+            str(out),
+            "--json",
+        ]
+    )
     assert res.exit_code == 0, res.stderr
     summary = json.loads(res.stdout)
     assert summary["mode"] == "online" and summary["agents"] == ["ball"]
@@ -162,8 +284,20 @@ def test_online_learn_then_evaluate_in_the_simulator(tmp_path: Path, state: str)
     seeds = meta["seeds"]  # spawned from one SeedSequence: the sim and exploration differ
     assert seeds["learn"] == 3 and seeds["env"] != seeds["explore"]
     assert meta["config"]["gamma"] == 0.99 and meta["config"]["min_hold"] == 5
-    res = _run(["evaluate", "--policy", str(out), "--episodes", "8", "--num-envs", "4",
-                "--seed", "4", "--json"])
+    res = _run(
+        [
+            "evaluate",
+            "--policy",
+            str(out),
+            "--episodes",
+            "8",
+            "--num-envs",
+            "4",
+            "--seed",
+            "4",
+            "--json",
+        ]
+    )
     assert res.exit_code == 0, res.stderr
     doc = json.loads(res.stdout)
     assert doc["task"] == "shoot" and doc["episodes"] == 8
@@ -184,9 +318,31 @@ def test_a_learnt_table_used_as_sim_policy_keeps_its_holds(tmp_path: Path) -> No
 
     _write_model(tmp_path, "ball", ["y.ball.xc", "y.ball.yc"])
     out = tmp_path / "q.parquet"
-    res = _run(["learn", "--task", "shoot", "--agents", "ball", "--state", "current",
-                "--models", str(tmp_path), "--episodes", "8", "--num-envs", "4",
-                "--min-hold", "4", "--max-hold", "30", "--seed", "1", "-o", str(out)])
+    res = _run(
+        [
+            "learn",
+            "--task",
+            "shoot",
+            "--agents",
+            "ball",
+            "--state",
+            "current",
+            "--models",
+            str(tmp_path),
+            "--episodes",
+            "8",
+            "--num-envs",
+            "4",
+            "--min-hold",
+            "4",
+            "--max-hold",
+            "30",
+            "--seed",
+            "1",
+            "-o",
+            str(out),
+        ]
+    )
     assert res.exit_code == 0, res.stderr
     factory = greedy_policy_factory(out)
     assert factory is not None
@@ -198,12 +354,44 @@ def test_sim_is_given_a_cva_tables_greedy_policy_for_both_robots(tmp_path: Path)
     # The simulator never imports the learner: the command hands it policy objects.
     _write_model(tmp_path, "ball", ["y.ball.xc", "y.ball.yc"])
     q = tmp_path / "q.parquet"
-    res = _run(["learn", "--task", "shoot", "--agents", "ball", "--models", str(tmp_path),
-                "--episodes", "8", "--num-envs", "4", "--seed", "1", "-o", str(q)])
+    res = _run(
+        [
+            "learn",
+            "--task",
+            "shoot",
+            "--agents",
+            "ball",
+            "--models",
+            str(tmp_path),
+            "--episodes",
+            "8",
+            "--num-envs",
+            "4",
+            "--seed",
+            "1",
+            "-o",
+            str(q),
+        ]
+    )
     assert res.exit_code == 0, res.stderr
     log = tmp_path / "x.parquet"
-    res = _run(["sim", "--task", "pass", "--opponent", f"policy:{q}", "--policy", str(q),
-                "--episodes", "2", "--steps", "20", "-o", str(log)])
+    res = _run(
+        [
+            "sim",
+            "--task",
+            "pass",
+            "--opponent",
+            f"policy:{q}",
+            "--policy",
+            str(q),
+            "--episodes",
+            "2",
+            "--steps",
+            "20",
+            "-o",
+            str(log),
+        ]
+    )
     assert res.exit_code == 0, res.stderr
     from cvatool import io
 
@@ -212,8 +400,7 @@ def test_sim_is_given_a_cva_tables_greedy_policy_for_both_robots(tmp_path: Path)
     assert meta["cvatool.sim.opponent"] == f"policy:{q}"
 
 
-def test_default_dims_skip_a_state_without_the_ball_but_given_dims_do_not(
-        tmp_path: Path) -> None:
+def test_default_dims_skip_a_state_without_the_ball_but_given_dims_do_not(tmp_path: Path) -> None:
     from cvatool.errors import OptionError
     from cvatool.rl.config import LearnConfig
     from cvatool.rl.learn import make_encoder

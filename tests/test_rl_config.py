@@ -19,13 +19,26 @@ def test_default_is_the_tuned_configuration_and_paper_the_literal_reading() -> N
     assert (tuned.gamma, tuned.min_hold, tuned.refit) == (0.99, 5, True)
     assert tuned.use_current_frame and tuned.inputs_at_mean
     assert (paper.min_hold, paper.refit, paper.use_current_frame, paper.inputs_at_mean) == (
-        1, False, False, False)
+        1,
+        False,
+        False,
+        False,
+    )
     # Everything else is shared: only those four choices separate the two readings.
-    differ = {f.name for f in dataclasses.fields(LearnConfig)
-              if getattr(tuned, f.name) != getattr(paper, f.name)}
+    differ = {
+        f.name
+        for f in dataclasses.fields(LearnConfig)
+        if getattr(tuned, f.name) != getattr(paper, f.name)
+    }
     # and the state's agents: the ball alone for shooting by default, every agent in the paper
-    assert differ == {"min_hold", "refit", "use_current_frame", "inputs_at_mean",
-                      "default_agents", "dims"}
+    assert differ == {
+        "min_hold",
+        "refit",
+        "use_current_frame",
+        "inputs_at_mean",
+        "default_agents",
+        "dims",
+    }
     assert tuned.dims_map == {"ball": 2} and paper.dims == ()
     assert LearnConfig.paper(state="current").state == "current"
 
@@ -47,15 +60,23 @@ def test_frozen_and_normalized() -> None:
         cfg.gamma = 0.5  # type: ignore[misc]
 
 
-@pytest.mark.parametrize(("change", "name"), [
-    ({"gamma": 0.0}, "gamma"), ({"gamma": 1.5}, "gamma"), ({"state": "pixels"}, "state"),
-    ({"min_hold": 60}, "min_hold"), ({"bins": (1.0, 1.0)}, "bins"), ({"bins": ()}, "bins"),
-    ({"fallback": "guess"}, "fallback"), ({"episodes": 0}, "episodes"),
-    ({"alpha": 0.0}, "alpha"), ({"dims": {"ball": 0}}, "dims"),
-    ({"epsilon_end": 2.0}, "epsilon_end"),
-])
-def test_bad_values_are_option_errors_naming_the_field(change: dict[str, Any],
-                                                       name: str) -> None:
+@pytest.mark.parametrize(
+    ("change", "name"),
+    [
+        ({"gamma": 0.0}, "gamma"),
+        ({"gamma": 1.5}, "gamma"),
+        ({"state": "pixels"}, "state"),
+        ({"min_hold": 60}, "min_hold"),
+        ({"bins": (1.0, 1.0)}, "bins"),
+        ({"bins": ()}, "bins"),
+        ({"fallback": "guess"}, "fallback"),
+        ({"episodes": 0}, "episodes"),
+        ({"alpha": 0.0}, "alpha"),
+        ({"dims": {"ball": 0}}, "dims"),
+        ({"epsilon_end": 2.0}, "epsilon_end"),
+    ],
+)
+def test_bad_values_are_option_errors_naming_the_field(change: dict[str, Any], name: str) -> None:
     with pytest.raises(OptionError) as info:
         LearnConfig(**change)
     assert info.value.name == name
@@ -65,9 +86,23 @@ def test_the_cli_defaults_are_the_librarys() -> None:
     command = typer.main.get_command(app).commands["learn"]  # type: ignore[attr-defined]
     flags = {p.name: p.default for p in command.params}
     cfg = LearnConfig()
-    for name in ("episodes", "num_envs", "gamma", "max_hold", "min_hold", "tol", "alpha",
-                 "alpha_power", "alpha_floor", "epsilon_end", "refit", "fallback", "state",
-                 "remember_lost", "inputs_at_mean"):
+    for name in (
+        "episodes",
+        "num_envs",
+        "gamma",
+        "max_hold",
+        "min_hold",
+        "tol",
+        "alpha",
+        "alpha_power",
+        "alpha_floor",
+        "epsilon_end",
+        "refit",
+        "fallback",
+        "state",
+        "remember_lost",
+        "inputs_at_mean",
+    ):
         assert flags[name] == getattr(cfg, name), name
     assert flags["current_frame"] == cfg.use_current_frame
     assert flags["dims"] is None and cfg.dims == (("ball", 2),)  # None: the library's dims

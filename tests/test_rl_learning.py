@@ -36,8 +36,16 @@ def _offline(log: dict[str, np.ndarray], n_actions: int, max_hold: int = 50) -> 
 
     index = StateIndex(1)
     ids = index.lookup(codes)
-    tr = macro_transitions(ids, log["a"], log["reward"], log["episode"], log["done"],
-                           gamma=GAMMA, max_hold=max_hold, truncated=log["trunc"])
+    tr = macro_transitions(
+        ids,
+        log["a"],
+        log["reward"],
+        log["episode"],
+        log["done"],
+        gamma=GAMMA,
+        max_hold=max_hold,
+        truncated=log["trunc"],
+    )
     return OfflineQ(n_actions, tol=1e-10).fit(tr, len(index)).to_table(index)
 
 
@@ -47,8 +55,15 @@ def test_online_learning_reaches_value_iteration_on_a_deterministic_mdp() -> Non
     q_star = value_iteration(p, r, terminal, GAMMA)
     env = TabularVecEnv(p, r, terminal, num_envs=16, seed=1, time_limit=30)
     # deterministic transitions: a constant rate converges geometrically
-    learner = OnlineQLearning(DiscreteEncoder(FEATURES), episodes=3000, gamma=GAMMA,
-                              n_actions=3, alpha=0.5, epsilon_end=0.5, seed=2).fit(env)
+    learner = OnlineQLearning(
+        DiscreteEncoder(FEATURES),
+        episodes=3000,
+        gamma=GAMMA,
+        n_actions=3,
+        alpha=0.5,
+        epsilon_end=0.5,
+        seed=2,
+    ).fit(env)
     q = _q_by_label(learner.table_, 6, 3)
     np.testing.assert_allclose(q[:5], q_star[:5], atol=1e-6)
 
@@ -58,8 +73,9 @@ def test_online_learning_reaches_value_iteration_on_a_stochastic_mdp() -> None:
     p, r, terminal = random_mdp(5, 2, rng)
     q_star = value_iteration(p, r, terminal, GAMMA)
     env = TabularVecEnv(p, r, terminal, num_envs=64, seed=6, time_limit=40)
-    learner = OnlineQLearning(DiscreteEncoder(FEATURES), episodes=6000, gamma=GAMMA,
-                              n_actions=2, epsilon_end=0.5, seed=7).fit(env)
+    learner = OnlineQLearning(
+        DiscreteEncoder(FEATURES), episodes=6000, gamma=GAMMA, n_actions=2, epsilon_end=0.5, seed=7
+    ).fit(env)
     q = _q_by_label(learner.table_, 5, 2)
     np.testing.assert_allclose(q[:4], q_star[:4], atol=0.1)
     assert np.array_equal(q[:4].argmax(axis=1), q_star[:4].argmax(axis=1))
@@ -70,9 +86,15 @@ def test_online_held_actions_reach_the_semi_mdp_optimum() -> None:
     p, r, terminal = random_mdp(4, 2, rng, self_loops=True, deterministic=False)
     q_star = hold_value_iteration(p, r, terminal, GAMMA, max_hold=3)
     env = TabularVecEnv(p, r, terminal, num_envs=64, seed=9, time_limit=40)
-    learner = OnlineQLearning(DiscreteEncoder(FEATURES), episodes=6000, gamma=GAMMA,
-                              n_actions=2, epsilon_end=0.5, max_hold=3,
-                              seed=10).fit(env)
+    learner = OnlineQLearning(
+        DiscreteEncoder(FEATURES),
+        episodes=6000,
+        gamma=GAMMA,
+        n_actions=2,
+        epsilon_end=0.5,
+        max_hold=3,
+        seed=10,
+    ).fit(env)
     q = _q_by_label(learner.table_, 4, 2)
     np.testing.assert_allclose(q[:3], q_star[:3], atol=0.1)
 
@@ -112,8 +134,11 @@ def test_offline_result_does_not_depend_on_episode_order() -> None:
 def test_offline_max_ignores_actions_never_seen() -> None:
     # state 0 -> action 0 -> state 1 (reward 0); in state 1 only action 1 was seen, worth -1
     log = {
-        "s": np.array([0, 1]), "a": np.array([0, 1]), "reward": np.array([0.0, -1.0]),
-        "done": np.array([False, True]), "episode": np.array([0, 0]),
+        "s": np.array([0, 1]),
+        "a": np.array([0, 1]),
+        "reward": np.array([0.0, -1.0]),
+        "done": np.array([False, True]),
+        "episode": np.array([0, 0]),
         "trunc": np.array([False, False]),
     }
     q = _q_by_label(_offline(log, 3), 2, 3)
@@ -126,9 +151,16 @@ def test_online_refit_reaches_the_semi_mdp_optimum_of_its_experience() -> None:
     p, r, terminal = random_mdp(4, 2, rng, self_loops=True)
     q_star = hold_value_iteration(p, r, terminal, GAMMA, max_hold=3)
     env = TabularVecEnv(p, r, terminal, num_envs=64, seed=15, time_limit=40)
-    learner = OnlineQLearning(DiscreteEncoder(FEATURES), episodes=6000, gamma=GAMMA,
-                              n_actions=2, epsilon_end=0.5, max_hold=3, refit=True,
-                              seed=16).fit(env)
+    learner = OnlineQLearning(
+        DiscreteEncoder(FEATURES),
+        episodes=6000,
+        gamma=GAMMA,
+        n_actions=2,
+        epsilon_end=0.5,
+        max_hold=3,
+        refit=True,
+        seed=16,
+    ).fit(env)
     q = _q_by_label(learner.table_, 4, 2)
     np.testing.assert_allclose(q[:3], q_star[:3], atol=0.05)
     assert learner.refit_.converged_

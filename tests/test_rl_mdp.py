@@ -15,7 +15,11 @@ FEATURES = ["y.grid.s"]
 
 
 def random_mdp(
-    n_states: int, n_actions: int, rng: np.random.Generator, *, self_loops: bool = False,
+    n_states: int,
+    n_actions: int,
+    rng: np.random.Generator,
+    *,
+    self_loops: bool = False,
     deterministic: bool = False,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
     """A random MDP: ``P[s, a, s']``, ``R[s, a]`` and a terminal mask (last state terminal)."""
@@ -39,7 +43,10 @@ def random_mdp(
 
 
 def value_iteration(
-    p: NDArray[np.float64], r: NDArray[np.float64], terminal: NDArray[np.bool_], gamma: float,
+    p: NDArray[np.float64],
+    r: NDArray[np.float64],
+    terminal: NDArray[np.bool_],
+    gamma: float,
     tol: float = 1e-12,
 ) -> NDArray[np.float64]:
     """Optimal Q of the one-step MDP (entering a terminal state ends the episode)."""
@@ -53,8 +60,12 @@ def value_iteration(
 
 
 def hold_value_iteration(
-    p: NDArray[np.float64], r: NDArray[np.float64], terminal: NDArray[np.bool_], gamma: float,
-    max_hold: int, tol: float = 1e-12,
+    p: NDArray[np.float64],
+    r: NDArray[np.float64],
+    terminal: NDArray[np.bool_],
+    gamma: float,
+    max_hold: int,
+    tol: float = 1e-12,
 ) -> NDArray[np.float64]:
     """Optimal Q of the held-action semi-MDP: hold ``a`` until the state changes or ``max_hold``.
 
@@ -74,7 +85,7 @@ def hold_value_iteration(
             reach = stay ** (k - 1)  # still in s at the start of tick k
             q_new += reach * gamma ** (k - 1) * r  # reward of tick k, discounted
             q_new += reach * gamma**k * (leave @ v)  # leaving at tick k
-        q_new += stay ** max_hold * gamma**max_hold * v[:, None]  # cap: decide again in s
+        q_new += stay**max_hold * gamma**max_hold * v[:, None]  # cap: decide again in s
         if np.max(np.abs(q_new - q)) < tol:
             return q_new
         q = q_new
@@ -84,8 +95,15 @@ class TabularVecEnv:
     """A batch of copies of a tabular MDP with the simulator's vectorised interface."""
 
     def __init__(
-        self, p: NDArray[np.float64], r: NDArray[np.float64], terminal: NDArray[np.bool_],
-        num_envs: int, seed: int, *, time_limit: int = 50, start: int | None = None,
+        self,
+        p: NDArray[np.float64],
+        r: NDArray[np.float64],
+        terminal: NDArray[np.bool_],
+        num_envs: int,
+        seed: int,
+        *,
+        time_limit: int = 50,
+        start: int | None = None,
     ) -> None:
         self.p, self.r, self.terminal = p, r, terminal
         self.num_envs = num_envs
@@ -122,8 +140,14 @@ class TabularVecEnv:
 
 
 def rollout_log(
-    p: NDArray[np.float64], r: NDArray[np.float64], terminal: NDArray[np.bool_], episodes: int,
-    rng: np.random.Generator, *, time_limit: int = 30, hold: int = 1,
+    p: NDArray[np.float64],
+    r: NDArray[np.float64],
+    terminal: NDArray[np.bool_],
+    episodes: int,
+    rng: np.random.Generator,
+    *,
+    time_limit: int = 30,
+    hold: int = 1,
 ) -> dict[str, NDArray[Any]]:
     """Random-policy episodes as log columns: y.grid.s, u.a, reward, done, episode, truncated.
 

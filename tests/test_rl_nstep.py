@@ -13,10 +13,15 @@ G = 0.9
 def chain():
     # one episode: s0 -(a0, 2 ticks, r 0)-> s1 -(a1, 3 ticks, r 0.5)-> s2 -(a2, 1 tick, r 1)-> end
     return MacroTransitions(
-        state=np.array([0, 1, 2]), action=np.array([0, 1, 2]),
-        reward=np.array([0.0, 0.5, 1.0]), discount=np.array([G**2, G**3, G]),
-        next_state=np.array([1, 2, 2]), terminated=np.array([False, False, True]),
-        ticks=np.array([2, 3, 1]), following=np.array([1, 2, -1]))
+        state=np.array([0, 1, 2]),
+        action=np.array([0, 1, 2]),
+        reward=np.array([0.0, 0.5, 1.0]),
+        discount=np.array([G**2, G**3, G]),
+        next_state=np.array([1, 2, 2]),
+        terminated=np.array([False, False, True]),
+        ticks=np.array([2, 3, 1]),
+        following=np.array([1, 2, -1]),
+    )
 
 
 def test_n_step_targets_by_hand():
@@ -62,10 +67,14 @@ def test_log_holds_are_linked_within_episodes():
 def test_prior_visits_shrink_a_lucky_rare_action():
     # one state: action 0 tried once (reward 1), action 1 ten times (reward 0.5); both end
     tr = MacroTransitions(
-        state=np.zeros(11, dtype=np.int64), action=np.array([0] + [1] * 10),
-        reward=np.array([1.0] + [0.5] * 10), discount=np.full(11, G),
-        next_state=np.zeros(11, dtype=np.int64), terminated=np.ones(11, dtype=bool),
-        ticks=np.ones(11, dtype=np.int64))
+        state=np.zeros(11, dtype=np.int64),
+        action=np.array([0] + [1] * 10),
+        reward=np.array([1.0] + [0.5] * 10),
+        discount=np.full(11, G),
+        next_state=np.zeros(11, dtype=np.int64),
+        terminated=np.ones(11, dtype=bool),
+        ticks=np.ones(11, dtype=np.int64),
+    )
     plain = OfflineQ(2).fit(tr, 1).q_[0]
     np.testing.assert_allclose(plain, [1.0, 0.5])
     # by hand: 1 / (1 + 3) = 0.25 against 5 / (10 + 3) = 0.385: the tried action wins

@@ -12,8 +12,9 @@ from cvatool.reproduce.paper import PAPER_TABLE4
 
 @pytest.mark.slow
 def test_reproduction_rows_carry_ours_beside_the_paper(tmp_path: Path) -> None:
-    rep = reproduce_learning(tasks=("shoot",), episodes=400, eval_episodes=100, seeds=(0, 1),
-                             work_dir=tmp_path)
+    rep = reproduce_learning(
+        tasks=("shoot",), episodes=400, eval_episodes=100, seeds=(0, 1), work_dir=tmp_path
+    )
     policies = [r["policy"] for r in rep.rows]
     assert policies[:3] == ["oracle", "scripted", "random"]
     learned = [r for r in rep.rows if r["policy"] not in ("oracle", "random", "scripted")]

@@ -44,8 +44,14 @@ def test_state_index_is_first_seen_order() -> None:
 def test_semi_mdp_reward_and_discount_of_a_hold() -> None:
     # one state for 3 rows with one action, then a new state: a single 3-tick hold
     g = 0.9
-    tr = macro_transitions([0, 0, 0, 1], [2, 2, 2, 2], [1.0, 2.0, 4.0, 0.0], [0] * 4,
-                           [False, False, False, True], gamma=g)
+    tr = macro_transitions(
+        [0, 0, 0, 1],
+        [2, 2, 2, 2],
+        [1.0, 2.0, 4.0, 0.0],
+        [0] * 4,
+        [False, False, False, True],
+        gamma=g,
+    )
     assert tr.ticks.tolist() == [3, 1]
     assert tr.reward[0] == pytest.approx(1.0 + g * 2.0 + g * g * 4.0)
     assert tr.discount[0] == pytest.approx(g**3)
@@ -53,8 +59,9 @@ def test_semi_mdp_reward_and_discount_of_a_hold() -> None:
 
 
 def test_cap_is_a_decision_point_in_the_same_state() -> None:
-    tr = macro_transitions([0] * 5 + [1], [1] * 6, [0.0] * 6, [0] * 6, [False] * 5 + [True],
-                           gamma=0.5, max_hold=2)
+    tr = macro_transitions(
+        [0] * 5 + [1], [1] * 6, [0.0] * 6, [0] * 6, [False] * 5 + [True], gamma=0.5, max_hold=2
+    )
     assert tr.ticks.tolist() == [2, 2, 1, 1]
     assert tr.state.tolist() == [0, 0, 0, 1]
     assert tr.next_state.tolist()[:3] == [0, 0, 1]
@@ -71,8 +78,9 @@ def test_terminated_does_not_bootstrap_truncated_does() -> None:
 
 
 def test_logged_truncation_without_next_state_is_dropped() -> None:
-    tr = macro_transitions([0, 1], [0, 0], [0.0, 1.0], [0, 0], [False, True], gamma=0.9,
-                           truncated=[False, True])
+    tr = macro_transitions(
+        [0, 1], [0, 0], [0.0, 1.0], [0, 0], [False, True], gamma=0.9, truncated=[False, True]
+    )
     assert len(tr) == 1 and tr.dropped_tails == 1
     tr = macro_transitions([0, 1], [0, 0], [0.0, 1.0], [0, 0], [False, True], gamma=0.9)
     assert tr.terminated.tolist() == [False, True]
@@ -95,17 +103,36 @@ def _toy_doc(l_: int = 2) -> dict[str, Any]:
     """A model document with a random estimator (the learner uses nothing else of it)."""
     rng = np.random.default_rng(0)
     m, p, n = 2, 2, 3
-    return {"contract": "1", "agent": "ball", "inputs": ["u.v", "u.phi"],
-            "outputs": ["y.ball.xc", "y.ball.yc"], "m": m, "p": p, "l": l_, "k": l_, "n": n,
-            "n_over_p": 1.5, "n_samples": 10,
-            "theta": {"A": np.eye(n).tolist(), "B": np.zeros((n, m)).tolist(),
-                      "C": np.zeros((p, n)).tolist(), "D": np.zeros((p, m)).tolist()},
-            "noise_covariance": np.eye(p).tolist(),
-            "estimator": {"matrix": rng.normal(size=(n, l_ * (m + p))).tolist(),
-                          "past_mean": rng.normal(size=l_ * (m + p)).tolist(),
-                          "layout": "u(t-1..t-l),y(t-1..t-l)"},
-            "canonical_correlations": [0.9, 0.5, 0.1], "search": [],
-            "input_mean": [0.0, 0.0], "output_mean": [0.0, 0.0], "output_variance": [1.0, 1.0]}
+    return {
+        "contract": "1",
+        "agent": "ball",
+        "inputs": ["u.v", "u.phi"],
+        "outputs": ["y.ball.xc", "y.ball.yc"],
+        "m": m,
+        "p": p,
+        "l": l_,
+        "k": l_,
+        "n": n,
+        "n_over_p": 1.5,
+        "n_samples": 10,
+        "theta": {
+            "A": np.eye(n).tolist(),
+            "B": np.zeros((n, m)).tolist(),
+            "C": np.zeros((p, n)).tolist(),
+            "D": np.zeros((p, m)).tolist(),
+        },
+        "noise_covariance": np.eye(p).tolist(),
+        "estimator": {
+            "matrix": rng.normal(size=(n, l_ * (m + p))).tolist(),
+            "past_mean": rng.normal(size=l_ * (m + p)).tolist(),
+            "layout": "u(t-1..t-l),y(t-1..t-l)",
+        },
+        "canonical_correlations": [0.9, 0.5, 0.1],
+        "search": [],
+        "input_mean": [0.0, 0.0],
+        "output_mean": [0.0, 0.0],
+        "output_variance": [1.0, 1.0],
+    }
 
 
 def _toy_estimator(l_: int = 2) -> Model:
@@ -136,7 +163,7 @@ def _windows(enc: CVAEncoder, u: np.ndarray, y: np.ndarray) -> tuple[np.ndarray,
     for j in range(h + 1):
         yh[j:, j] = y[: t - j]
     for j in range(h):
-        uh[j + 1:, j] = u[: t - j - 1]
+        uh[j + 1 :, j] = u[: t - j - 1]
     return uh, yh, np.arange(t) + 1
 
 
@@ -153,10 +180,10 @@ def test_online_stream_gives_the_same_codes_as_the_log() -> None:
     online = [stream.reset(y[:1])[0]]
     for t in range(steps):
         if ended_after[t]:  # autoreset: obs is the new episode's first, final_obs the last
-            codes, final = stream.step(u[t:t + 1], y[t + 2:t + 3], [True], y[t + 1:t + 2])
+            codes, final = stream.step(u[t : t + 1], y[t + 2 : t + 3], [True], y[t + 1 : t + 2])
             online += [final[0], codes[0]]
             break
-        codes, _ = stream.step(u[t:t + 1], y[t + 1:t + 2], [False])
+        codes, _ = stream.step(u[t : t + 1], y[t + 1 : t + 2], [False])
         online.append(codes[0])
     log_codes = enc.encode_log(u[:8], y[:8], episode[:8])
     np.testing.assert_array_equal(np.array(online), log_codes)
@@ -166,11 +193,14 @@ def test_current_and_discrete_encoders() -> None:
     st = Standardizer()
     st.mean_, st.std_ = np.array([100.0]), np.array([10.0])
     cur = CurrentEncoder(["y.ball.xc"], st)
-    assert cur.encode_log(np.zeros((3, 0)), [[79.0], [110.0], [np.nan]], [0, 0, 0]).ravel(
-    ).tolist() == [0, 3, LOST]
+    assert cur.encode_log(
+        np.zeros((3, 0)), [[79.0], [110.0], [np.nan]], [0, 0, 0]
+    ).ravel().tolist() == [0, 3, LOST]
     disc = DiscreteEncoder(["y.grid.s"])
     assert disc.encode_log(np.zeros((2, 0)), [[3.0], [np.nan]], [0, 0]).ravel().tolist() == [
-        3, LOST]
+        3,
+        LOST,
+    ]
 
 
 def test_qtable_round_trip_and_schema(tmp_path) -> None:  # type: ignore[no-untyped-def]
@@ -181,9 +211,17 @@ def test_qtable_round_trip_and_schema(tmp_path) -> None:  # type: ignore[no-unty
     table.visits[s[0], 3] = 7
     table.q[s[2], 6] = -0.5
     table.visits[s[2], 6] = 2
-    info = {"mode": "online", "task": "shoot", "gamma": 0.9, "max_hold": 50, "agents": ["ball"],
-            "models": {"ball": "0" * 64}, "seeds": {"learn": 3}, "fallback": "nearest",
-            "alpha": {"value": None, "power": 0.8, "floor": 0.01}}
+    info = {
+        "mode": "online",
+        "task": "shoot",
+        "gamma": 0.9,
+        "max_hold": 50,
+        "agents": ["ball"],
+        "models": {"ball": "0" * 64},
+        "seeds": {"learn": 3},
+        "fallback": "nearest",
+        "alpha": {"value": None, "power": 0.8, "floor": 0.01},
+    }
     path = tmp_path / "q.parquet"
     meta = write_qtable(path, table, enc, info)
     jsonschema.validate(meta, load_schema())
@@ -250,8 +288,9 @@ def test_cva_state_matches_the_model_modules_estimate_states() -> None:
     np.testing.assert_allclose(ours, theirs, equal_nan=True, atol=1e-12)
 
 
-def _windows_ep(enc: CVAEncoder, u: np.ndarray, y: np.ndarray,
-                episode: np.ndarray) -> tuple[np.ndarray, ...]:
+def _windows_ep(
+    enc: CVAEncoder, u: np.ndarray, y: np.ndarray, episode: np.ndarray
+) -> tuple[np.ndarray, ...]:
     uh, yh, _ = _windows(enc, u, y)
     starts = np.r_[True, episode[1:] != episode[:-1]]
     first = np.flatnonzero(starts)
@@ -291,19 +330,37 @@ def test_lost_memory_recodes_the_last_seen_cells_online_as_in_the_log() -> None:
     st.mean_, st.std_ = np.array([0.0, 0.0]), np.array([1.0, 1.0])
     enc = CurrentEncoder(["y.ball.xc", "y.ball.yc"], st, remember_lost=True)
     nan = np.nan
-    y = np.array([[nan, nan], [-3.0, 0.0], [nan, nan], [nan, nan], [1.5, 2.5], [nan, nan],
-                  [nan, nan], [0.0, 0.0]])
+    y = np.array(
+        [
+            [nan, nan],
+            [-3.0, 0.0],
+            [nan, nan],
+            [nan, nan],
+            [1.5, 2.5],
+            [nan, nan],
+            [nan, nan],
+            [0.0, 0.0],
+        ]
+    )
     episode = np.array([0, 0, 0, 0, 0, 0, 1, 1])
     log_codes = enc.encode_log(np.zeros((8, 0)), y, episode)
-    assert log_codes.tolist() == [[LOST, LOST], [0, 2], [-2, -4], [-2, -4], [3, 4], [-5, -6],
-                                  [LOST, LOST], [2, 2]]
+    assert log_codes.tolist() == [
+        [LOST, LOST],
+        [0, 2],
+        [-2, -4],
+        [-2, -4],
+        [3, 4],
+        [-5, -6],
+        [LOST, LOST],
+        [2, 2],
+    ]
     stream = StateStream(enc, ["y.ball.xc", "y.ball.yc"], 1)
     online = [stream.reset(y[:1])[0]]
     for t in range(1, 8):
         if t == 6:  # episode 0 ended after row 5: obs = row 6, final_obs = row 5 again
             codes, _ = stream.step(np.zeros((1, 0)), y[6:7], [True], y[5:6])
         else:
-            codes, _ = stream.step(np.zeros((1, 0)), y[t:t + 1], [False])
+            codes, _ = stream.step(np.zeros((1, 0)), y[t : t + 1], [False])
         online.append(codes[0])
     assert np.array(online).tolist()[:6] == log_codes.tolist()[:6]
     assert np.array(online).tolist()[6:] == log_codes.tolist()[6:]

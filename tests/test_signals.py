@@ -35,8 +35,9 @@ import pytest
 from cvatool import io
 from cvatool.contract import Log
 
-pytestmark = pytest.mark.skipif(not Path("/proc/self/status").exists(),
-                                reason="the events are read from Linux /proc")
+pytestmark = pytest.mark.skipif(
+    not Path("/proc/self/status").exists(), reason="the events are read from Linux /proc"
+)
 
 CVATOOL = Path(sys.executable).with_name("cvatool")
 ENTRY = [str(CVATOOL)] if CVATOOL.exists() else [sys.executable, "-m", "cvatool"]
@@ -52,10 +53,16 @@ def _default_signals() -> None:
 
 def spawn(args: list[str], *, cwd: Path | None = None) -> subprocess.Popen[str]:
     """Start ``cvatool ARGS`` in a session of its own (its process group is its own)."""
-    return subprocess.Popen([*ENTRY, *args], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                            text=True, cwd=cwd, start_new_session=True,
-                            preexec_fn=_default_signals,
-                            env={**os.environ, "TTY_COMPATIBLE": "0"})
+    return subprocess.Popen(
+        [*ENTRY, *args],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=cwd,
+        start_new_session=True,
+        preexec_fn=_default_signals,
+        env={**os.environ, "TTY_COMPATIBLE": "0"},
+    )
 
 
 def wait_for(what: str, proc: subprocess.Popen[str], event: Callable[[], bool]) -> bool:
@@ -181,8 +188,9 @@ def test_sigint_mid_write_keeps_the_previous_output(tmp_path: Path, big_log: Pat
     out = tmp_path / "out.mcap"
     out.write_bytes(b"the previous output")
     proc = spawn(["convert", str(big_log), str(out)])
-    assert wait_for("the temporary file", proc, lambda: bool(temporaries(tmp_path))), \
+    assert wait_for("the temporary file", proc, lambda: bool(temporaries(tmp_path))), (
         "the conversion ended before its temporary file was seen"
+    )
     proc.send_signal(signal.SIGINT)
     assert finish(proc) == (130, INTERRUPTED)
     assert out.read_bytes() == b"the previous output"
@@ -190,8 +198,7 @@ def test_sigint_mid_write_keeps_the_previous_output(tmp_path: Path, big_log: Pat
 
 
 def _batch(small_logs: list[Path], out: Path) -> list[str]:
-    return ["identify", *map(str, small_logs), "--procedure", "aic", "--jobs", "2",
-            "-o", str(out)]
+    return ["identify", *map(str, small_logs), "--procedure", "aic", "--jobs", "2", "-o", str(out)]
 
 
 def _check_batch_outputs(out: Path, tmp_path: Path) -> None:
@@ -201,8 +208,9 @@ def _check_batch_outputs(out: Path, tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize("to_group", [False, True], ids=["kill -INT pid", "Ctrl-C (group)"])
-def test_sigint_while_the_pool_starts(tmp_path: Path, small_logs: list[Path],
-                                      to_group: bool) -> None:
+def test_sigint_while_the_pool_starts(
+    tmp_path: Path, small_logs: list[Path], to_group: bool
+) -> None:
     out = tmp_path / "models"
     proc = spawn(_batch(small_logs, out))
     assert wait_for("the first worker", proc, lambda: bool(children(proc.pid)))
@@ -218,8 +226,9 @@ def test_sigint_while_the_pool_starts(tmp_path: Path, small_logs: list[Path],
 
 @pytest.mark.slow
 @pytest.mark.parametrize("cpu", _points(23, 6, 0.3))
-def test_sigint_at_random_points_around_the_pool_start(tmp_path: Path, small_logs: list[Path],
-                                                       cpu: float) -> None:
+def test_sigint_at_random_points_around_the_pool_start(
+    tmp_path: Path, small_logs: list[Path], cpu: float
+) -> None:
     out = tmp_path / "models"
     proc = spawn(_batch(small_logs, out))
     assert wait_for("the first worker", proc, lambda: bool(children(proc.pid)))
@@ -316,17 +325,34 @@ def learn_inputs(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
     return log, folder
 
 
-def _kill_cases(big_log: Path, small_logs: list[Path], learn_log: Path,
-                tmp: Path) -> dict[str, tuple[list[str], Path, Check]]:
+def _kill_cases(
+    big_log: Path, small_logs: list[Path], learn_log: Path, tmp: Path
+) -> dict[str, tuple[list[str], Path, Check]]:
     return {
-        "convert": (["convert", str(big_log), str(tmp / "out.mcap")], tmp / "out.mcap",
-                    _read_log),
-        "sim": (["sim", "--steps", "2000", "--seed", "1", "-o", str(tmp / "sim.mcap")],
-                tmp / "sim.mcap", _read_log),
-        "identify": (_batch(small_logs, tmp / "models"),
-                     tmp / "models" / small_logs[-1].stem / "ball.json", _read_model),
-        "learn": (["learn", "--offline", str(learn_log), "--state", "current", "-o",
-                   str(tmp / "q.parquet")], tmp / "q.parquet", _read_qtable),
+        "convert": (["convert", str(big_log), str(tmp / "out.mcap")], tmp / "out.mcap", _read_log),
+        "sim": (
+            ["sim", "--steps", "2000", "--seed", "1", "-o", str(tmp / "sim.mcap")],
+            tmp / "sim.mcap",
+            _read_log,
+        ),
+        "identify": (
+            _batch(small_logs, tmp / "models"),
+            tmp / "models" / small_logs[-1].stem / "ball.json",
+            _read_model,
+        ),
+        "learn": (
+            [
+                "learn",
+                "--offline",
+                str(learn_log),
+                "--state",
+                "current",
+                "-o",
+                str(tmp / "q.parquet"),
+            ],
+            tmp / "q.parquet",
+            _read_qtable,
+        ),
     }
 
 
@@ -334,15 +360,21 @@ KILL_CASES = ["convert", "sim", "identify", "learn"]
 
 
 def _rerun_cleans_up(args: list[str], target: Path, check: Check, tmp_path: Path) -> None:
-    rerun = subprocess.run([*ENTRY, *args], capture_output=True, text=True, check=False,
-                           env={**os.environ, "TTY_COMPATIBLE": "0"})
+    rerun = subprocess.run(
+        [*ENTRY, *args],
+        capture_output=True,
+        text=True,
+        check=False,
+        env={**os.environ, "TTY_COMPATIBLE": "0"},
+    )
     assert rerun.returncode == 0, rerun.stderr
     check(target)
     assert temporaries(tmp_path) == [], "a killed writer's temporary file survived the rerun"
 
 
 def test_kill_9_mid_write_leaves_no_output_and_the_next_run_no_temporary(
-        tmp_path: Path, big_log: Path) -> None:
+    tmp_path: Path, big_log: Path
+) -> None:
     """Stopped (SIGSTOP) while its temporary file is there, then kill -9: the write is cut."""
     args = ["convert", str(big_log), str(tmp_path / "out.mcap")]
     for _attempt in range(3):  # a retry only if the write ended between a look and SIGSTOP
@@ -359,11 +391,22 @@ def test_kill_9_mid_write_leaves_no_output_and_the_next_run_no_temporary(
     _rerun_cleans_up(args, tmp_path / "out.mcap", _read_log, tmp_path)
 
 
-@pytest.mark.parametrize("case", [
-    pytest.param("convert", marks=pytest.mark.slow), pytest.param("sim", marks=pytest.mark.slow),
-    "identify", "learn"])
-def test_kill_9_during_the_work(tmp_path: Path, big_log: Path, small_logs: list[Path],
-                                learn_inputs: tuple[Path, Path], case: str) -> None:
+@pytest.mark.parametrize(
+    "case",
+    [
+        pytest.param("convert", marks=pytest.mark.slow),
+        pytest.param("sim", marks=pytest.mark.slow),
+        "identify",
+        "learn",
+    ],
+)
+def test_kill_9_during_the_work(
+    tmp_path: Path,
+    big_log: Path,
+    small_logs: list[Path],
+    learn_inputs: tuple[Path, Path],
+    case: str,
+) -> None:
     """kill -9 once the command has used 0.6 s of CPU (start-up is over, the work under way)."""
     args, target, check = _kill_cases(big_log, small_logs, learn_inputs[0], tmp_path)[case]
     proc = spawn(args)
@@ -377,9 +420,14 @@ def test_kill_9_during_the_work(tmp_path: Path, big_log: Path, small_logs: list[
 @pytest.mark.slow
 @pytest.mark.parametrize("cpu", _points(29, 3, 2.0))
 @pytest.mark.parametrize("case", KILL_CASES)
-def test_kill_9_at_random_points(tmp_path: Path, big_log: Path, small_logs: list[Path],
-                                 learn_inputs: tuple[Path, Path], case: str,
-                                 cpu: float) -> None:
+def test_kill_9_at_random_points(
+    tmp_path: Path,
+    big_log: Path,
+    small_logs: list[Path],
+    learn_inputs: tuple[Path, Path],
+    case: str,
+    cpu: float,
+) -> None:
     args, target, check = _kill_cases(big_log, small_logs, learn_inputs[0], tmp_path)[case]
     proc = spawn(args)
     wait_for(f"{cpu} s of CPU", proc, lambda: cpu_seconds(proc.pid) >= cpu)

@@ -18,9 +18,16 @@ FX = 128 / math.tan(math.radians(33.5))
 
 
 def proj_one(px, py, pz, cam=(0.0, 0.0, 0.0)):
-    x, y, inside = project(G, np.array([[px]]), np.array([[py]]), np.array([pz]),
-                           np.array([cam[0]]), np.array([cam[1]]),
-                           np.array([math.cos(cam[2])]), np.array([math.sin(cam[2])]))
+    x, y, inside = project(
+        G,
+        np.array([[px]]),
+        np.array([[py]]),
+        np.array([pz]),
+        np.array([cam[0]]),
+        np.array([cam[1]]),
+        np.array([math.cos(cam[2])]),
+        np.array([math.sin(cam[2])]),
+    )
     return x[0, 0], y[0, 0], bool(inside[0, 0])
 
 
@@ -68,15 +75,25 @@ def test_behind_and_outside_are_not_inside():
 
 def look(cam, ball=(0.0, 0.0), other=None, with_agent=False, settings=NOISELESS):
     g = CameraGeometry.from_settings(settings)
+
     def pose(p: Any) -> tuple[Any, Any, Any, Any]:
-        return (np.array([p[0]]), np.array([p[1]]), np.array([math.cos(p[2])]),
-                np.array([math.sin(p[2])]))
+        return (
+            np.array([p[0]]),
+            np.array([p[1]]),
+            np.array([math.cos(p[2])]),
+            np.array([math.sin(p[2])]),
+        )
 
     arr = pose(cam)
     oth = None if other is None else pose(other)
-    return observe(g, np.random.default_rng(0), arr, (np.array([ball[0]]),
-                                                              np.array([ball[1]])),
-                   oth, with_agent)[0]
+    return observe(
+        g,
+        np.random.default_rng(0),
+        arr,
+        (np.array([ball[0]]), np.array([ball[1]])),
+        oth,
+        with_agent,
+    )[0]
 
 
 def named(vec, with_agent=False):

@@ -26,8 +26,21 @@ def invoke(*args):
 
 def test_sim_writes_an_mcap_log(tmp_path):
     out = tmp_path / "log.mcap"
-    r = invoke("sim", "--task", "explore", "--opponent", "random", "--episodes", "2",
-               "--steps", "50", "--seed", "0", "-o", str(out))
+    r = invoke(
+        "sim",
+        "--task",
+        "explore",
+        "--opponent",
+        "random",
+        "--episodes",
+        "2",
+        "--steps",
+        "50",
+        "--seed",
+        "0",
+        "-o",
+        str(out),
+    )
     assert r.exit_code == 0, r.stderr
     assert r.stdout.startswith(f"{out}: 100 rows, 2 episodes (mcap) in ")  # the summary
     log = io.read_log(out)
@@ -41,8 +54,19 @@ def test_sim_writes_an_mcap_log(tmp_path):
 
 def test_sim_parquet_carries_truth_and_inspect_shows_it(tmp_path):
     out = tmp_path / "log.parquet"
-    r = invoke("sim", "--opponent", "forward-left", "--episodes", "5", "--steps", "400",
-               "--seed", "1", "-o", str(out))
+    r = invoke(
+        "sim",
+        "--opponent",
+        "forward-left",
+        "--episodes",
+        "5",
+        "--steps",
+        "400",
+        "--seed",
+        "1",
+        "-o",
+        str(out),
+    )
     assert r.exit_code == 0, r.stderr
     log = io.read_log(out)
     assert log.table["truncated"].tolist() == ([False] * 399 + [True]) * 5
@@ -61,9 +85,13 @@ def test_sim_parquet_carries_truth_and_inspect_shows_it(tmp_path):
     pd.testing.assert_frame_equal(io.read_log(tmp_path / "x.mcap").table, log.table)
     # analysis ignores truth.*: identifying with or without them gives the same model
     plain = tmp_path / "plain.parquet"
-    io.write_log(Log(table=log.table.drop(
-        columns=[c for c in log.table.columns if c.startswith("truth.")]),
-        metadata=log.metadata), plain)
+    io.write_log(
+        Log(
+            table=log.table.drop(columns=[c for c in log.table.columns if c.startswith("truth.")]),
+            metadata=log.metadata,
+        ),
+        plain,
+    )
     a = invoke("identify", str(out), "--agent", "ball", "--json")
     b = invoke("identify", str(plain), "--agent", "ball", "--json")
     assert a.exit_code == b.exit_code == 0, a.stderr
@@ -71,8 +99,21 @@ def test_sim_parquet_carries_truth_and_inspect_shows_it(tmp_path):
 
 
 def test_sim_set_and_parquet_on_stdout():
-    r = invoke("sim", "--task", "shoot", "--policy", "scripted", "--steps", "20",
-               "--set", "ball.friction=0.2", "--set", "camera.noise_px=0", "-o", "-")
+    r = invoke(
+        "sim",
+        "--task",
+        "shoot",
+        "--policy",
+        "scripted",
+        "--steps",
+        "20",
+        "--set",
+        "ball.friction=0.2",
+        "--set",
+        "camera.noise_px=0",
+        "-o",
+        "-",
+    )
     assert r.exit_code == 0, r.stderr
     table = pd.read_parquet(stdio.BytesIO(r.stdout_bytes))
     assert len(table) <= 20 and "y.agent.m1x" not in table
@@ -86,17 +127,21 @@ def _flat(text):
 def test_sim_bad_set_key_is_a_usage_error(tmp_path):
     r = invoke("sim", "--set", "ball.frction=0.2", "-o", str(tmp_path / "x.mcap"))
     assert r.exit_code == 2
-    assert ("Invalid value for '--set': unknown setting 'ball.frction' "
-            "(did you mean ball.friction?)") in _flat(r.stderr)
+    assert (
+        "Invalid value for '--set': unknown setting 'ball.frction' (did you mean ball.friction?)"
+    ) in _flat(r.stderr)
     assert not (tmp_path / "x.mcap").exists()
 
 
-@pytest.mark.parametrize(("arg", "message"), [
-    ("ball.friction=fast", "setting 'ball.friction' expects float, got 'fast'"),
-    ("shoot.max_steps=2.5", "setting 'shoot.max_steps' expects int, got '2.5'"),
-    ("ball.friction", "a setting override is key=value"),
-    ("ball.radius=-1", "setting ball.radius must be > 0"),
-])
+@pytest.mark.parametrize(
+    ("arg", "message"),
+    [
+        ("ball.friction=fast", "setting 'ball.friction' expects float, got 'fast'"),
+        ("shoot.max_steps=2.5", "setting 'shoot.max_steps' expects int, got '2.5'"),
+        ("ball.friction", "a setting override is key=value"),
+        ("ball.radius=-1", "setting ball.radius must be > 0"),
+    ],
+)
 def test_sim_bad_set_values(tmp_path, arg, message):
     r = invoke("sim", "--set", arg, "-o", str(tmp_path / "x.parquet"))
     assert r.exit_code == 2

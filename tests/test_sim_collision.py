@@ -16,8 +16,9 @@ RADIUS = 0.2 / (2 * math.tan(math.radians(10)))  # turning radius at the default
 OLD = Settings().with_overrides(["robot.collision_rule=cancel-both"])
 
 
-def pair(settings: Settings, learner: tuple[float, float, float],
-         opponent: tuple[float, float, float]) -> World:
+def pair(
+    settings: Settings, learner: tuple[float, float, float], opponent: tuple[float, float, float]
+) -> World:
     w = World(1, 2, settings)
     i = np.array([0])
     for r, (x, y, th) in enumerate((learner, opponent)):
@@ -27,8 +28,9 @@ def pair(settings: Settings, learner: tuple[float, float, float],
 
 def test_the_default_rule_and_its_values():
     assert Settings().robot.collision_rule == "cancel-approach"
-    with pytest.raises(SettingsError, match="collision_rule must be one of cancel-approach, "
-                                            "cancel-both"):
+    with pytest.raises(
+        SettingsError, match="collision_rule must be one of cancel-approach, cancel-both"
+    ):
         Settings().with_overrides(["robot.collision_rule=bounce"])
 
 
@@ -70,8 +72,7 @@ def test_a_circling_opponent_pressed_on_the_learner(settings, escapes):
 
 def _moving_share(strategy: str, settings: Settings, policy: str) -> np.ndarray:
     """Per episode: share of steps in which the opponent's true position changed."""
-    log = run("explore", strategy, episodes=16, steps=500, seed=3, settings=settings,
-              policy=policy)
+    log = run("explore", strategy, episodes=16, steps=500, seed=3, settings=settings, policy=policy)
     t = log.table
     moved = []
     for _, ep in t.groupby("episode"):
@@ -93,14 +94,14 @@ def test_circlers_keep_moving_beside_a_random_learner(strategy, policy):
 @pytest.mark.parametrize("settings", [Settings(), OLD])
 def test_single_env_follows_the_batched_code_through_collisions(settings):
     single = SoccerEnv(task="explore", opponent="forward-left", settings=settings, max_steps=400)
-    vec = VecSoccerEnv(1, task="explore", opponent="forward-left", settings=settings, seed=5,
-                       max_steps=400)
+    vec = VecSoccerEnv(
+        1, task="explore", opponent="forward-left", settings=settings, seed=5, max_steps=400
+    )
     single.reset(seed=5)
     vec.reset()
     for env_world in (single.world, vec.world):  # start in contact, facing each other
         env_world.set_robot(np.array([0]), 0, np.array([0.0]), np.array([0.0]), np.array([0.0]))
-        env_world.set_robot(np.array([0]), 1, np.array([0.3]), np.array([0.0]),
-                            np.array([math.pi]))
+        env_world.set_robot(np.array([0]), 1, np.array([0.3]), np.array([0.0]), np.array([math.pi]))
     rng = np.random.default_rng(1)
     collisions = 0
     for _ in range(400):

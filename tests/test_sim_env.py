@@ -136,8 +136,11 @@ def test_shoot_start_geometry():
 
 def put(env, learner, partner, ball, ball_v=(0.0, 0.0)):
     w = env.world
-    w.rx[0], w.ry[0], w.th[0] = [learner[0], partner[0]], [learner[1], partner[1]], [
-        learner[2], partner[2]]
+    w.rx[0], w.ry[0], w.th[0] = (
+        [learner[0], partner[0]],
+        [learner[1], partner[1]],
+        [learner[2], partner[2]],
+    )
     w.rc[0], w.rs[0] = np.cos(w.th[0]), np.sin(w.th[0])
     w.bx[0], w.by[0] = ball
     w.bvx[0], w.bvy[0] = ball_v
@@ -192,10 +195,16 @@ def test_explore_never_terminates_and_rolls_rarely():
     assert 0.6 * expected < rolls < 1.5 * expected
 
 
-@pytest.mark.parametrize(("task", "opponent"), [
-    ("explore", "random"), ("explore", "chaser"), ("pass", "chaser"), ("shoot", "none"),
-    ("explore", "forward-right"),
-])
+@pytest.mark.parametrize(
+    ("task", "opponent"),
+    [
+        ("explore", "random"),
+        ("explore", "chaser"),
+        ("pass", "chaser"),
+        ("shoot", "none"),
+        ("explore", "forward-right"),
+    ],
+)
 def test_single_env_follows_the_batched_code(task, opponent):
     # SoccerEnv steps on Python floats; it must reproduce VecSoccerEnv(1) with the same seed
     single = SoccerEnv(task=task, opponent=opponent, max_steps=300)

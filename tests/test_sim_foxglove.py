@@ -21,11 +21,27 @@ from cvatool.sim.settings import Settings
 
 S = Settings()
 SNAP = Snapshot((-0.5, 0.1, 0.15), (0.4, 0.15), (0.9, -0.35, 2.6))
-FEATURES = {"y.ball.xc": 120.5, "y.ball.yc": 100.25, "y.goal.xl": 50.0, "y.goal.xr": 90.0,
-            "y.goal.yul": 30.0, "y.goal.yur": 31.0, "y.goal.ybl": 60.0, "y.goal.ybr": 61.0,
-            "y.line.xl": 10.0, "y.line.yl": 20.0, "y.line.xr": float("nan"), "y.line.yr": 22.0,
-            "y.agent.m1x": 200.0, "y.agent.m1y": 50.0, "y.agent.m2x": None, "y.agent.m2y": None,
-            "y.other.px": 3.0, "y.other.py": 4.0, "u.v": 1.0}
+FEATURES = {
+    "y.ball.xc": 120.5,
+    "y.ball.yc": 100.25,
+    "y.goal.xl": 50.0,
+    "y.goal.xr": 90.0,
+    "y.goal.yul": 30.0,
+    "y.goal.yur": 31.0,
+    "y.goal.ybl": 60.0,
+    "y.goal.ybr": 61.0,
+    "y.line.xl": 10.0,
+    "y.line.yl": 20.0,
+    "y.line.xr": float("nan"),
+    "y.line.yr": 22.0,
+    "y.agent.m1x": 200.0,
+    "y.agent.m1y": 50.0,
+    "y.agent.m2x": None,
+    "y.agent.m2y": None,
+    "y.other.px": 3.0,
+    "y.other.py": 4.0,
+    "u.v": 1.0,
+}
 T_NS = 12_345_678_901
 
 
@@ -38,13 +54,19 @@ def all_messages() -> list[tuple[str, dict[str, Any]]]:
     msgs["/top/image"] = fx.image(r.top(SNAP), T_NS, frame_id=fx.TOP_VIEW)
     assert set(msgs) == set(fx.TOPICS)
     out = [(fx.TOPICS[t], m) for t, m in msgs.items()]
-    out.append(("foxglove.CompressedImage", fx.compressed_image(
-        fx.png_indexed(r.camera_labels(SNAP), PALETTE), T_NS)))
+    out.append(
+        (
+            "foxglove.CompressedImage",
+            fx.compressed_image(fx.png_indexed(r.camera_labels(SNAP), PALETTE), T_NS),
+        )
+    )
     alone = Snapshot((0.0, 0.0, 0.0), (1.0, 0.0))
-    out += [("foxglove.SceneUpdate", fx.scene(S, 0, agent=False)),
-            ("foxglove.FrameTransforms", fx.transforms(alone, S, 0)),
-            ("foxglove.ImageAnnotations", fx.image_annotations({}, 0)),
-            ("foxglove.RawImage", fx.image(img, T_NS, compressed=False))]
+    out += [
+        ("foxglove.SceneUpdate", fx.scene(S, 0, agent=False)),
+        ("foxglove.FrameTransforms", fx.transforms(alone, S, 0)),
+        ("foxglove.ImageAnnotations", fx.image_annotations({}, 0)),
+        ("foxglove.RawImage", fx.image(img, T_NS, compressed=False)),
+    ]
     return out
 
 
@@ -89,9 +111,13 @@ def test_schema_licence_is_shipped():
 def quaternion_matrix(q: dict[str, float]) -> np.ndarray:
     """Rotation matrix of a unit quaternion (the textbook formula)."""
     x, y, z, w = q["x"], q["y"], q["z"], q["w"]
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
 
 
 def test_tf_and_calibration_reproduce_the_camera_model():
@@ -99,7 +125,11 @@ def test_tf_and_calibration_reproduce_the_camera_model():
     g = CameraGeometry.from_settings(S)
     tf = {t["child_frame_id"]: t for t in fx.transforms(SNAP, S, 0)["transforms"]}
     assert {c: t["parent_frame_id"] for c, t in tf.items()} == {
-        "learner": "world", "learner_camera": "learner", "agent": "world", "ball": "world"}
+        "learner": "world",
+        "learner_camera": "learner",
+        "agent": "world",
+        "ball": "world",
+    }
 
     def pose(t: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
         v = t["translation"]
@@ -111,10 +141,18 @@ def test_tf_and_calibration_reproduce_the_camera_model():
     k = np.array(cal["K"]).reshape(3, 3)
     assert np.allclose(np.array(cal["P"]).reshape(3, 4)[:, :3], k)
     rng = np.random.default_rng(0)
-    pts = np.column_stack([rng.uniform(0, 2, 50), rng.uniform(-1, 1, 50), rng.uniform(0, .3, 50)])
+    pts = np.column_stack([rng.uniform(0, 2, 50), rng.uniform(-1, 1, 50), rng.uniform(0, 0.3, 50)])
     x, y, th = SNAP.learner
-    u, v, inside = project(g, pts[None, :, 0], pts[None, :, 1], pts[:, 2], np.array([x]),
-                           np.array([y]), np.array([math.cos(th)]), np.array([math.sin(th)]))
+    u, v, inside = project(
+        g,
+        pts[None, :, 0],
+        pts[None, :, 1],
+        pts[:, 2],
+        np.array([x]),
+        np.array([y]),
+        np.array([math.cos(th)]),
+        np.array([math.sin(th)]),
+    )
     for p, uu, vv, ok in zip(pts, u[0], v[0], inside[0], strict=True):
         body = r1.T @ (p - t1)
         cam = r2.T @ (body - t2)
@@ -216,8 +254,7 @@ def test_layout_opens_the_sim_topics():
 
     root = Path(__file__).resolve().parents[1]
     layout = json.loads((root / "docs" / "foxglove-layout.json").read_text())
-    assert set(layout) >= {"configById", "globalVariables", "userNodes", "playbackConfig",
-                           "layout"}
+    assert set(layout) >= {"configById", "globalVariables", "userNodes", "playbackConfig", "layout"}
     leaves: list[str] = []
 
     def walk(node):
@@ -249,8 +286,7 @@ def test_layout_opens_the_sim_topics():
         else:
             assert cfg["xAxisVal"] == "timestamp"
             for path in cfg["paths"]:
-                assert path["enabled"] and path["timestampMethod"] in ("receiveTime",
-                                                                        "headerStamp")
+                assert path["enabled"] and path["timestampMethod"] in ("receiveTime", "headerStamp")
                 topic, field = path["value"].rsplit(".", 1)
                 column = f"u.{field}" if topic == "/cmd" else f"y.{topic[5:]}.{field}"
                 assert topic == "/cmd" or topic.startswith("/obs/")

@@ -37,10 +37,11 @@ def sim_table(opponent: str = "random", episodes: int = 3, steps: int = 60) -> p
 
 
 def reference(row: pd.Series, features: list[str], agent: bool) -> dict[str, dict[str, Any]]:
-    snap = Snapshot((row["truth.learner.x"], row["truth.learner.y"], row["truth.learner.theta"]),
-                    (row["truth.ball.x"], row["truth.ball.y"]),
-                    (row["truth.agent.x"], row["truth.agent.y"], row["truth.agent.theta"])
-                    if agent else None)
+    snap = Snapshot(
+        (row["truth.learner.x"], row["truth.learner.y"], row["truth.learner.theta"]),
+        (row["truth.ball.x"], row["truth.ball.y"]),
+        (row["truth.agent.x"], row["truth.agent.y"], row["truth.agent.theta"]) if agent else None,
+    )
     return fx.step_messages(snap, {c: row[c] for c in features}, int(row["timestamp"]), S)
 
 
@@ -54,8 +55,9 @@ def test_every_message_equals_the_dict_builders(opponent):
     out: dict[str, list[Any]] = {}
     for start in range(0, len(t), 70):  # blocks that cut episodes
         for topic, block in enc.encode(cols, start, min(start + 70, len(t))).items():
-            out.setdefault(topic, []).extend(zip((block.rows + start).tolist(), block.messages,
-                                                 strict=True))
+            out.setdefault(topic, []).extend(
+                zip((block.rows + start).tolist(), block.messages, strict=True)
+            )
     patterns = set()
     for i, row in t.iterrows():
         ref = reference(row, enc.features, opponent != "none")
@@ -65,8 +67,10 @@ def test_every_message_equals_the_dict_builders(opponent):
         patterns.add(tuple(np.isfinite(row[enc.features].to_numpy(float))))
     assert len(patterns) > 3  # the features' NaN patterns are exercised
     firsts = t.index[t["episode"].diff().fillna(1) != 0].tolist()
-    for topic, build in (("/scene", lambda tn: fx.scene(S, tn, agent=opponent != "none")),
-                         ("/camera/calibration", lambda tn: fx.calibration(S, tn))):
+    for topic, build in (
+        ("/scene", lambda tn: fx.scene(S, tn, agent=opponent != "none")),
+        ("/camera/calibration", lambda tn: fx.calibration(S, tn)),
+    ):
         assert [i for i, _ in out[topic]] == firsts
         for i, msg in out[topic]:
             assert msg == json.dumps(build(int(t["timestamp"][i]))).encode()
@@ -100,9 +104,11 @@ def test_rendered_images_and_skipped_rows():
     assert msg["format"] == "png" and msg["timestamp"] == fx.stamp(int(t["timestamp"][4]))
     got = mpimg.imread(io.BytesIO(base64.b64decode(msg["data"])), format="png")
     row = t.iloc[4]
-    snap = Snapshot((row["truth.learner.x"], row["truth.learner.y"], row["truth.learner.theta"]),
-                    (row["truth.ball.x"], row["truth.ball.y"]),
-                    (row["truth.agent.x"], row["truth.agent.y"], row["truth.agent.theta"]))
+    snap = Snapshot(
+        (row["truth.learner.x"], row["truth.learner.y"], row["truth.learner.theta"]),
+        (row["truth.ball.x"], row["truth.ball.y"]),
+        (row["truth.agent.x"], row["truth.agent.y"], row["truth.agent.theta"]),
+    )
     assert np.array_equal(np.rint(got[..., :3] * 255).astype(np.uint8), Renderer(S).camera(snap))
     # the top view: the ball's trail is its seen positions of this episode, oldest first
     assert blocks["/top/image"].rows.tolist() == [0, 1, 3, 4, 5]
@@ -110,8 +116,9 @@ def test_rendered_images_and_skipped_rows():
     assert msg["frame_id"] == fx.TOP_VIEW and msg["timestamp"] == fx.stamp(int(t["timestamp"][4]))
     got = mpimg.imread(io.BytesIO(base64.b64decode(msg["data"])), format="png")
     trail = [(t["truth.ball.x"][i], t["truth.ball.y"][i]) for i in (0, 1, 3, 4)]
-    assert np.array_equal(np.rint(got[..., :3] * 255).astype(np.uint8),
-                          Renderer(S).top(snap, trail))
+    assert np.array_equal(
+        np.rint(got[..., :3] * 255).astype(np.uint8), Renderer(S).top(snap, trail)
+    )
     t.loc[0, "timestamp"] = -1
     with pytest.raises(ValueError, match="negative"):
         enc.encode({c: t[c].to_numpy() for c in t.columns})
@@ -132,13 +139,17 @@ def test_top_view_trail_stays_in_its_episode_and_window():
     assert 1 < k < 40
     for row in (k + 5, 40, 41):  # a full window, an episode's first row, its second
         block = enc.encode(cols, row, row + 1)["/top/image"]
-        got = mpimg.imread(io.BytesIO(base64.b64decode(json.loads(block.messages[0])["data"])),
-                           format="png")
+        got = mpimg.imread(
+            io.BytesIO(base64.b64decode(json.loads(block.messages[0])["data"])), format="png"
+        )
         first = max(row - k + 1, 40 if row >= 40 else 0)
         trail = [(t["truth.ball.x"][i], t["truth.ball.y"][i]) for i in range(first, row + 1)]
         r = t.iloc[row]
-        snap = Snapshot((r["truth.learner.x"], r["truth.learner.y"], r["truth.learner.theta"]),
-                        (r["truth.ball.x"], r["truth.ball.y"]),
-                        (r["truth.agent.x"], r["truth.agent.y"], r["truth.agent.theta"]))
-        assert np.array_equal(np.rint(got[..., :3] * 255).astype(np.uint8),
-                              Renderer(S).top(snap, trail)), row
+        snap = Snapshot(
+            (r["truth.learner.x"], r["truth.learner.y"], r["truth.learner.theta"]),
+            (r["truth.ball.x"], r["truth.ball.y"]),
+            (r["truth.agent.x"], r["truth.agent.y"], r["truth.agent.theta"]),
+        )
+        assert np.array_equal(
+            np.rint(got[..., :3] * 255).astype(np.uint8), Renderer(S).top(snap, trail)
+        ), row

@@ -27,11 +27,25 @@ from cvatool.sim.foxglove_mcap import check_output, foxglove_channels, sim_setti
 from cvatool.sim.render import Renderer, Snapshot
 from cvatool.sim.settings import Settings
 
-SIM = ["sim", "--task", "explore", "--opponent", "random", "--episodes", "2", "--steps", "30",
-       "--seed", "3"]
-FOXGLOVE = {"/camera/calibration": "foxglove.CameraCalibration",
-            "/camera/annotations": "foxglove.ImageAnnotations",
-            "/scene": "foxglove.SceneUpdate", "/tf": "foxglove.FrameTransforms"}
+SIM = [
+    "sim",
+    "--task",
+    "explore",
+    "--opponent",
+    "random",
+    "--episodes",
+    "2",
+    "--steps",
+    "30",
+    "--seed",
+    "3",
+]
+FOXGLOVE = {
+    "/camera/calibration": "foxglove.CameraCalibration",
+    "/camera/annotations": "foxglove.ImageAnnotations",
+    "/scene": "foxglove.SceneUpdate",
+    "/tf": "foxglove.FrameTransforms",
+}
 
 
 def invoke(*args: str) -> Any:
@@ -41,8 +55,10 @@ def invoke(*args: str) -> Any:
 def messages(path: Path) -> list[tuple[str, str, int, bytes]]:
     """(topic, schema name, log time, data) of every message, read with the `mcap` package."""
     with open(path, "rb") as f:
-        return [(c.topic, s.name if s is not None else "", m.log_time, m.data)
-                for s, c, m in make_reader(f).iter_messages(log_time_order=False)]
+        return [
+            (c.topic, s.name if s is not None else "", m.log_time, m.data)
+            for s, c, m in make_reader(f).iter_messages(log_time_order=False)
+        ]
 
 
 @pytest.fixture(scope="module")
@@ -50,9 +66,11 @@ def written(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     """The same simulation written plain, with Foxglove topics, and rendered both ways."""
     folder = tmp_path_factory.mktemp("fox")
     out = {}
-    for name, extra in (("plain", []), ("foxglove", ["--foxglove"]),
-                        ("render", ["--render", "--render-mode", "camera",
-                                    "--render-mode", "top"])):
+    for name, extra in (
+        ("plain", []),
+        ("foxglove", ["--foxglove"]),
+        ("render", ["--render", "--render-mode", "camera", "--render-mode", "top"]),
+    ):
         out[name] = folder / f"{name}.mcap"
         r = invoke(*SIM, *extra, "-o", str(out[name]))
         assert r.exit_code == 0, r.stderr
@@ -85,25 +103,32 @@ def test_foxglove_topics_are_where_foxglove_looks(written):
         stamps = [t for _, t, _ in items]
         # every message is at its step's log time, and its own stamp says the same
         assert all(m["timestamp"] == fx.stamp(t) for _, t, m in items if "timestamp" in m)
-        assert stamps == (firsts if topic in ("/camera/calibration", "/scene")
-                          else times.tolist()), topic
+        assert stamps == (
+            firsts if topic in ("/camera/calibration", "/scene") else times.tolist()
+        ), topic
     # the poses: /tf puts each object where the contract's truth columns say
     row = log.iloc[17]
     tf = {x["child_frame_id"]: x["translation"] for x in got["/tf"][17][2]["transforms"]}
-    assert (tf["learner"]["x"], tf["learner"]["y"]) == (row["truth.learner.x"],
-                                                         row["truth.learner.y"])
+    assert (tf["learner"]["x"], tf["learner"]["y"]) == (
+        row["truth.learner.x"],
+        row["truth.learner.y"],
+    )
     assert (tf["agent"]["x"], tf["ball"]["y"]) == (row["truth.agent.x"], row["truth.ball.y"])
     # the pictures are the renderer's for the row's truth
-    snap = Snapshot.from_truth({str(k): float(v) for k, v in row.items()
-                               if str(k).startswith("truth.")})
+    snap = Snapshot.from_truth(
+        {str(k): float(v) for k, v in row.items() if str(k).startswith("truth.")}
+    )
     import matplotlib.image as mpimg
 
-    for topic, frame, draw in (("/camera/image", fx.CAMERA, lambda r: r.camera(snap)),
-                               ("/top/image", fx.TOP_VIEW, None)):
+    for topic, frame, draw in (
+        ("/camera/image", fx.CAMERA, lambda r: r.camera(snap)),
+        ("/top/image", fx.TOP_VIEW, None),
+    ):
         msg = got[topic][17][2]
         assert msg["format"] == "png" and msg["frame_id"] == frame
-        rgb = np.rint(mpimg.imread(stdio.BytesIO(base64.b64decode(msg["data"])),
-                                   format="png")[..., :3] * 255).astype(np.uint8)
+        rgb = np.rint(
+            mpimg.imread(stdio.BytesIO(base64.b64decode(msg["data"])), format="png")[..., :3] * 255
+        ).astype(np.uint8)
         if draw is not None:
             assert np.array_equal(rgb, draw(Renderer()))
         else:
@@ -117,8 +142,7 @@ def test_every_foxglove_message_follows_the_shipped_schema(written):
     assert n == 4 * 60 + 2 * 2
 
 
-def test_every_foxglove_message_follows_the_npm_package(written, pytestconfig,
-                                                       tmp_path_factory):
+def test_every_foxglove_message_follows_the_npm_package(written, pytestconfig, tmp_path_factory):
     schemas = foxglove_schemas(pytestconfig, tmp_path_factory)
     kinds = validate_all(written["render"], schemas)
     assert kinds == set(FOXGLOVE.values()) | {"foxglove.CompressedImage"}
@@ -143,15 +167,24 @@ def _one_line(text: str) -> str:
     return " ".join(re.sub(r"[│╭╮╰╯─]", " ", text).split())
 
 
-@pytest.mark.parametrize(("args", "flag", "message"), [
-    (["--render", "-o", "x.parquet"], "--render", "rendered images need an .mcap output"),
-    (["--foxglove", "-o", "x.pq"], "--foxglove", "Foxglove topics need an .mcap output"),
-    (["--foxglove", "-o", "-"], "--foxglove", "Foxglove topics need an .mcap output"),
-    (["--render-mode", "film", "-o", "x.mcap"], "--render-mode",
-     "'film' is not one of camera, top"),
-    (["--no-foxglove", "--render", "-o", "x.mcap"], "--foxglove",
-     "rendered images are Foxglove topics"),
-])
+@pytest.mark.parametrize(
+    ("args", "flag", "message"),
+    [
+        (["--render", "-o", "x.parquet"], "--render", "rendered images need an .mcap output"),
+        (["--foxglove", "-o", "x.pq"], "--foxglove", "Foxglove topics need an .mcap output"),
+        (["--foxglove", "-o", "-"], "--foxglove", "Foxglove topics need an .mcap output"),
+        (
+            ["--render-mode", "film", "-o", "x.mcap"],
+            "--render-mode",
+            "'film' is not one of camera, top",
+        ),
+        (
+            ["--no-foxglove", "--render", "-o", "x.mcap"],
+            "--foxglove",
+            "rendered images are Foxglove topics",
+        ),
+    ],
+)
 def test_bad_foxglove_options_are_usage_errors(args, flag, message, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     r = invoke("sim", "--steps", "5", *args)
@@ -174,8 +207,10 @@ def test_library_checks():
     with pytest.raises(LogError, match="no cvatool.sim.settings"):
         foxglove_channels(Log(table=log.table, metadata={}, source="x.parquet"))
     bare = run("explore", "none", episodes=1, steps=5, seed=0, truth=False)
-    assert [c.topic for c in foxglove_channels(bare)] == ["/camera/calibration",
-                                                           "/camera/annotations"]
+    assert [c.topic for c in foxglove_channels(bare)] == [
+        "/camera/calibration",
+        "/camera/annotations",
+    ]
     with pytest.raises(LogError, match="truth"):
         foxglove_channels(bare, render=["camera"])
     broken = Log(table=log.table, metadata={"cvatool.sim.settings": "{"}, source="y.mcap")

@@ -12,8 +12,9 @@ gymnasium = pytest.importorskip("gymnasium")
 from cvatool.sim.gym import ENV_ID, GymSoccerEnv, NanBox, register  # noqa: E402
 
 
-@pytest.mark.parametrize(("task", "opponent"), [("shoot", None), ("pass", None),
-                                                ("explore", "random")])
+@pytest.mark.parametrize(
+    ("task", "opponent"), [("shoot", None), ("pass", None), ("explore", "random")]
+)
 def test_check_env(task, opponent):
     from gymnasium.utils.env_checker import check_env
 

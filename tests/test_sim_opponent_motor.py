@@ -65,8 +65,10 @@ def test_set_parse_none_and_roundtrip():
     assert (only.speed, only.steer_deg) == (0.3, 20.0)
 
 
-@pytest.mark.parametrize("item", ["opponent.speed=fast", "opponent.speed=-0.1",
-                                  "opponent.steer_deg=90", "opponent.speed=nan"])
+@pytest.mark.parametrize(
+    "item",
+    ["opponent.speed=fast", "opponent.speed=-0.1", "opponent.steer_deg=90", "opponent.speed=nan"],
+)
 def test_bad_values_are_rejected(item):
     with pytest.raises(SettingsError, match="opponent"):
         Settings().with_overrides([item])
@@ -75,8 +77,9 @@ def test_bad_values_are_rejected(item):
 def test_overrides_equal_to_robot_values_change_nothing():
     same = Settings().with_overrides(["opponent.speed=0.3", "opponent.steer_deg=10"])
     for k in range(3):
-        np.testing.assert_array_equal(arc_table(same, same.opponent_robot())[k],
-                                      arc_table(Settings())[k])
+        np.testing.assert_array_equal(
+            arc_table(same, same.opponent_robot())[k], arc_table(Settings())[k]
+        )
     a = VecSoccerEnv(2, task="explore", opponent="random", seed=5)
     b = VecSoccerEnv(2, task="explore", opponent="random", settings=same, seed=5)
     oa, _ = a.reset()
@@ -97,8 +100,11 @@ def test_override_changes_the_opponents_radius_and_speed_only(action):
     default = drive(two_robots(Settings()), (action, action), steps)
     # the learner's path is the default one, bit for bit
     np.testing.assert_array_equal(slow[:, 0], default[:, 0])
-    for poses, speed, steer in ((slow[:, 1], 0.15, 5.0), (default[:, 1], 0.3, 10.0),
-                                (slow[:, 0], 0.3, 10.0)):
+    for poses, speed, steer in (
+        (slow[:, 1], 0.15, 5.0),
+        (default[:, 1], 0.3, 10.0),
+        (slow[:, 0], 0.3, 10.0),
+    ):
         rad = radius(steer)
         sign = 1.0 if action == LEFT else -1.0
         x0, y0, th0 = poses[0]
@@ -118,9 +124,14 @@ def test_override_straight_speed():
     np.testing.assert_allclose(poses[:, :, 0], [[-1.0, 1.0]] * steps, atol=1e-12)
 
 
-@pytest.mark.parametrize(("task", "opponent"), [
-    ("explore", "random"), ("explore", "forward-left"), ("pass", "chaser"),
-])
+@pytest.mark.parametrize(
+    ("task", "opponent"),
+    [
+        ("explore", "random"),
+        ("explore", "forward-left"),
+        ("pass", "chaser"),
+    ],
+)
 def test_single_env_follows_the_batched_code_under_the_override(task, opponent):
     s = SLOW.with_overrides(["robot.speed=0.2", "robot.steer_deg=7"])
     single = SoccerEnv(task=task, opponent=opponent, settings=s, max_steps=300)
@@ -139,5 +150,6 @@ def test_single_env_follows_the_batched_code_under_the_override(task, opponent):
             break
         # the opponent's pose too (vec has not reset: the episode goes on)
         for name in ("rx", "ry", "th"):
-            np.testing.assert_allclose(getattr(single.world, name), getattr(vec.world, name),
-                                       rtol=0, atol=1e-9)
+            np.testing.assert_allclose(
+                getattr(single.world, name), getattr(vec.world, name), rtol=0, atol=1e-9
+            )

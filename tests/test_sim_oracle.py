@@ -17,8 +17,13 @@ def test_ball_path_prediction_is_the_simulators():
     env.reset()
     w = env.world
     w.set_robot(np.arange(3), 0, np.full(3, -1.7), np.full(3, -1.1), np.zeros(3))
-    w.set_ball(np.arange(3), np.array([-1.0, 1.0, 0.0]), np.array([0.0, 0.0, 0.9]),
-               np.array([0.5, 0.9, 0.0]), np.array([0.0, 0.1, 0.6]))
+    w.set_ball(
+        np.arange(3),
+        np.array([-1.0, 1.0, 0.0]),
+        np.array([0.0, 0.0, 0.9]),
+        np.array([0.5, 0.9, 0.0]),
+        np.array([0.0, 0.1, 0.6]),
+    )
     start = (w.bx.copy(), w.by.copy(), w.bvx.copy(), w.bvy.copy())
     xs, ys, goal_tick = predict_ball(env.settings, *start, 40)
     for t in range(40):

@@ -39,12 +39,31 @@ def features(snap: Snapshot) -> dict[str, float]:
     other = None
     if snap.agent is not None:
         ax, ay, ath = snap.agent
-        other = (np.array([ax]), np.array([ay]), np.array([math.cos(ath)]),
-                 np.array([math.sin(ath)]))
+        other = (
+            np.array([ax]),
+            np.array([ay]),
+            np.array([math.cos(ath)]),
+            np.array([math.sin(ath)]),
+        )
     f = observe(G, np.random.default_rng(0), cam, ball, other, snap.agent is not None)[0]
-    names = ["ball.xc", "ball.yc", "goal.xl", "goal.xr", "goal.yul", "goal.yur", "goal.ybl",
-             "goal.ybr", "line.xl", "line.yl", "line.xr", "line.yr", "agent.m1x", "agent.m1y",
-             "agent.m2x", "agent.m2y"]
+    names = [
+        "ball.xc",
+        "ball.yc",
+        "goal.xl",
+        "goal.xr",
+        "goal.yul",
+        "goal.yur",
+        "goal.ybl",
+        "goal.ybr",
+        "line.xl",
+        "line.yl",
+        "line.xr",
+        "line.yr",
+        "agent.m1x",
+        "agent.m1y",
+        "agent.m2x",
+        "agent.m2y",
+    ]
     return dict(zip(names, f.tolist(), strict=False))
 
 
@@ -110,8 +129,12 @@ def test_ball_is_drawn_where_its_feature_is():
             continue
         # the pixel containing the feature shows the ball
         assert label_at(lab, f["ball.xc"], f["ball.yc"]) == BALL
-        if rows.min() == 0 or cols.min() == 0 or rows.max() == R.height - 1 \
-                or cols.max() == R.width - 1:
+        if (
+            rows.min() == 0
+            or cols.min() == 0
+            or rows.max() == R.height - 1
+            or cols.max() == R.width - 1
+        ):
             continue  # cut by the border: the centroid moves
         u, v = cols.mean() + 0.5, rows.mean() + 0.5
         eu, ev = ellipse_centre(snap)
@@ -136,8 +159,9 @@ def test_ball_silhouette_is_the_sphere():
     rel = np.array([0.8, 0.3, r - G.cam_z])
     c, s = math.cos(0.2), math.sin(0.2)
     ahead, left = rel[0] * c + rel[1] * s, rel[1] * c - rel[0] * s
-    centre = np.array([-left, ahead * G.sin_tilt - rel[2] * G.cos_tilt,
-                       ahead * G.cos_tilt + rel[2] * G.sin_tilt])
+    centre = np.array(
+        [-left, ahead * G.sin_tilt - rel[2] * G.cos_tilt, ahead * G.cos_tilt + rel[2] * G.sin_tilt]
+    )
     angle = np.arccos(np.clip(d @ (centre / np.linalg.norm(centre)), -1, 1))
     rho = math.asin(r / np.linalg.norm(centre))
     pixel = 1.5 / G.fx  # an angle larger than one pixel's
@@ -156,19 +180,28 @@ def test_goal_and_line_are_drawn_between_their_features():
     rows, cols = np.nonzero(lab == GOAL)
     # the goal's image is the quadrilateral of its four corners, whose projections make the
     # features (xl is the mean x of the two left corners, yul the upper left corner's y, ...)
-    x, y, _ = project(G, G.static_x[None, :4], G.static_y[None, :4], G.point_z[1:5],
-                      np.array([0.2]), np.array([0.1]), np.array([math.cos(-0.05)]),
-                      np.array([math.sin(-0.05)]))
+    x, y, _ = project(
+        G,
+        G.static_x[None, :4],
+        G.static_y[None, :4],
+        G.point_z[1:5],
+        np.array([0.2]),
+        np.array([0.1]),
+        np.array([math.cos(-0.05)]),
+        np.array([math.sin(-0.05)]),
+    )
     x, y = x[0], y[0]  # corners ul, bl, ur, br
-    assert np.allclose([(x[0] + x[1]) / 2, (x[2] + x[3]) / 2, y[0], y[2], y[1], y[3]],
-                       [f[f"goal.{k}"] for k in ("xl", "xr", "yul", "yur", "ybl", "ybr")])
+    assert np.allclose(
+        [(x[0] + x[1]) / 2, (x[2] + x[3]) / 2, y[0], y[2], y[1], y[3]],
+        [f[f"goal.{k}"] for k in ("xl", "xr", "yul", "yur", "ybl", "ybr")],
+    )
     assert abs(cols.min() + 0.5 - x.min()) < 1 and abs(cols.max() + 0.5 - x.max()) < 1
     assert abs(rows.min() + 0.5 - y.min()) < 1 and abs(rows.max() + 0.5 - y.max()) < 1
     assert label_at(lab, x.mean(), y.mean()) == GOAL
     for t in (0.1, 0.5, 0.9):  # the line is painted along the segment between its ends
         x = f["line.xl"] + t * (f["line.xr"] - f["line.xl"])
         y = f["line.yl"] + t * (f["line.yr"] - f["line.yl"])
-        assert LINE in lab[int(y) - 1:int(y) + 2, int(x)].tolist()
+        assert LINE in lab[int(y) - 1 : int(y) + 2, int(x)].tolist()
     assert (lab[-1] == FIELD).all()  # the floor just ahead
 
 
@@ -213,10 +246,27 @@ def test_colours_present_where_objects_are_in_view():
                 assert has("marker")
                 assert label_at(lab, f[f"agent.{m}x"], f[f"agent.{m}y"]) == MARKER
         # the image is exactly the palette of the labels
-        assert np.array_equal(img, np.array([COLOURS[n] for n in
-                                             ("background", "wall", "field", "goal", "line",
-                                              "ball", "agent", "agent_top", "agent_front",
-                                              "marker")], np.uint8)[lab])
+        assert np.array_equal(
+            img,
+            np.array(
+                [
+                    COLOURS[n]
+                    for n in (
+                        "background",
+                        "wall",
+                        "field",
+                        "goal",
+                        "line",
+                        "ball",
+                        "agent",
+                        "agent_top",
+                        "agent_front",
+                        "marker",
+                    )
+                ],
+                np.uint8,
+            )[lab],
+        )
 
 
 def test_occlusion_follows_the_camera_model():
@@ -227,9 +277,16 @@ def test_occlusion_follows_the_camera_model():
     compared = hidden = 0
     for snap in random_snaps(1500, seed=5, agent=True):
         x, y, th = snap.learner
-        u, v, inside = project(G, np.array([[snap.ball[0]]]), np.array([[snap.ball[1]]]),
-                               np.array([S.ball.radius]), np.array([x]), np.array([y]),
-                               np.array([math.cos(th)]), np.array([math.sin(th)]))
+        u, v, inside = project(
+            G,
+            np.array([[snap.ball[0]]]),
+            np.array([[snap.ball[1]]]),
+            np.array([S.ball.radius]),
+            np.array([x]),
+            np.array([y]),
+            np.array([math.cos(th)]),
+            np.array([math.sin(th)]),
+        )
         u, v = float(u[0, 0]), float(v[0, 0])
         if not inside[0, 0] or min(u, G.width - u, v, G.height - v) < 1:
             continue
@@ -260,8 +317,11 @@ def test_top_view_places_every_object():
     trail = [(0.5 - 0.05 * k, 0.2 - 0.02 * k) for k in range(10, 0, -1)]
     img = R.top(snap, trail)
     scale, margin = 100.0, 0.2
-    assert img.shape == (round((S.field.width + 2 * margin) * scale),
-                         round((S.field.length + 2 * margin) * scale), 3)
+    assert img.shape == (
+        round((S.field.width + 2 * margin) * scale),
+        round((S.field.length + 2 * margin) * scale),
+        3,
+    )
 
     def at(x: float, y: float) -> tuple[int, int, int]:
         col = int((x + S.field.length / 2 + margin) * scale)
@@ -271,8 +331,10 @@ def test_top_view_places_every_object():
     assert at(0.5, 0.2) == COLOURS["ball"]
     assert at(-1.0 - 0.1 * math.cos(0.3), -0.5 - 0.1 * math.sin(0.3)) == COLOURS["learner"]
     # the opponent's body beside its rear marker (0.1 m behind its centre), and the marker
-    side = (1.0 - 0.1 * math.cos(2.0) - 0.07 * math.sin(2.0),
-            0.6 - 0.1 * math.sin(2.0) + 0.07 * math.cos(2.0))
+    side = (
+        1.0 - 0.1 * math.cos(2.0) - 0.07 * math.sin(2.0),
+        0.6 - 0.1 * math.sin(2.0) + 0.07 * math.cos(2.0),
+    )
     assert at(*side) == COLOURS["agent"]
     assert at(1.0 - 0.1 * math.cos(2.0), 0.6 - 0.1 * math.sin(2.0)) == COLOURS["marker"]
     assert at(S.field.length / 2 + 0.02, 0.0) == COLOURS["goal"]
@@ -284,9 +346,16 @@ def test_top_view_places_every_object():
     # the field of view: a floor point in the image is lightened, one behind is not
     seen = (-1.0 + 1.2 * math.cos(0.3), -0.5 + 1.2 * math.sin(0.3))
     behind = (-1.0 - 0.6 * math.cos(0.3), -0.5 - 0.6 * math.sin(0.3))
-    x, y, inside = project(G, np.array([[seen[0], behind[0]]]), np.array([[seen[1], behind[1]]]),
-                           np.zeros(2), np.array([-1.0]), np.array([-0.5]),
-                           np.array([math.cos(0.3)]), np.array([math.sin(0.3)]))
+    x, y, inside = project(
+        G,
+        np.array([[seen[0], behind[0]]]),
+        np.array([[seen[1], behind[1]]]),
+        np.zeros(2),
+        np.array([-1.0]),
+        np.array([-0.5]),
+        np.array([math.cos(0.3)]),
+        np.array([math.sin(0.3)]),
+    )
     assert inside[0].tolist() == [True, False]
     assert all(a > b for a, b in zip(at(*seen), COLOURS["field"], strict=True))
     assert at(*behind) == COLOURS["field"]
@@ -298,8 +367,16 @@ def test_fov_floor_matches_the_projection():
     poly = R.fov_floor((0.3, -0.2, 1.0))
     # every vertex projects onto the image border (or is the far cut)
     for x, y in poly:
-        u, v, _ = project(G, np.array([[x]]), np.array([[y]]), np.zeros(1), np.array([0.3]),
-                          np.array([-0.2]), np.array([math.cos(1.0)]), np.array([math.sin(1.0)]))
+        u, v, _ = project(
+            G,
+            np.array([[x]]),
+            np.array([[y]]),
+            np.zeros(1),
+            np.array([0.3]),
+            np.array([-0.2]),
+            np.array([math.cos(1.0)]),
+            np.array([math.sin(1.0)]),
+        )
         u, v = float(u[0, 0]), float(v[0, 0])
         on_border = min(abs(u), abs(u - G.width), abs(v), abs(v - G.height)) < 1e-6
         far = math.hypot(x - 0.3, y + 0.2) > 20
@@ -345,10 +422,17 @@ def test_snapshots_from_a_world_and_from_truth_columns():
     snap = Snapshot.from_world(w, 2)
     assert snap.learner == (w.rx[2, 0], w.ry[2, 0], w.th[2, 0])
     assert snap.agent == (w.rx[2, 1], w.ry[2, 1], w.th[2, 1]) and snap.ball == (w.bx[2], w.by[2])
-    row = {"truth.learner.x": 1.0, "truth.learner.y": 2.0, "truth.learner.theta": 0.5,
-           "truth.ball.x": 0.1, "truth.ball.y": 0.2, "truth.ball.vx": 0.0,
-           "truth.agent.x": float("nan"), "truth.agent.y": float("nan"),
-           "truth.agent.theta": float("nan")}
+    row = {
+        "truth.learner.x": 1.0,
+        "truth.learner.y": 2.0,
+        "truth.learner.theta": 0.5,
+        "truth.ball.x": 0.1,
+        "truth.ball.y": 0.2,
+        "truth.ball.vx": 0.0,
+        "truth.agent.x": float("nan"),
+        "truth.agent.y": float("nan"),
+        "truth.agent.theta": float("nan"),
+    }
     assert Snapshot.from_truth(row) == Snapshot((1.0, 2.0, 0.5), (0.1, 0.2), None)
     row.update({"truth.agent.x": -1.0, "truth.agent.y": 0.0, "truth.agent.theta": 3.0})
     assert Snapshot.from_truth(row).agent == (-1.0, 0.0, 3.0)

@@ -25,9 +25,21 @@ def test_explore_log_columns_and_metadata():
     log = run("explore", "stationary", episodes=2, steps=30, seed=4)
     t = log.table
     assert list(t.columns[:4]) == ["timestamp", "episode", "u.v", "u.phi"]
-    truth = [f"truth.{k}" for k in ("learner.x", "learner.y", "learner.theta", "agent.x",
-                                     "agent.y", "agent.theta", "ball.x", "ball.y", "ball.vx",
-                                     "ball.vy")]
+    truth = [
+        f"truth.{k}"
+        for k in (
+            "learner.x",
+            "learner.y",
+            "learner.theta",
+            "agent.x",
+            "agent.y",
+            "agent.theta",
+            "ball.x",
+            "ball.y",
+            "ball.vx",
+            "ball.vy",
+        )
+    ]
     assert list(t.columns[-13:]) == ["reward", "done", "truncated", *truth]
     assert (t[truth].dtypes == np.float64).all() and t["truncated"].dtype == bool
     assert log.agents == ["ball", "goal", "line", "agent"]
@@ -138,7 +150,8 @@ def test_sample_data_regenerates_identically(strategy):
     fresh = sample_log(strategy)
     pd.testing.assert_frame_equal(stored.table, fresh.table)
     assert {k: v for k, v in stored.metadata.items() if k.startswith("cvatool.sim")} == {
-        k: v for k, v in fresh.metadata.items() if k.startswith("cvatool.sim")}
+        k: v for k, v in fresh.metadata.items() if k.startswith("cvatool.sim")
+    }
     # objects are in full view a few % of the time (docs/notes.md, note 10: 5-20 % at the task
     # gait; at the slow identification gait the learner's heading wanders less, the goal is seen
     # 2 % of the time in the seed-0 logs)
@@ -171,9 +184,13 @@ def test_scripted_policy_drives_at_the_ball():
 
 
 def write_qtable(path, meta=True):
-    table = pa.table({"s.ball.xc": pa.array([0, 1, 1, -1], pa.int32()),
-                      "action": pa.array([0, 1, 2, 4], pa.int32()),
-                      "q": [0.1, 0.2, 0.9, 0.5]})
+    table = pa.table(
+        {
+            "s.ball.xc": pa.array([0, 1, 1, -1], pa.int32()),
+            "action": pa.array([0, 1, 2, 4], pa.int32()),
+            "q": [0.1, 0.2, 0.9, 0.5],
+        }
+    )
     if meta:
         spec = {"features": ["y.ball.xc"], "edges": [[128.0]]}
         table = table.replace_schema_metadata({"cvatool.policy": json.dumps(spec)})
@@ -191,8 +208,14 @@ def test_load_policy_is_greedy(tmp_path):
 
 def test_policy_opponent_and_learner(tmp_path):
     write_qtable(tmp_path / "q.parquet")
-    log = run("pass", f"policy:{tmp_path / 'q.parquet'}", episodes=2, steps=20, seed=0,
-              policy=str(tmp_path / "q.parquet"))
+    log = run(
+        "pass",
+        f"policy:{tmp_path / 'q.parquet'}",
+        episodes=2,
+        steps=20,
+        seed=0,
+        policy=str(tmp_path / "q.parquet"),
+    )
     assert len(log.table) <= 40
 
 
@@ -231,10 +254,16 @@ def test_stateful_policy_protocol():
     assert t["u.v"].tolist() == ([1.0] + [0.0] * 9) * 2
 
 
-@pytest.mark.parametrize(("task", "opponent", "policy"), [
-    ("explore", "random", None), ("explore", "chaser", "random"), ("shoot", "none", "scripted"),
-    ("pass", "chaser", None), ("explore", "none", "explore"),
-])
+@pytest.mark.parametrize(
+    ("task", "opponent", "policy"),
+    [
+        ("explore", "random", None),
+        ("explore", "chaser", "random"),
+        ("shoot", "none", "scripted"),
+        ("pass", "chaser", None),
+        ("explore", "none", "explore"),
+    ],
+)
 def test_one_episode_on_the_scalar_world_is_the_batched_log(monkeypatch, task, opponent, policy):
     # a batch of one runs on SoccerEnv's scalar world: the same log as VecSoccerEnv(1)
     module = sys.modules["cvatool.sim.run"]
@@ -246,6 +275,7 @@ def test_one_episode_on_the_scalar_world_is_the_batched_log(monkeypatch, task, o
     assert final_fast[0] == final_slow[0]
     np.testing.assert_allclose(final_fast[1], final_slow[1], rtol=0, atol=1e-9)
     key = FINAL_OBS_KEY
-    assert {k: v for k, v in fast.metadata.items() if k != key} == \
-        {k: v for k, v in slow.metadata.items() if k != key}
+    assert {k: v for k, v in fast.metadata.items() if k != key} == {
+        k: v for k, v in slow.metadata.items() if k != key
+    }
     pd.testing.assert_frame_equal(fast.table, slow.table, rtol=0, atol=1e-9)

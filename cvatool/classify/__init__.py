@@ -54,9 +54,25 @@ __all__ = [
     "predictability_db",
 ]
 
-_MODULES = {name: ".prototypes" for name in (
-    "CLASSES", "DEFAULT_PROTOTYPES", "MOVER_THRESHOLD_DB", "TIE_TOLERANCE", "Prototype",
-    "PrototypeError", "load_prototypes")} | {name: ".space" for name in (
-    "classify_model", "classify_models", "classify_point", "classify_points",
-    "predictability_db")}
+_MODULES = {
+    name: ".prototypes"
+    for name in (
+        "CLASSES",
+        "DEFAULT_PROTOTYPES",
+        "MOVER_THRESHOLD_DB",
+        "TIE_TOLERANCE",
+        "Prototype",
+        "PrototypeError",
+        "load_prototypes",
+    )
+} | {
+    name: ".space"
+    for name in (
+        "classify_model",
+        "classify_models",
+        "classify_point",
+        "classify_points",
+        "predictability_db",
+    )
+}
 __getattr__, __dir__ = lazy_exports(__name__, _MODULES)

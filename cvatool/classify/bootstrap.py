@@ -84,26 +84,32 @@ class BootstrapSummary:
 
     def fields(self) -> dict[str, Any]:
         """Flat ``bootstrap.*`` fields for a classification row (tables, JSON lines)."""
-        out: dict[str, Any] = {"bootstrap.replicates": self.replicates,
-                               "bootstrap.failed": self.failed}
+        out: dict[str, Any] = {
+            "bootstrap.replicates": self.replicates,
+            "bootstrap.failed": self.failed,
+        }
         for c in CLASSES:
             out[f"bootstrap.share.{c}"] = self.shares[c]
         for k, v in self.mover_shares.items():
             out[f"bootstrap.share.{k}"] = v
-        out.update({
-            "bootstrap.l_mean": self.l_mean, "bootstrap.l_sd": self.l_sd,
-            "bootstrap.n_mean": self.n_mean, "bootstrap.n_sd": self.n_sd,
-            "bootstrap.n_over_p_mean": self.n_over_p_mean,
-            "bootstrap.n_over_p_sd": self.n_over_p_sd,
-            "bootstrap.l_min": None if self.l_range is None else self.l_range[0],
-            "bootstrap.l_max": None if self.l_range is None else self.l_range[1],
-            "bootstrap.n_min": None if self.n_range is None else self.n_range[0],
-            "bootstrap.n_max": None if self.n_range is None else self.n_range[1],
-            "bootstrap.mode": None if self.mode is None else f"{self.mode[0]},{self.mode[1]}",
-            "bootstrap.mode_share": self.mode_share,
-            "bootstrap.predictability_mean": self.predictability_mean,
-            "bootstrap.predictability_sd": self.predictability_sd,
-        })
+        out.update(
+            {
+                "bootstrap.l_mean": self.l_mean,
+                "bootstrap.l_sd": self.l_sd,
+                "bootstrap.n_mean": self.n_mean,
+                "bootstrap.n_sd": self.n_sd,
+                "bootstrap.n_over_p_mean": self.n_over_p_mean,
+                "bootstrap.n_over_p_sd": self.n_over_p_sd,
+                "bootstrap.l_min": None if self.l_range is None else self.l_range[0],
+                "bootstrap.l_max": None if self.l_range is None else self.l_range[1],
+                "bootstrap.n_min": None if self.n_range is None else self.n_range[0],
+                "bootstrap.n_max": None if self.n_range is None else self.n_range[1],
+                "bootstrap.mode": None if self.mode is None else f"{self.mode[0]},{self.mode[1]}",
+                "bootstrap.mode_share": self.mode_share,
+                "bootstrap.predictability_mean": self.predictability_mean,
+                "bootstrap.predictability_sd": self.predictability_sd,
+            }
+        )
         return out
 
 
@@ -121,8 +127,27 @@ def summarize_bootstrap(
     movers = {"predictable": 0.0, "unpredictable": 0.0}
     nan = math.nan
     if not ok:
-        return BootstrapSummary(boot.agent, b, b, shares, movers, nan, nan, nan, nan, nan, nan,
-                                None, None, None, 0.0, nan, nan, (), np.zeros((2, 2)))
+        return BootstrapSummary(
+            boot.agent,
+            b,
+            b,
+            shares,
+            movers,
+            nan,
+            nan,
+            nan,
+            nan,
+            nan,
+            nan,
+            None,
+            None,
+            None,
+            0.0,
+            nan,
+            nan,
+            (),
+            np.zeros((2, 2)),
+        )
     ls = np.array([f.l for f in ok], dtype=np.float64)
     ns = np.array([f.n for f in ok], dtype=np.float64)
     nps = np.array([f.n / f.q for f in ok])
@@ -135,9 +160,11 @@ def summarize_bootstrap(
             pred[i] = float(np.mean(per))
     cls_count = Counter(classes)
     shares = {c: cls_count[c] / b for c in CLASSES}
-    mover_count = Counter("predictable" if p >= mover_threshold_db else "unpredictable"
-                          for c, p in zip(classes, pred, strict=True)
-                          if c == "active" and math.isfinite(p))
+    mover_count = Counter(
+        "predictable" if p >= mover_threshold_db else "unpredictable"
+        for c, p in zip(classes, pred, strict=True)
+        if c == "active" and math.isfinite(p)
+    )
     movers = {k: mover_count[k] / b for k in movers}
     counts = Counter(zip((f.l for f in ok), (f.n for f in ok), strict=True))
     mode, top = min(counts.items(), key=lambda kv: (-kv[1], kv[0]))
@@ -146,9 +173,23 @@ def summarize_bootstrap(
     cov = np.cov(np.vstack([nps, ls])) if len(ok) > 1 else np.zeros((2, 2))
     known = pred[np.isfinite(pred)]
     return BootstrapSummary(
-        boot.agent, b, b - len(ok), shares, movers,
-        float(ls.mean()), _sd(ls), float(ns.mean()), _sd(ns), float(nps.mean()), _sd(nps),
-        (int(ls.min()), int(ls.max())), (int(ns.min()), int(ns.max())),
-        (int(mode[0]), int(mode[1])), top / b,
-        float(known.mean()) if known.size else nan, _sd(known),
-        points, np.asarray(cov, dtype=np.float64).reshape(2, 2))
+        boot.agent,
+        b,
+        b - len(ok),
+        shares,
+        movers,
+        float(ls.mean()),
+        _sd(ls),
+        float(ns.mean()),
+        _sd(ns),
+        float(nps.mean()),
+        _sd(nps),
+        (int(ls.min()), int(ls.max())),
+        (int(ns.min()), int(ns.max())),
+        (int(mode[0]), int(mode[1])),
+        top / b,
+        float(known.mean()) if known.size else nan,
+        _sd(known),
+        points,
+        np.asarray(cov, dtype=np.float64).reshape(2, 2),
+    )

@@ -22,8 +22,14 @@ from ..errors import OptionError
 from .prototypes import CLASSES, DEFAULT_PROTOTYPES, Prototype
 from .space import classify_points
 
-__all__ = ["CLASS_COLOURS", "PLOT_FORMATS", "PlotData", "PlottedCloud", "PlottedPoint",
-           "plot_classification"]
+__all__ = [
+    "CLASS_COLOURS",
+    "PLOT_FORMATS",
+    "PlotData",
+    "PlottedCloud",
+    "PlottedPoint",
+    "plot_classification",
+]
 
 PLOT_FORMATS: tuple[str, ...] = (".png", ".svg", ".pdf")
 """File extensions a plot can be written as."""
@@ -72,13 +78,22 @@ class PlottedCloud:
 
 ELLIPSE_RADIUS = 1.0
 """Mahalanobis radius of the clouds' ellipses (one standard deviation)."""
-CLOUD_COLOURS = ("#1b9e77", "#d95f02", "#7570b3", "#e7298a", "#66a61e", "#e6ab02", "#a6761d",
-                 "#666666")
+CLOUD_COLOURS = (
+    "#1b9e77",
+    "#d95f02",
+    "#7570b3",
+    "#e7298a",
+    "#66a61e",
+    "#e6ab02",
+    "#a6761d",
+    "#666666",
+)
 """Colours of the agents' clouds (they are told apart from each other, not by class)."""
 
 
-def _ellipse(mean: tuple[float, float],
-             cov: np.ndarray[Any, Any]) -> tuple[float, float, float, float, float] | None:
+def _ellipse(
+    mean: tuple[float, float], cov: np.ndarray[Any, Any]
+) -> tuple[float, float, float, float, float] | None:
     c = np.asarray(cov, dtype=np.float64)
     if c.shape != (2, 2) or not np.all(np.isfinite(c)):
         return None
@@ -191,9 +206,12 @@ def plot_classification(
     """
     out = Path(path)
     if out.suffix.lower() not in PLOT_FORMATS:
-        raise OptionError("plot_path", str(out), PLOT_FORMATS,
-                          f"{out}: plot format must be one of {', '.join(PLOT_FORMATS)} "
-                          "(by extension)")
+        raise OptionError(
+            "plot_path",
+            str(out),
+            PLOT_FORMATS,
+            f"{out}: plot format must be one of {', '.join(PLOT_FORMATS)} (by extension)",
+        )
     import matplotlib
 
     matplotlib.use("Agg", force=True)
@@ -246,13 +264,23 @@ def plot_classification(
     for i, p in enumerate(protos):
         ax.scatter([p.n_over_p], [p.l], marker="x", s=70, color=CLASS_COLOURS[p.agent_class])
         ax.annotate(  # alternate rows so that close prototypes' labels do not overlap
-            p.label, (p.n_over_p, p.l), textcoords="offset points", xytext=(6, -12 - 10 * (i % 2)),
-            fontsize=8, color="0.35", gid="prototype-label",
+            p.label,
+            (p.n_over_p, p.l),
+            textcoords="offset points",
+            xytext=(6, -12 - 10 * (i % 2)),
+            fontsize=8,
+            color="0.35",
+            gid="prototype-label",
         )
     for a in agents:
         ax.scatter(
-            [a.n_over_p], [a.l], marker="o", s=45, color=CLASS_COLOURS.get(a.agent_class, "k"),
-            edgecolors="k", zorder=3,
+            [a.n_over_p],
+            [a.l],
+            marker="o",
+            s=45,
+            color=CLASS_COLOURS.get(a.agent_class, "k"),
+            edgecolors="k",
+            zorder=3,
         )
     _draw_clouds(ax, drawn)
     texts = _merged_labels(agents)
@@ -261,8 +289,13 @@ def plot_classification(
         rank = sorted(px for px, py in texts if py == y).index(x)
         above = rank % 2 == 0
         ax.annotate(
-            text, (x, y), textcoords="offset points", xytext=(4, 6 if above else -8),
-            fontsize=8, gid="agent-label", verticalalignment="bottom" if above else "top",
+            text,
+            (x, y),
+            textcoords="offset points",
+            xytext=(4, 6 if above else -8),
+            fontsize=8,
+            gid="agent-label",
+            verticalalignment="bottom" if above else "top",
         )
     ax.set_xlim(*xlim)
     ax.set_ylim(*ylim)
@@ -273,13 +306,27 @@ def plot_classification(
     if drawn:
         from matplotlib.lines import Line2D
 
-        handles += [Line2D([], [], marker="o", linestyle="--", color=CLOUD_COLOURS[
-            i % len(CLOUD_COLOURS)], alpha=0.7, label=f"{c.label} (bootstrap)")
-            for i, c in enumerate(drawn)]
+        handles += [
+            Line2D(
+                [],
+                [],
+                marker="o",
+                linestyle="--",
+                color=CLOUD_COLOURS[i % len(CLOUD_COLOURS)],
+                alpha=0.7,
+                label=f"{c.label} (bootstrap)",
+            )
+            for i, c in enumerate(drawn)
+        ]
     if drawn:  # beside the plane: the clouds may fill any corner
-        ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8,
-                  title="class (shaded);\nbootstrap: bubble\narea = share, 1-sd\nellipse",
-                  title_fontsize=8)
+        ax.legend(
+            handles=handles,
+            loc="upper left",
+            bbox_to_anchor=(1.01, 1.0),
+            fontsize=8,
+            title="class (shaded);\nbootstrap: bubble\narea = share, 1-sd\nellipse",
+            title_fontsize=8,
+        )
     else:
         ax.legend(handles=handles, loc="upper left", fontsize=8, title="class (shaded)")
     fig.tight_layout()
@@ -297,10 +344,29 @@ def _draw_clouds(ax: Any, clouds: Sequence[PlottedCloud]) -> None:
     for i, c in enumerate(clouds):
         colour = CLOUD_COLOURS[i % len(CLOUD_COLOURS)]
         off = 0.03 * (i - (k - 1) / 2) if k > 1 else 0.0
-        ax.scatter([x + off for x, _, _ in c.points], [y for _, y, _ in c.points],
-                   s=[400 * share for _, _, share in c.points], color=colour, alpha=0.35,
-                   edgecolors="none", zorder=2, gid="bootstrap-cloud")
+        ax.scatter(
+            [x + off for x, _, _ in c.points],
+            [y for _, y, _ in c.points],
+            s=[400 * share for _, _, share in c.points],
+            color=colour,
+            alpha=0.35,
+            edgecolors="none",
+            zorder=2,
+            gid="bootstrap-cloud",
+        )
         if c.ellipse is not None:
             x, y, w, h, angle = c.ellipse
-            ax.add_patch(Ellipse((x, y), w, h, angle=angle, fill=False, edgecolor=colour,
-                                 linestyle="--", linewidth=1.2, zorder=2, gid="bootstrap-ellipse"))
+            ax.add_patch(
+                Ellipse(
+                    (x, y),
+                    w,
+                    h,
+                    angle=angle,
+                    fill=False,
+                    edgecolor=colour,
+                    linestyle="--",
+                    linewidth=1.2,
+                    zorder=2,
+                    gid="bootstrap-ellipse",
+                )
+            )

@@ -19,8 +19,15 @@ from typing import Any
 
 from ..errors import OptionError, PrototypeError
 
-__all__ = ["CLASSES", "DEFAULT_PROTOTYPES", "MOVER_THRESHOLD_DB", "TIE_TOLERANCE", "Prototype",
-           "PrototypeError", "load_prototypes"]
+__all__ = [
+    "CLASSES",
+    "DEFAULT_PROTOTYPES",
+    "MOVER_THRESHOLD_DB",
+    "TIE_TOLERANCE",
+    "Prototype",
+    "PrototypeError",
+    "load_prototypes",
+]
 
 CLASSES: tuple[str, ...] = ("stationary", "passive", "active")
 """The classes (docs/contract.md, section 4), from the simplest to the most complex (tie order)."""
@@ -38,6 +45,7 @@ forward-left/right (28.3 dB standing still); 26 dB lies between.  The paper
 gives no number ("the prediction error is much smaller than that of random
 walk"); recalibrate with ``--mover-threshold`` for other data.
 """
+
 
 @dataclass(frozen=True)
 class Prototype:
@@ -62,12 +70,20 @@ class Prototype:
 
     def __post_init__(self) -> None:
         if self.agent_class not in CLASSES:
-            raise OptionError("agent_class", self.agent_class, CLASSES,
-                              f"prototype {self.name!r}: class {self.agent_class!r} is not one "
-                              "of " + ", ".join(CLASSES))
+            raise OptionError(
+                "agent_class",
+                self.agent_class,
+                CLASSES,
+                f"prototype {self.name!r}: class {self.agent_class!r} is not one "
+                "of " + ", ".join(CLASSES),
+            )
         if not (math.isfinite(self.n_over_p) and math.isfinite(self.l)):
-            raise OptionError("prototype", (self.n_over_p, self.l), "finite coordinates",
-                              f"prototype {self.name!r}: coordinates must be finite numbers")
+            raise OptionError(
+                "prototype",
+                (self.n_over_p, self.l),
+                "finite coordinates",
+                f"prototype {self.name!r}: coordinates must be finite numbers",
+            )
 
 
 DEFAULT_PROTOTYPES: tuple[Prototype, ...] = (
@@ -80,6 +96,7 @@ DEFAULT_PROTOTYPES: tuple[Prototype, ...] = (
 
 
 # --- prototype files -------------------------------------------------------------------------
+
 
 def _prototype_from_record(rec: Mapping[str, Any], where: str, path: Path) -> Prototype:
     missing = [k for k in ("class", "n_over_p", "l") if k not in rec or rec[k] in (None, "")]

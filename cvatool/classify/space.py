@@ -111,8 +111,7 @@ def classify_points(
     sx, sy = _check_scale(scale)
     xy = np.asarray(points, dtype=np.float64).reshape(-1, 2)
     if not np.all(np.isfinite(xy)):
-        raise OptionError("points", "non-finite", "finite (n/p, l) points",
-                          "points must be finite")
+        raise OptionError("points", "non-finite", "finite (n/p, l) points", "points must be finite")
     proto = np.array([[p.n_over_p, p.l] for p in prototypes], dtype=np.float64)
     dx = (xy[:, None, 0] - proto[None, :, 0]) / sx
     dy = (xy[:, None, 1] - proto[None, :, 1]) / sy

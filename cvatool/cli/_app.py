@@ -176,7 +176,11 @@ def _main(
         False, "--debug", help="Show tracebacks instead of one-line errors."
     ),
     version: bool = typer.Option(
-        False, "--version", "-V", is_eager=True, callback=_print_version,
+        False,
+        "--version",
+        "-V",
+        is_eager=True,
+        callback=_print_version,
         help="Print the version and exit.",
     ),
 ) -> None:

@@ -165,8 +165,11 @@ def _run(args: Sequence[str] | None) -> int:
 
     command = typer.main.get_command(app)
     try:
-        rv = command.main(args=list(args) if args is not None else None, prog_name="cvatool",
-                          standalone_mode=False)
+        rv = command.main(
+            args=list(args) if args is not None else None,
+            prog_name="cvatool",
+            standalone_mode=False,
+        )
     except typer.Exit as err:
         return int(err.exit_code)
     except typer.Abort:

@@ -37,7 +37,9 @@ FORMATS: tuple[str, ...] = ("table", "json", "csv", "tsv")
 FormatOpt = Annotated[
     Format | None,
     typer.Option(
-        "--format", "-f", metavar="[table|json|csv|tsv]",
+        "--format",
+        "-f",
+        metavar="[table|json|csv|tsv]",
         help="Output format: table (default), json (one object per line), csv or tsv.",
         show_default=False,
     ),
@@ -87,9 +89,14 @@ def note(text: str, dim: bool = False) -> None:
     stdout_console().print(Text(text, style="dim" if dim else ""), soft_wrap=True)
 
 
-def table(rows: Sequence[Mapping[str, Any]], columns: Sequence[Col], *,
-          title: str | None = None, show_header: bool = True,
-          sections: Sequence[int] = ()) -> None:
+def table(
+    rows: Sequence[Mapping[str, Any]],
+    columns: Sequence[Col],
+    *,
+    title: str | None = None,
+    show_header: bool = True,
+    sections: Sequence[int] = (),
+) -> None:
     """Print ``rows`` as a table that fits the terminal without cutting a value.
 
     ``title`` is a caption line above it; ``sections`` are row indices
@@ -121,8 +128,10 @@ def _natural_width(texts: list[list[str]], columns: Sequence[Col]) -> int:
     """The width of the table with no cell wrapped: contents, padding (2) and borders (1)."""
     from rich.cells import cell_len
 
-    widths = [max([cell_len(c.header), *(cell_len(row[i]) for row in texts)])
-              for i, c in enumerate(columns)]
+    widths = [
+        max([cell_len(c.header), *(cell_len(row[i]) for row in texts)])
+        for i, c in enumerate(columns)
+    ]
     return sum(widths) + 3 * len(widths) + 1
 
 
@@ -167,8 +176,9 @@ class RowWriter:
             if self._writer is None:
                 if self.columns is None:
                     self.columns = list(dict.fromkeys(k for r in rows for k in r))
-                self._writer = csv.writer(sys.stdout, lineterminator="\n",
-                                          delimiter="\t" if self.fmt == "tsv" else ",")
+                self._writer = csv.writer(
+                    sys.stdout, lineterminator="\n", delimiter="\t" if self.fmt == "tsv" else ","
+                )
                 self._writer.writerow(self.columns)
             for r in rows:
                 self._writer.writerow([_plain(r.get(k)) for k in self.columns or ()])
@@ -189,8 +199,9 @@ def _plain(value: Any) -> Any:
     return v
 
 
-def write_rows(fmt: str, rows: Iterable[Mapping[str, Any]],
-               columns: Sequence[str] | None = None) -> None:
+def write_rows(
+    fmt: str, rows: Iterable[Mapping[str, Any]], columns: Sequence[str] | None = None
+) -> None:
     """Write all ``rows`` at once in a machine format (``json``, ``csv``, ``tsv``)."""
     RowWriter(fmt, columns).write(rows)
 
@@ -201,8 +212,10 @@ LogFormat = Literal["parquet", "mcap"]
 ToOpt = Annotated[
     LogFormat | None,
     typer.Option(
-        "--to", help="The log's format, whatever the name (default: by extension; "
-        "Parquet for - or /dev/stdout).", show_default=False,
+        "--to",
+        help="The log's format, whatever the name (default: by extension; "
+        "Parquet for - or /dev/stdout).",
+        show_default=False,
     ),
 ]
 STDOUT_NAMES = ("-", "/dev/stdout", "/dev/fd/1", "/proc/self/fd/1")
@@ -234,7 +247,9 @@ def log_output(output: str, to: str | None, param_hint: str = "'-o'") -> tuple[s
         if stdout_is_terminal():
             raise typer.BadParameter(
                 "binary output would go to the terminal; redirect it (> log.parquet), "
-                "pipe it (| cvatool inspect -), or give a file name", param_hint=param_hint)
+                "pipe it (| cvatool inspect -), or give a file name",
+                param_hint=param_hint,
+            )
         return "-", to or "parquet"
     if to is not None:
         return output, to

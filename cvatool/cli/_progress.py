@@ -67,9 +67,14 @@ def reading_bar(enabled: bool = True) -> Iterator[None]:
     if not console.is_terminal:
         yield
         return
-    progress = Progress(TextColumn("{task.description}"), BarColumn(),
-                        TextColumn("{task.percentage:>3.0f}%"), TimeRemainingColumn(),
-                        console=console, transient=True)
+    progress = Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        TextColumn("{task.percentage:>3.0f}%"),
+        TimeRemainingColumn(),
+        console=console,
+        transient=True,
+    )
     tasks: dict[str, TaskID] = {}
 
     def hook(source: str, done: float, total: float | None) -> None:
@@ -93,8 +98,14 @@ def count_bar(what: str, total: int) -> Iterator[Callable[[int, int], None]]:
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
 
     console = stderr_console()
-    progress = Progress(TextColumn(what), BarColumn(), MofNCompleteColumn(), console=console,
-                        disable=not console.is_terminal, transient=True)
+    progress = Progress(
+        TextColumn(what),
+        BarColumn(),
+        MofNCompleteColumn(),
+        console=console,
+        disable=not console.is_terminal,
+        transient=True,
+    )
     with progress:
         task = progress.add_task(what, total=total)
         yield lambda done, _total: progress.update(task, completed=done)

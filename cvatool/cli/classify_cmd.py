@@ -52,7 +52,9 @@ DEFAULT_PLOT_NAME = "classification.png"
 
 CLASS_COLUMNS = (
     Col("agent", "agent", right=False),
-    Col("l", "l"), Col("n", "n"), Col("p", "p"),
+    Col("l", "l"),
+    Col("n", "n"),
+    Col("p", "p"),
     Col("n_over_p", "n/p", fmt=lambda v: cell(v, 3)),
     Col("class", "class", right=False),
     Col("mover", "mover", right=False, fmt=lambda v: v or ""),
@@ -72,8 +74,12 @@ def _show_table(rows: list[dict[str, Any]], origins: list[str]) -> None:
         groups.setdefault(origin, []).append(r)
     for origin, group in groups.items():
         table(group, CLASS_COLUMNS, title=f"Classification in (n/p, l): {origin}")
-        errors = [{"feature": k.removeprefix("prediction_error."), "rms": v}
-                  for r in group for k, v in r.items() if k.startswith("prediction_error.")]
+        errors = [
+            {"feature": k.removeprefix("prediction_error."), "rms": v}
+            for r in group
+            for k, v in r.items()
+            if k.startswith("prediction_error.")
+        ]
         if errors:
             table(errors, ERROR_COLUMNS)
 
@@ -81,8 +87,17 @@ def _show_table(rows: list[dict[str, Any]], origins: list[str]) -> None:
 def _show_bootstrap(rows: list[dict[str, Any]], summaries: dict[int, Any]) -> None:
     """Per agent: the share of resamples in each class and the spread of (l, n)."""
     first = rows[next(iter(summaries))]
-    headers = (("agent", "agent"), ("eps", "eps"), ("stat", "stat."), ("pass", "pass."),
-               ("act", "act."), ("fail", "fail"), ("l", "l"), ("n", "n"), ("mode", "l,n most"))
+    headers = (
+        ("agent", "agent"),
+        ("eps", "eps"),
+        ("stat", "stat."),
+        ("pass", "pass."),
+        ("act", "act."),
+        ("fail", "fail"),
+        ("l", "l"),
+        ("n", "n"),
+        ("mode", "l,n most"),
+    )
 
     def pct(v: float) -> str:
         return f"{100 * v:.0f}%"
@@ -96,13 +111,24 @@ def _show_bootstrap(rows: list[dict[str, Any]], summaries: dict[int, Any]) -> No
     for i, sm in summaries.items():
         r = rows[i]
         mode = "-" if sm.mode is None else f"{sm.mode[0]},{sm.mode[1]} {pct(sm.mode_share)}"
-        shown.append({"agent": r["agent"], "eps": str(r["bootstrap.episodes"]),
-                      "stat": pct(sm.shares["stationary"]), "pass": pct(sm.shares["passive"]),
-                      "act": pct(sm.shares["active"]), "fail": pct(sm.failed / sm.replicates),
-                      "l": spread(sm.l_mean, sm.l_sd), "n": spread(sm.n_mean, sm.n_sd),
-                      "mode": mode})
-    table(shown, [Col(k, h, right=k != "agent") for k, h in headers],
-          title=f"Bootstrap: {first['bootstrap.replicates']} resamples of the episodes")
+        shown.append(
+            {
+                "agent": r["agent"],
+                "eps": str(r["bootstrap.episodes"]),
+                "stat": pct(sm.shares["stationary"]),
+                "pass": pct(sm.shares["passive"]),
+                "act": pct(sm.shares["active"]),
+                "fail": pct(sm.failed / sm.replicates),
+                "l": spread(sm.l_mean, sm.l_sd),
+                "n": spread(sm.n_mean, sm.n_sd),
+                "mode": mode,
+            }
+        )
+    table(
+        shown,
+        [Col(k, h, right=k != "agent") for k, h in headers],
+        title=f"Bootstrap: {first['bootstrap.replicates']} resamples of the episodes",
+    )
 
 
 def _parse_scale(text: str) -> tuple[float, float]:
@@ -147,25 +173,36 @@ class _BootstrapJob:
         return bootstrap_path(self.logs[i], replicates=self.replicates, seed=seq, **self.kw)
 
 
-def _bootstrap_fields(res: Any, agent: str, classify_kw: dict[str, Any]) -> tuple[
-        dict[str, Any], Any]:
+def _bootstrap_fields(
+    res: Any, agent: str, classify_kw: dict[str, Any]
+) -> tuple[dict[str, Any], Any]:
     """The ``bootstrap.*`` fields of one agent of a :class:`BootstrapResult`, and its summary."""
     from ..classify.bootstrap import summarize_bootstrap
 
     boot = res.bootstrap
     summary = summarize_bootstrap(
-        boot.agents[agent], classify_kw["prototypes"], scale=classify_kw["scale"],
-        mover_threshold_db=classify_kw["mover_threshold_db"])
+        boot.agents[agent],
+        classify_kw["prototypes"],
+        scale=classify_kw["scale"],
+        mover_threshold_db=classify_kw["mover_threshold_db"],
+    )
     fields = summary.fields()
-    fields.update({"bootstrap.episodes": int(boot.episodes.shape[0]),
-                   "bootstrap.seed_entropy": boot.entropy,
-                   "bootstrap.seed_spawn_key": ",".join(str(k) for k in boot.spawn_key)})
+    fields.update(
+        {
+            "bootstrap.episodes": int(boot.episodes.shape[0]),
+            "bootstrap.seed_entropy": boot.entropy,
+            "bootstrap.seed_spawn_key": ",".join(str(k) for k in boot.spawn_key),
+        }
+    )
     return fields, summary
 
 
 def _rows_from_inputs(
-    inputs: list[str], classify_kw: dict[str, Any], identify_kw: dict[str, Any],
-    batch_kw: dict[str, Any], bootstrap: tuple[int, int] | None = None,
+    inputs: list[str],
+    classify_kw: dict[str, Any],
+    identify_kw: dict[str, Any],
+    batch_kw: dict[str, Any],
+    bootstrap: tuple[int, int] | None = None,
     origins: list[str] | None = None,
 ) -> tuple[list[dict[str, Any]], list[tuple[str, str, str | None]], dict[int, Any]]:
     """Classification rows of model files and logs (in argument order), the failures, the clouds.
@@ -190,8 +227,9 @@ def _rows_from_inputs(
     summaries: dict[int, Any] = {}
     outcomes: Iterator[Outcome[Any]]
     if bootstrap is None:
-        outcomes = iter(run_ordered(functools.partial(identify_path, **identify_kw), logs,
-                                    **batch_kw))
+        outcomes = iter(
+            run_ordered(functools.partial(identify_path, **identify_kw), logs, **batch_kw)
+        )
     else:
         job = _BootstrapJob(logs, bootstrap[0], bootstrap[1], identify_kw)
         outcomes = iter(run_ordered(job, [str(i) for i in range(len(logs))], **batch_kw))
@@ -210,21 +248,24 @@ def _rows_from_inputs(
             continue
         outcome = next(outcomes)
         if outcome.value is None:
-            failed.append((path, outcome_error(path, outcome.error, outcome.error_type),
-                           outcome.trace))
+            failed.append(
+                (path, outcome_error(path, outcome.error, outcome.error_type), outcome.trace)
+            )
             continue
         log_result: LogResult = outcome.value if bootstrap is None else outcome.value.log
         for res in log_result.agents:
             if res.error is not None or res.model is None:
-                failed.append((path, res.error or f"{path}: {res.agent}: not identified",
-                               res.trace))
+                failed.append(
+                    (path, res.error or f"{path}: {res.agent}: not identified", res.trace)
+                )
                 continue
             for warning in res.model.warnings:
                 warning_line(f"{path}: agent {res.agent!r}: {warning}")
             row = {"log": path, **cl.classify_model(res.model, source=path, **classify_kw)}
             if bootstrap is not None:
-                fields, summaries[len(rows)] = _bootstrap_fields(outcome.value, res.agent,
-                                                                 classify_kw)
+                fields, summaries[len(rows)] = _bootstrap_fields(
+                    outcome.value, res.agent, classify_kw
+                )
                 row.update(fields)
             rows.append(row)
             if origins is not None:
@@ -234,39 +275,66 @@ def _rows_from_inputs(
 
 @app.command("classify")
 def classify_command(
-    inputs: Annotated[list[str], typer.Argument(
-        metavar="MODEL.json|LOG",
-        help="Model files (.json, from `cvatool identify`), or logs (globs, - for stdin) "
-        "to identify first.",
-        show_default=False,
-    )],
-    prototypes: Annotated[Path | None, typer.Option(
-        "--prototypes", metavar="FILE",
-        help="Labelled points replacing the paper's: CSV (name,class,n_over_p,l) or JSON list.",
-    )] = None,
-    scale: Annotated[str, typer.Option(
-        "--scale", metavar="SX,SY",
-        help="Divide n/p by SX and l by SY in the distance to the prototypes.",
-    )] = "1,1",
-    mover_threshold: Annotated[float, typer.Option(
-        "--mover-threshold", metavar="DB",
-        help="Predictability (dB) at or above which an active agent is a predictable mover.",
-    )] = MOVER_THRESHOLD_DB,
+    inputs: Annotated[
+        list[str],
+        typer.Argument(
+            metavar="MODEL.json|LOG",
+            help="Model files (.json, from `cvatool identify`), or logs (globs, - for stdin) "
+            "to identify first.",
+            show_default=False,
+        ),
+    ],
+    prototypes: Annotated[
+        Path | None,
+        typer.Option(
+            "--prototypes",
+            metavar="FILE",
+            help="Labelled points replacing the paper's: CSV (name,class,n_over_p,l) or JSON list.",
+        ),
+    ] = None,
+    scale: Annotated[
+        str,
+        typer.Option(
+            "--scale",
+            metavar="SX,SY",
+            help="Divide n/p by SX and l by SY in the distance to the prototypes.",
+        ),
+    ] = "1,1",
+    mover_threshold: Annotated[
+        float,
+        typer.Option(
+            "--mover-threshold",
+            metavar="DB",
+            help="Predictability (dB) at or above which an active agent is a predictable mover.",
+        ),
+    ] = MOVER_THRESHOLD_DB,
     fmt: FormatOpt = None,
     json_lines: JsonFlag = False,
-    output: Annotated[Path | None, typer.Option(
-        "-o", "--output", metavar="FILE",
-        help="Write the rows to FILE: .csv, .parquet or .jsonl (by extension).",
-    )] = None,
-    plot: Annotated[bool, typer.Option(
-        "--plot",
-        help=f"Draw the classification space to {DEFAULT_PLOT_NAME} beside -o "
-        "(or in the current folder).",
-    )] = False,
-    plot_file: Annotated[Path | None, typer.Option(
-        "--plot-file", metavar="FILE",
-        help="Draw the classification space to FILE (.png, .svg or .pdf); implies --plot.",
-    )] = None,
+    output: Annotated[
+        Path | None,
+        typer.Option(
+            "-o",
+            "--output",
+            metavar="FILE",
+            help="Write the rows to FILE: .csv, .parquet or .jsonl (by extension).",
+        ),
+    ] = None,
+    plot: Annotated[
+        bool,
+        typer.Option(
+            "--plot",
+            help=f"Draw the classification space to {DEFAULT_PLOT_NAME} beside -o "
+            "(or in the current folder).",
+        ),
+    ] = False,
+    plot_file: Annotated[
+        Path | None,
+        typer.Option(
+            "--plot-file",
+            metavar="FILE",
+            help="Draw the classification space to FILE (.png, .svg or .pdf); implies --plot.",
+        ),
+    ] = None,
     agent: AgentOpt = None,
     input_globs: InputsOpt = None,
     outputs: OutputsOpt = None,
@@ -279,16 +347,25 @@ def classify_command(
     threshold: ThresholdOpt = 0.0,
     windows: WindowsOpt = "paired",
     future_inputs: FutureInputsOpt = "project",
-    bootstrap: Annotated[int, typer.Option(
-        "--bootstrap", metavar="B", min=0,
-        help="Also resample each log's episodes B times and report, per agent, the share of "
-        "resamples in each class and the spread of (l, n); 0 = off. Logs only.",
-    )] = 0,
-    seed: Annotated[int, typer.Option(
-        "--seed", min=0,
-        help="Seed of the resampling (--bootstrap): log i of the command (from 0) uses "
-        "SeedSequence(SEED, spawn_key=(i,)).",
-    )] = 0,
+    bootstrap: Annotated[
+        int,
+        typer.Option(
+            "--bootstrap",
+            metavar="B",
+            min=0,
+            help="Also resample each log's episodes B times and report, per agent, the share of "
+            "resamples in each class and the spread of (l, n); 0 = off. Logs only.",
+        ),
+    ] = 0,
+    seed: Annotated[
+        int,
+        typer.Option(
+            "--seed",
+            min=0,
+            help="Seed of the resampling (--bootstrap): log i of the command (from 0) uses "
+            "SeedSequence(SEED, spawn_key=(i,)).",
+        ),
+    ] = 0,
     jobs: JobsOpt = DEFAULT_JOBS,
     executor: ExecutorOpt = "process",
     scheduler: SchedulerOpt = None,
@@ -334,7 +411,9 @@ def classify_command(
         if models:
             raise typer.BadParameter(
                 f"{models[0]}: a model file has no episodes to resample; give the log it was "
-                "identified from", param_hint="'--bootstrap'")
+                "identified from",
+                param_hint="'--bootstrap'",
+            )
     plot_path: Path | None = plot_file
     if plot and plot_path is None:
         plot_path = (output.parent if output is not None else Path()) / DEFAULT_PLOT_NAME
@@ -354,8 +433,8 @@ def classify_command(
         origins: list[str] = []
         with reading_bar(len(inputs) == 1):
             rows, failed, summaries = _rows_from_inputs(
-                inputs, kw, identify_kw, batch_kw, (bootstrap, seed) if bootstrap else None,
-                origins)
+                inputs, kw, identify_kw, batch_kw, (bootstrap, seed) if bootstrap else None, origins
+            )
         for _, problem, trace in failed:
             error_line(problem, trace)
         if not rows and failed:

@@ -28,15 +28,19 @@ def convert(
         ..., metavar="IN", help="Log to read (Parquet or MCAP, or -; a ROS bag or MCAP with --map)."
     ),
     dst: str = typer.Argument(
-        ..., metavar="OUT",
+        ...,
+        metavar="OUT",
         help="Log to write: .mcap, .parquet or .pq (or --to); - or /dev/stdout = standard "
-             "output (Parquet unless --to mcap; never a terminal).",
+        "output (Parquet unless --to mcap; never a terminal).",
     ),
     salvage: bool = typer.Option(False, "--salvage", help=SALVAGE_HELP),
     to: ToOpt = None,
-    as_json: Annotated[bool, typer.Option(
-        "--json", help="Print the summary (output, format, rows, episodes, seconds) as JSON.")]
-    = False,
+    as_json: Annotated[
+        bool,
+        typer.Option(
+            "--json", help="Print the summary (output, format, rows, episodes, seconds) as JSON."
+        ),
+    ] = False,
     maps: MapOpt = None,
     map_file: MapFileOpt = None,
     stamp: StampOpt = None,
@@ -64,8 +68,11 @@ def convert(
     with reported_errors():
         target, fmt = log_output(dst, to, param_hint="OUT")
         if as_json and target == "-":
-            raise typer.BadParameter("--json needs OUT to be a file: the summary and the "
-                                     "log would share standard output", param_hint="'--json'")
+            raise typer.BadParameter(
+                "--json needs OUT to be a file: the summary and the "
+                "log would share standard output",
+                param_hint="'--json'",
+            )
         if io.is_foreign(src, mapping):
             assert mapping is not None
             if fmt == "parquet" and target != "-" and io.write_log_format(target) == "parquet":
@@ -94,11 +101,21 @@ def _parquet_counts(path: str) -> tuple[int, int]:
     return len(episode), len(pc.unique(episode))
 
 
-def _report(src: str, target: str, fmt: str, rows: int, episodes: int, seconds: float,
-            as_json: bool) -> None:
+def _report(
+    src: str, target: str, fmt: str, rows: int, episodes: int, seconds: float, as_json: bool
+) -> None:
     where = "standard output" if target == "-" else target
-    summary({"input": src, "output": target, "format": fmt, "rows": rows,
-             "episodes": episodes, "seconds": round(seconds, 3)}, as_json,
-            to_stderr=target == "-",
-            text=f"{where}: {rows} rows, {episodes} episode{'s' * (episodes != 1)} "
-                 f"({fmt}) in {seconds:.2f} s")
+    summary(
+        {
+            "input": src,
+            "output": target,
+            "format": fmt,
+            "rows": rows,
+            "episodes": episodes,
+            "seconds": round(seconds, 3),
+        },
+        as_json,
+        to_stderr=target == "-",
+        text=f"{where}: {rows} rows, {episodes} episode{'s' * (episodes != 1)} "
+        f"({fmt}) in {seconds:.2f} s",
+    )

@@ -67,10 +67,21 @@ SEARCH_COLUMNS = (
 
 def search_rows(model: Model, log: str) -> list[dict[str, Any]]:
     """The search table of one agent as rows (the paper's Tables 1-2), in search order."""
-    return [{"log": log, "agent": model.agent, "l": row.l, "k": row.k, "n": row.n,
-             "log_det_R": row.log_det_R, "aic": row.aic,
-             "n_windows": row.n_windows, "windows": row.windows,
-             "selected": bool(row.selected)} for row in model.search]
+    return [
+        {
+            "log": log,
+            "agent": model.agent,
+            "l": row.l,
+            "k": row.k,
+            "n": row.n,
+            "log_det_R": row.log_det_R,
+            "aic": row.aic,
+            "n_windows": row.n_windows,
+            "windows": row.windows,
+            "selected": bool(row.selected),
+        }
+        for row in model.search
+    ]
 
 
 def render_model(model: Model, log: str) -> None:
@@ -83,14 +94,26 @@ def render_model(model: Model, log: str) -> None:
             sections.append(i)
         same = row["l"] == last_l
         text = " ".join(str(v) for v in (row["n_windows"], row["windows"]) if v is not None)
-        shown.append({**row, "l": None if same else row["l"], "k": None if same else row["k"],
-                      "windows_text": text})
+        shown.append(
+            {
+                **row,
+                "l": None if same else row["l"],
+                "k": None if same else row["k"],
+                "windows_text": text,
+            }
+        )
         last_l = row["l"]
-    table(shown, SEARCH_COLUMNS, title=f"{log}: {model.agent}  (m={model.m}, p={model.p})",
-          sections=sections)
-    note(f"selected l={model.l} n={model.n} n/p={model.n_over_p:.3g} "
-         f"log|R|={_fmt(model.log_det_R)} on {model.n_samples} windows "
-         f"({model.skipped_windows} skipped for NaN)")
+    table(
+        shown,
+        SEARCH_COLUMNS,
+        title=f"{log}: {model.agent}  (m={model.m}, p={model.p})",
+        sections=sections,
+    )
+    note(
+        f"selected l={model.l} n={model.n} n/p={model.n_over_p:.3g} "
+        f"log|R|={_fmt(model.log_det_R)} on {model.n_samples} windows "
+        f"({model.skipped_windows} skipped for NaN)"
+    )
     for text in model.notes:
         note(f"  {text}", dim=True)
 
@@ -99,8 +122,7 @@ def _emit(outcome: Outcome[LogResult], form: str, rows_out: RowWriter | None) ->
     """Print one log's results; return whether everything in it succeeded."""
     as_json = form == "json"
     if outcome.error is not None or outcome.value is None:
-        error_line(outcome_error(outcome.item, outcome.error, outcome.error_type),
-                   outcome.trace)
+        error_line(outcome_error(outcome.item, outcome.error, outcome.error_type), outcome.trace)
         if as_json:
             typer.echo(json.dumps({"log": outcome.item, "agent": None, "error": outcome.error}))
         return False

@@ -66,11 +66,23 @@ TIMING_COLUMNS = (
 
 def topic_rows(topics: LogTopics) -> list[dict[str, object]]:
     """One row per topic of a foreign log, its timing in seconds (for csv and tsv)."""
-    return [{"log": topics.source, "topic": t.topic, "type": t.msgtype, "encoding": t.encoding,
-             "count": t.timing.count, "times": t.stamp, "rate_hz": t.timing.rate_hz,
-             "period_s": t.timing.period_s, "jitter_median_s": t.timing.jitter_median_s,
-             "jitter_p99_s": t.timing.jitter_p99_s, "span_s": t.timing.span_s,
-             "lag_median_s": t.lag_median_s} for t in topics.topics]
+    return [
+        {
+            "log": topics.source,
+            "topic": t.topic,
+            "type": t.msgtype,
+            "encoding": t.encoding,
+            "count": t.timing.count,
+            "times": t.stamp,
+            "rate_hz": t.timing.rate_hz,
+            "period_s": t.timing.period_s,
+            "jitter_median_s": t.timing.jitter_median_s,
+            "jitter_p99_s": t.timing.jitter_p99_s,
+            "span_s": t.timing.span_s,
+            "lag_median_s": t.lag_median_s,
+        }
+        for t in topics.topics
+    ]
 
 
 def render_topics(topics: LogTopics, fields: bool) -> None:
@@ -89,27 +101,42 @@ def render_topics(topics: LogTopics, fields: bool) -> None:
                      "period": _ms(tm.period_s), "jitter": _ms(tm.jitter_median_s),
                      "p99": _ms(tm.jitter_p99_s), "span": f"{tm.span_s:.4g}",
                      "lag": _ms(t.lag_median_s)})  # fmt: skip
-    table(rows, TIMING_COLUMNS,
-          title="timing, ms: jitter |interval - period| median and p99; lag log - header")
+    table(
+        rows,
+        TIMING_COLUMNS,
+        title="timing, ms: jitter |interval - period| median and p99; lag log - header",
+    )
     if not fields:
         return
     for t in topics.topics:
         frows = [{"field": path, "type": kind} for path, kind in t.fields or []]
         if t.error:
             frows.append({"field": f"({t.error})", "type": ""})
-        table(frows, (Col("field", "field (--map TOPIC:FIELD)", right=False),
-                      Col("type", "type", right=False)), title=f"{t.topic} ({t.msgtype})")
+        table(
+            frows,
+            (
+                Col("field", "field (--map TOPIC:FIELD)", right=False),
+                Col("type", "type", right=False),
+            ),
+            title=f"{t.topic} ({t.msgtype})",
+        )
 
 
 def head_rows(summary: LogSummary) -> list[dict[str, str]]:
     """The log's figures as (what, value) rows."""
-    rows = [{"what": "steps", "value": str(summary.steps)},
-            {"what": "episodes", "value": str(summary.episodes)}]
+    rows = [
+        {"what": "steps", "value": str(summary.steps)},
+        {"what": "episodes", "value": str(summary.episodes)},
+    ]
     if summary.duration_s is not None:
-        rows += [{"what": "duration", "value": f"{summary.duration_s:.6g} s"},
-                 {"what": "rate", "value": f"{_num(summary.rate_hz)} Hz"},
-                 {"what": "timestamps",
-                  "value": f"{summary.first_timestamp} .. {summary.last_timestamp} ns"}]
+        rows += [
+            {"what": "duration", "value": f"{summary.duration_s:.6g} s"},
+            {"what": "rate", "value": f"{_num(summary.rate_hz)} Hz"},
+            {
+                "what": "timestamps",
+                "value": f"{summary.first_timestamp} .. {summary.last_timestamp} ns",
+            },
+        ]
     else:
         rows.append({"what": "timestamps", "value": "none"})
     return rows
@@ -117,10 +144,20 @@ def head_rows(summary: LogSummary) -> list[dict[str, str]]:
 
 def column_rows(summary: LogSummary, log: str) -> list[dict[str, object]]:
     """One row per column: its kind, agent, observed count and share, min, max."""
-    return [{"log": log, "column": c.name, "kind": c.kind, "agent": c.agent,
-             "count": c.count, "observed": c.observed,
-             "percent_observed": round(c.percent_observed, 3),
-             "min": c.minimum, "max": c.maximum} for c in summary.columns]
+    return [
+        {
+            "log": log,
+            "column": c.name,
+            "kind": c.kind,
+            "agent": c.agent,
+            "count": c.count,
+            "observed": c.observed,
+            "percent_observed": round(c.percent_observed, 3),
+            "min": c.minimum,
+            "max": c.maximum,
+        }
+        for c in summary.columns
+    ]
 
 
 def _seen(row: dict[str, object]) -> str:
@@ -140,19 +177,34 @@ COLUMNS = (
 
 def render(summary: LogSummary) -> None:
     """Print a summary as tables on stdout: the file name, its figures, its columns."""
-    table(head_rows(summary), (Col("what", "what", right=False), Col("value", "value")),
-          title=f"{summary.source} ({summary.format})", show_header=False)
+    table(
+        head_rows(summary),
+        (Col("what", "what", right=False), Col("value", "value")),
+        title=f"{summary.source} ({summary.format})",
+        show_header=False,
+    )
     rows = column_rows(summary, summary.source)
     for r in rows:
         r["percent_observed"] = _seen(r)
     table(rows, COLUMNS)
     if summary.other_topics:
-        other = [{"topic": t["topic"],
-                  "schema": f"{t['schema'] or '(none)'} ({t['message_encoding']})",
-                  "messages": t["messages"]} for t in summary.other_topics]
-        table(other, (Col("topic", "topic", right=False), Col("schema", "schema", right=False),
-                      Col("messages", "messages")),
-              title="other topics (not read by analysis)")
+        other = [
+            {
+                "topic": t["topic"],
+                "schema": f"{t['schema'] or '(none)'} ({t['message_encoding']})",
+                "messages": t["messages"],
+            }
+            for t in summary.other_topics
+        ]
+        table(
+            other,
+            (
+                Col("topic", "topic", right=False),
+                Col("schema", "schema", right=False),
+                Col("messages", "messages"),
+            ),
+            title="other topics (not read by analysis)",
+        )
 
 
 @app.command()
@@ -204,8 +256,10 @@ def inspect(
                 summary = outcome.value
                 if summary is None:
                     failed = True
-                    error_line(outcome_error(outcome.item, outcome.error, outcome.error_type),
-                               outcome.trace)
+                    error_line(
+                        outcome_error(outcome.item, outcome.error, outcome.error_type),
+                        outcome.trace,
+                    )
                     if form == "json":
                         typer.echo(json.dumps({"log": outcome.item, "error": outcome.error}))
                     continue

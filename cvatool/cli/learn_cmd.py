@@ -31,8 +31,9 @@ def _bins(text: str | None) -> tuple[float, ...]:
     try:
         return tuple(float(x) for x in text.split(","))
     except ValueError:
-        raise typer.BadParameter(f"{text!r} is not a comma-separated list of numbers",
-                                 param_hint="'--bins'") from None
+        raise typer.BadParameter(
+            f"{text!r} is not a comma-separated list of numbers", param_hint="'--bins'"
+        ) from None
 
 
 def _dims(text: str | None) -> dict[str, int]:
@@ -42,8 +43,7 @@ def _dims(text: str | None) -> dict[str, int]:
     for part in text.split(","):
         name, _, k = part.partition("=")
         if not k.strip().isdigit() or int(k) < 1:
-            raise typer.BadParameter(f"{part!r} is not AGENT=K with K >= 1",
-                                     param_hint="'--dims'")
+            raise typer.BadParameter(f"{part!r} is not AGENT=K with K >= 1", param_hint="'--dims'")
         out[name.strip()] = int(k)
     return out
 
@@ -51,77 +51,128 @@ def _dims(text: str | None) -> dict[str, int]:
 @app.command("learn")
 def learn_command(
     ctx: typer.Context,
-    logs: Annotated[list[Path] | None, typer.Argument(
-        metavar="[LOG]...", help="Logs to learn from (with --offline).")] = None,
-    output: Annotated[Path, typer.Option("-o", "--output", help="Q-table file (.parquet).")]
-    = Path("q.parquet"),
-    offline: Annotated[bool, typer.Option(
-        "--offline", help="Learn from the LOG files' stored transitions instead of the sim.")]
-    = False,
-    task: Annotated[str, typer.Option(help="shoot (ball, goal, line) or pass (ball, agent).")]
-    = "shoot",
-    models: Annotated[Path | None, typer.Option(
-        metavar="DIR", help="Folder of model files <agent>.json from `cvatool identify -o`.")]
-    = None,
-    state: Annotated[str, typer.Option(help="cva, current or discrete (offline only).")]
-    = _D.state,
-    agents: Annotated[str | None, typer.Option(
-        help="Comma-separated subset of the task's agents (e.g. ball).")] = None,
-    episodes: Annotated[int, typer.Option(min=1, help="Online: episodes to learn.")]
-    = _D.episodes,
+    logs: Annotated[
+        list[Path] | None,
+        typer.Argument(metavar="[LOG]...", help="Logs to learn from (with --offline)."),
+    ] = None,
+    output: Annotated[Path, typer.Option("-o", "--output", help="Q-table file (.parquet).")] = Path(
+        "q.parquet"
+    ),
+    offline: Annotated[
+        bool,
+        typer.Option(
+            "--offline", help="Learn from the LOG files' stored transitions instead of the sim."
+        ),
+    ] = False,
+    task: Annotated[
+        str, typer.Option(help="shoot (ball, goal, line) or pass (ball, agent).")
+    ] = "shoot",
+    models: Annotated[
+        Path | None,
+        typer.Option(
+            metavar="DIR", help="Folder of model files <agent>.json from `cvatool identify -o`."
+        ),
+    ] = None,
+    state: Annotated[str, typer.Option(help="cva, current or discrete (offline only).")] = _D.state,
+    agents: Annotated[
+        str | None, typer.Option(help="Comma-separated subset of the task's agents (e.g. ball).")
+    ] = None,
+    episodes: Annotated[int, typer.Option(min=1, help="Online: episodes to learn.")] = _D.episodes,
     seed: Annotated[int | None, typer.Option(help="Seed of the sim and of exploration.")] = 0,
-    num_envs: Annotated[int, typer.Option(min=1, help="Online: environments in the batch.")]
-    = _D.num_envs,
+    num_envs: Annotated[
+        int, typer.Option(min=1, help="Online: environments in the batch.")
+    ] = _D.num_envs,
     gamma: Annotated[float, typer.Option(help="Discount per tick, in (0, 1].")] = _D.gamma,
-    max_hold: Annotated[int, typer.Option(min=1, help="Cap on a held action (ticks).")]
-    = _D.max_hold,
-    min_hold: Annotated[int, typer.Option(
-        min=1, help="Online: ticks before a state change can end a hold (1 = the paper's).")]
-    = _D.min_hold,
-    tol: Annotated[float, typer.Option(help="Offline: stop when the largest change < tol.")]
-    = _D.tol,
-    bins: Annotated[str | None, typer.Option(
-        help="Comma-separated cell edges (default the paper's -2,-1,1,2).")] = None,
-    current_frame: Annotated[bool, typer.Option(
-        "--current-frame/--past-frames",
-        help="cva: mu(t+1) with u(t) at its mean (uses the newest frame) or the paper's mu(t).")]
-    = _D.use_current_frame,
-    inputs_at_mean: Annotated[bool, typer.Option(
-        "--inputs-at-mean/--inputs-in-state",
-        help="cva: set the window's inputs to their mean (mu from observations only), so the "
-             "action just taken cannot change the state by itself.")] = _D.inputs_at_mean,
-    remember_lost: Annotated[bool, typer.Option(
-        "--remember-lost/--plain-lost",
-        help="A lost agent keeps the cells where it was last seen (else one 'lost' code).")]
-    = _D.remember_lost,
-    dims: Annotated[str | None, typer.Option(
-        help="cva: keep the first k elements of an agent's mu, e.g. ball=4,goal=1 "
-             "(default: the library's, ball=2).")] = None,
-    alpha: Annotated[float | None, typer.Option(
-        help="Constant learning rate (default: visits^-alpha-power, floored).")] = _D.alpha,
-    alpha_power: Annotated[float, typer.Option(help="Exponent of the decaying rate.")]
-    = _D.alpha_power,
-    alpha_floor: Annotated[float, typer.Option(help="Floor of the decaying rate.")]
-    = _D.alpha_floor,
-    epsilon_end: Annotated[float, typer.Option(help="Final exploration probability.")]
-    = _D.epsilon_end,
-    refit: Annotated[bool, typer.Option(
-        "--refit/--no-refit",
-        help="Online: finish with the offline fixed point of all experienced transitions.")]
-    = _D.refit,
-    fallback: Annotated[str, typer.Option(
-        help="Greedy action in an unseen state: nearest, random or scripted.")] = _D.fallback,
-    n_step: Annotated[int, typer.Option(
-        min=1, help="Targets of the refit / offline sweeps: n-step returns of the holds taken.")]
-    = _D.n_step,
-    paper: Annotated[bool, typer.Option(
-        "--paper", help="Start from the paper's literal reading (LearnConfig.paper()) instead "
-                        "of the tuned defaults; the flags given still apply.")] = False,
-    set_: Annotated[list[str] | None, typer.Option(
-        "--set", metavar="KEY=VALUE",
-        help="Online: override a simulator setting, as in `cvatool sim` (repeatable).")] = None,
-    json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")]
-    = False,
+    max_hold: Annotated[
+        int, typer.Option(min=1, help="Cap on a held action (ticks).")
+    ] = _D.max_hold,
+    min_hold: Annotated[
+        int,
+        typer.Option(
+            min=1, help="Online: ticks before a state change can end a hold (1 = the paper's)."
+        ),
+    ] = _D.min_hold,
+    tol: Annotated[
+        float, typer.Option(help="Offline: stop when the largest change < tol.")
+    ] = _D.tol,
+    bins: Annotated[
+        str | None, typer.Option(help="Comma-separated cell edges (default the paper's -2,-1,1,2).")
+    ] = None,
+    current_frame: Annotated[
+        bool,
+        typer.Option(
+            "--current-frame/--past-frames",
+            help="cva: mu(t+1) with u(t) at its mean (uses the newest frame) or the paper's mu(t).",
+        ),
+    ] = _D.use_current_frame,
+    inputs_at_mean: Annotated[
+        bool,
+        typer.Option(
+            "--inputs-at-mean/--inputs-in-state",
+            help="cva: set the window's inputs to their mean (mu from observations only), so the "
+            "action just taken cannot change the state by itself.",
+        ),
+    ] = _D.inputs_at_mean,
+    remember_lost: Annotated[
+        bool,
+        typer.Option(
+            "--remember-lost/--plain-lost",
+            help="A lost agent keeps the cells where it was last seen (else one 'lost' code).",
+        ),
+    ] = _D.remember_lost,
+    dims: Annotated[
+        str | None,
+        typer.Option(
+            help="cva: keep the first k elements of an agent's mu, e.g. ball=4,goal=1 "
+            "(default: the library's, ball=2)."
+        ),
+    ] = None,
+    alpha: Annotated[
+        float | None,
+        typer.Option(help="Constant learning rate (default: visits^-alpha-power, floored)."),
+    ] = _D.alpha,
+    alpha_power: Annotated[
+        float, typer.Option(help="Exponent of the decaying rate.")
+    ] = _D.alpha_power,
+    alpha_floor: Annotated[
+        float, typer.Option(help="Floor of the decaying rate.")
+    ] = _D.alpha_floor,
+    epsilon_end: Annotated[
+        float, typer.Option(help="Final exploration probability.")
+    ] = _D.epsilon_end,
+    refit: Annotated[
+        bool,
+        typer.Option(
+            "--refit/--no-refit",
+            help="Online: finish with the offline fixed point of all experienced transitions.",
+        ),
+    ] = _D.refit,
+    fallback: Annotated[
+        str, typer.Option(help="Greedy action in an unseen state: nearest, random or scripted.")
+    ] = _D.fallback,
+    n_step: Annotated[
+        int,
+        typer.Option(
+            min=1, help="Targets of the refit / offline sweeps: n-step returns of the holds taken."
+        ),
+    ] = _D.n_step,
+    paper: Annotated[
+        bool,
+        typer.Option(
+            "--paper",
+            help="Start from the paper's literal reading (LearnConfig.paper()) instead "
+            "of the tuned defaults; the flags given still apply.",
+        ),
+    ] = False,
+    set_: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--set",
+            metavar="KEY=VALUE",
+            help="Online: override a simulator setting, as in `cvatool sim` (repeatable).",
+        ),
+    ] = None,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
     maps: MapOpt = None,
     map_file: MapFileOpt = None,
     stamp: StampOpt = None,
@@ -167,30 +218,54 @@ def learn_command(
 
         io.check_output_path(output)  # before the learning, not after it
         values: dict[str, Any] = dict(
-            state=state, agents=subset, bins=edges, use_current_frame=current_frame,
-            inputs_at_mean=inputs_at_mean, remember_lost=remember_lost,
+            state=state,
+            agents=subset,
+            bins=edges,
+            use_current_frame=current_frame,
+            inputs_at_mean=inputs_at_mean,
+            remember_lost=remember_lost,
             dims=tuple(keep.items()) if dims is not None else _D.dims,
-            episodes=episodes, num_envs=num_envs, gamma=gamma, max_hold=max_hold,
-            min_hold=min_hold, alpha=alpha, alpha_power=alpha_power, alpha_floor=alpha_floor,
-            epsilon_end=epsilon_end, refit=refit, tol=tol, fallback=fallback, n_step=n_step)
+            episodes=episodes,
+            num_envs=num_envs,
+            gamma=gamma,
+            max_hold=max_hold,
+            min_hold=min_hold,
+            alpha=alpha,
+            alpha_power=alpha_power,
+            alpha_floor=alpha_floor,
+            epsilon_end=epsilon_end,
+            refit=refit,
+            tol=tol,
+            fallback=fallback,
+            n_step=n_step,
+        )
         if paper:  # the paper's reading, with the flags given on the command line over it
             from dataclasses import replace
 
-            flag = {"use_current_frame": "current_frame", "dims": "dims", "bins": "bins",
-                    "agents": "agents"}
-            sources = {k: getattr(ctx.get_parameter_source(flag.get(k, k)), "name", "DEFAULT")
-                       for k in values}
+            flag = {
+                "use_current_frame": "current_frame",
+                "dims": "dims",
+                "bins": "bins",
+                "agents": "agents",
+            }
+            sources = {
+                k: getattr(ctx.get_parameter_source(flag.get(k, k)), "name", "DEFAULT")
+                for k in values
+            }
             given = {k: v for k, v in values.items() if sources[k] != "DEFAULT"}
             config = replace(LearnConfig.paper(), **given)
         else:
             config = LearnConfig(**values)
         task_agents(task, subset)
         if offline:
-            result, off = rl_learn.learn_offline([str(p) for p in logs or []], models,
-                                                 task=task, config=config, mapping=mapping)
+            result, off = rl_learn.learn_offline(
+                [str(p) for p in logs or []], models, task=task, config=config, mapping=mapping
+            )
             if not off.converged_:
-                err.print(f"cvatool: warning: not converged after {off.sweeps_} sweeps "
-                          f"(largest change {off.delta_:.3g})")
+                err.print(
+                    f"cvatool: warning: not converged after {off.sweeps_} sweeps "
+                    f"(largest change {off.delta_:.3g})"
+                )
         else:
             from rich.progress import Progress
 
@@ -200,24 +275,48 @@ def learn_command(
                 from ..sim import Settings
 
                 result = rl_learn.learn_online(
-                    task, encoder, ests, seed=seed, config=config,
+                    task,
+                    encoder,
+                    ests,
+                    seed=seed,
+                    config=config,
                     settings=Settings().with_overrides(set_ or []),
-                    progress=lambda done, total: bar.update(job, completed=done))
+                    progress=lambda done, total: bar.update(job, completed=done),
+                )
         meta = write_qtable(output, result.table, result.encoder, result.info)
-    summary = {k: meta.get(k) for k in ("mode", "task", "state_kind", "agents", "gamma",
-                                         "max_hold", "episodes", "coverage", "sweeps",
-                                         "converged", "fallback")}
+    summary = {
+        k: meta.get(k)
+        for k in (
+            "mode",
+            "task",
+            "state_kind",
+            "agents",
+            "gamma",
+            "max_hold",
+            "episodes",
+            "coverage",
+            "sweeps",
+            "converged",
+            "fallback",
+        )
+    }
     summary["output"] = str(output)
     if json_out:
         typer.echo(json.dumps(summary))
         return
     cov = meta.get("coverage", {})
-    typer.echo(f"{meta['mode']} Q-learning, state {meta['state_kind']} "
-              f"({', '.join(meta['agents'])}), gamma {gamma}, max hold {max_hold}")
-    typer.echo(f"coverage: {cov.get('states', 0)} states, {cov.get('state_actions', 0)} "
-              f"state-actions, {cov.get('transitions', 0)} transitions"
-              + (f", {cov['dead_ends']} dead-end states (V = 0)" if "dead_ends" in cov else ""))
+    typer.echo(
+        f"{meta['mode']} Q-learning, state {meta['state_kind']} "
+        f"({', '.join(meta['agents'])}), gamma {gamma}, max hold {max_hold}"
+    )
+    typer.echo(
+        f"coverage: {cov.get('states', 0)} states, {cov.get('state_actions', 0)} "
+        f"state-actions, {cov.get('transitions', 0)} transitions"
+        + (f", {cov['dead_ends']} dead-end states (V = 0)" if "dead_ends" in cov else "")
+    )
     if meta["mode"] == "offline":
-        typer.echo(f"sweeps: {meta['sweeps']} (converged: {meta['converged']}); the max runs "
-                  f"over seen actions only; unseen state at run time: {fallback}")
+        typer.echo(
+            f"sweeps: {meta['sweeps']} (converged: {meta['converged']}); the max runs "
+            f"over seen actions only; unseen state at run time: {fallback}"
+        )
     typer.echo(f"written: {output}")

@@ -45,7 +45,7 @@ def predict(
             "--output",
             metavar="FILE",
             help="Write y, pred and err columns per step (.parquet, .csv or .jsonl), or "
-                 "topics /obs, /pred and /err per agent for Foxglove's Plot panel (.mcap).",
+            "topics /obs, /pred and /err per agent for Foxglove's Plot panel (.mcap).",
         ),
     ] = None,
     plot: Annotated[
@@ -108,8 +108,14 @@ FEATURE_COLUMNS = (
 )
 
 
-def _predict_one(model: Model, log: str, output: Path | None, plot: Path | None,
-                 rows_out: RowWriter | None, mapping: Mapping | None = None) -> None:
+def _predict_one(
+    model: Model,
+    log: str,
+    output: Path | None,
+    plot: Path | None,
+    rows_out: RowWriter | None,
+    mapping: Mapping | None = None,
+) -> None:
     """Predict one log, write what was asked, print the error summary."""
     from .. import io
     from ..ident.predict import prediction_table, summarize_errors
@@ -129,11 +135,23 @@ def _predict_one(model: Model, log: str, output: Path | None, plot: Path | None,
         from ..ident.predict_plot import prediction_figure
 
         io.save_figure(prediction_figure(table_, list(model.outputs)), plot)
-    rows = [{"log": log, "agent": model.agent, "feature": e.feature, "steps": e.predicted,
-             "rms": e.rms, "std": e.variance**0.5, "ratio": e.ratio}
-            for e in summarize_errors(model, table_)]
+    rows = [
+        {
+            "log": log,
+            "agent": model.agent,
+            "feature": e.feature,
+            "steps": e.predicted,
+            "rms": e.rms,
+            "std": e.variance**0.5,
+            "ratio": e.ratio,
+        }
+        for e in summarize_errors(model, table_)
+    ]
     if rows_out is not None:
         rows_out.write(rows)
         return
-    table(rows, FEATURE_COLUMNS,
-          title=f"{log}: {model.agent}, one-step prediction (l={model.l}, n={model.n})")
+    table(
+        rows,
+        FEATURE_COLUMNS,
+        title=f"{log}: {model.agent}, one-step prediction (l={model.l}, n={model.n})",
+    )

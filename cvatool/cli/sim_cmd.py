@@ -31,47 +31,84 @@ def _complete_setting(incomplete: str) -> list[str]:
 
 @app.command("sim")
 def sim_command(
-    output: Annotated[str, typer.Option(
-        "-o", "--output", metavar="FILE",
-        help="Output log: .mcap or .parquet/.pq (by extension, or --to); - or /dev/stdout = "
-             "standard output (Parquet unless --to mcap; never a terminal). Both forms carry "
-             "the ground truth (truth.*) and truncated.")],
-    task: Annotated[str, typer.Option(help="explore, shoot or pass.",
-                                      autocompletion=_complete_task)] = "explore",
-    opponent: Annotated[str | None, typer.Option(
-        help="none, stationary, random, forward-left, forward-right, chaser or policy:PATH "
-             "(default: explore random, shoot none, pass chaser).",
-        autocompletion=_complete_opponent)] = None,
-    episodes: Annotated[int, typer.Option(min=1, help="Number of episodes.")] = 1,
-    steps: Annotated[int | None, typer.Option(
-        min=1, help="Steps per episode (default: explore 2000, shoot 300, pass 150).")] = None,
-    seed: Annotated[int, typer.Option(help="Seed of all randomness.")] = 0,
-    policy: Annotated[str | None, typer.Option(
-        help="The learner: explore (random actions held 2-8 steps; default for explore), "
-             "random (default otherwise), scripted (drive at the ball), mixed (segments of "
-             "scripted and random held actions: logs for offline learning), oracle (shoot, pass: "
-             "a planner on the true world state, the task's ceiling), or a Q-table PATH.")
+    output: Annotated[
+        str,
+        typer.Option(
+            "-o",
+            "--output",
+            metavar="FILE",
+            help="Output log: .mcap or .parquet/.pq (by extension, or --to); - or /dev/stdout = "
+            "standard output (Parquet unless --to mcap; never a terminal). Both forms carry "
+            "the ground truth (truth.*) and truncated.",
+        ),
+    ],
+    task: Annotated[
+        str, typer.Option(help="explore, shoot or pass.", autocompletion=_complete_task)
+    ] = "explore",
+    opponent: Annotated[
+        str | None,
+        typer.Option(
+            help="none, stationary, random, forward-left, forward-right, chaser or policy:PATH "
+            "(default: explore random, shoot none, pass chaser).",
+            autocompletion=_complete_opponent,
+        ),
     ] = None,
-    set_: Annotated[list[str] | None, typer.Option(
-        "--set", metavar="KEY=VALUE",
-        help="Override a setting, e.g. --set ball.friction=0.2 (repeatable).",
-        autocompletion=_complete_setting)] = None,
+    episodes: Annotated[int, typer.Option(min=1, help="Number of episodes.")] = 1,
+    steps: Annotated[
+        int | None,
+        typer.Option(min=1, help="Steps per episode (default: explore 2000, shoot 300, pass 150)."),
+    ] = None,
+    seed: Annotated[int, typer.Option(help="Seed of all randomness.")] = 0,
+    policy: Annotated[
+        str | None,
+        typer.Option(
+            help="The learner: explore (random actions held 2-8 steps; default for explore), "
+            "random (default otherwise), scripted (drive at the ball), mixed (segments of "
+            "scripted and random held actions: logs for offline learning), oracle (shoot, pass: "
+            "a planner on the true world state, the task's ceiling), or a Q-table PATH."
+        ),
+    ] = None,
+    set_: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--set",
+            metavar="KEY=VALUE",
+            help="Override a setting, e.g. --set ball.friction=0.2 (repeatable).",
+            autocompletion=_complete_setting,
+        ),
+    ] = None,
     to: ToOpt = None,
-    as_json: Annotated[bool, typer.Option(
-        "--json", help="Print the summary (output, format, rows, episodes, seconds) as JSON.")]
-    = False,
-    foxglove: Annotated[bool | None, typer.Option(
-        "--foxglove/--no-foxglove",
-        help="MCAP: add Foxglove's topics (camera calibration and feature annotations, "
-             "3D scene, /tf poses) to view the log in Foxglove with docs/foxglove-layout.json. "
-             "Off by default: they take longer than simulating (see the README).")] = None,
-    render: Annotated[bool, typer.Option(
-        "--render", help="MCAP: also draw the learner's camera view at every step "
-                         "(/camera/image, PNG); implies --foxglove.")] = False,
-    render_mode: Annotated[list[str] | None, typer.Option(
-        "--render-mode", metavar="MODE",
-        help="What --render draws: camera (/camera/image, the default) or top (/top/image, "
-             "the field from above with the ball's trail); repeatable; implies --render.")
+    as_json: Annotated[
+        bool,
+        typer.Option(
+            "--json", help="Print the summary (output, format, rows, episodes, seconds) as JSON."
+        ),
+    ] = False,
+    foxglove: Annotated[
+        bool | None,
+        typer.Option(
+            "--foxglove/--no-foxglove",
+            help="MCAP: add Foxglove's topics (camera calibration and feature annotations, "
+            "3D scene, /tf poses) to view the log in Foxglove with docs/foxglove-layout.json. "
+            "Off by default: they take longer than simulating (see the README).",
+        ),
+    ] = None,
+    render: Annotated[
+        bool,
+        typer.Option(
+            "--render",
+            help="MCAP: also draw the learner's camera view at every step "
+            "(/camera/image, PNG); implies --foxglove.",
+        ),
+    ] = False,
+    render_mode: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--render-mode",
+            metavar="MODE",
+            help="What --render draws: camera (/camera/image, the default) or top (/top/image, "
+            "the field from above with the ball's trail); repeatable; implies --render.",
+        ),
     ] = None,
 ) -> None:
     """Simulate the soccer world (ball, goal, line, opponent) and write the log.
@@ -87,8 +124,11 @@ def sim_command(
     with reported_errors():
         target, fmt = log_output(output, to)  # before the imports: a refusal is immediate
         if as_json and target == "-":
-            raise typer.BadParameter("--json needs the log in a file: the summary and the "
-                                     "log would share standard output", param_hint="'--json'")
+            raise typer.BadParameter(
+                "--json needs the log in a file: the summary and the "
+                "log would share standard output",
+                param_hint="'--json'",
+            )
         from .. import io
         from ..rl.policy import sim_policies
         from ..sim import Settings, run
@@ -104,23 +144,47 @@ def sim_command(
             check_strategy(opponent)
         learner, rival = sim_policies(opponent, policy)
         console = stderr_console()
-        with Progress(TextColumn("sim"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
-                      TimeRemainingColumn(), console=console,
-                      disable=not console.is_terminal, transient=True) as bar:
+        with Progress(
+            TextColumn("sim"),
+            BarColumn(),
+            TextColumn("{task.completed}/{task.total}"),
+            TimeRemainingColumn(),
+            console=console,
+            disable=not console.is_terminal,
+            transient=True,
+        ) as bar:
             job = bar.add_task("sim", total=None)
 
             def progress(done: int, total: int) -> None:
                 bar.update(job, completed=done, total=total)
 
-            log = run(task, opponent, episodes=episodes, steps=steps, seed=seed,
-                      settings=settings, policy=learner, progress=progress,
-                      opponent_policy=rival)
+            log = run(
+                task,
+                opponent,
+                episodes=episodes,
+                steps=steps,
+                seed=seed,
+                settings=settings,
+                policy=learner,
+                progress=progress,
+                opponent_policy=rival,
+            )
         extra = foxglove_channels(log, render=modes) if with_foxglove else []
-        io.write_log(log, target if target == "-" else Path(target), format=fmt,
-                     extra_channels=extra)
+        io.write_log(
+            log, target if target == "-" else Path(target), format=fmt, extra_channels=extra
+        )
     rows, seconds = len(log.table), time.perf_counter() - start
     where = "standard output" if target == "-" else target
-    summary({"output": target, "format": fmt, "rows": rows, "episodes": episodes,
-             "seconds": round(seconds, 3)}, as_json, to_stderr=target == "-",
-            text=f"{where}: {rows} rows, {episodes} episode{'s' * (episodes != 1)} "
-                 f"({fmt}) in {seconds:.2f} s")
+    summary(
+        {
+            "output": target,
+            "format": fmt,
+            "rows": rows,
+            "episodes": episodes,
+            "seconds": round(seconds, 3),
+        },
+        as_json,
+        to_stderr=target == "-",
+        text=f"{where}: {rows} rows, {episodes} episode{'s' * (episodes != 1)} "
+        f"({fmt}) in {seconds:.2f} s",
+    )

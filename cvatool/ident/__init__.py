@@ -67,11 +67,21 @@ __all__ = [
 ]
 
 _MODULES = {
-    "AgentStats": ".agents", "accumulate_agents": ".agents", "identify_chunks": ".agents",
-    "identify_log": ".agents", "search_agents": ".agents", "accumulate": ".cva",
-    "Identification": ".model", "Model": ".model", "estimate_states": ".model",
-    "past_states": ".model", "predict": ".model", "SearchOptions": ".options",
-    "SearchRow": ".options", "identify": ".procedure", "search": ".procedure",
+    "AgentStats": ".agents",
+    "accumulate_agents": ".agents",
+    "identify_chunks": ".agents",
+    "identify_log": ".agents",
+    "search_agents": ".agents",
+    "accumulate": ".cva",
+    "Identification": ".model",
+    "Model": ".model",
+    "estimate_states": ".model",
+    "past_states": ".model",
+    "predict": ".model",
+    "SearchOptions": ".options",
+    "SearchRow": ".options",
+    "identify": ".procedure",
+    "search": ".procedure",
     "WindowStats": ".windows",
 }
 __getattr__, __dir__ = lazy_exports(__name__, _MODULES)

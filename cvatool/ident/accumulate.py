@@ -15,8 +15,9 @@ PIECE_ROWS = 32768
 """Windows copied at a time for a per-class product (bounds that temporary to ~25 MB)."""
 
 
-def _runs(clean: NDArray[np.bool_], episode: NDArray[np.int64]) -> tuple[
-        NDArray[np.int64], NDArray[np.int64]]:
+def _runs(
+    clean: NDArray[np.bool_], episode: NDArray[np.int64]
+) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
     """Clean rows before each row and clean rows from it on, in its clean run.
 
     A run is a maximal stretch of consecutive clean rows of one episode.
@@ -75,9 +76,19 @@ class Accumulator:
         wait per call); per-class window copies are bounded by ``PIECE_ROWS``.
     """
 
-    def __init__(self, l_max: int, k_max: int, m: int, q: int, *, shift: ArrayLike | None = None,
-                 row_offset: int = 0, anchor_start: int | None = None,
-                 anchor_stop: int | None = None, block_rows: int = 262144) -> None:
+    def __init__(
+        self,
+        l_max: int,
+        k_max: int,
+        m: int,
+        q: int,
+        *,
+        shift: ArrayLike | None = None,
+        row_offset: int = 0,
+        anchor_start: int | None = None,
+        anchor_stop: int | None = None,
+        block_rows: int = 262144,
+    ) -> None:
         if l_max < 1 or k_max < 1:
             raise OptionError("l_max", (l_max, k_max), "at least 1 (and k_max too)")
         self.l_max, self.k_max, self.m, self.q = l_max, k_max, m, q
@@ -94,8 +105,9 @@ class Accumulator:
         self._real = np.zeros(l_max, dtype=bool)
         self._ep = np.full(l_max, np.iinfo(np.int64).min, dtype=np.int64)
         self._start = row_offset - l_max  # global index of carry row 0
-        self._pending: list[tuple[Array, NDArray[np.bool_], NDArray[np.bool_],
-                                  NDArray[np.int64]]] = []
+        self._pending: list[
+            tuple[Array, NDArray[np.bool_], NDArray[np.bool_], NDArray[np.int64]]
+        ] = []
         self._low, self._high = np.full(d, np.inf), np.full(d, -np.inf)
         self._n_pending = 0
 
@@ -110,7 +122,7 @@ class Accumulator:
         yy = np.asarray(y, dtype=np.float64).reshape(ep.shape[0], self.q)
         step = self.block_rows
         for lo in range(0, ep.shape[0], step):
-            self._update(ep[lo:lo + step], uu[lo:lo + step], yy[lo:lo + step])
+            self._update(ep[lo : lo + step], uu[lo : lo + step], yy[lo : lo + step])
 
     def _update(self, ep: NDArray[np.int64], uu: Array, yy: Array) -> None:
         x = np.concatenate([uu, yy], axis=1)
@@ -127,18 +139,27 @@ class Accumulator:
         """Flush the carried rows (``k_max - 1`` padding rows after the last); return the stats."""
         pad = self.k_max - 1
         if pad:
-            self._push(np.zeros((pad, self.m + self.q)), np.zeros(pad, bool), np.zeros(pad, bool),
-                       np.full(pad, np.iinfo(np.int64).min, dtype=np.int64))
+            self._push(
+                np.zeros((pad, self.m + self.q)),
+                np.zeros(pad, bool),
+                np.zeros(pad, bool),
+                np.full(pad, np.iinfo(np.int64).min, dtype=np.int64),
+            )
         self._flush()
         if self._stats is None:
-            self._stats = WindowStats.empty(self.l_max, self.k_max, self.m, self.q,
-                                            np.zeros(self.m + self.q) if self._shift is None
-                                            else self._shift)
+            self._stats = WindowStats.empty(
+                self.l_max,
+                self.k_max,
+                self.m,
+                self.q,
+                np.zeros(self.m + self.q) if self._shift is None else self._shift,
+            )
         self._stats.see_range(self._low, self._high)
         return self._stats
 
-    def _push(self, xs: Array, clean: NDArray[np.bool_], real: NDArray[np.bool_],
-              ep: NDArray[np.int64]) -> None:
+    def _push(
+        self, xs: Array, clean: NDArray[np.bool_], real: NDArray[np.bool_], ep: NDArray[np.int64]
+    ) -> None:
         # Small chunks wait until a block of ``block_rows`` rows is full.
         self._pending.append((xs, clean, real, ep))
         self._n_pending += xs.shape[0]
@@ -162,11 +183,16 @@ class Accumulator:
         # them (WindowStats.low/high), so numpy's warnings are not printed.
         with single_blas_thread(), np.errstate(over="ignore", invalid="ignore"):
             for lo in range(0, xs.shape[0], step):
-                self._push_block(xs[lo:lo + step], clean[lo:lo + step], real[lo:lo + step],
-                                 ep[lo:lo + step])
+                self._push_block(
+                    xs[lo : lo + step],
+                    clean[lo : lo + step],
+                    real[lo : lo + step],
+                    ep[lo : lo + step],
+                )
 
-    def _push_block(self, xs: Array, clean: NDArray[np.bool_], real: NDArray[np.bool_],
-                    ep: NDArray[np.int64]) -> None:
+    def _push_block(
+        self, xs: Array, clean: NDArray[np.bool_], real: NDArray[np.bool_], ep: NDArray[np.int64]
+    ) -> None:
         assert self._stats is not None
         L, K, W = self.l_max, self.k_max, self.width
         # Carry + block + W zero rows (padding for the lag sums, never a window's data).
@@ -181,8 +207,9 @@ class Accumulator:
             glob = self._start + anchors
             inside = (glob >= self.anchor_start) & (glob < self.anchor_stop)
             before, remaining = _runs(cl, e)
-            self._count_classes(rl, e, anchors, inside,
-                                (before, remaining) if np.array_equal(cl, rl) else None)
+            self._count_classes(
+                rl, e, anchors, inside, (before, remaining) if np.array_equal(cl, rl) else None
+            )
             b = np.minimum(before[anchors], L)
             f = np.minimum(remaining[anchors], K)
             ok = inside & cl[anchors] & (b >= 1)
@@ -190,8 +217,8 @@ class Accumulator:
             self._add_classes(x, cls, n_win)
         keep = min(W - 1, rows)
         self._start += rows - keep
-        self._x, self._clean = x[rows - keep:rows].copy(), cl[rows - keep:].copy()
-        self._real, self._ep = rl[rows - keep:].copy(), e[rows - keep:].copy()
+        self._x, self._clean = x[rows - keep : rows].copy(), cl[rows - keep :].copy()
+        self._real, self._ep = rl[rows - keep :].copy(), e[rows - keep :].copy()
 
     def _add_classes(self, x: Array, cls: NDArray[np.int64], n_win: int) -> None:
         """Add each class's count, sum and Gram matrix of the windows ``z``."""
@@ -199,7 +226,8 @@ class Accumulator:
         st, K, W, d = self._stats, self.k_max, self.width, self.m + self.q
         # z(t) for the window starting at row s is x[s : s+W].ravel(): a strided view.
         z = np.lib.stride_tricks.as_strided(
-            x, shape=(n_win, W * d), strides=(x.strides[0], x.strides[1]), writeable=False)
+            x, shape=(n_win, W * d), strides=(x.strides[0], x.strides[1]), writeable=False
+        )
         dom = self.l_max * (K + 1) + K  # windows inside long clean runs
         n_dom = int(np.count_nonzero(cls == dom))
         toeplitz = n_win >= 2 * W and n_dom > n_win // 2
@@ -216,7 +244,7 @@ class Accumulator:
             rows = np.flatnonzero(cls == c)
             part_sum, part_gram = np.zeros(W * d), np.zeros((W * d, W * d))
             for lo in range(0, rows.shape[0], PIECE_ROWS):
-                zc = z[rows[lo:lo + PIECE_ROWS]]  # copy of these windows (C order)
+                zc = z[rows[lo : lo + PIECE_ROWS]]  # copy of these windows (C order)
                 part_sum += zc.sum(axis=0)
                 part_gram += _gram(zc)
             if toeplitz:
@@ -231,9 +259,14 @@ class Accumulator:
             st.sums[self.l_max, K] += dom_sum
             st.cross[self.l_max, K] += dom_gram
 
-    def _count_classes(self, rl: NDArray[np.bool_], e: NDArray[np.int64],
-                       anchors: NDArray[np.int64], inside: NDArray[np.bool_],
-                       runs: tuple[NDArray[np.int64], NDArray[np.int64]] | None) -> None:
+    def _count_classes(
+        self,
+        rl: NDArray[np.bool_],
+        e: NDArray[np.int64],
+        anchors: NDArray[np.int64],
+        inside: NDArray[np.bool_],
+        runs: tuple[NDArray[np.int64], NDArray[np.int64]] | None,
+    ) -> None:
         """Count windows per class on episodes alone (``runs`` given when all rows are finite)."""
         assert self._stats is not None
         L, K = self.l_max, self.k_max
@@ -255,8 +288,9 @@ def _gram(zc: Array) -> Array:
     return out
 
 
-def rows_needed(anchor_start: int, anchor_stop: int, l_max: int, k_max: int,
-                n_rows: int) -> tuple[int, int]:
+def rows_needed(
+    anchor_start: int, anchor_stop: int, l_max: int, k_max: int, n_rows: int
+) -> tuple[int, int]:
     """Row range ``[lo, hi)`` an accumulation of anchors ``[anchor_start, anchor_stop)`` reads.
 
     Windows at ``t`` use rows ``t - l_max .. t + k_max - 1``.

@@ -26,16 +26,28 @@ from .windows import AgentStats, Columns
 if TYPE_CHECKING:
     from .episodes import EpisodeStats
 
-__all__ = ["AgentStats", "Columns", "Result", "accumulate_agents", "identify_chunks",
-           "identify_log", "log_chunks", "search_agents"]
+__all__ = [
+    "AgentStats",
+    "Columns",
+    "Result",
+    "accumulate_agents",
+    "identify_chunks",
+    "identify_log",
+    "log_chunks",
+    "search_agents",
+]
 
 Result = dict[str, Identification | IdentificationError]
 
 
-def identify_log(log: Log, agents: Sequence[str] | None = None,
-                 inputs: Sequence[str] | None = None,
-                 options: SearchOptions | None = None, *,
-                 chunk_rows: int = 65536) -> Result:
+def identify_log(
+    log: Log,
+    agents: Sequence[str] | None = None,
+    inputs: Sequence[str] | None = None,
+    options: SearchOptions | None = None,
+    *,
+    chunk_rows: int = 65536,
+) -> Result:
     """Identify agents of an in-memory log.
 
     Parameters
@@ -63,12 +75,15 @@ def log_chunks(log: Log, chunk_rows: int = 65536) -> Iterable[Columns]:
     table = log.table
     arrays = {str(c): table[c].to_numpy() for c in table.columns}
     for lo in range(0, max(len(table), 1), chunk_rows):
-        yield {c: a[lo:lo + chunk_rows] for c, a in arrays.items()}
+        yield {c: a[lo : lo + chunk_rows] for c, a in arrays.items()}
 
 
-def identify_chunks(chunks: Iterable[Columns], agents: Sequence[str] | None = None,
-                    inputs: Sequence[str] | None = None,
-                    options: SearchOptions | None = None) -> Result:
+def identify_chunks(
+    chunks: Iterable[Columns],
+    agents: Sequence[str] | None = None,
+    inputs: Sequence[str] | None = None,
+    options: SearchOptions | None = None,
+) -> Result:
     """Identify agents from consecutive chunks of column arrays (one streaming pass).
 
     Parameters
@@ -104,9 +119,14 @@ def _matrix(chunk: Columns, columns: Sequence[str], rows: int) -> NDArray[np.flo
     return out
 
 
-def accumulate_agents(chunks: Iterable[Columns], agents: Sequence[str] | None,
-                      inputs: Sequence[str] | None, l_max: int, k_max: int,
-                      **accumulator: Any) -> AgentStats:
+def accumulate_agents(
+    chunks: Iterable[Columns],
+    agents: Sequence[str] | None,
+    inputs: Sequence[str] | None,
+    l_max: int,
+    k_max: int,
+    **accumulator: Any,
+) -> AgentStats:
     """Feed every requested agent's accumulator from the same chunks (one pass).
 
     ``accumulator`` goes to each :class:`cvatool.ident.cva.Accumulator` (``row_offset``,
@@ -124,13 +144,22 @@ def accumulate_agents(chunks: Iterable[Columns], agents: Sequence[str] | None,
             for a in list(agents) if agents is not None else agent_names(cols):
                 out.outputs[a] = agent_columns(cols, a)
                 if out.outputs[a]:
-                    accs[a] = cva.Accumulator(l_max, k_max, len(out.inputs), len(out.outputs[a]),
-                                              shift=shifts.get(a), **accumulator)
+                    accs[a] = cva.Accumulator(
+                        l_max,
+                        k_max,
+                        len(out.inputs),
+                        len(out.outputs[a]),
+                        shift=shifts.get(a),
+                        **accumulator,
+                    )
         rows = _rows(chunk)
         if rows == 0:
             continue
-        ep = (np.asarray(chunk["episode"], dtype=np.int64) if "episode" in chunk
-              else np.zeros(rows, np.int64))
+        ep = (
+            np.asarray(chunk["episode"], dtype=np.int64)
+            if "episode" in chunk
+            else np.zeros(rows, np.int64)
+        )
         u = _matrix(chunk, out.inputs, rows)
         for a, acc in accs.items():
             acc.update(ep, u, _matrix(chunk, out.outputs[a], rows))
@@ -138,8 +167,9 @@ def accumulate_agents(chunks: Iterable[Columns], agents: Sequence[str] | None,
     return out
 
 
-def search_agents(acc: AgentStats, options: SearchOptions,
-                  episodes: EpisodeStats | None = None) -> Result:
+def search_agents(
+    acc: AgentStats, options: SearchOptions, episodes: EpisodeStats | None = None
+) -> Result:
     """Run the l/n search for every agent of ``acc``; a failed agent holds its error.
 
     ``episodes`` (the same windows, episode by episode) is needed by ``l_rule="cv-1se"``.
@@ -150,9 +180,14 @@ def search_agents(acc: AgentStats, options: SearchOptions,
             result[a] = IdentificationError(a, f"no columns y.{a}.* in the log")
             continue
         try:
-            result[a] = search(acc.stats[a], options, agent=a, inputs=acc.inputs,
-                               outputs=cols,
-                               episodes=None if episodes is None else episodes.agents[a])
+            result[a] = search(
+                acc.stats[a],
+                options,
+                agent=a,
+                inputs=acc.inputs,
+                outputs=cols,
+                episodes=None if episodes is None else episodes.agents[a],
+            )
         except IdentificationError as err:
             result[a] = err
     return result

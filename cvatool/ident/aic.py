@@ -57,7 +57,7 @@ def order_fit(cf: cva.CanonicalFit, n: int, m: int, q: int) -> OrderFit:
     """
     r = cf.state_matrix.shape[0]
     # [mu_n(t+1); y(t); mu_n(t); u(t)] inside [mu_r(t+1); y(t); mu_r(t); u(t)].
-    idx = np.r_[0:n, r:r + q, r + q:r + q + n, 2 * r + q:2 * r + q + m]
+    idx = np.r_[0:n, r : r + q, r + q : r + q + n, 2 * r + q : 2 * r + q + m]
     h = cf.state_moments[np.ix_(idx, idx)]
     tgt, reg = slice(0, n + q), slice(n + q, 2 * n + q + m)
     try:
@@ -65,23 +65,28 @@ def order_fit(cf: cva.CanonicalFit, n: int, m: int, q: int) -> OrderFit:
     except np.linalg.LinAlgError as err:
         raise SingularCovarianceError(f"the regressors [mu(t); u(t)] at n={n}", 0, n + m) from err
     # R = Cov(y | mu_n, u) by elimination (no cancellation at high SNR).
-    joint = h[np.ix_(np.r_[n + q:2 * n + q + m, n:n + q], np.r_[n + q:2 * n + q + m, n:n + q])]
+    joint = h[
+        np.ix_(np.r_[n + q : 2 * n + q + m, n : n + q], np.r_[n + q : 2 * n + q + m, n : n + q])
+    ]
     resid = nested_residuals(joint, n + m, rtol=0.0)
     if len(resid) <= n + m:
-        raise SingularCovarianceError(f"the regressors [mu(t); u(t)] at n={n}", len(resid) - 1,
-                                      n + m)
+        raise SingularCovarianceError(
+            f"the regressors [mu(t); u(t)] at n={n}", len(resid) - 1, n + m
+        )
     r = resid[-1]
     sign, logdet = np.linalg.slogdet(r)
     if sign <= 0:
         raise SingularCovarianceError(f"the residual covariance R at n={n}", 0, q)
     count = cf.windows.count
     aic = count * logdet + 2 * n_params(n, q, m)  # Eq. 6
-    return OrderFit(n, theta[:n, :n], theta[:n, n:], theta[n:, :n], theta[n:, n:], r,
-                    float(logdet), float(aic))
+    return OrderFit(
+        n, theta[:n, :n], theta[:n, n:], theta[n:, :n], theta[n:, n:], r, float(logdet), float(aic)
+    )
 
 
-def log_det_table(cf: cva.CanonicalFit, ns: Sequence[int], m: int,
-                  q: int) -> tuple[list[tuple[int, float, float]], int | None]:
+def log_det_table(
+    cf: cva.CanonicalFit, ns: Sequence[int], m: int, q: int
+) -> tuple[list[tuple[int, float, float]], int | None]:
     """``(n, log|R|, AIC)`` for the orders in ``ns``, from one elimination.
 
     The y-rows of Eq. 2 regress ``y(t)`` on ``[u(t); mu_1(t); ...; mu_n(t)]``:
@@ -104,7 +109,7 @@ def log_det_table(cf: cva.CanonicalFit, ns: Sequence[int], m: int,
         If ``u(t)`` itself is collinear, or an R is singular.
     """
     r = cf.state_matrix.shape[0]
-    idx = np.r_[2 * r + q:2 * r + q + m, r + q:2 * r + q, r:r + q]  # u(t), mu_r(t), y(t)
+    idx = np.r_[2 * r + q : 2 * r + q + m, r + q : 2 * r + q, r : r + q]  # u(t), mu_r(t), y(t)
     resid = nested_residuals(cf.state_moments[np.ix_(idx, idx)], m + r)
     if len(resid) <= m:
         raise SingularCovarianceError("the covariance of the inputs u(t)", len(resid) - 1, m)

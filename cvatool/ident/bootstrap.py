@@ -58,9 +58,14 @@ class ReplicateFit:
     @classmethod
     def of(cls, ident: Identification) -> ReplicateFit:
         """The replicate record of an identification."""
-        return cls(ident.l, ident.n, ident.p, float(ident.log_det_R),
-                   np.asarray(ident.output_variance, dtype=np.float64).copy(),
-                   np.diag(np.asarray(ident.noise_covariance, dtype=np.float64)).copy())
+        return cls(
+            ident.l,
+            ident.n,
+            ident.p,
+            float(ident.log_det_R),
+            np.asarray(ident.output_variance, dtype=np.float64).copy(),
+            np.diag(np.asarray(ident.noise_covariance, dtype=np.float64)).copy(),
+        )
 
 
 @dataclass(frozen=True)
@@ -123,8 +128,9 @@ def _seed_sequence(seed: Seed) -> np.random.SeedSequence:
     return np.random.SeedSequence(seed)
 
 
-def resample_weights(n_episodes: int, replicates: int, seed: Seed = None) -> tuple[
-        NDArray[np.int64], np.random.SeedSequence]:
+def resample_weights(
+    n_episodes: int, replicates: int, seed: Seed = None
+) -> tuple[NDArray[np.int64], np.random.SeedSequence]:
     """Multinomial draw counts ``(B, E)`` of E episodes drawn with replacement, and the seed.
 
     Raises
@@ -133,9 +139,12 @@ def resample_weights(n_episodes: int, replicates: int, seed: Seed = None) -> tup
         Fewer than 2 episodes, fewer than 1 replicate, or a bad seed.
     """
     if n_episodes < 2:
-        raise OptionError("episodes", n_episodes, "at least 2 episodes to resample",
-                          f"the bootstrap resamples episodes: the log has {n_episodes}, "
-                          "it needs at least 2")
+        raise OptionError(
+            "episodes",
+            n_episodes,
+            "at least 2 episodes to resample",
+            f"the bootstrap resamples episodes: the log has {n_episodes}, it needs at least 2",
+        )
     if not isinstance(replicates, int) or replicates < 1:
         raise OptionError("replicates", replicates, "a positive integer")
     seq = _seed_sequence(seed)
@@ -144,8 +153,13 @@ def resample_weights(n_episodes: int, replicates: int, seed: Seed = None) -> tup
     return w.astype(np.int64), seq
 
 
-def bootstrap(episodes: EpisodeStats, options: SearchOptions | None = None, *,
-              replicates: int = 200, seed: Seed = None) -> Bootstrap:
+def bootstrap(
+    episodes: EpisodeStats,
+    options: SearchOptions | None = None,
+    *,
+    replicates: int = 200,
+    seed: Seed = None,
+) -> Bootstrap:
     """Resample the episodes ``replicates`` times and search every agent on each resample.
 
     Parameters
@@ -172,11 +186,16 @@ def bootstrap(episodes: EpisodeStats, options: SearchOptions | None = None, *,
         stats = episodes.total(row)
         for a, st in stats.stats.items():
             # cv-1se folds over the episodes drawn (copies of one episode stay in one fold).
-            per_episode = (episodes.agents[a].resampled(row) if opts.l_rule == "cv-1se"
-                           else None)
+            per_episode = episodes.agents[a].resampled(row) if opts.l_rule == "cv-1se" else None
             try:
-                ident = search(st, opts, agent=a, inputs=stats.inputs, outputs=stats.outputs[a],
-                               episodes=per_episode)
+                ident = search(
+                    st,
+                    opts,
+                    agent=a,
+                    inputs=stats.inputs,
+                    outputs=stats.outputs[a],
+                    episodes=per_episode,
+                )
             except IdentificationError as err:
                 fits[a].append(None)
                 errors[a].append(err.problem)
@@ -185,6 +204,10 @@ def bootstrap(episodes: EpisodeStats, options: SearchOptions | None = None, *,
             errors[a].append(None)
     agents = {a: AgentBootstrap(a, tuple(fits[a]), tuple(errors[a])) for a in episodes.agents}
     entropy = seq.entropy
-    return Bootstrap(episodes.episodes.copy(), w,
-                     int(entropy) if isinstance(entropy, int) else int(np.asarray(entropy)[0]),
-                     tuple(int(k) for k in seq.spawn_key), agents)
+    return Bootstrap(
+        episodes.episodes.copy(),
+        w,
+        int(entropy) if isinstance(entropy, int) else int(np.asarray(entropy)[0]),
+        tuple(int(k) for k in seq.spawn_key),
+        agents,
+    )

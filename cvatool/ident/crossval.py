@@ -86,8 +86,9 @@ def _logdet(m: Array) -> float:
     return float(val) if sign > 0 else math.nan
 
 
-def heldout_scores(arr: EpisodeArrays, opts: SearchOptions, l: int, lw: int,
-                   ns: Sequence[int] | None = None) -> FoldScores:
+def heldout_scores(
+    arr: EpisodeArrays, opts: SearchOptions, l: int, lw: int, ns: Sequence[int] | None = None
+) -> FoldScores:
     """Leave-one-episode-out scores of model ``l`` (orders ``ns``) on the windows valid at ``lw``.
 
     Raises
@@ -101,8 +102,11 @@ def heldout_scores(arr: EpisodeArrays, opts: SearchOptions, l: int, lw: int,
     held = arr.counts[:, lev:].sum(axis=1)
     folds = np.flatnonzero(held > 0)
     if folds.shape[0] < MIN_FOLDS:
-        raise IdentificationError("", f"cross-validation needs windows valid at l={lw} in at "
-                                      f"least {MIN_FOLDS} episodes, found {folds.shape[0]}")
+        raise IdentificationError(
+            "",
+            f"cross-validation needs windows valid at l={lw} in at "
+            f"least {MIN_FOLDS} episodes, found {folds.shape[0]}",
+        )
     top = n_range(l, k, arr.m, arr.q)
     orders = tuple(n for n in (ns if ns is not None else range(1, top + 1)) if n <= top)
     layout = cva.Layout(arr.l_max, arr.m, arr.q)
@@ -116,8 +120,9 @@ def heldout_scores(arr: EpisodeArrays, opts: SearchOptions, l: int, lw: int,
         train = arr.total(w).window_set(lw, kw)
         test = arr.total(np.eye(n_ep, dtype=np.int64)[f]).window_set(lw, kw)
         try:
-            cf = cva.canonical_fit(train, layout, l, k,
-                                   project=opts.future_inputs == "project" and arr.m > 0)
+            cf = cva.canonical_fit(
+                train, layout, l, k, project=opts.future_inputs == "project" and arr.m > 0
+            )
         except SingularCovarianceError as err:
             raise IdentificationError("", f"{err} without episode {f}") from err
         ybar, ubar = train.mean[yi], train.mean[ui]
@@ -161,8 +166,13 @@ def _difference(a: FoldScores, b: FoldScores) -> tuple[float, float]:
     return gain, math.sqrt(var / k)
 
 
-def cv_select(arr: EpisodeArrays, agent: str, opts: SearchOptions, lags: Sequence[int],
-              aic_order: Callable[[int], int]) -> tuple[int, int, list[str]]:
+def cv_select(
+    arr: EpisodeArrays,
+    agent: str,
+    opts: SearchOptions,
+    lags: Sequence[int],
+    aic_order: Callable[[int], int],
+) -> tuple[int, int, list[str]]:
     """The ``cv-1se`` rule on one agent's per-episode statistics: ``(l, n, notes)``.
 
     l goes on to the next lag only while the held-out comparison shows it
@@ -187,10 +197,11 @@ def cv_select(arr: EpisodeArrays, agent: str, opts: SearchOptions, lags: Sequenc
         if gain <= se:
             folds = int(np.isfinite(here.per_fold[:, here.best()]).sum())
             chosen = lag
-            why = (f"cv-1se: held-out log det fell by {gain:.3f} from l={lag} to l={nxt}, "
-                   + (f"not more than its standard error {se:.3f} ({folds} episodes)"
-                      if math.isfinite(se) else
-                      f"too few episodes to compare ({folds} < {MIN_COMPARE})"))
+            why = f"cv-1se: held-out log det fell by {gain:.3f} from l={lag} to l={nxt}, " + (
+                f"not more than its standard error {se:.3f} ({folds} episodes)"
+                if math.isfinite(se)
+                else f"too few episodes to compare ({folds} < {MIN_COMPARE})"
+            )
             break
     try:
         own = heldout_scores(arr, opts, chosen, chosen)

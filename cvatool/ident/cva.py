@@ -49,18 +49,34 @@ from .accumulate import Accumulator, rows_needed
 from .linalg import condition, inv_sqrt_sym
 from .windows import Layout, WindowSet, WindowStats
 
-__all__ = ["Accumulator", "CanonicalFit", "Chunk", "Layout", "WindowSet", "WindowStats",
-           "accumulate", "canonical_fit", "rows_needed"]
+__all__ = [
+    "Accumulator",
+    "CanonicalFit",
+    "Chunk",
+    "Layout",
+    "WindowSet",
+    "WindowStats",
+    "accumulate",
+    "canonical_fit",
+    "rows_needed",
+]
 
 Array = NDArray[np.float64]
 Chunk = tuple[ArrayLike, ArrayLike, ArrayLike]
 """One chunk of rows: ``(episode (T,), u (T, m), y (T, q))``."""
 
 
-def accumulate(chunks: Iterable[Chunk], l_max: int, k_max: int, *,
-               shift: ArrayLike | None = None, row_offset: int = 0,
-               anchor_start: int | None = None, anchor_stop: int | None = None,
-               block_rows: int = 262144) -> WindowStats:
+def accumulate(
+    chunks: Iterable[Chunk],
+    l_max: int,
+    k_max: int,
+    *,
+    shift: ArrayLike | None = None,
+    row_offset: int = 0,
+    anchor_start: int | None = None,
+    anchor_stop: int | None = None,
+    block_rows: int = 262144,
+) -> WindowStats:
     """Accumulate :class:`WindowStats` in one streaming pass over chunks of rows.
 
     Parameters
@@ -90,9 +106,17 @@ def accumulate(chunks: Iterable[Chunk], l_max: int, k_max: int, *,
         if acc is None:
             m = ua.shape[1] if ua.ndim == 2 else 1
             q = ya.shape[1] if ya.ndim == 2 else 1
-            acc = Accumulator(l_max, k_max, m, q, shift=shift, row_offset=row_offset,
-                              anchor_start=anchor_start, anchor_stop=anchor_stop,
-                              block_rows=block_rows)
+            acc = Accumulator(
+                l_max,
+                k_max,
+                m,
+                q,
+                shift=shift,
+                row_offset=row_offset,
+                anchor_start=anchor_start,
+                anchor_stop=anchor_stop,
+                block_rows=block_rows,
+            )
         acc.update(ep, ua, ya)
     if acc is None:
         raise OptionError("chunks", "none", "at least one chunk of rows")
@@ -130,8 +154,9 @@ class CanonicalFit:
     state_moments: Array
 
 
-def canonical_fit(ws: WindowSet, layout: Layout, l: int, k: int, *,
-                  project: bool = True) -> CanonicalFit:
+def canonical_fit(
+    ws: WindowSet, layout: Layout, l: int, k: int, *, project: bool = True
+) -> CanonicalFit:
     """Canonical variate analysis of ``p(t)`` and ``f(t)`` over one window set.
 
     Eq. 4: SVD of ``Spp^{-1/2} Spf Sff^{-1/2}`` with symmetric inverse square
@@ -161,8 +186,13 @@ def canonical_fit(ws: WindowSet, layout: Layout, l: int, k: int, *,
     npf = npast + nfut
     if project:
         # S_ab|u = S_ab - S_au S_uu^{-1} S_ub for a, b in {p, f}: one solve for both.
-        zpf = condition(z[:npf, :npf], z[:npf, npf:], z[npf:, npf:], z[npf:, :npf],
-                        "the covariance of the future inputs")
+        zpf = condition(
+            z[:npf, :npf],
+            z[:npf, npf:],
+            z[npf:, npf:],
+            z[npf:, :npf],
+            "the covariance of the future inputs",
+        )
     else:
         zpf = z[:npf, :npf]
     spp, sff, spf = zpf[:npast, :npast], zpf[npast:, npast:], zpf[:npast, npast:]
@@ -176,9 +206,10 @@ def canonical_fit(ws: WindowSet, layout: Layout, l: int, k: int, *,
     # mu(t+1) = U p(t+1) and mu(t) = U p(t), both around the mean of p(t) (Eq. 5).
     t = np.zeros((2 * r + q + m, 2 * npast + q + m))
     t[:r, :npast] = state
-    t[r:r + q, npast:npast + q] = np.eye(q)
-    t[r + q:2 * r + q, npast + q:2 * npast + q] = state
-    t[2 * r + q:, 2 * npast + q:] = np.eye(m)
+    t[r : r + q, npast : npast + q] = np.eye(q)
+    t[r + q : 2 * r + q, npast + q : 2 * npast + q] = state
+    t[2 * r + q :, 2 * npast + q :] = np.eye(m)
     moments = t @ s[np.ix_(it, it)] @ t.T
-    return CanonicalFit(l, k, ws, np.clip(s_aux[:r], 0.0, 1.0), state, ws.mean[ip],
-                        0.5 * (moments + moments.T))
+    return CanonicalFit(
+        l, k, ws, np.clip(s_aux[:r], 0.0, 1.0), state, ws.mean[ip], 0.5 * (moments + moments.T)
+    )

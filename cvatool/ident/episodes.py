@@ -96,11 +96,18 @@ class EpisodeArrays:
         """
         keep = np.flatnonzero(weights > 0)
         w = weights[keep]
-        return EpisodeArrays(self.m, self.q, self.l_max, self.k_max, self.chain, self.shift,
-                             self.counts[keep] * w[:, None],
-                             self.episode_counts[keep] * w[:, None],
-                             self.sums[keep] * w[:, None, None],
-                             self.cross[keep] * w[:, None, None, None])
+        return EpisodeArrays(
+            self.m,
+            self.q,
+            self.l_max,
+            self.k_max,
+            self.chain,
+            self.shift,
+            self.counts[keep] * w[:, None],
+            self.episode_counts[keep] * w[:, None],
+            self.sums[keep] * w[:, None, None],
+            self.cross[keep] * w[:, None, None, None],
+        )
 
     @property
     def n_episodes(self) -> int:
@@ -160,10 +167,12 @@ class EpisodeStats:
         if weights is None:
             return np.ones(self.n_episodes, dtype=np.int64)
         w = np.asarray(weights)
-        if w.shape != (self.n_episodes,) or not np.issubdtype(w.dtype, np.integer) or (
-                w < 0).any():
-            raise OptionError("weights", f"shape {w.shape}, dtype {w.dtype}",
-                              f"{self.n_episodes} non-negative integers (one per episode)")
+        if w.shape != (self.n_episodes,) or not np.issubdtype(w.dtype, np.integer) or (w < 0).any():
+            raise OptionError(
+                "weights",
+                f"shape {w.shape}, dtype {w.dtype}",
+                f"{self.n_episodes} non-negative integers (one per episode)",
+            )
         return w.astype(np.int64)
 
     def total(self, weights: ArrayLike | None = None) -> AgentStats:
@@ -173,8 +182,11 @@ class EpisodeStats:
         one pass, :func:`cvatool.ident.agents.accumulate_agents`, to rounding).
         """
         w = self.weights_ok(weights)
-        return AgentStats(list(self.inputs), dict(self.outputs),
-                          {a: arr.total(w) for a, arr in self.agents.items()})
+        return AgentStats(
+            list(self.inputs),
+            dict(self.outputs),
+            {a: arr.total(w) for a, arr in self.agents.items()},
+        )
 
     def merge(self, other: EpisodeStats) -> EpisodeStats:
         """Both logs' (or row ranges') episodes; an episode id in both is summed.
@@ -195,30 +207,55 @@ class EpisodeStats:
                 raise ValueError(f"cannot merge EpisodeStats: agent {a}'s dimensions differ")
             parts = [x, y if np.array_equal(x.shift, y.shift) else _reshifted(y, x.shift)]
             agents[a] = _stack_into(parts, [self.episodes, other.episodes], pos, x.shift)
-        return EpisodeStats(list(self.inputs), dict(self.outputs),
-                            np.array(ids, dtype=np.int64), self.chain, agents)
+        return EpisodeStats(
+            list(self.inputs), dict(self.outputs), np.array(ids, dtype=np.int64), self.chain, agents
+        )
 
 
 def _reshifted(x: EpisodeArrays, shift: Array) -> EpisodeArrays:
     """The same sums around another shift (:meth:`WindowStats.reshifted`, per episode)."""
     chain = x.chain
-    out = [x.total(np.eye(x.n_episodes, dtype=np.int64)[e]).reshifted(shift)
-           for e in range(x.n_episodes)]
+    out = [
+        x.total(np.eye(x.n_episodes, dtype=np.int64)[e]).reshifted(shift)
+        for e in range(x.n_episodes)
+    ]
     sums = np.stack([np.stack([s.sums[lag, k] for lag, k in chain]) for s in out])
     cross = np.stack([np.stack([s.cross[lag, k] for lag, k in chain]) for s in out])
-    return EpisodeArrays(x.m, x.q, x.l_max, x.k_max, chain,
-                         np.asarray(shift, dtype=np.float64).copy(), x.counts.copy(),
-                         x.episode_counts.copy(), sums, cross)
+    return EpisodeArrays(
+        x.m,
+        x.q,
+        x.l_max,
+        x.k_max,
+        chain,
+        np.asarray(shift, dtype=np.float64).copy(),
+        x.counts.copy(),
+        x.episode_counts.copy(),
+        sums,
+        cross,
+    )
 
 
-def _stack_into(parts: Sequence[EpisodeArrays], ids: Sequence[NDArray[np.int64]],
-                pos: dict[int, int], shift: Array) -> EpisodeArrays:
+def _stack_into(
+    parts: Sequence[EpisodeArrays],
+    ids: Sequence[NDArray[np.int64]],
+    pos: dict[int, int],
+    shift: Array,
+) -> EpisodeArrays:
     x = parts[0]
     e, j = len(pos), x.counts.shape[1]
     d = x.sums.shape[2]
-    out = EpisodeArrays(x.m, x.q, x.l_max, x.k_max, x.chain, shift.copy(),
-                        np.zeros((e, j), np.int64), np.zeros((e, j), np.int64),
-                        np.zeros((e, j, d)), np.zeros((e, j, d, d)))
+    out = EpisodeArrays(
+        x.m,
+        x.q,
+        x.l_max,
+        x.k_max,
+        x.chain,
+        shift.copy(),
+        np.zeros((e, j), np.int64),
+        np.zeros((e, j), np.int64),
+        np.zeros((e, j, d)),
+        np.zeros((e, j, d, d)),
+    )
     for part, part_ids in zip(parts, ids, strict=True):
         for i, ep in enumerate(part_ids.tolist()):
             k = pos[ep]
@@ -239,8 +276,7 @@ def _matrix(chunk: Columns, columns: Sequence[str], rows: int) -> Array:
 class _Collector:
     """Per agent: one accumulator for the episode being read; finished episodes' level sums."""
 
-    def __init__(self, m: int, q: int, l_max: int, k_max: int, shift: Array,
-                 chain: Chain) -> None:
+    def __init__(self, m: int, q: int, l_max: int, k_max: int, shift: Array, chain: Chain) -> None:
         self.m, self.q, self.l_max, self.k_max, self.shift = m, q, l_max, k_max, shift
         self.chain = chain
         self.levels = _levels(l_max, k_max, chain)
@@ -275,13 +311,23 @@ class _Collector:
 
     def arrays(self, episodes: Sequence[int]) -> EpisodeArrays:
         parts = [self.done[e] for e in episodes]
-        return EpisodeArrays(self.m, self.q, self.l_max, self.k_max, self.chain, self.shift,
-                             *(np.stack([p[i] for p in parts]) for i in range(4)))  # type: ignore[arg-type]
+        return EpisodeArrays(
+            self.m,
+            self.q,
+            self.l_max,
+            self.k_max,
+            self.chain,
+            self.shift,
+            *(np.stack([p[i] for p in parts]) for i in range(4)),  # type: ignore[arg-type]
+        )
 
 
-def accumulate_episodes(chunks: Iterable[Columns], agents: Sequence[str] | None = None,
-                        inputs: Sequence[str] | None = None,
-                        options: SearchOptions | None = None) -> EpisodeStats:
+def accumulate_episodes(
+    chunks: Iterable[Columns],
+    agents: Sequence[str] | None = None,
+    inputs: Sequence[str] | None = None,
+    options: SearchOptions | None = None,
+) -> EpisodeStats:
     """One streaming pass over a log's chunks: every agent's statistics per episode.
 
     Parameters
@@ -323,10 +369,19 @@ def accumulate_episodes(chunks: Iterable[Columns], agents: Sequence[str] | None 
         if not coll:  # the first rows give the shifts, as in one pass
             for a, ycols in outputs.items():
                 if ycols:
-                    coll[a] = _Collector(len(inp), len(ycols), big_l, big_k,
-                                         finite_means(_matrix(chunk, inp + ycols, rows)), chain)
-        ep = (np.asarray(chunk["episode"], dtype=np.int64) if "episode" in chunk
-              else np.zeros(rows, np.int64))
+                    coll[a] = _Collector(
+                        len(inp),
+                        len(ycols),
+                        big_l,
+                        big_k,
+                        finite_means(_matrix(chunk, inp + ycols, rows)),
+                        chain,
+                    )
+        ep = (
+            np.asarray(chunk["episode"], dtype=np.int64)
+            if "episode" in chunk
+            else np.zeros(rows, np.int64)
+        )
         u = _matrix(chunk, inp, rows)
         ys = {a: _matrix(chunk, outputs[a], rows) for a in coll}
         cuts = [0, *(np.flatnonzero(ep[1:] != ep[:-1]) + 1).tolist(), rows]
@@ -347,5 +402,10 @@ def accumulate_episodes(chunks: Iterable[Columns], agents: Sequence[str] | None 
     if current is not None:
         for c in coll.values():
             c.close(current)
-    return EpisodeStats(inp, outputs, np.array(order, dtype=np.int64), chain,
-                        {a: c.arrays(order) for a, c in coll.items()})
+    return EpisodeStats(
+        inp,
+        outputs,
+        np.array(order, dtype=np.int64),
+        chain,
+        {a: c.arrays(order) for a, c in coll.items()},
+    )

@@ -145,12 +145,17 @@ class Model(Identification):
         """The model of an identification, identified from ``source``."""
         if isinstance(ident, Model):
             return ident
-        return cls(**{f.name: getattr(ident, f.name) for f in fields(Identification)},
-                   source=source)
+        return cls(
+            **{f.name: getattr(ident, f.name) for f in fields(Identification)}, source=source
+        )
 
 
-def past_states(model: Identification, u_lags: Sequence[Array | None],
-                y_lags: Sequence[Array], n: int | None = None) -> Array:
+def past_states(
+    model: Identification,
+    u_lags: Sequence[Array | None],
+    y_lags: Sequence[Array],
+    n: int | None = None,
+) -> Array:
     """Eq. 5 for a batch of past windows given lag by lag: ``mu = [I_n 0] U (p - past_mean)``.
 
     Parameters
@@ -184,8 +189,9 @@ def past_states(model: Identification, u_lags: Sequence[Array | None],
     return out
 
 
-def estimate_states(model: Identification, u: ArrayLike, y: ArrayLike,
-                    episode: ArrayLike | None = None) -> Array:
+def estimate_states(
+    model: Identification, u: ArrayLike, y: ArrayLike, episode: ArrayLike | None = None
+) -> Array:
     """The CVA state ``mu(t)`` (Eq. 5, :func:`past_states`) at every row of a log.
 
     Parameters
@@ -207,20 +213,24 @@ def estimate_states(model: Identification, u: ArrayLike, y: ArrayLike,
     l = model.l
     mu = np.full((rows, model.n), np.nan)
     if rows > l:  # lagged views: no (T, l(m+p)) array is built
-        mu[l:] = past_states(model, [ua[l - j:rows - j] for j in range(1, l + 1)],
-                             [ya[l - j:rows - j] for j in range(1, l + 1)])
+        mu[l:] = past_states(
+            model,
+            [ua[l - j : rows - j] for j in range(1, l + 1)],
+            [ya[l - j : rows - j] for j in range(1, l + 1)],
+        )
     finite = np.isfinite(ua).all(axis=1) & np.isfinite(ya).all(axis=1)
     bad = np.concatenate([[0], np.cumsum(~finite)])
     ok = np.zeros(rows, dtype=bool)
-    ok[l:] = bad[l:rows] - bad[:rows - l] == 0  # rows t-l .. t-1 finite
+    ok[l:] = bad[l:rows] - bad[: rows - l] == 0  # rows t-l .. t-1 finite
     for j in range(1, l + 1):
         ok[j:] &= ep[j:] == ep[:-j]  # rows t-l .. t in one episode
     mu[~ok] = np.nan
     return mu
 
 
-def predict(model: Identification, u: ArrayLike, y: ArrayLike,
-            episode: ArrayLike | None = None) -> Array:
+def predict(
+    model: Identification, u: ArrayLike, y: ArrayLike, episode: ArrayLike | None = None
+) -> Array:
     """One-step predictions ``y_hat(t) = output_mean + C mu(t) + D (u(t) - input_mean)``.
 
     Returns
@@ -231,5 +241,6 @@ def predict(model: Identification, u: ArrayLike, y: ArrayLike,
     ya = np.asarray(y, dtype=np.float64).reshape(-1, model.p)
     ua = np.asarray(u, dtype=np.float64).reshape(ya.shape[0], model.m)
     mu = estimate_states(model, ua, ya, episode)
-    return np.asarray(model.output_mean + mu @ model.C.T + (ua - model.input_mean) @ model.D.T,
-                      dtype=np.float64)
+    return np.asarray(
+        model.output_mean + mu @ model.C.T + (ua - model.input_mean) @ model.D.T, dtype=np.float64
+    )

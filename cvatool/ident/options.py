@@ -45,8 +45,7 @@ class SearchOptions:
     """
 
     procedure: Literal["paper", "aic"] = "paper"
-    l_rule: Literal["smallest-sufficient", "min-aic", "n-stable", "cv-1se"] = (
-        "smallest-sufficient")
+    l_rule: Literal["smallest-sufficient", "min-aic", "n-stable", "cv-1se"] = "smallest-sufficient"
     threshold: float = 0.0
     windows: Literal["paired", "per-l"] = "paired"
     future_inputs: Literal["project", "keep"] = "project"
@@ -57,9 +56,12 @@ class SearchOptions:
 
     def __post_init__(self) -> None:
         """Check the option values (:class:`~cvatool.errors.OptionError` on a bad one)."""
-        allowed = {"procedure": ("paper", "aic"),
-                   "l_rule": ("smallest-sufficient", "min-aic", "n-stable", "cv-1se"),
-                   "windows": ("paired", "per-l"), "future_inputs": ("project", "keep")}
+        allowed = {
+            "procedure": ("paper", "aic"),
+            "l_rule": ("smallest-sufficient", "min-aic", "n-stable", "cv-1se"),
+            "windows": ("paired", "per-l"),
+            "future_inputs": ("project", "keep"),
+        }
         for key, values in allowed.items():
             if getattr(self, key) not in values:
                 raise OptionError(key, getattr(self, key), values)

@@ -60,10 +60,13 @@ def prediction_table(model: Model, log: Log) -> pd.DataFrame:
         _check_magnitude(log.source, names, values)
     episode = table["episode"].to_numpy(np.int64)
     y_hat = predict(model, u, y, episode)
-    if not np.isfinite(y[model.l:] - y_hat[model.l:]).any():
-        raise LogError(log.source, f"no step to predict with model {model.agent!r}: no "
-                       f"{model.l + 1} consecutive rows with {', '.join(model.inputs)} and "
-                       f"{', '.join(model.outputs)} all finite in one episode")
+    if not np.isfinite(y[model.l :] - y_hat[model.l :]).any():
+        raise LogError(
+            log.source,
+            f"no step to predict with model {model.agent!r}: no "
+            f"{model.l + 1} consecutive rows with {', '.join(model.inputs)} and "
+            f"{', '.join(model.outputs)} all finite in one episode",
+        )
     out = {"episode": episode}
     if "timestamp" in table.columns:
         out["timestamp"] = table["timestamp"].to_numpy(np.int64)
@@ -81,9 +84,12 @@ def _check_magnitude(source: str, names: tuple[str, ...], values: np.ndarray) ->
         big = np.abs(values) > SPREAD_LIMIT
     if big.any():
         row, col = (int(i[0]) for i in np.nonzero(big))
-        raise LogError(source, f"column {names[col]!r} holds {values[row, col]:.3g} (row {row}): "
-                       f"too large for float64 errors (|values| up to {SPREAD_LIMIT:.0e} are "
-                       "supported): rescale it, e.g. change its units")
+        raise LogError(
+            source,
+            f"column {names[col]!r} holds {values[row, col]:.3g} (row {row}): "
+            f"too large for float64 errors (|values| up to {SPREAD_LIMIT:.0e} are "
+            "supported): rescale it, e.g. change its units",
+        )
 
 
 def summarize_errors(model: Model, table: pd.DataFrame) -> list[FeatureError]:

@@ -13,8 +13,11 @@ if TYPE_CHECKING:
 PLOT_SUFFIXES = (".png", ".svg", ".pdf")
 
 
-def time_axis(timestamp: NDArray[np.int64] | None, episode: NDArray[np.int64] | None = None,
-              rows: int | None = None) -> tuple[NDArray[np.float64], str]:
+def time_axis(
+    timestamp: NDArray[np.int64] | None,
+    episode: NDArray[np.int64] | None = None,
+    rows: int | None = None,
+) -> tuple[NDArray[np.float64], str]:
     """A plot's time axis for a log's rows: seconds when it has timestamps, else steps.
 
     Parameters
@@ -81,7 +84,8 @@ def prediction_figure(table: pd.DataFrame, outputs: list[str]) -> Any:
     t, label = time_axis(
         table["timestamp"].to_numpy(np.int64) if "timestamp" in table.columns else None,
         table["episode"].to_numpy(np.int64) if "episode" in table.columns else None,
-        rows=len(table))
+        rows=len(table),
+    )
     fig, axes = plt.subplots(len(outputs), 2, figsize=(11, 2.2 * len(outputs)), squeeze=False)
     for row, col in enumerate(outputs):
         tail = col[2:]

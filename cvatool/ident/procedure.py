@@ -48,8 +48,14 @@ def _need(l: int, k: int, m: int, q: int) -> int:
 class _Engine:
     """Memoised tables ``(l, window set) -> rows`` for one agent."""
 
-    def __init__(self, stats: cva.WindowStats, opts: SearchOptions, agent: str,
-                 names_u: list[str], names_y: list[str]) -> None:
+    def __init__(
+        self,
+        stats: cva.WindowStats,
+        opts: SearchOptions,
+        agent: str,
+        names_u: list[str],
+        names_y: list[str],
+    ) -> None:
         self.stats, self.opts, self.agent = stats, opts, agent
         self.names_u, self.names_y = names_u, names_y
         self.m, self.q = stats.m, stats.q
@@ -70,8 +76,12 @@ class _Engine:
         if key not in self.fits:
             try:
                 self.fits[key] = cva.canonical_fit(
-                    self.wset(lw), self.layout, l, self.opts.k_of(l),
-                    project=self.opts.future_inputs == "project" and self.m > 0)
+                    self.wset(lw),
+                    self.layout,
+                    l,
+                    self.opts.k_of(l),
+                    project=self.opts.future_inputs == "project" and self.m > 0,
+                )
             except SingularCovarianceError as err:
                 raise self.horizon_failed(l, lw, err) from err
         return self.fits[key]
@@ -94,13 +104,17 @@ class _Engine:
             except SingularCovarianceError as err:
                 raise self.horizon_failed(l, lw, err) from err
             if bad is not None:
-                self.notes.append(f"n >= {bad} left out at l={l} on the windows valid at "
-                                  f"l={lw}: mu_{bad}(t) is collinear with u(t) and the "
-                                  "previous states")
+                self.notes.append(
+                    f"n >= {bad} left out at l={l} on the windows valid at "
+                    f"l={lw}: mu_{bad}(t) is collinear with u(t) and the "
+                    "previous states"
+                )
             if not found:
                 raise self.fail(f"no order is computable at l={l} on the windows valid at l={lw}")
-            rows = [SearchRow(l, k, n, logdet, aic, cf.windows.count, cf.windows.label)
-                    for n, logdet, aic in found]
+            rows = [
+                SearchRow(l, k, n, logdet, aic, cf.windows.count, cf.windows.label)
+                for n, logdet, aic in found
+            ]
             self.tables[key] = rows
         if key not in self.recorded:
             self.recorded.append(key)
@@ -128,12 +142,16 @@ def _check_data(e: _Engine, lags: list[int]) -> list[int]:
             if st.low[offset + j] == np.inf:  # (NaN: the range was not recorded)
                 raise e.fail(f"{kind} {name} is never finite (every value is NaN or missing)")
     if st.n_windows(l0, opts.k_of(l0)) == 0:
-        raise e.fail("agent never observed in a complete window "
-                     f"(no {l0 + opts.k_of(l0)} consecutive finite rows in one episode)")
+        raise e.fail(
+            "agent never observed in a complete window "
+            f"(no {l0 + opts.k_of(l0)} consecutive finite rows in one episode)"
+        )
     ws = e.wset(l0)
     var = np.diag(ws.cov)
-    for names, idx, kind in ((e.names_y, e.layout.y_now(), "feature"),
-                             (e.names_u, e.layout.u_now(), "input")):
+    for names, idx, kind in (
+        (e.names_y, e.layout.y_now(), "feature"),
+        (e.names_u, e.layout.u_now(), "input"),
+    ):
         for channel, (name, i) in enumerate(zip(names, idx, strict=True)):
             _check_scale(e, kind, name, channel + (e.m if kind == "feature" else 0), var[i])
             if var[i] <= (1e-10 * abs(ws.mean[i])) ** 2:
@@ -164,17 +182,22 @@ def _check_scale(e: _Engine, kind: str, name: str, channel: int, var: float) -> 
         spread = high - low
     spread = 0.0 if np.isnan(spread) else spread  # the range was not recorded: the variance only
     if not np.isfinite(var) or not spread <= SPREAD_LIMIT:
-        raise e.fail(f"{kind} {name} spans {low:.3g} to {high:.3g}: too large for float64 "
-                     f"moments (squares overflow; a spread up to {SPREAD_LIMIT:.0e} is "
-                     "supported): rescale it, e.g. change its units")
+        raise e.fail(
+            f"{kind} {name} spans {low:.3g} to {high:.3g}: too large for float64 "
+            f"moments (squares overflow; a spread up to {SPREAD_LIMIT:.0e} is "
+            "supported): rescale it, e.g. change its units"
+        )
     if 0.0 < spread < 1.0 / SPREAD_LIMIT:
-        raise e.fail(f"{kind} {name} varies by only {spread:.3g}: too little for float64 "
-                     f"moments (squares underflow; a spread of at least {1 / SPREAD_LIMIT:.0e} "
-                     "is needed): rescale it, e.g. change its units")
+        raise e.fail(
+            f"{kind} {name} varies by only {spread:.3g}: too little for float64 "
+            f"moments (squares underflow; a spread of at least {1 / SPREAD_LIMIT:.0e} "
+            "is needed): rescale it, e.g. change its units"
+        )
 
 
-def _check_collinear(e: _Engine, names: list[str], idx: list[int], ws: cva.WindowSet,
-                     kind: str) -> None:
+def _check_collinear(
+    e: _Engine, names: list[str], idx: list[int], ws: cva.WindowSet, kind: str
+) -> None:
     if len(idx) < 2:
         return
     c = ws.cov[np.ix_(idx, idx)]
@@ -183,8 +206,9 @@ def _check_collinear(e: _Engine, names: list[str], idx: list[int], ws: cva.Windo
     for i in range(len(idx)):
         for j in range(i + 1, len(idx)):
             if abs(corr[i, j]) > 1.0 - 1e-10:
-                raise e.fail(f"{kind} {names[i]} and {names[j]} are collinear "
-                             "over the usable windows")
+                raise e.fail(
+                    f"{kind} {names[i]} and {names[j]} are collinear over the usable windows"
+                )
     w = np.linalg.eigvalsh(corr)
     if w[0] < 1e-10 * w[-1]:
         raise e.fail(f"{kind} {', '.join(names)} are linearly dependent over the usable windows")
@@ -207,10 +231,16 @@ def _paper(e: _Engine, lags: list[int]) -> tuple[int, int, list[str]]:
                 continue
             l2 = next(x for x in lags if e.top(x) >= nb)
             t2 = e.table(l2, min(l2 + 1, last) if paired else l2)
-            where = ("is inside its range" if nb < e.top(l)
-                     else f"is still at the top of its range at l_max={last}")
-            return l2, _best(t2), [f"AIC-best n={nb} at l={l} {where}; "
-                                   f"smallest l holding it is {l2}"]
+            where = (
+                "is inside its range"
+                if nb < e.top(l)
+                else f"is still at the top of its range at l_max={last}"
+            )
+            return (
+                l2,
+                _best(t2),
+                [f"AIC-best n={nb} at l={l} {where}; smallest l holding it is {l2}"],
+            )
         if l == last:
             return l, nb, [f"reached l_max={last}"]
         nxt = e.table(lags[pos + 1], lw if paired else lags[pos + 1])
@@ -235,9 +265,14 @@ def _aic(e: _Engine, lags: list[int]) -> tuple[int, int, list[str]]:
     return best[1], best[2], ["argmin AIC over the (l, n) grid"]
 
 
-def run_search(stats: cva.WindowStats, opts: SearchOptions, agent: str,
-               names_u: list[str], names_y: list[str],
-               episodes: EpisodeArrays | None = None) -> Identification:
+def run_search(
+    stats: cva.WindowStats,
+    opts: SearchOptions,
+    agent: str,
+    names_u: list[str],
+    names_y: list[str],
+    episodes: EpisodeArrays | None = None,
+) -> Identification:
     """The search of :func:`search` on checked arguments."""
     e = _Engine(stats, opts, agent, names_u, names_y)
     lags = _check_data(e, opts.lags())
@@ -259,19 +294,37 @@ def run_search(stats: cva.WindowStats, opts: SearchOptions, agent: str,
             if not lags:
                 raise e.fail(failed.problem) from failed
             ws = failed.windows
-            note = (f"l >= {failed.l} left out: {failed.problem}; the search ends at "
-                    f"l={lags[-1]}")
-            left_out.append(SearchRow(failed.l, failed.k, 1, float("nan"), float("nan"),
-                                     None if ws is None else ws.count,
-                                     None if ws is None else ws.label, note=note))
+            note = f"l >= {failed.l} left out: {failed.problem}; the search ends at l={lags[-1]}"
+            left_out.append(
+                SearchRow(
+                    failed.l,
+                    failed.k,
+                    1,
+                    float("nan"),
+                    float("nan"),
+                    None if ws is None else ws.count,
+                    None if ws is None else ws.label,
+                    note=note,
+                )
+            )
     notes += why
     notes += e.notes
     notes += [r.note for r in left_out if r.note is not None]
     rows: list[SearchRow] = []
     for key in e.recorded:
         for r in e.tables[key]:
-            rows.append(SearchRow(r.l, r.k, r.n, r.log_det_R, r.aic, r.n_windows, r.windows,
-                                  key == (l_sel, l_sel) and r.n == n_sel))
+            rows.append(
+                SearchRow(
+                    r.l,
+                    r.k,
+                    r.n,
+                    r.log_det_R,
+                    r.aic,
+                    r.n_windows,
+                    r.windows,
+                    key == (l_sel, l_sel) and r.n == n_sel,
+                )
+            )
     at = sum(len(e.tables[key]) for key in e.recorded[:searched])
     rows[at:at] = left_out[::-1]  # the horizons left out after the search, before the refit
     ws = cf.windows
@@ -279,18 +332,37 @@ def run_search(stats: cva.WindowStats, opts: SearchOptions, agent: str,
     k_sel = opts.k_of(l_sel)
     skipped = stats.n_episode_windows(l_sel, k_sel) - stats.n_windows(l_sel, k_sel)
     return Identification(
-        agent=agent, inputs=tuple(names_u), outputs=tuple(names_y),
-        l=l_sel, k=k_sel, n=n_sel, A=fit.A, B=fit.B, C=fit.C, D=fit.D,
-        noise_covariance=fit.R, log_det_R=row.log_det_R, aic=row.aic, n_samples=ws.count,
-        windows=ws.label, canonical_correlations=cf.correlations.copy(),
-        estimator=cf.state_matrix[:n_sel].copy(), past_mean=cf.past_mean.copy(),
-        input_mean=ws.mean[ui].copy(), output_mean=ws.mean[yi].copy(),
-        output_variance=np.diag(ws.cov)[yi].copy(), skipped_windows=int(skipped),
-        search=tuple(rows), options=opts, notes=tuple(notes))
+        agent=agent,
+        inputs=tuple(names_u),
+        outputs=tuple(names_y),
+        l=l_sel,
+        k=k_sel,
+        n=n_sel,
+        A=fit.A,
+        B=fit.B,
+        C=fit.C,
+        D=fit.D,
+        noise_covariance=fit.R,
+        log_det_R=row.log_det_R,
+        aic=row.aic,
+        n_samples=ws.count,
+        windows=ws.label,
+        canonical_correlations=cf.correlations.copy(),
+        estimator=cf.state_matrix[:n_sel].copy(),
+        past_mean=cf.past_mean.copy(),
+        input_mean=ws.mean[ui].copy(),
+        output_mean=ws.mean[yi].copy(),
+        output_variance=np.diag(ws.cov)[yi].copy(),
+        skipped_windows=int(skipped),
+        search=tuple(rows),
+        options=opts,
+        notes=tuple(notes),
+    )
 
 
-def _select(e: _Engine, lags: list[int], episodes: EpisodeArrays | None,
-            agent: str) -> tuple[int, int, list[str], OrderFit, SearchRow, cva.CanonicalFit, int]:
+def _select(
+    e: _Engine, lags: list[int], episodes: EpisodeArrays | None, agent: str
+) -> tuple[int, int, list[str], OrderFit, SearchRow, cva.CanonicalFit, int]:
     """The procedure's (l, n) on ``lags`` and its refit on all windows valid at that l.
 
     The last value is the number of tables the search itself recorded (the
@@ -306,11 +378,15 @@ def _select(e: _Engine, lags: list[int], episodes: EpisodeArrays | None,
         from .crossval import cv_select
 
         if episodes is None:
-            raise OptionError("l_rule", opts.l_rule, "a rule other than cv-1se",
-                              "l_rule cv-1se needs the statistics episode by episode "
-                              "(cvatool.ident.episodes)")
-        l_sel, n_sel, why = cv_select(episodes, agent, opts, lags,
-                                      lambda lag: _best(e.table(lag, lag)))
+            raise OptionError(
+                "l_rule",
+                opts.l_rule,
+                "a rule other than cv-1se",
+                "l_rule cv-1se needs the statistics episode by episode (cvatool.ident.episodes)",
+            )
+        l_sel, n_sel, why = cv_select(
+            episodes, agent, opts, lags, lambda lag: _best(e.table(lag, lag))
+        )
     else:
         l_sel, n_sel, why = _aic(e, lags) if opts.procedure == "aic" else _paper(e, lags)
     searched = len(e.recorded)
@@ -326,10 +402,16 @@ def _select(e: _Engine, lags: list[int], episodes: EpisodeArrays | None,
     return l_sel, n_sel, why, fit, row, cf, searched
 
 
-def identify(u: ArrayLike, y: ArrayLike, episode: ArrayLike | None = None,
-             options: SearchOptions | None = None, *, agent: str = "agent",
-             inputs: Sequence[str] | None = None,
-             outputs: Sequence[str] | None = None) -> Identification:
+def identify(
+    u: ArrayLike,
+    y: ArrayLike,
+    episode: ArrayLike | None = None,
+    options: SearchOptions | None = None,
+    *,
+    agent: str = "agent",
+    inputs: Sequence[str] | None = None,
+    outputs: Sequence[str] | None = None,
+) -> Identification:
     """Identify one agent from in-memory arrays (one accumulation, then :func:`search`).
 
     Parameters
@@ -355,10 +437,15 @@ def identify(u: ArrayLike, y: ArrayLike, episode: ArrayLike | None = None,
     return search(stats, opts, agent=agent, inputs=inputs, outputs=outputs)
 
 
-def search(stats: cva.WindowStats, options: SearchOptions | None = None, *,
-           agent: str = "agent", inputs: Sequence[str] | None = None,
-           outputs: Sequence[str] | None = None,
-           episodes: EpisodeArrays | None = None) -> Identification:
+def search(
+    stats: cva.WindowStats,
+    options: SearchOptions | None = None,
+    *,
+    agent: str = "agent",
+    inputs: Sequence[str] | None = None,
+    outputs: Sequence[str] | None = None,
+    episodes: EpisodeArrays | None = None,
+) -> Identification:
     """Run the l/n search on accumulated window statistics.
 
     Parameters
@@ -387,14 +474,19 @@ def search(stats: cva.WindowStats, options: SearchOptions | None = None, *,
     opts = options or SearchOptions()
     big_l, big_k = opts.horizons()
     if stats.l_max < big_l or stats.k_max < big_k:
-        raise OptionError("options", f"l <= {big_l}, k <= {big_k}",
-                          f"within the statistics' l <= {stats.l_max}, k <= {stats.k_max}")
+        raise OptionError(
+            "options",
+            f"l <= {big_l}, k <= {big_k}",
+            f"within the statistics' l <= {stats.l_max}, k <= {stats.k_max}",
+        )
     names_u = list(inputs) if inputs is not None else [f"u.{i}" for i in range(stats.m)]
-    names_y = (list(outputs) if outputs is not None
-               else [f"y.{agent}.{i}" for i in range(stats.q)])
+    names_y = list(outputs) if outputs is not None else [f"y.{agent}.{i}" for i in range(stats.q)]
     if len(names_u) != stats.m or len(names_y) != stats.q:
-        raise OptionError("inputs", names_u, f"{stats.m} input and {stats.q} output names",
-                          f"{len(names_u)} inputs and {len(names_y)} outputs named for "
-                          f"m={stats.m}, p={stats.q}")
+        raise OptionError(
+            "inputs",
+            names_u,
+            f"{stats.m} input and {stats.q} output names",
+            f"{len(names_u)} inputs and {len(names_y)} outputs named for m={stats.m}, p={stats.q}",
+        )
     with single_blas_thread():  # small matrices only: BLAS threads cost, never help
         return run_search(stats, opts, agent, names_u, names_y, episodes)

@@ -21,17 +21,21 @@ from .windows import WindowStats
 __all__ = ["l_profile"]
 
 
-def l_profile(stats: WindowStats, options: SearchOptions | None = None, *, agent: str = "agent",
-              inputs: Sequence[str] | None = None,
-              outputs: Sequence[str] | None = None) -> list[dict[str, Any]]:
+def l_profile(
+    stats: WindowStats,
+    options: SearchOptions | None = None,
+    *,
+    agent: str = "agent",
+    inputs: Sequence[str] | None = None,
+    outputs: Sequence[str] | None = None,
+) -> list[dict[str, Any]]:
     """Per l: ``l, lw, min_log_det_R, best_n, top, drop`` (``drop`` None at the last l).
 
     Returns an empty list when the agent cannot be identified at all.
     """
     opts = options or SearchOptions()
     names_u = list(inputs) if inputs is not None else [f"u.{i}" for i in range(stats.m)]
-    names_y = list(outputs) if outputs is not None else [f"y.{agent}.{i}"
-                                                         for i in range(stats.q)]
+    names_y = list(outputs) if outputs is not None else [f"y.{agent}.{i}" for i in range(stats.q)]
     e = _Engine(stats, opts, agent, names_u, names_y)
     out: list[dict[str, Any]] = []
     try:
@@ -43,8 +47,16 @@ def l_profile(stats: WindowStats, options: SearchOptions | None = None, *, agent
             drop = None
             if lw != lag:
                 drop = low - min(r.log_det_R for r in e.table(lw, lw))
-            out.append({"l": lag, "lw": lw, "min_log_det_R": low, "best_n": _best(t),
-                        "top": e.top(lag), "drop": drop})
+            out.append(
+                {
+                    "l": lag,
+                    "lw": lw,
+                    "min_log_det_R": low,
+                    "best_n": _best(t),
+                    "top": e.top(lag),
+                    "drop": drop,
+                }
+            )
     except IdentificationError:
         pass
     return out

@@ -29,9 +29,9 @@ def _lag_prefix(x: Array, start: int, count: int, width: int) -> Array:
     out = np.zeros((width, count + 1, d, d))
     if count == 0:
         return out
-    a = x[start:start + count]
+    a = x[start : start + count]
     for h in range(width):
-        prod = a[:, :, None] * x[start + h:start + h + count][:, None, :]
+        prod = a[:, :, None] * x[start + h : start + h + count][:, None, :]
         np.cumsum(prod, axis=0, out=out[h, 1:])
     return out
 
@@ -63,7 +63,7 @@ def window_gram(x: Array, n: int, width: int) -> tuple[Array, Array]:
     if blocks:
         # Two alignments of blocks of 2W rows (views, no copies), each a rank-k update.
         ga = _sym_blocks(x[:n0].reshape(blocks, span * d), span, d)
-        gb = _sym_blocks(x[w:n0 + w].reshape(blocks, span * d), span, d)
+        gb = _sym_blocks(x[w : n0 + w].reshape(blocks, span * d), span, d)
         for h in range(w):
             # A pair (s, s+h) with s mod 2W = rho lies in one A block if rho + h < 2W,
             # otherwise in one B block (at position rho - W): each pair counted once.
@@ -77,12 +77,13 @@ def window_gram(x: Array, n: int, width: int) -> tuple[Array, Array]:
         for h in range(w - i):
             blk = lag[h] - head[h, i] + tail[h, n - n0 + i]
             j = i + h
-            gram[i * d:(i + 1) * d, j * d:(j + 1) * d] = blk
-            gram[j * d:(j + 1) * d, i * d:(i + 1) * d] = blk.T
+            gram[i * d : (i + 1) * d, j * d : (j + 1) * d] = blk
+            gram[j * d : (j + 1) * d, i * d : (i + 1) * d] = blk.T
     # Block i of the sum is x(i) + ... + x(n+i-1): rows w-1 .. n-1 are common to all i.
-    common = x[w - 1:n].sum(axis=0)
-    sums = np.concatenate([common + x[i:w - 1].sum(axis=0) + x[n:n + i].sum(axis=0)
-                           for i in range(w)])
+    common = x[w - 1 : n].sum(axis=0)
+    sums = np.concatenate(
+        [common + x[i : w - 1].sum(axis=0) + x[n : n + i].sum(axis=0) for i in range(w)]
+    )
     return sums, gram
 
 

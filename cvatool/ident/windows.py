@@ -102,7 +102,11 @@ class WindowStats:
         """Return statistics of no windows."""
         dim = (l_max + k_max) * (m + q)
         return cls(
-            l_max, k_max, m, q, np.asarray(shift, dtype=np.float64).copy(),
+            l_max,
+            k_max,
+            m,
+            q,
+            np.asarray(shift, dtype=np.float64).copy(),
             np.zeros((l_max + 1, k_max + 1), np.int64),
             np.zeros((l_max + 1, k_max + 1, dim)),
             np.zeros((l_max + 1, k_max + 1, dim, dim)),
@@ -121,11 +125,22 @@ class WindowStats:
         n = self.counts[..., None].astype(np.float64)
         sums = self.sums + n * delta
         outer = self.sums[..., :, None] * delta[None, :]
-        cross = (self.cross + outer + np.swapaxes(outer, -1, -2)
-                 + n[..., None] * np.outer(delta, delta))
-        return WindowStats(self.l_max, self.k_max, self.m, self.q, new.copy(), self.counts.copy(),
-                           sums, cross, self.episode_counts.copy(), low=self.low.copy(),
-                           high=self.high.copy())
+        cross = (
+            self.cross + outer + np.swapaxes(outer, -1, -2) + n[..., None] * np.outer(delta, delta)
+        )
+        return WindowStats(
+            self.l_max,
+            self.k_max,
+            self.m,
+            self.q,
+            new.copy(),
+            self.counts.copy(),
+            sums,
+            cross,
+            self.episode_counts.copy(),
+            low=self.low.copy(),
+            high=self.high.copy(),
+        )
 
     def merge(self, other: WindowStats) -> WindowStats:
         """Combine the statistics of two disjoint sets of windows (e.g. row ranges).
@@ -140,10 +155,17 @@ class WindowStats:
         if not np.array_equal(self.shift, other.shift):
             other = other.reshifted(self.shift)
         return WindowStats(
-            self.l_max, self.k_max, self.m, self.q, self.shift.copy(),
-            self.counts + other.counts, self.sums + other.sums, self.cross + other.cross,
+            self.l_max,
+            self.k_max,
+            self.m,
+            self.q,
+            self.shift.copy(),
+            self.counts + other.counts,
+            self.sums + other.sums,
+            self.cross + other.cross,
             self.episode_counts + other.episode_counts,
-            low=np.minimum(self.low, other.low), high=np.maximum(self.high, other.high),
+            low=np.minimum(self.low, other.low),
+            high=np.maximum(self.high, other.high),
         )
 
     def n_windows(self, l: int, k: int) -> int:

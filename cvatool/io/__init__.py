@@ -106,8 +106,9 @@ def __getattr__(name: str) -> Any:
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-def _open_mcap(source: str, stream: IO[bytes], columns: Sequence[str] | None,
-                 salvage: bool) -> McapLogReader:
+def _open_mcap(
+    source: str, stream: IO[bytes], columns: Sequence[str] | None, salvage: bool
+) -> McapLogReader:
     from ._mcap_reader import McapLogReader
 
     return McapLogReader(source, stream, columns, salvage)
@@ -179,8 +180,7 @@ def read_log(
             else:
                 from ._mcap_rows import unify
 
-                table = unify(list(_progress.reported(reader.checked_batches(), source,
-                                                      stream)))
+                table = unify(list(_progress.reported(reader.checked_batches(), source, stream)))
             metadata = _salvage_metadata(reader)
     return Log(table=parquet.to_frame(source, table), metadata=metadata, source=source)
 
@@ -230,7 +230,8 @@ def iter_batches(
         if fmt == "parquet":
             rows = parquet.row_count(stream) if _progress.current() is not None else None
             yield from _progress.reported(
-                parquet.iter_batches(source, stream, columns, chunk_rows), source, stream, rows)
+                parquet.iter_batches(source, stream, columns, chunk_rows), source, stream, rows
+            )
         else:
             reader = _open_mcap(source, stream, columns, salvage)
             yield from _progress.reported(reader.checked_batches(chunk_rows), source, stream)
@@ -333,7 +334,9 @@ LOG_FORMATS = ("parquet", "mcap")
 
 
 def write_log(
-    log: Log, path: str | Path, extra_channels: Sequence[ExtraChannel] = (),
+    log: Log,
+    path: str | Path,
+    extra_channels: Sequence[ExtraChannel] = (),
     format: str | None = None,
 ) -> None:
     """Write a log by extension (``.mcap``, ``.parquet``/``.pq``; ``-`` = stdout).

@@ -96,8 +96,9 @@ def remove_stale_temporaries(path: str | Path) -> list[Path]:
         The files removed.
     """
     target = Path(path)
-    pattern = re.compile(r"^\." + re.escape(target.name)
-                         + r"\.(\d+)@([A-Za-z0-9-]+)\.[A-Za-z0-9_]+\.tmp$")
+    pattern = re.compile(
+        r"^\." + re.escape(target.name) + r"\.(\d+)@([A-Za-z0-9-]+)\.[A-Za-z0-9_]+\.tmp$"
+    )
     host = _host()
     removed: list[Path] = []
     try:

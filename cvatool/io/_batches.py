@@ -26,7 +26,7 @@ if TYPE_CHECKING:
 def _bits(buf: pa.Buffer, offset: int, length: int) -> NDArray[np.bool_]:
     """An Arrow bitmap (validity or boolean data) as a numpy bool array."""
     raw = np.frombuffer(buf, dtype=np.uint8)
-    return np.unpackbits(raw, bitorder="little")[offset:offset + length].astype(bool)
+    return np.unpackbits(raw, bitorder="little")[offset : offset + length].astype(bool)
 
 
 def to_numpy(column: pa.Array | pa.ChunkedArray) -> np.ndarray:

@@ -118,7 +118,8 @@ def format_for_output(path: str | Path) -> Format:
         fmt = "parquet"
     else:
         raise LogError(
-            path, f"unknown output extension {suffix or '(none)'!r} (use .parquet or .mcap)")
+            path, f"unknown output extension {suffix or '(none)'!r} (use .parquet or .mcap)"
+        )
     from ._atomic import check_output_path
 
     check_output_path(path)

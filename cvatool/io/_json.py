@@ -66,7 +66,10 @@ def load_schema(name: str) -> dict[str, Any]:
         from ..errors import OptionError
 
         raise OptionError("schema", name, SCHEMAS)
-    text = resources.files("cvatool").joinpath("schemas", f"{name}.schema.json").read_text(
-        encoding="utf-8")
+    text = (
+        resources.files("cvatool")
+        .joinpath("schemas", f"{name}.schema.json")
+        .read_text(encoding="utf-8")
+    )
     doc: dict[str, Any] = json.loads(text)
     return doc

@@ -86,6 +86,7 @@ class Piece:
     def nbytes(self) -> int:
         """The size of the uncompressed records."""
         return self.packed[0].uncompressed_size if self.packed is not None else len(self.buf)
+
     tiled: bool = False
     """Whether the message records tile ``buf`` exactly (no other records, no gaps)."""
 

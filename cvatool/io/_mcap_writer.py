@@ -300,17 +300,21 @@ class BlockWriter:
         self._in_data = False
         summary_start = self._pos
         counts = b"".join(struct.pack("<HQ", c, n) for c, n in sorted(self._counts.items()))
-        stats = struct.pack(
-            "<QHIIIIQQ",
-            self._messages,
-            len(self._schemas),
-            len(self._channel_ids),
-            0,
-            len(self._metadata_index),
-            len(self._chunk_index),
-            self._start or 0,
-            self._end,
-        ) + struct.pack("<I", len(counts)) + counts
+        stats = (
+            struct.pack(
+                "<QHIIIIQQ",
+                self._messages,
+                len(self._schemas),
+                len(self._channel_ids),
+                0,
+                len(self._metadata_index),
+                len(self._chunk_index),
+                self._start or 0,
+                self._end,
+            )
+            + struct.pack("<I", len(counts))
+            + counts
+        )
         groups: list[tuple[int, Sequence[bytes]]] = [
             (Opcode.SCHEMA, self._schema_records),
             (Opcode.CHANNEL, self._channel_records),

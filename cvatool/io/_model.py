@@ -35,9 +35,24 @@ from ._json import json_safe
 
 LOG_KINDS = {"parquet": "Parquet", "mcap": "MCAP"}
 
-REQUIRED = ("contract", "agent", "inputs", "outputs", "m", "p", "l", "k", "n", "n_over_p",
-            "n_samples", "theta", "noise_covariance", "estimator", "canonical_correlations",
-            "search")
+REQUIRED = (
+    "contract",
+    "agent",
+    "inputs",
+    "outputs",
+    "m",
+    "p",
+    "l",
+    "k",
+    "n",
+    "n_over_p",
+    "n_samples",
+    "theta",
+    "noise_covariance",
+    "estimator",
+    "canonical_correlations",
+    "search",
+)
 """The keys a model must have (docs/contract.md, section 3)."""
 
 
@@ -45,21 +60,32 @@ def model_to_dict(model: Identification) -> dict[str, Any]:
     """The JSON document of a model (docs/contract.md, section 3; non-finite numbers as null)."""
     source = model.source if isinstance(model, Model) else "<memory>"
     doc: dict[str, Any] = {
-        "contract": CONTRACT_VERSION, "agent": model.agent, "inputs": list(model.inputs),
-        "outputs": list(model.outputs), "m": model.m, "p": model.p, "l": model.l,
-        "k": model.k, "n": model.n, "n_over_p": model.n_over_p, "n_samples": model.n_samples,
+        "contract": CONTRACT_VERSION,
+        "agent": model.agent,
+        "inputs": list(model.inputs),
+        "outputs": list(model.outputs),
+        "m": model.m,
+        "p": model.p,
+        "l": model.l,
+        "k": model.k,
+        "n": model.n,
+        "n_over_p": model.n_over_p,
+        "n_samples": model.n_samples,
         "theta": {name: getattr(model, name) for name in ("A", "B", "C", "D")},
         "noise_covariance": model.noise_covariance,
-        "estimator": {"matrix": model.estimator, "past_mean": model.past_mean,
-                      "layout": LAYOUT},
+        "estimator": {"matrix": model.estimator, "past_mean": model.past_mean, "layout": LAYOUT},
         "canonical_correlations": model.canonical_correlations,
         "search": [_row_dict(r) for r in model.search],
-        "log_det_R": model.log_det_R, "aic": model.aic,
-        "input_mean": model.input_mean, "output_mean": model.output_mean,
-        "output_variance": model.output_variance, "windows": model.windows,
+        "log_det_R": model.log_det_R,
+        "aic": model.aic,
+        "input_mean": model.input_mean,
+        "output_mean": model.output_mean,
+        "output_variance": model.output_variance,
+        "windows": model.windows,
         "skipped_windows": model.skipped_windows,
         "options": None if model.options is None else model.options.to_dict(),
-        "source": source, "notes": list(model.notes),
+        "source": source,
+        "notes": list(model.notes),
     }
     out: dict[str, Any] = json_safe(doc)
     return out
@@ -89,12 +115,17 @@ def _num(v: Any) -> float:
 
 def _row(r: Mapping[str, Any]) -> SearchRow:
     count, label = r.get("n_windows"), r.get("windows")
-    return SearchRow(l=int(r["l"]), k=int(r["k"]), n=int(r["n"]),
-                     log_det_R=_num(r["log_det_R"]), aic=_num(r["aic"]),
-                     n_windows=None if count is None else int(count),
-                     windows=None if label is None else str(label),
-                     selected=bool(r.get("selected", False)),
-                     note=None if r.get("note") is None else str(r["note"]))
+    return SearchRow(
+        l=int(r["l"]),
+        k=int(r["k"]),
+        n=int(r["n"]),
+        log_det_R=_num(r["log_det_R"]),
+        aic=_num(r["aic"]),
+        n_windows=None if count is None else int(count),
+        windows=None if label is None else str(label),
+        selected=bool(r.get("selected", False)),
+        note=None if r.get("note") is None else str(r["note"]),
+    )
 
 
 def _rows(source: str, rows: Any) -> tuple[SearchRow, ...]:
@@ -116,8 +147,7 @@ def _options(source: str, raw: Any) -> SearchOptions | None:
         raise ModelError(source, f"bad search options ({err})") from None
 
 
-def model_from_dict(d: Any, source: str = "<memory>", *, file: str = "",
-                    sha256: str = "") -> Model:
+def model_from_dict(d: Any, source: str = "<memory>", *, file: str = "", sha256: str = "") -> Model:
     """Check a model's JSON document and build its :class:`Model` (see :func:`model_to_dict`).
 
     Parameters
@@ -139,8 +169,9 @@ def model_from_dict(d: Any, source: str = "<memory>", *, file: str = "",
         raise ModelError(source, "a model file must hold a JSON object")
     version = d.get("contract")
     if version != CONTRACT_VERSION:
-        raise ModelError(source, f"contract version {version!r} is not supported "
-                                 f"(expected {CONTRACT_VERSION!r})")
+        raise ModelError(
+            source, f"contract version {version!r} is not supported (expected {CONTRACT_VERSION!r})"
+        )
     for key in REQUIRED:
         if key not in d:
             raise ModelError(source, f"missing key {key!r}")
@@ -165,27 +196,44 @@ def model_from_dict(d: Any, source: str = "<memory>", *, file: str = "",
         counts = (int(d["n_samples"]), int(d.get("skipped_windows", 0)))
     except (TypeError, ValueError) as err:
         raise ModelError(source, f"not a usable model ({type(err).__name__}: {err})") from None
-    mats = {key: _arr(theta[key], shape) for key, shape in
-            (("A", (n, n)), ("B", (n, m)), ("C", (p, n)), ("D", (p, m)))}
-    arrays = {"noise_covariance": _arr(d["noise_covariance"], (p, p)),
-              "estimator": _arr(est["matrix"], (n, l * (m + p))),
-              "past_mean": _arr(est["past_mean"], (l * (m + p),)),
-              "input_mean": _arr(d.get("input_mean", [0.0] * m), (m,)),
-              "output_mean": _arr(d.get("output_mean", [0.0] * p), (p,)),
-              "output_variance": _arr(d.get("output_variance", [math.nan] * p), (p,))}
+    mats = {
+        key: _arr(theta[key], shape)
+        for key, shape in (("A", (n, n)), ("B", (n, m)), ("C", (p, n)), ("D", (p, m)))
+    }
+    arrays = {
+        "noise_covariance": _arr(d["noise_covariance"], (p, p)),
+        "estimator": _arr(est["matrix"], (n, l * (m + p))),
+        "past_mean": _arr(est["past_mean"], (l * (m + p),)),
+        "input_mean": _arr(d.get("input_mean", [0.0] * m), (m,)),
+        "output_mean": _arr(d.get("output_mean", [0.0] * p), (p,)),
+        "output_variance": _arr(d.get("output_variance", [math.nan] * p), (p,)),
+    }
     for key, value in {**mats, **arrays}.items():
         if value is None:
-            raise ModelError(source, f"{key!r} has the wrong shape for m={m}, p={p}, "
-                                     f"n={n}, l={l}")
+            raise ModelError(source, f"{key!r} has the wrong shape for m={m}, p={p}, n={n}, l={l}")
     corr = np.asarray(d["canonical_correlations"], dtype=np.float64).ravel()
-    return Model(agent=str(d["agent"]), inputs=inputs, outputs=outputs, l=l, k=k, n=n,
-                 **mats, **arrays,  # type: ignore[arg-type]
-                 canonical_correlations=corr, n_samples=counts[0],
-                 log_det_R=_num(d.get("log_det_R")), aic=_num(d.get("aic")),
-                 windows=str(d.get("windows") or ""), skipped_windows=counts[1],
-                 search=_rows(source, d["search"]), options=_options(source, d.get("options")),
-                 notes=tuple(str(x) for x in d.get("notes", ())),
-                 source=str(d.get("source", source)), file=file, sha256=sha256)
+    return Model(
+        agent=str(d["agent"]),
+        inputs=inputs,
+        outputs=outputs,
+        l=l,
+        k=k,
+        n=n,
+        **mats,  # type: ignore[arg-type]
+        **arrays,  # type: ignore[arg-type]
+        canonical_correlations=corr,
+        n_samples=counts[0],
+        log_det_R=_num(d.get("log_det_R")),
+        aic=_num(d.get("aic")),
+        windows=str(d.get("windows") or ""),
+        skipped_windows=counts[1],
+        search=_rows(source, d["search"]),
+        options=_options(source, d.get("options")),
+        notes=tuple(str(x) for x in d.get("notes", ())),
+        source=str(d.get("source", source)),
+        file=file,
+        sha256=sha256,
+    )
 
 
 def read_model(path: str | Path) -> Model:
@@ -211,8 +259,11 @@ def read_model(path: str | Path) -> Model:
         with open(p, "rb") as f:
             kind = format_of(f.read(8))
             if kind is not None:  # say what it is rather than decode a log as text
-                raise ModelError(p, f"is a {LOG_KINDS[kind]} log, not a model file (a model "
-                                    "file is the JSON document that identification writes)")
+                raise ModelError(
+                    p,
+                    f"is a {LOG_KINDS[kind]} log, not a model file (a model "
+                    "file is the JSON document that identification writes)",
+                )
             f.seek(0)
             raw = f.read()
     except OSError as err:
@@ -220,8 +271,11 @@ def read_model(path: str | Path) -> Model:
     try:
         doc = json.loads(raw)
     except UnicodeDecodeError:
-        raise ModelError(p, "not a model file (not text: a model file is the JSON document "
-                            "that identification writes)") from None
+        raise ModelError(
+            p,
+            "not a model file (not text: a model file is the JSON document "
+            "that identification writes)",
+        ) from None
     except json.JSONDecodeError as err:
         raise ModelError(p, f"not JSON: {err}") from err
     return model_from_dict(doc, str(p), file=str(p), sha256=hashlib.sha256(raw).hexdigest())

@@ -66,8 +66,9 @@ def stream_position(stream: IO[bytes]) -> float:
         return 0.0
 
 
-def reported(parts: Iterator[T], source: str, stream: IO[bytes],
-             rows: int | None = None) -> Iterator[T]:
+def reported(
+    parts: Iterator[T], source: str, stream: IO[bytes], rows: int | None = None
+) -> Iterator[T]:
     """``parts`` (batches or frames of a log), calling the installed hook after each.
 
     With ``rows`` (the log's length) the hook gets rows read; without, bytes

@@ -62,8 +62,7 @@ def route(path: str | Path, mapping: Mapping | None) -> tuple[Route, str]:
             topics = sorted({t for t, _ in mcap_channels(stream) or []})
             listed = ", ".join(topics[:5]) + (", ..." if len(topics) > 5 else "")
             what = (
-                "not a cvatool log: no /cmd, /obs/<agent> or /reward channel "
-                f"(channels: {listed})"
+                f"not a cvatool log: no /cmd, /obs/<agent> or /reward channel (channels: {listed})"
             )
     return ("unmapped" if mapping is None else "foreign"), what
 

@@ -67,8 +67,11 @@ class RowChecker:
         if "truncated" in names and "done" in names:
             bad = np.flatnonzero(_values(chunk, "truncated") & ~_values(chunk, "done"))
             if bad.size:
-                raise LogError(self.path, f"column 'truncated' is true where 'done' is false "
-                                          f"(row {self.rows + int(bad[0])})")
+                raise LogError(
+                    self.path,
+                    f"column 'truncated' is true where 'done' is false "
+                    f"(row {self.rows + int(bad[0])})",
+                )
         for name in names:
             if name in ("timestamp", "episode", *FLAG_COLUMNS):
                 continue
@@ -109,11 +112,17 @@ class RowChecker:
             if value == self._current:  # the episode goes on from the previous chunk
                 self._run += length
             elif value in self._episodes:
-                hint = ("the episodes alternate every row" if self._longest_run <= 1
-                        else "each episode must be one block of consecutive rows")
-                raise LogError(self.path, f"episode {value} appears again at row "
-                                          f"{self.rows + start}, after episode {self._current}: "
-                                          f"{hint}")
+                hint = (
+                    "the episodes alternate every row"
+                    if self._longest_run <= 1
+                    else "each episode must be one block of consecutive rows"
+                )
+                raise LogError(
+                    self.path,
+                    f"episode {value} appears again at row "
+                    f"{self.rows + start}, after episode {self._current}: "
+                    f"{hint}",
+                )
             else:
                 self._episodes.add(value)
                 self._current, self._run = value, length

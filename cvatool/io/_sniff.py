@@ -57,8 +57,6 @@ def foreign_kind(path: str | Path) -> str | None:
     return None
 
 
-
-
 def mcap_channels(stream: IO[bytes]) -> list[tuple[str, str]] | None:
     """(topic, message encoding) of an MCAP's channels, or None if it cannot tell.
 

@@ -227,7 +227,8 @@ def summarize(
             stream.seek(0)
             rows = parquet.row_count(stream) if _progress.current() is not None else None
             batches = _progress.reported(
-                parquet.iter_batches(source, stream, columns, chunk_rows), source, stream, rows)
+                parquet.iter_batches(source, stream, columns, chunk_rows), source, stream, rows
+            )
         else:
             reader = _mcap_reader.McapLogReader(source, stream, columns, salvage)
             batches = _progress.reported(reader.checked_batches(chunk_rows), source, stream)
@@ -254,8 +255,13 @@ def _finish(
         out.warnings = uneven_warnings(out.source, out.timing)
 
 
-def _fold(out: LogSummary, batch: pa.RecordBatch, spans: dict[int, list[int]],
-          eps: set[int], gaps: list[np.ndarray]) -> None:
+def _fold(
+    out: LogSummary,
+    batch: pa.RecordBatch,
+    spans: dict[int, list[int]],
+    eps: set[int],
+    gaps: list[np.ndarray],
+) -> None:
     chunk = batch_arrays(batch)
     if not out.columns:
         out.columns = [

@@ -52,8 +52,11 @@ def check_contract(path: str, metadata: dict[str, str]) -> None:
     """
     version = metadata.get(CONTRACT_KEY)
     if version is not None and version != CONTRACT_VERSION:
-        raise LogError(path, f"contract version {version!r} is not supported (this cvatool "
-                             f"reads contract {CONTRACT_VERSION!r}; a newer cvatool may)")
+        raise LogError(
+            path,
+            f"contract version {version!r} is not supported (this cvatool "
+            f"reads contract {CONTRACT_VERSION!r}; a newer cvatool may)",
+        )
 
 
 def _first(mask: np.ndarray) -> int:
@@ -115,11 +118,18 @@ def _integer(path: str, name: str, s: pd.Series, offset: int = 0) -> np.ndarray:
 def _number(path: str, name: str, s: pd.Series, offset: int = 0) -> np.ndarray:
     import pandas as pd
 
-    if (pd.api.types.is_numeric_dtype(s.dtype) and not pd.api.types.is_complex_dtype(s.dtype)
-            and not pd.api.types.is_bool_dtype(s.dtype)):
+    if (
+        pd.api.types.is_numeric_dtype(s.dtype)
+        and not pd.api.types.is_complex_dtype(s.dtype)
+        and not pd.api.types.is_bool_dtype(s.dtype)
+    ):
         if pd.api.types.is_integer_dtype(s.dtype):
-            _check_exact(path, name, s.to_numpy(dtype=np.float64, na_value=0.0)
-                         if s.hasnans else s.to_numpy(), offset)
+            _check_exact(
+                path,
+                name,
+                s.to_numpy(dtype=np.float64, na_value=0.0) if s.hasnans else s.to_numpy(),
+                offset,
+            )
         return s.to_numpy(dtype=np.float64, na_value=np.nan)
     raise LogError(path, f"column {name!r} is not numeric ({s.dtype})")
 
@@ -133,8 +143,11 @@ def _check_exact(path: str, name: str, values: np.ndarray, offset: int) -> None:
             big = np.abs(values) > EXACT_INTEGER
     if big.any():
         row = _first(big)
-        raise LogError(path, f"column {name!r} holds the integer {int(values[row])} (row "
-                             f"{offset + row}), beyond 2**53: float64 cannot hold it exactly")
+        raise LogError(
+            path,
+            f"column {name!r} holds the integer {int(values[row])} (row "
+            f"{offset + row}), beyond 2**53: float64 cannot hold it exactly",
+        )
 
 
 def _flag(path: str, name: str, s: pd.Series, offset: int = 0) -> np.ndarray:
@@ -270,8 +283,11 @@ def _arrow_flag(path: str, name: str, col: Any, offset: int = 0) -> Any:
         raise LogError(path, f"column {name!r} has missing values (row {offset + row})")
     if pa.types.is_boolean(col.type):
         return col
-    where = _not_flag(to_numpy(col), offset) if pa.types.is_integer(col.type) or \
-        pa.types.is_floating(col.type) else ""
+    where = (
+        _not_flag(to_numpy(col), offset)
+        if pa.types.is_integer(col.type) or pa.types.is_floating(col.type)
+        else ""
+    )
     raise LogError(path, f"column {name!r} is not bool ({type_name(col.type)}{where})")
 
 
@@ -307,8 +323,9 @@ def conform_arrow(path: str, data: ArrowData, first_row: int = 0) -> ArrowData:
             else:
                 col = _arrow_number(path, name, col, first_row)
         except pa.ArrowException as err:
-            raise LogError(path, f"column {name!r} cannot be converted ({type_name(col.type)})"
-                           ) from err
+            raise LogError(
+                path, f"column {name!r} cannot be converted ({type_name(col.type)})"
+            ) from err
         arrays.append(col)
         out.append(name)
         if name == "timestamp" and "episode" not in names:

@@ -90,7 +90,7 @@ def topic_prefix(topic: str) -> str | None:
         return ""
     for head, prefix in (("/obs/", "y."), ("/truth/", "truth.")):
         if topic.startswith(head) and NAME_RE.match(topic[len(head) :]):
-            return f"{prefix}{topic[len(head):]}."
+            return f"{prefix}{topic[len(head) :]}."
     return None
 
 
@@ -151,8 +151,7 @@ class ExtraChannel:
     topic: str
     schema_name: str
     schema_data: bytes
-    messages: (Sequence[bytes | None]
-               | Callable[[int, int], Sequence[bytes | None] | pa.Array])
+    messages: Sequence[bytes | None] | Callable[[int, int], Sequence[bytes | None] | pa.Array]
     schema_encoding: str = "jsonschema"
     message_encoding: str = "json"
 
@@ -168,8 +167,7 @@ class ExtraChannel:
             arr = got.cast(pa.binary())
         else:
             entries = list(got)
-            if not all(m is None or isinstance(m, bytes | bytearray | memoryview)
-                       for m in entries):
+            if not all(m is None or isinstance(m, bytes | bytearray | memoryview) for m in entries):
                 raise ValueError(f"{self.topic}: messages must be bytes or None")
             arr = pa.array(entries, type=pa.binary())
         if len(arr) != stop - start:

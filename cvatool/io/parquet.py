@@ -77,8 +77,11 @@ def check_footer(path: str, stream: IO[bytes]) -> None:
         if tail[4:] != b"PAR1" or length > size - 12:
             raise LogError(path, NO_FOOTER)
         if length > FOOTER_LIMIT:
-            raise LogError(path, f"corrupt Parquet file (a footer of {length / 2**20:.0f} MiB; "
-                                 f"cvatool reads footers up to {FOOTER_LIMIT // 2**20} MiB)")
+            raise LogError(
+                path,
+                f"corrupt Parquet file (a footer of {length / 2**20:.0f} MiB; "
+                f"cvatool reads footers up to {FOOTER_LIMIT // 2**20} MiB)",
+            )
         stream.seek(size - 8 - length)
         if stream.read(1) != b"\x15":
             raise LogError(path, NO_FOOTER)
@@ -224,8 +227,11 @@ def to_arrow(log: Log) -> pa.Table:
         values = table[name].to_numpy(dtype=dtype)
         if data:
             missing = np.isnan(values)
-            arrays.append(pa.array(values, type=typ, mask=missing) if missing.any()
-                          else pa.array(values, type=typ))
+            arrays.append(
+                pa.array(values, type=typ, mask=missing)
+                if missing.any()
+                else pa.array(values, type=typ)
+            )
         else:
             arrays.append(pa.array(values, type=typ))
     metadata = {"cvatool.contract": CONTRACT_VERSION, **log.metadata}

@@ -47,13 +47,16 @@ def prediction_topics(outputs: list[str]) -> dict[str, list[str]]:
     ['xc', 'yc']
     """
     agents = _by_agent(outputs)
-    return {f"{head}{agent}": fields
-            for head in ("/obs/", *(t for t, _ in PREDICTION_TOPICS.values()))
-            for agent, fields in agents.items()}
+    return {
+        f"{head}{agent}": fields
+        for head in ("/obs/", *(t for t, _ in PREDICTION_TOPICS.values()))
+        for agent, fields in agents.items()
+    }
 
 
-def prediction_log(table: pd.DataFrame, path: str | Path,
-                   metadata: Mapping[str, str] | None = None) -> tuple[Log, list[ExtraChannel]]:
+def prediction_log(
+    table: pd.DataFrame, path: str | Path, metadata: Mapping[str, str] | None = None
+) -> tuple[Log, list[ExtraChannel]]:
     """A prediction table as a log and its extra channels, for an MCAP file (module docstring).
 
     Write them with ``cvatool.io.write_log(log, path, extra_channels=channels)``.
@@ -88,9 +91,11 @@ def prediction_log(table: pd.DataFrame, path: str | Path,
         raise LogError(path, "not a prediction table: no y.<agent>.<feature> columns")
     keep = [c for c in ("timestamp", "episode") if c in table.columns] + outputs
     log = Log(table=table[keep], metadata=dict(metadata or {}), source=str(path))
-    extra = [_channel(table, str(path), kind, agent, fields)
-             for kind in PREDICTION_TOPICS
-             for agent, fields in _by_agent(outputs).items()]
+    extra = [
+        _channel(table, str(path), kind, agent, fields)
+        for kind in PREDICTION_TOPICS
+        for agent, fields in _by_agent(outputs).items()
+    ]
     return log, extra
 
 
@@ -102,8 +107,9 @@ def _by_agent(outputs: list[str]) -> dict[str, list[str]]:
     return agents
 
 
-def _channel(table: pd.DataFrame, path: str, kind: str, agent: str, fields: list[str]
-             ) -> ExtraChannel:
+def _channel(
+    table: pd.DataFrame, path: str, kind: str, agent: str, fields: list[str]
+) -> ExtraChannel:
     """The ``/pred/<agent>`` or ``/err/<agent>`` channel, its messages built with Arrow."""
     import json
 

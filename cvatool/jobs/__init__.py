@@ -34,9 +34,15 @@ __all__ = [
 ]
 
 _MODULES = {
-    "Outcome": ".batch", "default_jobs": ".batch", "expand_paths": ".batch",
-    "run_ordered": ".batch", "AgentResult": ".pipeline", "LogResult": ".pipeline",
-    "identify_path": ".pipeline", "model_path": ".pipeline", "anchor_ranges": ".split",
+    "Outcome": ".batch",
+    "default_jobs": ".batch",
+    "expand_paths": ".batch",
+    "run_ordered": ".batch",
+    "AgentResult": ".pipeline",
+    "LogResult": ".pipeline",
+    "identify_path": ".pipeline",
+    "model_path": ".pipeline",
+    "anchor_ranges": ".split",
     "identify_split": ".split",
 }
 __getattr__, __dir__ = lazy_exports(__name__, _MODULES)

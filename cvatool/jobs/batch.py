@@ -105,8 +105,7 @@ def _guarded(func: Callable[[str], T], item: str) -> Outcome[T]:
     try:
         return Outcome(item, value=func(item))
     except CvatoolError as err:
-        return Outcome(item, error=str(err), error_type=type(err).__name__,
-                       trace=format_trace(err))
+        return Outcome(item, error=str(err), error_type=type(err).__name__, trace=format_trace(err))
     except MemoryError as err:
         return Outcome(item, error=f"{item}: out of memory", trace=format_trace(err))
 

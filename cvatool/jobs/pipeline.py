@@ -31,8 +31,14 @@ if TYPE_CHECKING:
     from ..ident.bootstrap import Bootstrap
     from ..io.mapping import Mapping
 
-__all__ = ["AgentResult", "BootstrapResult", "LogResult", "bootstrap_path", "identify_path",
-           "model_path"]
+__all__ = [
+    "AgentResult",
+    "BootstrapResult",
+    "LogResult",
+    "bootstrap_path",
+    "identify_path",
+    "model_path",
+]
 
 
 @dataclass(frozen=True)
@@ -137,17 +143,23 @@ def identify_path(
     return result_of(source, results, out_dir, nested)
 
 
-def _chunks(log: str | Path | Log, columns: Sequence[str] | None,
-            agents: Sequence[str] | None, chunk_rows: int,
-            mapping: Mapping | None = None) -> tuple[str, Iterable[Columns]]:
+def _chunks(
+    log: str | Path | Log,
+    columns: Sequence[str] | None,
+    agents: Sequence[str] | None,
+    chunk_rows: int,
+    mapping: Mapping | None = None,
+) -> tuple[str, Iterable[Columns]]:
     """The log's name and its rows as column chunks, its columns checked on the first."""
     if isinstance(log, Log):
         source = log.source
         chunks: Iterator[Columns] = iter(log_chunks(log, chunk_rows))
     else:
         source = str(log)
-        chunks = map(io.batch_arrays, io.iter_batches(log, columns=columns,
-                                                      chunk_rows=chunk_rows, mapping=mapping))
+        chunks = map(
+            io.batch_arrays,
+            io.iter_batches(log, columns=columns, chunk_rows=chunk_rows, mapping=mapping),
+        )
     first = next(chunks, None)
     if first is None:
         raise LogError(source, "the log has no rows")
@@ -213,8 +225,11 @@ def bootstrap_path(
     source, chunks = _chunks(log, columns, agents, chunk_rows, mapping)
     ep = accumulate_episodes(chunks, agents=agents, options=opts)
     if ep.n_episodes < 2:
-        raise LogError(source, f"the bootstrap resamples episodes and the log has "
-                               f"{ep.n_episodes}; it needs at least 2")
+        raise LogError(
+            source,
+            f"the bootstrap resamples episodes and the log has "
+            f"{ep.n_episodes}; it needs at least 2",
+        )
     full = result_of(source, search_agents(ep.total(), opts), out_dir, nested)
     return BootstrapResult(full, bootstrap(ep, opts, replicates=replicates, seed=seed))
 
@@ -229,8 +244,11 @@ def result_of(
     out: list[AgentResult] = []
     for agent, res in results.items():
         if isinstance(res, IdentificationError):
-            out.append(AgentResult(agent, error=f"{log}: {res}", problem=res.problem,
-                                   trace=format_trace(res)))
+            out.append(
+                AgentResult(
+                    agent, error=f"{log}: {res}", problem=res.problem, trace=format_trace(res)
+                )
+            )
             continue
         model = Model.of(res, source=log)
         target = None

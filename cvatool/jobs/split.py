@@ -42,8 +42,9 @@ def anchor_ranges(n_rows: int, parts: int) -> list[tuple[int, int]]:
     return [(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:], strict=True) if b > a]
 
 
-def _rows(log: str, columns: Sequence[str] | None, lo: int, hi: int,
-          mapping: Mapping | None = None) -> Iterator[Columns]:
+def _rows(
+    log: str, columns: Sequence[str] | None, lo: int, hi: int, mapping: Mapping | None = None
+) -> Iterator[Columns]:
     """The rows ``[lo, hi)`` of a log, streamed in chunks (earlier rows are skipped)."""
     row = 0
     for batch in io.iter_batches(log, columns=columns, chunk_rows=65536, mapping=mapping):
@@ -93,8 +94,12 @@ def accumulate_range(
     )  # fmt: skip
 
 
-def _shifts(log: str, columns: Sequence[str] | None, agents: Sequence[str] | None,
-            mapping: Mapping | None = None) -> Shifts:
+def _shifts(
+    log: str,
+    columns: Sequence[str] | None,
+    agents: Sequence[str] | None,
+    mapping: Mapping | None = None,
+) -> Shifts:
     """Channel shifts shared by every part: the first chunk's finite means, as one pass uses."""
     batches = io.iter_batches(log, columns=columns, chunk_rows=65536, mapping=mapping)
     batch = next(iter(batches), None)
@@ -144,9 +149,13 @@ def identify_split(
         raise LogError(log, "standard input cannot be split by row ranges; use a file")
     opts = options or SearchOptions()
     if opts.l_rule == "cv-1se":
-        raise OptionError("l_rule", opts.l_rule, "a rule other than cv-1se",
-                          "l_rule cv-1se cross-validates whole episodes: identify the log "
-                          "without splitting it by rows")
+        raise OptionError(
+            "l_rule",
+            opts.l_rule,
+            "a rule other than cv-1se",
+            "l_rule cv-1se cross-validates whole episodes: identify the log "
+            "without splitting it by rows",
+        )
     l_max, k_max = opts.horizons()
     shifts = _shifts(log, columns, agents, mapping)
     ranges = anchor_ranges(_count_rows(log, columns, mapping), parts)

@@ -24,8 +24,17 @@ from typing import Any
 
 from .paper import STRATEGIES
 
-__all__ = ["CHECKS", "GAP_DB", "SEEDS_NEEDED", "SHORT_NAMES", "Expectation", "check_expectations",
-           "count_met", "row_of", "why_l"]
+__all__ = [
+    "CHECKS",
+    "GAP_DB",
+    "SEEDS_NEEDED",
+    "SHORT_NAMES",
+    "Expectation",
+    "check_expectations",
+    "count_met",
+    "row_of",
+    "why_l",
+]
 
 GAP_DB = 6.0
 """Check 4: the random walk's predictability at least this far below both circlers'."""
@@ -60,8 +69,9 @@ class Expectation:
     detail: str
 
 
-def row_of(rows: Sequence[Mapping[str, Any]], strategy: str,
-           agent: str) -> Mapping[str, Any] | None:
+def row_of(
+    rows: Sequence[Mapping[str, Any]], strategy: str, agent: str
+) -> Mapping[str, Any] | None:
     """The classification row of ``agent`` in the ``strategy`` log, or None."""
     for r in rows:
         if r["strategy"] == strategy and r["agent"] == agent:
@@ -85,15 +95,17 @@ def why_l(profile: Sequence[Mapping[str, Any]] | None, threshold: float = 0.0) -
     parts = []
     for p in profile[:3]:
         drop = p.get("drop")
-        parts.append(f"l={p['l']}: {p['min_log_det_R']:.2f}"
-                     + ("" if drop is None else f" (-{drop:.2f})"))
+        parts.append(
+            f"l={p['l']}: {p['min_log_det_R']:.2f}" + ("" if drop is None else f" (-{drop:.2f})")
+        )
     first = next((p["l"] for p in profile if p["min_log_det_R"] < threshold), None)
     where = f"first below {threshold:g} at l={first}" if first else f"never below {threshold:g}"
     return f" [min log|R| {', '.join(parts)}; {where}]"
 
 
-def check_expectations(rows: Sequence[Mapping[str, Any]],
-                       profiles: Profiles | None = None) -> list[Expectation]:
+def check_expectations(
+    rows: Sequence[Mapping[str, Any]], profiles: Profiles | None = None
+) -> list[Expectation]:
     """The four checks (docs/notes.md, note 14) on one seed's classification rows.
 
     The rows need ``strategy``, ``agent``, ``l``, ``n``, ``n_over_p``, ``class``
@@ -116,48 +128,58 @@ def check_expectations(rows: Sequence[Mapping[str, Any]],
             bad.append(miss(s, a, r))
         else:
             good.append(f"{a}/{SHORT[s]}")
-    out.append(Expectation(CHECKS[0], not bad, "; ".join(bad) if bad else
-                           f"all {len(good)} at l = 1"))
+    out.append(
+        Expectation(CHECKS[0], not bad, "; ".join(bad) if bad else f"all {len(good)} at l = 1")
+    )
 
     bad = []
     for s in STRATEGIES:
         r = row_of(rows, s, "ball")
         if r is None or r["l"] != 2 or r["class"] != "passive":
             bad.append(miss(s, "ball", r))
-    out.append(Expectation(CHECKS[1], not bad, "; ".join(bad) if bad else
-                           "ball at l = 2 in all 4 logs"))
+    out.append(
+        Expectation(CHECKS[1], not bad, "; ".join(bad) if bad else "ball at l = 2 in all 4 logs")
+    )
 
     still = row_of(rows, "stationary", "agent")
     bad, good = [], []
     for s in STRATEGIES[1:]:
         r = row_of(rows, s, "agent")
         if r is None or still is None:
-            bad.append(miss(s, "agent", r) if r is None
-                       else "stationary opponent: not identified")
+            bad.append(miss(s, "agent", r) if r is None else "stationary opponent: not identified")
         elif r["l"] < 3 or r["n_over_p"] <= still["n_over_p"] or r["class"] != "active":
             bad.append(miss(s, "agent", r))
         else:
             good.append(f"{SHORT[s]} {_cell(r)}")
     ref = "" if still is None else f" (stationary opponent n/p {still['n_over_p']:.2f})"
-    out.append(Expectation(CHECKS[2], not bad, ("; ".join(bad) if bad else
-                                                 ", ".join(good)) + ref))
+    out.append(Expectation(CHECKS[2], not bad, ("; ".join(bad) if bad else ", ".join(good)) + ref))
 
     rw = row_of(rows, "random", "agent")
     circ = [row_of(rows, s, "agent") for s in ("forward-left", "forward-right")]
-    if rw is None or rw.get("predictability") is None or any(
-            r is None or r.get("predictability") is None for r in circ):
+    if (
+        rw is None
+        or rw.get("predictability") is None
+        or any(r is None or r.get("predictability") is None for r in circ)
+    ):
         out.append(Expectation(CHECKS[3], False, "a mover or its predictability is missing"))
     else:
         pr = float(rw["predictability"])
         pf = [float(r["predictability"]) for r in circ if r is not None]
         gap = min(pf) - pr
-        out.append(Expectation(CHECKS[3], gap >= GAP_DB,
-                               f"gap {gap:.1f} dB (random {pr:.1f}, forward-left {pf[0]:.1f}, "
-                               f"forward-right {pf[1]:.1f} dB)"))
+        out.append(
+            Expectation(
+                CHECKS[3],
+                gap >= GAP_DB,
+                f"gap {gap:.1f} dB (random {pr:.1f}, forward-left {pf[0]:.1f}, "
+                f"forward-right {pf[1]:.1f} dB)",
+            )
+        )
     return out
 
 
 def count_met(per_seed: Sequence[Sequence[Expectation]]) -> list[tuple[str, int, int]]:
     """``(check, seeds met, seeds)`` for each check over the seeds' results."""
-    return [(name, sum(1 for exp in per_seed if exp[i].met), len(per_seed))
-            for i, name in enumerate(CHECKS)]
+    return [
+        (name, sum(1 for exp in per_seed if exp[i].met), len(per_seed))
+        for i, name in enumerate(CHECKS)
+    ]

@@ -28,8 +28,15 @@ EXPLORE_OPPONENT = {"shoot": "none", "pass": "chaser"}
 """Opponent of the explore log whose identification gives each task's models."""
 
 
-def identify_models(task: str, folder: Path, *, steps: int = 10_000, episodes: int = 4,
-                    seed: int = 0, settings_overrides: Sequence[str] = ()) -> Path:
+def identify_models(
+    task: str,
+    folder: Path,
+    *,
+    steps: int = 10_000,
+    episodes: int = 4,
+    seed: int = 0,
+    settings_overrides: Sequence[str] = (),
+) -> Path:
     """Simulate an explore log and write the task's agents' models to ``folder``.
 
     The default pipeline: ``cvatool sim --task explore`` (the identification
@@ -39,9 +46,14 @@ def identify_models(task: str, folder: Path, *, steps: int = 10_000, episodes: i
     from ..errors import IdentificationError
     from ..jobs.pipeline import identify_path
 
-    log = sim.run(task="explore", opponent=EXPLORE_OPPONENT[task], episodes=episodes,
-                  steps=steps, seed=seed,
-                  settings=sim.Settings().with_overrides(list(settings_overrides)))
+    log = sim.run(
+        task="explore",
+        opponent=EXPLORE_OPPONENT[task],
+        episodes=episodes,
+        steps=steps,
+        seed=seed,
+        settings=sim.Settings().with_overrides(list(settings_overrides)),
+    )
     log = replace(log, source=f"sim explore seed {seed}")
     result = identify_path(log, agents=list(TASK_AGENTS[task]), out_dir=folder)
     for res in result.agents:
@@ -152,22 +164,33 @@ def reproduce_learning(
         root.mkdir(parents=True, exist_ok=True)
     except OSError as err:
         raise LogError(root, f"cannot create the folder: {err.strerror or err}") from err
-    report = LearningReport(settings={
-        "episodes": episodes, "eval_episodes": eval_episodes, "seeds": run_seeds,
-        "eval_seeds": [s + 1000 for s in run_seeds], "num_envs": num_envs,
-        "explore_steps": explore_steps, "work_dir": str(root)})
+    report = LearningReport(
+        settings={
+            "episodes": episodes,
+            "eval_episodes": eval_episodes,
+            "seeds": run_seeds,
+            "eval_seeds": [s + 1000 for s in run_seeds],
+            "num_envs": num_envs,
+            "explore_steps": explore_steps,
+            "work_dir": str(root),
+        }
+    )
     for task in tasks:
         for s in run_seeds:
             folder = (models or {}).get(task)
             if folder is None:
-                say(f"{task}, seed {s}: identifying {', '.join(TASK_AGENTS[task])} "
-                    "from an explore log")
-                folder = identify_models(task, root / f"models-{task}-{s}",
-                                         steps=explore_steps, seed=s)
+                say(
+                    f"{task}, seed {s}: identifying {', '.join(TASK_AGENTS[task])} "
+                    "from an explore log"
+                )
+                folder = identify_models(
+                    task, root / f"models-{task}-{s}", steps=explore_steps, seed=s
+                )
             for name in BASELINES:
                 say(f"{task}, seed {s}: evaluating the {name} policy")
-                ev, _ = evaluate_named_policy(name, task=task, episodes=eval_episodes,
-                                              seed=s + 1000)
+                ev, _ = evaluate_named_policy(
+                    name, task=task, episodes=eval_episodes, seed=s + 1000
+                )
                 report.rows.append(_row(task, name, None, ev, s))
             for setup in (setups or DEFAULT_SETUPS)[task]:
                 cfg = setup.config
@@ -181,12 +204,18 @@ def reproduce_learning(
                 stem = "".join(ch if ch.isalnum() else "-" for ch in setup.label).strip("-")
                 path = root / f"q-{task}-{stem}-{s}.parquet"
                 write_qtable(path, res.table, res.encoder, res.info)
-                ev, _ = evaluate_named_policy(str(path), task=task, episodes=eval_episodes,
-                                              seed=s + 1000)
+                ev, _ = evaluate_named_policy(
+                    str(path), task=task, episodes=eval_episodes, seed=s + 1000
+                )
                 row = _row(task, setup.label, PAPER_TABLE4.get((task, cfg.state)), ev, s)
-                row.update(state=cfg.state, config=cfg.to_dict(), states=res.table.n_states,
-                           agents=",".join(res.info["agents"]),
-                           learn_seconds=round(res.seconds, 1), qtable=str(path))
+                row.update(
+                    state=cfg.state,
+                    config=cfg.to_dict(),
+                    states=res.table.n_states,
+                    agents=",".join(res.info["agents"]),
+                    learn_seconds=round(res.seconds, 1),
+                    qtable=str(path),
+                )
                 report.rows.append(row)
     report.pooled = pool_rows(report.rows)
     return report
@@ -197,9 +226,20 @@ def pool_rows(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     out: dict[tuple[str, str], dict[str, Any]] = {}
     for r in rows:
         key = (r["task"], r["policy"])
-        p = out.setdefault(key, {"task": r["task"], "policy": r["policy"], "paper": r["paper"],
-                                 "state": r.get("state"), "episodes": 0, "successes": 0,
-                                 "rates": [], "seeds": [], "states": []})
+        p = out.setdefault(
+            key,
+            {
+                "task": r["task"],
+                "policy": r["policy"],
+                "paper": r["paper"],
+                "state": r.get("state"),
+                "episodes": 0,
+                "successes": 0,
+                "rates": [],
+                "seeds": [],
+                "states": [],
+            },
+        )
         p["episodes"] += r["episodes"]
         p["successes"] += r["successes"]
         p["rates"].append(r["success_rate"])
@@ -208,12 +248,16 @@ def pool_rows(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
             p["states"].append(r["states"])
     for p in out.values():
         lo, hi = wilson_interval(p["successes"], p["episodes"])
-        p.update(success_rate=p["successes"] / max(p["episodes"], 1), ci_low=lo, ci_high=hi,
-                 seed_min=min(p["rates"]), seed_max=max(p["rates"]))
+        p.update(
+            success_rate=p["successes"] / max(p["episodes"], 1),
+            ci_low=lo,
+            ci_high=hi,
+            seed_min=min(p["rates"]),
+            seed_max=max(p["rates"]),
+        )
     return list(out.values())
 
 
-def _row(task: str, policy: str, paper: float | None, ev: Evaluation, seed: int
-         ) -> dict[str, Any]:
+def _row(task: str, policy: str, paper: float | None, ev: Evaluation, seed: int) -> dict[str, Any]:
     d = asdict(ev)
     return {"task": task, "policy": policy, "paper": paper, "seed": seed, **d}

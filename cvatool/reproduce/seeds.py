@@ -22,8 +22,15 @@ from .expectations import SEEDS_NEEDED, count_met
 from .paper import PAPER_TABLE1, PAPER_TABLE2, PAPER_TABLE3, STRATEGY_LABELS
 from .tables import Reproduction, _plot_label, reproduce_tables
 
-__all__ = ["DEFAULT_SEEDS", "SeedsReproduction", "needed", "reproduce_seeds", "table1_seeds",
-           "table2_seeds", "table3_seeds"]
+__all__ = [
+    "DEFAULT_SEEDS",
+    "SeedsReproduction",
+    "needed",
+    "reproduce_seeds",
+    "table1_seeds",
+    "table2_seeds",
+    "table3_seeds",
+]
 
 DEFAULT_SEEDS: tuple[int, ...] = (0, 1, 2, 3)
 """The seeds the checks are counted over (docs/notes.md, note 14)."""
@@ -62,8 +69,9 @@ class SeedsReproduction:
         return [met >= needed(total) for _, met, total in self.counts]
 
 
-def reproduce_seeds(seeds: Sequence[int] = DEFAULT_SEEDS, *,
-                    plot_path: str | Path | None = None, **kw: Any) -> SeedsReproduction:
+def reproduce_seeds(
+    seeds: Sequence[int] = DEFAULT_SEEDS, *, plot_path: str | Path | None = None, **kw: Any
+) -> SeedsReproduction:
     """Run :func:`~cvatool.reproduce.tables.reproduce_tables` for every seed and count the checks.
 
     ``kw`` goes to each run (``steps``, ``episodes``, ``overrides``, ...); the
@@ -78,12 +86,16 @@ def reproduce_seeds(seeds: Sequence[int] = DEFAULT_SEEDS, *,
 
         which = ("seed " if len(seeds) == 1 else "seeds ") + ", ".join(str(s) for s in seeds)
         plot = plot_classification(
-            rows, plot_path, DEFAULT_PROTOTYPES,
-            title=f"Classification space (n/p, l): explore logs, {which}")
+            rows,
+            plot_path,
+            DEFAULT_PROTOTYPES,
+            title=f"Classification space (n/p, l): explore logs, {which}",
+        )
     settings = {**(runs[0].settings if runs else {}), "seeds": list(seeds)}
     settings.pop("seed", None)
-    return SeedsReproduction(tuple(seeds), runs, count_met([r.expectations for r in runs]),
-                             settings, plot)
+    return SeedsReproduction(
+        tuple(seeds), runs, count_met([r.expectations for r in runs]), settings, plot
+    )
 
 
 def _cell(row: Mapping[str, Any] | None) -> str | None:
@@ -92,16 +104,21 @@ def _cell(row: Mapping[str, Any] | None) -> str | None:
     return f"{row['log_det_R']:.2f}" + ("*" if row["selected"] else "")
 
 
-def _beside(rep: SeedsReproduction, paper: Sequence[Mapping[str, Any]], keys: tuple[str, ...],
-            ours: Sequence[Sequence[Mapping[str, Any]]]) -> list[dict[str, Any]]:
+def _beside(
+    rep: SeedsReproduction,
+    paper: Sequence[Mapping[str, Any]],
+    keys: tuple[str, ...],
+    ours: Sequence[Sequence[Mapping[str, Any]]],
+) -> list[dict[str, Any]]:
     index_p = {tuple(r[k] for k in keys): r for r in paper}
     index_o = [{tuple(r[k] for k in keys): r for r in rows} for rows in ours]
     out = []
     for key in sorted(set(index_p).union(*index_o)):
         p = index_p.get(key)
         row: dict[str, Any] = dict(zip(keys, key, strict=True))
-        row["paper"] = None if p is None else (f"{p['log_det_R']:.3g}"
-                                               + ("*" if p["selected"] else ""))
+        row["paper"] = (
+            None if p is None else (f"{p['log_det_R']:.3g}" + ("*" if p["selected"] else ""))
+        )
         for seed, idx in zip(rep.seeds, index_o, strict=True):
             row[f"seed {seed}"] = _cell(idx.get(key))
         out.append(row)
@@ -127,13 +144,19 @@ def table3_seeds(rep: SeedsReproduction) -> list[dict[str, Any]]:
     """Table 3 (opponent): the paper's (l, n) and each seed's ``l,n class predictability``."""
     out = []
     for p in PAPER_TABLE3:
-        row: dict[str, Any] = {"strategy": STRATEGY_LABELS[p["strategy"]],
-                               "paper": f"{p['l']},{p['n']}"}
+        row: dict[str, Any] = {
+            "strategy": STRATEGY_LABELS[p["strategy"]],
+            "paper": f"{p['l']},{p['n']}",
+        }
         for seed, run in zip(rep.seeds, rep.runs, strict=True):
             o = next((r for r in run.table3 if r["strategy"] == p["strategy"]), None)
-            row[f"seed {seed}"] = None if o is None else (
-                f"{o['l']},{o['n']} {str(o['class'])[0]} "
-                + ("-" if o["predictability"] is None else f"{o['predictability']:.0f}dB"))
+            row[f"seed {seed}"] = (
+                None
+                if o is None
+                else (
+                    f"{o['l']},{o['n']} {str(o['class'])[0]} "
+                    + ("-" if o["predictability"] is None else f"{o['predictability']:.0f}dB")
+                )
+            )
         out.append(row)
     return out
-

@@ -58,6 +58,7 @@ __all__ = [
     "reproduce_tables",
 ]
 
+
 @dataclass(frozen=True)
 class Reproduction:
     """Our Tables 1-3 with the paper's, the classification rows and the checks.
@@ -125,9 +126,14 @@ def _search_rows(model: Identification) -> list[dict[str, Any]]:
     for r in search:
         if r.windows != chosen[r.l]:
             continue
-        row: dict[str, Any] = {"agent": model.agent, "l": r.l, "n": r.n,
-                               "log_det_R": float(r.log_det_R), "aic": float(r.aic),
-                               "selected": r.selected}
+        row: dict[str, Any] = {
+            "agent": model.agent,
+            "l": r.l,
+            "n": r.n,
+            "log_det_R": float(r.log_det_R),
+            "aic": float(r.aic),
+            "selected": r.selected,
+        }
         if r.n_windows is not None:
             row["n_windows"] = r.n_windows
         rows.append(row)
@@ -214,25 +220,49 @@ def reproduce_tables(
     for strategy in strategies:
         r = row_of(classification, strategy, "agent")
         if r is not None:
-            keep = ("strategy", "l", "n", "n_over_p", "predictability", "log_det_R", "class",
-                    "mover")
+            keep = (
+                "strategy",
+                "l",
+                "n",
+                "n_over_p",
+                "predictability",
+                "log_det_R",
+                "class",
+                "mover",
+            )
             # The paper's Figure 6 shows the prediction error of marker 1's x.
-            table3.append({**{k: r[k] for k in keep},
-                           "rms_m1x": r.get("prediction_error.y.agent.m1x")})
+            table3.append(
+                {**{k: r[k] for k in keep}, "rms_m1x": r.get("prediction_error.y.agent.m1x")}
+            )
     plot = None
     if plot_path is not None and classification:
         from ..classify.plot import plot_classification
 
         labelled = [{**r, "label": _plot_label(r)} for r in classification]
-        plot = plot_classification(labelled, plot_path, DEFAULT_PROTOTYPES,
-                                   title="Classification space (n/p, l): simulated explore logs")
+        plot = plot_classification(
+            labelled,
+            plot_path,
+            DEFAULT_PROTOTYPES,
+            title="Classification space (n/p, l): simulated explore logs",
+        )
     return Reproduction(
-        table1=table1, table2=table2, table3=table3, classification=classification,
-        expectations=check_expectations(classification, profiles), failures=failures,
-        settings={"steps": steps, "episodes": episodes, "seed": seed, "set": list(overrides),
-                  "strategies": list(strategies),
-                  "log_tables_from": first, "mover_threshold_db": mover_threshold_db},
-        plot=plot, profiles=profiles,
+        table1=table1,
+        table2=table2,
+        table3=table3,
+        classification=classification,
+        expectations=check_expectations(classification, profiles),
+        failures=failures,
+        settings={
+            "steps": steps,
+            "episodes": episodes,
+            "seed": seed,
+            "set": list(overrides),
+            "strategies": list(strategies),
+            "log_tables_from": first,
+            "mover_threshold_db": mover_threshold_db,
+        },
+        plot=plot,
+        profiles=profiles,
     )
 
 
@@ -242,14 +272,21 @@ def _plot_label(row: Mapping[str, Any]) -> str:
     return str(row["agent"])
 
 
-def _simulate(strategy: str, steps: int, seed: int, episodes: int,
-              overrides: tuple[str, ...] = ()) -> Any:
+def _simulate(
+    strategy: str, steps: int, seed: int, episodes: int, overrides: tuple[str, ...] = ()
+) -> Any:
     from .. import sim
 
     per_episode = max(1, steps // episodes)
     settings = sim.Settings().with_overrides(list(overrides))
-    return sim.run(task="explore", opponent=strategy, episodes=episodes, steps=per_episode,
-                   seed=seed, settings=settings)
+    return sim.run(
+        task="explore",
+        opponent=strategy,
+        episodes=episodes,
+        steps=per_episode,
+        seed=seed,
+        settings=settings,
+    )
 
 
 def _profile(log: Any) -> dict[str, list[dict[str, Any]]]:
@@ -259,40 +296,48 @@ def _profile(log: Any) -> dict[str, list[dict[str, Any]]]:
 
     opts = SearchOptions()
     acc = accumulate_agents(log_chunks(log), None, None, *opts.horizons())
-    return {a: l_profile(st, opts, agent=a, inputs=acc.inputs, outputs=acc.outputs[a])
-            for a, st in acc.stats.items()}
+    return {
+        a: l_profile(st, opts, agent=a, inputs=acc.inputs, outputs=acc.outputs[a])
+        for a, st in acc.stats.items()
+    }
 
 
 def _identify(log: Any) -> dict[str, Identification | str]:
     from ..jobs.pipeline import identify_path
 
-    return {a.agent: a.model if a.model is not None else str(a.problem)
-            for a in identify_path(log).agents}
+    return {
+        a.agent: a.model if a.model is not None else str(a.problem)
+        for a in identify_path(log).agents
+    }
 
 
 # --- side by side with the paper --------------------------------------------------------------
+
 
 def _mark(selected: Any) -> str:
     return "*" if selected else ""
 
 
-def _beside(ours: Sequence[Mapping[str, Any]], paper: Sequence[Mapping[str, Any]],
-            keys: tuple[str, ...]) -> list[dict[str, Any]]:
+def _beside(
+    ours: Sequence[Mapping[str, Any]], paper: Sequence[Mapping[str, Any]], keys: tuple[str, ...]
+) -> list[dict[str, Any]]:
     index_o = {tuple(r[k] for k in keys): r for r in ours}
     index_p = {tuple(r[k] for k in keys): r for r in paper}
     out = []
     for key in sorted(set(index_o) | set(index_p)):
         o, p = index_o.get(key), index_p.get(key)
         row: dict[str, Any] = dict(zip(keys, key, strict=True))
-        row.update({
-            "log_det_R": None if o is None else o["log_det_R"],
-            "aic": None if o is None else o["aic"],
-            "selected": _mark(o and o["selected"]),
-            "n_windows": None if o is None else o.get("n_windows"),
-            "paper_log_det_R": None if p is None else p["log_det_R"],
-            "paper_aic": None if p is None else p["aic"],
-            "paper_selected": _mark(p and p["selected"]),
-        })
+        row.update(
+            {
+                "log_det_R": None if o is None else o["log_det_R"],
+                "aic": None if o is None else o["aic"],
+                "selected": _mark(o and o["selected"]),
+                "n_windows": None if o is None else o.get("n_windows"),
+                "paper_log_det_R": None if p is None else p["log_det_R"],
+                "paper_aic": None if p is None else p["aic"],
+                "paper_selected": _mark(p and p["selected"]),
+            }
+        )
         out.append(row)
     return out
 
@@ -318,8 +363,18 @@ def table3_beside_paper(rep: Reproduction) -> list[dict[str, Any]]:
     out = []
     for p in rep.paper_table3:
         o = ours.get(p["strategy"], {})
-        out.append({"strategy": STRATEGY_LABELS[p["strategy"]], "l": o.get("l"), "n": o.get("n"),
-                    "n_over_p": o.get("n_over_p"), "predictability": o.get("predictability"),
-                    "rms_m1x": o.get("rms_m1x"), "class": o.get("class"), "mover": o.get("mover"),
-                    "paper_l": p["l"], "paper_n": p["n"]})
+        out.append(
+            {
+                "strategy": STRATEGY_LABELS[p["strategy"]],
+                "l": o.get("l"),
+                "n": o.get("n"),
+                "n_over_p": o.get("n_over_p"),
+                "predictability": o.get("predictability"),
+                "rms_m1x": o.get("rms_m1x"),
+                "class": o.get("class"),
+                "mover": o.get("mover"),
+                "paper_l": p["l"],
+                "paper_n": p["n"],
+            }
+        )
     return out

@@ -97,7 +97,9 @@ class LearnConfig:
     state: str = "cva"
     agents: tuple[str, ...] | None = None
     default_agents: tuple[tuple[str, tuple[str, ...]], ...] = (
-        ("shoot", ("ball",)), ("pass", ("ball", "agent")))
+        ("shoot", ("ball",)),
+        ("pass", ("ball", "agent")),
+    )
     bins: tuple[float, ...] = PAPER_BINS
     use_current_frame: bool = True
     inputs_at_mean: bool = True
@@ -131,18 +133,31 @@ class LearnConfig:
         updates left (no refit).  The rest as the default (the paper gives
         no gamma beyond "slightly less than 1", nor rates or a hold cap).
         """
-        base = cls(use_current_frame=False, inputs_at_mean=False, min_hold=1, refit=False,
-                   default_agents=(), dims=(), bins=PAPER_BINS, n_step=1, prior_visits=0.0)
+        base = cls(
+            use_current_frame=False,
+            inputs_at_mean=False,
+            min_hold=1,
+            refit=False,
+            default_agents=(),
+            dims=(),
+            bins=PAPER_BINS,
+            n_step=1,
+            prior_visits=0.0,
+        )
         return replace(base, **changes)
 
     def __post_init__(self) -> None:
         """Normalize the containers and check every value (``OptionError`` on a bad one)."""
         dims = self.dims.items() if isinstance(self.dims, Mapping) else self.dims
         object.__setattr__(self, "dims", tuple((str(a), int(k)) for a, k in dims))
-        da = (self.default_agents.items() if isinstance(self.default_agents, Mapping)
-              else self.default_agents)
-        object.__setattr__(self, "default_agents",
-                           tuple((str(t), tuple(str(a) for a in ags)) for t, ags in da))
+        da = (
+            self.default_agents.items()
+            if isinstance(self.default_agents, Mapping)
+            else self.default_agents
+        )
+        object.__setattr__(
+            self, "default_agents", tuple((str(t), tuple(str(a) for a in ags)) for t, ags in da)
+        )
         object.__setattr__(self, "bins", tuple(float(b) for b in self.bins))
         if self.agents is not None:
             object.__setattr__(self, "agents", tuple(str(a) for a in self.agents))
@@ -201,8 +216,11 @@ def _positive_int(name: str, value: Any) -> None:
 
 
 def _within(name: str, value: Any, low: float, high: float, *, low_open: bool = False) -> None:
-    ok = isinstance(value, int | float) and not isinstance(value, bool) and (
-        (low < value if low_open else low <= value) and value <= high)
+    ok = (
+        isinstance(value, int | float)
+        and not isinstance(value, bool)
+        and ((low < value if low_open else low <= value) and value <= high)
+    )
     if not ok:
         left = "(" if low_open else "["
         raise OptionError(name, value, f"a number in {left}{low:g}, {high:g}]")

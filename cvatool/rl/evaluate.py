@@ -72,8 +72,9 @@ class Evaluation:
     fallback_decisions: int = 0
 
 
-def evaluate_policy(env: VecEnv, policy: Policy, episodes: int,
-                    progress: Callable[[int, int], None] | None = None) -> Evaluation:
+def evaluate_policy(
+    env: VecEnv, policy: Policy, episodes: int, progress: Callable[[int, int], None] | None = None
+) -> Evaluation:
     """Run ``policy`` in ``env`` for exactly ``episodes`` episodes (a quota per environment).
 
     ``progress(done, episodes)`` is called as episodes end.
@@ -109,8 +110,13 @@ def evaluate_policy(env: VecEnv, policy: Policy, episodes: int,
         a = policy.step(obs, ended, info.get("final_obs"))
     lo, hi = wilson_interval(n_succ, n_ep)
     return Evaluation(
-        episodes=n_ep, successes=n_succ, success_rate=n_succ / max(n_ep, 1), ci_low=lo,
-        ci_high=hi, mean_steps=total_steps / max(n_ep, 1), mean_return=total_ret / max(n_ep, 1),
+        episodes=n_ep,
+        successes=n_succ,
+        success_rate=n_succ / max(n_ep, 1),
+        ci_low=lo,
+        ci_high=hi,
+        mean_steps=total_steps / max(n_ep, 1),
+        mean_return=total_ret / max(n_ep, 1),
         decisions=int(getattr(policy, "decisions_", 0)),
         fallback_decisions=int(getattr(policy, "fallbacks_", 0)),
     )
@@ -157,8 +163,9 @@ def evaluate_named_policy(
 
     if policy in BASELINES:
         if task is None:
-            raise OptionError("task", None, ("shoot", "pass"),
-                              f"the {policy} baseline needs a task")
+            raise OptionError(
+                "task", None, ("shoot", "pass"), f"the {policy} baseline needs a task"
+            )
         env = sim.VecSoccerEnv(min(num_envs, episodes), task=task, seed=seed, settings=settings)
         return evaluate_policy(env, _baseline(policy, seed, env), episodes, progress), task
     else:
@@ -168,13 +175,15 @@ def evaluate_named_policy(
         table_task = qf.metadata.get("task")
         task = task or table_task
         if task is None:
-            raise OptionError("task", None, ("shoot", "pass"),
-                              f"{policy}: the Q-table records no task")
+            raise OptionError(
+                "task", None, ("shoot", "pass"), f"{policy}: the Q-table records no task"
+            )
         names = sim.feature_names(task == "pass")
         missing = [c for c in qf.encoder.obs_columns if c not in names]
         if missing:
             raise ModelError(policy, f"the {task!r} task does not observe {missing}")
-        pol: Policy = GreedyQPolicy.from_file(qf, seed=seed, scripted=sim.scripted_policy,
-                                              max_hold=max_hold, fallback=fallback)
+        pol: Policy = GreedyQPolicy.from_file(
+            qf, seed=seed, scripted=sim.scripted_policy, max_hold=max_hold, fallback=fallback
+        )
     env = sim.VecSoccerEnv(min(num_envs, episodes), task=task, seed=seed, settings=settings)
     return evaluate_policy(env, pol, episodes, progress), task

@@ -36,8 +36,15 @@ from .quantize import Standardizer, StateIndex
 from .states import CurrentEncoder, CVAEncoder, DiscreteEncoder, StateEncoder
 from .task_models import load_task_models, task_agents
 
-__all__ = ["STATE_KINDS", "LearnResult", "learn_offline", "learn_online", "log_actions",
-           "make_encoder", "spawn_seeds"]
+__all__ = [
+    "STATE_KINDS",
+    "LearnResult",
+    "learn_offline",
+    "learn_online",
+    "log_actions",
+    "make_encoder",
+    "spawn_seeds",
+]
 
 
 @dataclass
@@ -67,8 +74,10 @@ def spawn_seeds(seed: int | None, names: Sequence[str]) -> dict[str, int]:
     True
     """
     children = np.random.SeedSequence(seed).spawn(len(names))
-    return {n: int(c.generate_state(1, np.uint64)[0] >> np.uint64(1))
-            for n, c in zip(names, children, strict=True)}
+    return {
+        n: int(c.generate_state(1, np.uint64)[0] >> np.uint64(1))
+        for n, c in zip(names, children, strict=True)
+    }
 
 
 def make_encoder(
@@ -96,11 +105,16 @@ def make_encoder(
     cfg = config or LearnConfig()
     kind = cfg.state
     if kind not in ("cva", "current"):
-        raise OptionError("state", kind, ("cva", "current"),
-                          f"state {kind!r} is built from log columns, not from models")
+        raise OptionError(
+            "state",
+            kind,
+            ("cva", "current"),
+            f"state {kind!r} is built from log columns, not from models",
+        )
     if models is None:
-        raise OptionError("models", None, "a models folder",
-                          f"the {kind!r} state needs a models folder")
+        raise OptionError(
+            "models", None, "a models folder", f"the {kind!r} state needs a models folder"
+        )
     ests = load_task_models(models, task, cfg.agents_for(task))
     dims = cfg.dims_map
     unknown = sorted(set(dims) - {e.agent for e in ests})
@@ -110,11 +124,16 @@ def make_encoder(
         dims = {a: k for a, k in dims.items() if a not in unknown}
         unknown = []
     if unknown:
-        raise OptionError("dims", unknown, [e.agent for e in ests],
-                          f"names agents {unknown} that are not in the state")
+        raise OptionError(
+            "dims",
+            unknown,
+            [e.agent for e in ests],
+            f"names agents {unknown} that are not in the state",
+        )
     if kind == "cva":
-        encoder = CVAEncoder(ests, cfg.bins, cfg.use_current_frame, cfg.inputs_at_mean,
-                             cfg.remember_lost, dims)
+        encoder = CVAEncoder(
+            ests, cfg.bins, cfg.use_current_frame, cfg.inputs_at_mean, cfg.remember_lost, dims
+        )
         return encoder, ests
     cols = [c for e in ests for c in e.outputs]
     st = Standardizer()
@@ -122,8 +141,9 @@ def make_encoder(
         st.fit(current_data)
     else:
         if any(np.isnan(e.output_variance).any() for e in ests):
-            raise ModelError(str(models),
-                             "models lack output_mean/output_variance for the current state")
+            raise ModelError(
+                str(models), "models lack output_mean/output_variance for the current state"
+            )
         st.mean_ = np.concatenate([np.asarray(e.output_mean) for e in ests])
         st.std_ = np.maximum(np.concatenate([e.output_std for e in ests]), 1e-9)
     return CurrentEncoder(cols, st, cfg.bins, cfg.remember_lost), ests
@@ -135,11 +155,14 @@ def _common_info(
     from .. import __version__
 
     info: dict[str, Any] = {
-        "agents": [e.agent for e in ests] if ests else sorted(
-            {c.split(".")[1] for c in encoder.obs_columns}),
+        "agents": [e.agent for e in ests]
+        if ests
+        else sorted({c.split(".")[1] for c in encoder.obs_columns}),
         "models": {e.agent: e.sha256 for e in ests if e.sha256},
         "cvatool_version": __version__,
-        "gamma": cfg.gamma, "max_hold": cfg.max_hold, "fallback": cfg.fallback,
+        "gamma": cfg.gamma,
+        "max_hold": cfg.max_hold,
+        "fallback": cfg.fallback,
         "config": cfg.to_dict(),
     }
     info.update(kw)
@@ -180,25 +203,45 @@ def learn_online(
     seeds = spawn_seeds(seed, ["env", "explore"])
     env = VecSoccerEnv(cfg.num_envs, task=task, seed=seeds["env"], settings=settings)
     learner = OnlineQLearning(
-        encoder, episodes=cfg.episodes, gamma=cfg.gamma, alpha=cfg.alpha,
-        alpha_power=cfg.alpha_power, alpha_floor=cfg.alpha_floor,
-        epsilon_start=cfg.epsilon_start, epsilon_end=cfg.epsilon_end,
-        epsilon_decay=cfg.epsilon_decay, max_hold=cfg.max_hold, min_hold=cfg.min_hold,
-        n_actions=cfg.n_actions, seed=seeds["explore"], refit=cfg.refit,
-        refit_tol=cfg.refit_tol, n_step=cfg.n_step, prior_visits=cfg.prior_visits,
+        encoder,
+        episodes=cfg.episodes,
+        gamma=cfg.gamma,
+        alpha=cfg.alpha,
+        alpha_power=cfg.alpha_power,
+        alpha_floor=cfg.alpha_floor,
+        epsilon_start=cfg.epsilon_start,
+        epsilon_end=cfg.epsilon_end,
+        epsilon_decay=cfg.epsilon_decay,
+        max_hold=cfg.max_hold,
+        min_hold=cfg.min_hold,
+        n_actions=cfg.n_actions,
+        seed=seeds["explore"],
+        refit=cfg.refit,
+        refit_tol=cfg.refit_tol,
+        n_step=cfg.n_step,
+        prior_visits=cfg.prior_visits,
     ).fit(env, progress)
     st = learner.stats_
     info = _common_info(
-        encoder, models, cfg, mode="online", task=task, min_hold=cfg.min_hold,
+        encoder,
+        models,
+        cfg,
+        mode="online",
+        task=task,
+        min_hold=cfg.min_hold,
         refit=cfg.refit,
         alpha={"value": cfg.alpha, "power": cfg.alpha_power, "floor": cfg.alpha_floor},
-        epsilon={"start": cfg.epsilon_start, "end": cfg.epsilon_end,
-                 "decay": cfg.epsilon_decay},
-        seeds={"learn": seed, **seeds}, episodes=st.episodes, num_envs=cfg.num_envs,
-        env_steps=st.env_steps, updates=st.updates,
-        coverage={"states": learner.table_.n_states,
-                  "state_actions": int((learner.table_.visits > 0).sum()),
-                  "transitions": st.updates},
+        epsilon={"start": cfg.epsilon_start, "end": cfg.epsilon_end, "decay": cfg.epsilon_decay},
+        seeds={"learn": seed, **seeds},
+        episodes=st.episodes,
+        num_envs=cfg.num_envs,
+        env_steps=st.env_steps,
+        updates=st.updates,
+        coverage={
+            "states": learner.table_.n_states,
+            "state_actions": int((learner.table_.visits > 0).sum()),
+            "transitions": st.updates,
+        },
     )
     return LearnResult(learner.table_, encoder, info, seconds=st.seconds)
 
@@ -213,10 +256,12 @@ def log_actions(u: NDArray[np.float64], names: Sequence[str], source: str) -> ND
             bad = u[row].tolist()
             lost = [n for n, v in zip(names, bad, strict=True) if not np.isfinite(v)]
             if lost:
-                raise LogError(source, f"input {', '.join(lost)} is not finite at row {row}: "
-                                       "learning from a log needs every command")
-            raise LogError(source, f"input {bad} at row {row} is not one of the 7 actions "
-                                   "(v, phi)")
+                raise LogError(
+                    source,
+                    f"input {', '.join(lost)} is not finite at row {row}: "
+                    "learning from a log needs every command",
+                )
+            raise LogError(source, f"input {bad} at row {row} is not one of the 7 actions (v, phi)")
         ids: NDArray[np.int64] = np.argmax(match, axis=1).astype(np.int64)
         return ids
     if len(names) == 1:
@@ -225,8 +270,10 @@ def log_actions(u: NDArray[np.float64], names: Sequence[str], source: str) -> ND
             wrong = ~np.isfinite(col) | (col != np.round(col)) | (col < 0)
         if np.any(wrong):
             row = int(np.flatnonzero(wrong)[0])
-            raise LogError(source, f"column {names[0]} must hold action ids 0, 1, ... (row {row} "
-                                   f"holds {col[row]!r})")
+            raise LogError(
+                source,
+                f"column {names[0]} must hold action ids 0, 1, ... (row {row} holds {col[row]!r})",
+            )
         return col.astype(np.int64)
     raise LogError(source, f"cannot map inputs {list(names)} to actions (need u.v, u.phi)")
 
@@ -265,8 +312,9 @@ def learn_offline(
             raise LogError(path, "no 'reward' column: offline learning needs rewards")
         if log.table["reward"].isna().any():
             row = int(np.flatnonzero(log.table["reward"].isna().to_numpy())[0])
-            raise LogError(path, f"'reward' has missing values (row {row}): offline learning "
-                                 "needs rewards")
+            raise LogError(
+                path, f"'reward' has missing values (row {row}): offline learning needs rewards"
+            )
         tables.append((str(path), log))
     ests: list[Model] = []
     if kind == "discrete":
@@ -275,21 +323,27 @@ def learn_offline(
         cols = [c for a in wanted for c in first.outputs(a)]
         encoder: StateEncoder = DiscreteEncoder(cols)
     elif kind == "current":
-        cols = [c for e in load_task_models(models, task, agents) for c in e.outputs] \
-            if models is not None else [c for a in task_agents(task, agents)
-                                        for c in tables[0][1].outputs(a)]
+        cols = (
+            [c for e in load_task_models(models, task, agents) for c in e.outputs]
+            if models is not None
+            else [c for a in task_agents(task, agents) for c in tables[0][1].outputs(a)]
+        )
         data = np.vstack([_columns(log, cols, src) for src, log in tables])
         seen = np.isfinite(data).sum(axis=0)
         if np.any(seen < 2):
             where = tables[0][0] if len(tables) == 1 else f"{len(tables)} logs"
             few = [c for c, k in zip(cols, seen, strict=True) if k < 2]
-            raise LogError(where, f"no transition to learn from: {', '.join(few)} observed in "
-                                  f"fewer than 2 of {data.shape[0]} row(s) (the current state "
-                                  "standardizes each feature over the logs)")
-        encoder, ests = (make_encoder(task, models, cfg, current_data=data)
-                         if models is not None else
-                         (CurrentEncoder(cols, Standardizer().fit(data), cfg.bins,
-                                         cfg.remember_lost), []))
+            raise LogError(
+                where,
+                f"no transition to learn from: {', '.join(few)} observed in "
+                f"fewer than 2 of {data.shape[0]} row(s) (the current state "
+                "standardizes each feature over the logs)",
+            )
+        encoder, ests = (
+            make_encoder(task, models, cfg, current_data=data)
+            if models is not None
+            else (CurrentEncoder(cols, Standardizer().fit(data), cfg.bins, cfg.remember_lost), [])
+        )
     else:
         encoder, ests = make_encoder(task, models, cfg)
     index = StateIndex(len(encoder.state_columns))
@@ -310,23 +364,43 @@ def learn_offline(
         except ValueError as err:
             raise LogError(src, str(err)) from err
         ids = index.lookup(codes)
-        parts.append(macro_transitions(ids, actions, t["reward"].to_numpy(float), episode, done,
-                                       gamma=cfg.gamma, max_hold=cfg.max_hold,
-                                       truncated=trunc))
+        parts.append(
+            macro_transitions(
+                ids,
+                actions,
+                t["reward"].to_numpy(float),
+                episode,
+                done,
+                gamma=cfg.gamma,
+                max_hold=cfg.max_hold,
+                truncated=trunc,
+            )
+        )
     tr = _concat(parts)
     if tr.state.shape[0] == 0:
         rows = sum(len(log.table) for _, log in tables)
         where = tables[0][0] if len(tables) == 1 else f"{len(tables)} logs"
-        raise LogError(where, f"no transition to learn from in {rows} row(s): a transition "
-                              "needs two consecutive rows of one episode with a known state")
+        raise LogError(
+            where,
+            f"no transition to learn from in {rows} row(s): a transition "
+            "needs two consecutive rows of one episode with a known state",
+        )
     tr = n_step(tr, cfg.n_step)
     off = OfflineQ(n_actions, tol=cfg.tol, prior_visits=cfg.prior_visits).fit(tr, len(index))
     table = off.to_table(index)
     info = _common_info(
-        encoder, ests, cfg, mode="offline", task=task if kind != "discrete" else None,
-        alpha={"value": None, "power": 1.0, "floor": 0.0}, tol=cfg.tol,
-        seeds={}, logs=[src for src, _ in tables],
-        coverage=vars(off.coverage_), converged=off.converged_, sweeps=off.sweeps_,
+        encoder,
+        ests,
+        cfg,
+        mode="offline",
+        task=task if kind != "discrete" else None,
+        alpha={"value": None, "power": 1.0, "floor": 0.0},
+        tol=cfg.tol,
+        seeds={},
+        logs=[src for src, _ in tables],
+        coverage=vars(off.coverage_),
+        converged=off.converged_,
+        sweeps=off.sweeps_,
     )
     return LearnResult(table, encoder, info), off
 
@@ -344,9 +418,22 @@ def _concat(parts: Sequence[MacroTransitions]) -> MacroTransitions:
         return np.concatenate([getattr(p, name) for p in parts])
 
     offsets = np.cumsum([0] + [len(p) for p in parts[:-1]])
-    following = np.concatenate([
-        np.where(p.following >= 0, p.following + off, -1) if p.following is not None
-        else np.full(len(p), -1) for p, off in zip(parts, offsets, strict=True)])
-    return MacroTransitions(cat("state"), cat("action"), cat("reward"), cat("discount"),
-                            cat("next_state"), cat("terminated"), cat("ticks"),
-                            sum(p.dropped_tails for p in parts), following.astype(np.int64))
+    following = np.concatenate(
+        [
+            np.where(p.following >= 0, p.following + off, -1)
+            if p.following is not None
+            else np.full(len(p), -1)
+            for p, off in zip(parts, offsets, strict=True)
+        ]
+    )
+    return MacroTransitions(
+        cat("state"),
+        cat("action"),
+        cat("reward"),
+        cat("discount"),
+        cat("next_state"),
+        cat("terminated"),
+        cat("ticks"),
+        sum(p.dropped_tails for p in parts),
+        following.astype(np.int64),
+    )

@@ -71,8 +71,14 @@ class MacroTransitions:
         """The transitions at ``idx`` (a permutation or a subset; the links are dropped)."""
         i = np.asarray(idx)
         return MacroTransitions(
-            self.state[i], self.action[i], self.reward[i], self.discount[i],
-            self.next_state[i], self.terminated[i], self.ticks[i], self.dropped_tails,
+            self.state[i],
+            self.action[i],
+            self.reward[i],
+            self.discount[i],
+            self.next_state[i],
+            self.terminated[i],
+            self.ticks[i],
+            self.dropped_tails,
         )
 
 
@@ -115,8 +121,9 @@ def n_step(tr: MacroTransitions, n: int) -> MacroTransitions:
         disc[go] *= tr.discount[i]
         s2[go], term[go], ticks[go] = tr.next_state[i], tr.terminated[i], ticks[go] + tr.ticks[i]
         cur = np.where(go, nxt[np.maximum(cur, 0)], -1)
-    return MacroTransitions(tr.state, tr.action, reward, disc, s2, term, ticks,
-                            tr.dropped_tails, tr.following)
+    return MacroTransitions(
+        tr.state, tr.action, reward, disc, s2, term, ticks, tr.dropped_tails, tr.following
+    )
 
 
 def macro_transitions(
@@ -176,8 +183,9 @@ def macro_transitions(
         raise OptionError("max_hold", max_hold, "an integer >= 1")
     empty_i = np.zeros(0, dtype=np.int64)
     if n == 0:
-        return MacroTransitions(empty_i, empty_i, np.zeros(0), np.zeros(0), empty_i,
-                                np.zeros(0, dtype=bool), empty_i)
+        return MacroTransitions(
+            empty_i, empty_i, np.zeros(0), np.zeros(0), empty_i, np.zeros(0, dtype=bool), empty_i
+        )
     starts = np.ones(n, dtype=bool)
     starts[1:] = (ep[1:] != ep[:-1]) | dn[:-1] | (a[1:] != a[:-1]) | (s[1:] != s[:-1])
     run_start = np.flatnonzero(starts)
@@ -200,8 +208,9 @@ def macro_transitions(
     # the hold after each kept one, in the kept numbering (-1: none, or it was left out)
     kept_pos = np.cumsum(keep) - 1
     succ_ok = has_next & np.r_[keep[1:], False]
-    following = np.where(succ_ok, kept_pos[np.minimum(np.arange(first.size) + 1,
-                                                      first.size - 1)], -1)
+    following = np.where(
+        succ_ok, kept_pos[np.minimum(np.arange(first.size) + 1, first.size - 1)], -1
+    )
     return MacroTransitions(
         state=s[first][keep],
         action=a[first][keep],
@@ -232,8 +241,13 @@ class MacroBatch:
         noise of the values when the state flickers at a bin edge.
     """
 
-    def __init__(self, num_envs: int, gamma: float, max_hold: int = DEFAULT_MAX_HOLD,
-                 min_hold: int = PAPER.min_hold) -> None:
+    def __init__(
+        self,
+        num_envs: int,
+        gamma: float,
+        max_hold: int = DEFAULT_MAX_HOLD,
+        min_hold: int = PAPER.min_hold,
+    ) -> None:
         if not 1 <= min_hold <= max_hold:
             raise OptionError("min_hold", min_hold, f"an integer in 1..max_hold ({max_hold})")
         self.gamma = gamma
@@ -264,8 +278,9 @@ class MacroBatch:
         """Environments whose hold ends now: episode ended, state changed, or cap reached."""
         s2 = np.asarray(next_states, dtype=np.int64)
         changed = (s2 != self.state) & (self.ticks >= self.min_hold)
-        out: NDArray[np.bool_] = np.asarray(ended, dtype=bool) | changed | (
-            self.ticks >= self.max_hold)
+        out: NDArray[np.bool_] = (
+            np.asarray(ended, dtype=bool) | changed | (self.ticks >= self.max_hold)
+        )
         return out
 
     def transitions(

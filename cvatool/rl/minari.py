@@ -74,16 +74,21 @@ def datasets_root(root: str | Path | None) -> Iterator[None]:
             os.environ["MINARI_DATASETS_PATH"] = old
 
 
-def soccer_env(task: str = "shoot", opponent: str | None = None,
-               settings: dict[str, Any] | None = None, max_steps: int | None = None,
-               missing: float | None = None) -> Any:
+def soccer_env(
+    task: str = "shoot",
+    opponent: str | None = None,
+    settings: dict[str, Any] | None = None,
+    max_steps: int | None = None,
+    missing: float | None = None,
+) -> Any:
     """The Gymnasium soccer env from JSON-able arguments (the entry point of exported specs)."""
     from ..sim.gym import GymSoccerEnv
     from ..sim.settings import Settings
 
     s = Settings.from_dict(settings) if settings else None
-    return GymSoccerEnv(task=task, opponent=opponent, settings=s, max_steps=max_steps,
-                        missing=missing)
+    return GymSoccerEnv(
+        task=task, opponent=opponent, settings=s, max_steps=max_steps, missing=missing
+    )
 
 
 @dataclass
@@ -126,15 +131,26 @@ def _env_spec(log: Log, lengths: list[int], truncated: list[bool]) -> Any:
 
     settings = json.loads(meta["cvatool.sim.settings"]) if "cvatool.sim.settings" in meta else {}
     cut = [n for n, t in zip(lengths, truncated, strict=True) if t]
-    kwargs = {"task": meta["cvatool.sim.task"], "opponent": meta.get("cvatool.sim.opponent"),
-              "settings": settings, "max_steps": max(cut) if cut else None, "missing": None}
+    kwargs = {
+        "task": meta["cvatool.sim.task"],
+        "opponent": meta.get("cvatool.sim.opponent"),
+        "settings": settings,
+        "max_steps": max(cut) if cut else None,
+        "missing": None,
+    }
     return EnvSpec(id=ENV_ID, entry_point=ENTRY_POINT, kwargs=kwargs)
 
 
-def export_logs(logs: Sequence[str | Path], dataset_id: str, *, root: str | Path | None = None,
-                author: str | None = None, author_email: str | None = None,
-                code_permalink: str | None = None,
-                description: str | None = None) -> ExportSummary:
+def export_logs(
+    logs: Sequence[str | Path],
+    dataset_id: str,
+    *,
+    root: str | Path | None = None,
+    author: str | None = None,
+    author_email: str | None = None,
+    code_permalink: str | None = None,
+    description: str | None = None,
+) -> ExportSummary:
     """Write the episodes of ``logs`` as the Minari dataset ``dataset_id`` (arrow format).
 
     Parameters
@@ -181,16 +197,29 @@ def export_logs(logs: Sequence[str | Path], dataset_id: str, *, root: str | Path
         if first_meta is None:
             names, inputs, first_meta = y, u, log
             truth = [c for c in cols if TRUTH_RE.match(c)]
-            discrete = inputs == SIM_INPUTS and _action_ids(
-                log.table[inputs].to_numpy(np.float64)) is not None
+            discrete = (
+                inputs == SIM_INPUTS
+                and _action_ids(log.table[inputs].to_numpy(np.float64)) is not None
+            )
         elif (y, u) != (names, inputs):
-            raise LogError(path, f"its columns differ from {logs[0]}'s: a dataset has one "
-                                 "observation and action space")
+            raise LogError(
+                path,
+                f"its columns differ from {logs[0]}'s: a dataset has one "
+                "observation and action space",
+            )
         finals = _final(log, names)
         for k, rows in enumerate(_episodes(log)):
-            buf, was_cut = _buffer(EpisodeBuffer, log, rows, names, inputs, truth, discrete,
-                                   None if finals is None or k >= len(finals) else finals[k],
-                                   len(buffers))
+            buf, was_cut = _buffer(
+                EpisodeBuffer,
+                log,
+                rows,
+                names,
+                inputs,
+                truth,
+                discrete,
+                None if finals is None or k >= len(finals) else finals[k],
+                len(buffers),
+            )
             if buf is None:
                 cut.append(f"{path}#{int(log.table['episode'].iloc[rows[0]])} (one row)")
                 continue
@@ -208,28 +237,47 @@ def export_logs(logs: Sequence[str | Path], dataset_id: str, *, root: str | Path
         own = soccer_env(**spec.kwargs).observation_space
         if own.shape == obs_space.shape:
             obs_space = spaces.Box(own.low, own.high, dtype=np.float64)
-    act_space = (spaces.Discrete(7) if discrete
-                 else spaces.Box(-np.inf, np.inf, (len(inputs),), np.float64))
+    act_space = (
+        spaces.Discrete(7) if discrete else spaces.Box(-np.inf, np.inf, (len(inputs),), np.float64)
+    )
     with datasets_root(root), warnings.catch_warnings():
         # Minari recommends the optional fields with warnings; they are options here
         warnings.filterwarnings("ignore", category=UserWarning, module="minari")
         if _exists(minari, dataset_id):
-            raise OptionError("dataset_id", dataset_id, "a new dataset id",
-                              f"dataset {dataset_id!r} exists already (delete it with "
-                              "minari.delete_dataset, or bump its version)")
+            raise OptionError(
+                "dataset_id",
+                dataset_id,
+                "a new dataset id",
+                f"dataset {dataset_id!r} exists already (delete it with "
+                "minari.delete_dataset, or bump its version)",
+            )
         dataset = minari.create_dataset_from_buffers(
-            dataset_id, buffers, env=spec, observation_space=obs_space, action_space=act_space,
-            author=author or "cvatool", author_email=author_email,
-            code_permalink=code_permalink, algorithm_name=first_meta.metadata.get(
-                "cvatool.sim.policy", "logged behaviour"),
+            dataset_id,
+            buffers,
+            env=spec,
+            observation_space=obs_space,
+            action_space=act_space,
+            author=author or "cvatool",
+            author_email=author_email,
+            code_permalink=code_permalink,
+            algorithm_name=first_meta.metadata.get("cvatool.sim.policy", "logged behaviour"),
             description=description or f"cvatool logs: {', '.join(map(str, logs))}",
-            data_format="arrow")
-        dataset.storage.update_metadata({METADATA_KEY: {
-            "observation_columns": names, "action_columns": inputs,
-            "actions": "sim action ids (cvatool.sim.ACTIONS)" if discrete else "inputs",
-            "truth_columns": truth, "logs": [str(p) for p in logs],
-            "log_metadata": {k: v for k, v in first_meta.metadata.items()
-                             if k != "cvatool.sim.final_obs"}}})
+            data_format="arrow",
+        )
+        dataset.storage.update_metadata(
+            {
+                METADATA_KEY: {
+                    "observation_columns": names,
+                    "action_columns": inputs,
+                    "actions": "sim action ids (cvatool.sim.ACTIONS)" if discrete else "inputs",
+                    "truth_columns": truth,
+                    "logs": [str(p) for p in logs],
+                    "log_metadata": {
+                        k: v for k, v in first_meta.metadata.items() if k != "cvatool.sim.final_obs"
+                    },
+                }
+            }
+        )
         path = str(dataset.storage.data_path.parent)
     return ExportSummary(dataset_id, len(buffers), int(sum(lengths)), path, cut)
 
@@ -245,8 +293,7 @@ def _check_id(dataset_id: str) -> None:
     try:
         parse_dataset_id(dataset_id)
     except ValueError:
-        raise OptionError("dataset_id", dataset_id, "NAMESPACE/NAME-vN (Minari's naming)"
-                          ) from None
+        raise OptionError("dataset_id", dataset_id, "NAMESPACE/NAME-vN (Minari's naming)") from None
 
 
 def _final(log: Log, names: list[str]) -> NDArray[np.float64] | None:
@@ -262,19 +309,28 @@ def _final(log: Log, names: list[str]) -> NDArray[np.float64] | None:
     return values[:, [where[n] for n in names]]
 
 
-def _buffer(cls: Any, log: Log, rows: NDArray[np.int64], names: list[str], inputs: list[str],
-            truth: list[str], discrete: bool, final: NDArray[np.float64] | None,
-            index: int) -> tuple[Any, bool]:
+def _buffer(
+    cls: Any,
+    log: Log,
+    rows: NDArray[np.int64],
+    names: list[str],
+    inputs: list[str],
+    truth: list[str],
+    discrete: bool,
+    final: NDArray[np.float64] | None,
+    index: int,
+) -> tuple[Any, bool]:
     """One episode as a Minari EpisodeBuffer, and whether it had to be cut (no final obs)."""
     t = log.table.iloc[rows]
     y = t[names].to_numpy(np.float64)
     u = t[inputs].to_numpy(np.float64)
-    reward = (t["reward"].to_numpy(np.float64) if "reward" in t else np.zeros(len(t)))
+    reward = t["reward"].to_numpy(np.float64) if "reward" in t else np.zeros(len(t))
     reward = np.where(np.isnan(reward), 0.0, reward)
     done = t["done"].to_numpy(bool) if "done" in t else np.zeros(len(t), dtype=bool)
     trunc = t["truncated"].to_numpy(bool) if "truncated" in t else np.zeros(len(t), dtype=bool)
-    stamps = (t["timestamp"].to_numpy(np.int64) if "timestamp" in t
-              else np.arange(len(t), dtype=np.int64))
+    stamps = (
+        t["timestamp"].to_numpy(np.int64) if "timestamp" in t else np.arange(len(t), dtype=np.int64)
+    )
     extra = {c: t[c].to_numpy(np.float64) for c in truth}
     cut = final is None
     if cut:  # the last row is the final observation; its command is not a transition
@@ -302,9 +358,15 @@ def _buffer(cls: Any, log: Log, rows: NDArray[np.int64], names: list[str], input
     infos: dict[str, Any] = {"timestamp": np.r_[stamps, last_stamp].astype(np.int64).tolist()}
     for c in truth:
         infos[c] = np.r_[extra[c], extra_last[c]].tolist()
-    buf = cls(id=index, observations=np.vstack([obs, np.asarray(final)[None]]),
-              actions=actions, rewards=reward[:n].tolist(), terminations=term.tolist(),
-              truncations=tr.tolist(), infos=infos)
+    buf = cls(
+        id=index,
+        observations=np.vstack([obs, np.asarray(final)[None]]),
+        actions=actions,
+        rewards=reward[:n].tolist(),
+        terminations=term.tolist(),
+        truncations=tr.tolist(),
+        infos=infos,
+    )
     return buf, cut
 
 
@@ -333,8 +395,12 @@ def import_dataset(dataset_id: str, *, root: str | Path | None = None) -> Log:
         try:
             dataset = minari.load_dataset(dataset_id)
         except (FileNotFoundError, ValueError) as err:
-            raise OptionError("dataset_id", dataset_id, "a local Minari dataset",
-                              f"no local Minari dataset {dataset_id!r} ({err})") from None
+            raise OptionError(
+                "dataset_id",
+                dataset_id,
+                "a local Minari dataset",
+                f"no local Minari dataset {dataset_id!r} ({err})",
+            ) from None
         meta = dataset.storage.metadata.get(METADATA_KEY) or {}
         episodes = list(dataset.iterate_episodes())
     first = np.asarray(episodes[0].observations)

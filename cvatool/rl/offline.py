@@ -86,8 +86,14 @@ class OfflineQ:
         Mean wall time of one sweep.
     """
 
-    def __init__(self, n_actions: int = PAPER.n_actions, *, tol: float = PAPER.tol,
-                 max_sweeps: int = 100_000, prior_visits: float = 0.0) -> None:
+    def __init__(
+        self,
+        n_actions: int = PAPER.n_actions,
+        *,
+        tol: float = PAPER.tol,
+        max_sweeps: int = 100_000,
+        prior_visits: float = 0.0,
+    ) -> None:
         self.n_actions = n_actions
         self.tol = tol
         self.max_sweeps = max_sweeps
@@ -99,23 +105,30 @@ class OfflineQ:
         s, a, s2 = tr.state, tr.action, tr.next_state
         if np.any(a < 0) or np.any(a >= a_n):
             raise ValueError(f"actions must be in 0..{a_n - 1}")
-        ns = int(n_states if n_states is not None else
-                 max(int(s.max(initial=-1)), int(s2.max(initial=-1))) + 1)
+        ns = int(
+            n_states
+            if n_states is not None
+            else max(int(s.max(initial=-1)), int(s2.max(initial=-1))) + 1
+        )
         sa_u, sa_idx, counts = np.unique(s * a_n + a, return_inverse=True, return_counts=True)
         sa_idx = sa_idx.ravel()
         n_sa = sa_u.size
         sa_state = sa_u // a_n
         # groups of state-actions per state, for the max over *seen* actions
-        st_first = np.flatnonzero(np.r_[True, sa_state[1:] != sa_state[:-1]]) if n_sa else \
-            np.zeros(0, dtype=np.int64)
+        st_first = (
+            np.flatnonzero(np.r_[True, sa_state[1:] != sa_state[:-1]])
+            if n_sa
+            else np.zeros(0, dtype=np.int64)
+        )
         acting = sa_state[st_first]
         # mean reward per state-action, and bootstrap weights grouped by (sa, s')
         denom = np.maximum(counts, 1) + self.prior_visits
         r_bar = np.bincount(sa_idx, weights=tr.reward, minlength=n_sa) / denom
         w = np.where(tr.terminated, 0.0, tr.discount) / denom[sa_idx]
         keep = w != 0
-        grp, g_idx = np.unique(sa_idx[keep].astype(np.int64) * max(ns, 1) + s2[keep],
-                               return_inverse=True)
+        grp, g_idx = np.unique(
+            sa_idx[keep].astype(np.int64) * max(ns, 1) + s2[keep], return_inverse=True
+        )
         g_sa = grp // max(ns, 1)
         g_next = grp % max(ns, 1)
         g_w = np.bincount(g_idx.ravel(), weights=w[keep], minlength=grp.size)

@@ -46,8 +46,13 @@ class VecEnv(Protocol):
 
     def step(
         self, actions: NDArray[np.int64]
-    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_],
-               dict[str, Any]]:
+    ) -> tuple[
+        NDArray[np.float64],
+        NDArray[np.float64],
+        NDArray[np.bool_],
+        NDArray[np.bool_],
+        dict[str, Any],
+    ]:
         """Apply one action per environment; autoreset ended ones."""
         ...
 
@@ -63,11 +68,19 @@ def action_inputs_for(encoder: StateEncoder, table: ArrayLike | None = None) -> 
     acts = SIM_ACTIONS if table is None else np.asarray(table, dtype=float)
     names = list(encoder.input_columns)
     if table is None and names != ["u.v", "u.phi"]:
-        raise OptionError("action_inputs", None, "given for inputs other than u.v, u.phi",
-                          f"no action table for inputs {names}; expected u.v, u.phi")
+        raise OptionError(
+            "action_inputs",
+            None,
+            "given for inputs other than u.v, u.phi",
+            f"no action table for inputs {names}; expected u.v, u.phi",
+        )
     if acts.shape[1] != m:
-        raise OptionError("action_inputs", acts.shape, f"a table of {m} inputs per action",
-                          f"action table has {acts.shape[1]} inputs, the models {m}")
+        raise OptionError(
+            "action_inputs",
+            acts.shape,
+            f"a table of {m} inputs per action",
+            f"action table has {acts.shape[1]} inputs, the models {m}",
+        )
     return acts
 
 
@@ -187,9 +200,13 @@ class OnlineQLearning:
         """Run until ``episodes`` episodes have ended; ``progress(done, total)`` after each tick."""
         rng = np.random.default_rng(self.seed)
         learner = QLearner(
-            self.n_actions, gamma=self.gamma, alpha=self.alpha, alpha_power=self.alpha_power,
+            self.n_actions,
+            gamma=self.gamma,
+            alpha=self.alpha,
+            alpha_power=self.alpha_power,
             alpha_floor=self.alpha_floor,
-            epsilon_start=self.epsilon_start, epsilon_end=self.epsilon_end,
+            epsilon_start=self.epsilon_start,
+            epsilon_end=self.epsilon_end,
             epsilon_decay=self.epsilon_decay,
         ).start(len(self.encoder.state_columns))
         table = learner.table_
@@ -230,13 +247,15 @@ class OnlineQLearning:
                     new = count + np.arange(envs.size)
                     count += envs.size
                     if count > links.size:
-                        links = np.concatenate([links, np.full(max(count, links.size), -1,
-                                                               dtype=np.int64)])
+                        links = np.concatenate(
+                            [links, np.full(max(count, links.size), -1, dtype=np.int64)]
+                        )
                     prev = last_of[envs]
                     links[prev[prev >= 0]] = new[prev >= 0]
                     last_of[envs] = np.where(ended[envs], -1, new)
-                learner.update(tr.state, tr.action, tr.reward, tr.discount, tr.next_state,
-                               tr.terminated)
+                learner.update(
+                    tr.state, tr.action, tr.reward, tr.discount, tr.next_state, tr.terminated
+                )
                 eps = learner.epsilon(done / max(self.episodes, 1))
                 a = a.copy()
                 a[dec] = learner.act(s_now[dec], rng, eps)
@@ -253,28 +272,38 @@ class OnlineQLearning:
                 progress(min(done, self.episodes), self.episodes)
         if self.refit and seen:
             self._refit(table, seen, links[:count])
-        tail = history[-max(1, len(history) // 10):]
+        tail = history[-max(1, len(history) // 10) :]
         self.learner_ = learner
         self.table_ = table
         self.stats_ = OnlineStats(
-            episodes=done, env_steps=steps, updates=learner.updates_,
-            seconds=time.perf_counter() - t0, successes=successes,
+            episodes=done,
+            env_steps=steps,
+            updates=learner.updates_,
+            seconds=time.perf_counter() - t0,
+            successes=successes,
             last_success_rate=float(np.mean(tail)) if tail else float("nan"),
         )
         return self
 
-    def _refit(self, table: QTable, seen: list[MacroTransitions],
-               links: NDArray[np.int64]) -> None:
+    def _refit(self, table: QTable, seen: list[MacroTransitions], links: NDArray[np.int64]) -> None:
         def cat(name: str) -> Any:
             return np.concatenate([getattr(p, name) for p in seen])
 
-        tr = MacroTransitions(cat("state"), cat("action"), cat("reward"), cat("discount"),
-                              cat("next_state"), cat("terminated"), cat("ticks"),
-                              following=links)
+        tr = MacroTransitions(
+            cat("state"),
+            cat("action"),
+            cat("reward"),
+            cat("discount"),
+            cat("next_state"),
+            cat("terminated"),
+            cat("ticks"),
+            following=links,
+        )
         self.transitions_ = tr
         tr = n_step(tr, self.n_step)
-        off = OfflineQ(self.n_actions, tol=self.refit_tol,
-                       prior_visits=self.prior_visits).fit(tr, table.n_states)
+        off = OfflineQ(self.n_actions, tol=self.refit_tol, prior_visits=self.prior_visits).fit(
+            tr, table.n_states
+        )
         n = table.n_states
         table.q[:n] = off.q_[:n]
         self.refit_ = off

@@ -39,8 +39,14 @@ from .stream import StateStream
 if TYPE_CHECKING:
     from .qtable import QTableFile
 
-__all__ = ["FunctionPolicy", "GreedyPolicyFactory", "GreedyQPolicy", "Policy",
-           "greedy_policy_factory", "sim_policies"]
+__all__ = [
+    "FunctionPolicy",
+    "GreedyPolicyFactory",
+    "GreedyQPolicy",
+    "Policy",
+    "greedy_policy_factory",
+    "sim_policies",
+]
 
 LOST_DISTANCE = 3
 
@@ -52,8 +58,12 @@ class Policy(Protocol):
         """First actions, from the first observations (B, F)."""
         ...
 
-    def step(self, obs: NDArray[np.float64], ended: NDArray[np.bool_],
-             final_obs: NDArray[np.float64] | None) -> NDArray[np.int64]:
+    def step(
+        self,
+        obs: NDArray[np.float64],
+        ended: NDArray[np.bool_],
+        final_obs: NDArray[np.float64] | None,
+    ) -> NDArray[np.int64]:
         """Next actions after a tick (``ended`` environments are in a new episode)."""
         ...
 
@@ -100,8 +110,12 @@ class GreedyQPolicy:
         if fallback not in FALLBACKS:
             raise OptionError("fallback", fallback, FALLBACKS)
         if fallback == "scripted" and scripted is None:
-            raise OptionError("fallback", fallback, "scripted without a scripted policy",
-                              "the scripted fallback needs a scripted policy")
+            raise OptionError(
+                "fallback",
+                fallback,
+                "scripted without a scripted policy",
+                "the scripted fallback needs a scripted policy",
+            )
         self.table = table
         self.encoder = encoder
         self.max_hold = max_hold
@@ -123,14 +137,15 @@ class GreedyQPolicy:
         out = np.empty(codes.shape[0], dtype=np.int64)
         rows = self._rows[self._known]
         for start in range(0, codes.shape[0], 256):
-            c = codes[start:start + 256, None, :]
+            c = codes[start : start + 256, None, :]
             lost = (c == LOST) != (rows[None] == LOST)
             dist = np.where(lost, LOST_DISTANCE, np.abs(c - rows[None])).sum(axis=2)
-            out[start:start + 256] = self._known[np.argmin(dist, axis=1)]
+            out[start : start + 256] = self._known[np.argmin(dist, axis=1)]
         return out
 
-    def _choose(self, codes: NDArray[np.int32], rank: NDArray[np.int64],
-                obs: NDArray[np.float64]) -> NDArray[np.int64]:
+    def _choose(
+        self, codes: NDArray[np.int32], rank: NDArray[np.int64], obs: NDArray[np.float64]
+    ) -> NDArray[np.int64]:
         s = self.table.index.lookup(codes, add=False)
         n_seen = np.zeros(s.size, dtype=np.int64)
         known = s >= 0
@@ -154,18 +169,29 @@ class GreedyQPolicy:
         return a
 
     @classmethod
-    def from_file(cls, qf: QTableFile, *, seed: int | None = None,
-                  scripted: Callable[[NDArray[np.float64]], NDArray[np.int64]] | None = None,
-                  max_hold: int | None = None, fallback: str | None = None) -> GreedyQPolicy:
+    def from_file(
+        cls,
+        qf: QTableFile,
+        *,
+        seed: int | None = None,
+        scripted: Callable[[NDArray[np.float64]], NDArray[np.int64]] | None = None,
+        max_hold: int | None = None,
+        fallback: str | None = None,
+    ) -> GreedyQPolicy:
         """The greedy policy of a Q-table file, with the holds and fallback it was learnt with.
 
         ``max_hold`` and ``fallback`` override the table's metadata when given.
         """
         meta = qf.metadata
-        return cls(qf.table, qf.encoder, max_hold=max_hold or int(meta.get("max_hold", 50)),
-                   min_hold=int(meta.get("min_hold", 1)),
-                   fallback=fallback or str(meta.get("fallback", "nearest")), seed=seed,
-                   scripted=scripted)
+        return cls(
+            qf.table,
+            qf.encoder,
+            max_hold=max_hold or int(meta.get("max_hold", 50)),
+            min_hold=int(meta.get("min_hold", 1)),
+            fallback=fallback or str(meta.get("fallback", "nearest")),
+            seed=seed,
+            scripted=scripted,
+        )
 
     def reset(self, obs: NDArray[np.float64], feature_names: Sequence[str]) -> NDArray[np.int64]:
         """Start every environment; return the first actions."""
@@ -178,8 +204,12 @@ class GreedyQPolicy:
         self.action = self._choose(self.codes, self.rank, obs)
         return self.action.copy()
 
-    def step(self, obs: NDArray[np.float64], ended: NDArray[np.bool_],
-             final_obs: NDArray[np.float64] | None) -> NDArray[np.int64]:
+    def step(
+        self,
+        obs: NDArray[np.float64],
+        ended: NDArray[np.bool_],
+        final_obs: NDArray[np.float64] | None,
+    ) -> NDArray[np.int64]:
         """Hold, or decide where the state changed, the cap was reached or an episode ended."""
         codes, _ = self.stream.step(self.inputs[self.action], obs, ended, final_obs)
         self.ticks += 1
@@ -206,8 +236,12 @@ class FunctionPolicy:
         """Actions for the first observations."""
         return np.asarray(self.fn(obs), dtype=np.int64)
 
-    def step(self, obs: NDArray[np.float64], ended: NDArray[np.bool_],
-             final_obs: NDArray[np.float64] | None) -> NDArray[np.int64]:
+    def step(
+        self,
+        obs: NDArray[np.float64],
+        ended: NDArray[np.bool_],
+        final_obs: NDArray[np.float64] | None,
+    ) -> NDArray[np.int64]:
         """Actions for the current observations."""
         return np.asarray(self.fn(obs), dtype=np.int64)
 
@@ -274,10 +308,13 @@ def sim_policies(opponent: str | None, policy: str | None) -> tuple[Any, Any]:
     :class:`GreedyPolicyFactory` objects; everything else is passed on as is.
     """
     learner: Any = policy
-    if policy is not None and policy not in ("explore", "random", "scripted", "mixed", "oracle") \
-            and Path(policy).is_file():
+    if (
+        policy is not None
+        and policy not in ("explore", "random", "scripted", "mixed", "oracle")
+        and Path(policy).is_file()
+    ):
         learner = greedy_policy_factory(policy) or policy
     rival = None
     if opponent is not None and opponent.startswith("policy:"):
-        rival = greedy_policy_factory(opponent[len("policy:"):])
+        rival = greedy_policy_factory(opponent[len("policy:") :])
     return learner, rival

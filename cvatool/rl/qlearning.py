@@ -189,9 +189,7 @@ class QLearner:
         frac = 1.0 if self.epsilon_decay <= 0 else min(1.0, progress / self.epsilon_decay)
         return self.epsilon_start + (self.epsilon_end - self.epsilon_start) * frac
 
-    def act(
-        self, states: ArrayLike, rng: np.random.Generator, epsilon: float
-    ) -> NDArray[np.int64]:
+    def act(self, states: ArrayLike, rng: np.random.Generator, epsilon: float) -> NDArray[np.int64]:
         """Epsilon-greedy actions (greedy over all actions, ties at random)."""
         table = self._table()
         s = np.asarray(states, dtype=np.int64)

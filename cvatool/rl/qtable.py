@@ -54,16 +54,21 @@ class QTableFile:
 
 def _policy_spec(encoder: CurrentEncoder) -> dict[str, Any]:
     st = encoder.standardizer
-    edges = [(st.mean_[j] + st.std_[j] * np.asarray(encoder.bins)).tolist()
-             for j in range(len(encoder.obs_columns))]
+    edges = [
+        (st.mean_[j] + st.std_[j] * np.asarray(encoder.bins)).tolist()
+        for j in range(len(encoder.obs_columns))
+    ]
     return {"features": list(encoder.obs_columns), "edges": edges}
 
 
 def build_metadata(encoder: StateEncoder, table: QTable, info: Mapping[str, Any]) -> dict[str, Any]:
     """The ``cvatool.qtable`` document: ``info`` (gamma, task, seeds, ...) plus the state."""
     cols = [{"name": c, "type": "int32"} for c in encoder.state_columns]
-    cols += [{"name": "action", "type": "int32"}, {"name": "q", "type": "float64"},
-             {"name": "visits", "type": "int64"}]
+    cols += [
+        {"name": "action", "type": "int32"},
+        {"name": "q", "type": "float64"},
+        {"name": "visits", "type": "int64"},
+    ]
     meta: dict[str, Any] = {
         "format": "cvatool.qtable",
         "version": FORMAT_VERSION,
@@ -146,8 +151,11 @@ def read_qtable(path: str | Path) -> QTableFile:
     missing = [c for c in [*cols, "action", "q", "visits"] if c not in pt.column_names]
     if missing:
         raise ModelError(p, f"Q-table lacks columns {missing}")
-    codes = np.column_stack([pt.column(c).to_numpy().astype(CODE_DTYPE) for c in cols]) \
-        if cols else np.zeros((pt.num_rows, 0), dtype=CODE_DTYPE)
+    codes = (
+        np.column_stack([pt.column(c).to_numpy().astype(CODE_DTYPE) for c in cols])
+        if cols
+        else np.zeros((pt.num_rows, 0), dtype=CODE_DTYPE)
+    )
     action = pt.column("action").to_numpy().astype(np.int64)
     if np.any((action < 0) | (action >= n_actions)):
         raise ModelError(p, f"actions outside 0..{n_actions - 1}")

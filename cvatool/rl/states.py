@@ -80,9 +80,7 @@ class StateEncoder(ABC):
             raise KeyError(f"missing columns {missing}")
         return np.array([pos[c] for c in self.obs_columns], dtype=np.int64)
 
-    def encode_log(
-        self, u: ArrayLike, y: ArrayLike, episode: ArrayLike
-    ) -> NDArray[np.int32]:
+    def encode_log(self, u: ArrayLike, y: ArrayLike, episode: ArrayLike) -> NDArray[np.int32]:
         """Codes (T, d) of every row of a log (rows of one episode contiguous, in time order).
 
         Parameters
@@ -161,13 +159,18 @@ class CVAEncoder(StateEncoder):
             raise OptionError("models", "none", "at least one model (the cva state)")
         unknown = sorted(set(dims or {}) - {e.agent for e in self.models})
         if unknown:
-            raise OptionError("dims", unknown, [e.agent for e in self.models],
-                              f"names agents {unknown} that are not in the state")
+            raise OptionError(
+                "dims",
+                unknown,
+                [e.agent for e in self.models],
+                f"names agents {unknown} that are not in the state",
+            )
         self.dims = [min(int((dims or {}).get(e.agent, e.n)), e.n) for e in self.models]
         for e, k in zip(self.models, self.dims, strict=True):
             if k < 1:
-                raise OptionError("dims", k, f"1..{e.n}",
-                                  f"agent {e.agent!r} has {e.n} states; cannot keep {k}")
+                raise OptionError(
+                    "dims", k, f"1..{e.n}", f"agent {e.agent!r} has {e.n} states; cannot keep {k}"
+                )
         self.input_columns = self.models[0].inputs
         cols: dict[str, None] = {}
         for e in self.models:
@@ -181,8 +184,11 @@ class CVAEncoder(StateEncoder):
     @property
     def state_columns(self) -> list[str]:
         """``s.<agent>.<i>`` for each kept element of each agent's mu."""
-        return [f"s.{e.agent}.{i}" for e, k in zip(self.models, self.dims, strict=True)
-                for i in range(k)]
+        return [
+            f"s.{e.agent}.{i}"
+            for e, k in zip(self.models, self.dims, strict=True)
+            for i in range(k)
+        ]
 
     def mu(
         self, u_hist: NDArray[np.float64], y_hist: NDArray[np.float64], n_hist: NDArray[np.int64]
@@ -193,7 +199,8 @@ class CVAEncoder(StateEncoder):
             if self.use_current_frame:
                 # mu(t+1) with u(t) at its mean: lags u(t), u(t-1..t-l+1), y(t..t-l+1)
                 u_lags: list[NDArray[np.float64] | None] = [None] + [
-                    u_hist[:, j] for j in range(e.l - 1)]
+                    u_hist[:, j] for j in range(e.l - 1)
+                ]
                 y_lags = [y_hist[:, j][:, idx] for j in range(e.l)]
                 need = e.l
             else:
@@ -209,8 +216,12 @@ class CVAEncoder(StateEncoder):
                     ok &= np.isfinite(lag).all(axis=1)
             mu = np.full((y_hist.shape[0], k), np.nan)
             if ok.any():
-                mu[ok] = past_states(e, [None if lag is None else lag[ok] for lag in u_lags],
-                                     [lag[ok] for lag in y_lags], k)  # Eq. 5
+                mu[ok] = past_states(
+                    e,
+                    [None if lag is None else lag[ok] for lag in u_lags],
+                    [lag[ok] for lag in y_lags],
+                    k,
+                )  # Eq. 5
             parts.append(mu)
         return np.concatenate(parts, axis=1)
 
@@ -236,9 +247,15 @@ class CVAEncoder(StateEncoder):
             "inputs_at_mean": self.inputs_at_mean,
             "remember_lost": self.remember_lost,
             "agents": [e.agent for e in self.models],
-            "models": [{"model": model_to_dict(e), "states": k,
-                        "sha256": getattr(e, "sha256", ""), "file": getattr(e, "file", "")}
-                       for e, k in zip(self.models, self.dims, strict=True)],
+            "models": [
+                {
+                    "model": model_to_dict(e),
+                    "states": k,
+                    "sha256": getattr(e, "sha256", ""),
+                    "file": getattr(e, "file", ""),
+                }
+                for e, k in zip(self.models, self.dims, strict=True)
+            ],
         }
 
 
@@ -319,14 +336,24 @@ def encoder_from_dict(d: Mapping[str, Any]) -> StateEncoder:
         from ..io import model_from_dict
 
         if "models" not in d:
-            raise KeyError("models (a Q-table whose state does not hold whole models: "
-                           "learn it again)")
-        models = [model_from_dict(e["model"], "<qtable>", file=str(e.get("file", "")),
-                                  sha256=str(e.get("sha256", ""))) for e in d["models"]]
+            raise KeyError(
+                "models (a Q-table whose state does not hold whole models: learn it again)"
+            )
+        models = [
+            model_from_dict(
+                e["model"], "<qtable>", file=str(e.get("file", "")), sha256=str(e.get("sha256", ""))
+            )
+            for e in d["models"]
+        ]
         dims = {m.agent: int(e["states"]) for m, e in zip(models, d["models"], strict=True)}
-        return CVAEncoder(models, d["bins"], bool(d.get("use_current_frame", False)),
-                          bool(d.get("inputs_at_mean", False)),
-                          bool(d.get("remember_lost", False)), dims)
+        return CVAEncoder(
+            models,
+            d["bins"],
+            bool(d.get("use_current_frame", False)),
+            bool(d.get("inputs_at_mean", False)),
+            bool(d.get("remember_lost", False)),
+            dims,
+        )
     if kind == "current":
         st = Standardizer()
         st.mean_ = np.asarray(d["mean"], dtype=float)

@@ -38,8 +38,11 @@ class StateStream:
         self.y = np.full((num_envs, h + 1, f), np.nan)
         self.u = np.full((num_envs, h, m), np.nan)
         self.n = np.zeros(num_envs, dtype=np.int64)
-        self.memory = (LostMemory(encoder.groups, num_envs, len(encoder.state_columns))
-                       if encoder.remember_lost else None)
+        self.memory = (
+            LostMemory(encoder.groups, num_envs, len(encoder.state_columns))
+            if encoder.remember_lost
+            else None
+        )
 
     def reset(self, obs: ArrayLike) -> NDArray[np.int32]:
         """Start every environment at ``obs`` (B, F); return the codes (B, d)."""

@@ -21,6 +21,7 @@ TASK_AGENTS: dict[str, tuple[str, ...]] = {
 }
 """The agents whose states make the learner's state, per task (paper, Table 4)."""
 
+
 def task_agents(task: str, agents: Sequence[str] | None = None) -> tuple[str, ...]:
     """The agents of ``task`` (or the explicit subset ``agents`` of them)."""
     if task not in TASK_AGENTS:
@@ -29,9 +30,12 @@ def task_agents(task: str, agents: Sequence[str] | None = None) -> tuple[str, ..
         return TASK_AGENTS[task]
     extra = [a for a in agents if a not in TASK_AGENTS[task]]
     if extra:
-        raise OptionError("agents", extra, TASK_AGENTS[task],
-                          f"agents {extra} are not in task {task!r} "
-                          f"({', '.join(TASK_AGENTS[task])})")
+        raise OptionError(
+            "agents",
+            extra,
+            TASK_AGENTS[task],
+            f"agents {extra} are not in task {task!r} ({', '.join(TASK_AGENTS[task])})",
+        )
     return tuple(agents)
 
 

@@ -19,7 +19,11 @@ ANNOTATION_COLOURS: dict[str, tuple[float, float, float]] = {
 }
 """Annotation colour of each simulator agent (others cycle through :data:`EXTRA_COLOURS`)."""
 EXTRA_COLOURS: tuple[tuple[float, float, float], ...] = (
-    (1.0, 1.0, 0.3), (0.6, 0.6, 1.0), (1.0, 0.5, 0.5), (0.5, 1.0, 0.8))
+    (1.0, 1.0, 0.3),
+    (0.6, 0.6, 1.0),
+    (1.0, 0.5, 0.5),
+    (0.5, 1.0, 0.8),
+)
 
 
 def image_annotations(features: Mapping[str, float], t_ns: int) -> Message:
@@ -66,26 +70,56 @@ def image_annotations(features: Mapping[str, float], t_ns: int) -> Message:
             continue
         colour = rgba(rgb)
         clear = rgba(rgb, 0.0)
-        points.append({"timestamp": ts, "type": 1, "points": [{"x": x, "y": y} for x, y in pts],
-                       "outline_color": colour, "outline_colors": [], "fill_color": colour,
-                       "thickness": 5.0})
+        points.append(
+            {
+                "timestamp": ts,
+                "type": 1,
+                "points": [{"x": x, "y": y} for x, y in pts],
+                "outline_color": colour,
+                "outline_colors": [],
+                "fill_color": colour,
+                "thickness": 5.0,
+            }
+        )
         if len(outline) >= 2:
-            points.append({"timestamp": ts, "type": 2 if loop else 3,
-                           "points": [{"x": x, "y": y} for x, y in outline],
-                           "outline_color": colour, "outline_colors": [], "fill_color": clear,
-                           "thickness": 2.0})
+            points.append(
+                {
+                    "timestamp": ts,
+                    "type": 2 if loop else 3,
+                    "points": [{"x": x, "y": y} for x, y in outline],
+                    "outline_color": colour,
+                    "outline_colors": [],
+                    "fill_color": clear,
+                    "thickness": 2.0,
+                }
+            )
         elif len(pts) == 1:
-            circles.append({"timestamp": ts, "position": {"x": pts[0][0], "y": pts[0][1]},
-                            "diameter": 14.0, "thickness": 2.0, "fill_color": clear,
-                            "outline_color": colour})
-        texts.append({"timestamp": ts, "position": {"x": pts[0][0], "y": pts[0][1]},
-                      "text": agent, "font_size": 10.0, "text_color": colour,
-                      "background_color": rgba((0.0, 0.0, 0.0), 0.5)})
+            circles.append(
+                {
+                    "timestamp": ts,
+                    "position": {"x": pts[0][0], "y": pts[0][1]},
+                    "diameter": 14.0,
+                    "thickness": 2.0,
+                    "fill_color": clear,
+                    "outline_color": colour,
+                }
+            )
+        texts.append(
+            {
+                "timestamp": ts,
+                "position": {"x": pts[0][0], "y": pts[0][1]},
+                "text": agent,
+                "font_size": 10.0,
+                "text_color": colour,
+                "background_color": rgba((0.0, 0.0, 0.0), 0.5),
+            }
+        )
     return {"timestamp": ts, "circles": circles, "points": points, "texts": texts}
 
 
-def _shape(agent: str, f: dict[str, float]
-           ) -> tuple[list[tuple[float, float]], list[tuple[float, float]], bool]:
+def _shape(
+    agent: str, f: dict[str, float]
+) -> tuple[list[tuple[float, float]], list[tuple[float, float]], bool]:
     """(feature points, outline points, outline closed) of one agent's observed features."""
 
     def pick(*pairs: tuple[str, str]) -> list[tuple[float, float]]:

@@ -116,58 +116,98 @@ def transforms(snap: Snapshot, settings: Settings, t_ns: int) -> Message:
     if snap.agent is not None:
         ax, ay, ath = snap.agent
         agent = (ax, ay, math.sin(ath / 2), math.cos(ath / 2))
-    return yaw_transforms(stamp(t_ns), (x, y, math.sin(th / 2), math.cos(th / 2)), agent,
-                       snap.ball, settings)
+    return yaw_transforms(
+        stamp(t_ns), (x, y, math.sin(th / 2), math.cos(th / 2)), agent, snap.ball, settings
+    )
 
 
-def yaw_transforms(ts: dict[str, int], learner: tuple[float, float, float, float],
-                agent: tuple[float, float, float, float] | None, ball: tuple[float, float],
-                settings: Settings) -> Message:
+def yaw_transforms(
+    ts: dict[str, int],
+    learner: tuple[float, float, float, float],
+    agent: tuple[float, float, float, float] | None,
+    ball: tuple[float, float],
+    settings: Settings,
+) -> Message:
     """:func:`transforms` from each robot's (x, y, qz, qw), the yaw quaternion's z and w."""
 
-    def tf(parent: str, child: str, xyz: tuple[float, float, float],
-           rotation: dict[str, float]) -> Message:
-        return {"timestamp": ts, "parent_frame_id": parent, "child_frame_id": child,
-                "translation": {"x": xyz[0], "y": xyz[1], "z": xyz[2]}, "rotation": rotation}
+    def tf(
+        parent: str, child: str, xyz: tuple[float, float, float], rotation: dict[str, float]
+    ) -> Message:
+        return {
+            "timestamp": ts,
+            "parent_frame_id": parent,
+            "child_frame_id": child,
+            "translation": {"x": xyz[0], "y": xyz[1], "z": xyz[2]},
+            "rotation": rotation,
+        }
 
     def yaw(qz: float, qw: float) -> dict[str, float]:
         return {"x": 0.0, "y": 0.0, "z": qz, "w": qw}
 
-    out = [tf(WORLD, LEARNER, (learner[0], learner[1], 0.0), yaw(*learner[2:])),
-           tf(LEARNER, CAMERA, (0.0, 0.0, _geometry(settings).cam_z),
-              _camera_rotation(settings))]
+    out = [
+        tf(WORLD, LEARNER, (learner[0], learner[1], 0.0), yaw(*learner[2:])),
+        tf(LEARNER, CAMERA, (0.0, 0.0, _geometry(settings).cam_z), _camera_rotation(settings)),
+    ]
     if agent is not None:
         out.append(tf(WORLD, AGENT, (agent[0], agent[1], 0.0), yaw(*agent[2:])))
     out.append(tf(WORLD, BALL, (ball[0], ball[1], settings.ball.radius), yaw(0.0, 1.0)))
     return {"transforms": out}
 
 
-def _pose(x: float, y: float, z: float, rotation: dict[str, float] | None = None
-          ) -> dict[str, Any]:
-    return {"position": {"x": x, "y": y, "z": z},
-            "orientation": rotation or {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}}
+def _pose(x: float, y: float, z: float, rotation: dict[str, float] | None = None) -> dict[str, Any]:
+    return {
+        "position": {"x": x, "y": y, "z": z},
+        "orientation": rotation or {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0},
+    }
 
 
-def _cube(x: float, y: float, z: float, size: tuple[float, float, float],
-          rgb: tuple[float, float, float], a: float = 1.0) -> dict[str, Any]:
-    return {"pose": _pose(x, y, z), "size": {"x": size[0], "y": size[1], "z": size[2]},
-            "color": rgba(rgb, a)}
+def _cube(
+    x: float,
+    y: float,
+    z: float,
+    size: tuple[float, float, float],
+    rgb: tuple[float, float, float],
+    a: float = 1.0,
+) -> dict[str, Any]:
+    return {
+        "pose": _pose(x, y, z),
+        "size": {"x": size[0], "y": size[1], "z": size[2]},
+        "color": rgba(rgb, a),
+    }
 
 
-def _entity(t_ns: int, frame: str, eid: str, locked: bool, **primitives: list[Any]
-            ) -> Message:
-    entity: Message = {"timestamp": stamp(t_ns), "frame_id": frame, "id": eid,
-                       "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": locked,
-                       "metadata": []}
-    for kind in ("arrows", "cubes", "spheres", "cylinders", "lines", "triangles", "texts",
-                 "models"):
+def _entity(t_ns: int, frame: str, eid: str, locked: bool, **primitives: list[Any]) -> Message:
+    entity: Message = {
+        "timestamp": stamp(t_ns),
+        "frame_id": frame,
+        "id": eid,
+        "lifetime": {"sec": 0, "nsec": 0},
+        "frame_locked": locked,
+        "metadata": [],
+    }
+    for kind in (
+        "arrows",
+        "cubes",
+        "spheres",
+        "cylinders",
+        "lines",
+        "triangles",
+        "texts",
+        "models",
+    ):
         entity[kind] = primitives.get(kind, [])
     return entity
 
 
-def scene(settings: Settings, t_ns: int, *, agent: bool = True,
-          wall_height: float = WALL_HEIGHT, line_width: float = LINE_WIDTH,
-          marker_radius: float = MARKER_RADIUS) -> Message:
+def scene(
+    settings: Settings,
+    t_ns: int,
+    *,
+    agent: bool = True,
+    wall_height: float = WALL_HEIGHT,
+    line_width: float = LINE_WIDTH,
+    marker_radius: float = MARKER_RADIUS,
+) -> Message:
     """foxglove.SceneUpdate with the whole world, in the renderer's colours and sizes.
 
     Entities: ``field`` (floor, walls, goal, line; in ``world``), and, each
@@ -181,21 +221,34 @@ def scene(settings: Settings, t_ns: int, *, agent: bool = True,
     r, b = settings.robot, settings.ball
     d = 2 * b.radius
     entities = [
-        _entity(t_ns, WORLD, "field", False, cubes=_field(settings.field, wall_height,
-                                                           line_width)),
-        _entity(t_ns, BALL, "ball", True, spheres=[
-            {"pose": _pose(0.0, 0.0, 0.0), "size": {"x": d, "y": d, "z": d},
-             "color": rgba(_rgb("ball"))}]),
+        _entity(t_ns, WORLD, "field", False, cubes=_field(settings.field, wall_height, line_width)),
+        _entity(
+            t_ns,
+            BALL,
+            "ball",
+            True,
+            spheres=[
+                {
+                    "pose": _pose(0.0, 0.0, 0.0),
+                    "size": {"x": d, "y": d, "z": d},
+                    "color": rgba(_rgb("ball")),
+                }
+            ],
+        ),
         _robot(t_ns, LEARNER, r.length, r.width, r.height, _rgb("learner"), []),
     ]
     if agent:
         mz = r.height + MARKER_LIFT
         m = 2 * marker_radius
-        markers = [{"pose": _pose(sign * r.marker_offset, 0.0, mz),
-                    "size": {"x": m, "y": m, "z": m}, "color": rgba(_rgb("marker"))}
-                   for sign in (1.0, -1.0)]
-        entities.append(_robot(t_ns, AGENT, r.length, r.width, r.height, _rgb("agent"),
-                               markers))
+        markers = [
+            {
+                "pose": _pose(sign * r.marker_offset, 0.0, mz),
+                "size": {"x": m, "y": m, "z": m},
+                "color": rgba(_rgb("marker")),
+            }
+            for sign in (1.0, -1.0)
+        ]
+        entities.append(_robot(t_ns, AGENT, r.length, r.width, r.height, _rgb("agent"), markers))
     return {"deletions": [], "entities": entities}
 
 
@@ -213,18 +266,41 @@ def _field(f: FieldSettings, wall_height: float, line_width: float) -> list[dict
         _cube(-hx - wt / 2, 0.0, wh / 2, (wt, f.width, wh), wall),
         _cube(hx + wt / 2, hy - side / 2, wh / 2, (wt, side, wh), wall),
         _cube(hx + wt / 2, -hy + side / 2, wh / 2, (wt, side, wh), wall),
-        _cube(hx + wt / 2, 0.0, f.goal_height / 2, (wt, f.goal_width, f.goal_height),
-              _rgb("goal"), 0.8),
-        _cube(hx - f.line_distance, 0.0, 0.001, (line_width, f.line_length, 0.002),
-              _rgb("line")),
+        _cube(
+            hx + wt / 2,
+            0.0,
+            f.goal_height / 2,
+            (wt, f.goal_width, f.goal_height),
+            _rgb("goal"),
+            0.8,
+        ),
+        _cube(hx - f.line_distance, 0.0, 0.001, (line_width, f.line_length, 0.002), _rgb("line")),
     ]
 
 
-def _robot(t_ns: int, frame: str, length: float, width: float, height: float,
-           rgb: tuple[float, float, float], markers: list[Any]) -> Message:
-    arrow = {"pose": _pose(0.0, 0.0, height + 0.01), "shaft_length": 0.6 * length,
-             "shaft_diameter": 0.02, "head_length": 0.06, "head_diameter": 0.05,
-             "color": rgba((1.0, 1.0, 1.0))}
-    return _entity(t_ns, frame, frame, True, cubes=[
-        _cube(0.0, 0.0, height / 2, (length, width, height), rgb)], arrows=[arrow],
-        spheres=markers)
+def _robot(
+    t_ns: int,
+    frame: str,
+    length: float,
+    width: float,
+    height: float,
+    rgb: tuple[float, float, float],
+    markers: list[Any],
+) -> Message:
+    arrow = {
+        "pose": _pose(0.0, 0.0, height + 0.01),
+        "shaft_length": 0.6 * length,
+        "shaft_diameter": 0.02,
+        "head_length": 0.06,
+        "head_diameter": 0.05,
+        "color": rgba((1.0, 1.0, 1.0)),
+    }
+    return _entity(
+        t_ns,
+        frame,
+        frame,
+        True,
+        cubes=[_cube(0.0, 0.0, height / 2, (length, width, height), rgb)],
+        arrows=[arrow],
+        spheres=markers,
+    )

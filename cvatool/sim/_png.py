@@ -16,18 +16,33 @@ from numpy.typing import NDArray
 __all__ = ["png", "png_indexed"]
 
 
-def _png(width: int, height: int, depth: int, colour_type: int, rows: NDArray[np.uint8],
-         level: int, palette: bytes | None = None) -> bytes:
+def _png(
+    width: int,
+    height: int,
+    depth: int,
+    colour_type: int,
+    rows: NDArray[np.uint8],
+    level: int,
+    palette: bytes | None = None,
+) -> bytes:
     """A PNG file of filtered ``rows`` (each row's filter byte first), zlib from the stdlib."""
 
     def chunk(kind: bytes, data: bytes) -> bytes:
-        return (struct.pack(">I", len(data)) + kind + data
-                + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF))
+        return (
+            struct.pack(">I", len(data))
+            + kind
+            + data
+            + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF)
+        )
 
     header = struct.pack(">IIBBBBB", width, height, depth, colour_type, 0, 0, 0)
-    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header)
-            + (chunk(b"PLTE", palette) if palette is not None else b"")
-            + chunk(b"IDAT", zlib.compress(rows.tobytes(), level)) + chunk(b"IEND", b""))
+    return (
+        b"\x89PNG\r\n\x1a\n"
+        + chunk(b"IHDR", header)
+        + (chunk(b"PLTE", palette) if palette is not None else b"")
+        + chunk(b"IDAT", zlib.compress(rows.tobytes(), level))
+        + chunk(b"IEND", b"")
+    )
 
 
 def png(rgb: NDArray[np.uint8], level: int = 1) -> bytes:
@@ -58,8 +73,7 @@ def png_indexed(labels: NDArray[np.uint8], palette: NDArray[np.uint8], level: in
     a quarter of :func:`png`'s time (and no RGB image to make first).
     """
     if labels.ndim != 2 or labels.dtype != np.uint8:
-        raise ValueError(f"expected an (H, W) uint8 label image, got {labels.shape} "
-                         f"{labels.dtype}")
+        raise ValueError(f"expected an (H, W) uint8 label image, got {labels.shape} {labels.dtype}")
     if palette.ndim != 2 or palette.shape[1] != 3 or not 0 < len(palette) <= 256:
         raise ValueError(f"expected an (N, 3) palette with 1 <= N <= 256, got {palette.shape}")
     h, w = labels.shape

@@ -102,8 +102,13 @@ def span_mask(sp: Spans, cols: NDArray[np.int16]) -> tuple[slice, slice, NDArray
     return slice(r0, r1), slice(a, b), mask
 
 
-def fill_polygon(image: NDArray[np.generic], xs: list[float], ys: list[float],
-                 value: object, cols: NDArray[np.int16]) -> None:
+def fill_polygon(
+    image: NDArray[np.generic],
+    xs: list[float],
+    ys: list[float],
+    value: object,
+    cols: NDArray[np.int16],
+) -> None:
     """Set the pixels of ``image`` (H, W[, C]) whose centre is in a convex polygon to ``value``."""
     sp = spans(xs, ys, image.shape[0], image.shape[1])
     if sp is None:
@@ -153,13 +158,15 @@ def clip_plane(points: list[Point], normal: Point, offset: float) -> list[Point]
             out.append(p)
         if (side[i] >= 0) != (side[j] >= 0):
             t = side[i] / (side[i] - side[j])
-            out.append((p[0] + t * (q[0] - p[0]), p[1] + t * (q[1] - p[1]),
-                        p[2] + t * (q[2] - p[2])))
+            out.append(
+                (p[0] + t * (q[0] - p[0]), p[1] + t * (q[1] - p[1]), p[2] + t * (q[2] - p[2]))
+            )
     return out
 
 
-def disc_mask(cx: float, cy: float, radius: float, height: int, width: int
-              ) -> tuple[slice, slice, NDArray[np.bool_]] | None:
+def disc_mask(
+    cx: float, cy: float, radius: float, height: int, width: int
+) -> tuple[slice, slice, NDArray[np.bool_]] | None:
     """Pixels whose centre lies within ``radius`` of ``(cx, cy)``, as a mask over their box."""
     r0 = max(0, math.ceil(cy - radius - 0.5))
     r1 = min(height, math.ceil(cy + radius - 0.5) + 1)

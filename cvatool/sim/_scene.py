@@ -21,8 +21,18 @@ from .camera import CameraGeometry
 FloatArray = NDArray[np.float64]
 Image = NDArray[np.uint8]
 
-LABELS: tuple[str, ...] = ("background", "wall", "field", "goal", "line", "ball", "agent",
-                           "agent_top", "agent_front", "marker")
+LABELS: tuple[str, ...] = (
+    "background",
+    "wall",
+    "field",
+    "goal",
+    "line",
+    "ball",
+    "agent",
+    "agent_top",
+    "agent_front",
+    "marker",
+)
 """What a camera pixel shows (:meth:`.Renderer.camera_labels`), by label index."""
 BACKGROUND, WALL, FIELD, GOAL, LINE, BALL, AGENT, AGENT_TOP, AGENT_FRONT, MARKER = range(10)
 
@@ -89,4 +99,3 @@ def on_body(pose: tuple[float, float, float], pts: Sequence[Point]) -> list[Poin
     x, y, th = pose
     c, s = math.cos(th), math.sin(th)
     return [(x + c * a - s * b, y + s * a + c * b, z) for a, b, z in pts]
-

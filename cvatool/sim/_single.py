@@ -43,8 +43,9 @@ class ScalarWorld:
         self.nr = world.n_robots
         # per robot: row 0 the learner's arcs, row 1 the opponent's (World._arcs)
         k = len(world._fwd)
-        self.fwd, self.left, self.dth = ([a[i * k:(i + 1) * k].tolist() for i in range(self.nr)]
-                                         for a in world._arcs)
+        self.fwd, self.left, self.dth = (
+            [a[i * k : (i + 1) * k].tolist() for i in range(self.nr)] for a in world._arcs
+        )
         self.xw, self.yw = world._xw, world._yw
         self.hl, self.hw = world._hl, world._hw
         self.mouth, self.r, self.col2 = world._mouth, world._r, world._col2
@@ -54,13 +55,19 @@ class ScalarWorld:
         self.friction = s.ball.friction
         self.e_kick = s.ball.kick_restitution
         self.e_wall = s.ball.wall_restitution
-        self.static = list(zip(geom.static_x.tolist(), geom.static_y.tolist(),
-                               geom.point_z[1:7].tolist(), strict=True))
+        self.static = list(
+            zip(
+                geom.static_x.tolist(),
+                geom.static_y.tolist(),
+                geom.point_z[1:7].tolist(),
+                strict=True,
+            )
+        )
         self.pz = geom.point_z.tolist()
         # every point is below the camera: the z slab of the occluding box, per point
         self.t_top = [(geom.body_height - geom.cam_z) / (z - geom.cam_z) for z in self.pz]
         self.t_floor = [-geom.cam_z / (z - geom.cam_z) for z in self.pz]
-        self.bound2 = (geom.half_length ** 2 + geom.half_width ** 2)
+        self.bound2 = geom.half_length**2 + geom.half_width**2
         self.load()
 
     def load(self) -> None:
@@ -141,8 +148,9 @@ class ScalarWorld:
         self.th = [(t0 + pi) % tau - pi, (t1 + pi) % tau - pi]
         return collided
 
-    def _slide(self, r: int, x: float, y: float, t: float, ct: float, st: float, ox: float,
-               oy: float) -> tuple[float, float, float, float, float]:
+    def _slide(
+        self, r: int, x: float, y: float, t: float, ct: float, st: float, ox: float, oy: float
+    ) -> tuple[float, float, float, float, float]:
         """:meth:`World._cancel_approach` for robot ``r`` against the other at ``(ox, oy)``."""
         xr, yr = self.rx[r], self.ry[r]
         gx, gy = xr - ox, yr - oy
@@ -298,8 +306,18 @@ class ScalarWorld:
         arr += g.noise * rng.standard_normal(arr.shape[0])
         return arr
 
-    def _occluded(self, j: int, px: float, py: float, bx: float, by: float, c: float, s: float,
-                  clx: float, cly: float) -> bool:
+    def _occluded(
+        self,
+        j: int,
+        px: float,
+        py: float,
+        bx: float,
+        by: float,
+        c: float,
+        s: float,
+        clx: float,
+        cly: float,
+    ) -> bool:
         """:func:`camera.occluded` for one point (2-D bounding-circle test first)."""
         qx, qy = px - bx, py - by
         dlx = qx * c + qy * s - clx

@@ -37,8 +37,14 @@ class TopView:
         self.rect(img, -hx, hx, -hy, hy, COLOURS["field"])
         self.rect(img, hx, hx + wt, -f.goal_width / 2, f.goal_width / 2, COLOURS["goal"])
         lx = hx - f.line_distance
-        self.rect(img, lx - half_line, lx + half_line, -f.line_length / 2, f.line_length / 2,
-                  COLOURS["line"])
+        self.rect(
+            img,
+            lx - half_line,
+            lx + half_line,
+            -f.line_length / 2,
+            f.line_length / 2,
+            COLOURS["line"],
+        )
         self.base = img
         # the field lightened where the camera sees it, blended once
         lit = img.astype(np.float64)
@@ -52,14 +58,16 @@ class TopView:
         """Pixel coordinates (column, row) of a world point."""
         return (x + self.x0) * self.scale, (self.y0 - y) * self.scale
 
-    def rect(self, img: NDArray[np.generic], x0: float, x1: float, y0: float, y1: float,
-             colour: object) -> None:
+    def rect(
+        self, img: NDArray[np.generic], x0: float, x1: float, y0: float, y1: float, colour: object
+    ) -> None:
         u0, v0 = self.px(x0, y0)
         u1, v1 = self.px(x1, y1)
         fill_polygon(img, [u0, u1, u1, u0], [v0, v0, v1, v1], colour, self.cols)
 
-    def poly(self, img: Image, pts: Sequence[tuple[float, float]],
-             colour: tuple[int, int, int] | None) -> None:
+    def poly(
+        self, img: Image, pts: Sequence[tuple[float, float]], colour: tuple[int, int, int] | None
+    ) -> None:
         """Fill a convex polygon with ``colour``, or with the lightened field when None."""
         uv = [self.px(x, y) for x, y in pts]
         sp = spans([u for u, _ in uv], [v for _, v in uv], self.h, self.w)
@@ -73,20 +81,34 @@ class TopView:
         else:
             img[rows, cols][mask] = colour
 
-    def disc(self, img: Image, x: float, y: float, radius: float,
-             colour: tuple[int, int, int], alpha: float = 1.0) -> None:
+    def disc(
+        self,
+        img: Image,
+        x: float,
+        y: float,
+        radius: float,
+        colour: tuple[int, int, int],
+        alpha: float = 1.0,
+    ) -> None:
         u, v = self.px(x, y)
         found = disc_mask(u, v, radius * self.scale, self.h, self.w)
         if found is not None:
             rows, cols, mask = found
             _paint(img[rows, cols], mask, colour, alpha)
 
-    def robot(self, img: Image, pose: tuple[float, float, float], body: tuple[int, int, int],
-              front: tuple[int, int, int]) -> None:
+    def robot(
+        self,
+        img: Image,
+        pose: tuple[float, float, float],
+        body: tuple[int, int, int],
+        front: tuple[int, int, int],
+    ) -> None:
         g = self.r.geom
         hl, hw = g.half_length, g.half_width
-        for pts, colour in (([(hl, hw), (-hl, hw), (-hl, -hw), (hl, -hw)], body),
-                            ([(hl, 0.0), (0.1 * hl, 0.75 * hw), (0.1 * hl, -0.75 * hw)], front)):
+        for pts, colour in (
+            ([(hl, hw), (-hl, hw), (-hl, -hw), (hl, -hw)], body),
+            ([(hl, 0.0), (0.1 * hl, 0.75 * hw), (0.1 * hl, -0.75 * hw)], front),
+        ):
             world = on_body(pose, [(a, b, 0.0) for a, b in pts])
             self.poly(img, [(p[0], p[1]) for p in world], colour)
 
@@ -109,8 +131,9 @@ class TopView:
         return img
 
 
-def _paint(view: Image, mask: NDArray[np.bool_], colour: tuple[int, int, int],
-           alpha: float) -> None:
+def _paint(
+    view: Image, mask: NDArray[np.bool_], colour: tuple[int, int, int], alpha: float
+) -> None:
     if alpha >= 1.0:
         view[mask] = colour
         return

@@ -57,13 +57,17 @@ def check_strategy(name: str) -> str:
     """
     if name in STRATEGIES or (name.startswith("policy:") and len(name) > len("policy:")):
         return name
-    raise OptionError("opponent", name, (*STRATEGIES, "policy:PATH"),
-                      f"unknown opponent strategy {name!r}; use one of {', '.join(STRATEGIES)} "
-                      "or policy:PATH")
+    raise OptionError(
+        "opponent",
+        name,
+        (*STRATEGIES, "policy:PATH"),
+        f"unknown opponent strategy {name!r}; use one of {', '.join(STRATEGIES)} or policy:PATH",
+    )
 
 
-def scripted_policy(obs: FloatArray, *, image_width: float = 256.0,
-                    deadband_px: float = 8.0) -> IntArray:
+def scripted_policy(
+    obs: FloatArray, *, image_width: float = 256.0, deadband_px: float = 8.0
+) -> IntArray:
     """Drive at the ball's image position (the ``shoot`` task's baseline).
 
     Forward, turning towards the side of the image where the ball is; straight
@@ -150,8 +154,15 @@ class MixedPolicy:
         For the script.
     """
 
-    def __init__(self, n: int, hold_min: int, hold_max: int, rng: np.random.Generator,
-                 p_random: float = 0.5, image_width: float = 256.0) -> None:
+    def __init__(
+        self,
+        n: int,
+        hold_min: int,
+        hold_max: int,
+        rng: np.random.Generator,
+        p_random: float = 0.5,
+        image_width: float = 256.0,
+    ) -> None:
         self.held = HeldRandomPolicy(n, hold_min, hold_max, rng)
         self.rng, self.p_random, self.image_width = rng, p_random, image_width
         self.scripted = np.zeros(n, dtype=bool)
@@ -191,9 +202,16 @@ class Opponent:
         the minimal form of :func:`load_policy`).
     """
 
-    def __init__(self, strategy: str, n: int, world: World, rng: np.random.Generator,
-                 hold: tuple[int, int] = (1, 5), deadband_deg: float = 5.0,
-                 policy: PolicyFactory | None = None) -> None:
+    def __init__(
+        self,
+        strategy: str,
+        n: int,
+        world: World,
+        rng: np.random.Generator,
+        hold: tuple[int, int] = (1, 5),
+        deadband_deg: float = 5.0,
+        policy: PolicyFactory | None = None,
+    ) -> None:
         self.strategy = check_strategy(strategy)
         self.world = world
         self.deadband = math.radians(deadband_deg)
@@ -203,7 +221,7 @@ class Opponent:
             if policy is not None:
                 self.greedy = policy.make(0)
             else:
-                self.policy = load_policy(strategy[len("policy:"):])
+                self.policy = load_policy(strategy[len("policy:") :])
         self.held = HeldRandomPolicy(n, hold[0], hold[1], rng)
         self.n = n
         self._started = False
@@ -236,8 +254,9 @@ class Opponent:
             w = self.world
             bearing = np.arctan2(w.by - w.ry[:, 1], w.bx - w.rx[:, 1]) - w.th[:, 1]
             bearing = np.remainder(bearing + math.pi, 2 * math.pi) - math.pi
-            return np.where(bearing > self.deadband, LEFT,
-                            np.where(bearing < -self.deadband, RIGHT, FORWARD)).astype(np.int64)
+            return np.where(
+                bearing > self.deadband, LEFT, np.where(bearing < -self.deadband, RIGHT, FORWARD)
+            ).astype(np.int64)
         assert own_obs is not None
         if self.greedy is not None:
             from .camera import feature_names
@@ -328,8 +347,11 @@ def load_policy(path: str | Path) -> PolicyFn:
     cols = [c for c in table.column_names if c.startswith("s.")]
     have = set(table.column_names)
     if raw is None or not cols or "action" not in have or "q" not in have:
-        raise ModelError(p, f"a policy Q-table needs columns s.*, action, q and the metadata "
-                            f"key {POLICY_METADATA_KEY}")
+        raise ModelError(
+            p,
+            f"a policy Q-table needs columns s.*, action, q and the metadata "
+            f"key {POLICY_METADATA_KEY}",
+        )
     try:
         spec = json.loads(raw)
         features = [str(f) for f in spec["features"]]
@@ -337,15 +359,23 @@ def load_policy(path: str | Path) -> PolicyFn:
     except (ValueError, KeyError, TypeError) as err:
         raise ModelError(p, f"bad {POLICY_METADATA_KEY} metadata: {err}") from err
     names = feature_names(False)
-    if len(features) != len(cols) or len(edges) != len(cols) or any(
-            f not in names for f in features):
-        raise ModelError(p, f"{POLICY_METADATA_KEY} must name one observation column "
-                            f"({', '.join(names)}) and its edges per state column")
+    if (
+        len(features) != len(cols)
+        or len(edges) != len(cols)
+        or any(f not in names for f in features)
+    ):
+        raise ModelError(
+            p,
+            f"{POLICY_METADATA_KEY} must name one observation column "
+            f"({', '.join(names)}) and its edges per state column",
+        )
     df = table.to_pandas()
     best = df.sort_values("q", ascending=False, kind="stable")
     best = best.drop_duplicates(subset=cols, keep="first")
-    lookup = {tuple(int(c) for c in row): int(a)
-              for row, a in zip(best[cols].to_numpy(np.int64), best["action"], strict=True)}
+    lookup = {
+        tuple(int(c) for c in row): int(a)
+        for row, a in zip(best[cols].to_numpy(np.int64), best["action"], strict=True)
+    }
     fidx = [names.index(f) for f in features]
 
     def policy(obs: FloatArray) -> IntArray:
@@ -353,7 +383,6 @@ def load_policy(path: str | Path) -> PolicyFn:
         for j, (fi, e) in enumerate(zip(fidx, edges, strict=True)):
             col = obs[:, fi]
             state[:, j] = np.where(np.isnan(col), -1, np.searchsorted(e, col, side="right"))
-        return np.array([lookup.get(tuple(row), LEFT) for row in state.tolist()],
-                        dtype=np.int64)
+        return np.array([lookup.get(tuple(row), LEFT) for row in state.tolist()], dtype=np.int64)
 
     return policy

@@ -127,8 +127,9 @@ class CameraGeometry:
             cam_z=c.height,
             static_x=np.array([gx, gx, gx, gx, lx, lx]),
             static_y=np.array([gw, gw, -gw, -gw, ll, -ll]),
-            point_z=np.array([s.ball.radius, f.goal_height, 0.0, f.goal_height, 0.0, 0.0, 0.0,
-                              mz, mz]),
+            point_z=np.array(
+                [s.ball.radius, f.goal_height, 0.0, f.goal_height, 0.0, 0.0, 0.0, mz, mz]
+            ),
             half_length=r.length / 2,
             half_width=r.width / 2,
             body_height=r.height,

@@ -54,8 +54,13 @@ class SoccerEnv:
 
     metadata: dict[str, Any] = {"render_modes": []}
 
-    def __init__(self, task: str = "explore", opponent: str | None = None,
-                 settings: Settings | None = None, max_steps: int | None = None) -> None:
+    def __init__(
+        self,
+        task: str = "explore",
+        opponent: str | None = None,
+        settings: Settings | None = None,
+        max_steps: int | None = None,
+    ) -> None:
         self._core = _Batch(1, task, opponent, settings, max_steps, np.random.default_rng())
         self.feature_names = self._core.feature_names
         self.action_space = ActionSpace(7)
@@ -90,8 +95,9 @@ class SoccerEnv:
         agent = (f.rx[1], f.ry[1], f.th[1]) if f.nr == 2 else None
         return Snapshot((f.rx[0], f.ry[0], f.th[0]), (f.bx, f.by), agent)
 
-    def reset(self, *, seed: int | None = None,
-              options: dict[str, Any] | None = None) -> tuple[FloatArray, dict[str, Any]]:
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[FloatArray, dict[str, Any]]:
         """Start an episode.
 
         Parameters
@@ -122,8 +128,9 @@ class SoccerEnv:
         self._needs_reset = False
         return self._core.observe()[0], {}
 
-    def step(self, action: int | tuple[int, int]) -> tuple[FloatArray, float, bool, bool,
-                                                            dict[str, Any]]:
+    def step(
+        self, action: int | tuple[int, int]
+    ) -> tuple[FloatArray, float, bool, bool, dict[str, Any]]:
         """Advance one step (dt).
 
         Parameters

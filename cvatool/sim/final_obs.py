@@ -33,6 +33,7 @@ def final_observations(metadata: Mapping[str, str]) -> tuple[list[str], NDArray[
     if not text:
         return None
     doc = json.loads(text)
-    values = np.array([[np.nan if v is None else v for v in row] for row in doc["episodes"]],
-                      dtype=np.float64).reshape(len(doc["episodes"]), len(doc["columns"]))
+    values = np.array(
+        [[np.nan if v is None else v for v in row] for row in doc["episodes"]], dtype=np.float64
+    ).reshape(len(doc["episodes"]), len(doc["columns"]))
     return list(doc["columns"]), values

@@ -111,8 +111,9 @@ def schema_bytes(name: str) -> bytes:
     return path.read_bytes()
 
 
-def image(rgb: NDArray[np.uint8], t_ns: int, *, compressed: bool = True,
-          frame_id: str = CAMERA) -> Message:
+def image(
+    rgb: NDArray[np.uint8], t_ns: int, *, compressed: bool = True, frame_id: str = CAMERA
+) -> Message:
     """An image: foxglove.CompressedImage (PNG) or, with ``compressed=False``, RawImage.
 
     Bytes are base64 text, as Foxglove's JSON encoding of ``bytes`` fields expects.
@@ -120,26 +121,44 @@ def image(rgb: NDArray[np.uint8], t_ns: int, *, compressed: bool = True,
     if compressed:
         return compressed_image(png(rgb), t_ns, frame_id)
     h, w = rgb.shape[:2]
-    return {"timestamp": stamp(t_ns), "frame_id": frame_id, "width": int(w), "height": int(h),
-            "encoding": "rgb8", "step": int(3 * w),
-            "data": base64.b64encode(np.ascontiguousarray(rgb).tobytes()).decode("ascii")}
+    return {
+        "timestamp": stamp(t_ns),
+        "frame_id": frame_id,
+        "width": int(w),
+        "height": int(h),
+        "encoding": "rgb8",
+        "step": int(3 * w),
+        "data": base64.b64encode(np.ascontiguousarray(rgb).tobytes()).decode("ascii"),
+    }
 
 
-def compressed_image(data: bytes, t_ns: int, frame_id: str = CAMERA,
-                     image_format: str = "png") -> Message:
+def compressed_image(
+    data: bytes, t_ns: int, frame_id: str = CAMERA, image_format: str = "png"
+) -> Message:
     """foxglove.CompressedImage of an encoded picture (``data``, e.g. :func:`png_indexed`'s)."""
-    return {"timestamp": stamp(t_ns), "frame_id": frame_id,
-            "data": base64.b64encode(data).decode("ascii"), "format": image_format}
+    return {
+        "timestamp": stamp(t_ns),
+        "frame_id": frame_id,
+        "data": base64.b64encode(data).decode("ascii"),
+        "format": image_format,
+    }
 
 
 def episode_messages(settings: Settings, t_ns: int, agent: bool = True) -> dict[str, Message]:
     """The constant topics, for each episode's first step: calibration and scene."""
-    return {"/camera/calibration": calibration(settings, t_ns),
-            "/scene": scene(settings, t_ns, agent=agent)}
+    return {
+        "/camera/calibration": calibration(settings, t_ns),
+        "/scene": scene(settings, t_ns, agent=agent),
+    }
 
 
-def step_messages(snap: Snapshot, features: Mapping[str, float], t_ns: int, settings: Settings,
-                  rgb: NDArray[np.uint8] | None = None) -> dict[str, Message]:
+def step_messages(
+    snap: Snapshot,
+    features: Mapping[str, float],
+    t_ns: int,
+    settings: Settings,
+    rgb: NDArray[np.uint8] | None = None,
+) -> dict[str, Message]:
     """The topics that change at every step (``/camera/image`` only when ``rgb`` is given).
 
     Returns

@@ -64,8 +64,13 @@ class _Template:
     writes it; the caller passes finite values only.
     """
 
-    def __init__(self, message: Any, slots: Mapping[str, str], text: str | None = None,
-                 ints: frozenset[str] = frozenset({"sec", "nsec"})) -> None:
+    def __init__(
+        self,
+        message: Any,
+        slots: Mapping[str, str],
+        text: str | None = None,
+        ints: frozenset[str] = frozenset({"sec", "nsec"}),
+    ) -> None:
         """``slots`` maps each sentinel's text to the name of the column it stands for."""
         text = json.dumps(message) if text is None else text
         pattern = "|".join(re.escape(k) for k in sorted(slots, key=len, reverse=True))
@@ -74,7 +79,7 @@ class _Template:
         pos = 0
         for m in re.finditer(rf"(?<![\d.])(?:{pattern})(?![\d.e])", text):
             name = slots[m.group(0)]
-            pieces.append(text[pos:m.start()].replace("%", "%%"))
+            pieces.append(text[pos : m.start()].replace("%", "%%"))
             pieces.append("%d" if name in ints else "%r")
             self.names.append(name)
             pos = m.end()
@@ -86,8 +91,7 @@ class _Template:
         fmt = self.format
         if not self.names:
             return [fmt.encode()] * n
-        return [(fmt % row).encode() for row in zip(*(values[k] for k in self.names),
-                                                     strict=True)]
+        return [(fmt % row).encode() for row in zip(*(values[k] for k in self.names), strict=True)]
 
 
 @dataclass(frozen=True)
@@ -134,14 +138,16 @@ class LogEncoder:
         Rendering without the ``truth.learner.*`` and ``truth.ball.*`` columns.
     """
 
-    def __init__(self, columns: Sequence[str], settings: Settings, *,
-                 render: Sequence[str] = ()) -> None:
+    def __init__(
+        self, columns: Sequence[str], settings: Settings, *, render: Sequence[str] = ()
+    ) -> None:
         self.settings = settings
         self.render = check_render(render)
         cols = set(columns)
         self.features = [c for c in columns if c.startswith("y.") and c.count(".") == 2]
-        self.objects = [o for o, names in TRUTH.items()
-                        if all(f"truth.{o}.{n}" in cols for n in names)]
+        self.objects = [
+            o for o, names in TRUTH.items() if all(f"truth.{o}.{n}" in cols for n in names)
+        ]
         self.has_truth = "learner" in self.objects and "ball" in self.objects
         self.agent = "agent" in self.objects
         if self.render and not self.has_truth:
@@ -162,12 +168,20 @@ class LogEncoder:
         stamps = {str(_SEC): "sec", str(_NSEC): "nsec"}
         self._calibration = _Template(fx.calibration(s, _T_SENTINEL), stamps)
         self._scene = _Template(fx.scene(s, _T_SENTINEL, agent=self.agent), stamps)
-        v = {name: _sentinel(k) for k, name in enumerate(
-            ("lx", "ly", "lqz", "lqw", "ax", "ay", "aqz", "aqw", "bx", "by"))}
+        v = {
+            name: _sentinel(k)
+            for k, name in enumerate(
+                ("lx", "ly", "lqz", "lqw", "ax", "ay", "aqz", "aqw", "bx", "by")
+            )
+        }
         slots = {**stamps, **{repr(val): name for name, val in v.items()}}
         agent = (v["ax"], v["ay"], v["aqz"], v["aqw"]) if self.agent else None
-        self._tf = _Template(yaw_transforms(ts, (v["lx"], v["ly"], v["lqz"], v["lqw"]), agent,
-                                            (v["bx"], v["by"]), s), slots)
+        self._tf = _Template(
+            yaw_transforms(
+                ts, (v["lx"], v["ly"], v["lqz"], v["lqw"]), agent, (v["bx"], v["by"]), s
+            ),
+            slots,
+        )
         self._image: dict[str, tuple[_Template, str]] = {}
         for mode in self.render:
             frame = fx.CAMERA if mode == "camera" else fx.TOP_VIEW
@@ -176,8 +190,9 @@ class LogEncoder:
             head, tail = json.dumps(message).split('"@DATA@"')
             self._image[mode] = (_Template(None, stamps, text=head), tail)
 
-    def encode(self, table: Mapping[str, Any], start: int = 0, stop: int | None = None
-               ) -> dict[str, Block]:
+    def encode(
+        self, table: Mapping[str, Any], start: int = 0, stop: int | None = None
+    ) -> dict[str, Block]:
         """The messages of rows ``start:stop`` of ``table`` (a mapping of column arrays).
 
         ``/camera/calibration`` and ``/scene`` come at each episode's first row
@@ -199,10 +214,13 @@ class LogEncoder:
             raise ValueError("a Foxglove timestamp cannot be negative")
         sec, nsec = np.divmod(times, 1_000_000_000)
         stamps = {"sec": sec, "nsec": nsec}
-        episode = (np.asarray(table["episode"], dtype=np.int64) if "episode" in table
-                   else np.zeros(n_all, dtype=np.int64))
+        episode = (
+            np.asarray(table["episode"], dtype=np.int64)
+            if "episode" in table
+            else np.zeros(n_all, dtype=np.int64)
+        )
         ep = episode[start:stop]
-        before = episode[start - 1:start] if start > 0 else ep[:1] - 1
+        before = episode[start - 1 : start] if start > 0 else ep[:1] - 1
         first = np.flatnonzero(np.diff(np.concatenate([before, ep])) != 0)
         out: dict[str, Block] = {}
         pick = {k: t[first].tolist() for k, t in stamps.items()}
@@ -211,14 +229,22 @@ class LogEncoder:
         if not self.has_truth:
             return out
         out["/scene"] = Block(first, self._scene.fill(pick, len(first)))
-        cols = {f"{o}.{k}": np.asarray(table[f"truth.{o}.{k}"][start:stop], dtype=np.float64)
-                for o in self.objects for k in TRUTH[o]}
+        cols = {
+            f"{o}.{k}": np.asarray(table[f"truth.{o}.{k}"][start:stop], dtype=np.float64)
+            for o in self.objects
+            for k in TRUTH[o]
+        }
         need = ["learner.x", "learner.y", "learner.theta", "ball.x", "ball.y"]
         if self.agent:
             need += ["agent.x", "agent.y", "agent.theta"]
         ok = np.flatnonzero(np.all([np.isfinite(cols[c]) for c in need], axis=0))
-        values = {"lx": cols["learner.x"], "ly": cols["learner.y"], "lth": cols["learner.theta"],
-                  "bx": cols["ball.x"], "by": cols["ball.y"]}
+        values = {
+            "lx": cols["learner.x"],
+            "ly": cols["learner.y"],
+            "lth": cols["learner.theta"],
+            "bx": cols["ball.x"],
+            "by": cols["ball.y"],
+        }
         values["lqz"], values["lqw"] = np.sin(values["lth"] / 2), np.cos(values["lth"] / 2)
         if self.agent:
             values.update(ax=cols["agent.x"], ay=cols["agent.y"], ath=cols["agent.theta"])
@@ -227,18 +253,27 @@ class LogEncoder:
         rows.update({k: t[ok].tolist() for k, t in stamps.items()})
         out["/tf"] = Block(ok, self._tf.fill(rows, len(ok)))
         for mode in self.render:
-            out[RENDER_MODES[mode]] = Block(ok, self._images(mode, table, episode, start,
-                                                             values, ok, stamps))
+            out[RENDER_MODES[mode]] = Block(
+                ok, self._images(mode, table, episode, start, values, ok, stamps)
+            )
         return out
 
-    def _annotations(self, table: Mapping[str, Any], start: int, stop: int,
-                     stamps: Mapping[str, NDArray[np.int64]]) -> Block:
+    def _annotations(
+        self,
+        table: Mapping[str, Any],
+        start: int,
+        stop: int,
+        stamps: Mapping[str, NDArray[np.int64]],
+    ) -> Block:
         n = len(stamps["sec"])
         if not self.features:
-            return Block(np.arange(n), self._pattern(b"", {}).fill(
-                {k: t.tolist() for k, t in stamps.items()}, n))
-        vals = np.column_stack([np.asarray(table[c][start:stop], dtype=np.float64)
-                                for c in self.features])
+            return Block(
+                np.arange(n),
+                self._pattern(b"", {}).fill({k: t.tolist() for k, t in stamps.items()}, n),
+            )
+        vals = np.column_stack(
+            [np.asarray(table[c][start:stop], dtype=np.float64) for c in self.features]
+        )
         seen = np.isfinite(vals)
         keys = np.packbits(seen, axis=1)
         uniq, inverse = np.unique(keys, axis=0, return_inverse=True)
@@ -258,15 +293,24 @@ class LogEncoder:
         tmpl = self._patterns.get(key)
         if tmpl is None:
             feats = {c: _sentinel(j) for c, j in observed.items()}
-            slots = {str(_SEC): "sec", str(_NSEC): "nsec",
-                     **{repr(_sentinel(j)): f"f{j}" for j in observed.values()}}
-            tmpl = self._patterns[key] = _Template(fx.image_annotations(feats, _T_SENTINEL),
-                                                   slots)
+            slots = {
+                str(_SEC): "sec",
+                str(_NSEC): "nsec",
+                **{repr(_sentinel(j)): f"f{j}" for j in observed.values()},
+            }
+            tmpl = self._patterns[key] = _Template(fx.image_annotations(feats, _T_SENTINEL), slots)
         return tmpl
 
-    def _images(self, mode: str, table: Mapping[str, Any], episode: NDArray[np.int64],
-                start: int, values: Mapping[str, FloatArray], ok: NDArray[np.int64],
-                stamps: Mapping[str, NDArray[np.int64]]) -> list[bytes]:
+    def _images(
+        self,
+        mode: str,
+        table: Mapping[str, Any],
+        episode: NDArray[np.int64],
+        start: int,
+        values: Mapping[str, FloatArray],
+        ok: NDArray[np.int64],
+        stamps: Mapping[str, NDArray[np.int64]],
+    ) -> list[bytes]:
         """The PNG pictures of rows ``start + ok`` (camera: indexed colour; top: RGB)."""
         renderer = self._renderer
         assert renderer is not None
@@ -275,17 +319,22 @@ class LogEncoder:
         if mode == "top":
             k = self._trail_rows
             lo = max(0, start - k + 1)
-            bx = np.asarray(table["truth.ball.x"][lo:start + len(sec)], dtype=np.float64)
-            by = np.asarray(table["truth.ball.y"][lo:start + len(sec)], dtype=np.float64)
+            bx = np.asarray(table["truth.ball.x"][lo : start + len(sec)], dtype=np.float64)
+            by = np.asarray(table["truth.ball.y"][lo : start + len(sec)], dtype=np.float64)
             seen = np.isfinite(bx) & np.isfinite(by)
-            ep = episode[lo:start + len(sec)]
+            ep = episode[lo : start + len(sec)]
         out = []
         for i in ok.tolist():
-            agent = ((float(values["ax"][i]), float(values["ay"][i]), float(values["ath"][i]))
-                     if self.agent else None)
-            snap = Snapshot((float(values["lx"][i]), float(values["ly"][i]),
-                             float(values["lth"][i])),
-                            (float(values["bx"][i]), float(values["by"][i])), agent)
+            agent = (
+                (float(values["ax"][i]), float(values["ay"][i]), float(values["ath"][i]))
+                if self.agent
+                else None
+            )
+            snap = Snapshot(
+                (float(values["lx"][i]), float(values["ly"][i]), float(values["lth"][i])),
+                (float(values["bx"][i]), float(values["by"][i])),
+                agent,
+            )
             if mode == "camera":
                 png = fx.png_indexed(renderer.camera_labels(snap), PALETTE)
             else:

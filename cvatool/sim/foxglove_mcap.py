@@ -28,8 +28,7 @@ if TYPE_CHECKING:
 __all__ = ["check_output", "foxglove_channels", "sim_settings"]
 
 
-def check_output(output_format: str, *, foxglove: bool | None,
-                 render: Sequence[str] = ()) -> bool:
+def check_output(output_format: str, *, foxglove: bool | None, render: Sequence[str] = ()) -> bool:
     """Check the Foxglove options against the output format; whether to write the topics.
 
     Parameters
@@ -55,14 +54,21 @@ def check_output(output_format: str, *, foxglove: bool | None,
     """
     modes = check_render(render)
     if modes and foxglove is False:
-        raise OptionError("foxglove", False, "True when rendering",
-                          "rendered images are Foxglove topics: they cannot go without them")
+        raise OptionError(
+            "foxglove",
+            False,
+            "True when rendering",
+            "rendered images are Foxglove topics: they cannot go without them",
+        )
     wanted = bool(foxglove) or bool(modes)
     if wanted and output_format != "mcap":
         name, what = ("render", "rendered images") if modes else ("foxglove", "Foxglove topics")
-        raise OptionError(name, True, "an MCAP output",
-                          f"{what} need an .mcap output; {output_format} holds only the "
-                          "log's columns")
+        raise OptionError(
+            name,
+            True,
+            "an MCAP output",
+            f"{what} need an .mcap output; {output_format} holds only the log's columns",
+        )
     return wanted
 
 
@@ -76,16 +82,19 @@ def sim_settings(log: Log) -> Settings:
     """
     text = log.metadata.get("cvatool.sim.settings")
     if text is None:
-        raise LogError(log.source, "no cvatool.sim.settings metadata: Foxglove topics are "
-                                   "drawn from a simulator log")
+        raise LogError(
+            log.source,
+            "no cvatool.sim.settings metadata: Foxglove topics are drawn from a simulator log",
+        )
     try:
         return Settings.from_dict(json.loads(text))
     except (ValueError, TypeError, KeyError) as err:
         raise LogError(log.source, f"bad cvatool.sim.settings metadata: {err}") from None
 
 
-def foxglove_channels(log: Log, *, render: Sequence[str] = (),
-                      settings: Settings | None = None) -> list[ExtraChannel]:
+def foxglove_channels(
+    log: Log, *, render: Sequence[str] = (), settings: Settings | None = None
+) -> list[ExtraChannel]:
     """A sim log's Foxglove topics, as MCAP extra channels for :func:`cvatool.io.write_log`.
 
     ``/camera/calibration``, ``/camera/annotations`` and, with the ``truth.*``
@@ -119,14 +128,18 @@ def foxglove_channels(log: Log, *, render: Sequence[str] = (),
         encoder = LogEncoder([str(c) for c in table.columns], s, render=modes)
     except ValueError as err:
         raise LogError(log.source, str(err)) from None
-    columns = {c: table[c].to_numpy() for c in table.columns
-               if c in ("timestamp", "episode") or c in encoder.features
-               or str(c).startswith("truth.")}
+    columns = {
+        c: table[c].to_numpy()
+        for c in table.columns
+        if c in ("timestamp", "episode") or c in encoder.features or str(c).startswith("truth.")
+    }
     if "timestamp" not in columns:
         raise LogError(log.source, "Foxglove topics need the log's timestamps")
     cache = _BlockCache(encoder, columns)
-    return [ExtraChannel(topic, schema, fx.schema_bytes(schema), messages=cache.topic(topic))
-            for topic, schema in encoder.topics.items()]
+    return [
+        ExtraChannel(topic, schema, fx.schema_bytes(schema), messages=cache.topic(topic))
+        for topic, schema in encoder.topics.items()
+    ]
 
 
 class _BlockCache:
@@ -148,4 +161,5 @@ class _BlockCache:
             for i, m in zip(block.rows.tolist(), block.messages, strict=True):
                 out[i] = m
             return out
+
         return messages

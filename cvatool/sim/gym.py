@@ -71,35 +71,49 @@ class GymSoccerEnv(gymnasium.Env[NDArray[np.float64], np.int64]):
 
     metadata: dict[str, Any] = {"render_modes": list(RENDER_MODES), "render_fps": 10}
 
-    def __init__(self, task: str = "shoot", opponent: str | None = None,
-                 settings: Settings | None = None, max_steps: int | None = None,
-                 render_mode: str | None = None, missing: float | None = -100.0) -> None:
+    def __init__(
+        self,
+        task: str = "shoot",
+        opponent: str | None = None,
+        settings: Settings | None = None,
+        max_steps: int | None = None,
+        render_mode: str | None = None,
+        missing: float | None = -100.0,
+    ) -> None:
         if render_mode is not None and render_mode not in RENDER_MODES:
-            raise SettingsError(f"render_mode {render_mode!r} is not one of "
-                                f"{', '.join(map(repr, RENDER_MODES))} (or None)")
-        self.env = SoccerEnv(task=task, opponent=opponent, settings=settings,
-                             max_steps=max_steps)
+            raise SettingsError(
+                f"render_mode {render_mode!r} is not one of "
+                f"{', '.join(map(repr, RENDER_MODES))} (or None)"
+            )
+        self.env = SoccerEnv(task=task, opponent=opponent, settings=settings, max_steps=max_steps)
         self.render_mode = render_mode
         dt = self.env.settings.dt
         self.metadata = {**type(self).metadata, "render_fps": 1.0 / dt}
         self._renderer = Renderer(self.env.settings) if render_mode is not None else None
         self._trail: deque[tuple[float, float]] | None = (
-            deque(maxlen=max(1, round(TRAIL_SECONDS / dt))) if render_mode == "top" else None)
+            deque(maxlen=max(1, round(TRAIL_SECONDS / dt))) if render_mode == "top" else None
+        )
         self.action_space = spaces.Discrete(7)
         # the image, widened by 12 sigma of the feature noise
         cam = self.env.settings.camera
         margin = max(1.0, 12 * cam.noise_px)
-        is_y = np.array([name.rsplit(".", 1)[1].startswith("y") or name.endswith("y")
-                         for name in self.env.feature_names])
+        is_y = np.array(
+            [
+                name.rsplit(".", 1)[1].startswith("y") or name.endswith("y")
+                for name in self.env.feature_names
+            ]
+        )
         high = np.where(is_y, cam.height_px, cam.width_px) + margin
         low = np.full(len(high), -margin if missing is None else min(-margin, missing))
         self.observation_space = NanBox(  # type: ignore[assignment]
-            low=low, high=high, dtype=np.float64)
+            low=low, high=high, dtype=np.float64
+        )
         self.missing = missing
         self._seeded = False
 
-    def reset(self, *, seed: int | None = None,
-              options: dict[str, Any] | None = None) -> tuple[NDArray[np.float64], dict[str, Any]]:
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[NDArray[np.float64], dict[str, Any]]:
         """Start an episode (Gymnasium's ``reset``)."""
         super().reset(seed=seed)
         if seed is None and not self._seeded:
@@ -127,8 +141,10 @@ class GymSoccerEnv(gymnasium.Env[NDArray[np.float64], np.int64]):
             A new array at each call.
         """
         if self._renderer is None:
-            gymnasium.logger.warn("render() called without a render_mode: pass "
-                                  f"render_mode={RENDER_MODES[0]!r} or {RENDER_MODES[1]!r}")
+            gymnasium.logger.warn(
+                "render() called without a render_mode: pass "
+                f"render_mode={RENDER_MODES[0]!r} or {RENDER_MODES[1]!r}"
+            )
             return None
         snap = self.env.snapshot()
         if self.render_mode == "rgb_array":

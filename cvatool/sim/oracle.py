@@ -48,8 +48,9 @@ UNREACHABLE = 1000.0
 """Cost (ticks) of a pose the table cannot bring behind the ball."""
 
 
-def predict_ball(settings: Settings, bx: FloatArray, by: FloatArray, bvx: FloatArray,
-                 bvy: FloatArray, ticks: int) -> tuple[FloatArray, FloatArray, IntArray]:
+def predict_ball(
+    settings: Settings, bx: FloatArray, by: FloatArray, bvx: FloatArray, bvy: FloatArray, ticks: int
+) -> tuple[FloatArray, FloatArray, IntArray]:
     """The ball's path alone (friction and walls, no robot), as the simulator moves it.
 
     Parameters
@@ -69,8 +70,13 @@ def predict_ball(settings: Settings, bx: FloatArray, by: FloatArray, bvx: FloatA
     """
     n = np.size(bx)
     w = World(n, 1, settings)
-    w.set_ball(np.arange(n), np.asarray(bx, float), np.asarray(by, float),
-               np.asarray(bvx, float), np.asarray(bvy, float))
+    w.set_ball(
+        np.arange(n),
+        np.asarray(bx, float),
+        np.asarray(by, float),
+        np.asarray(bvx, float),
+        np.asarray(bvy, float),
+    )
     xs, ys = np.empty((ticks, n)), np.empty((ticks, n))
     goal_tick = np.zeros(n, dtype=np.int64)
     for t in range(ticks):
@@ -97,8 +103,7 @@ class PoseCosts:
         Grid spacing (m); the grid spans ``-extent..extent`` in x and y.
     """
 
-    def __init__(self, cost: FloatArray, step: float, extent: float, speed_per_tick: float
-                 ) -> None:
+    def __init__(self, cost: FloatArray, step: float, extent: float, speed_per_tick: float) -> None:
         self.cost = cost
         self.step = step
         self.extent = extent
@@ -128,8 +133,9 @@ class PoseCosts:
         return res
 
 
-def _held_arcs(settings: Settings, robot: RobotSettings, hold: int
-               ) -> tuple[FloatArray, FloatArray, FloatArray]:
+def _held_arcs(
+    settings: Settings, robot: RobotSettings, hold: int
+) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Body-frame displacement (ahead, left, turn) of each action held ``hold`` ticks."""
     fwd, left, dth = arc_table(settings, robot)
     px = np.zeros(len(ACTIONS))
@@ -143,8 +149,9 @@ def _held_arcs(settings: Settings, robot: RobotSettings, hold: int
 
 
 @functools.lru_cache(maxsize=8)
-def _kick_pose_costs(settings_json: str, hold: int, step: float, extent: float,
-                     n_heading: int) -> PoseCosts:
+def _kick_pose_costs(
+    settings_json: str, hold: int, step: float, extent: float, n_heading: int
+) -> PoseCosts:
     s = Settings.from_dict(json.loads(settings_json))
     r = s.robot
     grid = np.arange(-extent, extent + step / 2, step)
@@ -160,8 +167,12 @@ def _kick_pose_costs(settings_json: str, hold: int, step: float, extent: float,
     ey = ly - np.clip(ly, -hw, hw)
     blocked = ex * ex + ey * ey < (rb + 0.02) ** 2
     # the kick pose: behind the ball, its front face on the ball's line, facing +x
-    target = ((X <= -(hl + rb) + 0.01) & (X >= -(hl + rb) - 0.3) & (np.abs(Y) <= 0.06)
-              & (np.abs(T) <= math.radians(360 / n_heading) * 1.01))
+    target = (
+        (X <= -(hl + rb) + 0.01)
+        & (X >= -(hl + rb) - 0.3)
+        & (np.abs(Y) <= 0.06)
+        & (np.abs(T) <= math.radians(360 / n_heading) * 1.01)
+    )
     px, py, dh = _held_arcs(s, r, hold)
     flat = np.arange(X.size).reshape(X.shape)
     succ = np.empty((len(ACTIONS), X.size), dtype=np.int64)
@@ -186,8 +197,9 @@ def _kick_pose_costs(settings_json: str, hold: int, step: float, extent: float,
     return PoseCosts(cost, step, extent, r.speed * s.dt)
 
 
-def kick_pose_costs(settings: Settings, hold: int = 3, step: float = 0.05, extent: float = 3.0,
-                    n_heading: int = 40) -> PoseCosts:
+def kick_pose_costs(
+    settings: Settings, hold: int = 3, step: float = 0.05, extent: float = 3.0, n_heading: int = 40
+) -> PoseCosts:
     """The value-iteration table of :class:`PoseCosts` for the task gait of ``settings``.
 
     Value iteration of ``cost(p) = min_a [hold + cost(p'(p, a))]`` over the 7
@@ -199,8 +211,12 @@ def kick_pose_costs(settings: Settings, hold: int = 3, step: float = 0.05, exten
     return _kick_pose_costs(settings.to_json(), hold, step, extent, n_heading)
 
 
-ROLLOUT_STRATEGY = {"chaser": "chaser", "stationary": "stationary",
-                    "forward-left": "forward-left", "forward-right": "forward-right"}
+ROLLOUT_STRATEGY = {
+    "chaser": "chaser",
+    "stationary": "stationary",
+    "forward-left": "forward-left",
+    "forward-right": "forward-right",
+}
 """The partner's strategy in the rollouts; others (random, policy:PATH) are taken as stationary."""
 
 
@@ -223,8 +239,9 @@ class OraclePolicy:
 
     name = "oracle"
 
-    def __init__(self, env: object, *, hold: int = 4, depth: int = 2, gamma: float = 0.99,
-                 horizon: int = 60) -> None:
+    def __init__(
+        self, env: object, *, hold: int = 4, depth: int = 2, gamma: float = 0.99, horizon: int = 60
+    ) -> None:
         core: Any = getattr(env, "_core", env)
         self.core = core
         self.task = str(core.task)
@@ -259,8 +276,7 @@ class OraclePolicy:
         src = self.core.world
         w = World(idx.size * k, src.n_robots, self.settings, self.robot)
         rep = np.repeat(idx, k)
-        for name in ("rx", "ry", "th", "rc", "rs", "rvx", "rvy", "sp", "dl", "slip_s",
-                     "slip_y"):
+        for name in ("rx", "ry", "th", "rc", "rs", "rvx", "rvy", "sp", "dl", "slip_s", "slip_y"):
             setattr(w, name, getattr(src, name)[rep].copy())
         for name in ("bx", "by", "bvx", "bvy"):
             setattr(w, name, getattr(src, name)[rep].copy())
@@ -271,9 +287,17 @@ class OraclePolicy:
         w = self._rollout_world(idx, k)
         n = w.n
         seqs = np.tile(self.seqs, (idx.size, 1))
-        opp = (Opponent(self.rollout_opponent, n, w, np.random.default_rng(0),
-                        deadband_deg=self.settings.opponent.chaser_deadband_deg)
-               if self.rollout_opponent is not None else None)
+        opp = (
+            Opponent(
+                self.rollout_opponent,
+                n,
+                w,
+                np.random.default_rng(0),
+                deadband_deg=self.settings.opponent.chaser_deadband_deg,
+            )
+            if self.rollout_opponent is not None
+            else None
+        )
         last = np.repeat(np.asarray(self.core.last_touch)[idx], k)
         value = np.zeros(n)
         alive = np.ones(n, dtype=bool)
@@ -282,7 +306,7 @@ class OraclePolicy:
         for d in range(self.depth):
             for _ in range(self.hold):
                 tick += 1
-                g = self.gamma ** tick
+                g = self.gamma**tick
                 acts = seqs[:, d][:, None]
                 if opp is not None:
                     acts = np.concatenate([acts, opp.act(None)[:, None]], axis=1)
@@ -294,15 +318,16 @@ class OraclePolicy:
                     value += np.where(alive & goal, g, 0.0)
                     alive &= ~goal
                 else:
-                    hit = (touched[:, 1] & (last == 0) if w.n_robots == 2
-                           else np.zeros(n, dtype=bool))
+                    hit = (
+                        touched[:, 1] & (last == 0) if w.n_robots == 2 else np.zeros(n, dtype=bool)
+                    )
                     r = np.where(collision, p.collision_reward, np.where(hit, p.hit_reward, 0.0))
                     value += np.where(alive, r * g, 0.0)
                     alive &= ~(collision | hit)
                     if w.n_robots == 2:
                         last = np.where(touched[:, 0], 0, np.where(touched[:, 1], 1, last))
         if alive.any():
-            value[alive] += self.gamma ** tick * self._leaf(w, last, alive)
+            value[alive] += self.gamma**tick * self._leaf(w, last, alive)
         best = np.argmax(value.reshape(idx.size, k), axis=1)
         self.action[idx] = self.seqs[best, 0]
         self.left[idx] = self.hold
@@ -311,8 +336,9 @@ class OraclePolicy:
     def _leaf(self, w: World, last: IntArray, sel: BoolArray) -> FloatArray:
         """Estimated value of the rollouts' final states ``sel``."""
         s = self.settings
-        xs, ys, goal_tick = predict_ball(s, w.bx[sel], w.by[sel], w.bvx[sel], w.bvy[sel],
-                                         self.horizon)
+        xs, ys, goal_tick = predict_ball(
+            s, w.bx[sel], w.by[sel], w.bvx[sel], w.bvy[sel], self.horizon
+        )
         bx, by = xs[-1], ys[-1]
         rx, ry, rth = w.rx[sel, 0], w.ry[sel, 0], w.th[sel, 0]
         if self.task == "shoot":
@@ -320,10 +346,13 @@ class OraclePolicy:
             gx = s.field.length / 2 + 0.2
             mouth = max(s.field.goal_width / 2 - s.ball.radius - 0.05, 0.0)
             aims: list[tuple[FloatArray | float, FloatArray | float, FloatArray | float]] = [
-                (gx, np.clip(by, -mouth, mouth), 0.0), (gx, -mouth, 0.0), (gx, 0.0, 0.0),
+                (gx, np.clip(by, -mouth, mouth), 0.0),
+                (gx, -mouth, 0.0),
+                (gx, 0.0, 0.0),
                 (gx, mouth, 0.0),
                 # along a side wall to the end wall, then along that into the mouth
-                (gx, by, np.maximum(np.abs(by) - mouth, 0.0) / self.step_len)]
+                (gx, by, np.maximum(np.abs(by) - mouth, 0.0) / self.step_len),
+            ]
         else:
             rolled = np.zeros(bx.shape)
             aims = [(w.rx[sel, 1], w.ry[sel, 1], 0.0)]
@@ -334,12 +363,19 @@ class OraclePolicy:
             touched_last = last[sel] == 0
             partner = np.hypot(w.rx[sel, 1] - w.bx[sel], w.ry[sel, 1] - w.by[sel])
             ticks = np.where(touched_last, partner / self.step_len, ticks)
-        placed: FloatArray = np.maximum(rolled, self.gamma ** ticks)
+        placed: FloatArray = np.maximum(rolled, self.gamma**ticks)
         return placed
 
-    def _to_aim(self, bx: FloatArray, by: FloatArray, ax: FloatArray | float,
-                ay: FloatArray | float, rx: FloatArray, ry: FloatArray, rth: FloatArray
-                ) -> FloatArray:
+    def _to_aim(
+        self,
+        bx: FloatArray,
+        by: FloatArray,
+        ax: FloatArray | float,
+        ay: FloatArray | float,
+        rx: FloatArray,
+        ry: FloatArray,
+        rth: FloatArray,
+    ) -> FloatArray:
         """Ticks to get behind the ball at (bx, by) facing (ax, ay), then push it there.
 
         A kick pose that the walls keep the robot from costs :data:`UNREACHABLE` more.

@@ -55,8 +55,10 @@ def pictures(steps: int = STEPS) -> tuple[NDArray[np.uint8], NDArray[np.uint8]]:
         obs, _, _, _, _ = env.step(STOP)
         trail.append(env.snapshot().ball)
     if np.isnan(obs).any():
-        raise RuntimeError("the staged scene does not show every object: "
-                           f"{[n for n, v in zip(env.feature_names, obs, strict=True) if v != v]}")
+        raise RuntimeError(
+            "the staged scene does not show every object: "
+            f"{[n for n, v in zip(env.feature_names, obs, strict=True) if v != v]}"
+        )
     renderer = Renderer(s)
     snap = env.snapshot()
     return renderer.camera(snap), renderer.top(snap, trail)
@@ -64,16 +66,19 @@ def pictures(steps: int = STEPS) -> tuple[NDArray[np.uint8], NDArray[np.uint8]]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Write ``camera.png`` and ``top.png`` into OUTDIR."""
-    parser = argparse.ArgumentParser(prog="python -m cvatool.sim.pictures",
-                                     description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="python -m cvatool.sim.pictures", description=__doc__.splitlines()[0]
+    )
     parser.add_argument("outdir", type=Path)
     args = parser.parse_args(argv)
     camera, top = pictures()
     args.outdir.mkdir(parents=True, exist_ok=True)
     for name, img in (("camera.png", camera), ("top.png", top)):
         (args.outdir / name).write_bytes(png(img, level=9))
-    print(f"{args.outdir}: camera.png {camera.shape[1]}x{camera.shape[0]}, top.png "
-          f"{top.shape[1]}x{top.shape[0]}")
+    print(
+        f"{args.outdir}: camera.png {camera.shape[1]}x{camera.shape[0]}, top.png "
+        f"{top.shape[1]}x{top.shape[0]}"
+    )
     return 0
 
 

@@ -138,9 +138,16 @@ class Renderer:
         Top view: the margin drawn around the walls (m).
     """
 
-    def __init__(self, settings: Settings | None = None, *, wall_height: float = WALL_HEIGHT,
-                 line_width: float = LINE_WIDTH, marker_radius: float = MARKER_RADIUS,
-                 top_scale: float = 100.0, top_margin: float = 0.2) -> None:
+    def __init__(
+        self,
+        settings: Settings | None = None,
+        *,
+        wall_height: float = WALL_HEIGHT,
+        line_width: float = LINE_WIDTH,
+        marker_radius: float = MARKER_RADIUS,
+        top_scale: float = 100.0,
+        top_margin: float = 0.2,
+    ) -> None:
         s = settings if settings is not None else Settings()
         self.settings = s
         g = self.geom = CameraGeometry.from_settings(s)
@@ -156,12 +163,16 @@ class Renderer:
         # the rim of the walls, rays through it meet a wall or the field, others the room
         self._base = BACKGROUND if above else WALL
         self._static: list[tuple[int, list[Point]]] = [
-            (WALL if above else BACKGROUND, [(hx, hy, wh), (-hx, hy, wh), (-hx, -hy, wh),
-                                             (hx, -hy, wh)]),
+            (
+                WALL if above else BACKGROUND,
+                [(hx, hy, wh), (-hx, hy, wh), (-hx, -hy, wh), (hx, -hy, wh)],
+            ),
             (FIELD, [(hx, hy, 0.0), (-hx, hy, 0.0), (-hx, -hy, 0.0), (hx, -hy, 0.0)]),
             (GOAL, [(hx, gw, 0.0), (hx, gw, gh), (hx, -gw, gh), (hx, -gw, 0.0)]),
-            (LINE, [(lx + lw, hl, 0.0), (lx - lw, hl, 0.0), (lx - lw, -hl, 0.0),
-                    (lx + lw, -hl, 0.0)]),
+            (
+                LINE,
+                [(lx + lw, hl, 0.0), (lx - lw, hl, 0.0), (lx - lw, -hl, 0.0), (lx + lw, -hl, 0.0)],
+            ),
         ]
         self._line_ends = ((lx, hl, 0.0), (lx, -hl, 0.0))
         self._cols = np.arange(self.width + 1, dtype=np.int16)
@@ -230,8 +241,7 @@ class Renderer:
         eye = local((cam.x, cam.y, cam.z))
         return sum((eye[k] - near[k]) * normal[k] for k in range(3)) >= 0
 
-    def _robot(self, lab: NDArray[np.uint8], pose: tuple[float, float, float],
-               cam: Pose) -> None:
+    def _robot(self, lab: NDArray[np.uint8], pose: tuple[float, float, float], cam: Pose) -> None:
         """The opponent: the faces of its box that face the camera, then its markers."""
         g = self.geom
         hl, hw, h = g.half_length, g.half_width, g.body_height
@@ -256,17 +266,22 @@ class Renderer:
         for centre in on_body(pose, [(m, 0.0, mz), (-m, 0.0, mz)]):
             self._sphere(lab, centre, self.marker_radius, cam, MARKER)
 
-    def _polygon(self, lab: NDArray[np.uint8], poly: list[Point], cam: Pose,
-                 label: int) -> None:
+    def _polygon(self, lab: NDArray[np.uint8], poly: list[Point], cam: Pose, label: int) -> None:
         pc = clip_plane([cam.to_camera(p) for p in poly], (0.0, 0.0, 1.0), NEAR)
         if len(pc) < 3:
             return
         g = self.geom
-        fill_polygon(lab, [g.cx + g.fx * x / z for x, _, z in pc],
-                     [g.cy + g.fy * y / z for _, y, z in pc], label, self._cols)
+        fill_polygon(
+            lab,
+            [g.cx + g.fx * x / z for x, _, z in pc],
+            [g.cy + g.fy * y / z for _, y, z in pc],
+            label,
+            self._cols,
+        )
 
-    def _segment(self, lab: NDArray[np.uint8], ends: tuple[Point, Point], cam: Pose,
-                 label: int) -> None:
+    def _segment(
+        self, lab: NDArray[np.uint8], ends: tuple[Point, Point], cam: Pose, label: int
+    ) -> None:
         """A one-pixel line between two points (so that a far, thin line stays unbroken)."""
         pc = clip_plane([cam.to_camera(p) for p in ends], (0.0, 0.0, 1.0), NEAR)
         if len(pc) < 2:
@@ -282,8 +297,9 @@ class Renderer:
         ok = (cols >= 0) & (cols < self.width) & (rows >= 0) & (rows < self.height)
         lab[rows[ok], cols[ok]] = label
 
-    def _sphere(self, lab: NDArray[np.uint8], centre: Point, radius: float, cam: Pose,
-                label: int) -> None:
+    def _sphere(
+        self, lab: NDArray[np.uint8], centre: Point, radius: float, cam: Pose, label: int
+    ) -> None:
         """Ray-cast a sphere: the pixels whose ray meets it in front of the camera."""
         cx, cy, cz = cam.to_camera(centre)
         g = self.geom
@@ -339,9 +355,10 @@ class Renderer:
         g = self.geom
         x, y, th = learner
         rot = camera_rotation(g, th)
-        corners: list[Point] = [((u - g.cx) / g.fx, (v - g.cy) / g.fy, 1.0)
-                                for u, v in ((0, 0), (g.width, 0), (g.width, g.height),
-                                             (0, g.height))]
+        corners: list[Point] = [
+            ((u - g.cx) / g.fx, (v - g.cy) / g.fy, 1.0)
+            for u, v in ((0, 0), (g.width, 0), (g.width, g.height), (0, g.height))
+        ]
         # the world dz of a camera ray d is rot[:, 2] . d; keep -dz >= cam_z / far
         nx, ny, nz = (-rot[:, 2]).tolist()
         down = clip_plane(corners, (nx, ny, nz), g.cam_z / far)

@@ -40,9 +40,6 @@ ProgressFn = Callable[[int, int], None]
 """Called with (steps simulated so far, total steps), for a progress bar."""
 
 
-
-
-
 def policy_name(policy: Policy, task: str) -> str:
     """The policy's name as recorded in the log's metadata."""
     if policy is None:
@@ -54,10 +51,19 @@ def policy_name(policy: Policy, task: str) -> str:
     return str(policy)
 
 
-def run(task: str = "explore", opponent: str | None = None, episodes: int = 1,
-        steps: int | None = None, seed: int | None = 0, settings: Settings | None = None,
-        policy: Policy = None, progress: ProgressFn | None = None, truth: bool = True, *,
-        opponent_policy: PolicyFactory | None = None) -> Log:
+def run(
+    task: str = "explore",
+    opponent: str | None = None,
+    episodes: int = 1,
+    steps: int | None = None,
+    seed: int | None = 0,
+    settings: Settings | None = None,
+    policy: Policy = None,
+    progress: ProgressFn | None = None,
+    truth: bool = True,
+    *,
+    opponent_policy: PolicyFactory | None = None,
+) -> Log:
     """Simulate ``episodes`` episodes and return them as one log.
 
     Parameters
@@ -140,14 +146,32 @@ def run(task: str = "explore", opponent: str | None = None, episodes: int = 1,
         n = min(BATCH, episodes - b * BATCH)
         if n == 1 and SCALAR_SINGLE and not opp.startswith("policy:"):
             # one environment: the scalar world, rows built in blocks
-            frame, final = _one_episode(task, opp, s, int(bseed), steps, policy, b * BATCH,
-                                        truth, progress, done_steps, total)
+            frame, final = _one_episode(
+                task,
+                opp,
+                s,
+                int(bseed),
+                steps,
+                policy,
+                b * BATCH,
+                truth,
+                progress,
+                done_steps,
+                total,
+            )
             done_steps += len(frame)
             frames.append(frame)
             finals.append(final[None])
             continue
-        env = VecSoccerEnv(n, task=task, opponent=opp, settings=s, seed=int(bseed),
-                           max_steps=steps, opponent_policy=opponent_policy)
+        env = VecSoccerEnv(
+            n,
+            task=task,
+            opponent=opp,
+            settings=s,
+            seed=int(bseed),
+            max_steps=steps,
+            opponent_policy=opponent_policy,
+        )
         pol_rng = np.random.default_rng([int(bseed), 1])
         pol = _make_policy(policy, task, n, s, pol_rng, int(bseed) % 2**32, env)
         obs, _ = env.reset()
@@ -175,13 +199,27 @@ def run(task: str = "explore", opponent: str | None = None, episodes: int = 1,
             if progress is not None:
                 done_steps += n
                 progress(min(done_steps, total), total)
-        frames.append(_frame(env.feature_names, ys, acts, rews, dones, alive, b * BATCH,
-                             truncs if truth else None, truths if truth else None))
+        frames.append(
+            _frame(
+                env.feature_names,
+                ys,
+                acts,
+                rews,
+                dones,
+                alive,
+                b * BATCH,
+                truncs if truth else None,
+                truths if truth else None,
+            )
+        )
         finals.append(final_obs)
-    table = pd.concat(frames, ignore_index=True).sort_values(
-        ["episode", "_t"], kind="stable").drop(columns="_t").reset_index(drop=True)
-    table.insert(0, "timestamp", (np.arange(len(table), dtype=np.int64)
-                                  * int(round(s.dt * 1e9))))
+    table = (
+        pd.concat(frames, ignore_index=True)
+        .sort_values(["episode", "_t"], kind="stable")
+        .drop(columns="_t")
+        .reset_index(drop=True)
+    )
+    table.insert(0, "timestamp", (np.arange(len(table), dtype=np.int64) * int(round(s.dt * 1e9))))
     metadata = {
         "cvatool.contract": CONTRACT_VERSION,
         "cvatool.units": json.dumps(UNITS, sort_keys=True),
@@ -191,7 +229,8 @@ def run(task: str = "explore", opponent: str | None = None, episodes: int = 1,
         "cvatool.sim.policy": policy_name(policy, task),
         "cvatool.sim.seed": "" if seed is None else str(seed),
         FINAL_OBS_KEY: final_observations_json(
-            [c for c in table.columns if c.startswith("y.")], np.concatenate(finals)),
+            [c for c in table.columns if c.startswith("y.")], np.concatenate(finals)
+        ),
     }
     return Log(table=table, metadata=metadata, source="<sim>")
 
@@ -202,8 +241,18 @@ def _default_steps(task: str, s: Settings) -> int:
     return max_steps(task, s)
 
 
-TRUTH_NAMES = ("learner.x", "learner.y", "learner.theta", "agent.x", "agent.y", "agent.theta",
-               "ball.x", "ball.y", "ball.vx", "ball.vy")
+TRUTH_NAMES = (
+    "learner.x",
+    "learner.y",
+    "learner.theta",
+    "agent.x",
+    "agent.y",
+    "agent.theta",
+    "ball.x",
+    "ball.y",
+    "ball.vx",
+    "ball.vy",
+)
 """The ground-truth columns (``truth.`` + these), the ``agent.*`` ones only with an opponent."""
 
 
@@ -217,25 +266,44 @@ def _truth(env: VecSoccerEnv) -> NDArray[np.float64]:
     return np.stack(cols, axis=1)
 
 
-def _frame(names: list[str], ys: list[NDArray[np.float64]], acts: list[NDArray[np.int64]],
-           rews: list[NDArray[np.float64]], dones: list[NDArray[np.bool_]],
-           alive: list[NDArray[np.bool_]], first_episode: int,
-           truncs: list[NDArray[np.bool_]] | None = None,
-           truths: list[NDArray[np.float64]] | None = None) -> pd.DataFrame:
+def _frame(
+    names: list[str],
+    ys: list[NDArray[np.float64]],
+    acts: list[NDArray[np.int64]],
+    rews: list[NDArray[np.float64]],
+    dones: list[NDArray[np.bool_]],
+    alive: list[NDArray[np.bool_]],
+    first_episode: int,
+    truncs: list[NDArray[np.bool_]] | None = None,
+    truths: list[NDArray[np.float64]] | None = None,
+) -> pd.DataFrame:
     """Rows of the first episode of each environment of one batch, time-major."""
     keep = np.stack(alive)  # (T, n)
     t_idx, e_idx = np.nonzero(keep)
-    return _columns(names, (e_idx + first_episode).astype(np.int64), t_idx.astype(np.int64),
-                    np.stack(ys)[t_idx, e_idx], np.stack(acts)[t_idx, e_idx],
-                    np.stack(rews)[t_idx, e_idx], np.stack(dones)[t_idx, e_idx],
-                    None if truncs is None else np.stack(truncs)[t_idx, e_idx],
-                    None if truths is None else np.stack(truths)[t_idx, e_idx])
+    return _columns(
+        names,
+        (e_idx + first_episode).astype(np.int64),
+        t_idx.astype(np.int64),
+        np.stack(ys)[t_idx, e_idx],
+        np.stack(acts)[t_idx, e_idx],
+        np.stack(rews)[t_idx, e_idx],
+        np.stack(dones)[t_idx, e_idx],
+        None if truncs is None else np.stack(truncs)[t_idx, e_idx],
+        None if truths is None else np.stack(truths)[t_idx, e_idx],
+    )
 
 
-def _columns(names: list[str], episode: NDArray[np.int64], t: NDArray[np.int64],
-             y: NDArray[np.float64], a: NDArray[np.int64], reward: NDArray[np.float64],
-             done: NDArray[np.bool_], truncated: NDArray[np.bool_] | None,
-             truth: NDArray[np.float64] | None) -> pd.DataFrame:
+def _columns(
+    names: list[str],
+    episode: NDArray[np.int64],
+    t: NDArray[np.int64],
+    y: NDArray[np.float64],
+    a: NDArray[np.int64],
+    reward: NDArray[np.float64],
+    done: NDArray[np.bool_],
+    truncated: NDArray[np.bool_] | None,
+    truth: NDArray[np.float64] | None,
+) -> pd.DataFrame:
     """The log's columns from flat per-row arrays (``_t``: the step within the episode)."""
     cols: dict[str, object] = {
         "episode": episode,
@@ -250,8 +318,11 @@ def _columns(names: list[str], episode: NDArray[np.int64], t: NDArray[np.int64],
     if truncated is not None:
         cols["truncated"] = truncated.astype(bool)
     if truth is not None:
-        names_kept = [k for k in TRUTH_NAMES
-                      if truth.shape[1] == len(TRUTH_NAMES) or not k.startswith("agent.")]
+        names_kept = [
+            k
+            for k in TRUTH_NAMES
+            if truth.shape[1] == len(TRUTH_NAMES) or not k.startswith("agent.")
+        ]
         for j, k in enumerate(names_kept):
             cols[f"truth.{k}"] = truth[:, j]
     return pd.DataFrame(cols)
@@ -261,9 +332,19 @@ BLOCK = 8192
 """Rows of a single-environment episode filled in place before the next block is allocated."""
 
 
-def _one_episode(task: str, opp: str, s: Settings, seed: int, steps: int | None,
-                 policy: Policy, episode: int, truth: bool, progress: ProgressFn | None,
-                 done_before: int, total: int) -> tuple[pd.DataFrame, NDArray[np.float64]]:
+def _one_episode(
+    task: str,
+    opp: str,
+    s: Settings,
+    seed: int,
+    steps: int | None,
+    policy: Policy,
+    episode: int,
+    truth: bool,
+    progress: ProgressFn | None,
+    done_before: int,
+    total: int,
+) -> tuple[pd.DataFrame, NDArray[np.float64]]:
     """One episode of a batch of one, on :class:`SoccerEnv`'s scalar world.
 
     A ``VecSoccerEnv(1)`` pays numpy's per-call cost for every operation of a
@@ -296,8 +377,9 @@ def _one_episode(task: str, opp: str, s: Settings, seed: int, steps: int | None,
         pol = _make_policy(policy, task, 1, s, pol_rng, seed % 2**32)
         a = int(np.asarray(pol.reset(obs[None], names), dtype=np.int64)[0])
     width = len(TRUTH_NAMES) if two else len(TRUTH_NAMES) - 3
-    blocks: list[tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.float64],
-                       NDArray[np.float64]]] = []
+    blocks: list[
+        tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.float64], NDArray[np.float64]]
+    ] = []
     ys, acts = np.empty((BLOCK, len(names))), np.empty(BLOCK, dtype=np.int64)
     rews, truths = np.empty(BLOCK), np.empty((BLOCK, width))
     i, rows, ended, cut = 0, 0, False, False
@@ -306,8 +388,18 @@ def _one_episode(task: str, opp: str, s: Settings, seed: int, steps: int | None,
         ys[i] = obs
         if truth:
             if two:
-                truths[i] = (f.rx[0], f.ry[0], f.th[0], f.rx[1], f.ry[1], f.th[1],
-                             f.bx, f.by, f.bvx, f.bvy)
+                truths[i] = (
+                    f.rx[0],
+                    f.ry[0],
+                    f.th[0],
+                    f.rx[1],
+                    f.ry[1],
+                    f.th[1],
+                    f.bx,
+                    f.by,
+                    f.bvx,
+                    f.bvy,
+                )
             else:
                 truths[i] = (f.rx[0], f.ry[0], f.th[0], f.bx, f.by, f.bvx, f.bvy)
         acts[i] = a
@@ -339,8 +431,14 @@ def _one_episode(task: str, opp: str, s: Settings, seed: int, steps: int | None,
     done[-1] = True
     trunc = np.zeros(rows, dtype=bool)
     trunc[-1] = cut
-    return _columns(names, np.full(rows, episode, dtype=np.int64), np.arange(rows),
-                    y, np.concatenate([b[1] for b in blocks]),
-                    np.concatenate([b[2] for b in blocks]), done,
-                    trunc if truth else None,
-                    np.concatenate([b[3] for b in blocks]) if truth else None), obs
+    return _columns(
+        names,
+        np.full(rows, episode, dtype=np.int64),
+        np.arange(rows),
+        y,
+        np.concatenate([b[1] for b in blocks]),
+        np.concatenate([b[2] for b in blocks]),
+        done,
+        trunc if truth else None,
+        np.concatenate([b[3] for b in blocks]) if truth else None,
+    ), obs

@@ -67,8 +67,9 @@ def generate(outdir: str | Path) -> dict[str, Log]:
 def view_fractions(log: Log) -> dict[str, float]:
     """Fraction of the rows in which each agent is in full view (all its features finite)."""
     t = log.table
-    return {a: float(np.isfinite(t[log.outputs(a)].to_numpy()).all(axis=1).mean())
-            for a in log.agents}
+    return {
+        a: float(np.isfinite(t[log.outputs(a)].to_numpy()).all(axis=1).mean()) for a in log.agents
+    }
 
 
 def shoot_success(policy: str, episodes: int = 600, seed: int = 0) -> float:
@@ -92,11 +93,15 @@ def shoot_success(policy: str, episodes: int = 600, seed: int = 0) -> float:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Command-line entry point (see the module's docstring)."""
-    parser = argparse.ArgumentParser(prog="python -m cvatool.sim.sample_data",
-                                     description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="python -m cvatool.sim.sample_data", description=__doc__.splitlines()[0]
+    )
     parser.add_argument("outdir", nargs="?", help="folder to write the sample logs into")
-    parser.add_argument("--shoot-check", action="store_true",
-                        help="print the random and scripted success rates on the shoot task")
+    parser.add_argument(
+        "--shoot-check",
+        action="store_true",
+        help="print the random and scripted success rates on the shoot task",
+    )
     parser.add_argument("--episodes", type=int, default=600, help="episodes per shoot check")
     parser.add_argument("--seed", type=int, default=0, help="seed of the shoot check")
     args = parser.parse_args(argv)
@@ -110,8 +115,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         for policy, lo, hi in (("random", 0.0, 0.10), ("scripted", 0.20, 0.70)):
             rate = shoot_success(policy, args.episodes, args.seed)
             ok = "ok" if lo <= rate < hi else "OUT OF RANGE"
-            print(f"shoot, {policy} policy: {rate:.1%} of {args.episodes} episodes "
-                  f"(seed {args.seed}; pass mark {lo:.0%}-{hi:.0%}: {ok})")
+            print(
+                f"shoot, {policy} policy: {rate:.1%} of {args.episodes} episodes "
+                f"(seed {args.seed}; pass mark {lo:.0%}-{hi:.0%}: {ok})"
+            )
     return 0
 
 

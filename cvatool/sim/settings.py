@@ -267,16 +267,22 @@ class Settings:
         o, r = self.opponent, self.robot
         if o.speed is None and o.steer_deg is None:
             return r
-        return dataclasses.replace(r, speed=r.speed if o.speed is None else o.speed,
-                                   steer_deg=r.steer_deg if o.steer_deg is None else o.steer_deg)
+        return dataclasses.replace(
+            r,
+            speed=r.speed if o.speed is None else o.speed,
+            steer_deg=r.steer_deg if o.steer_deg is None else o.steer_deg,
+        )
 
     def learner_robot(self, task: str) -> RobotSettings:
         """The learner's kinematics in ``task``: ``robot``, with the explore gait in ``explore``."""
         e, r = self.explore, self.robot
         if task != "explore" or (e.speed is None and e.steer_deg is None):
             return r
-        return dataclasses.replace(r, speed=r.speed if e.speed is None else e.speed,
-                                   steer_deg=r.steer_deg if e.steer_deg is None else e.steer_deg)
+        return dataclasses.replace(
+            r,
+            speed=r.speed if e.speed is None else e.speed,
+            steer_deg=r.steer_deg if e.steer_deg is None else e.steer_deg,
+        )
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> Settings:
@@ -357,13 +363,25 @@ class Settings:
                 raise SettingsError(f"setting {key} must be >= 0, got {value}")
         ordered = [
             ("explore.hold_min", self.explore.hold_min, "explore.hold_max", self.explore.hold_max),
-            ("opponent.random_hold_min", self.opponent.random_hold_min,
-             "opponent.random_hold_max", self.opponent.random_hold_max),
-            ("shoot.distance_min", self.shoot.distance_min,
-             "shoot.distance_max", self.shoot.distance_max),
+            (
+                "opponent.random_hold_min",
+                self.opponent.random_hold_min,
+                "opponent.random_hold_max",
+                self.opponent.random_hold_max,
+            ),
+            (
+                "shoot.distance_min",
+                self.shoot.distance_min,
+                "shoot.distance_max",
+                self.shoot.distance_max,
+            ),
             ("shoot.offset_min", self.shoot.offset_min, "shoot.offset_max", self.shoot.offset_max),
-            ("shoot.overshoot_min", self.shoot.overshoot_min,
-             "shoot.overshoot_max", self.shoot.overshoot_max),
+            (
+                "shoot.overshoot_min",
+                self.shoot.overshoot_min,
+                "shoot.overshoot_max",
+                self.shoot.overshoot_max,
+            ),
         ]
         for k1, v1, k2, v2 in ordered:
             if not 0 < v1 <= v2:
@@ -372,18 +390,24 @@ class Settings:
             if not (o.speed is None or (math.isfinite(o.speed) and o.speed >= 0)):
                 raise SettingsError(f"setting {sec}.speed must be >= 0 or none, got {o.speed}")
             if not (o.steer_deg is None or abs(o.steer_deg) < 90):
-                raise SettingsError(f"setting {sec}.steer_deg must lie in (-90, 90) or be none, "
-                                    f"got {o.steer_deg}")
+                raise SettingsError(
+                    f"setting {sec}.steer_deg must lie in (-90, 90) or be none, got {o.steer_deg}"
+                )
         r = self.robot
-        for key, value in (("robot.lag", r.lag), ("robot.slip_speed", r.slip_speed),
-                           ("robot.slip_yaw", r.slip_yaw)):
+        for key, value in (
+            ("robot.lag", r.lag),
+            ("robot.slip_speed", r.slip_speed),
+            ("robot.slip_yaw", r.slip_yaw),
+        ):
             if not (math.isfinite(value) and value >= 0):
                 raise SettingsError(f"setting {key} must be >= 0, got {value}")
         if not (math.isfinite(r.slip_time) and r.slip_time > 0):
             raise SettingsError(f"setting robot.slip_time must be > 0, got {r.slip_time}")
         if self.robot.collision_rule not in COLLISION_RULES:
-            raise SettingsError(f"setting robot.collision_rule must be one of "
-                                f"{', '.join(COLLISION_RULES)}, got {self.robot.collision_rule!r}")
+            raise SettingsError(
+                f"setting robot.collision_rule must be one of "
+                f"{', '.join(COLLISION_RULES)}, got {self.robot.collision_rule!r}"
+            )
         cam = self.camera
         if not (0 < cam.fov_h_deg < 180 and 0 < cam.fov_v_deg < 180):
             raise SettingsError("camera.fov_h_deg and camera.fov_v_deg must lie in (0, 180)")
@@ -422,15 +446,27 @@ def valid_keys() -> list[str]:
 
 _SECTION_TYPES: dict[str, type] = {
     c.__name__: c
-    for c in (FieldSettings, RobotSettings, CameraSettings, BallSettings, ExploreSettings,
-              ShootSettings, PassSettings, OpponentSettings)
+    for c in (
+        FieldSettings,
+        RobotSettings,
+        CameraSettings,
+        BallSettings,
+        ExploreSettings,
+        ShootSettings,
+        PassSettings,
+        OpponentSettings,
+    )
 }
 _SCALAR_TYPES: dict[str, type] = {"float": float, "int": int, "str": str, "bool": bool}
 _OPTIONAL_TYPES: dict[str, type] = {"float | None": float}
 _NONE_WORDS = ("none", "null", "")
 
-OPTIONAL_KEYS: tuple[str, ...] = ("opponent.speed", "opponent.steer_deg", "explore.speed",
-                                   "explore.steer_deg")
+OPTIONAL_KEYS: tuple[str, ...] = (
+    "opponent.speed",
+    "opponent.steer_deg",
+    "explore.speed",
+    "explore.steer_deg",
+)
 """Keys whose value may be None (``--set opponent.speed=none``): "as ``robot.*``"."""
 _OMITTED_WHEN_NONE = ("opponent.speed", "opponent.steer_deg")
 
@@ -455,8 +491,10 @@ def _replace_path(obj: Any, path: list[str], raw: Any, key: str) -> Any:
     current = getattr(obj, name)
     if dataclasses.is_dataclass(current):
         if len(path) == 1:
-            raise SettingsError(f"setting {key!r} is a section; give one of its keys, "
-                                f"e.g. {key}.{dataclasses.fields(current)[0].name}")
+            raise SettingsError(
+                f"setting {key!r} is a section; give one of its keys, "
+                f"e.g. {key}.{dataclasses.fields(current)[0].name}"
+            )
         return dataclasses.replace(obj, **{name: _replace_path(current, path[1:], raw, key)})
     if len(path) > 1:
         raise SettingsError(_unknown(key))
@@ -495,6 +533,4 @@ def _coerce(raw: Any, typ: type, key: str) -> Any:
             return value
         return typ(raw)
     except (TypeError, ValueError):
-        raise SettingsError(
-            f"setting {key!r} expects {typ.__name__}, got {raw!r}"
-        ) from None
+        raise SettingsError(f"setting {key!r} expects {typ.__name__}, got {raw!r}") from None

@@ -46,8 +46,13 @@ from .world import World
 
 TASKS = ("explore", "shoot", "pass")
 FORMER_TASKS: dict[str, tuple[str, ...]] = {
-    "shoot": ("shoot.distance_min=1.0", "shoot.distance_max=2.0", "shoot.bearing_max_deg=40",
-              "shoot.offset_min=0.4", "shoot.offset_max=0.8"),
+    "shoot": (
+        "shoot.distance_min=1.0",
+        "shoot.distance_max=2.0",
+        "shoot.bearing_max_deg=40",
+        "shoot.offset_min=0.4",
+        "shoot.offset_max=0.8",
+    ),
     "pass": ("passing.ball_distance_min=0.35", "passing.max_steps=300"),
 }
 """``--set`` overrides that give back the former tasks (docs/learning-experiments.md)."""
@@ -72,27 +77,37 @@ def check_task(task: str) -> str:
         Naming the valid tasks.
     """
     if task not in TASKS:
-        raise OptionError("task", task, TASKS, f"unknown task {task!r}; use one of "
-                          f"{', '.join(TASKS)}")
+        raise OptionError(
+            "task", task, TASKS, f"unknown task {task!r}; use one of {', '.join(TASKS)}"
+        )
     return task
 
 
 def max_steps(task: str, s: Settings) -> int:
     """The truncation length of ``task`` under settings ``s``."""
-    return {"explore": s.explore.max_steps, "shoot": s.shoot.max_steps,
-            "pass": s.passing.max_steps}[task]
+    return {
+        "explore": s.explore.max_steps,
+        "shoot": s.shoot.max_steps,
+        "pass": s.passing.max_steps,
+    }[task]
 
 
-def _uniform_xy(rng: np.random.Generator, k: int, s: Settings,
-                margin: float) -> tuple[FloatArray, FloatArray]:
+def _uniform_xy(
+    rng: np.random.Generator, k: int, s: Settings, margin: float
+) -> tuple[FloatArray, FloatArray]:
     xw = s.field.length / 2 - margin
     yw = s.field.width / 2 - margin
     return rng.uniform(-xw, xw, k), rng.uniform(-yw, yw, k)
 
 
-def _far_from(rng: np.random.Generator, s: Settings, margin: float,
-              others: list[tuple[FloatArray, FloatArray]], gap: float,
-              first_gap: float | None = None) -> tuple[FloatArray, FloatArray]:
+def _far_from(
+    rng: np.random.Generator,
+    s: Settings,
+    margin: float,
+    others: list[tuple[FloatArray, FloatArray]],
+    gap: float,
+    first_gap: float | None = None,
+) -> tuple[FloatArray, FloatArray]:
     """Uniform positions at least ``gap`` from every point of ``others`` (rejection).
 
     ``first_gap``, when given, replaces ``gap`` for the first of ``others``.
@@ -111,16 +126,18 @@ def _far_from(rng: np.random.Generator, s: Settings, margin: float,
     raise SettingsError("cannot place the robots and the ball apart: the field is too small")
 
 
-def place_ball(world: World, idx: IntArray, rng: np.random.Generator,
-               learner_gap: float = BALL_GAP) -> None:
+def place_ball(
+    world: World, idx: IntArray, rng: np.random.Generator, learner_gap: float = BALL_GAP
+) -> None:
     """Put the ball at rest at random places away from the robots, in ``idx``.
 
     At least :data:`BALL_GAP` from each robot, and ``learner_gap`` from the learner.
     """
     s = world.settings
     others = [(world.rx[idx, r], world.ry[idx, r]) for r in range(world.n_robots)]
-    x, y = _far_from(rng, s, s.ball.radius + 0.1, others, BALL_GAP,
-                     first_gap=max(learner_gap, BALL_GAP))
+    x, y = _far_from(
+        rng, s, s.ball.radius + 0.1, others, BALL_GAP, first_gap=max(learner_gap, BALL_GAP)
+    )
     z = np.zeros(len(idx))
     world.set_ball(idx, x, y, z, z)
 
@@ -188,8 +205,9 @@ def random_rolls(world: World, rng: np.random.Generator) -> None:
         world.bvy[roll] = sp * np.sin(ang)
 
 
-def rewards(task: str, s: Settings, goal: BoolArray, hit: BoolArray,
-            collision: BoolArray) -> tuple[FloatArray, BoolArray]:
+def rewards(
+    task: str, s: Settings, goal: BoolArray, hit: BoolArray, collision: BoolArray
+) -> tuple[FloatArray, BoolArray]:
     """Reward and termination of one step.
 
     Parameters

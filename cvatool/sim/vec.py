@@ -56,27 +56,50 @@ class ActionSpace:
 class _Batch:
     """World + opponent + task over B environments, without autoreset."""
 
-    def __init__(self, n: int, task: str, opponent: str | None, settings: Settings | None,
-                 max_steps: int | None, rng: np.random.Generator,
-                 opponent_policy: PolicyFactory | None = None) -> None:
+    def __init__(
+        self,
+        n: int,
+        task: str,
+        opponent: str | None,
+        settings: Settings | None,
+        max_steps: int | None,
+        rng: np.random.Generator,
+        opponent_policy: PolicyFactory | None = None,
+    ) -> None:
         self.settings = settings if settings is not None else Settings()
         self.settings.validate()
         self.task = tasks.check_task(task)
         self.opponent_name = check_strategy(
-            opponent if opponent is not None else tasks.DEFAULT_OPPONENT[task])
+            opponent if opponent is not None else tasks.DEFAULT_OPPONENT[task]
+        )
         self.n = n
         self.rng = rng
         self.has_opponent = self.opponent_name != "none"
-        self.world = World(n, 2 if self.has_opponent else 1, self.settings,
-                           self.settings.learner_robot(self.task), rng)
+        self.world = World(
+            n,
+            2 if self.has_opponent else 1,
+            self.settings,
+            self.settings.learner_robot(self.task),
+            rng,
+        )
         self.geom = CameraGeometry.from_settings(self.settings)
         o = self.settings.opponent
-        self.opponent = (Opponent(self.opponent_name, n, self.world, rng,
-                                  (o.random_hold_min, o.random_hold_max), o.chaser_deadband_deg,
-                                  opponent_policy)
-                         if self.has_opponent else None)
-        self.max_steps = max_steps if max_steps is not None else tasks.max_steps(task,
-                                                                               self.settings)
+        self.opponent = (
+            Opponent(
+                self.opponent_name,
+                n,
+                self.world,
+                rng,
+                (o.random_hold_min, o.random_hold_max),
+                o.chaser_deadband_deg,
+                opponent_policy,
+            )
+            if self.has_opponent
+            else None
+        )
+        self.max_steps = (
+            max_steps if max_steps is not None else tasks.max_steps(task, self.settings)
+        )
         self.feature_names = feature_names(self.has_opponent)
         self.t = np.zeros(n, dtype=np.int64)
         self.last_touch = np.full(n, -1, dtype=np.int64)
@@ -96,15 +119,26 @@ class _Batch:
         other = None
         if self.has_opponent:
             other = (w.rx[sel, 1], w.ry[sel, 1], w.rc[sel, 1], w.rs[sel, 1])
-        return observe(self.geom, self.rng, (w.rx[sel, 0], w.ry[sel, 0], w.rc[sel, 0],
-                                             w.rs[sel, 0]),
-                       (w.bx[sel], w.by[sel]), other, self.has_opponent)
+        return observe(
+            self.geom,
+            self.rng,
+            (w.rx[sel, 0], w.ry[sel, 0], w.rc[sel, 0], w.rs[sel, 0]),
+            (w.bx[sel], w.by[sel]),
+            other,
+            self.has_opponent,
+        )
 
     def opponent_view(self) -> FloatArray:
         """The opponent's own camera features (ball, goal, line), occluded by the learner."""
         w = self.world
-        return observe(self.geom, self.rng, (w.rx[:, 1], w.ry[:, 1], w.rc[:, 1], w.rs[:, 1]),
-                       (w.bx, w.by), (w.rx[:, 0], w.ry[:, 0], w.rc[:, 0], w.rs[:, 0]), False)
+        return observe(
+            self.geom,
+            self.rng,
+            (w.rx[:, 1], w.ry[:, 1], w.rc[:, 1], w.rs[:, 1]),
+            (w.bx, w.by),
+            (w.rx[:, 0], w.ry[:, 0], w.rc[:, 0], w.rs[:, 0]),
+            False,
+        )
 
     def step(self, actions: IntArray) -> tuple[FloatArray, BoolArray, BoolArray, dict[str, Any]]:
         w = self.world
@@ -121,8 +155,9 @@ class _Batch:
         goal = w.walls()
         if self.has_opponent:
             hit = touched[:, 1] & (self.last_touch == 0)
-            self.last_touch = np.where(touched[:, 0], 0,
-                                       np.where(touched[:, 1], 1, self.last_touch))
+            self.last_touch = np.where(
+                touched[:, 0], 0, np.where(touched[:, 1], 1, self.last_touch)
+            )
         else:
             hit = np.zeros(self.n, dtype=bool)
             self.last_touch = np.where(touched[:, 0], 0, self.last_touch)
@@ -131,8 +166,7 @@ class _Batch:
             tasks.place_ball(w, np.nonzero(goal)[0], self.rng)
         self.t += 1
         truncated = (self.t >= self.max_steps) & ~terminated
-        info = {"collision": collision, "goal": goal, "hit": hit,
-                "touched": touched[:, 0].copy()}
+        info = {"collision": collision, "goal": goal, "hit": hit, "touched": touched[:, 0].copy()}
         return reward, terminated, truncated, info
 
 
@@ -182,16 +216,30 @@ class VecSoccerEnv:
     >>> obs, reward, terminated, truncated, info = env.step(np.zeros(4, dtype=int))
     """
 
-    def __init__(self, num_envs: int, *, task: str = "explore", opponent: str | None = None,
-                 settings: Settings | None = None, seed: int | None = None,
-                 max_steps: int | None = None,
-                 opponent_policy: PolicyFactory | None = None) -> None:
+    def __init__(
+        self,
+        num_envs: int,
+        *,
+        task: str = "explore",
+        opponent: str | None = None,
+        settings: Settings | None = None,
+        seed: int | None = None,
+        max_steps: int | None = None,
+        opponent_policy: PolicyFactory | None = None,
+    ) -> None:
         if num_envs < 1:
             raise OptionError("num_envs", num_envs, "an integer >= 1")
         self.num_envs = num_envs
         self._seed = seed
-        self._core = _Batch(num_envs, task, opponent, settings, max_steps,
-                            np.random.default_rng(seed), opponent_policy)
+        self._core = _Batch(
+            num_envs,
+            task,
+            opponent,
+            settings,
+            max_steps,
+            np.random.default_rng(seed),
+            opponent_policy,
+        )
         self.feature_names = self._core.feature_names
         self.action_space = ActionSpace(7)
         self.settings = self._core.settings
@@ -209,8 +257,9 @@ class VecSoccerEnv:
         """Steps taken in each environment's current episode."""
         return self._core.t
 
-    def reset(self, *, seed: int | None = None,
-              options: dict[str, Any] | None = None) -> tuple[FloatArray, dict[str, Any]]:
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[FloatArray, dict[str, Any]]:
         """Reset every environment.
 
         Parameters
@@ -233,8 +282,9 @@ class VecSoccerEnv:
         self._core.reset_envs(self._core._all)
         return self._core.observe(), {}
 
-    def step(self, actions: object) -> tuple[FloatArray, FloatArray, BoolArray, BoolArray,
-                                             dict[str, Any]]:
+    def step(
+        self, actions: object
+    ) -> tuple[FloatArray, FloatArray, BoolArray, BoolArray, dict[str, Any]]:
         """Advance every environment one step (dt), resetting the ended ones.
 
         Parameters

@@ -119,8 +119,9 @@ def check_actions(actions: object, n: int) -> IntArray:
     return a.astype(np.int64, copy=False)
 
 
-def arc_table(s: Settings, robot: RobotSettings | None = None
-              ) -> tuple[FloatArray, FloatArray, FloatArray]:
+def arc_table(
+    s: Settings, robot: RobotSettings | None = None
+) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Displacement of one step of each action in the robot's own frame.
 
     Parameters
@@ -174,9 +175,14 @@ class World:
         Ball position (m) and velocity (m/s).
     """
 
-    def __init__(self, n: int, n_robots: int, settings: Settings,
-                 learner: RobotSettings | None = None,
-                 rng: np.random.Generator | None = None) -> None:
+    def __init__(
+        self,
+        n: int,
+        n_robots: int,
+        settings: Settings,
+        learner: RobotSettings | None = None,
+        rng: np.random.Generator | None = None,
+    ) -> None:
         self.n = n
         self.n_robots = n_robots
         self.settings = settings
@@ -196,8 +202,10 @@ class World:
         self._fwd, self._left, self._dth = arc_table(settings, own)
         # per robot (row 0 learner, row 1 opponent), flattened: index action + 7 * robot
         tables = [arc_table(settings, settings.opponent_robot())] if n_robots == 2 else []
-        self._arcs = tuple(np.concatenate([own, *[t[k] for t in tables]])
-                           for k, own in enumerate((self._fwd, self._left, self._dth)))
+        self._arcs = tuple(
+            np.concatenate([own, *[t[k] for t in tables]])
+            for k, own in enumerate((self._fwd, self._left, self._dth))
+        )
         self._row = np.arange(n_robots, dtype=np.int64) * len(ACTIONS)
         f, r, b = settings.field, settings.robot, settings.ball
         self._xw, self._yw = f.length / 2, f.width / 2
@@ -215,8 +223,9 @@ class World:
         self.slip_s = np.zeros(shape)
         self.slip_y = np.zeros(shape)
 
-    def set_robot(self, idx: IntArray, robot: int, x: FloatArray, y: FloatArray,
-                  th: FloatArray) -> None:
+    def set_robot(
+        self, idx: IntArray, robot: int, x: FloatArray, y: FloatArray, th: FloatArray
+    ) -> None:
         """Place robot ``robot`` of the environments ``idx`` at rest at the given poses.
 
         With slip on, its slip factors start the episode drawn from their
@@ -268,8 +277,9 @@ class World:
         left = np.where(turning, speed / w_ * (1 - np.cos(dth)), 0.0)
         return fwd, left, dth
 
-    def set_ball(self, idx: IntArray, x: FloatArray, y: FloatArray, vx: FloatArray,
-                 vy: FloatArray) -> None:
+    def set_ball(
+        self, idx: IntArray, x: FloatArray, y: FloatArray, vx: FloatArray, vy: FloatArray
+    ) -> None:
         """Set the ball's position and velocity in the environments ``idx``."""
         self.bx[idx] = x
         self.by[idx] = y
@@ -326,9 +336,16 @@ class World:
         self.th = np.remainder(nth + math.pi, 2 * math.pi) - math.pi
         return collided
 
-    def _cancel_approach(self, nx: FloatArray, ny: FloatArray, nth: FloatArray,
-                         nc: FloatArray, ns: FloatArray, ex: FloatArray, ey: FloatArray
-                         ) -> BoolArray:
+    def _cancel_approach(
+        self,
+        nx: FloatArray,
+        ny: FloatArray,
+        nth: FloatArray,
+        nc: FloatArray,
+        ns: FloatArray,
+        ex: FloatArray,
+        ey: FloatArray,
+    ) -> BoolArray:
         """The ``cancel-approach`` collision rule, in place on the proposed poses.
 
         The learner (robot 0) is resolved against the opponent's pose before the

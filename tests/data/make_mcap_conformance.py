@@ -38,20 +38,27 @@ def _example_channel(w: Writer) -> int:
 
 
 def one_message(w: Writer) -> None:
-    w.add_message(_example_channel(w), log_time=2, data=bytes([1, 2, 3]), publish_time=1,
-                  sequence=10)
+    w.add_message(
+        _example_channel(w), log_time=2, data=bytes([1, 2, 3]), publish_time=1, sequence=10
+    )
 
 
 def ten_messages(w: Writer) -> None:
     channel = _example_channel(w)
     for time, seq in TEN:
-        w.add_message(channel, log_time=time, data=bytes([1, 2, 3]), publish_time=time,
-                      sequence=seq)
+        w.add_message(
+            channel, log_time=time, data=bytes([1, 2, 3]), publish_time=time, sequence=seq
+        )
 
 
 def one_attachment(w: Writer) -> None:
-    w.add_attachment(create_time=1, log_time=2, name="myFile",
-                     media_type="application/octet-stream", data=bytes([1, 2, 3]))
+    w.add_attachment(
+        create_time=1,
+        log_time=2,
+        name="myFile",
+        media_type="application/octet-stream",
+        data=bytes([1, 2, 3]),
+    )
 
 
 def one_metadata(w: Writer) -> None:
@@ -68,8 +75,11 @@ def no_data(w: Writer) -> None:
 
 
 INPUTS: dict[str, Callable[[Writer], None]] = {
-    "OneMessage": one_message, "TenMessages": ten_messages, "OneAttachment": one_attachment,
-    "OneMetadata": one_metadata, "OneSchemalessMessage": one_schemaless_message,
+    "OneMessage": one_message,
+    "TenMessages": ten_messages,
+    "OneAttachment": one_attachment,
+    "OneMetadata": one_metadata,
+    "OneSchemalessMessage": one_schemaless_message,
     "NoData": no_data,
 }
 
@@ -78,25 +88,64 @@ NO_CHUNK_INDEX = IndexType.ALL & ~IndexType.CHUNK
 
 VARIANTS: list[tuple[str, str, dict[str, object]]] = [
     # (input, feature label as in the upstream file names, Writer options)
-    ("OneMessage", "", dict(use_chunking=False, index_types=IndexType.NONE, repeat_channels=False,
-                            repeat_schemas=False, use_statistics=False,
-                            use_summary_offsets=False)),
+    (
+        "OneMessage",
+        "",
+        dict(
+            use_chunking=False,
+            index_types=IndexType.NONE,
+            repeat_channels=False,
+            repeat_schemas=False,
+            use_statistics=False,
+            use_summary_offsets=False,
+        ),
+    ),
     ("OneMessage", "ch-chx-mx-rch-rsh-st-sum", dict(compression=CompressionType.NONE)),
     ("OneMessage", "ch-chx-mx-rch-rsh-st-sum-zstd", dict(compression=CompressionType.ZSTD)),
     ("OneMessage", "ch-chx-mx-rch-rsh-st-sum-lz4", dict(compression=CompressionType.LZ4)),
-    ("OneMessage", "ch-mx-st", dict(compression=CompressionType.NONE,
-                                    index_types=NO_CHUNK_INDEX, repeat_channels=False,
-                                    repeat_schemas=False, use_summary_offsets=False)),
-    ("TenMessages", "ch-chx-mx-rch-rsh-st-sum", dict(compression=CompressionType.NONE,
-                                                     chunk_size=40)),
+    (
+        "OneMessage",
+        "ch-mx-st",
+        dict(
+            compression=CompressionType.NONE,
+            index_types=NO_CHUNK_INDEX,
+            repeat_channels=False,
+            repeat_schemas=False,
+            use_summary_offsets=False,
+        ),
+    ),
+    (
+        "TenMessages",
+        "ch-chx-mx-rch-rsh-st-sum",
+        dict(compression=CompressionType.NONE, chunk_size=40),
+    ),
     ("TenMessages", "rch-rsh-st-sum", dict(use_chunking=False)),
-    ("OneAttachment", "st-sum", dict(use_chunking=False, repeat_channels=False,
-                                     repeat_schemas=False)),
-    ("OneMetadata", "", dict(use_chunking=False, index_types=IndexType.NONE,
-                             use_statistics=False, use_summary_offsets=False)),
+    (
+        "OneAttachment",
+        "st-sum",
+        dict(use_chunking=False, repeat_channels=False, repeat_schemas=False),
+    ),
+    (
+        "OneMetadata",
+        "",
+        dict(
+            use_chunking=False,
+            index_types=IndexType.NONE,
+            use_statistics=False,
+            use_summary_offsets=False,
+        ),
+    ),
     ("OneSchemalessMessage", "ch-chx-mx-st-sum", dict(compression=CompressionType.ZSTD)),
-    ("OneSchemalessMessage", "", dict(use_chunking=False, index_types=IndexType.NONE,
-                                      use_statistics=False, use_summary_offsets=False)),
+    (
+        "OneSchemalessMessage",
+        "",
+        dict(
+            use_chunking=False,
+            index_types=IndexType.NONE,
+            use_statistics=False,
+            use_summary_offsets=False,
+        ),
+    ),
     ("NoData", "st-sum", dict(use_chunking=False)),
 ]
 """A dozen (input, features, writer options) combinations."""

@@ -67,9 +67,7 @@ def _field_list(decoder: TopicDecoder) -> str:
     names = [f for f, _ in decoder.fields()]
     if not names:
         return "it has no numeric field"
-    more = (
-        f", ... ({len(names)} in all)" if len(names) > LISTED_FIELDS else ""
-    )
+    more = f", ... ({len(names)} in all)" if len(names) > LISTED_FIELDS else ""
     return "numeric fields: " + ", ".join(names[:LISTED_FIELDS]) + more
 
 
