@@ -159,8 +159,8 @@ MapFileOpt = Annotated[
     typer.Option(
         "--map-file",
         metavar="FILE.toml",
-        help="The --map pairs ([map] table) and time options (stamp, rate, clock, max_age, gap) "
-        "in a TOML file; flags given too override it.",
+        help="The --map pairs (a TOML table named map) and time options (stamp, rate, clock, "
+        "max_age, gap) in a TOML file; flags given too override it.",
     ),
 ]
 StampOpt = Annotated[
