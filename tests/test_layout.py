@@ -15,14 +15,11 @@ import cvatool
 PACKAGE = Path(cvatool.__file__).parent
 MAX_LINES = 400
 OVER_LIMIT = {
-    "cvatool.io": 410,
-    "cvatool.ident.episodes": 420,
     "cvatool.rl.learn": 440,
     "cvatool.rl.minari": 450,
     "cvatool.sim.run": 450,
     "cvatool.cli.classify_cmd": 470,
     "cvatool.sim.world": 480,
-    "cvatool.ident.procedure": 500,
     "cvatool.sim.settings": 540,
 }
 """Modules that `ruff format` took over the limit; each is split in the commits that follow."""

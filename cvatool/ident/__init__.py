@@ -9,6 +9,7 @@ The pipeline, in module order::
     cva         canonical_fit: the SVD of Eq. 4 and the state matrix of Eq. 5
     aic         Theta by least squares (Eq. 2), R, AIC and lambda(n) (Eqs. 6-7)
     options     SearchOptions and the search table's rows
+    engine      the search's memoised (l, window set) tables and degenerate-data checks
     procedure   the paper's step 2 (and the AIC grid): search(stats), identify(u, y)
     model       Identification / Model, Eq. 5 states and one-step predictions
     agents      every agent of a log in one pass: identify_log, identify_chunks

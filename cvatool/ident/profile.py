@@ -14,8 +14,8 @@ from collections.abc import Sequence
 from typing import Any
 
 from ..errors import IdentificationError
+from .engine import _best, _check_data, _Engine
 from .options import SearchOptions
-from .procedure import _best, _check_data, _Engine
 from .windows import WindowStats
 
 __all__ = ["l_profile"]
