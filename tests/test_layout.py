@@ -23,7 +23,6 @@ OVER_LIMIT = {
     "cvatool.cli.classify_cmd": 470,
     "cvatool.sim.world": 480,
     "cvatool.ident.procedure": 500,
-    "cvatool.sim.settings": 540,
 }
 """Modules that `ruff format` took over the limit; each is split in the commits that follow."""
 
