@@ -21,7 +21,6 @@ OVER_LIMIT = {
     "cvatool.rl.minari": 450,
     "cvatool.sim.run": 450,
     "cvatool.cli.classify_cmd": 470,
-    "cvatool.sim.world": 480,
     "cvatool.ident.procedure": 500,
 }
 """Modules that `ruff format` took over the limit; each is split in the commits that follow."""
