@@ -19,7 +19,6 @@ OVER_LIMIT = {
     "cvatool.ident.episodes": 420,
     "cvatool.rl.learn": 440,
     "cvatool.rl.minari": 450,
-    "cvatool.sim.run": 450,
     "cvatool.cli.classify_cmd": 470,
     "cvatool.ident.procedure": 500,
 }

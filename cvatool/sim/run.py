@@ -22,13 +22,16 @@ from numpy.typing import NDArray
 
 from ..contract import CONTRACT_VERSION, Log
 from ..errors import OptionError
-from .agents import BatchPolicy, PolicyFactory
+from ._rows import TRUTH_NAMES as TRUTH_NAMES
+from ._rows import batch_frame, truth_now
+from ._single_episode import BLOCK as BLOCK
+from ._single_episode import one_episode
+from .agents import PolicyFactory
 from .final_obs import FINAL_OBS_KEY, final_observations_json
 from .learners import Policy, _make_policy
 from .settings import UNITS, Settings
 from .tasks import DEFAULT_OPPONENT, check_task
 from .vec import VecSoccerEnv
-from .world import ACTIONS
 
 BATCH = 256
 """Episodes simulated together (fixed, so that the content never depends on it)."""
@@ -146,7 +149,7 @@ def run(
         n = min(BATCH, episodes - b * BATCH)
         if n == 1 and SCALAR_SINGLE and not opp.startswith("policy:"):
             # one environment: the scalar world, rows built in blocks
-            frame, final = _one_episode(
+            frame, final = one_episode(
                 task,
                 opp,
                 s,
@@ -182,7 +185,7 @@ def run(
         while True:
             ys.append(obs)
             if truth:
-                truths.append(_truth(env))
+                truths.append(truth_now(env))
             acts.append(a)
             alive.append(live.copy())
             obs, r, te, tr, info = env.step(a)
@@ -200,7 +203,7 @@ def run(
                 done_steps += n
                 progress(min(done_steps, total), total)
         frames.append(
-            _frame(
+            batch_frame(
                 env.feature_names,
                 ys,
                 acts,
@@ -239,206 +242,3 @@ def _default_steps(task: str, s: Settings) -> int:
     from .tasks import max_steps
 
     return max_steps(task, s)
-
-
-TRUTH_NAMES = (
-    "learner.x",
-    "learner.y",
-    "learner.theta",
-    "agent.x",
-    "agent.y",
-    "agent.theta",
-    "ball.x",
-    "ball.y",
-    "ball.vx",
-    "ball.vy",
-)
-"""The ground-truth columns (``truth.`` + these), the ``agent.*`` ones only with an opponent."""
-
-
-def _truth(env: VecSoccerEnv) -> NDArray[np.float64]:
-    """The world state now, one row per environment, in :data:`TRUTH_NAMES` order."""
-    w = env.world
-    cols = [w.rx[:, 0], w.ry[:, 0], w.th[:, 0]]
-    if w.n_robots == 2:
-        cols += [w.rx[:, 1], w.ry[:, 1], w.th[:, 1]]
-    cols += [w.bx, w.by, w.bvx, w.bvy]
-    return np.stack(cols, axis=1)
-
-
-def _frame(
-    names: list[str],
-    ys: list[NDArray[np.float64]],
-    acts: list[NDArray[np.int64]],
-    rews: list[NDArray[np.float64]],
-    dones: list[NDArray[np.bool_]],
-    alive: list[NDArray[np.bool_]],
-    first_episode: int,
-    truncs: list[NDArray[np.bool_]] | None = None,
-    truths: list[NDArray[np.float64]] | None = None,
-) -> pd.DataFrame:
-    """Rows of the first episode of each environment of one batch, time-major."""
-    keep = np.stack(alive)  # (T, n)
-    t_idx, e_idx = np.nonzero(keep)
-    return _columns(
-        names,
-        (e_idx + first_episode).astype(np.int64),
-        t_idx.astype(np.int64),
-        np.stack(ys)[t_idx, e_idx],
-        np.stack(acts)[t_idx, e_idx],
-        np.stack(rews)[t_idx, e_idx],
-        np.stack(dones)[t_idx, e_idx],
-        None if truncs is None else np.stack(truncs)[t_idx, e_idx],
-        None if truths is None else np.stack(truths)[t_idx, e_idx],
-    )
-
-
-def _columns(
-    names: list[str],
-    episode: NDArray[np.int64],
-    t: NDArray[np.int64],
-    y: NDArray[np.float64],
-    a: NDArray[np.int64],
-    reward: NDArray[np.float64],
-    done: NDArray[np.bool_],
-    truncated: NDArray[np.bool_] | None,
-    truth: NDArray[np.float64] | None,
-) -> pd.DataFrame:
-    """The log's columns from flat per-row arrays (``_t``: the step within the episode)."""
-    cols: dict[str, object] = {
-        "episode": episode,
-        "_t": t,
-        "u.v": ACTIONS[a, 0].astype(np.float64),
-        "u.phi": ACTIONS[a, 1].astype(np.float64),
-    }
-    for j, name in enumerate(names):
-        cols[name] = y[:, j]
-    cols["reward"] = reward.astype(np.float64)
-    cols["done"] = done.astype(bool)
-    if truncated is not None:
-        cols["truncated"] = truncated.astype(bool)
-    if truth is not None:
-        names_kept = [
-            k
-            for k in TRUTH_NAMES
-            if truth.shape[1] == len(TRUTH_NAMES) or not k.startswith("agent.")
-        ]
-        for j, k in enumerate(names_kept):
-            cols[f"truth.{k}"] = truth[:, j]
-    return pd.DataFrame(cols)
-
-
-BLOCK = 8192
-"""Rows of a single-environment episode filled in place before the next block is allocated."""
-
-
-def _one_episode(
-    task: str,
-    opp: str,
-    s: Settings,
-    seed: int,
-    steps: int | None,
-    policy: Policy,
-    episode: int,
-    truth: bool,
-    progress: ProgressFn | None,
-    done_before: int,
-    total: int,
-) -> tuple[pd.DataFrame, NDArray[np.float64]]:
-    """One episode of a batch of one, on :class:`SoccerEnv`'s scalar world.
-
-    A ``VecSoccerEnv(1)`` pays numpy's per-call cost for every operation of a
-    step; the scalar twin (``SoccerEnv``) draws the same random numbers in
-    the same order (it equals the batched code to the last bits of ``math``
-    versus numpy), so the log is the one the batched path gives, built about
-    ten times faster.  Rows go into preallocated blocks of :data:`BLOCK`.
-    Returns the rows and the observation after the last step.
-    """
-    from .env import SoccerEnv
-
-    env = SoccerEnv(task=task, opponent=opp, settings=s, max_steps=steps)
-    obs, _ = env.reset(seed=seed)
-    names = env.feature_names
-    f = env._fast  # the scalar world's state: the ground truth of each row
-    two = f.nr == 2
-    pol_rng = np.random.default_rng([seed, 1])
-    name = policy if isinstance(policy, str) else None
-    held = name == "explore" or (policy is None and task == "explore")
-    hold_min, hold_max = s.explore.hold_min, s.explore.hold_max
-    act, left = 0, 0
-    pol: BatchPolicy | None = None
-    if held:
-        # HeldRandomPolicy's draws for one environment, on Python ints (a scalar
-        # draw takes the same bits as a draw of size 1)
-        act = int(pol_rng.integers(0, len(ACTIONS)))
-        left = int(pol_rng.integers(hold_min, hold_max + 1)) - 1
-        a = act
-    else:
-        pol = _make_policy(policy, task, 1, s, pol_rng, seed % 2**32)
-        a = int(np.asarray(pol.reset(obs[None], names), dtype=np.int64)[0])
-    width = len(TRUTH_NAMES) if two else len(TRUTH_NAMES) - 3
-    blocks: list[
-        tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.float64], NDArray[np.float64]]
-    ] = []
-    ys, acts = np.empty((BLOCK, len(names))), np.empty(BLOCK, dtype=np.int64)
-    rews, truths = np.empty(BLOCK), np.empty((BLOCK, width))
-    i, rows, ended, cut = 0, 0, False, False
-    no_end = np.zeros(1, dtype=bool)
-    while True:
-        ys[i] = obs
-        if truth:
-            if two:
-                truths[i] = (
-                    f.rx[0],
-                    f.ry[0],
-                    f.th[0],
-                    f.rx[1],
-                    f.ry[1],
-                    f.th[1],
-                    f.bx,
-                    f.by,
-                    f.bvx,
-                    f.bvy,
-                )
-            else:
-                truths[i] = (f.rx[0], f.ry[0], f.th[0], f.bx, f.by, f.bvx, f.bvy)
-        acts[i] = a
-        # the held draws are valid ids: skip step()'s checks; a given policy's are checked
-        obs, r, te, tr, _ = env._step(a) if held else env.step(a)
-        rews[i] = r
-        i += 1
-        if te or tr:
-            ended, cut = True, tr
-        if ended or i == BLOCK:
-            blocks.append((ys[:i].copy(), acts[:i].copy(), rews[:i].copy(), truths[:i].copy()))
-            rows += i
-            i = 0
-            if progress is not None:
-                progress(min(done_before + rows, total), total)
-        if ended:
-            break
-        if held:
-            if left <= 0:
-                act = int(pol_rng.integers(0, len(ACTIONS)))
-                left = int(pol_rng.integers(hold_min, hold_max + 1))
-            left -= 1
-            a = act
-        else:
-            assert pol is not None
-            a = int(np.asarray(pol.step(obs[None], no_end, obs[None]), dtype=np.int64)[0])
-    y = np.concatenate([b[0] for b in blocks])
-    done = np.zeros(rows, dtype=bool)
-    done[-1] = True
-    trunc = np.zeros(rows, dtype=bool)
-    trunc[-1] = cut
-    return _columns(
-        names,
-        np.full(rows, episode, dtype=np.int64),
-        np.arange(rows),
-        y,
-        np.concatenate([b[1] for b in blocks]),
-        np.concatenate([b[2] for b in blocks]),
-        done,
-        trunc if truth else None,
-        np.concatenate([b[3] for b in blocks]) if truth else None,
-    ), obs
