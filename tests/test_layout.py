@@ -17,10 +17,7 @@ MAX_LINES = 400
 OVER_LIMIT = {
     "cvatool.rl.learn": 440,
     "cvatool.rl.minari": 450,
-    "cvatool.sim.run": 450,
     "cvatool.cli.classify_cmd": 470,
-    "cvatool.sim.world": 480,
-    "cvatool.sim.settings": 540,
 }
 """Modules that `ruff format` took over the limit; each is split in the commits that follow."""
 
