@@ -14,12 +14,8 @@ import cvatool
 
 PACKAGE = Path(cvatool.__file__).parent
 MAX_LINES = 400
-OVER_LIMIT = {
-    "cvatool.rl.learn": 440,
-    "cvatool.rl.minari": 450,
-    "cvatool.cli.classify_cmd": 470,
-}
-"""Modules that `ruff format` took over the limit; each is split in the commits that follow."""
+OVER_LIMIT: dict[str, int] = {}
+"""Modules allowed over the limit, with their own (none since issue 10 item 4's split)."""
 
 
 def _name(path: Path) -> str:

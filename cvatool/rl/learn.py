@@ -24,17 +24,18 @@ from numpy.typing import NDArray
 
 from ..errors import LogError, ModelError, OptionError
 from ..ident.model import Model
+from ._from_logs import log_actions, log_columns, log_transitions, read_rewarded_logs
 from .config import STATE_KINDS, LearnConfig
-
-if TYPE_CHECKING:
-    from ..io.mapping import Mapping
-from .macro import MacroTransitions, macro_transitions, n_step
+from .macro import n_step
 from .offline import OfflineQ
-from .online import SIM_ACTIONS, OnlineQLearning
+from .online import OnlineQLearning
 from .qlearning import QTable
 from .quantize import Standardizer, StateIndex
 from .states import CurrentEncoder, CVAEncoder, DiscreteEncoder, StateEncoder
 from .task_models import load_task_models, task_agents
+
+if TYPE_CHECKING:
+    from ..io.mapping import Mapping
 
 __all__ = [
     "STATE_KINDS",
@@ -246,38 +247,6 @@ def learn_online(
     return LearnResult(learner.table_, encoder, info, seconds=st.seconds)
 
 
-def log_actions(u: NDArray[np.float64], names: Sequence[str], source: str) -> NDArray[np.int64]:
-    """Action ids of logged inputs: rows of the sim's (v, phi) table, or one integer column."""
-    if list(names) == ["u.v", "u.phi"]:
-        match = (u[:, None, :] == SIM_ACTIONS[None]).all(axis=2)
-        ok = match.any(axis=1)
-        if not ok.all():
-            row = int(np.flatnonzero(~ok)[0])
-            bad = u[row].tolist()
-            lost = [n for n, v in zip(names, bad, strict=True) if not np.isfinite(v)]
-            if lost:
-                raise LogError(
-                    source,
-                    f"input {', '.join(lost)} is not finite at row {row}: "
-                    "learning from a log needs every command",
-                )
-            raise LogError(source, f"input {bad} at row {row} is not one of the 7 actions (v, phi)")
-        ids: NDArray[np.int64] = np.argmax(match, axis=1).astype(np.int64)
-        return ids
-    if len(names) == 1:
-        col = u[:, 0]
-        with np.errstate(invalid="ignore"):
-            wrong = ~np.isfinite(col) | (col != np.round(col)) | (col < 0)
-        if np.any(wrong):
-            row = int(np.flatnonzero(wrong)[0])
-            raise LogError(
-                source,
-                f"column {names[0]} must hold action ids 0, 1, ... (row {row} holds {col[row]!r})",
-            )
-        return col.astype(np.int64)
-    raise LogError(source, f"cannot map inputs {list(names)} to actions (need u.v, u.phi)")
-
-
 def learn_offline(
     logs: Sequence[str | Path],
     models: str | Path | None,
@@ -299,23 +268,11 @@ def learn_offline(
         A log lacks ``reward`` (or the columns the state needs), or holds inputs
         that are not actions.
     """
-    from .. import io as cio
-
     cfg = config or LearnConfig()
     kind, n_actions = cfg.state, cfg.n_actions
     # a discrete log names its own agents: the tasks' default states do not apply
     agents = cfg.agents if kind == "discrete" else cfg.agents_for(task)
-    tables = []
-    for path in logs:
-        log = cio.read_log(path, mapping=mapping)
-        if "reward" not in log.table.columns:
-            raise LogError(path, "no 'reward' column: offline learning needs rewards")
-        if log.table["reward"].isna().any():
-            row = int(np.flatnonzero(log.table["reward"].isna().to_numpy())[0])
-            raise LogError(
-                path, f"'reward' has missing values (row {row}): offline learning needs rewards"
-            )
-        tables.append((str(path), log))
+    tables = read_rewarded_logs(logs, mapping)
     ests: list[Model] = []
     if kind == "discrete":
         first = tables[0][1]
@@ -328,7 +285,7 @@ def learn_offline(
             if models is not None
             else [c for a in task_agents(task, agents) for c in tables[0][1].outputs(a)]
         )
-        data = np.vstack([_columns(log, cols, src) for src, log in tables])
+        data = np.vstack([log_columns(log, cols, src) for src, log in tables])
         seen = np.isfinite(data).sum(axis=0)
         if np.any(seen < 2):
             where = tables[0][0] if len(tables) == 1 else f"{len(tables)} logs"
@@ -347,36 +304,7 @@ def learn_offline(
     else:
         encoder, ests = make_encoder(task, models, cfg)
     index = StateIndex(len(encoder.state_columns))
-    parts: list[MacroTransitions] = []
-    for src, log in tables:
-        t = log.table
-        y = _columns(log, list(encoder.obs_columns), src)
-        in_cols = list(encoder.input_columns) or log.inputs
-        u_state = _columns(log, list(encoder.input_columns), src)
-        actions = log_actions(_columns(log, in_cols, src), in_cols, src)
-        if np.any(actions >= n_actions):
-            raise LogError(src, f"action ids must be below {n_actions}")
-        episode = t["episode"].to_numpy(np.int64)
-        done = t["done"].to_numpy(bool) if "done" in t.columns else np.zeros(len(t), dtype=bool)
-        trunc = t["truncated"].to_numpy(bool) if "truncated" in t.columns else None
-        try:
-            codes = encoder.encode_log(u_state, y, episode)
-        except ValueError as err:
-            raise LogError(src, str(err)) from err
-        ids = index.lookup(codes)
-        parts.append(
-            macro_transitions(
-                ids,
-                actions,
-                t["reward"].to_numpy(float),
-                episode,
-                done,
-                gamma=cfg.gamma,
-                max_hold=cfg.max_hold,
-                truncated=trunc,
-            )
-        )
-    tr = _concat(parts)
+    tr = log_transitions(tables, encoder, index, cfg)
     if tr.state.shape[0] == 0:
         rows = sum(len(log.table) for _, log in tables)
         where = tables[0][0] if len(tables) == 1 else f"{len(tables)} logs"
@@ -403,37 +331,3 @@ def learn_offline(
         sweeps=off.sweeps_,
     )
     return LearnResult(table, encoder, info), off
-
-
-def _columns(log: Any, cols: Sequence[str], source: str) -> NDArray[np.float64]:
-    missing = [c for c in cols if c not in log.table.columns]
-    if missing:
-        names = ", ".join(repr(c) for c in missing)
-        raise LogError(source, f"no column {names} (the state needs it)")
-    return np.asarray(log.table[list(cols)].to_numpy(dtype=float)).reshape(len(log.table), -1)
-
-
-def _concat(parts: Sequence[MacroTransitions]) -> MacroTransitions:
-    def cat(name: str) -> Any:
-        return np.concatenate([getattr(p, name) for p in parts])
-
-    offsets = np.cumsum([0] + [len(p) for p in parts[:-1]])
-    following = np.concatenate(
-        [
-            np.where(p.following >= 0, p.following + off, -1)
-            if p.following is not None
-            else np.full(len(p), -1)
-            for p, off in zip(parts, offsets, strict=True)
-        ]
-    )
-    return MacroTransitions(
-        cat("state"),
-        cat("action"),
-        cat("reward"),
-        cat("discount"),
-        cat("next_state"),
-        cat("terminated"),
-        cat("ticks"),
-        sum(p.dropped_tails for p in parts),
-        following.astype(np.int64),
-    )

@@ -37,10 +37,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from ..contract import INPUT_RE, OUTPUT_RE, TRUTH_RE, Log
 from ..errors import DependencyError, LogError, OptionError
+from ._minari_episodes import action_ids, episode_buffer, episode_finals, episode_rows
 
 ENV_ID = "cvatool/Soccer-v0"
 ENTRY_POINT = "cvatool.rl.minari:soccer_env"
@@ -101,25 +101,6 @@ class ExportSummary:
     path: str
     cut_episodes: list[str] = field(default_factory=list)
     """Episodes without a final observation (their last row became it), as ``log#episode``."""
-
-
-def _action_ids(u: NDArray[np.float64]) -> NDArray[np.int64] | None:
-    """The simulator's action ids of (v, phi) rows, or None if a row is not on its grid."""
-    from ..sim.world import ACTIONS
-
-    if not np.isfinite(u).all():
-        return None
-    match = (u[:, None, :] == ACTIONS[None, :, :].astype(np.float64)).all(axis=2)
-    if not match.any(axis=1).all():
-        return None
-    return np.asarray(match.argmax(axis=1), dtype=np.int64)
-
-
-def _episodes(log: Log) -> list[NDArray[np.int64]]:
-    """Row indices of each episode, in the order the episodes start."""
-    episode = log.table["episode"].to_numpy(np.int64)
-    _, first = np.unique(episode, return_index=True)
-    return [np.flatnonzero(episode == episode[i]) for i in sorted(first)]
 
 
 def _env_spec(log: Log, lengths: list[int], truncated: list[bool]) -> Any:
@@ -199,7 +180,7 @@ def export_logs(
             truth = [c for c in cols if TRUTH_RE.match(c)]
             discrete = (
                 inputs == SIM_INPUTS
-                and _action_ids(log.table[inputs].to_numpy(np.float64)) is not None
+                and action_ids(log.table[inputs].to_numpy(np.float64)) is not None
             )
         elif (y, u) != (names, inputs):
             raise LogError(
@@ -207,9 +188,9 @@ def export_logs(
                 f"its columns differ from {logs[0]}'s: a dataset has one "
                 "observation and action space",
             )
-        finals = _final(log, names)
-        for k, rows in enumerate(_episodes(log)):
-            buf, was_cut = _buffer(
+        finals = episode_finals(log, names)
+        for k, rows in enumerate(episode_rows(log)):
+            buf, was_cut = episode_buffer(
                 EpisodeBuffer,
                 log,
                 rows,
@@ -294,80 +275,6 @@ def _check_id(dataset_id: str) -> None:
         parse_dataset_id(dataset_id)
     except ValueError:
         raise OptionError("dataset_id", dataset_id, "NAMESPACE/NAME-vN (Minari's naming)") from None
-
-
-def _final(log: Log, names: list[str]) -> NDArray[np.float64] | None:
-    from ..sim.final_obs import final_observations
-
-    got = final_observations(log.metadata)
-    if got is None:
-        return None
-    columns, values = got
-    where = {c: i for i, c in enumerate(columns)}
-    if any(n not in where for n in names):
-        return None
-    return values[:, [where[n] for n in names]]
-
-
-def _buffer(
-    cls: Any,
-    log: Log,
-    rows: NDArray[np.int64],
-    names: list[str],
-    inputs: list[str],
-    truth: list[str],
-    discrete: bool,
-    final: NDArray[np.float64] | None,
-    index: int,
-) -> tuple[Any, bool]:
-    """One episode as a Minari EpisodeBuffer, and whether it had to be cut (no final obs)."""
-    t = log.table.iloc[rows]
-    y = t[names].to_numpy(np.float64)
-    u = t[inputs].to_numpy(np.float64)
-    reward = t["reward"].to_numpy(np.float64) if "reward" in t else np.zeros(len(t))
-    reward = np.where(np.isnan(reward), 0.0, reward)
-    done = t["done"].to_numpy(bool) if "done" in t else np.zeros(len(t), dtype=bool)
-    trunc = t["truncated"].to_numpy(bool) if "truncated" in t else np.zeros(len(t), dtype=bool)
-    stamps = (
-        t["timestamp"].to_numpy(np.int64) if "timestamp" in t else np.arange(len(t), dtype=np.int64)
-    )
-    extra = {c: t[c].to_numpy(np.float64) for c in truth}
-    cut = final is None
-    if cut:  # the last row is the final observation; its command is not a transition
-        if len(t) < 2:
-            return None, True
-        obs, final, n = y[:-1], y[-1], len(t) - 1
-        term, tr = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
-        tr[-1] = True
-        last_stamp = int(stamps[-1])
-        stamps = stamps[:-1]
-        extra_last = {c: float(v[-1]) for c, v in extra.items()}
-        extra = {c: v[:-1] for c, v in extra.items()}
-    else:
-        obs, n = y, len(t)
-        tr = trunc.copy()
-        term = done & ~trunc
-        if not done[-1]:  # the log stops inside this episode
-            tr[-1] = True
-        step = int(np.median(np.diff(stamps))) if len(stamps) > 1 else 0
-        last_stamp = int(stamps[-1]) + step
-        extra_last = {c: float("nan") for c in truth}
-    ids = _action_ids(u[:n]) if discrete else None
-    actions = ids if ids is not None else u[:n]
-    # lists, not 1-D arrays: Minari 0.5's arrow storage cannot read back a 1-D array info
-    infos: dict[str, Any] = {"timestamp": np.r_[stamps, last_stamp].astype(np.int64).tolist()}
-    for c in truth:
-        infos[c] = np.r_[extra[c], extra_last[c]].tolist()
-    buf = cls(
-        id=index,
-        observations=np.vstack([obs, np.asarray(final)[None]]),
-        actions=actions,
-        rewards=reward[:n].tolist(),
-        terminations=term.tolist(),
-        truncations=tr.tolist(),
-        infos=infos,
-    )
-    return buf, cut
 
 
 def import_dataset(dataset_id: str, *, root: str | Path | None = None) -> Log:
