@@ -39,7 +39,7 @@ def test_default_is_the_tuned_configuration_and_paper_the_literal_reading() -> N
         "default_agents",
         "dims",
     }
-    assert tuned.dims_map == {"ball": 2} and paper.dims == ()
+    assert tuned.dims_map == {"ball": 2, "agent": 2} and paper.dims == ()
     assert LearnConfig.paper(state="current").state == "current"
 
 
@@ -105,7 +105,7 @@ def test_the_cli_defaults_are_the_librarys() -> None:
     ):
         assert flags[name] == getattr(cfg, name), name
     assert flags["current_frame"] == cfg.use_current_frame
-    assert flags["dims"] is None and cfg.dims == (("ball", 2),)  # None: the library's dims
+    assert flags["dims"] is None and cfg.dims == (("ball", 2), ("agent", 2))  # the library's
 
 
 def test_spawned_seeds_are_reproducible_and_independent() -> None:

@@ -59,7 +59,8 @@ class LearnConfig:
         A lost agent keeps the cells where it was last seen.
     dims : tuple of (str, int)
         cva: keep the first k states of an agent (a mapping is accepted; default
-        the ball's first 2, the best of docs/learning-experiments.md); with
+        the first 2 of the ball and of the pass partner ``agent``, the best of
+        docs/learning-experiments.md); with
         ``agents`` None or these default dims, entries of agents not in the
         state are ignored.
     episodes : int
@@ -104,7 +105,7 @@ class LearnConfig:
     use_current_frame: bool = True
     inputs_at_mean: bool = True
     remember_lost: bool = False
-    dims: tuple[tuple[str, int], ...] = (("ball", 2),)
+    dims: tuple[tuple[str, int], ...] = (("ball", 2), ("agent", 2))
     episodes: int = 20_000
     num_envs: int = 128
     gamma: float = 0.99
