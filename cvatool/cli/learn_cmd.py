@@ -124,7 +124,7 @@ def learn_command(
         str | None,
         typer.Option(
             help="cva: keep the first k elements of an agent's mu, e.g. ball=4,goal=1 "
-            "(default: the library's, ball=2)."
+            "(default: the library's, ball=2,agent=2)."
         ),
     ] = None,
     alpha: Annotated[
