@@ -379,3 +379,14 @@ def test_outputs_get_the_umask_mode_not_a_private_one(tmp_path: Path) -> None:
     finally:
         os.umask(old)
     assert (tmp_path / "out.txt").stat().st_mode & 0o777 == 0o644
+
+
+def test_predict_unknown_output_extension_names_every_form(tmp_path: Path, make_log) -> None:
+    good = _good(tmp_path, make_log, ".parquet")
+    out = tmp_path / "pred.xyz"
+    # The output is checked before the model is read (and before any work).
+    result = runner.invoke(app, ["predict", str(tmp_path / "m.json"), str(good), "-o", str(out)])
+    _one_error_line(
+        result, out, "unknown prediction extension '.xyz' (use .parquet, .csv, .jsonl or .mcap)"
+    )
+    assert not out.exists()

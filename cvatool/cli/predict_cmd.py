@@ -86,6 +86,12 @@ def predict(
     with reported_errors():
         if plot is not None and plot.suffix.lower() not in PLOT_SUFFIXES:
             raise LogError(plot, "unknown plot extension (use .png, .svg or .pdf)")
+        if output is not None and output.suffix.lower() not in PREDICTION_SUFFIXES:
+            raise LogError(
+                output,
+                f"unknown prediction extension {output.suffix or '(none)'!r} "
+                "(use .parquet, .csv, .jsonl or .mcap)",
+            )
         model = io.read_model(model_file)
     failed = False
     for log in paths:
@@ -98,6 +104,8 @@ def predict(
         raise typer.Exit(1)
 
 
+PREDICTION_SUFFIXES = (".parquet", ".pq", ".csv", ".jsonl", ".mcap")
+"""What ``predict -o`` writes: a table (:func:`cvatool.io.write_table`) or an MCAP for Foxglove."""
 FEATURE_KEYS = ("log", "agent", "feature", "steps", "rms", "std", "ratio")
 FEATURE_COLUMNS = (
     Col("feature", "feature", right=False),
