@@ -276,6 +276,28 @@ def test_a_big_file_is_decoded_in_bounded_batches(
     assert len(sizes) > 3 and max(sizes) < 100_000 + 70_000  # at most one chunk over
 
 
+def test_batches_joined_in_one_reused_buffer_read_exactly(
+    tmp_path: Path, make_log, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from cvatool.io import _mcap_reader, _mcap_split
+
+    log = make_log(rows=3000, episodes=2)
+    io.write_log(log, tmp_path / "x.mcap")
+    buffers: list[int] = []
+    join = _mcap_split.Scratch.join
+
+    def recording(self: _mcap_split.Scratch, parts: list[bytes]) -> memoryview:
+        out = join(self, parts)
+        buffers.append(id(self.buf))
+        return out
+
+    monkeypatch.setattr(_mcap_reader, "DECODE_BYTES", 150_000)
+    monkeypatch.setattr(_mcap_split.Scratch, "join", recording)
+    pd.testing.assert_frame_equal(io.read_log(tmp_path / "x.mcap").table, log.table)
+    # each batch overwrote the one before it in the same buffer, and every value is right
+    assert len(buffers) > 3 and len(set(buffers)) < len(buffers)
+
+
 def _rows_of(path: str) -> int:
     return len(io.read_log(path).table)
 

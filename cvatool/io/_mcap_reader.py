@@ -43,7 +43,7 @@ from ._mcap_channels import Registry
 from ._mcap_records import parse_metadata
 from ._mcap_rows import Decoded, combine, concat, rows, tail, tail_start, to_batch, unify
 from ._mcap_source import INT64_MAX, Piece, Source, _Cut
-from ._mcap_split import split
+from ._mcap_split import Scratch, split
 from ._select import resolve_globs
 from ._threads import map_all
 from ._validate import RowChecker, check_names, conform_arrow
@@ -89,6 +89,7 @@ class McapLogReader:
         self.source = Source(path, stream, self.reg.record)
         self._keep: set[str] | None = None
         self._messages = 0
+        self._scratch = Scratch()
 
     @property
     def metadata(self) -> dict[str, str]:
@@ -119,14 +120,14 @@ class McapLogReader:
         Returns the decoded messages and, if a piece was corrupt, its cut (the
         messages are then those of the pieces before it).
         """
-        batch, cut = split(pieces, self.reg.record)
+        batch, cut = split(pieces, self.reg.record, self._scratch)
         cids = batch.channel.astype(np.int64)
         self.reg.count(cids)
         ch = self.reg.stream_of(cids)
         keep = ch >= 0
         episode = np.zeros(len(ch), dtype=np.int64)
         values: list[dict[str, np.ndarray]] = [{} for _ in self.reg.contract]
-        chans = np.unique(ch[keep]).tolist()
+        chans = np.flatnonzero(np.bincount(ch[keep])).tolist()  # (as np.unique: no sort)
         sels = [np.flatnonzero(ch == c) for c in chans]
 
         def decode(c: int, sel: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:

@@ -29,7 +29,7 @@ SCAN_BELOW = 256
 class Batch:
     """The messages of some pieces, in file order, over one joined buffer."""
 
-    data: bytes
+    data: bytes | memoryview
     start: np.ndarray
     """Payload start of each message in ``data``."""
     size: np.ndarray
@@ -173,8 +173,39 @@ def unpack(pieces: list[Piece]) -> _Cut | None:
     return None
 
 
-def split(pieces: list[Piece], on_record: OnRecord) -> tuple[Batch, _Cut | None]:
-    """The messages of ``pieces``, and the cut at the first corrupt one (None if all are sound)."""
+class Scratch:
+    """One buffer a reader reuses to join each batch's chunks (batches are decoded one at a time).
+
+    A fresh ``bytes`` per batch (32 MiB and more) is mapped anew by the
+    allocator every time, and faulting its pages in costs more than the copy.
+    Nothing decoded from a batch refers to its buffer (payloads are copied
+    out), so the next batch may overwrite it.
+    """
+
+    def __init__(self) -> None:
+        self.buf = bytearray()
+
+    def join(self, parts: list[bytes]) -> memoryview:
+        """``b"".join(parts)``, in the reused buffer (valid until the next call)."""
+        total = sum(len(p) for p in parts)
+        if len(self.buf) < total:
+            self.buf = bytearray(total + total // 4)  # (later batches are about as big)
+        out = memoryview(self.buf)
+        pos = 0
+        for p in parts:
+            out[pos : pos + len(p)] = p
+            pos += len(p)
+        return out[:total]
+
+
+def split(
+    pieces: list[Piece], on_record: OnRecord, scratch: Scratch | None = None
+) -> tuple[Batch, _Cut | None]:
+    """The messages of ``pieces``, and the cut at the first corrupt one (None if all are sound).
+
+    With ``scratch``, the chunks are joined in its buffer: the batch is then
+    valid until its next use.
+    """
     damaged = unpack(pieces)
     total = sum(len(b) for p in pieces for _, b in (p.index or []))
     if total < SCAN_BELOW * INDEX_ENTRY.itemsize:  # a few messages: the loop is quicker
@@ -182,7 +213,10 @@ def split(pieces: list[Piece], on_record: OnRecord) -> tuple[Batch, _Cut | None]
             p.index = None
     if pieces and all(p.index is not None and p.start is None for p in pieces):
         bases = np.cumsum([0] + [len(p.buf) for p in pieces])
-        data = pieces[0].buf if len(pieces) == 1 else b"".join([p.buf for p in pieces])
+        bufs = [p.buf for p in pieces]
+        data: bytes | memoryview = (
+            bufs[0] if len(bufs) == 1 else b"".join(bufs) if scratch is None else scratch.join(bufs)
+        )
         found = _locate(pieces, np.frombuffer(data, dtype=np.uint8), bases)
         if found.good.all():
             batch = Batch(
@@ -259,4 +293,4 @@ def _gather(buf: pa.Buffer, starts: np.ndarray, sizes: np.ndarray) -> pa.Array:
     return arr.cast(pa.large_binary())
 
 
-__all__ = ["SCAN_BELOW", "Batch", "split"]
+__all__ = ["SCAN_BELOW", "Batch", "Scratch", "split"]
