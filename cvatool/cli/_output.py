@@ -267,3 +267,33 @@ def summary(doc: Mapping[str, Any], as_json: bool, to_stderr: bool, text: str) -
     stream = sys.stderr if to_stderr else sys.stdout
     stream.write(text + "\n")
     stream.flush()
+
+
+def log_summary(
+    target: str,
+    fmt: str,
+    rows: int,
+    episodes: int,
+    seconds: float,
+    as_json: bool,
+    **first: Any,
+) -> None:
+    """The summary of a command that wrote a log (``first``: fields before the standard ones).
+
+    ``target`` ``-`` is standard output: the text then goes to stderr.
+    """
+    where = "standard output" if target == "-" else target
+    summary(
+        {
+            **first,
+            "output": target,
+            "format": fmt,
+            "rows": rows,
+            "episodes": episodes,
+            "seconds": round(seconds, 3),
+        },
+        as_json,
+        to_stderr=target == "-",
+        text=f"{where}: {rows} rows, {episodes} episode{'s' * (episodes != 1)} "
+        f"({fmt}) in {seconds:.2f} s",
+    )

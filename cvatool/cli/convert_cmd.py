@@ -17,7 +17,7 @@ from ._options import (
     StampOpt,
     mapping_from,
 )
-from ._output import ToOpt, log_output, summary
+from ._output import ToOpt, log_output, log_summary
 from ._progress import reading_bar
 from .inspect_cmd import SALVAGE_HELP
 
@@ -80,7 +80,9 @@ def convert(
                 for w in io.write_mapped(src, target, mapping):
                     warning_line(w)
                 rows, episodes = _parquet_counts(target)
-                _report(src, target, fmt, rows, episodes, time.perf_counter() - start, as_json)
+                log_summary(
+                    target, fmt, rows, episodes, time.perf_counter() - start, as_json, input=src
+                )
                 return
         with reading_bar():
             log = io.read_log(src, salvage=salvage, mapping=mapping)
@@ -89,7 +91,8 @@ def convert(
     if salvaged is not None:
         warning_line(f"{src}: salvaged {salvaged} messages before the cut")
     episodes = int(log.table["episode"].nunique())
-    _report(src, target, fmt, len(log.table), episodes, time.perf_counter() - start, as_json)
+    seconds = time.perf_counter() - start
+    log_summary(target, fmt, len(log.table), episodes, seconds, as_json, input=src)
 
 
 def _parquet_counts(path: str) -> tuple[int, int]:
@@ -99,23 +102,3 @@ def _parquet_counts(path: str) -> tuple[int, int]:
 
     episode = pq.read_table(path, columns=["episode"]).column("episode")
     return len(episode), len(pc.unique(episode))
-
-
-def _report(
-    src: str, target: str, fmt: str, rows: int, episodes: int, seconds: float, as_json: bool
-) -> None:
-    where = "standard output" if target == "-" else target
-    summary(
-        {
-            "input": src,
-            "output": target,
-            "format": fmt,
-            "rows": rows,
-            "episodes": episodes,
-            "seconds": round(seconds, 3),
-        },
-        as_json,
-        to_stderr=target == "-",
-        text=f"{where}: {rows} rows, {episodes} episode{'s' * (episodes != 1)} "
-        f"({fmt}) in {seconds:.2f} s",
-    )

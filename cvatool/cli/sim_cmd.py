@@ -8,7 +8,7 @@ from typing import Annotated
 import typer
 
 from ._app import app, reported_errors, stderr_console
-from ._output import ToOpt, log_output, summary
+from ._output import ToOpt, log_output, log_summary
 
 
 def _complete_task(incomplete: str) -> list[str]:
@@ -173,18 +173,4 @@ def sim_command(
         io.write_log(
             log, target if target == "-" else Path(target), format=fmt, extra_channels=extra
         )
-    rows, seconds = len(log.table), time.perf_counter() - start
-    where = "standard output" if target == "-" else target
-    summary(
-        {
-            "output": target,
-            "format": fmt,
-            "rows": rows,
-            "episodes": episodes,
-            "seconds": round(seconds, 3),
-        },
-        as_json,
-        to_stderr=target == "-",
-        text=f"{where}: {rows} rows, {episodes} episode{'s' * (episodes != 1)} "
-        f"({fmt}) in {seconds:.2f} s",
-    )
+    log_summary(target, fmt, len(log.table), episodes, time.perf_counter() - start, as_json)
