@@ -67,8 +67,8 @@ def written(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     folder = tmp_path_factory.mktemp("fox")
     out = {}
     for name, extra in (
-        ("plain", []),
-        ("foxglove", ["--foxglove"]),
+        ("plain", ["--no-foxglove"]),
+        ("foxglove", []),  # the default for an .mcap output
         ("render", ["--render", "--render-mode", "camera", "--render-mode", "top"]),
     ):
         out[name] = folder / f"{name}.mcap"
@@ -106,14 +106,12 @@ def test_foxglove_topics_are_where_foxglove_looks(written):
         assert stamps == (
             firsts if topic in ("/camera/calibration", "/scene") else times.tolist()
         ), topic
-    # the poses: /tf puts each object where the contract's truth columns say
+    # the poses: /tf puts each object where the contract's truth columns say (to 1 um)
     row = log.iloc[17]
     tf = {x["child_frame_id"]: x["translation"] for x in got["/tf"][17][2]["transforms"]}
-    assert (tf["learner"]["x"], tf["learner"]["y"]) == (
-        row["truth.learner.x"],
-        row["truth.learner.y"],
-    )
-    assert (tf["agent"]["x"], tf["ball"]["y"]) == (row["truth.agent.x"], row["truth.ball.y"])
+    um = 0.5e-6 * (1 + 1e-9)
+    for obj, axis in (("learner", "x"), ("learner", "y"), ("agent", "x"), ("ball", "y")):
+        assert abs(tf[obj][axis] - row[f"truth.{obj}.{axis}"]) <= um, (obj, axis)
     # the pictures are the renderer's for the row's truth
     snap = Snapshot.from_truth(
         {str(k): float(v) for k, v in row.items() if str(k).startswith("truth.")}
@@ -196,7 +194,9 @@ def test_bad_foxglove_options_are_usage_errors(args, flag, message, tmp_path, mo
 
 
 def test_library_checks():
-    assert check_output("mcap", foxglove=None) is False
+    assert check_output("mcap", foxglove=None) is True  # the default for MCAP
+    assert check_output("parquet", foxglove=None) is False  # Parquet holds the columns only
+    assert check_output("mcap", foxglove=False) is False
     assert check_output("mcap", foxglove=None, render=["top"]) is True
     assert check_output("parquet", foxglove=False) is False
     with pytest.raises(OptionError) as err:

@@ -90,7 +90,7 @@ def sim_command(
             "--foxglove/--no-foxglove",
             help="MCAP: add Foxglove's topics (camera calibration and feature annotations, "
             "3D scene, /tf poses) to view the log in Foxglove with docs/foxglove-layout.json. "
-            "Off by default: they take longer than simulating (see the README).",
+            "On by default for an .mcap output.",
         ),
     ] = None,
     render: Annotated[

@@ -9,18 +9,16 @@ handed to :class:`~cvatool.io._mcap_writer.BlockWriter`.
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
 
 from ..contract import FLAG_COLUMNS
-from ..errors import LogError
 from ._mcap_records import MESSAGE, MESSAGE_FIXED
 from ._mcap_writer import BlockWriter
+from .json_text import float_text, int_text, join_text
 
 
 @dataclass
@@ -29,49 +27,6 @@ class Plan:
 
     cid: int
     fields: list[tuple[str, str]]
-
-
-_SMALL = 1024
-
-
-@functools.cache
-def _small_text() -> pa.Array:
-    """The text of every integer in -1024..1024 (commands, rewards, episodes are mostly such)."""
-    return pa.array([str(i) for i in range(-_SMALL, _SMALL + 1)])
-
-
-def _int_text(values: np.ndarray) -> pa.Array:
-    """JSON text of int64 values (a table lookup when they are all small)."""
-    if len(values) and -_SMALL <= values.min() and values.max() <= _SMALL:
-        return _small_text().take(pa.array(values + _SMALL))
-    return pc.cast(pa.array(values), pa.string())
-
-
-def _float_text(path: str, name: str, values: np.ndarray) -> pa.Array:
-    """JSON numbers of a float column: shortest round trip, null where NaN."""
-    values = np.asarray(values, dtype=np.float64)
-    if np.isinf(values).any():
-        raise LogError(path, f"column {name!r} has infinite values (JSON has no infinity)")
-    small = np.abs(values) <= _SMALL
-    whole = small & (values == np.rint(values))
-    if whole.all():  # the same text as the cast ("1", "-1", "0"), by lookup
-        text = _small_text().take(pa.array(values.astype(np.int64) + _SMALL))
-    else:
-        text = pc.cast(pa.array(values, from_pandas=True), pa.string())
-    negzero = (values == 0) & np.signbit(values)
-    if negzero.any():  # Arrow writes -0.0 as "-0", which JSON readers take for the integer 0
-        text = pc.if_else(pa.array(negzero), pa.scalar("-0.0"), text)
-    return text
-
-
-def _messages(parts: list[str], texts: list[pa.Array]) -> pa.Array:
-    """``parts[0] + texts[0] + parts[1] + ... + parts[-1]`` row by row (null text = ``null``)."""
-    args: list[Any] = []
-    for part, text in zip(parts, texts, strict=False):
-        args += [pa.scalar(part), text]
-    args += [pa.scalar(parts[-1]), pa.scalar("")]
-    out = pc.binary_join_element_wise(*args, null_handling="replace", null_replacement="null")
-    return out.cast(pa.binary())  # a view: same layout
 
 
 def present(plans: list[Plan], block: dict[str, np.ndarray], rows: int) -> list[np.ndarray]:
@@ -103,15 +58,15 @@ def payloads(
     def pick(values: np.ndarray) -> np.ndarray:
         return values if idx is None else values[idx]
 
-    texts = [_int_text(pick(episode))]
+    texts = [int_text(pick(episode))]
     for _, col in plan.fields:
         values = pick(block[col])
         if col in FLAG_COLUMNS:
             texts.append(pc.if_else(pa.array(values, type=pa.bool_()), "true", "false"))
         else:
-            texts.append(_float_text(path, col, values))
+            texts.append(float_text(path, col, values))
     parts = ['{"episode":'] + [f',"{f}":' for f, _ in plan.fields] + ["}"]
-    return _messages(parts, texts)
+    return join_text(parts, texts)
 
 
 def write_block(

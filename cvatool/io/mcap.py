@@ -134,7 +134,8 @@ class ExtraChannel:
         ``messages(start, stop)`` returning the entries of rows
         ``start .. stop - 1`` (called block by block, in order, so messages
         can be rendered as they are written), as a sequence or as a binary
-        ``pyarrow.Array`` (null = none).
+        ``pyarrow.Array`` (null = none).  It runs in a worker thread, beside
+        the contract's channels and the other extra channels of the block.
     schema_encoding : str, default "jsonschema"
     message_encoding : str, default "json"
 
@@ -176,6 +177,10 @@ class ExtraChannel:
                 "expected one entry (bytes or None) per row"
             )
         return arr
+
+
+def _call(job: Callable[[], pa.Array]) -> pa.Array:
+    return job()
 
 
 def _channels(columns: Sequence[str]) -> list[tuple[str, str, list[tuple[str, str]]]]:
@@ -290,12 +295,14 @@ def write(
         stop = min(start + step, n)
         block = {c: a[start:stop] for c, a in arrays.items()}
         present = build.present(plans, block, stop - start)
-        # channel by channel, two at a time (Arrow's casts and joins let go of the GIL)
+        # channel by channel, two at a time (Arrow's casts and joins let go of the GIL); the
+        # extra channels first, so that a long one (Foxglove's) runs beside the contract's
         make = functools.partial(build.payloads, path, block=block, episode=episode[start:stop])
-        runner = map_all if len(plans) > 1 else map
-        payloads = list(runner(make, plans, present))
-        for extra in extra_channels:
-            arr = extra.block(start, stop, path)
+        jobs = [functools.partial(e.block, start, stop, path) for e in extra_channels]
+        jobs += [functools.partial(make, p, k) for p, k in zip(plans, present, strict=True)]
+        done = map_all(_call, jobs) if len(jobs) > 1 else [job() for job in jobs]
+        payloads = done[len(extra_channels) :]
+        for arr in done[: len(extra_channels)]:
             keep = np.asarray(arr.is_valid())
             payloads.append(arr if keep.all() else arr.filter(pa.array(keep)))
             present.append(keep)

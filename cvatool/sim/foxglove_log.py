@@ -2,12 +2,15 @@
 
 :mod:`cvatool.sim.foxglove` builds one step's messages as dicts; serialising
 them one by one costs about 100 us a step, as much as simulating it.  This
-module makes the same JSON text for a block of rows with numpy: each message
+module makes the same messages for a block of rows with Arrow: each message
 kind becomes a template once (the dict builder's output for sentinel values,
 split where the sentinels are), and a block's messages are the templates'
-parts joined with the block's columns formatted as JSON numbers (``repr``, as
-``json.dumps`` writes them).  Every message is, byte for byte, ``json.dumps``
-of the dict builder's message for that row (tested).
+parts joined with the block's columns as JSON numbers
+(:mod:`cvatool.sim._json_template`), with no Python loop over rows.  Every
+message parses to the dict builder's message for that row, each number
+rounded to the decimals of its kind (:data:`DIGITS`: 1 um, 1e-9 of a
+quaternion, 1e-4 pixel; tested).  These are display topics: the exact numbers
+are the log's own.
 
 Inputs are the log's contract columns: ``timestamp`` (ns), ``episode``, the
 ``y.<agent>.<name>`` features and the simulator's ``truth.*`` columns
@@ -24,17 +27,20 @@ from __future__ import annotations
 
 import base64
 import json
-import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import pyarrow as pa
 from numpy.typing import NDArray
 
 from ..errors import OptionError
+from ..io import json_text as jt
 from . import foxglove as fx
 from ._foxglove_scene import yaw_transforms
+from ._json_template import COMPACT, NSEC, SEC, T_SENTINEL, Template, sentinel
+from ._json_template import DIGITS as DIGITS
 from .render import PALETTE, TRAIL_SECONDS, Renderer, Snapshot
 from .settings import Settings
 
@@ -48,51 +54,6 @@ TRUTH: dict[str, tuple[str, ...]] = {
 RENDER_MODES: dict[str, str] = {"camera": "/camera/image", "top": "/top/image"}
 """What can be rendered into a log, and its topic: the learner's camera view, the top view."""
 
-_SEC, _NSEC = 987_654_321, 123_456_789
-_T_SENTINEL = _SEC * 1_000_000_000 + _NSEC
-
-
-def _sentinel(k: int) -> float:
-    """A float whose ``repr`` appears nowhere else in a message: (k + 0.5) * 1e300."""
-    return (int(k) + 0.5) * 1e300
-
-
-class _Template:
-    """A message's JSON text with its slots as ``%r`` (floats) and ``%d`` (ints) fields.
-
-    ``%r`` of a float is its shortest round-trip ``repr``, as ``json.dumps``
-    writes it; the caller passes finite values only.
-    """
-
-    def __init__(
-        self,
-        message: Any,
-        slots: Mapping[str, str],
-        text: str | None = None,
-        ints: frozenset[str] = frozenset({"sec", "nsec"}),
-    ) -> None:
-        """``slots`` maps each sentinel's text to the name of the column it stands for."""
-        text = json.dumps(message) if text is None else text
-        pattern = "|".join(re.escape(k) for k in sorted(slots, key=len, reverse=True))
-        pieces: list[str] = []
-        self.names: list[str] = []
-        pos = 0
-        for m in re.finditer(rf"(?<![\d.])(?:{pattern})(?![\d.e])", text):
-            name = slots[m.group(0)]
-            pieces.append(text[pos : m.start()].replace("%", "%%"))
-            pieces.append("%d" if name in ints else "%r")
-            self.names.append(name)
-            pos = m.end()
-        pieces.append(text[pos:].replace("%", "%%"))
-        self.format = "".join(pieces)
-
-    def fill(self, values: Mapping[str, list[Any]], n: int) -> list[bytes]:
-        """The ``n`` messages of rows whose slot values are given (one list per slot name)."""
-        fmt = self.format
-        if not self.names:
-            return [fmt.encode()] * n
-        return [(fmt % row).encode() for row in zip(*(values[k] for k in self.names), strict=True)]
-
 
 @dataclass(frozen=True)
 class Block:
@@ -102,12 +63,12 @@ class Block:
     ----------
     rows : ndarray of int
         The block's row positions that have a message (in order).
-    messages : list of bytes
-        Their JSON messages.
+    messages : pyarrow.BinaryArray
+        Their JSON messages, one per entry of ``rows``.
     """
 
     rows: NDArray[np.int64]
-    messages: list[bytes]
+    messages: pa.Array
 
 
 class LogEncoder:
@@ -159,36 +120,38 @@ class LogEncoder:
         self.topics = {t: fx.TOPICS[t] for t in topics}
         self._renderer = Renderer(settings) if self.render else None
         self._trail_rows = max(1, round(TRAIL_SECONDS / settings.dt))
-        self._patterns: dict[bytes, _Template] = {}
+        self._patterns: dict[bytes, Template] = {}
         self._build_templates()
 
     def _build_templates(self) -> None:
         s = self.settings
-        ts = fx.stamp(_T_SENTINEL)
-        stamps = {str(_SEC): "sec", str(_NSEC): "nsec"}
-        self._calibration = _Template(fx.calibration(s, _T_SENTINEL), stamps)
-        self._scene = _Template(fx.scene(s, _T_SENTINEL, agent=self.agent), stamps)
+        ts = fx.stamp(T_SENTINEL)
+        stamps = {str(SEC): "sec", str(NSEC): "nsec"}
+        self._calibration = Template(fx.calibration(s, T_SENTINEL), stamps)
+        self._scene = Template(fx.scene(s, T_SENTINEL, agent=self.agent), stamps)
         v = {
-            name: _sentinel(k)
+            name: sentinel(k)
             for k, name in enumerate(
                 ("lx", "ly", "lqz", "lqw", "ax", "ay", "aqz", "aqw", "bx", "by")
             )
         }
         slots = {**stamps, **{repr(val): name for name, val in v.items()}}
         agent = (v["ax"], v["ay"], v["aqz"], v["aqw"]) if self.agent else None
-        self._tf = _Template(
+        kinds = {"x": "metre", "y": "metre", "qz": "quaternion", "qw": "quaternion"}
+        self._tf = Template(
             yaw_transforms(
                 ts, (v["lx"], v["ly"], v["lqz"], v["lqw"]), agent, (v["bx"], v["by"]), s
             ),
             slots,
+            digits={name: DIGITS[kinds[name[1:]]] for name in v},
         )
-        self._image: dict[str, tuple[_Template, str]] = {}
+        self._image: dict[str, tuple[Template, str]] = {}
         for mode in self.render:
             frame = fx.CAMERA if mode == "camera" else fx.TOP_VIEW
-            message = fx.compressed_image(b"", _T_SENTINEL, frame)
+            message = fx.compressed_image(b"", T_SENTINEL, frame)
             message["data"] = "@DATA@"
-            head, tail = json.dumps(message).split('"@DATA@"')
-            self._image[mode] = (_Template(None, stamps, text=head), tail)
+            head, tail = json.dumps(message, separators=COMPACT).split('"@DATA@"')
+            self._image[mode] = (Template(None, stamps, text=head), tail)
 
     def encode(
         self, table: Mapping[str, Any], start: int = 0, stop: int | None = None
@@ -223,7 +186,7 @@ class LogEncoder:
         before = episode[start - 1 : start] if start > 0 else ep[:1] - 1
         first = np.flatnonzero(np.diff(np.concatenate([before, ep])) != 0)
         out: dict[str, Block] = {}
-        pick = {k: t[first].tolist() for k, t in stamps.items()}
+        pick = {k: t[first] for k, t in stamps.items()}
         out["/camera/calibration"] = Block(first, self._calibration.fill(pick, len(first)))
         out["/camera/annotations"] = self._annotations(table, start, stop, stamps)
         if not self.has_truth:
@@ -249,8 +212,8 @@ class LogEncoder:
         if self.agent:
             values.update(ax=cols["agent.x"], ay=cols["agent.y"], ath=cols["agent.theta"])
             values["aqz"], values["aqw"] = np.sin(values["ath"] / 2), np.cos(values["ath"] / 2)
-        rows = {k: v[ok].tolist() for k, v in values.items()}
-        rows.update({k: t[ok].tolist() for k, t in stamps.items()})
+        rows = {k: v[ok] for k, v in values.items()}
+        rows.update({k: t[ok] for k, t in stamps.items()})
         out["/tf"] = Block(ok, self._tf.fill(rows, len(ok)))
         for mode in self.render:
             out[RENDER_MODES[mode]] = Block(
@@ -267,38 +230,51 @@ class LogEncoder:
     ) -> Block:
         n = len(stamps["sec"])
         if not self.features:
-            return Block(
-                np.arange(n),
-                self._pattern(b"", {}).fill({k: t.tolist() for k, t in stamps.items()}, n),
-            )
+            return Block(np.arange(n), self._pattern(b"", {}).fill(stamps, n))
         vals = np.column_stack(
             [np.asarray(table[c][start:stop], dtype=np.float64) for c in self.features]
         )
         seen = np.isfinite(vals)
-        keys = np.packbits(seen, axis=1)
-        uniq, inverse = np.unique(keys, axis=0, return_inverse=True)
+        if len(self.features) < 63:  # each row's pattern as one integer: a fast 1-D unique
+            bits = np.left_shift(1, np.arange(len(self.features), dtype=np.int64))
+            codes, inverse = np.unique(seen.astype(np.int64) @ bits, return_inverse=True)
+            keys = [int(c).to_bytes(8, "little") for c in codes.tolist()]
+        else:
+            packed, inverse = np.unique(np.packbits(seen, axis=1), axis=0, return_inverse=True)
+            keys = [b"P" + p.tobytes() for p in packed]
         inverse = inverse.reshape(-1)
-        messages: list[bytes] = [b""] * n
-        for u, key in enumerate(uniq):
-            rows = np.flatnonzero(inverse == u)
-            cols = np.flatnonzero(seen[rows[0]])
-            tmpl = self._pattern(key.tobytes(), {self.features[j]: j for j in cols.tolist()})
-            fill = {k: t[rows].tolist() for k, t in stamps.items()}
-            fill.update({f"f{j}": vals[rows, j].tolist() for j in cols})
-            for i, msg in zip(rows.tolist(), tmpl.fill(fill, len(rows)), strict=True):
-                messages[i] = msg
+        # one template per pattern of observed features: the rows sorted by pattern, every
+        # column's text made once in that order, each pattern's rows a slice of it
+        order = np.argsort(inverse, kind="stable")
+        bounds = np.searchsorted(inverse[order], np.arange(len(keys) + 1)).tolist()
+        texts = {k: jt.int_text(t[order]) for k, t in stamps.items()}
+        texts.update(
+            {
+                f"f{j}": jt.fixed_text(vals[order, j], DIGITS["pixel"])
+                for j in range(len(self.features))
+            }
+        )
+        groups: list[pa.Array] = []
+        for u, key in enumerate(keys):
+            lo, hi = bounds[u], bounds[u + 1]
+            cols = np.flatnonzero(seen[order[lo]])
+            tmpl = self._pattern(key, {self.features[j]: j for j in cols.tolist()})
+            groups.append(tmpl.join({k: texts[k][lo:hi] for k in tmpl.names}, hi - lo))
+        back = np.empty_like(order)
+        back[order] = np.arange(n)  # where each row's message is among the groups'
+        messages = pa.concat_arrays(groups).take(pa.array(back))
         return Block(np.arange(n), messages)
 
-    def _pattern(self, key: bytes, observed: Mapping[str, int]) -> _Template:
+    def _pattern(self, key: bytes, observed: Mapping[str, int]) -> Template:
         tmpl = self._patterns.get(key)
         if tmpl is None:
-            feats = {c: _sentinel(j) for c, j in observed.items()}
+            feats = {c: sentinel(j) for c, j in observed.items()}
             slots = {
-                str(_SEC): "sec",
-                str(_NSEC): "nsec",
-                **{repr(_sentinel(j)): f"f{j}" for j in observed.values()},
+                str(SEC): "sec",
+                str(NSEC): "nsec",
+                **{repr(sentinel(j)): f"f{j}" for j in observed.values()},
             }
-            tmpl = self._patterns[key] = _Template(fx.image_annotations(feats, _T_SENTINEL), slots)
+            tmpl = self._patterns[key] = Template(fx.image_annotations(feats, T_SENTINEL), slots)
         return tmpl
 
     def _images(
@@ -310,21 +286,22 @@ class LogEncoder:
         values: Mapping[str, FloatArray],
         ok: NDArray[np.int64],
         stamps: Mapping[str, NDArray[np.int64]],
-    ) -> list[bytes]:
+    ) -> pa.Array:
         """The PNG pictures of rows ``start + ok`` (camera: indexed colour; top: RGB)."""
         renderer = self._renderer
         assert renderer is not None
-        head, tail = self._image[mode]
-        sec, nsec = stamps["sec"].tolist(), stamps["nsec"].tolist()
+        head_tmpl, tail = self._image[mode]
+        heads = head_tmpl.fill({k: t[ok] for k, t in stamps.items()}, len(ok)).to_pylist()
+        n_rows = len(stamps["sec"])
         if mode == "top":
             k = self._trail_rows
             lo = max(0, start - k + 1)
-            bx = np.asarray(table["truth.ball.x"][lo : start + len(sec)], dtype=np.float64)
-            by = np.asarray(table["truth.ball.y"][lo : start + len(sec)], dtype=np.float64)
+            bx = np.asarray(table["truth.ball.x"][lo : start + n_rows], dtype=np.float64)
+            by = np.asarray(table["truth.ball.y"][lo : start + n_rows], dtype=np.float64)
             seen = np.isfinite(bx) & np.isfinite(by)
-            ep = episode[lo : start + len(sec)]
+            ep = episode[lo : start + n_rows]
         out = []
-        for i in ok.tolist():
+        for head, i in zip(heads, ok.tolist(), strict=True):
             agent = (
                 (float(values["ax"][i]), float(values["ay"][i]), float(values["ath"][i]))
                 if self.agent
@@ -345,8 +322,8 @@ class LogEncoder:
                 trail = list(zip(bx[w][keep].tolist(), by[w][keep].tolist(), strict=True))
                 png = fx.png(renderer.top(snap, trail))
             data = base64.b64encode(png).decode("ascii")
-            out.append((head.format % (sec[i], nsec[i]) + f'"{data}"' + tail).encode())
-        return out
+            out.append(head + f'"{data}"'.encode() + tail.encode())
+        return pa.array(out, type=pa.binary())
 
 
 def check_render(render: Sequence[str]) -> tuple[str, ...]:

@@ -13,8 +13,12 @@ of rows at a time as the MCAP writer asks for them (docs/DESIGN.md, MCAP form).
 from __future__ import annotations
 
 import json
+import threading
 from collections.abc import Callable, Mapping, Sequence
 from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import pyarrow as pa
 
 from ..errors import LogError, OptionError
 from . import foxglove as fx
@@ -36,8 +40,8 @@ def check_output(output_format: str, *, foxglove: bool | None, render: Sequence[
     output_format : str
         ``"mcap"`` or ``"parquet"`` (:func:`cvatool.io.write_log_format`).
     foxglove : bool or None
-        Foxglove topics asked for (True), refused (False) or not said (None: only
-        when rendering).
+        Foxglove topics asked for (True), refused (False) or not said (None: the
+        default, with an MCAP output; a Parquet output holds only the columns).
     render : sequence of str
         Render modes asked for; pictures are Foxglove topics, so they imply them.
 
@@ -60,6 +64,8 @@ def check_output(output_format: str, *, foxglove: bool | None, render: Sequence[
             "True when rendering",
             "rendered images are Foxglove topics: they cannot go without them",
         )
+    if foxglove is None and not modes:
+        return output_format == "mcap"
     wanted = bool(foxglove) or bool(modes)
     if wanted and output_format != "mcap":
         name, what = ("render", "rendered images") if modes else ("foxglove", "Foxglove topics")
@@ -149,17 +155,21 @@ class _BlockCache:
         self.encoder, self.columns = encoder, columns
         self.key: tuple[int, int] | None = None
         self.blocks: dict[str, Block] = {}
+        self.lock = threading.Lock()  # the writer asks for the topics from worker threads
 
-    def topic(self, topic: str) -> Callable[[int, int], list[bytes | None]]:
-        def messages(start: int, stop: int) -> list[bytes | None]:
-            if self.key != (start, stop):
-                self.blocks = {}  # let the previous block go before encoding the next
-                self.blocks = self.encoder.encode(self.columns, start, stop)
-                self.key = (start, stop)
-            block = self.blocks[topic]
-            out: list[bytes | None] = [None] * (stop - start)
-            for i, m in zip(block.rows.tolist(), block.messages, strict=True):
-                out[i] = m
-            return out
+    def topic(self, topic: str) -> Callable[[int, int], pa.Array]:
+        def messages(start: int, stop: int) -> pa.Array:
+            with self.lock:
+                if self.key != (start, stop):
+                    self.blocks = {}  # let the previous block go before encoding the next
+                    self.blocks = self.encoder.encode(self.columns, start, stop)
+                    self.key = (start, stop)
+                block = self.blocks[topic]
+            if len(block.rows) == stop - start:
+                return block.messages
+            # one entry per row, null where the row has no message (a take with null indices)
+            where = np.full(stop - start, -1, dtype=np.int64)
+            where[block.rows] = np.arange(len(block.rows))
+            return block.messages.take(pa.array(where, mask=where < 0))
 
         return messages
