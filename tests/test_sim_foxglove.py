@@ -121,9 +121,12 @@ def quaternion_matrix(q: dict[str, float]) -> np.ndarray:
 
 
 def test_tf_and_calibration_reproduce_the_camera_model():
-    """World points through /tf and K land where cvatool.sim.camera.project puts them."""
+    """World points through /tf, /tf_static and K land where cvatool.sim.camera.project puts them."""
     g = CameraGeometry.from_settings(S)
-    tf = {t["child_frame_id"]: t for t in fx.transforms(SNAP, S, 0)["transforms"]}
+    moving = fx.transforms(SNAP, S, 0)["transforms"]
+    assert "learner_camera" not in {t["child_frame_id"] for t in moving}  # it is static
+    static = fx.camera_mount(S, 0)["transforms"]
+    tf = {t["child_frame_id"]: t for t in moving + static}
     assert {c: t["parent_frame_id"] for c, t in tf.items()} == {
         "learner": "world",
         "learner_camera": "learner",

@@ -91,7 +91,13 @@ def test_every_message_equals_the_dict_builders(opponent):
     t = sim_table(opponent)
     enc = LogEncoder(list(t.columns), S)
     # the poses are the /tf frames; /truth/<object> is the contract's (the MCAP writer's)
-    assert set(enc.topics) == {"/camera/calibration", "/camera/annotations", "/scene", "/tf"}
+    assert set(enc.topics) == {
+        "/camera/calibration",
+        "/camera/annotations",
+        "/scene",
+        "/tf",
+        "/tf_static",
+    }
     cols = {c: t[c].to_numpy() for c in t.columns}
     out: dict[str, list[Any]] = {}
     for start in range(0, len(t), 70):  # blocks that cut episodes
@@ -111,6 +117,7 @@ def test_every_message_equals_the_dict_builders(opponent):
     for topic, build in (
         ("/scene", lambda tn: fx.scene(S, tn, agent=opponent != "none")),
         ("/camera/calibration", lambda tn: fx.calibration(S, tn)),
+        ("/tf_static", lambda tn: fx.camera_mount(S, tn)),
     ):
         assert [i for i, _ in out[topic]] == firsts
         for i, msg in out[topic]:

@@ -45,6 +45,7 @@ FOXGLOVE = {
     "/camera/annotations": "foxglove.ImageAnnotations",
     "/scene": "foxglove.SceneUpdate",
     "/tf": "foxglove.FrameTransforms",
+    "/tf_static": "foxglove.FrameTransforms",
 }
 
 
@@ -104,7 +105,7 @@ def test_foxglove_topics_are_where_foxglove_looks(written):
         # every message is at its step's log time, and its own stamp says the same
         assert all(m["timestamp"] == fx.stamp(t) for _, t, m in items if "timestamp" in m)
         assert stamps == (
-            firsts if topic in ("/camera/calibration", "/scene") else times.tolist()
+            firsts if topic in ("/camera/calibration", "/scene", "/tf_static") else times.tolist()
         ), topic
     # the poses: /tf puts each object where the contract's truth columns say (to 1 um)
     row = log.iloc[17]
@@ -137,7 +138,7 @@ def test_every_foxglove_message_follows_the_shipped_schema(written):
     kinds = validate_all(written["render"], fx.schema)
     assert kinds == set(FOXGLOVE.values()) | {"foxglove.CompressedImage"}
     n = sum(s.startswith("foxglove.") for _, s, _, _ in messages(written["render"]))
-    assert n == 4 * 60 + 2 * 2
+    assert n == 4 * 60 + 2 * 3  # 4 topics every step, 3 at each episode's first
 
 
 def test_every_foxglove_message_follows_the_npm_package(written, pytestconfig, tmp_path_factory):

@@ -105,11 +105,12 @@ def calibration(settings: Settings, t_ns: int) -> Message:
 
 
 def transforms(snap: Snapshot, settings: Settings, t_ns: int) -> Message:
-    """foxglove.FrameTransforms of one step.
+    """foxglove.FrameTransforms of one step (``/tf``).
 
-    ``world`` -> ``learner`` -> ``learner_camera``, ``world`` -> ``agent`` (with
-    an opponent) and ``world`` -> ``ball`` (at the ball's centre): everything that
-    moves moves through ``/tf``, so that :func:`scene` is constant.
+    ``world`` -> ``learner``, ``world`` -> ``agent`` (with an opponent) and
+    ``world`` -> ``ball`` (at the ball's centre): everything that moves moves
+    through ``/tf``, so that :func:`scene` is constant.  The camera's mount on
+    the learner does not move: :func:`camera_mount` (``/tf_static``).
     """
     x, y, th = snap.learner
     agent = None
@@ -144,14 +145,30 @@ def yaw_transforms(
     def yaw(qz: float, qw: float) -> dict[str, float]:
         return {"x": 0.0, "y": 0.0, "z": qz, "w": qw}
 
-    out = [
-        tf(WORLD, LEARNER, (learner[0], learner[1], 0.0), yaw(*learner[2:])),
-        tf(LEARNER, CAMERA, (0.0, 0.0, _geometry(settings).cam_z), _camera_rotation(settings)),
-    ]
+    out = [tf(WORLD, LEARNER, (learner[0], learner[1], 0.0), yaw(*learner[2:]))]
     if agent is not None:
         out.append(tf(WORLD, AGENT, (agent[0], agent[1], 0.0), yaw(*agent[2:])))
     out.append(tf(WORLD, BALL, (ball[0], ball[1], settings.ball.radius), yaw(0.0, 1.0)))
     return {"transforms": out}
+
+
+def camera_mount(settings: Settings, t_ns: int) -> Message:
+    """foxglove.FrameTransforms ``learner`` -> ``learner_camera`` (``/tf_static``).
+
+    Written at each episode's first step: Foxglove keeps a frame's newest
+    transform for every later time, as ROS viewers do with ``/tf_static``.
+    """
+    return {
+        "transforms": [
+            {
+                "timestamp": stamp(t_ns),
+                "parent_frame_id": LEARNER,
+                "child_frame_id": CAMERA,
+                "translation": {"x": 0.0, "y": 0.0, "z": _geometry(settings).cam_z},
+                "rotation": _camera_rotation(settings),
+            }
+        ]
+    }
 
 
 def _pose(x: float, y: float, z: float, rotation: dict[str, float] | None = None) -> dict[str, Any]:

@@ -17,6 +17,7 @@ topic                     schema                       content
 ``/top/image``            foxglove.CompressedImage     the rendered top view, PNG
 ``/scene``                foxglove.SceneUpdate         field, walls, goal, line, ball, robots
 ``/tf``                   foxglove.FrameTransforms     the frames below, as they move
+``/tf_static``            foxglove.FrameTransforms     the camera's mount on the learner
 ========================  ===========================  ===================================
 
 The poses are the ``/tf`` frames; a log's ``/truth/<object>`` topics are its
@@ -28,7 +29,8 @@ the centre, x towards the goal, z up), ``learner`` and ``agent`` (each robot's
 body: x ahead, y left, z up, on the floor below its centre), ``ball`` (at its
 centre, axes as ``world``'s) and ``learner_camera`` (the optical frame Foxglove
 expects: z along the optical axis, x right, y down in the image); ``/tf`` holds
-world -> learner -> learner_camera, world -> agent and world -> ball.  The
+world -> learner, world -> agent and world -> ball, ``/tf_static`` learner ->
+learner_camera.  The
 calibration's ``K`` follows ROS's and OpenCV's convention (integer coordinates
 at pixel centres), so its principal point is the camera model's ``(W/2, H/2)``
 minus half a pixel; annotations use Foxglove's convention (origin at the image's
@@ -37,7 +39,7 @@ as they are.
 
 Every message of one step carries the step's timestamp; Foxglove's Image panel
 matches annotations to images by it.  Motion goes through ``/tf`` only, so the
-calibration and the scene are constant: :func:`episode_messages` are written at
+calibration, the scene and the camera's mount are constant: :func:`episode_messages` are written at
 each episode's first step, :func:`step_messages` at every step.  Messages may
 share their constant parts (the field's cubes): treat them as read-only.
 """
@@ -65,6 +67,7 @@ from ._foxglove_scene import WORLD as WORLD
 from ._foxglove_scene import Message as Message
 from ._foxglove_scene import calibration as calibration
 from ._foxglove_scene import camera_in_body as camera_in_body
+from ._foxglove_scene import camera_mount as camera_mount
 from ._foxglove_scene import scene as scene
 from ._foxglove_scene import stamp as stamp
 from ._foxglove_scene import transforms as transforms
@@ -81,6 +84,7 @@ TOPICS: dict[str, str] = {
     "/camera/image": "foxglove.CompressedImage",
     "/scene": "foxglove.SceneUpdate",
     "/tf": "foxglove.FrameTransforms",
+    "/tf_static": "foxglove.FrameTransforms",
     "/top/image": "foxglove.CompressedImage",
 }
 """Schema name of each topic (``/camera/image`` is foxglove.RawImage with ``png=False``)."""
@@ -145,10 +149,11 @@ def compressed_image(
 
 
 def episode_messages(settings: Settings, t_ns: int, agent: bool = True) -> dict[str, Message]:
-    """The constant topics, for each episode's first step: calibration and scene."""
+    """The constant topics, for each episode's first step: calibration, scene, camera mount."""
     return {
         "/camera/calibration": calibration(settings, t_ns),
         "/scene": scene(settings, t_ns, agent=agent),
+        "/tf_static": camera_mount(settings, t_ns),
     }
 
 

@@ -115,7 +115,7 @@ class LogEncoder:
             raise ValueError("rendering needs the truth.learner.* and truth.ball.* columns")
         topics = ["/camera/calibration", "/camera/annotations"]
         if self.has_truth:
-            topics += ["/scene", "/tf"]
+            topics += ["/scene", "/tf", "/tf_static"]
         topics += [RENDER_MODES[m] for m in self.render]
         self.topics = {t: fx.TOPICS[t] for t in topics}
         self._renderer = Renderer(settings) if self.render else None
@@ -129,6 +129,7 @@ class LogEncoder:
         stamps = {str(SEC): "sec", str(NSEC): "nsec"}
         self._calibration = Template(fx.calibration(s, T_SENTINEL), stamps)
         self._scene = Template(fx.scene(s, T_SENTINEL, agent=self.agent), stamps)
+        self._mount = Template(fx.camera_mount(s, T_SENTINEL), stamps)
         v = {
             name: sentinel(k)
             for k, name in enumerate(
@@ -158,7 +159,7 @@ class LogEncoder:
     ) -> dict[str, Block]:
         """The messages of rows ``start:stop`` of ``table`` (a mapping of column arrays).
 
-        ``/camera/calibration`` and ``/scene`` come at each episode's first row
+        ``/camera/calibration``, ``/scene`` and ``/tf_static`` come at each episode's first row
         (a row whose ``episode`` differs from the previous row's, and the
         table's first row); the other topics at every row, except rows whose
         truth is not finite (no ``/tf``, no picture then).  ``table`` holds
@@ -192,6 +193,7 @@ class LogEncoder:
         if not self.has_truth:
             return out
         out["/scene"] = Block(first, self._scene.fill(pick, len(first)))
+        out["/tf_static"] = Block(first, self._mount.fill(pick, len(first)))
         cols = {
             f"{o}.{k}": np.asarray(table[f"truth.{o}.{k}"][start:stop], dtype=np.float64)
             for o in self.objects
