@@ -121,7 +121,7 @@ def quaternion_matrix(q: dict[str, float]) -> np.ndarray:
 
 
 def test_tf_and_calibration_reproduce_the_camera_model():
-    """World points through /tf, /tf_static and K land where cvatool.sim.camera.project puts them."""
+    """World points through /tf, /tf_static and K land where camera.project puts them."""
     g = CameraGeometry.from_settings(S)
     moving = fx.transforms(SNAP, S, 0)["transforms"]
     assert "learner_camera" not in {t["child_frame_id"] for t in moving}  # it is static
