@@ -138,9 +138,10 @@ def measure(frames: int = FRAMES) -> dict[str, float]:
 def encoder_costs(steps: int = 20_000) -> dict[str, float]:
     """Seconds per row: simulating a log, writing it as MCAP plain, with Foxglove topics, rendered.
 
-    ``sim -o log.mcap`` is ``sim`` + ``write``; ``--foxglove`` adds its topics to the
-    write (``foxglove``), ``--render`` also the PNG camera view (``render``),
-    both through :func:`cvatool.sim.foxglove_mcap.foxglove_channels`.
+    ``sim -o log.mcap --no-foxglove`` is ``sim`` + ``write``; the default adds the
+    Foxglove topics to the write (``foxglove``), ``--render`` also the PNG camera
+    view (``render``), both through :func:`cvatool.sim.foxglove_mcap.foxglove_channels`
+    (``bench/bench_foxglove.py`` measures the default as whole processes).
     """
     from cvatool.io import mcap as mcap_io
     from cvatool.sim import run
@@ -200,12 +201,12 @@ def main() -> None:
     us = {k: 1e6 * v for k, v in c.items()}
     plain = c["sim"] + c["write"]
     print(
-        f"sim -o log.mcap, 20,000-row explore log: simulating {us['sim']:.1f} us/row, "
-        f"writing {us['write']:.1f} us/row"
+        f"sim -o log.mcap --no-foxglove, 20,000-row explore log: simulating {us['sim']:.1f} "
+        f"us/row, writing {us['write']:.1f} us/row"
     )
     print(
-        f"  --foxglove: writing {us['foxglove']:.1f} us/row, "
-        f"{(c['sim'] + c['foxglove']) / plain:.2f} x the plain run"
+        f"  with the Foxglove topics (the default): writing {us['foxglove']:.1f} us/row, "
+        f"{(c['sim'] + c['foxglove']) / plain:.2f} x --no-foxglove"
     )
     print(
         f"  --render: writing {us['render']:.1f} us/row = {1 / (c['sim'] + c['render']):,.0f} "
