@@ -104,7 +104,8 @@ def foxglove_channels(
     """A sim log's Foxglove topics, as MCAP extra channels for :func:`cvatool.io.write_log`.
 
     ``/camera/calibration``, ``/camera/annotations`` and, with the ``truth.*``
-    columns, ``/scene`` and ``/tf`` (the poses), plus one picture topic per
+    columns, ``/scene``, ``/tf`` (the poses) and ``/tf_static`` (the camera's
+    mount), plus one picture topic per
     ``render`` mode (:data:`RENDER_MODES`).  Messages are encoded a block of
     rows at a time, as the writer asks for them; the schemas are Foxglove's
     (:func:`cvatool.sim.foxglove.schema_bytes`).
