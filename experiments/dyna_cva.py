@@ -1,9 +1,11 @@
 """Dyna-style planning with the identified CVA model (issue 14's lever), against the plain refit.
 
-    python experiments/dyna_cva.py --seed 0 --episodes 20000 --samples 5 [--gait id|task]
+    python experiments/dyna_cva.py --models DIR --seed 1 --episodes 20000 --samples 5
 
-One online run (the best state of docs/learning-experiments.md: the ball's
-first 2 CVA states, cells at -1 and 1); then, from the same experience:
+One online run of the shooting task with ``LearnConfig()`` (the default state:
+the ball's first 2 CVA states, the paper's cells; the same seeds as
+``cvatool learn --seed``, so the ``refit`` row is that command's table); then,
+from the same experience:
 
 * ``refit``: the offline fixed point of the real holds (what ``LearnConfig.refit`` does);
 * ``dyna``: the same, plus ``--samples`` simulated holds per state and action
@@ -16,7 +18,7 @@ first 2 CVA states, cells at -1 and 1); then, from the same experience:
   next state);
 * ``dyna-unseen``: model holds only for the actions never tried in a state.
 
-Each greedy policy is evaluated on 1000 episodes (seed + 1000).
+Each greedy policy is evaluated on 1000 episodes (seed + 1000, 250 environments).
 """
 
 from __future__ import annotations
@@ -31,14 +33,12 @@ import numpy as np
 from cvatool import sim
 from cvatool.rl.config import LearnConfig
 from cvatool.rl.evaluate import evaluate_named_policy
-from cvatool.rl.learn import make_encoder, spawn_seeds
+from cvatool.rl.learn import _common_info, make_encoder, spawn_seeds
 from cvatool.rl.macro import MacroTransitions
 from cvatool.rl.offline import OfflineQ
 from cvatool.rl.online import SIM_ACTIONS, OnlineQLearning
 from cvatool.rl.qtable import write_qtable
 from cvatool.rl.quantize import LOST, quantize
-
-ROOT = Path(__file__).resolve().parents[1] / "out" / "learning_models"
 
 
 def model_holds(model, rows, bins, ticks, samples, gamma, rng, dims):
@@ -71,27 +71,44 @@ def model_holds(model, rows, bins, ticks, samples, gamma, rng, dims):
 
 def main() -> None:
     p = argparse.ArgumentParser()
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--models", required=True, help="shoot models from `cvatool identify -o`")
+    p.add_argument("--seed", type=int, default=1)
     p.add_argument("--episodes", type=int, default=20_000)
     p.add_argument("--samples", type=int, default=5)
-    p.add_argument("--gait", default="id")
+    p.add_argument("--num-envs", type=int, default=256)
     args = p.parse_args()
-    cfg = LearnConfig(agents=("ball",), dims=(("ball", 2),), bins=(-1.0, 1.0),
-                      episodes=args.episodes)
-    folder = ROOT / f"shoot-{args.gait}-0"
-    enc, ests = make_encoder("shoot", folder, cfg)
+    cfg = LearnConfig(episodes=args.episodes, num_envs=args.num_envs)
+    enc, ests = make_encoder("shoot", args.models, cfg)
+    ball = next(e for e in ests if e.agent == "ball")
+    dims = min(cfg.dims_map.get("ball", ball.n), ball.n)
     seeds = spawn_seeds(args.seed, ["env", "explore"])
     env = sim.VecSoccerEnv(cfg.num_envs, task="shoot", seed=seeds["env"])
-    ol = OnlineQLearning(enc, episodes=cfg.episodes, gamma=cfg.gamma, max_hold=cfg.max_hold,
-                         min_hold=cfg.min_hold, seed=seeds["explore"], refit=True).fit(env)
+    ol = OnlineQLearning(
+        enc,
+        episodes=cfg.episodes,
+        gamma=cfg.gamma,
+        alpha=cfg.alpha,
+        alpha_power=cfg.alpha_power,
+        alpha_floor=cfg.alpha_floor,
+        epsilon_start=cfg.epsilon_start,
+        epsilon_end=cfg.epsilon_end,
+        epsilon_decay=cfg.epsilon_decay,
+        max_hold=cfg.max_hold,
+        min_hold=cfg.min_hold_for("shoot"),
+        n_actions=cfg.n_actions,
+        seed=seeds["explore"],
+        refit=True,
+        refit_tol=cfg.refit_tol,
+    ).fit(env)
     table, real = ol.table_, ol.transitions_
     index = table.index
     rows = index.rows()
     n_states = len(index)
     hold = np.bincount(real.state, weights=real.ticks, minlength=n_states) / np.maximum(
-        np.bincount(real.state, minlength=n_states), 1)
+        np.bincount(real.state, minlength=n_states), 1
+    )
     rng = np.random.default_rng(args.seed)
-    s, a, code, k = model_holds(ests[0], rows, cfg.bins, hold, args.samples, cfg.gamma, rng, 2)
+    s, a, code, k = model_holds(ball, rows, cfg.bins, hold, args.samples, cfg.gamma, rng, dims)
     nxt = index.lookup(code, add=False)
     keep = nxt >= 0
     seen = table.visits[:n_states] > 0
@@ -102,24 +119,46 @@ def main() -> None:
             sel = keep & (~seen[s, a] if name == "dyna-unseen" else True)
             m = int(sel.sum())
             tr = MacroTransitions(
-                np.r_[real.state, s[sel]], np.r_[real.action, a[sel]],
-                np.r_[real.reward, np.zeros(m)], np.r_[real.discount, cfg.gamma ** k[sel]],
-                np.r_[real.next_state, nxt[sel]], np.r_[real.terminated, np.zeros(m, bool)],
-                np.r_[real.ticks, k[sel]])
+                np.r_[real.state, s[sel]],
+                np.r_[real.action, a[sel]],
+                np.r_[real.reward, np.zeros(m)],
+                np.r_[real.discount, cfg.gamma ** k[sel]],
+                np.r_[real.next_state, nxt[sel]],
+                np.r_[real.terminated, np.zeros(m, bool)],
+                np.r_[real.ticks, k[sel]],
+            )
         off = OfflineQ(7, tol=cfg.refit_tol).fit(tr, n_states)
         q = off.to_table(index)
         path = Path(f"/tmp/dyna-{name}-{args.seed}.parquet")
-        write_qtable(path, q, enc, {"task": "shoot", "mode": "online", "gamma": cfg.gamma,
-                                    "max_hold": cfg.max_hold, "min_hold": cfg.min_hold,
-                                    "fallback": cfg.fallback, "agents": ["ball"]})
-        ev, _ = evaluate_named_policy(str(path), task="shoot", episodes=1000,
-                                      seed=args.seed + 1000)
-        results[name] = {"success": round(100 * ev.success_rate, 1),
-                         "ci": [round(100 * ev.ci_low, 1), round(100 * ev.ci_high, 1)],
-                         "model_holds": 0 if name == "refit" else int(sel.sum())}
-    print(json.dumps({"seed": args.seed, "gait": args.gait, "episodes": args.episodes,
-                      "samples": args.samples, "states": n_states,
-                      "untried": int((~seen).sum()), **results}))
+        write_qtable(
+            path,
+            q,
+            enc,
+            _common_info(
+                enc, ests, cfg, mode="online", task="shoot", min_hold=cfg.min_hold_for("shoot")
+            ),
+        )
+        ev, _ = evaluate_named_policy(
+            str(path), task="shoot", episodes=1000, seed=args.seed + 1000, num_envs=250
+        )
+        results[name] = {
+            "success": round(100 * ev.success_rate, 1),
+            "ci": [round(100 * ev.ci_low, 1), round(100 * ev.ci_high, 1)],
+            "model_holds": 0 if name == "refit" else int(sel.sum()),
+        }
+    print(
+        json.dumps(
+            {
+                "seed": args.seed,
+                "models": args.models,
+                "episodes": args.episodes,
+                "samples": args.samples,
+                "states": n_states,
+                "untried": int((~seen).sum()),
+                **results,
+            }
+        )
+    )
 
 
 if __name__ == "__main__":

@@ -283,7 +283,8 @@ def test_online_learn_then_evaluate_in_the_simulator(tmp_path: Path, state: str)
     assert meta["models"]["ball"]  # the model file's sha256
     seeds = meta["seeds"]  # spawned from one SeedSequence: the sim and exploration differ
     assert seeds["learn"] == 3 and seeds["env"] != seeds["explore"]
-    assert meta["config"]["gamma"] == 0.99 and meta["config"]["min_hold"] == 5
+    assert meta["config"]["gamma"] == 0.99 and meta["config"]["min_hold"] is None
+    assert meta["min_hold"] == 5  # the shooting task's default (LearnConfig.min_hold_for)
     res = _run(
         [
             "evaluate",
@@ -411,3 +412,26 @@ def test_default_dims_skip_a_state_without_the_ball_but_given_dims_do_not(tmp_pa
     with pytest.raises(OptionError) as info:
         make_encoder("shoot", tmp_path, LearnConfig(agents=("goal",), dims=(("ball", 1),)))
     assert info.value.name == "dims"
+
+
+def test_prior_visits_flag_shrinks_the_offline_means_by_hand(tmp_path: Path) -> None:
+    # two states; 3 episodes 0 -a0-> 1 -a1-> end with reward 1, 1 episode 0 -a1-> 1 -a0-> end, 0
+    eps = [(0, 1, 0.0, 1.0)] * 3 + [(1, 0, 0.0, 0.0)]
+    rows = []
+    for e, (a_first, a_second, r_first, r_second) in enumerate(eps):
+        rows.append((e, float(a_first), 0.0, r_first, False))
+        rows.append((e, float(a_second), 1.0, r_second, True))
+    df = pd.DataFrame(rows, columns=["episode", "u.a", "y.grid.s", "reward", "done"])
+    path = tmp_path / "two.parquet"
+    df.to_parquet(path)
+    out = tmp_path / "q.parquet"
+    base = ["learn", "--offline", str(path), "--state", "discrete", "--gamma", "0.9"]
+    res = _run([*base, "--tol", "1e-12", "--prior-visits", "1", "-o", str(out)])
+    assert res.exit_code == 0, res.stderr
+    qf = read_qtable(out)
+    assert qf.metadata["config"]["prior_visits"] == 1.0
+    q = {int(lab): qf.table.q[sid] for sid, lab in enumerate(qf.table.index.rows()[:, 0])}
+    # Q = sum of targets / (visits + 1): Q(1,a1) = 3 / 4, Q(1,a0) = 0 / 2,
+    # Q(0,a0) = 3 * 0.9 * 0.75 / 4, Q(0,a1) = 0.9 * 0.75 / 2
+    np.testing.assert_allclose(q[1][:2], [0.0, 0.75], atol=1e-9)
+    np.testing.assert_allclose(q[0][:2], [3 * 0.9 * 0.75 / 4, 0.9 * 0.75 / 2], atol=1e-9)

@@ -16,7 +16,8 @@ from cvatool.rl.learn import spawn_seeds
 
 def test_default_is_the_tuned_configuration_and_paper_the_literal_reading() -> None:
     tuned, paper = LearnConfig(), LearnConfig.paper()
-    assert (tuned.gamma, tuned.min_hold, tuned.refit) == (0.99, 5, True)
+    assert (tuned.gamma, tuned.min_hold, tuned.refit) == (0.99, None, True)
+    assert (tuned.min_hold_for("shoot"), tuned.min_hold_for("pass")) == (5, 1)
     assert tuned.use_current_frame and tuned.inputs_at_mean
     assert (paper.min_hold, paper.refit, paper.use_current_frame, paper.inputs_at_mean) == (
         1,
@@ -39,7 +40,7 @@ def test_default_is_the_tuned_configuration_and_paper_the_literal_reading() -> N
         "default_agents",
         "dims",
     }
-    assert tuned.dims_map == {"ball": 2, "agent": 2} and paper.dims == ()
+    assert tuned.dims_map == {"ball": 2, "agent": 3} and paper.dims == ()
     assert LearnConfig.paper(state="current").state == "current"
 
 
@@ -51,6 +52,19 @@ def test_the_state_agents_default_per_task_and_an_explicit_subset_wins() -> None
     assert LearnConfig(agents=("goal",)).agents_for("shoot") == ("goal",)
     assert LearnConfig(default_agents={"pass": ["ball"]}).agents_for("pass") == ("ball",)  # type: ignore[arg-type]
     assert LearnConfig(default_agents={"pass": ["ball"]}).agents_for("shoot") is None  # type: ignore[arg-type]
+
+
+def test_the_min_hold_defaults_per_task_and_an_explicit_one_wins() -> None:
+    tuned = LearnConfig()
+    assert tuned.min_hold_for("explore") == 5  # a task without an entry
+    assert LearnConfig(min_hold=3).min_hold_for("pass") == 3
+    assert LearnConfig(max_hold=1).min_hold_for("shoot") == 1  # a default is cut to the cap
+    assert LearnConfig.paper().min_hold_for("pass") == 1
+    cfg = LearnConfig(default_min_hold={"pass": 4})  # type: ignore[arg-type]
+    assert cfg.default_min_hold == (("pass", 4),) and cfg.min_hold_for("shoot") == 5
+    assert cfg.to_dict()["default_min_hold"] == {"pass": 4}
+    with pytest.raises(OptionError):
+        LearnConfig(default_min_hold={"pass": 0})  # type: ignore[arg-type]
 
 
 def test_frozen_and_normalized() -> None:
@@ -67,6 +81,8 @@ def test_frozen_and_normalized() -> None:
         ({"gamma": 1.5}, "gamma"),
         ({"state": "pixels"}, "state"),
         ({"min_hold": 60}, "min_hold"),
+        ({"min_hold": 0}, "min_hold"),
+        ({"default_min_hold": {"pass": 0}}, "default_min_hold"),
         ({"bins": (1.0, 1.0)}, "bins"),
         ({"bins": ()}, "bins"),
         ({"fallback": "guess"}, "fallback"),
@@ -105,7 +121,7 @@ def test_the_cli_defaults_are_the_librarys() -> None:
     ):
         assert flags[name] == getattr(cfg, name), name
     assert flags["current_frame"] == cfg.use_current_frame
-    assert flags["dims"] is None and cfg.dims == (("ball", 2), ("agent", 2))  # the library's
+    assert flags["dims"] is None and cfg.dims == (("ball", 2), ("agent", 3))  # the library's
 
 
 def test_spawned_seeds_are_reproducible_and_independent() -> None:

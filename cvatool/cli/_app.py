@@ -67,6 +67,7 @@ OPTION_FLAGS: dict[str, str] = {
     "overrides": "--set",
     "plot_path": "--plot-file",
     "policy": "--policy",
+    "prior_visits": "--prior-visits",
     "procedure": "--procedure",
     "prototypes": "--prototypes",
     "render": "--render",

@@ -87,9 +87,11 @@ def learn_command(
         int, typer.Option(min=1, help="Cap on a held action (ticks).")
     ] = _D.max_hold,
     min_hold: Annotated[
-        int,
+        int | None,
         typer.Option(
-            min=1, help="Online: ticks before a state change can end a hold (1 = the paper's)."
+            min=1,
+            help="Online: ticks before a state change can end a hold (1 = the paper's; "
+            "default: the library's per task, shoot 5, pass 1).",
         ),
     ] = _D.min_hold,
     tol: Annotated[
@@ -124,7 +126,7 @@ def learn_command(
         str | None,
         typer.Option(
             help="cva: keep the first k elements of an agent's mu, e.g. ball=4,goal=1 "
-            "(default: the library's, ball=2,agent=2)."
+            "(default: the library's, ball=2,agent=3)."
         ),
     ] = None,
     alpha: Annotated[
@@ -156,6 +158,14 @@ def learn_command(
             min=1, help="Targets of the refit / offline sweeps: n-step returns of the holds taken."
         ),
     ] = _D.n_step,
+    prior_visits: Annotated[
+        float,
+        typer.Option(
+            min=0.0,
+            help="The refit / offline means count this many pseudo-targets of 0 per "
+            "state-action (0: none).",
+        ),
+    ] = _D.prior_visits,
     paper: Annotated[
         bool,
         typer.Option(
@@ -190,9 +200,9 @@ def learn_command(
     The defaults are the library's (cvatool.rl.LearnConfig).  Where they differ from a
     literal reading of the paper, because the literal reading did not learn here (see
     the README): the cva window uses the newest frame and sets its inputs to their
-    means, a hold lasts at least 5 ticks, and online learning ends with the offline
-    fixed point of its experience.  The paper's reading (LearnConfig.paper()):
-    --paper.
+    means, a hold lasts at least 5 ticks when shooting (passing keeps the paper's 1),
+    and online learning ends with the offline fixed point of its experience.  The
+    paper's reading (LearnConfig.paper()): --paper.
     """
     from ..rl import learn as rl_learn
     from ..rl.qtable import write_qtable
@@ -238,6 +248,7 @@ def learn_command(
             tol=tol,
             fallback=fallback,
             n_step=n_step,
+            prior_visits=prior_visits,
         )
         if paper:  # the paper's reading, with the flags given on the command line over it
             from dataclasses import replace

@@ -21,10 +21,13 @@ from typing import Any
 
 from ..errors import OptionError
 
-__all__ = ["FALLBACKS", "PAPER", "PAPER_BINS", "STATE_KINDS", "LearnConfig"]
+__all__ = ["DEFAULT_MIN_HOLD", "FALLBACKS", "PAPER", "PAPER_BINS", "STATE_KINDS", "LearnConfig"]
 
 PAPER_BINS: tuple[float, ...] = (-2.0, -1.0, 1.0, 2.0)
 """The paper's bin edges for a unit-variance element (5 cells)."""
+
+DEFAULT_MIN_HOLD = 5
+"""The ``min_hold`` of a task without an entry in ``LearnConfig.default_min_hold``."""
 
 STATE_KINDS = ("cva", "current", "discrete")
 """The state kinds: the CVA state, the current position, labels already in the log."""
@@ -59,8 +62,8 @@ class LearnConfig:
         A lost agent keeps the cells where it was last seen.
     dims : tuple of (str, int)
         cva: keep the first k states of an agent (a mapping is accepted; default
-        the first 2 of the ball and of the pass partner ``agent``, the best of
-        docs/learning-experiments.md); with
+        the first 2 of the ball and the first 3 of the pass partner ``agent``,
+        the best of docs/learning-experiments.md, round 4); with
         ``agents`` None or these default dims, entries of agents not in the
         state are ignored.
     episodes : int
@@ -69,9 +72,16 @@ class LearnConfig:
         Online: simulated environments in the batch.
     gamma : float
         Discount per tick, in (0, 1].
-    max_hold, min_hold : int
-        Cap on a held action (a decision at the cap), and the ticks before a
-        state change can end a hold (1: the paper's rule).
+    max_hold : int
+        Cap on a held action (a decision at the cap).
+    min_hold : int or None
+        Online: the ticks before a state change can end a hold (1: the
+        paper's rule); None: the task's entry of ``default_min_hold``
+        (:meth:`min_hold_for`).
+    default_min_hold : tuple of (str, int)
+        Per task, the ``min_hold`` when it is None (a mapping is accepted; a
+        task without an entry: 5; cut to ``max_hold``): shooting 5, passing 1
+        (the paper's rule), the best of docs/learning-experiments.md, round 4.
     alpha : float or None
         A constant learning rate, or None for ``visits^-alpha_power`` floored
         at ``alpha_floor``.
@@ -105,12 +115,13 @@ class LearnConfig:
     use_current_frame: bool = True
     inputs_at_mean: bool = True
     remember_lost: bool = False
-    dims: tuple[tuple[str, int], ...] = (("ball", 2), ("agent", 2))
+    dims: tuple[tuple[str, int], ...] = (("ball", 2), ("agent", 3))
     episodes: int = 20_000
     num_envs: int = 128
     gamma: float = 0.99
     max_hold: int = 50
-    min_hold: int = 5
+    min_hold: int | None = None
+    default_min_hold: tuple[tuple[str, int], ...] = (("shoot", 5), ("pass", 1))
     alpha: float | None = None
     alpha_power: float = 0.8
     alpha_floor: float = 0.01
@@ -159,6 +170,12 @@ class LearnConfig:
         object.__setattr__(
             self, "default_agents", tuple((str(t), tuple(str(a) for a in ags)) for t, ags in da)
         )
+        dm = (
+            self.default_min_hold.items()
+            if isinstance(self.default_min_hold, Mapping)
+            else self.default_min_hold
+        )
+        object.__setattr__(self, "default_min_hold", tuple((str(t), k) for t, k in dm))
         object.__setattr__(self, "bins", tuple(float(b) for b in self.bins))
         if self.agents is not None:
             object.__setattr__(self, "agents", tuple(str(a) for a in self.agents))
@@ -169,10 +186,14 @@ class LearnConfig:
         for a, k in self.dims:
             if k < 1:
                 raise OptionError("dims", f"{a}={k}", "AGENT=K with K >= 1")
-        for name in ("episodes", "num_envs", "max_hold", "min_hold", "n_actions", "n_step"):
+        for name in ("episodes", "num_envs", "max_hold", "n_actions", "n_step"):
             _positive_int(name, getattr(self, name))
-        if self.min_hold > self.max_hold:
-            raise OptionError("min_hold", self.min_hold, f"at most max_hold ({self.max_hold})")
+        if self.min_hold is not None:
+            _positive_int("min_hold", self.min_hold)
+            if self.min_hold > self.max_hold:
+                raise OptionError("min_hold", self.min_hold, f"at most max_hold ({self.max_hold})")
+        for _task, k in self.default_min_hold:
+            _positive_int("default_min_hold", k)
         _within("gamma", self.gamma, 0.0, 1.0, low_open=True)
         if self.alpha is not None:
             _within("alpha", self.alpha, 0.0, 1.0, low_open=True)
@@ -191,6 +212,15 @@ class LearnConfig:
             return self.agents
         return dict(self.default_agents).get(task)
 
+    def min_hold_for(self, task: str | None) -> int:
+        """The ``min_hold`` of ``task``: ``min_hold``, else its default (5 without an entry).
+
+        A default above ``max_hold`` is cut to it (an explicit ``min_hold`` above it is an error).
+        """
+        if self.min_hold is not None:
+            return self.min_hold
+        return min(dict(self.default_min_hold).get(task or "", DEFAULT_MIN_HOLD), self.max_hold)
+
     @property
     def dims_map(self) -> dict[str, int]:
         """``dims`` as a mapping agent -> states kept."""
@@ -203,6 +233,7 @@ class LearnConfig:
         d["bins"] = list(self.bins)
         d["agents"] = None if self.agents is None else list(self.agents)
         d["default_agents"] = {t: list(a) for t, a in self.default_agents}
+        d["default_min_hold"] = dict(self.default_min_hold)
         return d
 
 

@@ -246,7 +246,7 @@ class MacroBatch:
         num_envs: int,
         gamma: float,
         max_hold: int = DEFAULT_MAX_HOLD,
-        min_hold: int = PAPER.min_hold,
+        min_hold: int = PAPER.min_hold_for(None),
     ) -> None:
         if not 1 <= min_hold <= max_hold:
             raise OptionError("min_hold", min_hold, f"an integer in 1..max_hold ({max_hold})")

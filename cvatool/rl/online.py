@@ -166,7 +166,7 @@ class OnlineQLearning:
         epsilon_end: float = PAPER.epsilon_end,
         epsilon_decay: float = PAPER.epsilon_decay,
         max_hold: int = PAPER.max_hold,
-        min_hold: int = PAPER.min_hold,
+        min_hold: int = PAPER.min_hold_for(None),
         n_actions: int = PAPER.n_actions,
         action_inputs: ArrayLike | None = None,
         seed: int | None = None,

@@ -101,7 +101,7 @@ class GreedyQPolicy:
         encoder: StateEncoder,
         *,
         max_hold: int = PAPER.max_hold,
-        min_hold: int = PAPER.min_hold,
+        min_hold: int = PAPER.min_hold_for(None),
         fallback: str = PAPER.fallback,
         seed: int | None = None,
         action_inputs: ArrayLike | None = None,
