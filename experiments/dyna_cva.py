@@ -30,13 +30,12 @@ from pathlib import Path
 
 import numpy as np
 
-from cvatool import sim
 from cvatool.rl.config import LearnConfig
 from cvatool.rl.evaluate import evaluate_named_policy
-from cvatool.rl.learn import _common_info, make_encoder, spawn_seeds
+from cvatool.rl.learn import _common_info, make_encoder, online_learner
 from cvatool.rl.macro import MacroTransitions
 from cvatool.rl.offline import OfflineQ
-from cvatool.rl.online import SIM_ACTIONS, OnlineQLearning
+from cvatool.rl.online import SIM_ACTIONS
 from cvatool.rl.qtable import write_qtable
 from cvatool.rl.quantize import LOST, quantize
 
@@ -70,6 +69,7 @@ def model_holds(model, rows, bins, ticks, samples, gamma, rng, dims):
 
 
 def main() -> None:
+    """Run the three variants from one online run and print their success as JSON."""
     p = argparse.ArgumentParser()
     p.add_argument("--models", required=True, help="shoot models from `cvatool identify -o`")
     p.add_argument("--seed", type=int, default=1)
@@ -81,25 +81,9 @@ def main() -> None:
     enc, ests = make_encoder("shoot", args.models, cfg)
     ball = next(e for e in ests if e.agent == "ball")
     dims = min(cfg.dims_map.get("ball", ball.n), ball.n)
-    seeds = spawn_seeds(args.seed, ["env", "explore"])
-    env = sim.VecSoccerEnv(cfg.num_envs, task="shoot", seed=seeds["env"])
-    ol = OnlineQLearning(
-        enc,
-        episodes=cfg.episodes,
-        gamma=cfg.gamma,
-        alpha=cfg.alpha,
-        alpha_power=cfg.alpha_power,
-        alpha_floor=cfg.alpha_floor,
-        epsilon_start=cfg.epsilon_start,
-        epsilon_end=cfg.epsilon_end,
-        epsilon_decay=cfg.epsilon_decay,
-        max_hold=cfg.max_hold,
-        min_hold=cfg.min_hold_for("shoot"),
-        n_actions=cfg.n_actions,
-        seed=seeds["explore"],
-        refit=True,
-        refit_tol=cfg.refit_tol,
-    ).fit(env)
+    # the environments and learner of `cvatool learn` (the refit's transitions are kept)
+    env, ol, _ = online_learner("shoot", enc, seed=args.seed, config=replace(cfg, refit=True))
+    ol.fit(env)
     table, real = ol.table_, ol.transitions_
     index = table.index
     rows = index.rows()

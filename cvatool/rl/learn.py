@@ -44,6 +44,7 @@ __all__ = [
     "learn_online",
     "log_actions",
     "make_encoder",
+    "online_learner",
     "spawn_seeds",
 ]
 
@@ -170,6 +171,47 @@ def _common_info(
     return info
 
 
+def online_learner(
+    task: str,
+    encoder: StateEncoder,
+    *,
+    seed: int | None,
+    config: LearnConfig | None = None,
+    settings: Any = None,
+) -> tuple[Any, OnlineQLearning, dict[str, int]]:
+    """The environments and the learner, not yet fitted, that :func:`learn_online` runs.
+
+    Returns ``(env, learner, seeds)``: ``config.num_envs`` simulated environments
+    of ``task``, an :class:`OnlineQLearning` with every setting of ``config``,
+    and the simulator's and exploration's seeds spawned from ``seed``.
+    """
+    from ..sim import VecSoccerEnv
+
+    cfg = config or LearnConfig()
+    seeds = spawn_seeds(seed, ["env", "explore"])
+    env = VecSoccerEnv(cfg.num_envs, task=task, seed=seeds["env"], settings=settings)
+    learner = OnlineQLearning(
+        encoder,
+        episodes=cfg.episodes,
+        gamma=cfg.gamma,
+        alpha=cfg.alpha,
+        alpha_power=cfg.alpha_power,
+        alpha_floor=cfg.alpha_floor,
+        epsilon_start=cfg.epsilon_start,
+        epsilon_end=cfg.epsilon_end,
+        epsilon_decay=cfg.epsilon_decay,
+        max_hold=cfg.max_hold,
+        min_hold=cfg.min_hold_for(task),
+        n_actions=cfg.n_actions,
+        seed=seeds["explore"],
+        refit=cfg.refit,
+        refit_tol=cfg.refit_tol,
+        n_step=cfg.n_step,
+        prior_visits=cfg.prior_visits,
+    )
+    return env, learner, seeds
+
+
 def learn_online(
     task: str,
     encoder: StateEncoder,
@@ -198,30 +240,9 @@ def learn_online(
     settings : cvatool.sim.Settings, optional
         The simulator's settings (default its defaults: the task as specified).
     """
-    from ..sim import VecSoccerEnv
-
     cfg = config or LearnConfig()
-    seeds = spawn_seeds(seed, ["env", "explore"])
-    env = VecSoccerEnv(cfg.num_envs, task=task, seed=seeds["env"], settings=settings)
-    learner = OnlineQLearning(
-        encoder,
-        episodes=cfg.episodes,
-        gamma=cfg.gamma,
-        alpha=cfg.alpha,
-        alpha_power=cfg.alpha_power,
-        alpha_floor=cfg.alpha_floor,
-        epsilon_start=cfg.epsilon_start,
-        epsilon_end=cfg.epsilon_end,
-        epsilon_decay=cfg.epsilon_decay,
-        max_hold=cfg.max_hold,
-        min_hold=cfg.min_hold_for(task),
-        n_actions=cfg.n_actions,
-        seed=seeds["explore"],
-        refit=cfg.refit,
-        refit_tol=cfg.refit_tol,
-        n_step=cfg.n_step,
-        prior_visits=cfg.prior_visits,
-    ).fit(env, progress)
+    env, learner, seeds = online_learner(task, encoder, seed=seed, config=cfg, settings=settings)
+    learner.fit(env, progress)
     st = learner.stats_
     info = _common_info(
         encoder,
