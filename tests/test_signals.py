@@ -369,7 +369,22 @@ def _rerun_cleans_up(args: list[str], target: Path, check: Check, tmp_path: Path
     )
     assert rerun.returncode == 0, rerun.stderr
     check(target)
-    assert temporaries(tmp_path) == [], "a killed writer's temporary file survived the rerun"
+    left = temporaries(tmp_path)
+    assert left == [], f"a killed writer's temporary file survived the rerun: {_who(left)}"
+
+
+def _who(paths: list[Path]) -> list[str]:
+    """Each leftover temporary file with the state of the process its name gives (diagnostics)."""
+    out = []
+    for p in paths:
+        pid = p.name.rsplit(".", 3)[-3].split("@")[0] if p.name.count(".") >= 3 else ""
+        status = Path(f"/proc/{pid}/status")
+        state = "gone"
+        if pid.isdigit() and status.exists():
+            lines = status.read_text().splitlines()
+            state = "; ".join(x for x in lines if x.startswith(("Name:", "State:", "PPid:")))
+        out.append(f"{p.relative_to(p.parents[1])} (pid {pid}: {state})")
+    return out
 
 
 def test_kill_9_mid_write_leaves_no_output_and_the_next_run_no_temporary(
