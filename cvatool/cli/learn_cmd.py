@@ -183,6 +183,16 @@ def learn_command(
         ),
     ] = None,
     json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
+    plot_file: Annotated[
+        Path | None,
+        typer.Option(
+            "--plot-file",
+            metavar="PATH",
+            help="Also draw the learning curve (.png, .svg or .pdf): online, the success rate "
+            "per window of episodes; offline, the logged episodes' success over log time in "
+            "seconds (episodes without timestamps).",
+        ),
+    ] = None,
     maps: MapOpt = None,
     map_file: MapFileOpt = None,
     stamp: StampOpt = None,
@@ -222,11 +232,19 @@ def learn_command(
         raise typer.BadParameter(f"--state {state} needs --models DIR", param_hint="'--models'")
     subset = tuple(a.strip() for a in agents.split(",")) if agents else None
     edges, keep = _bins(bins), _dims(dims)
+    from ..classify.plot import PLOT_FORMATS
+
+    if plot_file is not None and plot_file.suffix.lower() not in PLOT_FORMATS:
+        raise typer.BadParameter(
+            f"{plot_file}: plot must be .png, .svg or .pdf", param_hint="'--plot-file'"
+        )
     err = stderr_console()
     with reported_errors():
         from .. import io
 
         io.check_output_path(output)  # before the learning, not after it
+        if plot_file is not None:
+            io.check_output_path(plot_file)
         values: dict[str, Any] = dict(
             state=state,
             agents=subset,
@@ -295,6 +313,8 @@ def learn_command(
                     progress=lambda done, total: bar.update(job, completed=done),
                 )
         meta = write_qtable(output, result.table, result.encoder, result.info)
+        if plot_file is not None:
+            _plot_curve(plot_file, task, result.history, logs or [], mapping)
     summary = {
         k: meta.get(k)
         for k in (
@@ -331,3 +351,31 @@ def learn_command(
             f"over seen actions only; unseen state at run time: {fallback}"
         )
     typer.echo(f"written: {output}")
+
+
+def _plot_curve(path: Path, task: str, history: Any, logs: list[Path], mapping: Any) -> None:
+    """The learning curve: online from the run's history, offline from the logs' episodes."""
+    import numpy as np
+
+    from .. import io
+    from ..rl.curve import curve_figure, log_outcomes, success_curve
+
+    if history is not None:
+        curve = success_curve(history)
+        title = f"{task}: online learning, success per window of episodes (exploring)"
+    else:
+        success: list[Any] = []
+        ends: list[Any] = []
+        offset = 0.0
+        for log in logs:
+            s, t = log_outcomes(io.read_log(str(log), mapping=mapping).table)
+            success.append(s)
+            ends.append(None if t is None else t + offset)
+            offset = offset if t is None or not len(t) else float(ends[-1][-1])
+        timed = all(t is not None for t in ends)
+        x = np.concatenate(ends) if timed else None
+        curve = success_curve(
+            np.concatenate(success), x, xlabel="log time (s)" if timed else "logged episode"
+        )
+        title = f"{task}: the logged episodes learned from (offline)"
+    io.save_figure(curve_figure(curve, title), path)

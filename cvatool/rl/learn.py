@@ -54,13 +54,15 @@ class LearnResult:
     """A learned table, its state encoder and the facts for the file's metadata.
 
     ``seconds`` (the wall-clock time of online learning) is kept out of
-    ``info``, so that the same seed writes the same bytes.
+    ``info``, so that the same seed writes the same bytes; ``history`` is
+    online learning's success per episode, in the order they ended (None offline).
     """
 
     table: QTable
     encoder: StateEncoder
     info: dict[str, Any] = field(default_factory=dict)
     seconds: float = 0.0
+    history: Any = None
 
 
 def spawn_seeds(seed: int | None, names: Sequence[str]) -> dict[str, int]:
@@ -265,7 +267,7 @@ def learn_online(
             "transitions": st.updates,
         },
     )
-    return LearnResult(learner.table_, encoder, info, seconds=st.seconds)
+    return LearnResult(learner.table_, encoder, info, seconds=st.seconds, history=st.history)
 
 
 def learn_offline(

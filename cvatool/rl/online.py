@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
@@ -98,6 +98,9 @@ class OnlineStats:
         Episodes with a positive reward (a goal, or a pass that hit the partner).
     last_success_rate : float
         Success rate over the last 10 % of the episodes (still exploring).
+    history : ndarray of bool
+        Per episode, in the order they ended, whether it succeeded (a learning
+        curve: :func:`cvatool.rl.curve.success_curve`).
     """
 
     episodes: int
@@ -106,6 +109,9 @@ class OnlineStats:
     seconds: float
     successes: int
     last_success_rate: float
+    history: NDArray[np.bool_] = field(
+        default_factory=lambda: np.zeros(0, dtype=bool), repr=False, compare=False
+    )
 
     @property
     def steps_per_second(self) -> float:
@@ -282,6 +288,7 @@ class OnlineQLearning:
             seconds=time.perf_counter() - t0,
             successes=successes,
             last_success_rate=float(np.mean(tail)) if tail else float("nan"),
+            history=np.asarray(history, dtype=bool),
         )
         return self
 
