@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from test_rl_mdp import random_mdp, rollout_log, value_iteration
+from test_rl_mdp import grid_frame, random_mdp, rollout_log, value_iteration
 from typer.testing import CliRunner
 
 from cvatool.cli import app
@@ -203,15 +203,7 @@ def test_offline_cli_on_a_discrete_log_reaches_value_iteration(tmp_path: Path) -
     gamma = 0.9
     q_star = value_iteration(p, r, terminal, gamma)
     log = rollout_log(p, r, terminal, 300, rng)
-    df = pd.DataFrame(
-        {
-            "episode": log["episode"].astype(np.int64),
-            "u.a": log["a"].astype(float),
-            "y.grid.s": log["s"].astype(float),
-            "reward": log["reward"],
-            "done": log["done"] & ~log["trunc"],
-        }
-    )
+    df = grid_frame(log)
     # a time-limit end is not `done` (the contract has no truncated flag): its tail is dropped
     path = tmp_path / "grid.parquet"
     df.to_parquet(path)

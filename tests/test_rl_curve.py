@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from test_rl_mdp import random_mdp, rollout_log
+from test_rl_mdp import grid_frame, random_mdp, rollout_log
 from typer.testing import CliRunner
 
 from cvatool.cli import app
@@ -68,19 +68,8 @@ def test_log_outcomes_by_hand():
 def _grid_log(tmp_path: Path) -> Path:
     rng = np.random.default_rng(3)
     p, r, terminal = random_mdp(5, 3, rng, deterministic=True)
-    log = rollout_log(p, r, terminal, 200, rng)
-    df = pd.DataFrame(
-        {
-            "timestamp": np.arange(len(log["s"]), dtype=np.int64) * 200_000_000,
-            "episode": log["episode"].astype(np.int64),
-            "u.a": log["a"].astype(float),
-            "y.grid.s": log["s"].astype(float),
-            "reward": log["reward"],
-            "done": log["done"] & ~log["trunc"],
-        }
-    )
     path = tmp_path / "grid.parquet"
-    df.to_parquet(path)
+    grid_frame(rollout_log(p, r, terminal, 200, rng), dt_ns=200_000_000).to_parquet(path)
     return path
 
 

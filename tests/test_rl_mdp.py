@@ -175,6 +175,24 @@ def rollout_log(
     return {k: np.asarray(v) for k, v in rows.items()}
 
 
+def grid_frame(log: dict[str, NDArray[Any]], dt_ns: int | None = None) -> Any:
+    """A :func:`rollout_log` as a contract table (a time-limit end is not ``done``: the
+    contract's ``done`` is termination), with timestamps ``dt_ns`` apart if given."""
+    import pandas as pd
+
+    cols: dict[str, Any] = {} if dt_ns is None else {"timestamp": np.arange(len(log["s"])) * dt_ns}
+    cols.update(
+        {
+            "episode": log["episode"].astype(np.int64),
+            "u.a": log["a"].astype(float),
+            "y.grid.s": log["s"].astype(float),
+            "reward": log["reward"],
+            "done": log["done"] & ~log["trunc"],
+        }
+    )
+    return pd.DataFrame(cols)
+
+
 def test_hold_iteration_equals_plain_iteration_without_self_loops() -> None:
     rng = np.random.default_rng(3)
     p, r, terminal = random_mdp(5, 3, rng)
