@@ -12,7 +12,7 @@ from test_rl_mdp import grid_frame, random_mdp, rollout_log
 from typer.testing import CliRunner
 
 from cvatool.cli import app
-from cvatool.rl.curve import log_outcomes, success_curve
+from cvatool.rl.curve import log_outcomes, logs_outcomes, success_curve
 from cvatool.rl.evaluate import wilson_interval
 
 
@@ -63,6 +63,20 @@ def test_log_outcomes_by_hand():
     assert success.tolist() == [False, True, False] and end is None
     with pytest.raises(ValueError, match="no reward"):
         log_outcomes(table.drop(columns="reward"))
+
+
+def test_logs_outcomes_continue_the_time_axis():
+    one = pd.DataFrame(
+        {"episode": [0, 0, 1], "reward": [0.0, 1.0, 0.0], "timestamp": [0, 10**9, 3 * 10**9]}
+    )
+    two = pd.DataFrame(
+        {"episode": [4, 4], "reward": [1.0, 0.0], "timestamp": [5 * 10**9, 7 * 10**9]}
+    )
+    success, end = logs_outcomes([one, two])
+    assert success.tolist() == [True, False, True]
+    assert end is not None and end.tolist() == [1.0, 3.0, 5.0]  # the second log starts at 3 s
+    success, end = logs_outcomes([one, two.drop(columns="timestamp")])
+    assert success.tolist() == [True, False, True] and end is None  # not every log is timed
 
 
 def _grid_log(tmp_path: Path) -> Path:

@@ -355,27 +355,18 @@ def learn_command(
 
 def _plot_curve(path: Path, task: str, history: Any, logs: list[Path], mapping: Any) -> None:
     """The learning curve: online from the run's history, offline from the logs' episodes."""
-    import numpy as np
-
     from .. import io
-    from ..rl.curve import curve_figure, log_outcomes, success_curve
+    from ..rl.curve import curve_figure, logs_outcomes, success_curve
 
     if history is not None:
         curve = success_curve(history)
         title = f"{task}: online learning, success per window of episodes (exploring)"
     else:
-        success: list[Any] = []
-        ends: list[Any] = []
-        offset = 0.0
-        for log in logs:
-            s, t = log_outcomes(io.read_log(str(log), mapping=mapping).table)
-            success.append(s)
-            ends.append(None if t is None else t + offset)
-            offset = offset if t is None or not len(t) else float(ends[-1][-1])
-        timed = all(t is not None for t in ends)
-        x = np.concatenate(ends) if timed else None
-        curve = success_curve(
-            np.concatenate(success), x, xlabel="log time (s)" if timed else "logged episode"
+        # only timestamp, episode, reward and done: the data columns were read by the learning
+        success, ends = logs_outcomes(
+            io.read_log(str(log), columns=[], mapping=mapping).table for log in logs
         )
+        xlabel = "logged episode" if ends is None else "log time (s)"
+        curve = success_curve(success, ends, xlabel=xlabel)
         title = f"{task}: the logged episodes learned from (offline)"
     io.save_figure(curve_figure(curve, title), path)

@@ -12,6 +12,7 @@ window's last episode: its number, or its end in seconds of log time.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any
 
@@ -20,7 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .evaluate import wilson_interval
 
-__all__ = ["Curve", "curve_figure", "log_outcomes", "success_curve"]
+__all__ = ["Curve", "curve_figure", "log_outcomes", "logs_outcomes", "success_curve"]
 
 WINDOWS = 50
 """Windows of a curve by default (fewer when there are fewer episodes)."""
@@ -137,6 +138,29 @@ def log_outcomes(table: Any) -> tuple[NDArray[np.bool_], NDArray[np.float64] | N
     end = np.full(len(ids), -np.inf)
     np.maximum.at(end, where, t)
     return success, (end[order] - t.min()) / 1e9
+
+
+def logs_outcomes(
+    tables: Iterable[Any],
+) -> tuple[NDArray[np.bool_], NDArray[np.float64] | None]:
+    """:func:`log_outcomes` of several logs, one after the other.
+
+    Each log's end times continue from the previous log's latest episode end,
+    so the times increase over the whole sequence; None unless every log has
+    timestamps.
+    """
+    success: list[NDArray[np.bool_]] = []
+    ends: list[NDArray[np.float64] | None] = []
+    offset = 0.0
+    for table in tables:
+        s, t = log_outcomes(table)
+        success.append(s)
+        ends.append(None if t is None else t + offset)
+        if t is not None and len(t):
+            offset += float(t.max())
+    timed = [t for t in ends if t is not None]
+    x = np.concatenate(timed) if len(timed) == len(ends) and timed else None
+    return np.concatenate(success) if success else np.zeros(0, dtype=bool), x
 
 
 def curve_figure(curve: Curve, title: str) -> Any:
