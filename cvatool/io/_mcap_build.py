@@ -18,6 +18,7 @@ import pyarrow.compute as pc
 from ..contract import FLAG_COLUMNS
 from ._mcap_records import MESSAGE, MESSAGE_FIXED
 from ._mcap_writer import BlockWriter
+from ._pool import POOL
 from .json_text import float_text, int_text, join_text
 
 
@@ -62,7 +63,9 @@ def payloads(
     for _, col in plan.fields:
         values = pick(block[col])
         if col in FLAG_COLUMNS:
-            texts.append(pc.if_else(pa.array(values, type=pa.bool_()), "true", "false"))
+            texts.append(
+                pc.if_else(pa.array(values, type=pa.bool_()), "true", "false", memory_pool=POOL)
+            )
         else:
             texts.append(float_text(path, col, values))
     parts = ['{"episode":'] + [f',"{f}":' for f, _ in plan.fields] + ["}"]
@@ -83,18 +86,17 @@ def write_block(
     rows = [np.flatnonzero(p) for p in present]
     keys = np.concatenate([r * width + j for j, r in enumerate(rows)])
     order = np.argsort(keys, kind="stable")
-    if sum(p.nbytes for p in payloads) > 1 << 30:  # beyond 32-bit offsets: large_binary
-        payloads = [p.cast(pa.large_binary()) for p in payloads]
-    data = pa.concat_arrays(payloads).take(pa.array(order))
-    large = data.type == pa.large_binary()
+    count = len(keys)
+    if sum(p.nbytes for p in payloads) + count * MESSAGE.itemsize > 1 << 30:  # past 32-bit offsets
+        payloads = [pc.cast(p, pa.large_binary(), memory_pool=POOL) for p in payloads]
+    large = payloads[0].type == pa.large_binary()
     width_t = np.int64 if large else np.int32
+    lengths = np.concatenate([np.diff(_offsets(p, width_t)) for p in payloads])[order]
     keys = keys[order]
     row = keys // width
-    count = len(keys)
-    offsets = _offsets(data, width_t)
     head = np.zeros(count, dtype=MESSAGE)
     head["opcode"] = 5
-    head["length"] = np.diff(offsets) + MESSAGE_FIXED
+    head["length"] = lengths + MESSAGE_FIXED
     channel = np.asarray(ids, dtype=np.uint16)[keys % width]
     head["channel"] = channel
     head["sequence"] = ((row + start) & 0xFFFFFFFF).astype(np.uint32)
@@ -102,9 +104,15 @@ def write_block(
     head["log_time"] = log_time
     head["publish_time"] = log_time
     head_offsets = pa.py_buffer(np.arange(count + 1, dtype=width_t) * MESSAGE.itemsize)
-    heads = pa.Array.from_buffers(data.type, count, [None, head_offsets, pa.py_buffer(head)])
-    recs = pc.binary_join_element_wise(heads, data, pa.scalar(b"", data.type))
-    rec_offsets = _offsets(recs, width_t)
+    heads = pa.Array.from_buffers(payloads[0].type, count, [None, head_offsets, pa.py_buffer(head)])
+    # every record is its header then its message: one take over [headers, *payloads] that
+    # interleaves them puts the records' bytes in order in one buffer (no concatenation first)
+    pick = np.empty(2 * count, dtype=np.int64)
+    pick[0::2] = np.arange(count)
+    pick[1::2] = count + order
+    recs = pc.take(pa.chunked_array([heads, *payloads]), pick, memory_pool=POOL)
+    recs = recs.chunk(0) if recs.num_chunks == 1 else recs.combine_chunks(memory_pool=POOL)
+    rec_offsets = _offsets(recs, width_t)[0::2]
     step_starts = np.searchsorted(row, np.arange(stop - start + 1), side="left")
     writer.add_steps(recs.buffers()[2], rec_offsets, channel, log_time, step_starts)
 

@@ -29,11 +29,13 @@ from __future__ import annotations
 import functools
 import json
 from collections.abc import Callable, Sequence
+from concurrent.futures import Future, ThreadPoolExecutor, wait
 from dataclasses import dataclass
 from typing import IO, Any
 
 import numpy as np
 import pyarrow as pa
+import pyarrow.compute as pc
 
 from .. import __version__
 from ..contract import (
@@ -50,6 +52,7 @@ from ..errors import LogError
 from . import _mcap_build as build
 from ._mcap_build import Plan
 from ._mcap_writer import CHUNK_BYTES, CHUNK_STEPS, BlockWriter
+from ._pool import POOL
 from ._threads import map_all
 
 META_NAME = "cvatool"
@@ -134,8 +137,9 @@ class ExtraChannel:
         ``messages(start, stop)`` returning the entries of rows
         ``start .. stop - 1`` (called block by block, in order, so messages
         can be rendered as they are written), as a sequence or as a binary
-        ``pyarrow.Array`` (null = none).  It runs in a worker thread, beside
-        the contract's channels and the other extra channels of the block.
+        ``pyarrow.Array`` (null = none).  It runs in a thread of its own, one
+        block ahead of the writing (the extra channels of a block in order,
+        while the previous block's records are built and compressed).
     schema_encoding : str, default "jsonschema"
     message_encoding : str, default "json"
 
@@ -165,7 +169,7 @@ class ExtraChannel:
         if isinstance(got, pa.Array):
             if not (pa.types.is_binary(got.type) or pa.types.is_string(got.type)):
                 raise ValueError(f"{self.topic}: messages must be binary, got {got.type}")
-            arr = got.cast(pa.binary())
+            arr = pc.cast(got, pa.binary(), memory_pool=POOL)
         else:
             entries = list(got)
             if not all(m is None or isinstance(m, bytes | bytearray | memoryview) for m in entries):
@@ -291,22 +295,41 @@ def write(
     ]
     arrays = {c: table[c].to_numpy() for c in columns}
     step = max(chunk_steps, 1) * 64
-    for start in range(0, n, step):
-        stop = min(start + step, n)
-        block = {c: a[start:stop] for c, a in arrays.items()}
-        present = build.present(plans, block, stop - start)
-        # channel by channel, two at a time (Arrow's casts and joins let go of the GIL); the
-        # extra channels first, so that a long one (Foxglove's) runs beside the contract's
-        make = functools.partial(build.payloads, path, block=block, episode=episode[start:stop])
-        jobs = [functools.partial(e.block, start, stop, path) for e in extra_channels]
-        jobs += [functools.partial(make, p, k) for p, k in zip(plans, present, strict=True)]
-        done = map_all(_call, jobs) if len(jobs) > 1 else [job() for job in jobs]
-        payloads = done[len(extra_channels) :]
-        for arr in done[: len(extra_channels)]:
-            keep = np.asarray(arr.is_valid())
-            payloads.append(arr if keep.all() else arr.filter(pa.array(keep)))
-            present.append(keep)
-        build.write_block(
-            writer, [p.cid for p in plans] + extra_ids, payloads, present, times, start, stop
-        )
+    blocks = [(a, min(a + step, n)) for a in range(0, n, step)]
+
+    def extras(start: int, stop: int) -> list[pa.Array]:
+        return [e.block(start, stop, path) for e in extra_channels]
+
+    # the extra channels of the next block are made in their own thread while this block's
+    # contract channels are built and its records compressed in the pool: a long extra
+    # channel (Foxglove's, a few us a row) then costs little more wall time than none
+    ahead = ThreadPoolExecutor(1, thread_name_prefix="cvatool-extra") if extra_channels else None
+    pending: Future[list[pa.Array]] | None = None
+    try:
+        if ahead is not None and blocks:
+            pending = ahead.submit(extras, *blocks[0])
+        for k, (start, stop) in enumerate(blocks):
+            block = {c: a[start:stop] for c, a in arrays.items()}
+            present = build.present(plans, block, stop - start)
+            # channel by channel, two at a time (Arrow's casts and joins let go of the GIL)
+            make = functools.partial(build.payloads, path, block=block, episode=episode[start:stop])
+            jobs = [functools.partial(make, p, q) for p, q in zip(plans, present, strict=True)]
+            payloads = map_all(_call, jobs) if len(jobs) > 1 else [job() for job in jobs]
+            done: list[pa.Array] = []
+            if pending is not None and ahead is not None:
+                done, pending = pending.result(), None
+                if k + 1 < len(blocks):
+                    pending = ahead.submit(extras, *blocks[k + 1])
+            for arr in done:
+                keep = np.asarray(arr.is_valid())
+                payloads.append(arr if keep.all() else pc.filter(arr, keep, memory_pool=POOL))
+                present.append(keep)
+            build.write_block(
+                writer, [p.cid for p in plans] + extra_ids, payloads, present, times, start, stop
+            )
+    finally:
+        if pending is not None:  # an error: let the next block's work end before leaving
+            wait([pending])
+        if ahead is not None:
+            ahead.shutdown(wait=True)
     writer.finish()

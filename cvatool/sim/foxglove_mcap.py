@@ -19,8 +19,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pyarrow as pa
+import pyarrow.compute as pc
 
 from ..errors import LogError, OptionError
+from ..io._pool import POOL
 from . import foxglove as fx
 from .foxglove_log import Block, LogEncoder, check_render
 from .settings import Settings
@@ -171,6 +173,6 @@ class _BlockCache:
             # one entry per row, null where the row has no message (a take with null indices)
             where = np.full(stop - start, -1, dtype=np.int64)
             where[block.rows] = np.arange(len(block.rows))
-            return block.messages.take(pa.array(where, mask=where < 0))
+            return pc.take(block.messages, pa.array(where, mask=where < 0), memory_pool=POOL)
 
         return messages
