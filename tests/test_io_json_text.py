@@ -9,7 +9,7 @@ import pyarrow as pa
 import pytest
 
 from cvatool.errors import LogError
-from cvatool.io.json_text import fixed_text, float_text, int_text, join_text
+from cvatool.io.json_text import fixed_mantissa, fixed_text, float_text, int_text, join_text
 
 RNG = np.random.default_rng(7)
 VALUES = np.concatenate(
@@ -38,10 +38,13 @@ def test_fixed_text_is_the_value_rounded_to_its_digits(digits):
     assert np.all(np.abs(back - VALUES) <= 0.5 * 10.0**-digits * (1 + 1e-9))
 
 
-def test_fixed_text_nulls_nan_and_falls_back_when_too_large():
+def test_fixed_text_nulls_nan_and_stays_exact_when_large():
     assert fixed_text(np.array([1.5, np.nan]), 3).to_pylist() == ["1500e-3", None]
-    big = np.array([1e12, 0.1])  # 1e12 * 10^6 > 2^53: the integer would not be exact
-    assert [json.loads(t) for t in fixed_text(big, 6).to_pylist()] == [1e12, 0.1]
+    big = np.array([1e12, 0.1, -3.3e20])  # beyond 2^53 once scaled: past int64's exact casts
+    assert [json.loads(t) for t in fixed_text(big, 6).to_pylist()] == [1e12, 0.1, -3.3e20]
+    assert fixed_mantissa(np.array([2.0**60, np.nan]), 0).to_pylist() == [str(2**60), None]
+    with pytest.raises(ValueError, match="too large"):
+        fixed_text(np.array([1e300]), 15)
     with pytest.raises(ValueError, match="infinite"):
         fixed_text(np.array([np.inf]), 3)
     with pytest.raises(ValueError, match="digits"):

@@ -71,6 +71,13 @@ class Template:
             self.names.append(slots[m.group(0)])
             pos = m.end()
         self.parts.append(text[pos:])
+        for i, name in enumerate(self.names):  # a float slot's exponent is constant text
+            if name not in ints:
+                self.parts[i + 1] = f"e-{self.digits_of(name)}" + self.parts[i + 1]
+
+    def digits_of(self, name: str) -> int:
+        """The decimals of float slot ``name`` (default: a pixel's)."""
+        return self.digits.get(name, DIGITS["pixel"])
 
     def fill(self, values: Mapping[str, NDArray[Any]], n: int) -> pa.Array:
         """The ``n`` messages (binary) of rows whose slot values are given (an array per name).
@@ -80,13 +87,18 @@ class Template:
         texts = {
             k: jt.int_text(values[k])
             if k in self.ints
-            else jt.fixed_text(values[k], self.digits.get(k, DIGITS["pixel"]))
+            else jt.fixed_mantissa(values[k], self.digits_of(k))
             for k in set(self.names)
         }
         return self.join(texts, n)
 
     def join(self, texts: Mapping[str, pa.Array], n: int) -> pa.Array:
-        """The ``n`` messages of rows whose slots' JSON texts are given (an array per name)."""
+        """The ``n`` messages of rows whose slots' texts are given (an array per name).
+
+        An integer slot's text is :func:`~cvatool.io.json_text.int_text`'s; a float
+        slot's is :func:`~cvatool.io.json_text.fixed_mantissa`'s at its
+        :meth:`digits_of` (the exponent is in the template's text).
+        """
         if not self.names:
             return pa.array([self.parts[0].encode()] * n, type=pa.binary())
         return jt.join_text(self.parts, [texts[k] for k in self.names])

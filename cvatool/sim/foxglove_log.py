@@ -33,10 +33,12 @@ from typing import Any
 
 import numpy as np
 import pyarrow as pa
+import pyarrow.compute as pc
 from numpy.typing import NDArray
 
 from ..errors import OptionError
 from ..io import json_text as jt
+from ..io._pool import POOL
 from . import foxglove as fx
 from ._foxglove_scene import yaw_transforms
 from ._json_template import COMPACT, NSEC, SEC, T_SENTINEL, Template, sentinel
@@ -252,7 +254,7 @@ class LogEncoder:
         texts = {k: jt.int_text(t[order]) for k, t in stamps.items()}
         texts.update(
             {
-                f"f{j}": jt.fixed_text(vals[order, j], DIGITS["pixel"])
+                f"f{j}": jt.fixed_mantissa(vals[order, j], DIGITS["pixel"])
                 for j in range(len(self.features))
             }
         )
@@ -264,7 +266,7 @@ class LogEncoder:
             groups.append(tmpl.join({k: texts[k][lo:hi] for k in tmpl.names}, hi - lo))
         back = np.empty_like(order)
         back[order] = np.arange(n)  # where each row's message is among the groups'
-        messages = pa.concat_arrays(groups).take(pa.array(back))
+        messages = pc.take(pa.concat_arrays(groups, memory_pool=POOL), back, memory_pool=POOL)
         return Block(np.arange(n), messages)
 
     def _pattern(self, key: bytes, observed: Mapping[str, int]) -> Template:
