@@ -217,3 +217,33 @@ def test_library_checks():
     broken = Log(table=log.table, metadata={"cvatool.sim.settings": "{"}, source="y.mcap")
     with pytest.raises(LogError, match="y.mcap.*bad cvatool.sim.settings"):
         foxglove_channels(broken)
+
+
+def foxglove_messages(path: Path) -> list[tuple[str, int, bytes]]:
+    return [(t, lt, d) for t, s, lt, d in messages(path) if s.startswith("foxglove.")]
+
+
+def test_convert_rebuilds_a_sim_logs_foxglove_topics(written, tmp_path):
+    # Parquet holds only the columns; back to MCAP, the topics are those sim wrote (same bytes)
+    pq, again = tmp_path / "x.parquet", tmp_path / "again.mcap"
+    assert invoke("convert", str(written["foxglove"]), str(pq)).exit_code == 0
+    r = invoke("convert", str(pq), str(again))
+    assert r.exit_code == 0, r.stderr
+    assert foxglove_messages(again) == foxglove_messages(written["foxglove"])
+    pd.testing.assert_frame_equal(io.read_log(again).table, io.read_log(pq).table)
+    # opted out; and a log that is not a simulator's gets none by default, an error if asked
+    bare = tmp_path / "bare.mcap"
+    assert invoke("convert", "--no-foxglove", str(pq), str(bare)).exit_code == 0
+    assert foxglove_messages(bare) == []
+    log = io.read_log(pq)
+    plain = tmp_path / "plain.parquet"
+    meta = {k: v for k, v in log.metadata.items() if k != "cvatool.sim.settings"}
+    io.write_log(Log(table=log.table, metadata=meta, source="x"), plain)
+    out = tmp_path / "plain.mcap"
+    assert invoke("convert", str(plain), str(out)).exit_code == 0
+    assert foxglove_messages(out) == []
+    r = invoke("convert", "--foxglove", str(plain), str(tmp_path / "no.mcap"))
+    assert r.exit_code == 1 and "cvatool.sim.settings" in r.stderr and "Traceback" not in r.stderr
+    assert not (tmp_path / "no.mcap").exists()
+    r = invoke("convert", "--foxglove", str(pq), str(tmp_path / "no.parquet"))
+    assert r.exit_code == 2 and "need an .mcap output" in _one_line(r.stderr)

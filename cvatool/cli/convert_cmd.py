@@ -41,6 +41,14 @@ def convert(
             "--json", help="Print the summary (output, format, rows, episodes, seconds) as JSON."
         ),
     ] = False,
+    foxglove: Annotated[
+        bool | None,
+        typer.Option(
+            "--foxglove/--no-foxglove",
+            help="MCAP output of a simulator log: rebuild its Foxglove topics from its columns, "
+            "as sim writes them (on by default; rendered images are not redrawn).",
+        ),
+    ] = None,
     maps: MapOpt = None,
     map_file: MapFileOpt = None,
     stamp: StampOpt = None,
@@ -61,6 +69,7 @@ def convert(
     import time
 
     from .. import io
+    from ..sim.foxglove_mcap import rewrite_channels
 
     start = time.perf_counter()
     mapping = mapping_from(maps, map_file, stamp=stamp, rate=rate, clock=clock,
@@ -87,7 +96,8 @@ def convert(
         with reading_bar():
             log = io.read_log(src, salvage=salvage, mapping=mapping)
         salvaged = log.metadata.get(io.SALVAGED_KEY)
-        io.write_log(log, target, format=fmt)
+        extra = rewrite_channels(log, fmt, foxglove=foxglove)
+        io.write_log(log, target, format=fmt, extra_channels=extra)
     if salvaged is not None:
         warning_line(f"{src}: salvaged {salvaged} messages before the cut")
     episodes = int(log.table["episode"].nunique())

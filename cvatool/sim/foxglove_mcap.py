@@ -31,7 +31,7 @@ if TYPE_CHECKING:
     from ..contract import Log
     from ..io import ExtraChannel
 
-__all__ = ["check_output", "foxglove_channels", "sim_settings"]
+__all__ = ["check_output", "foxglove_channels", "rewrite_channels", "sim_settings"]
 
 
 def check_output(output_format: str, *, foxglove: bool | None, render: Sequence[str] = ()) -> bool:
@@ -78,6 +78,35 @@ def check_output(output_format: str, *, foxglove: bool | None, render: Sequence[
             f"{what} need an .mcap output; {output_format} holds only the log's columns",
         )
     return wanted
+
+
+def rewrite_channels(log: Log, output_format: str, *, foxglove: bool | None) -> list[ExtraChannel]:
+    """The Foxglove topics a log gets when it is written again (``cvatool convert``).
+
+    A simulator log (one with ``cvatool.sim.settings``) written to MCAP gets
+    its topics rebuilt from its columns, as ``sim`` writes them (not its
+    rendered pictures); any other log gets none unless ``foxglove`` is True.
+
+    Parameters
+    ----------
+    log : Log
+    output_format : str
+        ``"mcap"`` or ``"parquet"``.
+    foxglove : bool or None
+        True: the topics are required; False: none; None: a simulator log's, in MCAP.
+
+    Raises
+    ------
+    OptionError
+        ``foxglove=True`` with a Parquet output.
+    LogError
+        ``foxglove=True`` for a log that is not a simulator's.
+    """
+    if not check_output(output_format, foxglove=foxglove):
+        return []
+    if foxglove is None and "cvatool.sim.settings" not in log.metadata:
+        return []
+    return foxglove_channels(log)
 
 
 def sim_settings(log: Log) -> Settings:
