@@ -52,6 +52,11 @@ the cut (measured on sim logs: 16 KiB blocks cost a third of zstd's speed, 64 Ki
 and under 1% of size)."""
 ZSTD_LEVEL = 1
 """On cvatool's messages level 1 compresses as well as 3 (measured), and faster."""
+ZSTD_TUNING = {"window_log": 17, "hash_log": 13, "min_match": 7}
+"""Level 1's search tuned to JSON records (longer matches, a smaller table and window: a chunk
+holds a few hundred steps of the same messages).  Measured on sim logs' chunks: the Foxglove
+topics' 1.7 KB/row compress 1.2-1.7x faster at the same ratio (10.2 against 10.4), the contract
+topics' alone about as fast, and 1-2 % smaller."""
 
 
 def _map(entries: dict[str, str]) -> bytes:
@@ -240,7 +245,8 @@ class BlockWriter:
         """The chunk zstd-compressed in blocks of :data:`ZSTD_BLOCK`, and its CRC."""
         zstd = getattr(self._local, "zstd", None)
         if zstd is None:  # a compressor per thread: they are not shared
-            zstd = self._local.zstd = zstandard.ZstdCompressor(level=ZSTD_LEVEL)
+            params = zstandard.ZstdCompressionParameters.from_level(ZSTD_LEVEL, **ZSTD_TUNING)
+            zstd = self._local.zstd = zstandard.ZstdCompressor(compression_params=params)
         crc = zlib.crc32(body)
         if len(body) <= ZSTD_BLOCK:
             return zstd.compress(body), crc
