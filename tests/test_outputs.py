@@ -15,6 +15,7 @@ import socket
 import stat
 import subprocess
 import sys
+import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
@@ -220,6 +221,29 @@ def test_a_later_write_removes_the_temporaries_of_killed_writers(tmp_path, input
     assert not stale.exists()
     assert live.exists() and other_host.exists() and other_target.exists()
     assert len(io.read_log(out).table) == 1500
+
+
+def test_the_temporary_of_a_zombie_writer_is_stale(tmp_path) -> None:
+    """A writer killed with its parent stays a zombie until init reaps it: it writes no more."""
+    from cvatool.io._atomic import _alive, _host, remove_stale_temporaries
+
+    if not Path("/proc/self/stat").exists():
+        pytest.skip("needs /proc to tell a zombie")
+    proc = subprocess.Popen([sys.executable, "-c", "pass"])  # ends; not reaped until wait()
+    try:
+        stat_file = Path(f"/proc/{proc.pid}/stat")
+        deadline = time.monotonic() + 60
+        while stat_file.read_bytes().rsplit(b")", 1)[1].split()[0] != b"Z":  # wait for the event
+            assert time.monotonic() < deadline, "the child never ended"
+            time.sleep(0.001)
+        os.kill(proc.pid, 0)  # still there for kill(pid, 0) ...
+        assert not _alive(proc.pid)  # ... yet not alive
+        stale = tmp_path / f".out.mcap.{proc.pid}@{_host()}.abc123.tmp"
+        stale.write_bytes(b"partial")
+        assert remove_stale_temporaries(tmp_path / "out.mcap") == [stale]
+        assert _alive(os.getpid())
+    finally:
+        proc.wait()
 
 
 def test_the_file_and_its_folder_are_flushed_around_the_rename(tmp_path, monkeypatch) -> None:

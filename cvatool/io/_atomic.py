@@ -74,13 +74,29 @@ def check_output_path(path: str | Path) -> None:
 
 
 def _alive(pid: int) -> bool:
+    """Whether process ``pid`` runs: it exists and is not a zombie (dead, not yet reaped)."""
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
         return False
     except PermissionError:  # another user's process
-        return True
-    return True
+        pass
+    return not _zombie(pid)
+
+
+def _zombie(pid: int) -> bool:
+    """Whether ``pid`` has ended but is not reaped (Linux ``/proc``; False where it cannot tell).
+
+    A writer killed with its parent stays a zombie until the init process reaps
+    it, which some never do (a container whose PID 1 is the command itself):
+    ``kill(pid, 0)`` still succeeds on it, yet it will never write again.
+    """
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as f:
+            fields = f.read().rsplit(b")", 1)[1].split()
+    except (OSError, IndexError):
+        return False
+    return bool(fields) and fields[0] == b"Z"
 
 
 def remove_stale_temporaries(path: str | Path) -> list[Path]:
