@@ -593,6 +593,43 @@ def test_extra_channels_are_checked(tmp_path: Path, make_log) -> None:
     pd.testing.assert_frame_equal(io.read_log(tmp_path / "x.mcap").table, log.table)
 
 
+def test_extra_channels_over_many_blocks_and_their_errors(make_log) -> None:
+    """Extra channels are asked for block by block (one ahead, in their own thread), in order."""
+    import threading
+
+    log = sim_like(make_log, rows=300)
+    calls: list[tuple[int, int]] = []
+
+    def steps(start: int, stop: int) -> list[bytes | None]:
+        calls.append((start, stop))
+        return [json.dumps({"step": i}).encode() if i % 7 else None for i in range(start, stop)]
+
+    buf = stdio.BytesIO()
+    extra = io.ExtraChannel("/steps", "x.Step", b"{}", steps)
+    mcap_form.write(log, buf, extra_channels=[extra], chunk_steps=1)  # blocks of 64 rows
+    assert calls == [(a, min(a + 64, 300)) for a in range(0, 300, 64)]
+    got = [
+        (m.log_time, json.loads(m.data)["step"])
+        for _, c, m in make_reader(stdio.BytesIO(buf.getvalue())).iter_messages(
+            topics=["/steps"], log_time_order=False
+        )
+    ]
+    t = log.table["timestamp"].tolist()
+    assert got == [(t[i], i) for i in range(300) if i % 7]
+
+    def broken(start: int, stop: int) -> list[bytes | None]:
+        if start >= 128:
+            raise RuntimeError(f"cannot draw rows {start}..{stop - 1}")
+        return [None] * (stop - start)
+
+    before = {th.name for th in threading.enumerate()}
+    with pytest.raises(RuntimeError, match="cannot draw rows 128..191"):
+        broke = io.ExtraChannel("/steps", "x", b"{}", broken)
+        mcap_form.write(log, stdio.BytesIO(), extra_channels=[broke], chunk_steps=1)
+    left = {th.name for th in threading.enumerate()} - before
+    assert not any(name.startswith("cvatool-extra") for name in left)
+
+
 def test_truth_and_truncated_are_carried_losslessly(tmp_path: Path, make_log) -> None:
     log = sim_like(make_log, rows=300)
     io.write_log(log, tmp_path / "a.parquet")
