@@ -1,8 +1,8 @@
 """What the Foxglove topics cost a `cvatool sim -o log.mcap` (issue 13: at most +10 %).
 
 The topics (``/camera/calibration``, ``/camera/annotations``, ``/scene``,
-``/tf``) are written by default into a sim MCAP; ``--no-foxglove`` leaves them
-out.  Each figure is a whole process (interpreter start, imports, the
+``/tf``, ``/tf_static``) are written by default into a sim MCAP;
+``--no-foxglove`` leaves them out.  Each figure is a whole process (interpreter start, imports, the
 simulation, the write), the two runs interleaved so that machine load hits
 both alike; best of ``--repeats`` (default 3), wall time and CPU time (user +
 sys of the child, every thread).  Two sizes:
@@ -12,7 +12,9 @@ sys of the child, every thread).  Two sizes:
 * 4 episodes of 25 000 steps: the batched world.
 
 In process, per CPU second of this process (every thread): microseconds per
-row of simulating, writing plain and writing with the topics.
+row of simulating, writing plain and writing with the topics, on a 20 000-row
+log (the topics' fixed costs, their templates and first kernel calls, weigh
+more there than in the 200 000-row whole process).
 
 Run: ``.venv/bin/python -m bench.bench_foxglove [--repeats R] [--scale F]``
 (``--scale 0.1`` for a quick look).
