@@ -120,12 +120,7 @@ def fixed_text(values: np.ndarray, digits: int) -> pa.Array:
     digits: a JSON number, read as the double nearest to it): a third of the
     time of the shortest round-trip text, and shorter.  For display values,
     whose exact numbers are kept elsewhere.  The integer is
-    :func:`fixed_mantissa`'s.
-
-    Raises
-    ------
-    ValueError
-        On an infinite value, or ``digits`` outside 0..15.
+    :func:`fixed_mantissa`'s, and so are the errors.
 
     Examples
     --------
