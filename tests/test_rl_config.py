@@ -39,6 +39,8 @@ def test_default_is_the_tuned_configuration_and_paper_the_literal_reading() -> N
         "inputs_at_mean",
         "default_agents",
         "dims",
+        "support",  # offline only: None (per task) against the paper's 0
+        "default_support",
     }
     assert tuned.dims_map == {"ball": 2, "agent": 3} and paper.dims == ()
     assert LearnConfig.paper(state="current").state == "current"

@@ -90,8 +90,8 @@ def learn_command(
         int | None,
         typer.Option(
             min=1,
-            help="Online: ticks before a state change can end a hold (1 = the paper's; "
-            "default: the library's per task, shoot 5, pass 1).",
+            help="Ticks before a state change can end a hold (1 = the paper's; offline: "
+            "where the logged holds are cut; default: the library's per task, shoot 5, pass 1).",
         ),
     ] = _D.min_hold,
     tol: Annotated[
@@ -166,6 +166,23 @@ def learn_command(
             "state-action (0: none).",
         ),
     ] = _D.prior_visits,
+    support: Annotated[
+        float | None,
+        typer.Option(
+            min=0.0,
+            max=1.0,
+            help="Offline: only actions taken at least this share as often as a state's "
+            "most taken one enter its value and the policy (discrete BCQ; 0: all seen; "
+            "default: the library's per task, shoot 0.5, pass 0.1).",
+        ),
+    ] = _D.support,
+    interrupted: Annotated[
+        str,
+        typer.Option(
+            help="Offline: a logged hold its behaviour changed before the policy's next "
+            "decision point: keep (ends in its own state) or drop.",
+        ),
+    ] = _D.interrupted,
     paper: Annotated[
         bool,
         typer.Option(
@@ -267,6 +284,8 @@ def learn_command(
             fallback=fallback,
             n_step=n_step,
             prior_visits=prior_visits,
+            support=support,
+            interrupted=interrupted,
         )
         if paper:  # the paper's reading, with the flags given on the command line over it
             from dataclasses import replace
@@ -350,6 +369,11 @@ def learn_command(
             f"sweeps: {meta['sweeps']} (converged: {meta['converged']}); the max runs "
             f"over seen actions only; unseen state at run time: {fallback}"
         )
+        if meta.get("support", 0) > 0:
+            typer.echo(
+                f"support {meta['support']:g}: {cov.get('eligible_state_actions', 0)} of "
+                f"{cov.get('state_actions', 0)} state-actions eligible (discrete BCQ)"
+            )
     typer.echo(f"written: {output}")
 
 

@@ -80,9 +80,17 @@ def log_actions(u: NDArray[np.float64], names: Sequence[str], source: str) -> ND
 
 
 def log_transitions(
-    tables: Sequence[tuple[str, Log]], encoder: StateEncoder, index: StateIndex, cfg: LearnConfig
+    tables: Sequence[tuple[str, Log]],
+    encoder: StateEncoder,
+    index: StateIndex,
+    cfg: LearnConfig,
+    min_hold: int = 1,
 ) -> MacroTransitions:
     """The macro transitions of every log, their states numbered by ``index``.
+
+    The holds are cut at the decision points of a policy with ``min_hold``,
+    interrupted ones kept or dropped by ``cfg.interrupted``
+    (:func:`~cvatool.rl.macro.macro_transitions`).
 
     Raises
     ------
@@ -117,6 +125,8 @@ def log_transitions(
                 gamma=cfg.gamma,
                 max_hold=cfg.max_hold,
                 truncated=trunc,
+                min_hold=min(min_hold, cfg.max_hold),
+                interrupted=cfg.interrupted,
             )
         )
     return _concat(parts)

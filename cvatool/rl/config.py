@@ -21,7 +21,15 @@ from typing import Any
 
 from ..errors import OptionError
 
-__all__ = ["DEFAULT_MIN_HOLD", "FALLBACKS", "PAPER", "PAPER_BINS", "STATE_KINDS", "LearnConfig"]
+__all__ = [
+    "DEFAULT_MIN_HOLD",
+    "FALLBACKS",
+    "INTERRUPTED",
+    "PAPER",
+    "PAPER_BINS",
+    "STATE_KINDS",
+    "LearnConfig",
+]
 
 PAPER_BINS: tuple[float, ...] = (-2.0, -1.0, 1.0, 2.0)
 """The paper's bin edges for a unit-variance element (5 cells)."""
@@ -34,6 +42,9 @@ STATE_KINDS = ("cva", "current", "discrete")
 
 FALLBACKS = ("nearest", "random", "scripted")
 """What the greedy policy does in a state without any seen action."""
+
+INTERRUPTED = ("keep", "drop")
+"""Offline: what becomes of a logged hold its behaviour interrupted (``interrupted``)."""
 
 
 @dataclass(frozen=True)
@@ -99,6 +110,22 @@ class LearnConfig:
     prior_visits : float
         The refit and offline learning average each state-action's targets with
         this many pseudo-targets of 0 (:class:`cvatool.rl.offline.OfflineQ`; 0: none).
+    support : float or None
+        Offline learning only (not the online refit): the support threshold
+        ``tau`` in [0, 1] of discrete BCQ (Fujimoto et al. 2019): an action
+        enters ``V``'s max and the greedy policy only where it was taken at
+        least ``tau`` times as often as the state's most taken action
+        (:class:`cvatool.rl.offline.OfflineQ`; 0: every seen action).  None:
+        the task's default (:meth:`support_for`).
+    default_support : tuple of (str, float)
+        Per task, the ``support`` when it is None (a mapping is accepted; a
+        task without an entry: 0): shooting 0.5, passing 0.1, the best of
+        docs/learning-experiments.md, round 5.
+    interrupted : {"keep", "drop"}
+        Offline learning: the logged holds are cut at the decision points of
+        the greedy policy (``min_hold_for(task)``); a hold the logged
+        behaviour interrupted before one is kept (ending in its own state) or
+        dropped (:func:`cvatool.rl.macro.macro_transitions`).
     fallback : {"nearest", "random", "scripted"}
         The greedy action in a state never seen in learning.
     n_actions : int
@@ -132,6 +159,9 @@ class LearnConfig:
     refit_tol: float = 1e-7
     n_step: int = 1
     prior_visits: float = 0.0
+    support: float | None = None
+    default_support: tuple[tuple[str, float], ...] = (("shoot", 0.5), ("pass", 0.1))
+    interrupted: str = "keep"
     tol: float = 1e-6
     fallback: str = "nearest"
     n_actions: int = 7
@@ -155,6 +185,8 @@ class LearnConfig:
             bins=PAPER_BINS,
             n_step=1,
             prior_visits=0.0,
+            support=0.0,
+            default_support=(),
         )
         return replace(base, **changes)
 
@@ -176,11 +208,18 @@ class LearnConfig:
             else self.default_min_hold
         )
         object.__setattr__(self, "default_min_hold", tuple((str(t), k) for t, k in dm))
+        ds = (
+            self.default_support.items()
+            if isinstance(self.default_support, Mapping)
+            else self.default_support
+        )
+        object.__setattr__(self, "default_support", tuple((str(t), v) for t, v in ds))
         object.__setattr__(self, "bins", tuple(float(b) for b in self.bins))
         if self.agents is not None:
             object.__setattr__(self, "agents", tuple(str(a) for a in self.agents))
         _choice("state", self.state, STATE_KINDS)
         _choice("fallback", self.fallback, FALLBACKS)
+        _choice("interrupted", self.interrupted, INTERRUPTED)
         if not self.bins or any(b <= a for a, b in zip(self.bins, self.bins[1:], strict=False)):
             raise OptionError("bins", list(self.bins), "a non-empty increasing sequence of edges")
         for a, k in self.dims:
@@ -205,6 +244,10 @@ class LearnConfig:
         _within("refit_tol", self.refit_tol, 0.0, math.inf, low_open=True)
         _within("tol", self.tol, 0.0, math.inf, low_open=True)
         _within("prior_visits", self.prior_visits, 0.0, math.inf)
+        if self.support is not None:
+            _within("support", self.support, 0.0, 1.0)
+        for _task, v in self.default_support:
+            _within("default_support", v, 0.0, 1.0)
 
     def agents_for(self, task: str) -> tuple[str, ...] | None:
         """The agents of ``task``'s state: ``agents``, else its default (None: all of them)."""
@@ -221,6 +264,12 @@ class LearnConfig:
             return self.min_hold
         return min(dict(self.default_min_hold).get(task or "", DEFAULT_MIN_HOLD), self.max_hold)
 
+    def support_for(self, task: str | None) -> float:
+        """The offline ``support`` of ``task``: ``support``, else its default (0 if none)."""
+        if self.support is not None:
+            return float(self.support)
+        return float(dict(self.default_support).get(task or "", 0.0))
+
     @property
     def dims_map(self) -> dict[str, int]:
         """``dims`` as a mapping agent -> states kept."""
@@ -234,6 +283,7 @@ class LearnConfig:
         d["agents"] = None if self.agents is None else list(self.agents)
         d["default_agents"] = {t: list(a) for t, a in self.default_agents}
         d["default_min_hold"] = dict(self.default_min_hold)
+        d["default_support"] = dict(self.default_support)
         return d
 
 

@@ -327,7 +327,10 @@ def learn_offline(
     else:
         encoder, ests = make_encoder(task, models, cfg)
     index = StateIndex(len(encoder.state_columns))
-    tr = log_transitions(tables, encoder, index, cfg)
+    # the holds the table's greedy policy will make (a discrete log has no task: 1 unless set)
+    min_hold = cfg.min_hold_for(task) if kind != "discrete" else (cfg.min_hold or 1)
+    support = cfg.support_for(task if kind != "discrete" else None)
+    tr = log_transitions(tables, encoder, index, cfg, min_hold)
     if tr.state.shape[0] == 0:
         rows = sum(len(log.table) for _, log in tables)
         where = tables[0][0] if len(tables) == 1 else f"{len(tables)} logs"
@@ -337,7 +340,9 @@ def learn_offline(
             "needs two consecutive rows of one episode with a known state",
         )
     tr = n_step(tr, cfg.n_step)
-    off = OfflineQ(n_actions, tol=cfg.tol, prior_visits=cfg.prior_visits).fit(tr, len(index))
+    off = OfflineQ(n_actions, tol=cfg.tol, prior_visits=cfg.prior_visits, support=support).fit(
+        tr, len(index)
+    )
     table = off.to_table(index)
     info = _common_info(
         encoder,
@@ -345,6 +350,8 @@ def learn_offline(
         cfg,
         mode="offline",
         task=task if kind != "discrete" else None,
+        min_hold=min_hold,
+        support=support,
         alpha={"value": None, "power": 1.0, "floor": 0.0},
         tol=cfg.tol,
         seeds={},

@@ -21,7 +21,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import OptionError
-from .config import PAPER
+from .config import INTERRUPTED, PAPER
 
 DEFAULT_MAX_HOLD = PAPER.max_hold
 """Default cap on a hold, in ticks (from :mod:`cvatool.rl.config`)."""
@@ -136,14 +136,26 @@ def macro_transitions(
     gamma: float,
     max_hold: int = DEFAULT_MAX_HOLD,
     truncated: ArrayLike | None = None,
+    min_hold: int = 1,
+    interrupted: str = "keep",
 ) -> MacroTransitions:
-    """Cut a logged trajectory into macro transitions (vectorised, no loop per row).
+    """Cut a logged trajectory into macro transitions.
 
     A hold starts at row ``t`` when the episode starts, the previous row was
     ``done``, the action changes, or the state changes; a hold longer than
     ``max_hold`` rows is cut into pieces of ``max_hold`` (each a decision point).
     A hold cut by a logged action change ends in its own state (an interrupted
     option, Sutton, Precup & Singh 1999, sec. 5).
+
+    ``min_hold`` and ``interrupted`` cut the log at the decision points of
+    the greedy policy that will run the table (:class:`MacroBatch`,
+    :class:`cvatool.rl.policy.GreedyQPolicy`): a state change ends a hold only
+    once it has lasted ``min_hold`` rows, and is measured against the state
+    the hold started in.  A hold the logged behaviour interrupted (its action
+    changed before such a decision point) is kept (``"keep"``) or left out
+    (``"drop"``: only holds the policy itself could have made are learnt
+    from; counted in ``dropped_tails``).  ``min_hold = 1`` with ``"keep"`` is
+    the vectorised rule above; the others take one pass over the rows.
 
     Parameters
     ----------
@@ -170,6 +182,8 @@ def macro_transitions(
     -------
     MacroTransitions
     """
+    if interrupted not in INTERRUPTED:
+        raise OptionError("interrupted", interrupted, INTERRUPTED)
     s = np.asarray(states, dtype=np.int64)
     a = np.asarray(actions, dtype=np.int64)
     r = np.asarray(rewards, dtype=float)
@@ -181,17 +195,19 @@ def macro_transitions(
         raise ValueError("states, actions, rewards, episode and done must have the same length")
     if max_hold < 1:
         raise OptionError("max_hold", max_hold, "an integer >= 1")
+    if not 1 <= min_hold <= max_hold:
+        raise OptionError("min_hold", min_hold, f"an integer in 1..max_hold ({max_hold})")
     empty_i = np.zeros(0, dtype=np.int64)
     if n == 0:
         return MacroTransitions(
             empty_i, empty_i, np.zeros(0), np.zeros(0), empty_i, np.zeros(0, dtype=bool), empty_i
         )
-    starts = np.ones(n, dtype=bool)
-    starts[1:] = (ep[1:] != ep[:-1]) | dn[:-1] | (a[1:] != a[:-1]) | (s[1:] != s[:-1])
-    run_start = np.flatnonzero(starts)
-    run_id = np.cumsum(starts) - 1
-    pos = np.arange(n) - run_start[run_id]
-    chunk_start = pos % max_hold == 0
+    cut_off = np.zeros(0, dtype=bool)
+    if min_hold == 1 and interrupted == "keep":
+        chunk_start = _change_points(s, a, ep, dn, max_hold)
+    else:
+        chunk_start, cut = _decision_points(s, a, ep, dn, min_hold, max_hold)
+        cut_off = cut[chunk_start] if interrupted == "drop" else cut_off
     chunk_id = np.cumsum(chunk_start) - 1
     first = np.flatnonzero(chunk_start)
     last = np.append(first[1:] - 1, n - 1)
@@ -204,6 +220,8 @@ def macro_transitions(
     has_next = (nxt < n) & ~dn[last]
     has_next[has_next] &= ep[nxt[has_next]] == ep[last[has_next]]
     keep = term | has_next
+    if cut_off.size:
+        keep &= ~cut_off
     next_state = np.where(has_next, s[np.minimum(nxt, n - 1)], s[first])
     # the hold after each kept one, in the kept numbering (-1: none, or it was left out)
     kept_pos = np.cumsum(keep) - 1
@@ -222,6 +240,61 @@ def macro_transitions(
         dropped_tails=int((~keep).sum()),
         following=following[keep].astype(np.int64),
     )
+
+
+def _change_points(
+    s: NDArray[np.int64],
+    a: NDArray[np.int64],
+    ep: NDArray[np.int64],
+    dn: NDArray[np.bool_],
+    max_hold: int,
+) -> NDArray[np.bool_]:
+    """Rows where a hold starts: a new episode, an action or state change, or ``max_hold`` rows."""
+    n = s.size
+    starts = np.ones(n, dtype=bool)
+    starts[1:] = (ep[1:] != ep[:-1]) | dn[:-1] | (a[1:] != a[:-1]) | (s[1:] != s[:-1])
+    run_start = np.flatnonzero(starts)
+    run_id = np.cumsum(starts) - 1
+    pos = np.arange(n) - run_start[run_id]
+    out: NDArray[np.bool_] = pos % max_hold == 0
+    return out
+
+
+def _decision_points(
+    s: NDArray[np.int64],
+    a: NDArray[np.int64],
+    ep: NDArray[np.int64],
+    dn: NDArray[np.bool_],
+    min_hold: int,
+    max_hold: int,
+) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
+    """Rows where a hold starts under the policy's rule, and (at those rows) the interrupted ones.
+
+    One pass (a hold's end depends on where it started): at row ``t`` of a
+    hold started at ``t0``, the policy decides when the episode started anew,
+    ``t - t0 >= min_hold`` and the state differs from ``s[t0]``, or
+    ``t - t0 >= max_hold``; else a logged action change ends the hold early
+    (``interrupted`` at ``t0``).
+    """
+    n = s.size
+    starts = np.zeros(n, dtype=bool)
+    cut = np.zeros(n, dtype=bool)
+    sl, al, el, dl = s.tolist(), a.tolist(), ep.tolist(), dn.tolist()
+    t0 = 0
+    starts[0] = True
+    for t in range(1, n):
+        held = t - t0
+        if el[t] != el[t - 1] or dl[t - 1]:
+            pass
+        elif (held >= min_hold and sl[t] != sl[t0]) or held >= max_hold:
+            pass
+        elif al[t] != al[t - 1]:
+            cut[t0] = True
+        else:
+            continue
+        starts[t] = True
+        t0 = t
+    return starts, cut
 
 
 class MacroBatch:

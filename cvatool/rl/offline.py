@@ -8,7 +8,19 @@ makes Q the sample mean of the targets; Bradtke & Duff 1995):
     Q(s, a) <- mean_{transitions of (s, a)} [r^(k) + gamma^k (1 - terminated) V(s')],
     V(s) = max over the actions *seen* in s of Q(s, a).
 
-The max never lets an action never tried in a state win with a free zero.  A
+The max never lets an action never tried in a state win with a free zero.
+With ``support = tau > 0`` it runs only over the actions the data supports,
+the tabular form of discrete BCQ (Fujimoto, Conti, Ghavamzadeh & Pineau
+2019, "Benchmarking Batch Deep Reinforcement Learning Algorithms",
+arXiv:1910.01708): with the behaviour policy estimated by the visit counts,
+``pi_b(a|s) = n(s, a) / n(s)``, an action is eligible in ``s`` when
+
+    pi_b(a|s) / max_a' pi_b(a'|s) = n(s, a) / max_a' n(s, a') >= tau,
+
+so the most taken action always is, and a rarely taken one with a few lucky
+holds cannot win the state.  The greedy policy of the table is restricted to
+the same actions (:meth:`OfflineQ.to_table` keeps the visits of the eligible
+ones only).  A
 next state in which no action was ever taken has ``V = 0`` (the fallback;
 counted in :attr:`Coverage.dead_ends`).  Sweeps stop when the largest change
 is below ``tol``.  Each sweep is two ``numpy`` reductions over the distinct
@@ -46,6 +58,9 @@ class Coverage:
         Next states in which no action was ever taken (their ``V`` is 0).
     dropped_tails : int
         Final holds without a successor (left out).
+    eligible_state_actions : int
+        State-actions inside the support (all of ``state_actions`` when
+        ``support`` is 0).
     """
 
     states: int
@@ -53,6 +68,7 @@ class Coverage:
     transitions: int
     dead_ends: int
     dropped_tails: int
+    eligible_state_actions: int = 0
 
 
 class OfflineQ:
@@ -70,6 +86,11 @@ class OfflineQ:
         Pseudo-transitions of value 0 added to every state-action's mean:
         ``Q = sum of targets / (visits + prior_visits)``, so that a rarely tried
         action cannot win a state on a lucky sample (0: the plain mean).
+    support : float
+        The support threshold ``tau`` in [0, 1] (discrete BCQ, module
+        docstring): only actions taken in a state at least ``tau`` times as
+        often as its most taken one enter ``V``'s max and the greedy policy
+        (0: every seen action, 1: the most taken ones only).
 
     Attributes
     ----------
@@ -77,6 +98,8 @@ class OfflineQ:
         Action values; 0 where the action was never seen (see ``visits_``).
     visits_ : numpy.ndarray of int64, (n_states, n_actions)
         Transitions per state-action.
+    eligible_ : numpy.ndarray of bool, (n_states, n_actions)
+        The state-actions inside the support (``visits_ > 0`` when ``support`` is 0).
     sweeps_ : int
     delta_ : float
         Largest change in the last sweep.
@@ -93,11 +116,15 @@ class OfflineQ:
         tol: float = PAPER.tol,
         max_sweeps: int = 100_000,
         prior_visits: float = 0.0,
+        support: float = 0.0,
     ) -> None:
+        if not 0.0 <= support <= 1.0:
+            raise ValueError(f"support must be in [0, 1], got {support}")
         self.n_actions = n_actions
         self.tol = tol
         self.max_sweeps = max_sweeps
         self.prior_visits = prior_visits
+        self.support = support
 
     def fit(self, tr: MacroTransitions, n_states: int | None = None) -> OfflineQ:
         """Sweep to the fixed point on ``tr``; ``n_states`` defaults to the largest id + 1."""
@@ -121,6 +148,10 @@ class OfflineQ:
             else np.zeros(0, dtype=np.int64)
         )
         acting = sa_state[st_first]
+        # discrete BCQ: n(s, a) / max_a' n(s, a') >= support (every seen action at 0)
+        most = np.maximum.reduceat(counts, st_first) if n_sa else np.zeros(0, dtype=np.int64)
+        st_of_sa = np.cumsum(np.r_[False, sa_state[1:] != sa_state[:-1]]) if n_sa else sa_state
+        eligible = counts >= self.support * most[st_of_sa]
         # mean reward per state-action, and bootstrap weights grouped by (sa, s')
         denom = np.maximum(counts, 1) + self.prior_visits
         r_bar = np.bincount(sa_idx, weights=tr.reward, minlength=n_sa) / denom
@@ -138,7 +169,9 @@ class OfflineQ:
         sweeps = 0
         t0 = time.perf_counter()
         while sweeps < self.max_sweeps:
-            v[acting] = np.maximum.reduceat(q, st_first) if n_sa else 0.0
+            v[acting] = (
+                np.maximum.reduceat(np.where(eligible, q, -np.inf), st_first) if n_sa else 0.0
+            )
             # Eq. (9) with 1/visits averaging, semi-MDP target r^(k) + gamma^k V(s')
             q_new = r_bar + np.bincount(g_sa, weights=g_w * v[g_next], minlength=n_sa)
             delta = float(np.max(np.abs(q_new - q))) if n_sa else 0.0
@@ -151,6 +184,8 @@ class OfflineQ:
         self.visits_ = np.zeros((ns, a_n), dtype=np.int64)
         self.q_[sa_state, sa_u % a_n] = q
         self.visits_[sa_state, sa_u % a_n] = counts
+        self.eligible_ = np.zeros((ns, a_n), dtype=bool)
+        self.eligible_[sa_state, sa_u % a_n] = eligible
         self.sweeps_ = sweeps
         self.delta_ = delta
         self.converged_ = bool(delta < self.tol)
@@ -164,11 +199,17 @@ class OfflineQ:
             transitions=len(tr),
             dead_ends=int((~has_action[reached]).sum()),
             dropped_tails=tr.dropped_tails,
+            eligible_state_actions=int(eligible.sum()),
         )
         return self
 
     def to_table(self, index: StateIndex) -> QTable:
-        """The result as a :class:`QTable` over ``index`` (ids must match those of the fit)."""
+        """The result as a :class:`QTable` over ``index`` (ids must match those of the fit).
+
+        Only the eligible state-actions keep their visits (the others get 0, so
+        that the greedy policy and the written file hold the supported actions
+        only; with ``support`` 0 every seen one).
+        """
         if not hasattr(self, "q_"):
             raise NotFittedError("OfflineQ is not fitted: call fit() first")
         n = len(index)
@@ -176,5 +217,5 @@ class OfflineQ:
         v: NDArray[np.int64] = np.zeros((n, self.n_actions), dtype=np.int64)
         k = min(n, self.q_.shape[0])
         q[:k] = self.q_[:k]
-        v[:k] = self.visits_[:k]
+        v[:k] = np.where(self.eligible_[:k], self.visits_[:k], 0)
         return QTable(index, self.n_actions, q, v)
