@@ -327,16 +327,18 @@ def test_a_cut_at_any_byte_of_a_default_file_loses_at_most_256_steps(tmp_path, m
 
 
 def test_a_cut_chunk_gives_back_its_whole_zstd_blocks(tmp_path: Path, make_log) -> None:
-    log = sim_like(make_log, rows=2000, episodes=1)  # chunks of about 110 KiB: two zstd blocks
-    io.write_log(log, tmp_path / "x.mcap")
+    log = sim_like(make_log, rows=2000, episodes=1)
+    with open(tmp_path / "x.mcap", "wb") as out:  # chunks of 1024 steps, ~440 KiB: 4 zstd blocks
+        mcap_form.write(log, out, chunk_steps=1024, chunk_bytes=1 << 22)
     data = (tmp_path / "x.mcap").read_bytes()
     with open(tmp_path / "x.mcap", "rb") as f:
         summary = make_reader(f).get_summary()
     assert summary is not None
     chunks = sorted((c.chunk_start_offset, c.chunk_length) for c in summary.chunk_indexes)
-    offset, length = chunks[3]
-    rows, table, _ = _salvaged_rows(data[: offset + int(0.8 * length)])  # inside chunk 3
-    assert 3 * 256 < rows < 4 * 256  # the complete chunks, and a good part of the cut one
+    assert len(chunks) == 2
+    offset, length = chunks[1]
+    rows, table, _ = _salvaged_rows(data[: offset + int(0.8 * length)])  # inside chunk 1
+    assert 1024 + 256 < rows < 2000  # the complete chunk, and the cut one's whole blocks
     assert table is not None
     whole = pa.Table.from_pandas(log.table, preserve_index=False)
     assert table.equals(whole.slice(0, rows))

@@ -14,9 +14,9 @@ writer with every index turned on:
 
 A chunk holds whole steps only: at most ``chunk_steps`` steps and, unless one
 step alone is larger, at most ``chunk_bytes`` bytes of records.  So a cut at
-any byte loses at most one chunk of what was written before it; and since the
-chunk is compressed in zstd blocks of 64 KiB, a reader also gets back the
-messages of the cut chunk's whole blocks.
+any byte loses at most one chunk of what was written before it; and since a
+zstd frame is a sequence of blocks of at most 128 KiB, a reader also gets back
+the messages of the cut chunk's whole blocks.
 """
 
 from __future__ import annotations
@@ -46,10 +46,6 @@ CHUNK_STEPS = 256
 """Most steps in one chunk (the salvage bound: a cut loses at most this many steps)."""
 CHUNK_BYTES = 1 << 20
 """Most uncompressed record bytes in one chunk (unless a single step is larger)."""
-ZSTD_BLOCK = 1 << 16
-"""Uncompressed bytes per zstd block: a reader of a cut chunk decodes every whole block before
-the cut (measured on sim logs: 16 KiB blocks cost a third of zstd's speed, 64 KiB about 1/8,
-and under 1% of size)."""
 ZSTD_LEVEL = 1
 """On cvatool's messages level 1 compresses as well as 3 (measured), and faster."""
 ZSTD_TUNING = {"window_log": 17, "hash_log": 13, "min_match": 7}
@@ -242,21 +238,18 @@ class BlockWriter:
             )
 
     def _compress(self, body: memoryview) -> tuple[bytes, int]:
-        """The chunk zstd-compressed in blocks of :data:`ZSTD_BLOCK`, and its CRC."""
+        """The chunk zstd-compressed in one frame, and its CRC.
+
+        zstd cuts the frame into blocks of at most 128 KiB, each decodable once
+        the ones before it are: a cut chunk gives back its whole blocks.  One
+        call (no flush every 64 KiB, as before) compresses Foxglove-topic chunks
+        1.3x faster and contract-only ones 1.15x (measured on sim logs).
+        """
         zstd = getattr(self._local, "zstd", None)
         if zstd is None:  # a compressor per thread: they are not shared
             params = zstandard.ZstdCompressionParameters.from_level(ZSTD_LEVEL, **ZSTD_TUNING)
             zstd = self._local.zstd = zstandard.ZstdCompressor(compression_params=params)
-        crc = zlib.crc32(body)
-        if len(body) <= ZSTD_BLOCK:
-            return zstd.compress(body), crc
-        obj = zstd.compressobj(size=len(body))
-        parts = []
-        for i in range(0, len(body), ZSTD_BLOCK):
-            parts.append(obj.compress(body[i : i + ZSTD_BLOCK]))
-            parts.append(obj.flush(zstandard.COMPRESSOBJ_FLUSH_BLOCK))
-        parts.append(obj.flush())
-        return b"".join(parts), crc
+        return zstd.compress(body), zlib.crc32(body)
 
     def _chunk(
         self,
