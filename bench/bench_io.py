@@ -13,11 +13,12 @@
      process ``cvatool convert LOG out.parquet`` (start-up, reading, the same
      Parquet write) for LOG = the MCAP and the Parquet file;
    * writing: ``io.write_log`` of the table in this process, and the whole
-     process ``cvatool convert log.parquet OUT`` for OUT = ``.mcap`` and
-     ``.parquet``.
+     process ``cvatool convert --no-foxglove log.parquet OUT`` for OUT =
+     ``.mcap`` and ``.parquet`` (the log itself), then the same with the
+     Foxglove topics ``convert`` rebuilds by default for a sim log.
 
-   Each figure is the best of ``--repeats`` runs; the round trip is checked
-   lossless.
+   Each figure is the best of ``--repeats`` runs, MCAP's and Parquet's
+   interleaved; the round trip is checked lossless.
 
 It prints figures and never asserts.  ``python -m bench.bench_io --rows N
 --steps M`` runs smaller sizes (``--rows 0`` skips part 1).
@@ -142,6 +143,19 @@ def _best(fn: Callable[[], object], repeats: int) -> float:
     return best
 
 
+def _pair(
+    mcap: Callable[[], object], parquet: Callable[[], object], repeats: int
+) -> tuple[float, float]:
+    """Best wall times of the two, their runs interleaved (machine load hits both alike)."""
+    best = [float("inf"), float("inf")]
+    for _ in range(repeats):
+        for k, fn in enumerate((mcap, parquet)):
+            t0 = time.perf_counter()
+            fn()
+            best[k] = min(best[k], time.perf_counter() - t0)
+    return best[0], best[1]
+
+
 def _cli(args: list[str]) -> None:
     subprocess.run(
         [sys.executable, "-m", "cvatool", *args],
@@ -171,23 +185,35 @@ def bench_mcap(folder: Path, steps: int, repeats: int, truth: bool = True) -> No
     figures = [
         (
             "read into the table, in-process (io.read_log)",
-            _best(lambda: io.read_log(mc_path), repeats),
-            _best(lambda: io.read_log(pq_path), repeats),
+            *_pair(lambda: io.read_log(mc_path), lambda: io.read_log(pq_path), repeats),
         ),
         (
             "read, whole process (cvatool convert LOG out.parquet)",
-            _best(lambda: _cli(["convert", str(mc_path), str(out_pq)]), repeats),
-            _best(lambda: _cli(["convert", str(pq_path), str(out_pq)]), repeats),
+            *_pair(
+                lambda: _cli(["convert", str(mc_path), str(out_pq)]),
+                lambda: _cli(["convert", str(pq_path), str(out_pq)]),
+                repeats,
+            ),
         ),
         (
             "write the table, in-process (io.write_log)",
-            _best(lambda: io.write_log(log, out_mc), repeats),
-            _best(lambda: io.write_log(log, out_pq), repeats),
+            *_pair(lambda: io.write_log(log, out_mc), lambda: io.write_log(log, out_pq), repeats),
         ),
         (
-            "write, whole process (cvatool convert log.parquet OUT)",
-            _best(lambda: _cli(["convert", str(pq_path), str(out_mc)]), repeats),
-            _best(lambda: _cli(["convert", str(pq_path), str(out_pq)]), repeats),
+            "write, whole process (convert --no-foxglove log.parquet OUT)",
+            *_pair(
+                lambda: _cli(["convert", "--no-foxglove", str(pq_path), str(out_mc)]),
+                lambda: _cli(["convert", str(pq_path), str(out_pq)]),
+                repeats,
+            ),
+        ),
+        (
+            "  the same with the Foxglove topics (convert's default)",
+            *_pair(
+                lambda: _cli(["convert", str(pq_path), str(out_mc)]),
+                lambda: _cli(["convert", str(pq_path), str(out_pq)]),
+                repeats,
+            ),
         ),
     ]
     startup = _best(lambda: _cli(["--help"]), repeats)
