@@ -192,28 +192,16 @@ class LearnConfig:
 
     def __post_init__(self) -> None:
         """Normalize the containers and check every value (``OptionError`` on a bad one)."""
-        dims = self.dims.items() if isinstance(self.dims, Mapping) else self.dims
-        object.__setattr__(self, "dims", tuple((str(a), int(k)) for a, k in dims))
-        da = (
-            self.default_agents.items()
-            if isinstance(self.default_agents, Mapping)
-            else self.default_agents
-        )
+        object.__setattr__(self, "dims", tuple((str(a), int(k)) for a, k in _pairs(self.dims)))
         object.__setattr__(
-            self, "default_agents", tuple((str(t), tuple(str(a) for a in ags)) for t, ags in da)
+            self,
+            "default_agents",
+            tuple((str(t), tuple(str(a) for a in ags)) for t, ags in _pairs(self.default_agents)),
         )
-        dm = (
-            self.default_min_hold.items()
-            if isinstance(self.default_min_hold, Mapping)
-            else self.default_min_hold
-        )
-        object.__setattr__(self, "default_min_hold", tuple((str(t), k) for t, k in dm))
-        ds = (
-            self.default_support.items()
-            if isinstance(self.default_support, Mapping)
-            else self.default_support
-        )
-        object.__setattr__(self, "default_support", tuple((str(t), v) for t, v in ds))
+        for name in ("default_min_hold", "default_support"):
+            object.__setattr__(
+                self, name, tuple((str(t), v) for t, v in _pairs(getattr(self, name)))
+            )
         object.__setattr__(self, "bins", tuple(float(b) for b in self.bins))
         if self.agents is not None:
             object.__setattr__(self, "agents", tuple(str(a) for a in self.agents))
@@ -285,6 +273,11 @@ class LearnConfig:
         d["default_min_hold"] = dict(self.default_min_hold)
         d["default_support"] = dict(self.default_support)
         return d
+
+
+def _pairs(value: Any) -> Any:
+    """The ``(key, value)`` pairs of a mapping, or the pairs given as such."""
+    return value.items() if isinstance(value, Mapping) else value
 
 
 def _choice(name: str, value: Any, allowed: tuple[str, ...]) -> None:
