@@ -106,7 +106,9 @@ def write_block(
     head_offsets = pa.py_buffer(np.arange(count + 1, dtype=width_t) * MESSAGE.itemsize)
     heads = pa.Array.from_buffers(payloads[0].type, count, [None, head_offsets, pa.py_buffer(head)])
     # every record is its header then its message: one take over [headers, *payloads] that
-    # interleaves them puts the records' bytes in order in one buffer (no concatenation first)
+    # interleaves them puts the records' bytes in order in one buffer (Arrow concatenates the
+    # chunks inside the take: two copies of the messages, where a join of headers with the
+    # taken messages made three)
     pick = np.empty(2 * count, dtype=np.int64)
     pick[0::2] = np.arange(count)
     pick[1::2] = count + order
