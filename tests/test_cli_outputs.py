@@ -157,3 +157,26 @@ def test_learn_config_values_name_their_flags(tmp_path: Path) -> None:
         str(tmp_path / "x.parquet"),
     )
     assert r.exit_code == 2 and "Invalid value for '--gamma'" in flat(r.stderr)
+
+
+@pytest.mark.parametrize(
+    ("flag", "value", "shown"),
+    [
+        ("--support", "nan", "nan is not a number in [0, 1]"),
+        ("--support", "1.5", "1.5 is not a number in [0, 1]"),
+        ("--prior-visits", "nan", "nan is not a number in [0, inf]"),
+        ("--prior-visits", "-1", "-1.0 is not a number in [0, inf]"),
+        ("--gamma", "nan", "nan is not a number in (0, 1]"),
+    ],
+)
+def test_learn_float_flags_say_what_is_wrong_with_the_value(
+    tmp_path: Path, flag: str, value: str, shown: str
+) -> None:
+    # the library's range check, not typer's min=/max=, which checked first and
+    # told nan it "should be less than or equal to 1"
+    out = tmp_path / "x.parquet"
+    r = invoke("learn", "--task", "shoot", "--state", "current", "--offline", flag, value, str(out))
+    assert r.exit_code == 2, r.output
+    assert f"Invalid value for '{flag}': {shown}" in flat(r.stderr)
+    assert "Traceback" not in r.output
+    assert not list(tmp_path.iterdir())

@@ -161,17 +161,14 @@ def learn_command(
     prior_visits: Annotated[
         float,
         typer.Option(
-            min=0.0,
             help="The refit / offline means count this many pseudo-targets of 0 per "
-            "state-action (0: none).",
+            "state-action (>= 0; 0: none).",
         ),
     ] = _D.prior_visits,
     support: Annotated[
         float | None,
         typer.Option(
-            min=0.0,
-            max=1.0,
-            help="Offline: only actions taken at least this share as often as a state's "
+            help="Offline: only actions taken at least this share (0-1) as often as a state's "
             "most taken one enter its value and the policy (discrete BCQ; 0: all seen; "
             "default: the library's per task, shoot 0.5, pass 0.1).",
         ),
