@@ -27,6 +27,9 @@ if TYPE_CHECKING:
 CONTRACT_VERSION = "1"
 """Value of the ``cvatool.contract`` metadata key and of ``contract`` in model files."""
 
+CONTRACT_KEY = "cvatool.contract"
+"""The log metadata key that holds :data:`CONTRACT_VERSION`."""
+
 NAME_RE = re.compile(r"^[A-Za-z0-9_]+$")
 INPUT_RE = re.compile(r"^u\.([A-Za-z0-9_]+)$")
 OUTPUT_RE = re.compile(r"^y\.([A-Za-z0-9_]+)\.([A-Za-z0-9_]+)$")

@@ -122,10 +122,11 @@ def read_foreign(
 
 def foreign_columns(path: str | Path, mapping: Mapping) -> tuple[list[str], dict[str, str]]:
     """The mapped columns of a foreign log, once the mapping is checked against the file."""
+    from ..contract import CONTRACT_KEY, CONTRACT_VERSION
     from . import foreign
 
     with foreign.ForeignReader(path, mapping) as reader:
-        return list(reader.columns), {"cvatool.contract": "1"}
+        return list(reader.columns), {CONTRACT_KEY: CONTRACT_VERSION}
 
 
 def describe_topics(path: str | Path, *, fields: bool, stamp: str) -> LogTopics:

@@ -21,6 +21,7 @@ import numpy as np
 import pyarrow as pa
 
 from ..contract import (
+    CONTRACT_KEY,
     CONTRACT_VERSION,
     FLAG_COLUMNS,
     INPUT_RE,
@@ -42,7 +43,6 @@ INT64_MAX = np.iinfo(np.int64).max
 EXACT_INTEGER = 2**53
 """Integers up to this magnitude convert to float64 exactly; larger ones in a data column are
 refused (docs/contract.md, section 1: integer and float32 data columns are read as float64)."""
-CONTRACT_KEY = "cvatool.contract"
 
 
 def check_contract(path: str, metadata: dict[str, str]) -> None:

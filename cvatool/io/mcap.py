@@ -39,6 +39,7 @@ import pyarrow.compute as pc
 
 from .. import __version__
 from ..contract import (
+    CONTRACT_KEY,
     CONTRACT_VERSION,
     FLAG_COLUMNS,
     NAME_RE,
@@ -270,7 +271,7 @@ def write(
     writer = BlockWriter(
         stream, library=f"cvatool {__version__}", chunk_steps=chunk_steps, chunk_bytes=chunk_bytes
     )
-    writer.add_metadata(META_NAME, {"cvatool.contract": CONTRACT_VERSION, **log.metadata})
+    writer.add_metadata(META_NAME, {CONTRACT_KEY: CONTRACT_VERSION, **log.metadata})
     writer.add_metadata(
         LAYOUT_NAME,
         {

@@ -14,7 +14,15 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from ..contract import CONTRACT_VERSION, FLAG_COLUMNS, INPUT_RE, OUTPUT_RE, TRUTH_RE, Log
+from ..contract import (
+    CONTRACT_KEY,
+    CONTRACT_VERSION,
+    FLAG_COLUMNS,
+    INPUT_RE,
+    OUTPUT_RE,
+    TRUTH_RE,
+    Log,
+)
 from ..errors import LogError
 from ._select import resolve_globs
 from ._validate import RowChecker, check_contract, check_names, conform_arrow
@@ -234,7 +242,7 @@ def to_arrow(log: Log) -> pa.Table:
             )
         else:
             arrays.append(pa.array(values, type=typ))
-    metadata = {"cvatool.contract": CONTRACT_VERSION, **log.metadata}
+    metadata = {CONTRACT_KEY: CONTRACT_VERSION, **log.metadata}
     return pa.Table.from_arrays(arrays, schema=pa.schema(fields, metadata=metadata))
 
 

@@ -106,15 +106,17 @@ class ExportSummary:
 def _env_spec(log: Log, lengths: list[int], truncated: list[bool]) -> Any:
     """The EnvSpec of the simulated log's world (None for another log)."""
     meta = log.metadata
-    if "cvatool.sim.task" not in meta:
+    from ..sim.log_keys import OPPONENT_KEY, SETTINGS_KEY, TASK_KEY
+
+    if TASK_KEY not in meta:
         return None
     from gymnasium.envs.registration import EnvSpec
 
-    settings = json.loads(meta["cvatool.sim.settings"]) if "cvatool.sim.settings" in meta else {}
+    settings = json.loads(meta[SETTINGS_KEY]) if SETTINGS_KEY in meta else {}
     cut = [n for n, t in zip(lengths, truncated, strict=True) if t]
     kwargs = {
-        "task": meta["cvatool.sim.task"],
-        "opponent": meta.get("cvatool.sim.opponent"),
+        "task": meta[TASK_KEY],
+        "opponent": meta.get(OPPONENT_KEY),
         "settings": settings,
         "max_steps": max(cut) if cut else None,
         "missing": None,
@@ -155,6 +157,7 @@ def export_logs(
         Minari is not installed.
     """
     from .. import io
+    from ..sim.log_keys import FINAL_OBS_KEY, POLICY_KEY
 
     minari = _minari()
     from gymnasium import spaces
@@ -241,7 +244,7 @@ def export_logs(
             author=author or "cvatool",
             author_email=author_email,
             code_permalink=code_permalink,
-            algorithm_name=first_meta.metadata.get("cvatool.sim.policy", "logged behaviour"),
+            algorithm_name=first_meta.metadata.get(POLICY_KEY, "logged behaviour"),
             description=description or f"cvatool logs: {', '.join(map(str, logs))}",
             data_format="arrow",
         )
@@ -254,7 +257,7 @@ def export_logs(
                     "truth_columns": truth,
                     "logs": [str(p) for p in logs],
                     "log_metadata": {
-                        k: v for k, v in first_meta.metadata.items() if k != "cvatool.sim.final_obs"
+                        k: v for k, v in first_meta.metadata.items() if k != FINAL_OBS_KEY
                     },
                 }
             }

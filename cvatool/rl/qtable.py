@@ -31,7 +31,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from ..contract import CONTRACT_VERSION
+from ..contract import CONTRACT_KEY, CONTRACT_VERSION
 from ..errors import ModelError
 from .qlearning import QTable
 from .quantize import CODE_DTYPE, StateIndex
@@ -116,7 +116,7 @@ def write_qtable(
     arrays["action"] = pa.array(a_idx.astype(np.int32), pa.int32())
     arrays["q"] = pa.array(table.q[s_idx, a_idx].astype(float), pa.float64())
     arrays["visits"] = pa.array(table.visits[s_idx, a_idx].astype(np.int64), pa.int64())
-    md = {QTABLE_KEY: json.dumps(meta), "cvatool.contract": CONTRACT_VERSION}
+    md = {QTABLE_KEY: json.dumps(meta), CONTRACT_KEY: CONTRACT_VERSION}
     if isinstance(encoder, CurrentEncoder):
         md[POLICY_KEY] = json.dumps(_policy_spec(encoder))
     pa_table = pa.table(arrays).replace_schema_metadata(md)

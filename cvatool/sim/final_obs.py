@@ -14,11 +14,9 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-FINAL_OBS_KEY = "cvatool.sim.final_obs"
-"""Metadata key: each episode's observation after its last step (the log's rows hold the
-observations before each command, so the last one is not a row): JSON
-``{"columns": [...], "episodes": [[...], ...]}``, episodes in order, NaN as null.
-Offline RL needs it (a Minari episode has one observation more than actions)."""
+from .log_keys import FINAL_OBS_KEY
+
+__all__ = ["FINAL_OBS_KEY", "final_observations", "final_observations_json"]
 
 
 def final_observations_json(columns: Sequence[str], values: NDArray[np.float64]) -> str:

@@ -25,6 +25,7 @@ from ..errors import LogError, OptionError
 from ..io._pool import POOL
 from . import foxglove as fx
 from .foxglove_log import Block, LogEncoder, check_render
+from .log_keys import SETTINGS_KEY
 from .settings import Settings
 
 if TYPE_CHECKING:
@@ -104,7 +105,7 @@ def rewrite_channels(log: Log, output_format: str, *, foxglove: bool | None) -> 
     """
     if not check_output(output_format, foxglove=foxglove):
         return []
-    if foxglove is None and "cvatool.sim.settings" not in log.metadata:
+    if foxglove is None and SETTINGS_KEY not in log.metadata:
         return []
     return foxglove_channels(log)
 
@@ -117,11 +118,11 @@ def sim_settings(log: Log) -> Settings:
     LogError
         A log without them (not written by the simulator), or unreadable ones.
     """
-    text = log.metadata.get("cvatool.sim.settings")
+    text = log.metadata.get(SETTINGS_KEY)
     if text is None:
         raise LogError(
             log.source,
-            "no cvatool.sim.settings metadata: Foxglove topics are drawn from a simulator log",
+            f"no {SETTINGS_KEY} metadata: Foxglove topics are drawn from a simulator log",
         )
     try:
         return Settings.from_dict(json.loads(text))

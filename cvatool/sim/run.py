@@ -20,15 +20,24 @@ import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
-from ..contract import CONTRACT_VERSION, Log
+from ..contract import CONTRACT_KEY, CONTRACT_VERSION, Log
 from ..errors import OptionError
 from ._rows import TRUTH_NAMES as TRUTH_NAMES
 from ._rows import batch_frame, truth_now
 from ._single_episode import BLOCK as BLOCK
 from ._single_episode import one_episode
 from .agents import PolicyFactory
-from .final_obs import FINAL_OBS_KEY, final_observations_json
+from .final_obs import final_observations_json
 from .learners import Policy, _make_policy
+from .log_keys import (
+    FINAL_OBS_KEY,
+    OPPONENT_KEY,
+    POLICY_KEY,
+    SEED_KEY,
+    SETTINGS_KEY,
+    TASK_KEY,
+    UNITS_KEY,
+)
 from .settings import UNITS, Settings
 from .tasks import DEFAULT_OPPONENT, check_task
 from .vec import VecSoccerEnv
@@ -224,13 +233,13 @@ def run(
     )
     table.insert(0, "timestamp", (np.arange(len(table), dtype=np.int64) * int(round(s.dt * 1e9))))
     metadata = {
-        "cvatool.contract": CONTRACT_VERSION,
-        "cvatool.units": json.dumps(UNITS, sort_keys=True),
-        "cvatool.sim.settings": s.to_json(),
-        "cvatool.sim.task": task,
-        "cvatool.sim.opponent": opp,
-        "cvatool.sim.policy": policy_name(policy, task),
-        "cvatool.sim.seed": "" if seed is None else str(seed),
+        CONTRACT_KEY: CONTRACT_VERSION,
+        UNITS_KEY: json.dumps(UNITS, sort_keys=True),
+        SETTINGS_KEY: s.to_json(),
+        TASK_KEY: task,
+        OPPONENT_KEY: opp,
+        POLICY_KEY: policy_name(policy, task),
+        SEED_KEY: "" if seed is None else str(seed),
         FINAL_OBS_KEY: final_observations_json(
             [c for c in table.columns if c.startswith("y.")], np.concatenate(finals)
         ),

@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 
-from ...contract import CONTRACT_VERSION, INPUT_RE, OUTPUT_RE
+from ...contract import CONTRACT_KEY, CONTRACT_VERSION, INPUT_RE, OUTPUT_RE
 from ...errors import LogError
 from .._sniff import foreign_kind, is_contract_mcap, mcap_channels
 from .._timing import Timing, uneven_warnings
@@ -305,7 +305,7 @@ class ForeignReader:
         }
         if m.source is not None:
             doc["map_file"] = Path(m.source).name
-        return {"cvatool.contract": CONTRACT_VERSION, MAPPING_KEY: json.dumps(doc)}
+        return {CONTRACT_KEY: CONTRACT_VERSION, MAPPING_KEY: json.dumps(doc)}
 
     def warnings(self) -> list[str]:
         """Warnings about the grid, with the numbers (after reading)."""
