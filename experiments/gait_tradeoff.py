@@ -22,9 +22,9 @@ import numpy as np
 from cvatool import sim
 from cvatool.contract import Log
 from cvatool.errors import IdentificationError
-from cvatool.identify import identify_log
-from cvatool.model import Model
-from cvatool.prediction import prediction_table, summarize_errors
+from cvatool.ident.agents import identify_log
+from cvatool.ident.model import Model
+from cvatool.ident.predict import prediction_table, summarize_errors
 
 
 def models(log: Log) -> dict[str, Model]:
@@ -32,7 +32,7 @@ def models(log: Log) -> dict[str, Model]:
     out = {}
     for agent, ident in identify_log(log).items():
         if not isinstance(ident, IdentificationError):
-            out[agent] = Model.from_identification(ident, agent, log.inputs, log.outputs(agent))
+            out[agent] = Model.of(ident, "explore")
     return out
 
 
