@@ -68,6 +68,7 @@ OPTION_FLAGS: dict[str, str] = {
     "overrides": "--set",
     "plot_path": "--plot-file",
     "policy": "--policy",
+    "plan_every": "--plan-every",
     "prior_visits": "--prior-visits",
     "procedure": "--procedure",
     "prototypes": "--prototypes",
@@ -83,6 +84,7 @@ OPTION_FLAGS: dict[str, str] = {
     "tasks": "--tasks",
     "threshold": "--threshold",
     "tol": "--tol",
+    "trace_lambda": "--trace-lambda",
     "windows": "--windows",
 }
 """The one table from the library's option names (:class:`OptionError`'s ``name``) to flags."""

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -10,6 +9,7 @@ import typer
 
 from ..rl.config import LearnConfig
 from ._app import app, reported_errors, stderr_console
+from ._learn_report import plot_curve, report
 from ._options import (
     ClockOpt,
     GapOpt,
@@ -158,6 +158,20 @@ def learn_command(
             min=1, help="Targets of the refit / offline sweeps: n-step returns of the holds taken."
         ),
     ] = _D.n_step,
+    trace_lambda: Annotated[
+        float,
+        typer.Option(
+            help="Online: eligibility traces, Watkins's Q(lambda) over the holds "
+            "(0-1; 0: the one-step update)."
+        ),
+    ] = _D.trace_lambda,
+    plan_every: Annotated[
+        int,
+        typer.Option(
+            help="Online: every this many episodes, Q becomes the fixed point of the "
+            "experience so far (>= 0; 0: never)."
+        ),
+    ] = _D.plan_every,
     prior_visits: Annotated[
         float,
         typer.Option(
@@ -280,6 +294,8 @@ def learn_command(
             tol=tol,
             fallback=fallback,
             n_step=n_step,
+            trace_lambda=trace_lambda,
+            plan_every=plan_every,
             prior_visits=prior_visits,
             support=support,
             interrupted=interrupted,
@@ -330,64 +346,5 @@ def learn_command(
                 )
         meta = write_qtable(output, result.table, result.encoder, result.info)
         if plot_file is not None:
-            _plot_curve(plot_file, task, result.history, logs or [], mapping)
-    summary = {
-        k: meta.get(k)
-        for k in (
-            "mode",
-            "task",
-            "state_kind",
-            "agents",
-            "gamma",
-            "max_hold",
-            "episodes",
-            "coverage",
-            "sweeps",
-            "converged",
-            "fallback",
-        )
-    }
-    summary["output"] = str(output)
-    if json_out:
-        typer.echo(json.dumps(summary))
-        return
-    cov = meta.get("coverage", {})
-    typer.echo(
-        f"{meta['mode']} Q-learning, state {meta['state_kind']} "
-        f"({', '.join(meta['agents'])}), gamma {gamma}, max hold {max_hold}"
-    )
-    typer.echo(
-        f"coverage: {cov.get('states', 0)} states, {cov.get('state_actions', 0)} "
-        f"state-actions, {cov.get('transitions', 0)} transitions"
-        + (f", {cov['dead_ends']} dead-end states (V = 0)" if "dead_ends" in cov else "")
-    )
-    if meta["mode"] == "offline":
-        typer.echo(
-            f"sweeps: {meta['sweeps']} (converged: {meta['converged']}); the max runs "
-            f"over seen actions only; unseen state at run time: {fallback}"
-        )
-        if meta.get("support", 0) > 0:
-            typer.echo(
-                f"support {meta['support']:g}: {cov.get('eligible_state_actions', 0)} of "
-                f"{cov.get('state_actions', 0)} state-actions eligible (discrete BCQ)"
-            )
-    typer.echo(f"written: {output}")
-
-
-def _plot_curve(path: Path, task: str, history: Any, logs: list[Path], mapping: Any) -> None:
-    """The learning curve: online from the run's history, offline from the logs' episodes."""
-    from .. import io
-    from ..rl.curve import curve_figure, logs_outcomes, success_curve
-
-    if history is not None:
-        curve = success_curve(history)
-        title = f"{task}: online learning, success per window of episodes (exploring)"
-    else:
-        # only timestamp, episode, reward and done: the data columns were read by the learning
-        success, ends = logs_outcomes(
-            io.read_log(str(log), columns=[], mapping=mapping).table for log in logs
-        )
-        xlabel = "logged episode" if ends is None else "log time (s)"
-        curve = success_curve(success, ends, xlabel=xlabel)
-        title = f"{task}: the logged episodes learned from (offline)"
-    io.save_figure(curve_figure(curve, title), path)
+            plot_curve(plot_file, task, result.history, logs or [], mapping)
+    report(meta, output, json_out=json_out, gamma=gamma, max_hold=max_hold, fallback=fallback)

@@ -107,6 +107,12 @@ class LearnConfig:
     n_step : int
         The targets of the refit and of offline learning are n-step returns
         of the holds taken (:func:`cvatool.rl.macro.n_step`; 1: Eq. 9's one step).
+    trace_lambda : float
+        Online: eligibility traces, Watkins's Q(lambda) over the holds
+        (:mod:`cvatool.rl.traces`), lambda in [0, 1]; 0: the one-step update.
+    plan_every : int
+        Online: every this many episodes, Q becomes the refit's fixed point of
+        the experience so far, so the behaviour acts on planned values (0: never).
     prior_visits : float
         The refit and offline learning average each state-action's targets with
         this many pseudo-targets of 0 (:class:`cvatool.rl.offline.OfflineQ`; 0: none).
@@ -158,6 +164,8 @@ class LearnConfig:
     refit: bool = True
     refit_tol: float = 1e-7
     n_step: int = 1
+    trace_lambda: float = 0.0
+    plan_every: int = 0
     prior_visits: float = 0.0
     support: float | None = None
     default_support: tuple[tuple[str, float], ...] = (("shoot", 0.5), ("pass", 0.1))
@@ -184,6 +192,8 @@ class LearnConfig:
             dims=(),
             bins=PAPER_BINS,
             n_step=1,
+            trace_lambda=0.0,
+            plan_every=0,
             prior_visits=0.0,
             support=0.0,
             default_support=(),
@@ -232,6 +242,13 @@ class LearnConfig:
         _within("refit_tol", self.refit_tol, 0.0, math.inf, low_open=True)
         _within("tol", self.tol, 0.0, math.inf, low_open=True)
         _within("prior_visits", self.prior_visits, 0.0, math.inf)
+        _within("trace_lambda", self.trace_lambda, 0.0, 1.0)
+        if (
+            isinstance(self.plan_every, bool)
+            or not isinstance(self.plan_every, int)
+            or self.plan_every < 0
+        ):
+            raise OptionError("plan_every", self.plan_every, "an integer >= 0 (0: never)")
         if self.support is not None:
             _within("support", self.support, 0.0, 1.0)
         for _task, v in self.default_support:

@@ -210,6 +210,8 @@ def online_learner(
         refit_tol=cfg.refit_tol,
         n_step=cfg.n_step,
         prior_visits=cfg.prior_visits,
+        trace_lambda=cfg.trace_lambda,
+        plan_every=cfg.plan_every,
     )
     return env, learner, seeds
 

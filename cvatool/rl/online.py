@@ -27,6 +27,7 @@ from .offline import OfflineQ
 from .qlearning import QLearner, QTable
 from .states import StateEncoder
 from .stream import StateStream
+from .traces import WatkinsTraces
 
 SIM_ACTIONS = np.array([(1, 0), (1, 1), (1, -1), (0, 0), (-1, 0), (-1, 1), (-1, -1)], dtype=float)
 """The simulator's action table (v, phi) by action id (DESIGN.md; ``cvatool.sim.ACTIONS``)."""
@@ -151,6 +152,15 @@ class OnlineQLearning:
         (:func:`~.macro.n_step`; 1: one-step).
     prior_visits : float
         The refit's pseudo-visits of value 0 per state-action (:class:`~.offline.OfflineQ`).
+    trace_lambda : float
+        Eligibility traces: Watkins's Q(lambda) over holds (:mod:`~.traces`);
+        0 (default): the one-step update.
+    plan_every : int
+        Every this many episodes, replace Q by the refit's fixed point of the
+        experience so far, so that the behaviour acts on planned values while
+        it learns (model-based planning run to convergence: the limit that
+        prioritised sweeping, Moore & Atkeson 1993, approaches with fewer
+        backups); 0 (default): never.
 
     Attributes
     ----------
@@ -180,6 +190,8 @@ class OnlineQLearning:
         refit_tol: float = PAPER.refit_tol,
         n_step: int = PAPER.n_step,
         prior_visits: float = PAPER.prior_visits,
+        trace_lambda: float = PAPER.trace_lambda,
+        plan_every: int = PAPER.plan_every,
     ) -> None:
         self.encoder = encoder
         self.episodes = episodes
@@ -199,6 +211,8 @@ class OnlineQLearning:
         self.refit_tol = refit_tol
         self.n_step = n_step
         self.prior_visits = prior_visits
+        self.trace_lambda = trace_lambda
+        self.plan_every = plan_every
 
     def fit(
         self, env: VecEnv, progress: Callable[[int, int], None] | None = None
@@ -222,6 +236,9 @@ class OnlineQLearning:
         stream = StateStream(self.encoder, list(env.feature_names), b)
         s = table.state_ids(stream.reset(obs))
         macro = MacroBatch(b, self.gamma, self.max_hold, self.min_hold)
+        traces = WatkinsTraces(b, self.trace_lambda) if self.trace_lambda > 0 else None
+        keep = self.refit or self.plan_every > 0
+        planned = 0
         a = learner.act(s, rng, learner.epsilon(0.0))
         macro.begin(np.ones(b, dtype=bool), s, a)
         done, steps, successes = 0, 0, 0
@@ -247,9 +264,9 @@ class OnlineQLearning:
             dec = macro.decisions(s_end, ended)
             if dec.any():
                 tr = macro.transitions(dec, s_end, term)
-                if self.refit:
+                envs = np.flatnonzero(dec)
+                if keep:
                     seen.append(tr)
-                    envs = np.flatnonzero(dec)
                     new = count + np.arange(envs.size)
                     count += envs.size
                     if count > links.size:
@@ -259,13 +276,20 @@ class OnlineQLearning:
                     prev = last_of[envs]
                     links[prev[prev >= 0]] = new[prev >= 0]
                     last_of[envs] = np.where(ended[envs], -1, new)
-                learner.update(
-                    tr.state, tr.action, tr.reward, tr.discount, tr.next_state, tr.terminated
-                )
+                if traces is None:
+                    learner.update(
+                        tr.state, tr.action, tr.reward, tr.discount, tr.next_state, tr.terminated
+                    )
+                else:
+                    traces.update(learner, envs, tr)
                 eps = learner.epsilon(done / max(self.episodes, 1))
                 a = a.copy()
                 a[dec] = learner.act(s_now[dec], rng, eps)
                 macro.begin(dec, s_now, a)
+                if traces is not None:
+                    # Watkins: an exploratory action, or a new episode, ends the traces
+                    greedy = table.q[s_now[envs], a[envs]] >= table.max_q(s_now[envs])
+                    traces.cut(envs[~greedy | ended[envs]])
             ep_success |= r > 0
             steps += b
             if ended.any():
@@ -274,6 +298,13 @@ class OnlineQLearning:
                 successes += int(ep_success[ended].sum())
                 history.extend(ep_success[ended].tolist())
                 ep_success[ended] = False
+                if (
+                    self.plan_every > 0
+                    and done // self.plan_every > planned
+                    and done < self.episodes
+                ):
+                    planned = done // self.plan_every
+                    self._refit(table, seen, links[:count])
             if progress is not None:
                 progress(min(done, self.episodes), self.episodes)
         if self.refit and seen:
