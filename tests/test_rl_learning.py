@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from test_rl_mdp import (
     FEATURES,
     TabularVecEnv,
     hold_value_iteration,
+    q_by_label,
     random_mdp,
     rollout_log,
     value_iteration,
@@ -19,14 +21,6 @@ from cvatool.rl.qlearning import QTable
 from cvatool.rl.states import DiscreteEncoder
 
 GAMMA = 0.9
-
-
-def _q_by_label(table: QTable, n_states: int, n_actions: int) -> np.ndarray:
-    """Rows of the learned table in label order (state id -> label through the index)."""
-    labels = table.index.rows()[:, 0]
-    q = np.full((n_states, n_actions), np.nan)
-    q[labels] = table.q[: len(labels)]
-    return q
 
 
 def _offline(log: dict[str, np.ndarray], n_actions: int, max_hold: int = 50) -> QTable:
@@ -49,7 +43,10 @@ def _offline(log: dict[str, np.ndarray], n_actions: int, max_hold: int = 50) -> 
     return OfflineQ(n_actions, tol=1e-10).fit(tr, len(index)).to_table(index)
 
 
-def test_online_learning_reaches_value_iteration_on_a_deterministic_mdp() -> None:
+@pytest.mark.parametrize("trace_lambda", [0.0, 0.8])  # 0.8: Watkins's Q(lambda), rl/traces.py
+def test_online_learning_reaches_value_iteration_on_a_deterministic_mdp(
+    trace_lambda: float,
+) -> None:
     rng = np.random.default_rng(0)
     p, r, terminal = random_mdp(6, 3, rng, deterministic=True)
     q_star = value_iteration(p, r, terminal, GAMMA)
@@ -63,8 +60,9 @@ def test_online_learning_reaches_value_iteration_on_a_deterministic_mdp() -> Non
         alpha=0.5,
         epsilon_end=0.5,
         seed=2,
+        trace_lambda=trace_lambda,
     ).fit(env)
-    q = _q_by_label(learner.table_, 6, 3)
+    q = q_by_label(learner.table_, 6, 3)
     np.testing.assert_allclose(q[:5], q_star[:5], atol=1e-6)
 
 
@@ -76,7 +74,7 @@ def test_online_learning_reaches_value_iteration_on_a_stochastic_mdp() -> None:
     learner = OnlineQLearning(
         DiscreteEncoder(FEATURES), episodes=6000, gamma=GAMMA, n_actions=2, epsilon_end=0.5, seed=7
     ).fit(env)
-    q = _q_by_label(learner.table_, 5, 2)
+    q = q_by_label(learner.table_, 5, 2)
     np.testing.assert_allclose(q[:4], q_star[:4], atol=0.1)
     assert np.array_equal(q[:4].argmax(axis=1), q_star[:4].argmax(axis=1))
 
@@ -95,7 +93,7 @@ def test_online_held_actions_reach_the_semi_mdp_optimum() -> None:
         max_hold=3,
         seed=10,
     ).fit(env)
-    q = _q_by_label(learner.table_, 4, 2)
+    q = q_by_label(learner.table_, 4, 2)
     np.testing.assert_allclose(q[:3], q_star[:3], atol=0.1)
 
 
@@ -104,7 +102,7 @@ def test_offline_learning_reaches_value_iteration_on_a_deterministic_mdp() -> No
     p, r, terminal = random_mdp(6, 3, rng, deterministic=True)
     q_star = value_iteration(p, r, terminal, GAMMA)
     log = rollout_log(p, r, terminal, 400, rng)
-    q = _q_by_label(_offline(log, 3), 6, 3)
+    q = q_by_label(_offline(log, 3), 6, 3)
     np.testing.assert_allclose(q[:5], q_star[:5], atol=1e-8)
 
 
@@ -114,7 +112,7 @@ def test_offline_learning_of_held_actions_reaches_the_semi_mdp_optimum() -> None
     p, r, terminal = random_mdp(4, 2, rng, self_loops=True)
     q_star = hold_value_iteration(p, r, terminal, GAMMA, max_hold=3)
     log = rollout_log(p, r, terminal, 6000, rng, time_limit=100, hold=100)
-    q = _q_by_label(_offline(log, 2, max_hold=3), 4, 2)
+    q = q_by_label(_offline(log, 2, max_hold=3), 4, 2)
     np.testing.assert_allclose(q[:3], q_star[:3], atol=0.06)
 
 
@@ -126,8 +124,8 @@ def test_offline_result_does_not_depend_on_episode_order() -> None:
     order = rng.permutation(episodes)
     rows = np.concatenate([np.flatnonzero(log["episode"] == e) for e in order])
     shuffled = {k: v[rows] for k, v in log.items()}
-    a = _q_by_label(_offline(log, 3), 6, 3)
-    b = _q_by_label(_offline(shuffled, 3), 6, 3)
+    a = q_by_label(_offline(log, 3), 6, 3)
+    b = q_by_label(_offline(shuffled, 3), 6, 3)
     np.testing.assert_allclose(a, b, atol=1e-9, equal_nan=True)
 
 
@@ -141,7 +139,7 @@ def test_offline_max_ignores_actions_never_seen() -> None:
         "episode": np.array([0, 0]),
         "trunc": np.array([False, False]),
     }
-    q = _q_by_label(_offline(log, 3), 2, 3)
+    q = q_by_label(_offline(log, 3), 2, 3)
     assert q[1, 1] == -1.0
     assert q[0, 0] == GAMMA * -1.0  # not gamma * 0 from the unseen actions of state 1
 
@@ -161,6 +159,6 @@ def test_online_refit_reaches_the_semi_mdp_optimum_of_its_experience() -> None:
         refit=True,
         seed=16,
     ).fit(env)
-    q = _q_by_label(learner.table_, 4, 2)
+    q = q_by_label(learner.table_, 4, 2)
     np.testing.assert_allclose(q[:3], q_star[:3], atol=0.05)
     assert learner.refit_.converged_

@@ -42,6 +42,14 @@ def random_mdp(
     return p, r, terminal
 
 
+def q_by_label(table: Any, n_states: int, n_actions: int) -> NDArray[np.float64]:
+    """Rows of a learned QTable in label order (state id -> label through the index)."""
+    labels = table.index.rows()[:, 0]
+    q = np.full((n_states, n_actions), np.nan)
+    q[labels] = table.q[: len(labels)]
+    return q
+
+
 def value_iteration(
     p: NDArray[np.float64],
     r: NDArray[np.float64],

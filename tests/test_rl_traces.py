@@ -6,13 +6,13 @@ from typing import Any
 
 import numpy as np
 import pytest
-from test_rl_mdp import FEATURES, TabularVecEnv, random_mdp, value_iteration
+from test_rl_mdp import FEATURES, TabularVecEnv, q_by_label, random_mdp, value_iteration
 
 from cvatool.errors import OptionError
 from cvatool.rl.config import LearnConfig
 from cvatool.rl.macro import MacroTransitions
 from cvatool.rl.online import OnlineQLearning
-from cvatool.rl.qlearning import QLearner, QTable
+from cvatool.rl.qlearning import QLearner
 from cvatool.rl.states import DiscreteEncoder
 from cvatool.rl.traces import WatkinsTraces
 
@@ -112,35 +112,6 @@ def test_the_decaying_rate_of_a_traced_entry_is_its_own() -> None:
     assert learner.table_.q[0, 0] == pytest.approx(3**-0.8 * GAMMA)
 
 
-def test_online_q_lambda_reaches_value_iteration_on_a_deterministic_mdp() -> None:
-    rng = np.random.default_rng(0)
-    p, r, terminal = random_mdp(6, 3, rng, deterministic=True)
-    q_star = value_iteration(p, r, terminal, GAMMA)
-    env = TabularVecEnv(p, r, terminal, num_envs=16, seed=1, time_limit=30)
-    learner = OnlineQLearning(
-        DiscreteEncoder(FEATURES),
-        episodes=3000,
-        gamma=GAMMA,
-        n_actions=3,
-        alpha=0.5,
-        epsilon_end=0.5,
-        seed=2,
-        trace_lambda=0.8,
-    ).fit(env)
-    labels = learner.table_.index.rows()[:, 0]
-    q = np.full((6, 3), np.nan)
-    q[labels] = learner.table_.q[: len(labels)]
-    np.testing.assert_allclose(q[:5], q_star[:5], atol=1e-6)
-
-
-def _q(learner: OnlineQLearning, n: int, m: int) -> np.ndarray:
-    table: QTable = learner.table_
-    labels = table.index.rows()[:, 0]
-    q = np.full((n, m), np.nan)
-    q[labels] = table.q[: len(labels)]
-    return q
-
-
 def test_planning_during_learning_gives_the_behaviour_the_fixed_point() -> None:
     # a deterministic MDP and a tiny constant rate: 200 episodes of Q-learning
     # leave Q far from Q*; planning every 50 episodes puts the fixed point of
@@ -162,7 +133,7 @@ def test_planning_during_learning_gives_the_behaviour_the_fixed_point() -> None:
             seed=5,
             plan_every=plan_every,
         ).fit(env)
-        return _q(learner, 6, 3)[:5]
+        return q_by_label(learner.table_, 6, 3)[:5]
 
     planned, plain = run(50), run(0)
     assert np.abs(plain - q_star[:5]).max() > 0.1
