@@ -41,7 +41,9 @@ def test_default_is_the_tuned_configuration_and_paper_the_literal_reading() -> N
         "dims",
         "support",  # offline only: None (per task) against the paper's 0
         "default_support",
+        "plan_every",  # online: planning every 1000 episodes, not the paper's plain updates
     }
+    assert (tuned.plan_every, paper.plan_every) == (1000, 0)
     assert tuned.dims_map == {"ball": 2, "agent": 3} and paper.dims == ()
     assert LearnConfig.paper(state="current").state == "current"
 

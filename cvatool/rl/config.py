@@ -112,7 +112,9 @@ class LearnConfig:
         (:mod:`cvatool.rl.traces`), lambda in [0, 1]; 0: the one-step update.
     plan_every : int
         Online: every this many episodes, Q becomes the refit's fixed point of
-        the experience so far, so the behaviour acts on planned values (0: never).
+        the experience so far, so the behaviour acts on planned values (0:
+        never).  Default 1000: passing 64.5 % against 58.5 % without (4 seeds,
+        docs/learning-experiments.md, round 6), shooting unchanged.
     prior_visits : float
         The refit and offline learning average each state-action's targets with
         this many pseudo-targets of 0 (:class:`cvatool.rl.offline.OfflineQ`; 0: none).
@@ -165,7 +167,7 @@ class LearnConfig:
     refit_tol: float = 1e-7
     n_step: int = 1
     trace_lambda: float = 0.0
-    plan_every: int = 0
+    plan_every: int = 1000
     prior_visits: float = 0.0
     support: float | None = None
     default_support: tuple[tuple[str, float], ...] = (("shoot", 0.5), ("pass", 0.1))
