@@ -28,6 +28,7 @@ LIBRARY_ONLY = {
     "inputs",
     "schema",
     "weights",
+    "trace_length",
 }
 """OptionError names no command can reach (their values never come from a flag)."""
 
