@@ -42,8 +42,8 @@ fuzz: $(STAMP)
 	$(BIN)/python tests/fuzz_logs.py --runs $(FUZZ_RUNS) --seed $(FUZZ_SEED) --jobs 2
 
 lint: $(STAMP)
-	$(BIN)/ruff check cvatool tests bench
-	$(BIN)/ruff format --check cvatool tests bench
+	$(BIN)/ruff check cvatool tests bench experiments
+	$(BIN)/ruff format --check cvatool tests bench experiments
 	$(BIN)/mypy
 	# The tests too, bodies included, without annotating every test function.
 	$(BIN)/mypy --allow-untyped-defs --allow-incomplete-defs tests

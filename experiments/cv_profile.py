@@ -44,9 +44,11 @@ def main() -> None:
                         out.append(f"{lag}: {e.problem[:50]}")
                         break
                     g, se = cv._difference(h, t)
-                    out.append(f"{lag}->{lag + 1}: {h.pooled[h.best()]:.2f}(n{h.ns[h.best()]})"
-                               f"->{t.pooled[t.best()]:.2f}(n{t.ns[t.best()]}) "
-                               f"gain {g:.2f}+-{se:.2f}")
+                    out.append(
+                        f"{lag}->{lag + 1}: {h.pooled[h.best()]:.2f}(n{h.ns[h.best()]})"
+                        f"->{t.pooled[t.best()]:.2f}(n{t.ns[t.best()]}) "
+                        f"gain {g:.2f}+-{se:.2f}"
+                    )
                 print(seed, strat, a, " | ".join(out))
 
 

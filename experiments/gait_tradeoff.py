@@ -40,7 +40,7 @@ def rms(model: Model, log: Log) -> tuple[float, int]:
     """RMS one-step error over the features (px) and the fewest predicted steps."""
     errs = summarize_errors(model, prediction_table(model, log))
     n = min(e.predicted for e in errs)
-    return float(np.sqrt(np.mean([e.rms ** 2 for e in errs]))), n
+    return float(np.sqrt(np.mean([e.rms**2 for e in errs]))), n
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -50,21 +50,26 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     world = sim.Settings().with_overrides(args.overrides)
     task_gait = world.with_overrides(["explore.speed=none", "explore.steer_deg=none"])
-    slow = models(sim.run("explore", "stationary", episodes=5, steps=2000, seed=0,
-                          settings=world))
-    fast = models(sim.run("explore", "stationary", episodes=5, steps=2000, seed=2,
-                          settings=task_gait))
+    slow = models(sim.run("explore", "stationary", episodes=5, steps=2000, seed=0, settings=world))
+    fast = models(
+        sim.run("explore", "stationary", episodes=5, steps=2000, seed=2, settings=task_gait)
+    )
     targets = {
-        "explore at task gait": sim.run("explore", "stationary", episodes=5, steps=2000,
-                                        seed=1, settings=task_gait),
-        "explore at id gait": sim.run("explore", "stationary", episodes=5, steps=2000,
-                                      seed=1, settings=world),
-        "shoot, scripted": sim.run("shoot", "none", episodes=400, seed=1, settings=world,
-                                   policy="scripted"),
+        "explore at task gait": sim.run(
+            "explore", "stationary", episodes=5, steps=2000, seed=1, settings=task_gait
+        ),
+        "explore at id gait": sim.run(
+            "explore", "stationary", episodes=5, steps=2000, seed=1, settings=world
+        ),
+        "shoot, scripted": sim.run(
+            "shoot", "none", episodes=400, seed=1, settings=world, policy="scripted"
+        ),
     }
     print(f"# --set {' '.join(args.overrides) or '(defaults)'}")
-    print("| log predicted | agent | model from id gait: (l, n) RMS px | "
-          "model from task gait: (l, n) RMS px | ratio |")
+    print(
+        "| log predicted | agent | model from id gait: (l, n) RMS px | "
+        "model from task gait: (l, n) RMS px | ratio |"
+    )
     print("|---|---|---|---|---|")
     for name, log in targets.items():
         for agent in ("ball", "goal", "line", "agent"):
@@ -72,8 +77,10 @@ def main(argv: list[str] | None = None) -> int:
                 continue
             a, na = rms(slow[agent], log)
             b, nb = rms(fast[agent], log)
-            print(f"| {name} | {agent} | ({slow[agent].l}, {slow[agent].n}) {a:.2f} (N={na}) | "
-                  f"({fast[agent].l}, {fast[agent].n}) {b:.2f} (N={nb}) | {a / b:.2f} |")
+            print(
+                f"| {name} | {agent} | ({slow[agent].l}, {slow[agent].n}) {a:.2f} (N={na}) | "
+                f"({fast[agent].l}, {fast[agent].n}) {b:.2f} (N={nb}) | {a / b:.2f} |"
+            )
     return 0
 
 

@@ -29,6 +29,7 @@ ROOT = Path(__file__).resolve().parents[1] / "out" / "learning_models"
 
 
 def parse_config(items: list[str], paper: bool) -> LearnConfig:
+    """``LearnConfig()`` (or ``paper()``) with ``FIELD=VALUE`` items parsed by the field's type."""
     base = LearnConfig.paper() if paper else LearnConfig()
     kinds = {f.name: f for f in fields(LearnConfig)}
     changes: dict[str, object] = {}
@@ -57,6 +58,7 @@ def parse_config(items: list[str], paper: bool) -> LearnConfig:
 
 
 def models_for(task: str, gait: str, seed: int) -> Path:
+    """The task's models of ``seed`` at the gait, identified once into ``out/learning_models``."""
     folder = ROOT / f"{task}-{gait}-{seed}"
     if not (folder / "ball.json").exists():
         overrides = [] if gait == "id" else ["explore.speed=none", "explore.steer_deg=none"]
@@ -65,6 +67,7 @@ def models_for(task: str, gait: str, seed: int) -> Path:
 
 
 def main() -> None:
+    """Learn and evaluate one configuration per seed; one JSON line each."""
     p = argparse.ArgumentParser()
     p.add_argument("--task", default="shoot")
     p.add_argument("--gait", choices=("id", "task"), default="id")
@@ -87,19 +90,33 @@ def main() -> None:
         q = Path("/tmp") / f"lsweep-{args.task}-{seed}-{time.time_ns()}.parquet"
         write_qtable(q, res.table, res.encoder, res.info)
         t1 = time.perf_counter()
-        ev, _ = evaluate_named_policy(str(q), task=args.task, episodes=args.eval_episodes,
-                                      seed=seed + 1000)
+        ev, _ = evaluate_named_policy(
+            str(q), task=args.task, episodes=args.eval_episodes, seed=seed + 1000
+        )
         q.unlink()
-        print(json.dumps({
-            "label": args.label, "task": args.task, "gait": args.gait,
-            "models_seed": args.models_seed, "seed": seed, "config": args.config,
-            "paper": args.paper, "episodes": cfg.episodes, "states": res.table.n_states,
-            "success": round(100 * ev.success_rate, 1),
-            "ci": [round(100 * ev.ci_low, 1), round(100 * ev.ci_high, 1)],
-            "decisions_per_ep": round(ev.decisions / max(ev.episodes, 1), 1),
-            "fallbacks": ev.fallback_decisions, "steps": round(ev.mean_steps, 1),
-            "learn_s": round(t1 - t0, 1), "eval_s": round(time.perf_counter() - t1, 1)}),
-            flush=True)
+        print(
+            json.dumps(
+                {
+                    "label": args.label,
+                    "task": args.task,
+                    "gait": args.gait,
+                    "models_seed": args.models_seed,
+                    "seed": seed,
+                    "config": args.config,
+                    "paper": args.paper,
+                    "episodes": cfg.episodes,
+                    "states": res.table.n_states,
+                    "success": round(100 * ev.success_rate, 1),
+                    "ci": [round(100 * ev.ci_low, 1), round(100 * ev.ci_high, 1)],
+                    "decisions_per_ep": round(ev.decisions / max(ev.episodes, 1), 1),
+                    "fallbacks": ev.fallback_decisions,
+                    "steps": round(ev.mean_steps, 1),
+                    "learn_s": round(t1 - t0, 1),
+                    "eval_s": round(time.perf_counter() - t1, 1),
+                }
+            ),
+            flush=True,
+        )
 
 
 if __name__ == "__main__":

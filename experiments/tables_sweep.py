@@ -68,8 +68,9 @@ def _first_drop(e: Any, lags: list[int]) -> tuple[int, int, list[str]]:
         if l == last:
             return l, _search._best(t), [f"reached l_max={last}"]
         nxt = e.table(lags[pos + 1], lw)
-        gain = (min(r.log_det_R for r in t) - min(r.log_det_R for r in nxt)) / (e.q if PER_FEATURE
-                                                                                 else 1)
+        gain = (min(r.log_det_R for r in t) - min(r.log_det_R for r in nxt)) / (
+            e.q if PER_FEATURE else 1
+        )
         if gain < DROP:
             return l, _search._best(t), [f"best log|R| fell by {gain:.3f}/feature < {DROP}"]
     raise AssertionError
@@ -96,8 +97,13 @@ EPISODES: Any = None
 
 def _cv(e: Any, lags: list[int]) -> tuple[int, int, list[str]]:
     """``cv-1se`` (cvatool.ident.crossval) on the episodes of the log being searched."""
-    return crossval.cv_select(EPISODES.agents[e.agent], e.agent, e.opts, lags,
-                              lambda lag: _search._best(e.table(lag, lag)))
+    return crossval.cv_select(
+        EPISODES.agents[e.agent],
+        e.agent,
+        e.opts,
+        lags,
+        lambda lag: _search._best(e.table(lag, lag)),
+    )
 
 
 def _cv_2a(e: Any, lags: list[int]) -> tuple[int, int, list[str]]:
@@ -112,8 +118,12 @@ def _cv_2a(e: Any, lags: list[int]) -> tuple[int, int, list[str]]:
     return _cv(e, lags)
 
 
-PROTOTYPES: dict[str, Rule] = {"first-drop": _first_drop, "log-drop": _log_drop,
-                               "cv-1se": _cv, "cv-1se+2a": _cv_2a}
+PROTOTYPES: dict[str, Rule] = {
+    "first-drop": _first_drop,
+    "log-drop": _log_drop,
+    "cv-1se": _cv,
+    "cv-1se+2a": _cv_2a,
+}
 
 
 def run_rule(stats: Any, rule: str) -> Any:
@@ -146,31 +156,40 @@ def l_profiles(stats: Any) -> dict[str, dict[int, tuple[float, int]]]:
             for l in lags:
                 lw = min(l + 1, lags[-1])
                 t = e.table(l, lw)
-                drop = (min(r.log_det_R for r in t) - min(r.log_det_R for r in e.table(l + 1, lw))
-                        if l < lags[-1] else float("nan"))
+                drop = (
+                    min(r.log_det_R for r in t) - min(r.log_det_R for r in e.table(l + 1, lw))
+                    if l < lags[-1]
+                    else float("nan")
+                )
                 out[a][l] = (min(r.log_det_R for r in t), _search._best(t), drop)
         except IdentificationError:
             out[a] = {}
     return out
 
 
-def one_seed(seed: int, overrides: Sequence[str], rules: Sequence[str], steps: int,
-             episodes: int) -> dict[str, list[dict[str, Any]]]:
+def one_seed(
+    seed: int, overrides: Sequence[str], rules: Sequence[str], steps: int, episodes: int
+) -> dict[str, list[dict[str, Any]]]:
     """Classification rows of the seed's four logs, per rule."""
     global EPISODES
     settings = sim.Settings().with_overrides(list(overrides))
     out: dict[str, list[dict[str, Any]]] = {r: [] for r in rules}
     for strategy in STRATEGIES:
-        log = sim.run("explore", strategy, episodes=episodes, steps=steps // episodes,
-                      seed=seed, settings=settings)
+        log = sim.run(
+            "explore",
+            strategy,
+            episodes=episodes,
+            steps=steps // episodes,
+            seed=seed,
+            settings=settings,
+        )
         EPISODES = accumulate_episodes(log_chunks(log))
         stats = EPISODES.total()
         profiles = l_profiles(stats) if PROFILE else {}
         for rule in rules:
             for agent, ident in run_rule(stats, rule).items():
                 if isinstance(ident, IdentificationError):
-                    out[rule].append({"strategy": strategy, "agent": agent,
-                                      "error": ident.problem})
+                    out[rule].append({"strategy": strategy, "agent": agent, "error": ident.problem})
                     continue
                 model = Model.of(ident, source=strategy)
                 row = classify_model(model, DEFAULT_PROTOTYPES)
@@ -191,8 +210,10 @@ def _get(rows: list[dict[str, Any]], strategy: str, agent: str) -> dict[str, Any
 def checks(rows: list[dict[str, Any]]) -> dict[str, tuple[bool, str]]:
     """Issue 16's four checks (cvatool.reproduce.expectations) on one seed's rows."""
     ok_rows = [r for r in rows if "error" not in r]
-    return {f"C{i + 1}": (e.met, "" if e.met else e.detail)
-            for i, e in enumerate(check_expectations(ok_rows))}
+    return {
+        f"C{i + 1}": (e.met, "" if e.met else e.detail)
+        for i, e in enumerate(check_expectations(ok_rows))
+    }
 
 
 def gap_db(rows: list[dict[str, Any]]) -> float:
@@ -226,14 +247,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     global DROP, PROFILE
     DROP, PROFILE = args.drop, args.profile
     t0 = time.time()
-    per_seed = {s: one_seed(s, args.overrides, args.rules, args.steps, args.episodes)
-                for s in args.seeds}
-    print(f"# --set {' '.join(args.overrides) or '(defaults)'}; seeds {args.seeds}; "
-          f"{time.time() - t0:.0f} s")
+    per_seed = {
+        s: one_seed(s, args.overrides, args.rules, args.steps, args.episodes) for s in args.seeds
+    }
+    print(
+        f"# --set {' '.join(args.overrides) or '(defaults)'}; seeds {args.seeds}; "
+        f"{time.time() - t0:.0f} s"
+    )
     for rule in args.rules:
         print(f"\n## rule {rule}")
-        print("| seed | goal st rw fl fr | line st rw fl fr | ball st rw fl fr | opp st | rw | fl "
-              "| fr | gap dB | met |")
+        print(
+            "| seed | goal st rw fl fr | line st rw fl fr | ball st rw fl fr | opp st | rw | fl "
+            "| fr | gap dB | met |"
+        )
         print("|---|---|---|---|---|---|---|---|---|---|")
         counts = {c: 0 for c in ("C1", "C2", "C3", "C4")}
         for seed, by_rule in per_seed.items():
@@ -241,20 +267,26 @@ def main(argv: Sequence[str] | None = None) -> int:
             ck = checks(rows)
             for c, (ok, _) in ck.items():
                 counts[c] += ok
-            cells = [" ".join(fmt(_get(rows, s, a)) for s in STRATEGIES)
-                     for a in ("goal", "line", "ball")]
+            cells = [
+                " ".join(fmt(_get(rows, s, a)) for s in STRATEGIES)
+                for a in ("goal", "line", "ball")
+            ]
             opp = [fmt(_get(rows, s, "agent")) for s in STRATEGIES]
             met = ", ".join(c for c, (ok, _) in ck.items() if ok) or "none"
             miss = "; ".join(f"{c}: {why}" for c, (ok, why) in ck.items() if not ok and why)
-            print(f"| {seed} | {' | '.join(cells)} | {' | '.join(opp)} | {gap_db(rows):.1f} | "
-                  f"{met} ({miss}) |")
+            print(
+                f"| {seed} | {' | '.join(cells)} | {' | '.join(opp)} | {gap_db(rows):.1f} | "
+                f"{met} ({miss}) |"
+            )
             if args.profile:
                 for s in STRATEGIES:
                     for a in ("agent", "ball", "line", "goal"):
                         r = _get(rows, s, a)
                         if r is not None and (a == "agent" or s == "stationary"):
-                            prof = " ".join(f"{k}:{v:.2f}/{nb}/-{dr:.2f}"
-                                            for k, (v, nb, dr) in sorted(r["profile"].items()))
+                            prof = " ".join(
+                                f"{k}:{v:.2f}/{nb}/-{dr:.2f}"
+                                for k, (v, nb, dr) in sorted(r["profile"].items())
+                            )
                             print(f"    {a}/{SHORT[s]} pred {r['predictability']:.1f} dB  {prof}")
         print("counts: " + ", ".join(f"{c} {v}/{len(per_seed)}" for c, v in counts.items()))
     if args.json:
