@@ -17,7 +17,8 @@ since (for up to ``--track`` frames, then ``lost``).  ``--goal-models`` takes th
 goal model from another folder (e.g. one identified at the task gait, ``cvatool
 sim --task explore --set explore.speed=none --set explore.steer_deg=none``).
 Learning and evaluation as ``cvatool learn`` / ``cvatool evaluate --episodes 1000
---seed SEED+1000 --num-envs 250``; prints one JSON line.
+--seed SEED+1000 --num-envs 250``; ``--clone LOG`` copies a log's most taken
+action in each state instead of learning; prints one JSON line.
 """
 
 from __future__ import annotations
@@ -33,11 +34,13 @@ from numpy.typing import NDArray
 from cvatool import sim
 from cvatool.ident.model import Model, past_states
 from cvatool.io import read_model
+from cvatool.rl._from_logs import log_transitions, read_rewarded_logs
 from cvatool.rl.config import LearnConfig
 from cvatool.rl.evaluate import evaluate_policy
 from cvatool.rl.learn import make_encoder, online_learner
+from cvatool.rl.offline import OfflineQ
 from cvatool.rl.policy import GreedyQPolicy
-from cvatool.rl.quantize import quantize
+from cvatool.rl.quantize import StateIndex, quantize
 from cvatool.rl.states import CVAEncoder
 
 
@@ -97,7 +100,7 @@ class TrackedGoalEncoder(CVAEncoder):
 
 
 def main() -> None:
-    """Learn online in the ball + tracked-goal state, evaluate, print JSON."""
+    """Learn (or clone) in the ball + tracked-goal state, evaluate, print JSON."""
     p = argparse.ArgumentParser()
     p.add_argument("--models", required=True, help="shoot models from `cvatool identify -o`")
     p.add_argument("--goal-models", help="take goal.json from this folder instead")
@@ -106,6 +109,12 @@ def main() -> None:
     p.add_argument("--goal-dims", type=int, default=1)
     p.add_argument("--track", type=int, default=30)
     p.add_argument("--goal-bins", default="-2,-1,1,2", help="cell edges of the goal's states")
+    p.add_argument(
+        "--clone",
+        metavar="LOG",
+        help="instead of learning online, copy the most taken action of each state of LOG "
+        "(behaviour cloning, offline with support 1; e.g. an oracle's log)",
+    )
     args = p.parse_args()
     cfg = LearnConfig(episodes=args.episodes, num_envs=256)
     _, models = make_encoder("shoot", args.models, LearnConfig(agents=("ball", "goal")))
@@ -116,11 +125,19 @@ def main() -> None:
     goal_bins = [float(b) for b in args.goal_bins.split(",")]
     enc = TrackedGoalEncoder(ball, goal, args.goal_dims, args.track, goal_bins)
     t0 = time.perf_counter()
-    env, learner, _ = online_learner("shoot", enc, seed=args.seed, config=cfg)
-    learner.fit(env)
+    if args.clone:
+        index = StateIndex(len(enc.state_columns))
+        logs = read_rewarded_logs([args.clone], None)
+        tr = log_transitions(logs, enc, index, cfg, cfg.min_hold_for("shoot"))
+        table = OfflineQ(cfg.n_actions, tol=cfg.tol, support=1.0).fit(tr, len(index))
+        table = table.to_table(index)
+    else:
+        env, learner, _ = online_learner("shoot", enc, seed=args.seed, config=cfg)
+        learner.fit(env)
+        table = learner.table_
     seconds = time.perf_counter() - t0
     policy = GreedyQPolicy(
-        learner.table_,
+        table,
         enc,
         max_hold=cfg.max_hold,
         min_hold=cfg.min_hold_for("shoot"),
@@ -135,8 +152,9 @@ def main() -> None:
         "goal_dims": args.goal_dims,
         "track": args.track,
         "goal_bins": args.goal_bins,
+        "clone": args.clone,
         "success": round(100 * ev.success_rate, 1),
-        "states": len(learner.table_.index),
+        "states": len(table.index),
         "learn_seconds": round(seconds, 1),
     }
     print(json.dumps(out))
