@@ -31,15 +31,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from cvatool import sim
 from cvatool.ident.model import Model, past_states
 from cvatool.io import read_model
 from cvatool.rl._from_logs import log_transitions, read_rewarded_logs
 from cvatool.rl.config import LearnConfig
-from cvatool.rl.evaluate import evaluate_policy
+from cvatool.rl.evaluate import evaluate_table
 from cvatool.rl.learn import make_encoder, online_learner
 from cvatool.rl.offline import OfflineQ
-from cvatool.rl.policy import GreedyQPolicy
 from cvatool.rl.quantize import StateIndex, quantize
 from cvatool.rl.states import CVAEncoder
 
@@ -136,16 +134,7 @@ def main() -> None:
         learner.fit(env)
         table = learner.table_
     seconds = time.perf_counter() - t0
-    policy = GreedyQPolicy(
-        table,
-        enc,
-        max_hold=cfg.max_hold,
-        min_hold=cfg.min_hold_for("shoot"),
-        fallback=cfg.fallback,
-        seed=args.seed + 1000,
-        scripted=sim.scripted_policy,
-    )
-    ev = evaluate_policy(sim.VecSoccerEnv(250, task="shoot", seed=args.seed + 1000), policy, 1000)
+    ev = evaluate_table(table, enc, "shoot", config=cfg, seed=args.seed + 1000, num_envs=250)
     out: dict[str, Any] = {
         "seed": args.seed,
         "goal_models": args.goal_models or args.models,

@@ -28,12 +28,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from cvatool import sim
 from cvatool.ident.model import Model
 from cvatool.rl.config import LearnConfig
-from cvatool.rl.evaluate import evaluate_policy
+from cvatool.rl.evaluate import evaluate_table
 from cvatool.rl.learn import make_encoder, online_learner
-from cvatool.rl.policy import GreedyQPolicy
 from cvatool.rl.quantize import quantize
 from cvatool.rl.states import CVAEncoder
 
@@ -78,16 +76,9 @@ def main() -> None:
     env, learner, _ = online_learner("shoot", enc, seed=args.seed, config=cfg)
     learner.fit(env)
     seconds = time.perf_counter() - t0
-    policy = GreedyQPolicy(
-        learner.table_,
-        enc,
-        max_hold=cfg.max_hold,
-        min_hold=cfg.min_hold_for("shoot"),
-        fallback=cfg.fallback,
-        seed=args.seed + 1000,
-        scripted=sim.scripted_policy,
+    ev = evaluate_table(
+        learner.table_, enc, "shoot", config=cfg, seed=args.seed + 1000, num_envs=250
     )
-    ev = evaluate_policy(sim.VecSoccerEnv(250, task="shoot", seed=args.seed + 1000), policy, 1000)
     out: dict[str, Any] = {
         "seed": args.seed,
         "h": enc.horizons,

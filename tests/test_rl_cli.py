@@ -12,6 +12,7 @@ from test_rl_mdp import grid_frame, random_mdp, rollout_log, value_iteration
 from typer.testing import CliRunner
 
 from cvatool.cli import app
+from cvatool.rl.evaluate import evaluate_table
 from cvatool.rl.qtable import read_qtable
 
 ENV = {"TTY_COMPATIBLE": "0", "NO_COLOR": "1"}
@@ -295,6 +296,14 @@ def test_online_learn_then_evaluate_in_the_simulator(tmp_path: Path, state: str)
     doc = json.loads(res.stdout)
     assert doc["task"] == "shoot" and doc["episodes"] == 8
     assert doc["ci_low"] <= doc["success_rate"] <= doc["ci_high"]
+    # the library's in-memory evaluation of the same table runs the same episodes
+    qf = read_qtable(out)
+    ev = evaluate_table(qf.table, qf.encoder, "shoot", episodes=8, num_envs=4, seed=4)
+    assert (ev.successes, ev.mean_steps, ev.decisions) == (
+        doc["successes"],
+        doc["mean_steps"],
+        doc["decisions"],
+    )
 
 
 def test_evaluate_a_baseline_needs_a_task() -> None:

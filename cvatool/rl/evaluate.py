@@ -18,10 +18,20 @@ from typing import Any
 import numpy as np
 
 from ..errors import ModelError, OptionError
+from .config import LearnConfig
 from .online import VecEnv
 from .policy import FunctionPolicy, GreedyQPolicy, Policy
+from .qlearning import QTable
+from .states import StateEncoder
 
-__all__ = ["BASELINES", "Evaluation", "evaluate_named_policy", "evaluate_policy", "wilson_interval"]
+__all__ = [
+    "BASELINES",
+    "Evaluation",
+    "evaluate_named_policy",
+    "evaluate_policy",
+    "evaluate_table",
+    "wilson_interval",
+]
 
 
 def wilson_interval(successes: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
@@ -120,6 +130,40 @@ def evaluate_policy(
         decisions=int(getattr(policy, "decisions_", 0)),
         fallback_decisions=int(getattr(policy, "fallbacks_", 0)),
     )
+
+
+def evaluate_table(
+    table: QTable,
+    encoder: StateEncoder,
+    task: str,
+    *,
+    config: LearnConfig | None = None,
+    episodes: int = 1000,
+    seed: int | None = 0,
+    num_envs: int = 100,
+    settings: Any = None,
+) -> Evaluation:
+    """An in-memory table's greedy policy in the simulator, as ``cvatool evaluate`` runs a file.
+
+    The holds and the fallback are ``config``'s for ``task`` (default
+    ``LearnConfig()``), the scripted fallback the simulator's script; the same
+    seed, environments and settings give what :func:`evaluate_named_policy`
+    gives for the table written with that configuration.
+    """
+    from .. import sim
+
+    cfg = config or LearnConfig()
+    policy = GreedyQPolicy(
+        table,
+        encoder,
+        max_hold=cfg.max_hold,
+        min_hold=cfg.min_hold_for(task),
+        fallback=cfg.fallback,
+        seed=seed,
+        scripted=sim.scripted_policy,
+    )
+    env = sim.VecSoccerEnv(min(num_envs, episodes), task=task, seed=seed, settings=settings)
+    return evaluate_policy(env, policy, episodes)
 
 
 BASELINES = ("scripted", "random", "oracle")
