@@ -104,6 +104,9 @@ def main() -> None:
     p.add_argument("--goal-models", help="take goal.json from this folder instead")
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--episodes", type=int, default=20_000)
+    p.add_argument(
+        "--plan-every", type=int, default=LearnConfig().plan_every, help="as cvatool learn's"
+    )
     p.add_argument("--goal-dims", type=int, default=1)
     p.add_argument("--track", type=int, default=30)
     p.add_argument("--goal-bins", default="-2,-1,1,2", help="cell edges of the goal's states")
@@ -114,7 +117,7 @@ def main() -> None:
         "(behaviour cloning, offline with support 1; e.g. an oracle's log)",
     )
     args = p.parse_args()
-    cfg = LearnConfig(episodes=args.episodes, num_envs=256)
+    cfg = LearnConfig(episodes=args.episodes, num_envs=256, plan_every=args.plan_every)
     _, models = make_encoder("shoot", args.models, LearnConfig(agents=("ball", "goal")))
     ball = next(m for m in models if m.agent == "ball")
     goal = next(m for m in models if m.agent == "goal")

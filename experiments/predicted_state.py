@@ -65,10 +65,13 @@ def main() -> None:
     p.add_argument("--models", required=True, help="shoot models from `cvatool identify -o`")
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--episodes", type=int, default=20_000)
+    p.add_argument(
+        "--plan-every", type=int, default=LearnConfig().plan_every, help="as cvatool learn's"
+    )
     p.add_argument("--h", default="5", help="comma-separated horizons (frames)")
     p.add_argument("--bins", default="-2,-1,1,2")
     args = p.parse_args()
-    cfg = LearnConfig(episodes=args.episodes, num_envs=256)
+    cfg = LearnConfig(episodes=args.episodes, num_envs=256, plan_every=args.plan_every)
     _, models = make_encoder("shoot", args.models, cfg)
     ball = next(m for m in models if m.agent == "ball")
     enc = PredictedEncoder(ball, [float(b) for b in args.bins.split(",")], args.h.split(","))
