@@ -13,7 +13,7 @@ Usage::
 
 from __future__ import annotations
 
-import sys
+import argparse
 
 from cvatool import sim
 from cvatool.errors import IdentificationError
@@ -25,8 +25,12 @@ from cvatool.ident.options import SearchOptions
 
 def main() -> None:
     """Command-line entry point (see the module's docstring)."""
-    seeds = [int(x) for x in sys.argv[1].split(",")]
-    settings = sim.Settings().with_overrides(sys.argv[2:])
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("seeds", help="comma-separated seeds, e.g. 0,1")
+    p.add_argument("overrides", nargs="*", metavar="KEY=VALUE", help="simulator settings")
+    args = p.parse_args()
+    seeds = [int(x) for x in args.seeds.split(",")]
+    settings = sim.Settings().with_overrides(args.overrides)
     opts = SearchOptions()
     for seed in seeds:
         for strat in ("stationary", "random", "forward-left", "forward-right"):
