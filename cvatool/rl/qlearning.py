@@ -198,6 +198,16 @@ class QLearner:
         random_a = rng.integers(0, self.n_actions, size=s.shape)
         return np.where(explore | (greedy < 0), random_a, greedy)
 
+    def rate(self, visits: NDArray[np.int64]) -> NDArray[np.float64]:
+        """The learning rate of state-actions after ``visits`` updates (each >= 1).
+
+        ``alpha`` when constant, else ``visits ** -alpha_power`` floored at ``alpha_floor``.
+        """
+        if self.alpha is None:
+            out: NDArray[np.float64] = np.maximum(visits**-self.alpha_power, self.alpha_floor)
+            return out
+        return np.full(np.shape(visits), self.alpha)
+
     def update(
         self,
         states: ArrayLike,
@@ -245,10 +255,7 @@ class QLearner:
             # r^(k) + gamma^k (1 - terminated) max_a' Q(s', a'); k = 1 gives Eq. (9).
             target = rk[now] + dk[now] * np.where(term[now], 0.0, table.max_q(s2[now]))
             table.visits[si, ai] += 1
-            if self.alpha is None:
-                alpha = np.maximum(table.visits[si, ai] ** -self.alpha_power, self.alpha_floor)
-            else:
-                alpha = np.full(si.shape, self.alpha)
+            alpha = self.rate(table.visits[si, ai])
             # Eq. (9): Q <- (1 - alpha) Q + alpha * target
             table.q[si, ai] += alpha * (target - table.q[si, ai])
             self.updates_ += int(now.size)

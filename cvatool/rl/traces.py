@@ -75,12 +75,7 @@ class WatkinsTraces:
         keys, inverse = np.unique(flat, return_inverse=True)
         mean = np.bincount(inverse, weights=step) / np.bincount(inverse)
         xs, bs = keys // learner.n_actions, keys % learner.n_actions
-        if learner.alpha is None:
-            visits = np.maximum(table.visits[xs, bs], 1)
-            alpha = np.maximum(visits**-learner.alpha_power, learner.alpha_floor)
-        else:
-            alpha = np.full(keys.shape, learner.alpha)
-        table.q[xs, bs] += alpha * mean
+        table.q[xs, bs] += learner.rate(np.maximum(table.visits[xs, bs], 1)) * mean
         learner.updates_ += int(len(envs))
         self.state[envs], self.action[envs] = st, ac
         self.weight[envs] = w * (tr.discount * self.lam)[:, None]
