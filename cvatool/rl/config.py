@@ -226,13 +226,13 @@ class LearnConfig:
             if k < 1:
                 raise OptionError("dims", f"{a}={k}", "AGENT=K with K >= 1")
         for name in ("episodes", "num_envs", "max_hold", "n_actions", "n_step"):
-            _positive_int(name, getattr(self, name))
+            _int_at_least(name, getattr(self, name))
         if self.min_hold is not None:
-            _positive_int("min_hold", self.min_hold)
+            _int_at_least("min_hold", self.min_hold)
             if self.min_hold > self.max_hold:
                 raise OptionError("min_hold", self.min_hold, f"at most max_hold ({self.max_hold})")
         for _task, k in self.default_min_hold:
-            _positive_int("default_min_hold", k)
+            _int_at_least("default_min_hold", k)
         _within("gamma", self.gamma, 0.0, 1.0, low_open=True)
         if self.alpha is not None:
             _within("alpha", self.alpha, 0.0, 1.0, low_open=True)
@@ -245,12 +245,7 @@ class LearnConfig:
         _within("tol", self.tol, 0.0, math.inf, low_open=True)
         _within("prior_visits", self.prior_visits, 0.0, math.inf)
         _within("trace_lambda", self.trace_lambda, 0.0, 1.0)
-        if (
-            isinstance(self.plan_every, bool)
-            or not isinstance(self.plan_every, int)
-            or self.plan_every < 0
-        ):
-            raise OptionError("plan_every", self.plan_every, "an integer >= 0 (0: never)")
+        _int_at_least("plan_every", self.plan_every, low=0, expected="an integer >= 0 (0: never)")
         if self.support is not None:
             _within("support", self.support, 0.0, 1.0)
         for _task, v in self.default_support:
@@ -304,9 +299,9 @@ def _choice(name: str, value: Any, allowed: tuple[str, ...]) -> None:
         raise OptionError(name, value, allowed)
 
 
-def _positive_int(name: str, value: Any) -> None:
-    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-        raise OptionError(name, value, "an integer >= 1")
+def _int_at_least(name: str, value: Any, *, low: int = 1, expected: str = "") -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or value < low:
+        raise OptionError(name, value, expected or f"an integer >= {low}")
 
 
 def _within(name: str, value: Any, low: float, high: float, *, low_open: bool = False) -> None:
