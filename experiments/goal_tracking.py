@@ -51,6 +51,7 @@ class TrackedGoalEncoder(CVAEncoder):
         super().__init__([ball, goal], dims={"ball": 2, "goal": goal_dims})
         self.track = track
         self.goal_bins = goal_bins
+        self._ball = CVAEncoder([ball], self.bins, True, True, False, {"ball": 2})
         self.history = max(ball.l, goal.l) + track
         self._goal_idx = np.array([self.obs_columns.index(c) for c in goal.outputs])
 
@@ -82,9 +83,8 @@ class TrackedGoalEncoder(CVAEncoder):
         self, u_hist: NDArray[np.float64], y_hist: NDArray[np.float64], n_hist: NDArray[np.int64]
     ) -> NDArray[np.float64]:
         """The ball's kept mu, then the tracked goal's."""
-        ball = CVAEncoder([self.models[0]], self.bins, True, True, False, {"ball": 2})
         return np.concatenate(
-            [ball.mu(u_hist, y_hist, n_hist), self._goal_mu(u_hist, y_hist, n_hist)], axis=1
+            [self._ball.mu(u_hist, y_hist, n_hist), self._goal_mu(u_hist, y_hist, n_hist)], axis=1
         )
 
     def encode(
