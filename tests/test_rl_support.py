@@ -216,3 +216,85 @@ def test_offline_tables_record_and_use_the_tasks_decision_rule(tmp_path: Path) -
     assert (metas["mh1"]["min_hold"], metas["mh1"]["support"]) == (1, 0.0)
     # holds of at least 5 ticks: fewer of them than the log's every change
     assert metas["default"]["coverage"]["transitions"] < metas["mh1"]["coverage"]["transitions"]
+
+
+# --- count-based support (SPIBB's N_wedge) and pessimism (PEVI), on the same MDP ---
+
+
+@pytest.mark.parametrize(
+    ("min_count", "tau", "greedy", "eligible"),
+    [
+        (1, 0.0, [1, 0], 4),  # every seen action has 1 or more
+        (2, 0.0, [0, 0], 2),  # the single holds are out; the most taken stay
+        (5, 0.0, [0, 0], 2),  # state 1's action 0 has 4 < 5 but is its most taken
+        (15, 0.0, [0, 0], 2),  # above every count: the most taken actions only
+        (1, 0.2, [0, 1], 3),  # with tau: both rules must hold
+        (2, 0.2, [0, 0], 2),
+    ],
+)
+def test_count_based_support_by_hand(
+    min_count: int, tau: float, greedy: list[int], eligible: int
+) -> None:
+    off = OfflineQ(2, tol=1e-12, support=tau, min_count=min_count).fit(_transitions(), 2)
+    assert off.coverage_.eligible_state_actions == eligible == int(off.eligible_.sum())
+    assert off.eligible_[0, 0] and off.eligible_[1, 0]  # the most taken action always is
+    v0 = 1.0 if off.eligible_[0, 1] else 0.5
+    np.testing.assert_allclose(off.q_[1], [G * v0, 0.6], atol=1e-9)
+    allowed = np.where(off.eligible_, off.q_, -np.inf)
+    assert np.argmax(allowed, axis=1).tolist() == greedy
+
+
+@pytest.mark.parametrize("c", [0.0, 0.3, 0.8])
+def test_pessimism_subtracts_c_over_root_n_in_every_backup_by_hand(c: float) -> None:
+    # state 0 ends the episode: Q(0, a) = r - c / sqrt(n); state 1 backs up V(0)
+    q00, q01 = 0.5 - c / np.sqrt(14), 1.0 - c
+    v0 = max(q00, q01)
+    q10, q11 = 0.0 - c / 2 + G * v0, 0.6 - c
+    off = OfflineQ(2, tol=1e-12, pessimism=c).fit(_transitions(), 2)
+    np.testing.assert_allclose(off.q_, [[q00, q01], [q10, q11]], atol=1e-9)
+    # at c = 0.8 the single lucky hold (1.0 - 0.8) no longer wins state 0 over
+    # the 14 of 0.5 (0.5 - 0.8 / sqrt(14)); state 1 keeps action 0 (-0.14 against -0.2)
+    greedy = np.argmax(off.q_, axis=1).tolist()
+    assert greedy == ([0, 0] if c == 0.8 else [1, 0])
+
+
+def test_count_and_pessimism_are_checked() -> None:
+    with pytest.raises(ValueError, match="min_count"):
+        OfflineQ(2, min_count=-1)
+    for bad in (-0.1, float("nan")):
+        with pytest.raises(ValueError, match="pessimism"):
+            OfflineQ(2, pessimism=bad)
+
+
+def test_count_and_pessimism_flags_reach_the_file(tmp_path: Path) -> None:
+    log = _discrete_log(tmp_path / "mdp.parquet")
+    args = ["learn", "--offline", str(log), "--state", "discrete", "--gamma", "0.9"]
+    args += ["--tol", "1e-12"]
+    out = tmp_path / "count.parquet"
+    res = CliRunner().invoke(app, [*args, "--min-count", "2", "-o", str(out)])
+    assert res.exit_code == 0, res.output
+    assert "at least 2 visits: 2 of 4 state-actions eligible" in res.output
+    qf = read_qtable(out)
+    assert qf.metadata["config"]["min_count"] == 2
+    sid = {int(lab): i for i, lab in enumerate(qf.table.index.rows()[:, 0])}
+    assert qf.table.greedy(np.array([sid[0], sid[1]])).tolist() == [0, 0]
+    # pessimism 0.3: state 0 holds action 0 18 times (the state-1 episodes end there)
+    out = tmp_path / "pess.parquet"
+    res = CliRunner().invoke(app, [*args, "--pessimism", "0.3", "-o", str(out)])
+    assert res.exit_code == 0, res.output
+    assert "pessimism 0.3 / sqrt(visits) in every backup" in res.output
+    qf = read_qtable(out)
+    assert qf.metadata["config"]["pessimism"] == 0.3
+    sid = {int(lab): i for i, lab in enumerate(qf.table.index.rows()[:, 0])}
+    np.testing.assert_allclose(qf.table.q[sid[0], :2], [0.5 - 0.3 / np.sqrt(18), 0.7], atol=1e-9)
+    np.testing.assert_allclose(qf.table.q[sid[1], :2], [-0.15 + G * 0.7, 0.3], atol=1e-9)
+    for flag, bad in (("--min-count", "-1"), ("--pessimism", "nan"), ("--pessimism", "inf")):
+        res = CliRunner().invoke(app, [*args, flag, bad, "-o", str(tmp_path / "b.parquet")])
+        assert res.exit_code == 2, (flag, bad, res.output)
+        assert not (tmp_path / "b.parquet").exists()
+    with pytest.raises(OptionError) as info:
+        LearnConfig(pessimism=float("inf"))
+    assert info.value.name == "pessimism"
+    with pytest.raises(OptionError) as info:
+        LearnConfig(min_count=1.5)  # type: ignore[arg-type]
+    assert info.value.name == "min_count"

@@ -54,11 +54,17 @@ def report(
             f"sweeps: {meta['sweeps']} (converged: {meta['converged']}); the max runs "
             f"over seen actions only; unseen state at run time: {fallback}"
         )
-        if meta.get("support", 0) > 0:
+        cfg = meta.get("config", {})
+        rules = [f"support {meta['support']:g}"] if meta.get("support", 0) > 0 else []
+        if cfg.get("min_count", 0) > 0:
+            rules.append(f"at least {cfg['min_count']} visits")
+        if rules:
             typer.echo(
-                f"support {meta['support']:g}: {cov.get('eligible_state_actions', 0)} of "
-                f"{cov.get('state_actions', 0)} state-actions eligible (discrete BCQ)"
+                f"{', '.join(rules)}: {cov.get('eligible_state_actions', 0)} of "
+                f"{cov.get('state_actions', 0)} state-actions eligible"
             )
+        if cfg.get("pessimism", 0) > 0:
+            typer.echo(f"pessimism {cfg['pessimism']:g} / sqrt(visits) in every backup")
     typer.echo(f"written: {output}")
 
 

@@ -187,6 +187,20 @@ def learn_command(
             "default: the library's per task, shoot 0.5, pass 0.1).",
         ),
     ] = _D.support,
+    min_count: Annotated[
+        int,
+        typer.Option(
+            help="Offline: only actions taken at least this many times in a state (or its "
+            "most taken one) enter its value and the policy (SPIBB's count; 0: off).",
+        ),
+    ] = _D.min_count,
+    pessimism: Annotated[
+        float,
+        typer.Option(
+            help="Offline: every backup subtracts this / sqrt(visits) (pessimistic value "
+            "iteration; >= 0; 0: off).",
+        ),
+    ] = _D.pessimism,
     interrupted: Annotated[
         str,
         typer.Option(
@@ -243,6 +257,7 @@ def learn_command(
     paper's reading (LearnConfig.paper()): --paper.
     """
     from ..rl import learn as rl_learn
+    from ..rl import offline_logs
     from ..rl.qtable import write_qtable
     from ..rl.task_models import task_agents
 
@@ -298,6 +313,8 @@ def learn_command(
             plan_every=plan_every,
             prior_visits=prior_visits,
             support=support,
+            min_count=min_count,
+            pessimism=pessimism,
             interrupted=interrupted,
         )
         if paper:  # the paper's reading, with the flags given on the command line over it
@@ -319,7 +336,7 @@ def learn_command(
             config = LearnConfig(**values)
         task_agents(task, subset)
         if offline:
-            result, off = rl_learn.learn_offline(
+            result, off = offline_logs.learn_offline(
                 [str(p) for p in logs or []], models, task=task, config=config, mapping=mapping
             )
             if not off.converged_:

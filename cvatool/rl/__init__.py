@@ -31,9 +31,10 @@ from .._lazy import lazy_exports
 if TYPE_CHECKING:
     from .config import PAPER_BINS, LearnConfig
     from .evaluate import Evaluation, evaluate_named_policy, evaluate_policy, wilson_interval
-    from .learn import LearnResult, learn_offline, learn_online, make_encoder
+    from .learn import LearnResult, learn_online, make_encoder
     from .macro import MacroBatch, MacroTransitions, macro_transitions
     from .offline import OfflineQ
+    from .offline_logs import learn_offline
     from .online import OnlineQLearning
     from .policy import GreedyPolicyFactory, GreedyQPolicy, greedy_policy_factory
     from .qlearning import QLearner, QTable
@@ -56,7 +57,7 @@ _MODULES = {
     "greedy_policy_factory": ".policy",
     "wilson_interval": ".evaluate",
     "LearnResult": ".learn",
-    "learn_offline": ".learn",
+    "learn_offline": ".offline_logs",
     "learn_online": ".learn",
     "make_encoder": ".learn",
     "MacroBatch": ".macro",

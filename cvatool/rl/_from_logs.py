@@ -1,6 +1,6 @@
 """Logs as the offline learner's input: rewarded logs, action ids, macro transitions.
 
-The steps of :func:`cvatool.rl.learn.learn_offline` that read the logs'
+The steps of :func:`cvatool.rl.offline_logs.learn_offline` that read the logs'
 columns: :func:`read_rewarded_logs` (every row has a reward),
 :func:`log_actions` (the inputs as action ids) and :func:`log_transitions`
 (the held actions of every log as one set of semi-MDP transitions).

@@ -125,6 +125,16 @@ class LearnConfig:
         least ``tau`` times as often as the state's most taken action
         (:class:`cvatool.rl.offline.OfflineQ`; 0: every seen action).  None:
         the task's default (:meth:`support_for`).
+    min_count : int
+        Offline learning only: an action enters ``V``'s max and the greedy
+        policy only where it was taken at least this many times, or is the
+        state's most taken one (the count rule of SPIBB, Laroche, Trichelair &
+        Tachet des Combes 2019; 0: off).  Both it and ``support`` must hold.
+    pessimism : float
+        Offline learning only: every backup of a state-action subtracts
+        ``pessimism / sqrt(n(s, a))`` (the penalty of pessimistic value
+        iteration, Jin, Yang & Wang 2021, with its log factor in the constant;
+        0: off).  Neither is the default: docs/learning-experiments.md, round 7.
     default_support : tuple of (str, float)
         Per task, the ``support`` when it is None (a mapping is accepted; a
         task without an entry: 0): shooting 0.5, passing 0.1, the best of
@@ -170,6 +180,8 @@ class LearnConfig:
     plan_every: int = 1000
     prior_visits: float = 0.0
     support: float | None = None
+    min_count: int = 0
+    pessimism: float = 0.0
     default_support: tuple[tuple[str, float], ...] = (("shoot", 0.5), ("pass", 0.1))
     interrupted: str = "keep"
     tol: float = 1e-6
@@ -198,6 +210,8 @@ class LearnConfig:
             plan_every=0,
             prior_visits=0.0,
             support=0.0,
+            min_count=0,
+            pessimism=0.0,
             default_support=(),
         )
         return replace(base, **changes)
@@ -248,6 +262,10 @@ class LearnConfig:
         _int_at_least("plan_every", self.plan_every, low=0, expected="an integer >= 0 (0: never)")
         if self.support is not None:
             _within("support", self.support, 0.0, 1.0)
+        _int_at_least("min_count", self.min_count, low=0, expected="an integer >= 0 (0: off)")
+        _within("pessimism", self.pessimism, 0.0, math.inf)
+        if math.isinf(self.pessimism):
+            raise OptionError("pessimism", self.pessimism, "a finite number >= 0")
         for _task, v in self.default_support:
             _within("default_support", v, 0.0, 1.0)
 

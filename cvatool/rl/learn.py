@@ -3,7 +3,8 @@
 - :func:`make_encoder`: the state of a task from a models folder (``cva``,
   ``current``).
 - :func:`learn_online`: Q-learning in the simulator's batched environments.
-- :func:`learn_offline`: the offline sweeps on macro transitions built from logs.
+- :func:`cvatool.rl.offline_logs.learn_offline`: the offline sweeps on macro
+  transitions built from logs (in its own module).
 
 Both return a :class:`LearnResult` that :func:`cvatool.rl.qtable.write_qtable`
 stores.  Every setting comes from :class:`~cvatool.rl.config.LearnConfig`,
@@ -22,25 +23,22 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..errors import LogError, ModelError, OptionError
+from ..errors import ModelError, OptionError
 from ..ident.model import Model
-from ._from_logs import log_actions, log_columns, log_transitions, read_rewarded_logs
+from ._from_logs import log_actions
 from .config import STATE_KINDS, LearnConfig
-from .macro import n_step
-from .offline import OfflineQ
 from .online import OnlineQLearning
 from .qlearning import QTable
-from .quantize import Standardizer, StateIndex
-from .states import CurrentEncoder, CVAEncoder, DiscreteEncoder, StateEncoder
-from .task_models import load_task_models, task_agents
+from .quantize import Standardizer
+from .states import CurrentEncoder, CVAEncoder, StateEncoder
+from .task_models import load_task_models
 
 if TYPE_CHECKING:
-    from ..io.mapping import Mapping
+    pass
 
 __all__ = [
     "STATE_KINDS",
     "LearnResult",
-    "learn_offline",
     "learn_online",
     "log_actions",
     "make_encoder",
@@ -270,96 +268,3 @@ def learn_online(
         },
     )
     return LearnResult(learner.table_, encoder, info, seconds=st.seconds, history=st.history)
-
-
-def learn_offline(
-    logs: Sequence[str | Path],
-    models: str | Path | None,
-    *,
-    task: str = "shoot",
-    config: LearnConfig | None = None,
-    mapping: Mapping | None = None,
-) -> tuple[LearnResult, OfflineQ]:
-    """Offline Q from logs with ``u.*``, ``y.*``, ``reward``, ``done`` and ``episode``.
-
-    ``config.state`` may also be ``discrete`` (integer labels already in the
-    logs' ``y.*`` columns); ``current`` without models standardizes with the
-    logs themselves.  ``mapping`` reads foreign logs (ROS bags, other MCAPs;
-    see :func:`cvatool.io.read_log`).
-
-    Raises
-    ------
-    LogError
-        A log lacks ``reward`` (or the columns the state needs), or holds inputs
-        that are not actions.
-    """
-    cfg = config or LearnConfig()
-    kind, n_actions = cfg.state, cfg.n_actions
-    # a discrete log names its own agents: the tasks' default states do not apply
-    agents = cfg.agents if kind == "discrete" else cfg.agents_for(task)
-    tables = read_rewarded_logs(logs, mapping)
-    ests: list[Model] = []
-    if kind == "discrete":
-        first = tables[0][1]
-        wanted = agents or first.agents
-        cols = [c for a in wanted for c in first.outputs(a)]
-        encoder: StateEncoder = DiscreteEncoder(cols)
-    elif kind == "current":
-        cols = (
-            [c for e in load_task_models(models, task, agents) for c in e.outputs]
-            if models is not None
-            else [c for a in task_agents(task, agents) for c in tables[0][1].outputs(a)]
-        )
-        data = np.vstack([log_columns(log, cols, src) for src, log in tables])
-        seen = np.isfinite(data).sum(axis=0)
-        if np.any(seen < 2):
-            where = tables[0][0] if len(tables) == 1 else f"{len(tables)} logs"
-            few = [c for c, k in zip(cols, seen, strict=True) if k < 2]
-            raise LogError(
-                where,
-                f"no transition to learn from: {', '.join(few)} observed in "
-                f"fewer than 2 of {data.shape[0]} row(s) (the current state "
-                "standardizes each feature over the logs)",
-            )
-        encoder, ests = (
-            make_encoder(task, models, cfg, current_data=data)
-            if models is not None
-            else (CurrentEncoder(cols, Standardizer().fit(data), cfg.bins, cfg.remember_lost), [])
-        )
-    else:
-        encoder, ests = make_encoder(task, models, cfg)
-    index = StateIndex(len(encoder.state_columns))
-    # the holds the table's greedy policy will make (a discrete log has no task: 1 unless set)
-    min_hold = cfg.min_hold_for(task) if kind != "discrete" else (cfg.min_hold or 1)
-    support = cfg.support_for(task if kind != "discrete" else None)
-    tr = log_transitions(tables, encoder, index, cfg, min_hold)
-    if tr.state.shape[0] == 0:
-        rows = sum(len(log.table) for _, log in tables)
-        where = tables[0][0] if len(tables) == 1 else f"{len(tables)} logs"
-        raise LogError(
-            where,
-            f"no transition to learn from in {rows} row(s): a transition "
-            "needs two consecutive rows of one episode with a known state",
-        )
-    tr = n_step(tr, cfg.n_step)
-    off = OfflineQ(n_actions, tol=cfg.tol, prior_visits=cfg.prior_visits, support=support).fit(
-        tr, len(index)
-    )
-    table = off.to_table(index)
-    info = _common_info(
-        encoder,
-        ests,
-        cfg,
-        mode="offline",
-        task=task if kind != "discrete" else None,
-        min_hold=min_hold,
-        support=support,
-        alpha={"value": None, "power": 1.0, "floor": 0.0},
-        tol=cfg.tol,
-        seeds={},
-        logs=[src for src, _ in tables],
-        coverage=vars(off.coverage_),
-        converged=off.converged_,
-        sweeps=off.sweeps_,
-    )
-    return LearnResult(table, encoder, info), off

@@ -29,6 +29,7 @@ is below ``tol``.  Each sweep is two ``numpy`` reductions over the distinct
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 
@@ -117,14 +118,22 @@ class OfflineQ:
         max_sweeps: int = 100_000,
         prior_visits: float = 0.0,
         support: float = 0.0,
+        min_count: int = 0,
+        pessimism: float = 0.0,
     ) -> None:
         if not 0.0 <= support <= 1.0:
             raise ValueError(f"support must be in [0, 1], got {support}")
+        if min_count < 0:
+            raise ValueError(f"min_count must be >= 0, got {min_count}")
+        if not 0.0 <= pessimism < math.inf:
+            raise ValueError(f"pessimism must be >= 0, got {pessimism}")
         self.n_actions = n_actions
         self.tol = tol
         self.max_sweeps = max_sweeps
         self.prior_visits = prior_visits
         self.support = support
+        self.min_count = min_count
+        self.pessimism = pessimism
 
     def fit(self, tr: MacroTransitions, n_states: int | None = None) -> OfflineQ:
         """Sweep to the fixed point on ``tr``; ``n_states`` defaults to the largest id + 1."""
@@ -152,9 +161,13 @@ class OfflineQ:
         most = np.maximum.reduceat(counts, st_first) if n_sa else np.zeros(0, dtype=np.int64)
         st_of_sa = np.cumsum(np.r_[False, sa_state[1:] != sa_state[:-1]]) if n_sa else sa_state
         eligible = counts >= self.support * most[st_of_sa]
+        # count-based support (SPIBB's N_wedge): the most taken action, or at least min_count
+        eligible &= (counts >= self.min_count) | (counts == most[st_of_sa])
         # mean reward per state-action, and bootstrap weights grouped by (sa, s')
         denom = np.maximum(counts, 1) + self.prior_visits
         r_bar = np.bincount(sa_idx, weights=tr.reward, minlength=n_sa) / denom
+        # pessimism (PEVI): a penalty c / sqrt(n(s, a)) in every backup
+        r_bar = r_bar - self.pessimism / np.sqrt(np.maximum(counts, 1))
         w = np.where(tr.terminated, 0.0, tr.discount) / denom[sa_idx]
         keep = w != 0
         grp, g_idx = np.unique(
