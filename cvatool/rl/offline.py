@@ -20,7 +20,21 @@ arXiv:1910.01708): with the behaviour policy estimated by the visit counts,
 so the most taken action always is, and a rarely taken one with a few lucky
 holds cannot win the state.  The greedy policy of the table is restricted to
 the same actions (:meth:`OfflineQ.to_table` keeps the visits of the eligible
-ones only).  A
+ones only).
+
+Two more rules, off by default (docs/learning-experiments.md, round 7):
+``min_count = N`` keeps out of the max and the policy every action taken
+fewer than N times in a state, unless it is the state's most taken (the
+count rule of SPIBB's bootstrapped set, Laroche, Trichelair & Tachet des
+Combes 2019, "Safe Policy Improvement with Baseline Bootstrapping", here
+deterministic: the rest of the policy stays greedy); ``pessimism = c``
+subtracts ``c / sqrt(n(s, a))`` from every backup, the bonus of pessimistic
+value iteration (Jin, Yang & Wang 2021, "Is Pessimism Provably Efficient for
+Offline RL?") with its log factor folded into ``c`` and without its clip at 0:
+
+    Q(s, a) <- mean[r^(k) + gamma^k (1 - terminated) V(s')] - c / sqrt(n(s, a)).
+
+Both relax as the data grows, where ``support``'s best threshold falls.  A
 next state in which no action was ever taken has ``V = 0`` (the fallback;
 counted in :attr:`Coverage.dead_ends`).  Sweeps stop when the largest change
 is below ``tol``.  Each sweep is two ``numpy`` reductions over the distinct
@@ -92,6 +106,11 @@ class OfflineQ:
         docstring): only actions taken in a state at least ``tau`` times as
         often as its most taken one enter ``V``'s max and the greedy policy
         (0: every seen action, 1: the most taken ones only).
+    min_count : int
+        Only actions taken at least this many times in a state, or its most
+        taken one, enter ``V``'s max and the policy (0: off); and-ed with ``support``.
+    pessimism : float
+        ``c`` of the penalty ``c / sqrt(n(s, a))`` in every backup (0: off).
 
     Attributes
     ----------
