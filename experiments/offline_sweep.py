@@ -8,6 +8,7 @@ as ``cvatool learn --offline`` does), then every ``--variant`` (``OfflineQ``
 keywords: ``support``, ``min_count``, ``pessimism``, ``prior_visits``) is
 swept to its fixed point and its greedy policy evaluated as ``cvatool
 evaluate --episodes 1000 --seed SEED+1000 --num-envs 250`` runs a file
+(``--eval-offset`` moves the 1000)
 (``cvatool.rl.evaluate.evaluate_table``).  One JSON line per variant.
 """
 
@@ -46,6 +47,7 @@ def main() -> None:
     ap.add_argument("--state", default="cva")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--episodes", type=int, default=1000)
+    ap.add_argument("--eval-offset", type=int, default=1000, help="evaluate at seed + this")
     ap.add_argument("--variant", action="append", default=[])
     args = ap.parse_args()
     cfg = replace(LearnConfig(), state=args.state)
@@ -62,13 +64,14 @@ def main() -> None:
             args.task,
             config=cfg,
             episodes=args.episodes,
-            seed=args.seed + 1000,
+            seed=args.seed + args.eval_offset,
             num_envs=250,
         )
         row = {
             "task": args.task,
             "state": args.state,
             "seed": args.seed,
+            "eval_seed": args.seed + args.eval_offset,
             "variant": kw,
             "successes": ev.successes,
             "episodes": ev.episodes,
