@@ -30,7 +30,7 @@ from cvatool.rl import macro
 from cvatool.rl.config import LearnConfig
 from cvatool.rl.macro import MacroTransitions, macro_transitions
 from cvatool.rl.offline import OfflineQ
-from cvatool.rl.qtable import read_qtable
+from cvatool.rl.qtable import QTableFile, read_qtable
 
 G = 0.9
 
@@ -266,28 +266,31 @@ def test_count_and_pessimism_are_checked() -> None:
             OfflineQ(2, pessimism=bad)
 
 
-def test_count_and_pessimism_flags_reach_the_file(tmp_path: Path) -> None:
+def _learn_discrete(
+    tmp_path: Path, name: str, *flags: str
+) -> tuple[str, QTableFile, dict[int, int]]:
+    """``learn --offline`` on the MDP's log: its output, the table file and state ids by label."""
     log = _discrete_log(tmp_path / "mdp.parquet")
     args = ["learn", "--offline", str(log), "--state", "discrete", "--gamma", "0.9"]
-    args += ["--tol", "1e-12"]
-    out = tmp_path / "count.parquet"
-    res = CliRunner().invoke(app, [*args, "--min-count", "2", "-o", str(out)])
+    out = tmp_path / name
+    res = CliRunner().invoke(app, [*args, "--tol", "1e-12", *flags, "-o", str(out)])
     assert res.exit_code == 0, res.output
-    assert "at least 2 visits: 2 of 4 state-actions eligible" in res.output
     qf = read_qtable(out)
+    return res.output, qf, {int(lab): i for i, lab in enumerate(qf.table.index.rows()[:, 0])}
+
+
+def test_count_and_pessimism_flags_reach_the_file(tmp_path: Path) -> None:
+    output, qf, sid = _learn_discrete(tmp_path, "count.parquet", "--min-count", "2")
+    assert "at least 2 visits: 2 of 4 state-actions eligible" in output
     assert qf.metadata["config"]["min_count"] == 2
-    sid = {int(lab): i for i, lab in enumerate(qf.table.index.rows()[:, 0])}
     assert qf.table.greedy(np.array([sid[0], sid[1]])).tolist() == [0, 0]
     # pessimism 0.3: state 0 holds action 0 18 times (the state-1 episodes end there)
-    out = tmp_path / "pess.parquet"
-    res = CliRunner().invoke(app, [*args, "--pessimism", "0.3", "-o", str(out)])
-    assert res.exit_code == 0, res.output
-    assert "pessimism 0.3 / sqrt(visits) in every backup" in res.output
-    qf = read_qtable(out)
+    output, qf, sid = _learn_discrete(tmp_path, "pess.parquet", "--pessimism", "0.3")
+    assert "pessimism 0.3 / sqrt(visits) in every backup" in output
     assert qf.metadata["config"]["pessimism"] == 0.3
-    sid = {int(lab): i for i, lab in enumerate(qf.table.index.rows()[:, 0])}
     np.testing.assert_allclose(qf.table.q[sid[0], :2], [0.5 - 0.3 / np.sqrt(18), 0.7], atol=1e-9)
     np.testing.assert_allclose(qf.table.q[sid[1], :2], [-0.15 + G * 0.7, 0.3], atol=1e-9)
+    args = ["learn", "--offline", str(tmp_path / "mdp.parquet"), "--state", "discrete"]
     for flag, bad in (("--min-count", "-1"), ("--pessimism", "nan"), ("--pessimism", "inf")):
         res = CliRunner().invoke(app, [*args, flag, bad, "-o", str(tmp_path / "b.parquet")])
         assert res.exit_code == 2, (flag, bad, res.output)
