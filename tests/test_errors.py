@@ -29,6 +29,7 @@ LIBRARY_ONLY = {
     "schema",
     "weights",
     "trace_length",
+    "theta",
 }
 """OptionError names no command can reach (their values never come from a flag)."""
 

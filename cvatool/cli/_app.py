@@ -82,6 +82,7 @@ OPTION_FLAGS: dict[str, str] = {
     "state": "--state",
     "steps": "--steps",
     "support": "--support",
+    "sweep_budget": "--sweep-budget",
     "task": "--task",
     "tasks": "--tasks",
     "threshold": "--threshold",

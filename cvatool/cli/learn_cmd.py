@@ -172,6 +172,13 @@ def learn_command(
             "experience so far (>= 0; 0: never)."
         ),
     ] = _D.plan_every,
+    sweep_budget: Annotated[
+        int,
+        typer.Option(
+            help="Online: prioritized sweeping, up to this many model backups after each "
+            "tick's holds (>= 0; 0: off).",
+        ),
+    ] = _D.sweep_budget,
     prior_visits: Annotated[
         float,
         typer.Option(
@@ -311,6 +318,7 @@ def learn_command(
             n_step=n_step,
             trace_lambda=trace_lambda,
             plan_every=plan_every,
+            sweep_budget=sweep_budget,
             prior_visits=prior_visits,
             support=support,
             min_count=min_count,

@@ -115,6 +115,10 @@ class LearnConfig:
         the experience so far, so the behaviour acts on planned values (0:
         never).  Default 1000: passing 64.5 % against 58.5 % without (4 seeds,
         docs/learning-experiments.md, round 6), shooting unchanged.
+    sweep_budget : int
+        Online: prioritized sweeping (Moore & Atkeson 1993), up to this many
+        backups on the experience's model after every tick's holds
+        (:mod:`cvatool.rl.sweeping`; 0: off, the default).
     prior_visits : float
         The refit and offline learning average each state-action's targets with
         this many pseudo-targets of 0 (:class:`cvatool.rl.offline.OfflineQ`; 0: none).
@@ -178,6 +182,7 @@ class LearnConfig:
     n_step: int = 1
     trace_lambda: float = 0.0
     plan_every: int = 1000
+    sweep_budget: int = 0
     prior_visits: float = 0.0
     support: float | None = None
     min_count: int = 0
@@ -208,6 +213,7 @@ class LearnConfig:
             n_step=1,
             trace_lambda=0.0,
             plan_every=0,
+            sweep_budget=0,
             prior_visits=0.0,
             support=0.0,
             min_count=0,
@@ -260,6 +266,7 @@ class LearnConfig:
         _within("prior_visits", self.prior_visits, 0.0, math.inf)
         _within("trace_lambda", self.trace_lambda, 0.0, 1.0)
         _int_at_least("plan_every", self.plan_every, low=0, expected="an integer >= 0 (0: never)")
+        _int_at_least("sweep_budget", self.sweep_budget, low=0, expected="an integer >= 0 (0: off)")
         if self.support is not None:
             _within("support", self.support, 0.0, 1.0)
         _int_at_least("min_count", self.min_count, low=0, expected="an integer >= 0 (0: off)")

@@ -210,6 +210,7 @@ def online_learner(
         prior_visits=cfg.prior_visits,
         trace_lambda=cfg.trace_lambda,
         plan_every=cfg.plan_every,
+        sweep_budget=cfg.sweep_budget,
     )
     return env, learner, seeds
 

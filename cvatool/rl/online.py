@@ -27,6 +27,7 @@ from .offline import OfflineQ
 from .qlearning import QLearner, QTable
 from .states import StateEncoder
 from .stream import StateStream
+from .sweeping import PrioritizedSweeping
 from .traces import WatkinsTraces
 
 SIM_ACTIONS = np.array([(1, 0), (1, 1), (1, -1), (0, 0), (-1, 0), (-1, 1), (-1, -1)], dtype=float)
@@ -161,6 +162,9 @@ class OnlineQLearning:
         it learns (model-based planning run to convergence: the limit that
         prioritised sweeping, Moore & Atkeson 1993, approaches with fewer
         backups); 0 (default): never.
+    sweep_budget : int
+        Prioritized sweeping (:mod:`~.sweeping`): after every tick's holds, up
+        to this many model backups, the most urgent first; 0 (default): none.
 
     Attributes
     ----------
@@ -192,6 +196,7 @@ class OnlineQLearning:
         prior_visits: float = PAPER.prior_visits,
         trace_lambda: float = PAPER.trace_lambda,
         plan_every: int = PAPER.plan_every,
+        sweep_budget: int = PAPER.sweep_budget,
     ) -> None:
         self.encoder = encoder
         self.episodes = episodes
@@ -213,6 +218,7 @@ class OnlineQLearning:
         self.prior_visits = prior_visits
         self.trace_lambda = trace_lambda
         self.plan_every = plan_every
+        self.sweep_budget = sweep_budget
 
     def fit(
         self, env: VecEnv, progress: Callable[[int, int], None] | None = None
@@ -237,6 +243,9 @@ class OnlineQLearning:
         s = table.state_ids(stream.reset(obs))
         macro = MacroBatch(b, self.gamma, self.max_hold, self.min_hold)
         traces = WatkinsTraces(b, self.trace_lambda) if self.trace_lambda > 0 else None
+        sweeper = (
+            PrioritizedSweeping(self.n_actions, self.sweep_budget) if self.sweep_budget else None
+        )
         keep = self.refit or self.plan_every > 0
         planned = 0
         a = learner.act(s, rng, learner.epsilon(0.0))
@@ -282,6 +291,9 @@ class OnlineQLearning:
                     )
                 else:
                     traces.update(learner, envs, tr)
+                if sweeper is not None:
+                    sweeper.observe(table, tr)
+                    sweeper.sweep(table)
                 eps = learner.epsilon(done / max(self.episodes, 1))
                 a = a.copy()
                 a[dec] = learner.act(s_now[dec], rng, eps)
