@@ -1,19 +1,19 @@
-"""Prioritized sweeping over holds, against hand computations and the offline fixed point."""
+"""Prioritized sweeping over holds, against hand computations and the offline fixed point.
+
+In the online learner it is tested beside planning (test_rl_traces.py).
+"""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_rl_mdp import FEATURES, TabularVecEnv, q_by_label, random_mdp, value_iteration
 
 from cvatool.errors import OptionError
 from cvatool.rl.config import LearnConfig
 from cvatool.rl.macro import MacroTransitions
 from cvatool.rl.offline import OfflineQ
-from cvatool.rl.online import OnlineQLearning
 from cvatool.rl.qlearning import QTable
 from cvatool.rl.quantize import StateIndex
-from cvatool.rl.states import DiscreteEncoder
 from cvatool.rl.sweeping import PrioritizedSweeping
 
 GAMMA = 0.9
@@ -99,33 +99,6 @@ def test_an_unlimited_budget_reaches_the_offline_fixed_point() -> None:
     off = OfflineQ(n_a, tol=1e-13).fit(tr, n_s)
     seen = off.visits_ > 0
     np.testing.assert_allclose(table.q[:n_s][seen], off.q_[seen], atol=1e-10)
-
-
-def test_sweeping_during_learning_gives_the_behaviour_planned_values() -> None:
-    # as planning's test (test_rl_traces.py): a tiny constant rate leaves Q far
-    # from Q*; sweeping after every tick keeps the table at the model's values
-    rng = np.random.default_rng(3)
-    p, r, terminal = random_mdp(6, 3, rng, deterministic=True)
-    q_star = value_iteration(p, r, terminal, GAMMA)
-
-    def run(budget: int) -> np.ndarray:
-        env = TabularVecEnv(p, r, terminal, num_envs=8, seed=4, time_limit=30)
-        learner = OnlineQLearning(
-            DiscreteEncoder(FEATURES),
-            episodes=200,
-            gamma=GAMMA,
-            n_actions=3,
-            alpha=0.001,
-            epsilon_end=1.0,
-            epsilon_start=1.0,
-            seed=5,
-            sweep_budget=budget,
-        ).fit(env)
-        return q_by_label(learner.table_, 6, 3)[:5]
-
-    swept, plain = run(50), run(0)
-    assert np.abs(plain - q_star[:5]).max() > 0.1
-    np.testing.assert_allclose(swept, q_star[:5], atol=0.01)
 
 
 @pytest.mark.parametrize("bad", [0, -1, True, 2.5])

@@ -112,15 +112,19 @@ def test_the_decaying_rate_of_a_traced_entry_is_its_own() -> None:
     assert learner.table_.q[0, 0] == pytest.approx(3**-0.8 * GAMMA)
 
 
-def test_planning_during_learning_gives_the_behaviour_the_fixed_point() -> None:
+@pytest.mark.parametrize("planning", [{"plan_every": 50}, {"sweep_budget": 50}])
+def test_planning_during_learning_gives_the_behaviour_the_fixed_point(
+    planning: dict[str, int],
+) -> None:
     # a deterministic MDP and a tiny constant rate: 200 episodes of Q-learning
-    # leave Q far from Q*; planning every 50 episodes puts the fixed point of
-    # the experience (Q* on every seen state-action) into the table
+    # leave Q far from Q*; planning every 50 episodes, or prioritized sweeping
+    # after every tick (50 backups), puts the fixed point of the experience
+    # (Q* on every seen state-action) into the table
     rng = np.random.default_rng(3)
     p, r, terminal = random_mdp(6, 3, rng, deterministic=True)
     q_star = value_iteration(p, r, terminal, GAMMA)
 
-    def run(plan_every: int) -> np.ndarray:
+    def run(**kw: Any) -> np.ndarray:
         env = TabularVecEnv(p, r, terminal, num_envs=8, seed=4, time_limit=30)
         learner = OnlineQLearning(
             DiscreteEncoder(FEATURES),
@@ -131,11 +135,11 @@ def test_planning_during_learning_gives_the_behaviour_the_fixed_point() -> None:
             epsilon_end=1.0,
             epsilon_start=1.0,
             seed=5,
-            plan_every=plan_every,
+            **kw,
         ).fit(env)
         return q_by_label(learner.table_, 6, 3)[:5]
 
-    planned, plain = run(50), run(0)
+    planned, plain = run(**planning), run()
     assert np.abs(plain - q_star[:5]).max() > 0.1
     # after the last plan (at 150 episodes) 50 more episodes of steps of 0.001
     np.testing.assert_allclose(planned, q_star[:5], atol=0.01)
