@@ -436,3 +436,18 @@ def test_prior_visits_flag_shrinks_the_offline_means_by_hand(tmp_path: Path) -> 
     # Q(0,a0) = 3 * 0.9 * 0.75 / 4, Q(0,a1) = 0.9 * 0.75 / 2
     np.testing.assert_allclose(q[1][:2], [0.0, 0.75], atol=1e-9)
     np.testing.assert_allclose(q[0][:2], [3 * 0.9 * 0.75 / 4, 0.9 * 0.75 / 2], atol=1e-9)
+
+
+def test_flags_the_mode_does_not_read_are_named_in_one_warning(tmp_path: Path) -> None:
+    pytest.importorskip("cvatool.sim")
+    _write_model(tmp_path, "ball", ["y.ball.xc", "y.ball.yc"])
+    args = ["learn", "--task", "shoot", "--agents", "ball", "--models", str(tmp_path)]
+    args += ["--episodes", "4", "--num-envs", "4", "--seed", "3"]
+    res = _run([*args, "-o", str(tmp_path / "a.parquet")])
+    assert res.exit_code == 0, res.stderr
+    assert "warning" not in res.stderr
+    res = _run([*args, "--support", "0.2", "--pessimism", "0.1", "-o", str(tmp_path / "b.parquet")])
+    assert res.exit_code == 0, res.stderr
+    line = "cvatool: warning: --support, --pessimism only apply to --offline learning: ignored"
+    assert line + "\n" in res.stderr  # one line, not wrapped
+    assert (tmp_path / "b.parquet").exists()

@@ -290,6 +290,14 @@ def test_count_and_pessimism_flags_reach_the_file(tmp_path: Path) -> None:
     assert qf.metadata["config"]["pessimism"] == 0.3
     np.testing.assert_allclose(qf.table.q[sid[0], :2], [0.5 - 0.3 / np.sqrt(18), 0.7], atol=1e-9)
     np.testing.assert_allclose(qf.table.q[sid[1], :2], [-0.15 + G * 0.7, 0.3], atol=1e-9)
+    # online-only flags are named, once, and the table is still learned
+    res = CliRunner().invoke(
+        app,
+        ["learn", "--offline", str(tmp_path / "mdp.parquet"), "--state", "discrete",
+         "--episodes", "5", "--plan-every", "3", "-o", str(tmp_path / "w.parquet")],
+    )  # fmt: skip
+    assert res.exit_code == 0, res.output
+    assert "--episodes, --plan-every only apply to online learning: ignored" in res.output
     args = ["learn", "--offline", str(tmp_path / "mdp.parquet"), "--state", "discrete"]
     for flag, bad in (("--min-count", "-1"), ("--pessimism", "nan"), ("--pessimism", "inf")):
         res = CliRunner().invoke(app, [*args, flag, bad, "-o", str(tmp_path / "b.parquet")])

@@ -25,6 +25,20 @@ _D = LearnConfig()
 """The library's defaults, shown by --help (the one place that holds them)."""
 
 
+OFFLINE_ONLY = ("support", "min_count", "pessimism", "interrupted")
+"""Options that only offline learning reads."""
+ONLINE_ONLY = ("episodes", "num_envs", "alpha", "alpha_power", "alpha_floor", "epsilon_end",
+               "refit", "trace_lambda", "plan_every", "sweep_budget")  # fmt: skip
+"""Options that only online learning reads."""
+
+
+def _ignored(ctx: typer.Context, offline: bool) -> list[str]:
+    """The flags given on the command line that the chosen mode does not read."""
+    names = ONLINE_ONLY if offline else OFFLINE_ONLY
+    given = [n for n in names if getattr(ctx.get_parameter_source(n), "name", "") == "COMMANDLINE"]
+    return ["--" + n.replace("_", "-") for n in given]
+
+
 def _bins(text: str | None) -> tuple[float, ...]:
     if text is None:
         return _D.bins
@@ -289,6 +303,11 @@ def learn_command(
             f"{plot_file}: plot must be .png, .svg or .pdf", param_hint="'--plot-file'"
         )
     err = stderr_console()
+    ignored = _ignored(ctx, offline)
+    if ignored:
+        mode = "online" if offline else "--offline"
+        names = ", ".join(ignored)
+        typer.echo(f"cvatool: warning: {names} only apply to {mode} learning: ignored", err=True)
     with reported_errors():
         from .. import io
 
