@@ -18,7 +18,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -32,9 +32,6 @@ from .qlearning import QTable
 from .quantize import Standardizer
 from .states import CurrentEncoder, CVAEncoder, StateEncoder
 from .task_models import load_task_models
-
-if TYPE_CHECKING:
-    pass
 
 __all__ = [
     "STATE_KINDS",
