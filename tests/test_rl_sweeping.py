@@ -44,7 +44,7 @@ def test_a_chain_is_swept_from_the_reward_backwards_by_hand() -> None:
     # end is the only one whose backup differs from Q (1 against 0); its change
     # of V(1) queues the predecessor (0, 0) with priority gamma^2 * 1.
     table = _table(2, 2)
-    ps = PrioritizedSweeping(2, budget=1)
+    ps = PrioritizedSweeping(budget=1)
     ps.observe(table, _holds([(0, 0, 0.0, 2, 1, False), (1, 0, 1.0, 1, 1, True)]))
     assert ps.priority == {(1, 0): 1.0}
     assert ps.sweep(table) == 1
@@ -59,7 +59,7 @@ def test_the_model_averages_the_holds_of_a_state_action_by_hand() -> None:
     # (0, 1) taken 4 times: twice to the end with reward 1, twice (3 ticks) to
     # state 1, whose only action ends with reward 0.5: Q(0, 1) = (2 + 2 g^3 0.5) / 4
     table = _table(2, 2)
-    ps = PrioritizedSweeping(2, budget=100)
+    ps = PrioritizedSweeping(budget=100)
     rows = [(0, 1, 1.0, 1, 0, True)] * 2 + [(0, 1, 0.0, 3, 1, False)] * 2
     ps.observe(table, _holds([*rows, (1, 0, 0.5, 1, 1, True)]))
     ps.sweep(table)
@@ -89,7 +89,7 @@ def test_an_unlimited_budget_reaches_the_offline_fixed_point() -> None:
         for i in range(n)
     ]
     table = _table(n_s, n_a)
-    ps = PrioritizedSweeping(n_a, budget=10**7, theta=1e-13)
+    ps = PrioritizedSweeping(budget=10**7, theta=1e-13)
     for lo in range(0, n, 50):
         ps.observe(table, _holds(rows[lo : lo + 50]))
         ps.sweep(table, budget=7)  # a small budget between batches
@@ -104,7 +104,7 @@ def test_an_unlimited_budget_reaches_the_offline_fixed_point() -> None:
 @pytest.mark.parametrize("bad", [0, -1, True, 2.5])
 def test_a_bad_budget_is_an_option_error(bad: object) -> None:
     with pytest.raises(OptionError) as err:
-        PrioritizedSweeping(3, budget=bad)  # type: ignore[arg-type]
+        PrioritizedSweeping(budget=bad)  # type: ignore[arg-type]
     assert err.value.name == "sweep_budget"
     if bad != 0:
         with pytest.raises(OptionError) as err:

@@ -243,9 +243,7 @@ class OnlineQLearning:
         s = table.state_ids(stream.reset(obs))
         macro = MacroBatch(b, self.gamma, self.max_hold, self.min_hold)
         traces = WatkinsTraces(b, self.trace_lambda) if self.trace_lambda > 0 else None
-        sweeper = (
-            PrioritizedSweeping(self.n_actions, self.sweep_budget) if self.sweep_budget else None
-        )
+        sweeper = PrioritizedSweeping(self.sweep_budget) if self.sweep_budget else None
         keep = self.refit or self.plan_every > 0
         planned = 0
         a = learner.act(s, rng, learner.epsilon(0.0))

@@ -28,6 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import OptionError
+from .config import _int_at_least
 from .macro import MacroTransitions
 from .qlearning import QTable
 
@@ -37,19 +38,16 @@ class PrioritizedSweeping:
 
     Parameters
     ----------
-    n_actions : int
     budget : int
         Backups per call of :meth:`sweep` (>= 1).
     theta : float
         Smallest priority queued (> 0).
     """
 
-    def __init__(self, n_actions: int, budget: int, theta: float = 1e-6) -> None:
-        if isinstance(budget, bool) or not isinstance(budget, int) or budget < 1:
-            raise OptionError("sweep_budget", budget, "an integer >= 1")
+    def __init__(self, budget: int, theta: float = 1e-6) -> None:
+        _int_at_least("sweep_budget", budget)
         if not theta > 0:
             raise OptionError("theta", theta, "a number > 0")
-        self.n_actions = n_actions
         self.budget = budget
         self.theta = theta
         self.count: dict[tuple[int, int], int] = defaultdict(int)
