@@ -34,9 +34,10 @@ ONLINE_ONLY = ("episodes", "num_envs", "alpha", "alpha_power", "alpha_floor", "e
 
 def _ignored(ctx: typer.Context, offline: bool) -> list[str]:
     """The flags given on the command line that the chosen mode does not read."""
+    flags = {p.name: p.opts[0] for p in ctx.command.params}
     names = ONLINE_ONLY if offline else OFFLINE_ONLY
     given = [n for n in names if getattr(ctx.get_parameter_source(n), "name", "") == "COMMANDLINE"]
-    return ["--" + n.replace("_", "-") for n in given]
+    return [flags[n] for n in given]
 
 
 def _bins(text: str | None) -> tuple[float, ...]:
