@@ -172,7 +172,7 @@ def main() -> None:
     ap.add_argument("--fallback", choices=["script", "random"], default="script")
     args = ap.parse_args()
     log = pd.concat([pd.read_parquet(p) for p in args.log], ignore_index=True)
-    settings = sim.VecSoccerEnv(1, task="shoot", seed=0).settings
+    settings = sim.Settings()
     t = {
         c: log[f"truth.{c}"].to_numpy(float)
         for c in (
