@@ -70,6 +70,8 @@ def offline_data(
     # a discrete log names its own agents: the tasks' default states do not apply
     agents = cfg.agents if kind == "discrete" else cfg.agents_for(task)
     tables = read_rewarded_logs(logs, mapping)
+    # what an error names: the log, or how many were read together
+    where = tables[0][0] if len(tables) == 1 else f"{len(tables)} logs"
     ests: list[Model] = []
     if kind == "discrete":
         first = tables[0][1]
@@ -85,7 +87,6 @@ def offline_data(
         data = np.vstack([log_columns(log, cols, src) for src, log in tables])
         seen = np.isfinite(data).sum(axis=0)
         if np.any(seen < 2):
-            where = tables[0][0] if len(tables) == 1 else f"{len(tables)} logs"
             few = [c for c, k in zip(cols, seen, strict=True) if k < 2]
             raise LogError(
                 where,
@@ -107,7 +108,6 @@ def offline_data(
     tr = log_transitions(tables, encoder, index, cfg, min_hold)
     if tr.state.shape[0] == 0:
         rows = sum(len(log.table) for _, log in tables)
-        where = tables[0][0] if len(tables) == 1 else f"{len(tables)} logs"
         raise LogError(
             where,
             f"no transition to learn from in {rows} row(s): a transition "
