@@ -45,9 +45,8 @@ from numpy.typing import NDArray
 
 from cvatool import sim
 from cvatool.rl.config import LearnConfig
-from cvatool.rl.evaluate import evaluate_policy
+from cvatool.rl.evaluate import evaluate_policy, table_policy
 from cvatool.rl.learn import online_learner
-from cvatool.rl.policy import GreedyQPolicy
 from cvatool.rl.states import DiscreteEncoder
 from cvatool.sim._actions import check_actions
 
@@ -226,15 +225,7 @@ def run(args: argparse.Namespace, features: list[str], cells: int) -> dict[str, 
     learner.fit(make_env(cfg.num_envs, seeds["env"]))
     learn_s = time.perf_counter() - t0
     table = learner.table_
-    policy = GreedyQPolicy(
-        table,
-        encoder,
-        max_hold=cfg.max_hold,
-        min_hold=cfg.min_hold_for(args.task),
-        fallback=cfg.fallback,
-        seed=args.seed + 1000,
-        scripted=sim.scripted_policy,
-    )
+    policy = table_policy(table, encoder, args.task, config=cfg, seed=args.seed + 1000)
     ev = evaluate_policy(make_env(250, args.seed + 1000), policy, 1000)
     return {
         "task": args.task,

@@ -30,6 +30,7 @@ __all__ = [
     "evaluate_named_policy",
     "evaluate_policy",
     "evaluate_table",
+    "table_policy",
     "wilson_interval",
 ]
 
@@ -132,6 +133,34 @@ def evaluate_policy(
     )
 
 
+def table_policy(
+    table: QTable,
+    encoder: StateEncoder,
+    task: str,
+    *,
+    config: LearnConfig | None = None,
+    seed: int | None = 0,
+) -> GreedyQPolicy:
+    """The greedy policy of an in-memory table, as ``cvatool evaluate`` runs a file.
+
+    The holds and the fallback are ``config``'s for ``task`` (default
+    ``LearnConfig()``), the scripted fallback the simulator's script, ``seed``
+    the random fallback's.
+    """
+    from .. import sim
+
+    cfg = config or LearnConfig()
+    return GreedyQPolicy(
+        table,
+        encoder,
+        max_hold=cfg.max_hold,
+        min_hold=cfg.min_hold_for(task),
+        fallback=cfg.fallback,
+        seed=seed,
+        scripted=sim.scripted_policy,
+    )
+
+
 def evaluate_table(
     table: QTable,
     encoder: StateEncoder,
@@ -143,25 +172,15 @@ def evaluate_table(
     num_envs: int = 100,
     settings: Any = None,
 ) -> Evaluation:
-    """An in-memory table's greedy policy in the simulator, as ``cvatool evaluate`` runs a file.
+    """An in-memory table's greedy policy (:func:`table_policy`) in the simulator.
 
-    The holds and the fallback are ``config``'s for ``task`` (default
-    ``LearnConfig()``), the scripted fallback the simulator's script; the same
-    seed, environments and settings give what :func:`evaluate_named_policy`
-    gives for the table written with that configuration.
+    The same seed, environments and settings give what
+    :func:`evaluate_named_policy` gives for the table written with that
+    configuration.
     """
     from .. import sim
 
-    cfg = config or LearnConfig()
-    policy = GreedyQPolicy(
-        table,
-        encoder,
-        max_hold=cfg.max_hold,
-        min_hold=cfg.min_hold_for(task),
-        fallback=cfg.fallback,
-        seed=seed,
-        scripted=sim.scripted_policy,
-    )
+    policy = table_policy(table, encoder, task, config=config, seed=seed)
     env = sim.VecSoccerEnv(min(num_envs, episodes), task=task, seed=seed, settings=settings)
     return evaluate_policy(env, policy, episodes)
 
