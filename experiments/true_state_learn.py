@@ -178,14 +178,18 @@ class TrueStateEnv(sim.VecSoccerEnv):
         out: NDArray[np.float64] = np.hstack(cols).astype(float)
         return out
 
+    def _forget(self, idx: NDArray[np.int64]) -> None:
+        """A new episode in environments ``idx``: the goal not yet seen, the heading 0."""
+        self.seen_bearing[idx] = np.nan
+        self.cam_bearing[idx] = np.nan
+        self.odo_heading[idx] = 0.0
+
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[NDArray[np.float64], dict[str, Any]]:
         """As the simulator's, with the state columns."""
         obs, info = super().reset(seed=seed, options=options)
-        self.seen_bearing[:] = np.nan
-        self.cam_bearing[:] = np.nan
-        self.odo_heading[:] = 0.0
+        self._forget(np.arange(self.num_envs))
         return np.hstack([obs, self._codes(obs, np.arange(self.num_envs))]), info
 
     def step(self, actions: object) -> tuple[NDArray[np.float64], Any, Any, Any, dict[str, Any]]:
@@ -200,9 +204,7 @@ class TrueStateEnv(sim.VecSoccerEnv):
         if ended.any():
             idx = np.nonzero(ended)[0]
             self._core.reset_envs(idx)
-            self.seen_bearing[idx] = np.nan
-            self.cam_bearing[idx] = np.nan
-            self.odo_heading[idx] = 0.0
+            self._forget(idx)
             cam = self._core.observe(idx)
             obs[idx] = np.hstack([cam, self._codes(cam, idx)])
         return obs, reward, terminated, truncated, info
