@@ -3,9 +3,8 @@
 Target: peak RSS <= 2x the in-memory size of the columns identify selects
 (``episode``, 2 inputs, 6 outputs: float64/int64).  The log (a known 4-state
 system with NaN runs) is written row group by row group, so the generator never
-holds it whole; identify runs in a child process whose peak RSS is read from
-``getrusage(RUSAGE_CHILDREN)``.  A bare interpreter importing cvatool is
-measured the same way, as the fixed cost.
+holds it whole; identify runs in a child of a fresh wrapper process, which reads its peak RSS
+from ``getrusage(RUSAGE_CHILDREN)`` (:func:`bench.bench_io.child_peak_rss`).
 
     python -m bench.bench_identify_memory [--quick]
 """
@@ -13,17 +12,16 @@ measured the same way, as the fixed cost.
 from __future__ import annotations
 
 import argparse
-import resource
 import shutil
-import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
+
+from .bench_io import child_peak_rss
 
 M, Q, GROUP = 2, 6, 1_000_000
 
@@ -60,18 +58,6 @@ def write_log(path: Path, steps: int, rng: np.random.Generator) -> int:
     return steps * 8 * len(names)
 
 
-def child_peak(args: list[str]) -> tuple[float, float]:
-    """Run a child; return (its peak RSS in bytes, wall seconds)."""
-    before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-    start = time.perf_counter()
-    subprocess.run(args, check=True, stdout=subprocess.DEVNULL)
-    wall = time.perf_counter() - start
-    after = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-    if after <= before:
-        raise RuntimeError("this child's peak did not exceed an earlier child's; run it first")
-    return after * 1024.0, wall
-
-
 def main(argv: list[str] | None = None) -> None:
     """Write the log, measure identify's peak RSS, print the ratio to the selected columns."""
     parser = argparse.ArgumentParser(description=__doc__)
@@ -82,10 +68,9 @@ def main(argv: list[str] | None = None) -> None:
     try:
         log = folder / "big.parquet"
         size = write_log(log, steps, np.random.default_rng(0))
-        # The largest child first: RUSAGE_CHILDREN keeps the maximum over all children.
-        peak, wall = child_peak(
-            [sys.executable, "-m", "cvatool", "identify", str(log), "--json", "--jobs", "1"]
-        )
+        # in a fresh wrapper: a child forked from this runner, after other benchmarks, would
+        # count the runner's resident pages (and RUSAGE_CHILDREN their maximum) as its own
+        peak, wall = child_peak_rss(["identify", str(log), "--json", "--jobs", "1"])
         print(f"identify, {steps:.0e} steps x (episode + {M} inputs + {Q} outputs) from Parquet")
         print(f"  selected columns in memory  {size / 2**20:9.1f} MiB")
         print(f"  peak RSS of identify        {peak / 2**20:9.1f} MiB   {wall:6.2f} s")
