@@ -29,7 +29,7 @@ const { McapIndexedReader } = require("@mcap/core");
 const { loadDecompressHandlers } = require("@mcap/support");
 
 async function main() {
-  const [path, start, end] = process.argv.slice(2);
+  const [path, start, end, output] = process.argv.slice(2);
   const fh = await fs.open(path, "r");
   const size = (await fh.stat()).size;
   const readable = {
@@ -56,10 +56,11 @@ async function main() {
   const all = await dump({ validateCrcs: true });
   const range = await dump({ startTime: BigInt(start), endTime: BigInt(end), validateCrcs: true });
   const topics = await dump({ topics: ["/obs/ball"] });
-  process.stdout.write(JSON.stringify({ all, range, topics }));
+  await fs.writeFile(output, JSON.stringify({ all, range, topics }));
   await fh.close();
 }
-main().catch((err) => { console.error(String(err)); process.exit(1); });
+// exit as soon as the answer is written, whatever handle the reader's modules leave open
+main().then(() => process.exit(0), (err) => { console.error(String(err)); process.exit(1); });
 """
 
 
@@ -97,8 +98,11 @@ def node_modules(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPa
 
 
 def _node(folder: Path, path: Path, start: int, end: int) -> dict[str, list[list[str]]]:
+    # the answer goes to a file, not a pipe: once (CI, 2026-12-15) node was killed at the
+    # timeout, part of its answer read from stdout, where it takes 0.6 s
+    answer = path.with_name(path.name + ".node.json")
     done = subprocess.run(
-        ["node", str(folder / "read.js"), str(path), str(start), str(end)],
+        ["node", str(folder / "read.js"), str(path), str(start), str(end), str(answer)],
         capture_output=True,
         text=True,
         timeout=120,
@@ -106,7 +110,7 @@ def _node(folder: Path, path: Path, start: int, end: int) -> dict[str, list[list
         cwd=folder,
     )
     assert done.returncode == 0, done.stderr
-    out: dict[str, list[list[str]]] = json.loads(done.stdout)
+    out: dict[str, list[list[str]]] = json.loads(answer.read_text())
     return out
 
 
