@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import subprocess
 from pathlib import Path
 from typing import Any
@@ -17,6 +16,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 import pytest
+from npm_helpers import npm_folder
 
 from cvatool import io
 from cvatool.contract import Log
@@ -67,32 +67,7 @@ main().then(() => process.exit(0), (err) => { console.error(String(err)); proces
 @pytest.fixture(scope="module")
 def node_modules(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A folder with @mcap/core installed (installed once, then cached)."""
-    if shutil.which("node") is None or shutil.which("npm") is None:
-        pytest.skip("node or npm is not installed")
-    cache = getattr(request.config, "cache", None)
-    folder = cache.mkdir("npm-mcap") if cache is not None else tmp_path_factory.mktemp("npm")
-    if not (folder / "node_modules" / "@mcap" / "core").is_dir():
-        try:
-            done = subprocess.run(
-                [
-                    "npm",
-                    "install",
-                    "--prefix",
-                    str(folder),
-                    "--no-audit",
-                    "--no-fund",
-                    "--no-save",
-                    "--loglevel=error",
-                    *PACKAGES,
-                ],
-                capture_output=True,
-                text=True,
-                timeout=300,
-            )
-        except subprocess.TimeoutExpired:
-            pytest.skip("npm install timed out (registry unreachable?)")
-        if done.returncode != 0:
-            pytest.skip(f"npm install failed (registry unreachable?): {done.stderr.strip()[-200:]}")
+    folder = npm_folder(request.config, tmp_path_factory, "npm-mcap", PACKAGES, "@mcap/core")
     (folder / "read.js").write_text(SCRIPT)
     return folder
 
