@@ -16,6 +16,7 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
+from child_process import run_python
 from mcap.writer import Writer
 from typer.testing import CliRunner
 
@@ -175,9 +176,6 @@ def test_a_fake_footer_is_refused_before_it_is_read(tmp_path: Path) -> None:
 
 @pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="needs Linux /proc")
 def test_a_fake_footer_costs_no_memory(tmp_path: Path) -> None:
-    import subprocess
-    import sys
-
     claimed = 60 * 2**20
     path = tmp_path / "fake.parquet"
     noise = np.random.default_rng(1).integers(0, 256, claimed, dtype=np.uint8).tobytes()
@@ -193,12 +191,7 @@ def test_a_fake_footer_costs_no_memory(tmp_path: Path) -> None:
     )
     peak = {}
     for what in ("import", "read"):
-        out = subprocess.run(
-            [sys.executable, "-c", probe, str(path), what],
-            capture_output=True,
-            text=True,
-            check=True,
-        )
+        out = run_python(probe, str(path), what, check=True)
         peak[what] = int(out.stdout)  # KiB
     grown = peak["read"] - peak["import"]
     assert grown < 30 * 1024, f"refusing a fake footer grew the process by {grown} KiB"

@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
+from child_process import run_python
 
 from cvatool import io
 
@@ -66,6 +65,6 @@ def test_identify_of_a_parquet_log_never_imports_pandas(tmp_path: Path, make_log
         f"r = identify_path({str(path)!r})\n"
         "print(len(r.agents))\n"
     )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
+    out = run_python(code)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "1"

@@ -23,6 +23,7 @@ import pandas as pd
 import pyarrow as pa
 import pytest
 import zstandard
+from child_process import run_python
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from mcap.reader import make_reader
@@ -688,9 +689,6 @@ def test_a_foreign_contract_file_with_foxglove_topics_reads_as_before(tmp_path: 
 
 
 def test_reading_an_mcap_log_loads_no_pandas(tmp_path: Path, make_log) -> None:
-    import subprocess
-    import sys
-
     io.write_log(make_log(rows=3000), tmp_path / "x.mcap")
     table = make_log(rows=3000).table
     fields = {"/cmd": ["v", "phi"], "/obs/ball": ["xc", "yc"], "/reward": ["reward", "done"]}
@@ -706,9 +704,7 @@ def test_reading_an_mcap_log_loads_no_pandas(tmp_path: Path, make_log) -> None:
         "    assert n > 0, p\n"
         "print('pandas' in sys.modules)\n"
     )
-    done = subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, check=False
-    )
+    done = run_python(code, cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == "False"
 
