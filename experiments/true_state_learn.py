@@ -17,7 +17,9 @@ towards the learner; ``vel``: its direction in sectors and speed in 3).
 Bearings are cut into ``--cells`` sectors, the distance at ``--dist-edges``.
 Beside them, features between the true geometry and the camera (the goal
 or the ball known only while in view; the goal carried out of view by a
-gyro, or by the image and the commands alone): see :class:`TrueStateEnv`.
+gyro, or by the image and the commands alone), and the ball carried out
+of view by the commands alone or by the world's own laws (round 9): see
+:class:`TrueStateEnv`.
 
 The state enters as extra observation columns (``y.true.*``, integer
 labels, through the library's ``DiscreteEncoder``); the camera's columns
@@ -48,13 +50,13 @@ from cvatool.rl.config import LearnConfig
 from cvatool.rl.evaluate import evaluate_policy, table_policy
 from cvatool.rl.learn import online_learner
 from cvatool.rl.states import DiscreteEncoder
-from cvatool.sim._actions import check_actions
+from cvatool.sim._actions import arc_table, check_actions
 
 
-def _clone_module() -> Any:
-    """``true_state_clone.py`` beside this file (the features are its own)."""
-    path = Path(__file__).resolve().with_name("true_state_clone.py")
-    spec = importlib.util.spec_from_file_location("_true_state_clone", path)
+def _sibling(name: str) -> Any:
+    """The script ``name``.py beside this file, as a module."""
+    path = Path(__file__).resolve().with_name(f"{name}.py")
+    spec = importlib.util.spec_from_file_location(f"_{name}", path)
     assert spec is not None and spec.loader is not None
     module = importlib.util.module_from_spec(spec)
     sys.modules.setdefault(spec.name, module)
@@ -62,10 +64,20 @@ def _clone_module() -> Any:
     return module
 
 
-CLONE = _clone_module()
+CLONE = _sibling("true_state_clone")  # the features are its own
+TRACKERS = _sibling("camera_trackers")
 
 
-TRACKED = ("goal_seen", "goal_odo", "goal_cam", "ball_cam", "ball_seen")
+TRACKED = (
+    "goal_seen",
+    "goal_odo",
+    "goal_cam",
+    "ball_cam",
+    "ball_seen",
+    "ball_track",
+    "est",
+    "est_ball",
+)
 """Features between the true geometry and the camera (beside ``FEATURES``)."""
 
 
@@ -93,6 +105,16 @@ class TrueStateEnv(sim.VecSoccerEnv):
 
     and ``ball_seen``: the true ``ball`` features, known only in the frames
     where the camera sees the ball (one more cell each for unseen).
+
+    Two ways of carrying the ball through the frames it is unseen in, each
+    cut as ``ball`` is (one more cell each while it has not been seen):
+
+    * ``ball_track``: ``camera_trackers.BallTracker``, the commands' arcs and rolling
+      friction only (no walls, no kicks, no wall clipping of the robot);
+    * ``est``: ``camera_trackers.WorldTracker``, the world's own laws on estimated
+      states, the pose fixed by the goal: the ball's bearing and distance
+      and the goal's bearing from the estimates (``est_ball``: the ball's
+      two only).
     """
 
     def __init__(
@@ -105,6 +127,9 @@ class TrueStateEnv(sim.VecSoccerEnv):
         cells: int,
         d_edges: NDArray[np.float64],
         settings: sim.Settings | None = None,
+        alpha: float = 0.8,
+        beta: float = 0.5,
+        pose_gain: float = 1.0,
     ) -> None:
         super().__init__(num_envs, task=task, seed=seed, settings=settings)
         self.features, self.cells, self.d_edges = list(features), cells, d_edges
@@ -120,6 +145,10 @@ class TrueStateEnv(sim.VecSoccerEnv):
         self.width_px, self.height_px = float(cam.width_px), float(cam.height_px)
         self.focal_px = self.width_px / 2 / np.tan(np.radians(cam.fov_h_deg) / 2)
         self.turn = np.asarray(self._core.world._dth, dtype=float)  # turn per action (rad)
+        arcs = arc_table(self.settings, self.settings.learner_robot(task))
+        self.tracker = TRACKERS.BallTracker(num_envs, self.settings, arcs, alpha, beta)
+        self.est = TRACKERS.WorldTracker(num_envs, self.settings, task, alpha, beta, pose_gain)
+        self._est_cols = TRACKERS.columns(names)
         self.odo_heading = np.zeros(num_envs)  # the commands' heading since the episode began
         self.cam_bearing = np.full(num_envs, np.nan)
         self.cam_heading = np.zeros(num_envs)
@@ -145,7 +174,31 @@ class TrueStateEnv(sim.VecSoccerEnv):
         self.cam_bearing[idx[seen]] = np.arctan((self.width_px / 2 - xc[seen]) / self.focal_px)
         self.cam_heading[idx[seen]] = self.odo_heading[idx[seen]]
         sector = 2 * np.pi / self.cells
+        if "est" in self.features or "est_ball" in self.features:
+            self.est.measure(idx, cam, self._est_cols)
         for f in self.features:
+            if f in ("est", "est_ball"):
+                e = self.est.world
+                ge = CLONE.geometry(
+                    e.rx[idx, 0], e.ry[idx, 0], e.th[idx, 0], e.bx[idx], e.by[idx],
+                    e.bvx[idx], e.bvy[idx], self.goal_x,
+                )  # fmt: skip
+                both = CLONE.codes(ge, ["ball", "goal"], self.cells, self.d_edges)
+                known, located = self.est.ball_known[idx], self.est.located[idx]
+                cols.append(np.where(known, both[:, 0], self.cells)[:, None])
+                cols.append(np.where(known, both[:, 1], self.d_edges.size + 1)[:, None])
+                if f == "est":
+                    cols.append(np.where(located, both[:, 2], self.cells)[:, None])
+                continue
+            if f == "ball_track":
+                self.tracker.measure(idx, cam[:, self._ball_cols[0]], cam[:, self._ball_cols[1]])
+                tb, td = self.tracker.relative(idx)
+                ok = np.isfinite(tb)
+                b_code = np.floor((np.nan_to_num(tb) + np.pi) / sector)
+                d_code = np.searchsorted(self.d_edges, np.nan_to_num(td))
+                cols.append(np.where(ok, b_code, self.cells).astype(np.int64)[:, None])
+                cols.append(np.where(ok, d_code, self.d_edges.size + 1).astype(np.int64)[:, None])
+                continue
             if f == "ball_cam":
                 bx, by = cam[:, self._ball_cols].T
                 ok = np.isfinite(bx) & np.isfinite(by)
@@ -183,6 +236,8 @@ class TrueStateEnv(sim.VecSoccerEnv):
         self.seen_bearing[idx] = np.nan
         self.cam_bearing[idx] = np.nan
         self.odo_heading[idx] = 0.0
+        self.tracker.forget(idx)
+        self.est.forget(idx)
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -197,6 +252,10 @@ class TrueStateEnv(sim.VecSoccerEnv):
         a = check_actions(actions, self.num_envs)
         reward, terminated, truncated, info = self._core.step(a)
         self.odo_heading += self.turn[a]
+        if "ball_track" in self.features:
+            self.tracker.move(a)
+        if "est" in self.features or "est_ball" in self.features:
+            self.est.move(a)
         cam = self._core.observe()
         obs = np.hstack([cam, self._codes(cam, np.arange(self.num_envs))])
         ended = terminated | truncated
@@ -217,8 +276,9 @@ def run(args: argparse.Namespace, features: list[str], cells: int) -> dict[str, 
 
     def make_env(n: int, seed: int | None) -> TrueStateEnv:
         return TrueStateEnv(
-            n, task=args.task, seed=seed, features=features, cells=cells, d_edges=d_edges
-        )
+            n, task=args.task, seed=seed, features=features, cells=cells, d_edges=d_edges,
+            alpha=args.alpha, beta=args.beta, pose_gain=args.pose_gain,
+        )  # fmt: skip
 
     probe = make_env(1, 0)
     encoder = DiscreteEncoder(probe.state_columns)
@@ -235,6 +295,7 @@ def run(args: argparse.Namespace, features: list[str], cells: int) -> dict[str, 
         "cells": cells,
         "dist_edges": d_edges.tolist(),
         "seed": args.seed,
+        "gains": [args.alpha, args.beta, args.pose_gain],
         "episodes": args.episodes,
         "states": int(table.n_states),
         "success_rate": ev.success_rate,
@@ -259,6 +320,9 @@ def main() -> None:
     ap.add_argument("--cells", type=int, nargs="+", default=[5])
     ap.add_argument("--dist-edges", default="0.3,0.6,1.0,1.5", help="ball distance cuts (m)")
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--alpha", type=float, default=0.8, help="ball trackers' position gain")
+    ap.add_argument("--beta", type=float, default=0.5, help="ball trackers' velocity gain")
+    ap.add_argument("--pose-gain", type=float, default=1.0, help="est: weight of a goal fix")
     ap.add_argument("--episodes", type=int, default=LearnConfig().episodes)
     args = ap.parse_args()
     for feats in args.features or ["ball,goal"]:
