@@ -171,6 +171,7 @@ class WorldTracker:
         self.pose_gain = pose_gain
         self.located = np.zeros(n, dtype=bool)
         self.ball_known = np.zeros(n, dtype=bool)
+        self.unseen_for = np.zeros(n, dtype=np.int64)  # frames since the ball was last seen
 
     def forget(self, idx: NDArray[np.int64]) -> None:
         """A new episode: the nominal start pose, the ball unknown."""
@@ -181,6 +182,7 @@ class WorldTracker:
         w.set_ball(idx, *(np.zeros(idx.size) for _ in range(4)))
         self.located[idx] = False
         self.ball_known[idx] = False
+        self.unseen_for[idx] = 0
 
     def move(self, actions: NDArray[np.int64]) -> None:
         """One step of the world's laws on the estimates."""
@@ -245,6 +247,7 @@ class WorldTracker:
             self.located[i] = True
         xb, yb = cam[:, cols["ball_x"]], cam[:, cols["ball_y"]]
         ok = np.isfinite(xb) & np.isfinite(yb)
+        self.unseen_for[idx] = np.where(ok, 0, self.unseen_for[idx] + 1)
         if ok.any():
             i = idx[ok]
             rel = self.cam.floor_point(xb[ok], yb[ok])

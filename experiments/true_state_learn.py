@@ -77,6 +77,7 @@ TRACKED = (
     "ball_track",
     "est",
     "est_ball",
+    "est_age",
 )
 """Features between the true geometry and the camera (beside ``FEATURES``)."""
 
@@ -114,7 +115,8 @@ class TrueStateEnv(sim.VecSoccerEnv):
     * ``est``: ``camera_trackers.WorldTracker``, the world's own laws on estimated
       states, the pose fixed by the goal: the ball's bearing and distance
       and the goal's bearing from the estimates (``est_ball``: the ball's
-      two only).
+      two only; ``est_age``: the frames since the ball was last seen, in 0,
+      1-5 and more, beside ``est``).
     """
 
     def __init__(
@@ -174,7 +176,7 @@ class TrueStateEnv(sim.VecSoccerEnv):
         self.cam_bearing[idx[seen]] = np.arctan((self.width_px / 2 - xc[seen]) / self.focal_px)
         self.cam_heading[idx[seen]] = self.odo_heading[idx[seen]]
         sector = 2 * np.pi / self.cells
-        if "est" in self.features or "est_ball" in self.features:
+        if {"est", "est_ball", "est_age"} & set(self.features):
             self.est.measure(idx, cam, self._est_cols)
         for f in self.features:
             if f in ("est", "est_ball"):
@@ -189,6 +191,10 @@ class TrueStateEnv(sim.VecSoccerEnv):
                 cols.append(np.where(known, both[:, 1], self.d_edges.size + 1)[:, None])
                 if f == "est":
                     cols.append(np.where(located, both[:, 2], self.cells)[:, None])
+                continue
+            if f == "est_age":  # frames since the ball was seen: 0, 1-5, more
+                age = np.digitize(self.est.unseen_for[idx], [1, 6])
+                cols.append(age.astype(np.int64)[:, None])
                 continue
             if f == "ball_track":
                 self.tracker.measure(idx, cam[:, self._ball_cols[0]], cam[:, self._ball_cols[1]])
@@ -254,7 +260,7 @@ class TrueStateEnv(sim.VecSoccerEnv):
         self.odo_heading += self.turn[a]
         if "ball_track" in self.features:
             self.tracker.move(a)
-        if "est" in self.features or "est_ball" in self.features:
+        if {"est", "est_ball", "est_age"} & set(self.features):
             self.est.move(a)
         cam = self._core.observe()
         obs = np.hstack([cam, self._codes(cam, np.arange(self.num_envs))])
