@@ -47,18 +47,95 @@ def wrap(a: NDArray[np.float64]) -> NDArray[np.float64]:
     return out
 
 
+def to_field(
+    x: NDArray[np.float64], y: NDArray[np.float64], c: NDArray[np.float64],
+    s: NDArray[np.float64], rel: NDArray[np.float64],
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:  # fmt: skip
+    """Points ``rel`` (ahead, left) of robots at ``x, y`` heading ``(c, s)``, in their frame."""
+    return x + c * rel[:, 0] - s * rel[:, 1], y + s * rel[:, 0] + c * rel[:, 1]
+
+
+def correct_ball(
+    world: World, i: NDArray[np.int64], mx: NDArray[np.float64], my: NDArray[np.float64],
+    new: NDArray[np.bool_], alpha: float, beta: float,
+) -> None:  # fmt: skip
+    """The alpha-beta update of ``world``'s ball in environments ``i`` by a measured place.
+
+    Bar-Shalom, Li & Kirubarajan, *Estimation with Applications to
+    Tracking*, 2001, sec. 6.5: the position moves by ``alpha`` times the
+    residual to the prediction, the velocity by ``beta / dt`` times it.  A
+    ball seen for the first time (``new``) is placed where it is seen, at rest.
+    """
+    rx, ry = mx - world.bx[i], my - world.by[i]
+    a = np.where(new, 1.0, alpha)
+    b = np.where(new, 0.0, beta / world.settings.dt)
+    world.bx[i] += a * rx
+    world.by[i] += a * ry
+    world.bvx[i] += b * rx
+    world.bvy[i] += b * ry
+
+
+class FloorCamera:
+    """Where an image point lies around the robot, for a point at a known height.
+
+    The inverse of ``camera.project`` for a point at height ``z``: the row
+    gives the distance ahead on the plane at that height (the camera at
+    ``camera.height``, tilted by ``camera.tilt_deg``), the column then the
+    offset to the left at that depth.
+    """
+
+    def __init__(self, settings: sim.Settings) -> None:
+        self.geom = CameraGeometry.from_settings(settings)
+        tilt = np.radians(settings.camera.tilt_deg)
+        self.ct, self.st = np.cos(tilt), np.sin(tilt)
+        self.cam_z = settings.camera.height
+
+    def _ahead(
+        self, yc: NDArray[np.float64], h: float
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Distance ahead and depth along the optical axis of row ``yc``, ``h`` below the camera."""
+        g, ct, st = self.geom, self.ct, self.st
+        t = (yc - g.cy) / g.fy
+        ahead = h * (ct + t * st) / np.maximum(t * ct - st, 1e-3)
+        ahead = np.minimum(ahead, 8.0)
+        return ahead, ahead * ct - h * st
+
+    def point(
+        self, xc: NDArray[np.float64], yc: NDArray[np.float64], z: float
+    ) -> NDArray[np.float64]:
+        """Ahead and left (m) of a point at height ``z`` seen at image point ``(xc, yc)``."""
+        g = self.geom
+        ahead, depth = self._ahead(yc, self.cam_z - z)
+        return np.stack([ahead, (g.cx - xc) / g.fx * depth], axis=1)
+
+    def post_foot(
+        self, x_mean: NDArray[np.float64], y_foot: NDArray[np.float64], top: float
+    ) -> NDArray[np.float64]:
+        """Ahead and left (m) of a post's foot, from its mean column and foot row (top at ``top``).
+
+        The camera reports a post's column as the mean of its top's and its
+        foot's (``camera.observe``); they differ under the tilt, as the two
+        depths do.  The foot's row gives its distance on the floor, hence both
+        depths, hence the lateral offset that the mean column implies.
+        """
+        g = self.geom
+        ahead, z_foot = self._ahead(y_foot, self.cam_z)
+        z_top = ahead * self.ct + (top - self.cam_z) * self.st
+        left = (g.cx - x_mean) * 2 / (g.fx * (1 / z_foot + 1 / z_top))
+        out: NDArray[np.float64] = np.stack([ahead, left], axis=1)
+        return out
+
+
 class BallTracker:
     """The ball in each episode's odometry frame, from the image and the commands alone.
 
     The frame is the robot's pose at the episode's start, carried by each
     command's arc from the kinematic table (``arc_table``: what the robot
     would do with no wall and no collision).  A frame that sees the ball
-    places it on the floor through the pinhole (its centre at the ball's
-    radius, the camera's height and tilt); an alpha-beta filter (Bar-Shalom,
-    Li & Kirubarajan, *Estimation with Applications to Tracking*, 2001,
-    sec. 6.5) updates the position and velocity from the residual to the
-    prediction.  Between frames the ball rolls under the world's rolling
-    friction, exactly as ``World.roll_ball`` integrates it; walls, kicks
+    places it on the floor through the pinhole (:class:`FloorCamera`, its
+    centre at the ball's radius) and corrects it (:func:`correct_ball`).
+    Between frames the ball rolls under the world's rolling friction
+    (``World.roll_ball`` on a world that holds only the ball); walls, kicks
     and the robot's own collisions are not modelled.
     """
 
@@ -66,50 +143,28 @@ class BallTracker:
         self, n: int, settings: sim.Settings, arcs: Sequence[NDArray[np.float64]],
         alpha: float, beta: float,
     ) -> None:  # fmt: skip
-        self.geom = CameraGeometry.from_settings(settings)
-        c = settings.camera
-        self.tilt = np.radians(c.tilt_deg)
-        self.h = c.height - settings.ball.radius
-        self.dt, self.friction = settings.dt, settings.ball.friction
+        self.camera = FloorCamera(settings)
+        self.radius = settings.ball.radius
         self.fwd, self.left, self.dth = (np.asarray(a, dtype=float) for a in arcs)
         self.alpha, self.beta = alpha, beta
         self.pose = np.zeros((n, 3))  # odometry x, y, heading
-        self.ball = np.zeros((n, 4))  # x, y, vx, vy in the odometry frame
+        self.world = World(n, 1, settings)  # its ball, in the odometry frame
         self.known = np.zeros(n, dtype=bool)
 
     def forget(self, idx: NDArray[np.int64]) -> None:
         """A new episode: the odometry frame is the pose now, the ball unknown."""
         self.pose[idx] = 0.0
-        self.ball[idx] = 0.0
+        self.world.set_ball(idx, *(np.zeros(idx.size) for _ in range(4)))
         self.known[idx] = False
 
     def move(self, actions: NDArray[np.int64]) -> None:
         """One step: the commands' arcs, and the ball rolled under friction."""
         x, y, th = self.pose.T
-        f, lft = self.fwd[actions], self.left[actions]
         c, s = np.cos(th), np.sin(th)
-        self.pose[:, 0] = x + c * f - s * lft
-        self.pose[:, 1] = y + s * f + c * lft
+        rel = np.stack([self.fwd[actions], self.left[actions]], axis=1)
+        self.pose[:, 0], self.pose[:, 1] = to_field(x, y, c, s, rel)
         self.pose[:, 2] = th + self.dth[actions]
-        vx, vy = self.ball[:, 2], self.ball[:, 3]
-        sp = np.hypot(vx, vy)
-        sp1 = np.maximum(sp - self.friction * self.dt, 0.0)
-        stop = sp * sp / (2 * self.friction) if self.friction > 0 else sp * self.dt
-        dist = np.where(sp1 > 0, 0.5 * (sp + sp1) * self.dt, stop)
-        inv = 1.0 / np.where(sp > 0, sp, 1.0)
-        self.ball[:, 0] += vx * dist * inv
-        self.ball[:, 1] += vy * dist * inv
-        self.ball[:, 2:] *= (sp1 * inv)[:, None]
-
-    def floor_point(self, xc: NDArray[np.float64], yc: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Ahead and left (m) of the ball's centre seen at image point ``(xc, yc)``."""
-        g = self.geom
-        t = (yc - g.cy) / g.fy
-        ct, st = np.cos(self.tilt), np.sin(self.tilt)
-        ahead = self.h * (ct + t * st) / np.maximum(t * ct - st, 1e-3)
-        ahead = np.minimum(ahead, 8.0)
-        zc = ahead * ct - self.h * st
-        return np.stack([ahead, (g.cx - xc) / g.fx * zc], axis=1)
+        self.world.roll_ball()
 
     def measure(
         self, idx: NDArray[np.int64], xc: NDArray[np.float64], yc: NDArray[np.float64]
@@ -117,24 +172,16 @@ class BallTracker:
         """Update environments ``idx`` with the ball's image centre (NaN: unseen)."""
         ok = np.isfinite(xc) & np.isfinite(yc)
         i = idx[ok]
-        rel = self.floor_point(xc[ok], yc[ok])
         x, y, th = self.pose[i].T
-        c, s = np.cos(th), np.sin(th)
-        mx = x + c * rel[:, 0] - s * rel[:, 1]
-        my = y + s * rel[:, 0] + c * rel[:, 1]
-        new = ~self.known[i]
-        rx, ry = mx - self.ball[i, 0], my - self.ball[i, 1]
-        a, b = np.where(new, 1.0, self.alpha), np.where(new, 0.0, self.beta / self.dt)
-        self.ball[i, 0] += a * rx
-        self.ball[i, 1] += a * ry
-        self.ball[i, 2] += b * rx
-        self.ball[i, 3] += b * ry
+        rel = self.camera.point(xc[ok], yc[ok], self.radius)
+        mx, my = to_field(x, y, np.cos(th), np.sin(th), rel)
+        correct_ball(self.world, i, mx, my, ~self.known[i], self.alpha, self.beta)
         self.known[i] = True
 
     def relative(self, idx: NDArray[np.int64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """The tracked ball's bearing (rad) and distance (m) from the robot; NaN if unknown."""
         x, y, th = self.pose[idx].T
-        dx, dy = self.ball[idx, 0] - x, self.ball[idx, 1] - y
+        dx, dy = self.world.bx[idx] - x, self.world.by[idx] - y
         bearing = wrap(np.arctan2(dy, dx) - th)
         dist = np.hypot(dx, dy)
         unknown = ~self.known[idx]
@@ -150,11 +197,11 @@ class WorldTracker:
     ``walls`` on a world of estimated states: walls, the goal's mouth and
     kicks included), and corrected by each frame.  A frame that sees the
     goal fixes the pose: its two posts' feet, placed on the floor through the
-    pinhole (:meth:`_post_foot`), are two known points of the field.  A frame that sees
-    the ball corrects it with :class:`BallTracker`'s alpha-beta gains.  Until
-    the goal is first seen, the pose is the start's nominal one and the goal
-    unknown; the ball, tracked relative to the robot, is carried over when
-    the first fix moves the pose.
+    pinhole (:meth:`FloorCamera.post_foot`), are two known points of the
+    field.  A frame that sees the ball corrects it (:func:`correct_ball`).
+    Until the goal is first seen, the pose is the start's nominal one and the
+    goal unknown; the ball, tracked relative to the robot, is carried over
+    when the first fix moves the pose.
     """
 
     def __init__(
@@ -162,11 +209,10 @@ class WorldTracker:
         pose_gain: float = 1.0,
     ) -> None:  # fmt: skip
         self.world = World(n, 1, settings, settings.learner_robot(task))
-        self.cam = BallTracker(n, settings, arc_table(settings), alpha, beta)
+        self.camera = FloorCamera(settings)
+        self.alpha, self.beta, self.radius = alpha, beta, settings.ball.radius
         f = settings.field
-        self.gx, self.gw = f.length / 2, f.goal_width / 2
-        self.h_floor = settings.camera.height
-        self.post_height = f.goal_height
+        self.gx, self.gw, self.post_height = f.length / 2, f.goal_width / 2, f.goal_height
         self.start = (self.gx - 1.5, 0.0, 0.0)
         self.pose_gain = pose_gain
         self.located = np.zeros(n, dtype=bool)
@@ -192,27 +238,6 @@ class WorldTracker:
         w.kick()
         w.walls()
 
-    def _post_foot(
-        self, x_mean: NDArray[np.float64], y_foot: NDArray[np.float64]
-    ) -> NDArray[np.float64]:
-        """Ahead and left (m) of a goal post's foot, from the post's mean column and foot row.
-
-        The camera reports a post's column as the mean of its top's and its
-        foot's (``camera.observe``); they differ under the tilt, as the two
-        depths do.  The foot's row gives its distance on the floor, hence both
-        depths, hence the lateral offset that the mean column implies.
-        """
-        g, c = self.cam.geom, self.cam
-        t = (y_foot - g.cy) / g.fy
-        ct, st = np.cos(c.tilt), np.sin(c.tilt)
-        h = self.h_floor
-        ahead = np.minimum(h * (ct + t * st) / np.maximum(t * ct - st, 1e-3), 8.0)
-        z_foot = ahead * ct - h * st
-        z_top = ahead * ct + (self.post_height - h) * st
-        left = (g.cx - x_mean) * 2 / (g.fx * (1 / z_foot + 1 / z_top))
-        out: NDArray[np.float64] = np.stack([ahead, left], axis=1)
-        return out
-
     def measure(
         self, idx: NDArray[np.int64], cam: NDArray[np.float64], cols: dict[str, int]
     ) -> None:
@@ -222,8 +247,8 @@ class WorldTracker:
         fix = np.isfinite(goal).all(axis=1)
         if fix.any():
             i = idx[fix]
-            left = self._post_foot(goal[fix, 0], goal[fix, 2])
-            right = self._post_foot(goal[fix, 1], goal[fix, 3])
+            left = self.camera.post_foot(goal[fix, 0], goal[fix, 2], self.post_height)
+            right = self.camera.post_foot(goal[fix, 1], goal[fix, 3], self.post_height)
             d = right - left  # the field's (0, -goal width) seen in the robot's frame
             th = wrap(-np.pi / 2 - np.arctan2(d[:, 1], d[:, 0]))
             c, s = np.cos(th), np.sin(th)
@@ -250,18 +275,9 @@ class WorldTracker:
         self.unseen_for[idx] = np.where(ok, 0, self.unseen_for[idx] + 1)
         if ok.any():
             i = idx[ok]
-            rel = self.cam.floor_point(xb[ok], yb[ok])
-            c, s = w.rc[i, 0], w.rs[i, 0]
-            mx = w.rx[i, 0] + c * rel[:, 0] - s * rel[:, 1]
-            my = w.ry[i, 0] + s * rel[:, 0] + c * rel[:, 1]
-            new = ~self.ball_known[i]
-            rx, ry = mx - w.bx[i], my - w.by[i]
-            a = np.where(new, 1.0, self.cam.alpha)
-            b = np.where(new, 0.0, self.cam.beta / self.cam.dt)
-            w.bx[i] += a * rx
-            w.by[i] += a * ry
-            w.bvx[i] += b * rx
-            w.bvy[i] += b * ry
+            rel = self.camera.point(xb[ok], yb[ok], self.radius)
+            mx, my = to_field(w.rx[i, 0], w.ry[i, 0], w.rc[i, 0], w.rs[i, 0], rel)
+            correct_ball(w, i, mx, my, ~self.ball_known[i], self.alpha, self.beta)
             self.ball_known[i] = True
 
 
@@ -307,14 +323,14 @@ def main() -> None:
         est.move(a)
         obs, _, term, trunc, _ = env.step(a)
         live = ~(term | trunc)  # an ended episode's row is already the next one's
-        odo.measure(every, obs[:, cols["ball_x"]], obs[:, cols["ball_y"]])
-        est.measure(every, obs, cols)
+        going = np.nonzero(live)[0]
+        odo.measure(going, obs[going, cols["ball_x"]], obs[going, cols["ball_y"]])
+        est.measure(going, obs[going], cols)
         seen = np.isfinite(obs[:, cols["ball_x"]])
         c, sn = np.cos(start[:, 2]), np.sin(start[:, 2])
         dx, dy = w.bx - start[:, 0], w.by - start[:, 1]
-        odo_err = np.hypot(
-            odo.ball[:, 0] - (c * dx + sn * dy), odo.ball[:, 1] - (-sn * dx + c * dy)
-        )
+        o = odo.world
+        odo_err = np.hypot(o.bx - (c * dx + sn * dy), o.by - (-sn * dx + c * dy))
         est_err = np.hypot(e.bx - w.bx, e.by - w.by)
         rows = {
             "pose_m": (np.hypot(e.rx[:, 0] - w.rx[:, 0], e.ry[:, 0] - w.ry[:, 0]), est.located),

@@ -146,12 +146,12 @@ class TrueStateEnv(sim.VecSoccerEnv):
         cam = self.settings.camera
         self.width_px, self.height_px = float(cam.width_px), float(cam.height_px)
         self.focal_px = self.width_px / 2 / np.tan(np.radians(cam.fov_h_deg) / 2)
-        self.turn = np.asarray(self._core.world._dth, dtype=float)  # turn per action (rad)
+        # its odometry's heading is the commands' heading since the episode began (goal_cam)
         arcs = arc_table(self.settings, self.settings.learner_robot(task))
         self.tracker = TRACKERS.BallTracker(num_envs, self.settings, arcs, alpha, beta)
         self.est = TRACKERS.WorldTracker(num_envs, self.settings, task, alpha, beta, pose_gain)
         self._est_cols = TRACKERS.columns(names)
-        self.odo_heading = np.zeros(num_envs)  # the commands' heading since the episode began
+        self._uses_est = bool({"est", "est_ball", "est_age"} & set(self.features))
         self.cam_bearing = np.full(num_envs, np.nan)
         self.cam_heading = np.zeros(num_envs)
         # the state's width, from a camera that sees nothing: no draw of the camera's noise
@@ -174,9 +174,10 @@ class TrueStateEnv(sim.VecSoccerEnv):
         self.seen_heading[idx[seen]] = heading[seen]
         xc = cam[:, self._goal_cols].mean(axis=1)
         self.cam_bearing[idx[seen]] = np.arctan((self.width_px / 2 - xc[seen]) / self.focal_px)
-        self.cam_heading[idx[seen]] = self.odo_heading[idx[seen]]
+        odo_heading = self.tracker.pose[idx, 2]
+        self.cam_heading[idx[seen]] = odo_heading[seen]
         sector = 2 * np.pi / self.cells
-        if {"est", "est_ball", "est_age"} & set(self.features):
+        if self._uses_est:
             self.est.measure(idx, cam, self._est_cols)
         for f in self.features:
             if f in ("est", "est_ball"):
@@ -186,11 +187,9 @@ class TrueStateEnv(sim.VecSoccerEnv):
                     e.bvx[idx], e.bvy[idx], self.goal_x,
                 )  # fmt: skip
                 both = CLONE.codes(ge, ["ball", "goal"], self.cells, self.d_edges)
-                known, located = self.est.ball_known[idx], self.est.located[idx]
-                cols.append(np.where(known, both[:, 0], self.cells)[:, None])
-                cols.append(np.where(known, both[:, 1], self.d_edges.size + 1)[:, None])
+                cols.append(self._ball_or_unknown(both[:, :2], self.est.ball_known[idx]))
                 if f == "est":
-                    cols.append(np.where(located, both[:, 2], self.cells)[:, None])
+                    cols.append(np.where(self.est.located[idx], both[:, 2], self.cells)[:, None])
                 continue
             if f == "est_age":  # frames since the ball was seen: 0, 1-5, more
                 age = np.digitize(self.est.unseen_for[idx], [1, 6])
@@ -199,11 +198,9 @@ class TrueStateEnv(sim.VecSoccerEnv):
             if f == "ball_track":
                 self.tracker.measure(idx, cam[:, self._ball_cols[0]], cam[:, self._ball_cols[1]])
                 tb, td = self.tracker.relative(idx)
-                ok = np.isfinite(tb)
-                b_code = np.floor((np.nan_to_num(tb) + np.pi) / sector)
-                d_code = np.searchsorted(self.d_edges, np.nan_to_num(td))
-                cols.append(np.where(ok, b_code, self.cells).astype(np.int64)[:, None])
-                cols.append(np.where(ok, d_code, self.d_edges.size + 1).astype(np.int64)[:, None])
+                gt = {"ball_bearing": np.nan_to_num(tb), "ball_distance": np.nan_to_num(td)}
+                both = CLONE.codes(gt, ["ball"], self.cells, self.d_edges)
+                cols.append(self._ball_or_unknown(both, np.isfinite(tb)))
                 continue
             if f == "ball_cam":
                 bx, by = cam[:, self._ball_cols].T
@@ -216,17 +213,15 @@ class TrueStateEnv(sim.VecSoccerEnv):
                 cols.append(np.where(ok, row, 5).astype(np.int64)[:, None])
                 continue
             if f == "ball_seen":
-                ok = np.isfinite(cam[:, self._ball_cols[0]])
                 both = CLONE.codes(g, ["ball"], self.cells, self.d_edges)
-                cols.append(np.where(ok, both[:, 0], self.cells)[:, None])
-                cols.append(np.where(ok, both[:, 1], self.d_edges.size + 1)[:, None])
+                cols.append(self._ball_or_unknown(both, np.isfinite(cam[:, self._ball_cols[0]])))
                 continue
             if f == "goal_seen":
                 b = np.where(seen, g["goal_bearing"], np.nan)
             elif f == "goal_odo":
                 b = CLONE._wrap(self.seen_bearing[idx] - (heading - self.seen_heading[idx]))
             elif f == "goal_cam":
-                turned = self.odo_heading[idx] - self.cam_heading[idx]
+                turned = odo_heading - self.cam_heading[idx]
                 b = CLONE._wrap(self.cam_bearing[idx] - turned)
             else:
                 continue
@@ -237,11 +232,16 @@ class TrueStateEnv(sim.VecSoccerEnv):
         out: NDArray[np.float64] = np.hstack(cols).astype(float)
         return out
 
+    def _ball_or_unknown(self, codes: NDArray[Any], known: NDArray[np.bool_]) -> NDArray[Any]:
+        """The ball's bearing and distance codes, each one more cell where it is not known."""
+        unknown = np.array([self.cells, self.d_edges.size + 1])
+        out: NDArray[Any] = np.where(known[:, None], codes, unknown)
+        return out
+
     def _forget(self, idx: NDArray[np.int64]) -> None:
         """A new episode in environments ``idx``: the goal not yet seen, the heading 0."""
         self.seen_bearing[idx] = np.nan
         self.cam_bearing[idx] = np.nan
-        self.odo_heading[idx] = 0.0
         self.tracker.forget(idx)
         self.est.forget(idx)
 
@@ -257,10 +257,8 @@ class TrueStateEnv(sim.VecSoccerEnv):
         """As :meth:`VecSoccerEnv.step`, the state read before an ended episode's reset."""
         a = check_actions(actions, self.num_envs)
         reward, terminated, truncated, info = self._core.step(a)
-        self.odo_heading += self.turn[a]
-        if "ball_track" in self.features:
-            self.tracker.move(a)
-        if {"est", "est_ball", "est_age"} & set(self.features):
+        self.tracker.move(a)  # goal_cam reads its heading
+        if self._uses_est:
             self.est.move(a)
         cam = self._core.observe()
         obs = np.hstack([cam, self._codes(cam, np.arange(self.num_envs))])

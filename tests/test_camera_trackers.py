@@ -38,7 +38,7 @@ def _settings(noise: float = 0.0) -> sim.Settings:
 
 def test_the_floor_point_inverts_the_cameras_projection(trackers: ModuleType) -> None:
     s = _settings()
-    t = trackers.BallTracker(1, s, arc_table(s), 0.8, 0.5)
+    camera = trackers.FloorCamera(s)
     rng = np.random.default_rng(0)
     ahead, left = rng.uniform(0.3, 3.0, 200), rng.uniform(-1.0, 1.0, 200)
     geom = CameraGeometry.from_settings(s)
@@ -48,7 +48,7 @@ def test_the_floor_point_inverts_the_cameras_projection(trackers: ModuleType) ->
     )
     ok = inside[0]
     assert ok.sum() > 50
-    back = t.floor_point(x[0, ok], y[0, ok])
+    back = camera.point(x[0, ok], y[0, ok], s.ball.radius)
     np.testing.assert_allclose(back[:, 0], ahead[ok], atol=1e-9)
     np.testing.assert_allclose(back[:, 1], left[ok], atol=1e-9)
 
@@ -81,7 +81,7 @@ def test_the_ball_rolls_and_the_robot_drives_as_the_world_says(trackers: ModuleT
     fwd, left, dth = arc_table(s)
     t = trackers.BallTracker(7, s, (fwd, left, dth), 0.8, 0.5)
     t.forget(np.arange(7))
-    t.ball[:] = [0.5, 0.2, -0.4, 0.15]
+    t.world.set_ball(np.arange(7), *(np.full(7, v) for v in (0.5, 0.2, -0.4, 0.15)))
     world = World(7, 1, s)
     world.set_robot(np.arange(7), 0, np.zeros(7), np.zeros(7), np.zeros(7))
     world.set_ball(np.arange(7), *(np.full(7, v) for v in (0.5, 0.2, -0.4, 0.15)))
@@ -90,9 +90,9 @@ def test_the_ball_rolls_and_the_robot_drives_as_the_world_says(trackers: ModuleT
         t.move(actions)
         world.move_robots(actions[:, None])
         world.roll_ball()
-    np.testing.assert_allclose(t.ball[:, 0], world.bx, atol=1e-12)
-    np.testing.assert_allclose(t.ball[:, 1], world.by, atol=1e-12)
-    assert (t.ball[:, 2:] == 0).all() and world.bvx[0] == 0
+    np.testing.assert_allclose(t.world.bx, world.bx, atol=1e-12)
+    np.testing.assert_allclose(t.world.by, world.by, atol=1e-12)
+    assert (t.world.bvx == 0).all() and (t.world.bvy == 0).all() and world.bvx[0] == 0
     np.testing.assert_allclose(t.pose[:, 0], world.rx[:, 0], atol=1e-12)
     np.testing.assert_allclose(t.pose[:, 1], world.ry[:, 0], atol=1e-12)
     np.testing.assert_allclose(trackers.wrap(t.pose[:, 2] - world.th[:, 0]), 0, atol=1e-12)
